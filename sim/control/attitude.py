@@ -1,0 +1,34 @@
+"""The attitude loop A of eq. 15 (P, K_ap = 12) and the heading hold the paper leaves open.
+
+Roll and pitch errors are taken per axis as in the paper; the heading error is wrapped to
+[-pi, pi). The Euler-angle rates asked for are turned into body rates with the exact kinematics
+(at small angles they are the same), then limited.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sim.control.control_math import clamp
+from sim.jit import kernel
+from sim.rotation import wrap_pi
+
+
+@kernel
+def attitude_control(att_sp: np.ndarray, att: np.ndarray, cg: np.void,
+                     rate_sp: np.ndarray) -> None:
+    """Write body-rate setpoints for Euler setpoint `att_sp` and estimate `att` (roll, pitch,
+    yaw) [rad]."""
+    droll = cg.att_p * (att_sp[0] - att[0])
+    dpitch = cg.att_p * (att_sp[1] - att[1])
+    dyaw = cg.yaw_p * wrap_pi(att_sp[2] - att[2])
+    sr, cr = math.sin(att[0]), math.cos(att[0])
+    sp, cp = math.sin(att[1]), math.cos(att[1])
+    rmax = math.radians(cg.rate_max_deg)
+    ymax = math.radians(cg.yaw_rate_max_deg)
+    dyaw = clamp(dyaw, -ymax, ymax)
+    rate_sp[0] = clamp(droll - sp * dyaw, -rmax, rmax)
+    rate_sp[1] = clamp(cr * dpitch + sr * cp * dyaw, -rmax, rmax)
+    rate_sp[2] = clamp(-sr * dpitch + cr * cp * dyaw, -ymax, ymax)

@@ -1,0 +1,195 @@
+"""The onboard cascade of eq. 15 wired for 1 kHz: setpoint to rate commands and thrust.
+
+position P -> speed S -> attitude A -> rate R per horizontal axis, altitude by sliding mode,
+heading hold on yaw (PX4's MulticopterRateControl::Run() plays this role there). This module
+does the wiring: NaN-means-unset setpoints per axis, feed-forwards, norm limits, integrator
+resets, the land detector and the take-off and idle logic; each loop is a kernel of its own.
+
+Outputs, in the controller record `c`: `u` (the rate commands of eq. 11's C(s), which the
+low-level processor turns into torques) and `thrust` (U1 [N]). Called by `sim.step`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sim.control.altitude_smc import altitude_smc
+from sim.control.attitude import attitude_control
+from sim.control.control_math import clamp, limit_norm2, tilt_to_attitude
+from sim.control.pid import PID_STATE_SIZE, pid_reset
+from sim.control.position import position_axis
+from sim.control.rate import rate_control
+from sim.control.speed import speed_axis
+from sim.jit import kernel
+from sim.rotation import euler_from_quat, wrap_pi
+from sim.setpoint import KIND_ATTITUDE, KIND_LOCAL, KIND_NONE, KIND_RATES
+
+CTRL_DTYPE = np.dtype(
+    [
+        ("armed", "f8"),           # input: motors enabled
+        ("landed", "f8"),          # land detector: 1 on the ground
+        ("land_timer", "f8"),
+        ("pid_pos", "f8", (2, PID_STATE_SIZE)),
+        ("pid_vel", "f8", (2, PID_STATE_SIZE)),
+        ("yaw_hold", "f8"),        # heading held when the setpoint gives none [rad]
+        ("vel_sp", "f8", (3,)),    # speed setpoint in use [m/s] (NaN: not speed-controlled)
+        ("att_sp", "f8", (3,)),    # roll, pitch, yaw setpoint in use [rad]
+        ("rate_sp", "f8", (3,)),   # body-rate setpoint in use [rad/s]
+        ("u", "f8", (3,)),         # output: rate commands (roll, pitch, yaw)
+        ("thrust", "f8"),          # output: U1 [N]
+        ("s1", "f8"),              # sliding variable of eq. 17 [m/s]
+    ],
+    align=True,
+)
+
+TAKEOFF_MARGIN = 0.2
+"""A setpoint this far above the estimated height [m] (or climbing) makes a landed vehicle
+take off; below it, a landed vehicle idles."""
+LAND_TIME = 0.5
+"""Seconds of low thrust and no vertical motion near the ground before the vehicle is landed."""
+
+
+@kernel
+def thrust_max(vp: np.void) -> float:
+    """The largest collective thrust U1 [N] the rotors can give."""
+    return 4.0 * vp.k_thrust * vp.rotor_speed_max**2
+
+
+@kernel
+def cascade_reset(c: np.void, yaw: float) -> None:
+    """Clear every integrator and hold heading `yaw` (on arming, landing, mode changes)."""
+    for i in range(2):
+        pid_reset(c.pid_pos[i])
+        pid_reset(c.pid_vel[i])
+    c.yaw_hold = yaw
+    c.u[:] = 0.0
+    c.vel_sp[:] = np.nan
+
+
+@kernel
+def _wants_up(sp: np.void, e: np.void, hover: float, u1_max: float) -> bool:
+    if sp.kind == KIND_LOCAL:
+        if math.isfinite(sp.pos[2]):
+            return sp.pos[2] - e.pos[2] > TAKEOFF_MARGIN
+        if math.isfinite(sp.vel[2]):
+            return sp.vel[2] > 0.1
+        return math.isfinite(sp.acc[2]) and sp.acc[2] > 0.5
+    if sp.kind == KIND_NONE:
+        return False
+    return sp.thrust * u1_max > 1.05 * hover  # attitude or rates: thrust above hover
+
+
+@kernel
+def _land_detector(c: np.void, e: np.void, hover: float, dt: float) -> None:
+    if c.landed != 0.0:
+        return
+    if abs(e.vel[2]) < 0.2 and c.thrust < 0.9 * hover and e.pos[2] < 1.0:
+        c.land_timer += dt
+    else:
+        c.land_timer = 0.0
+    if c.land_timer >= LAND_TIME:
+        c.landed = 1.0
+        c.land_timer = 0.0
+
+
+@kernel
+def _local(c: np.void, sp: np.void, e: np.void, cg: np.void, mass: float, g: float,
+           dt: float) -> None:
+    """Position / velocity / acceleration control, per axis by what the setpoint sets."""
+    tilt = np.zeros(2)
+    vel_sp = np.zeros(2)
+    for i in range(2):
+        if math.isfinite(sp.pos[i]):
+            vff = sp.vel[i] if math.isfinite(sp.vel[i]) else 0.0
+            vel_sp[i] = position_axis(c.pid_pos[i], sp.pos[i], e.pos[i], vff, cg, dt) + vff
+        else:
+            pid_reset(c.pid_pos[i])
+            vel_sp[i] = sp.vel[i]
+        if sp.kind != KIND_LOCAL:
+            vel_sp[i] = 0.0
+    vx, vy = limit_norm2(vel_sp[0], vel_sp[1], cg.vel_xy_max)
+    if math.isfinite(vx):
+        vel_sp[0] = vx
+    if math.isfinite(vy):
+        vel_sp[1] = vy
+    for i in range(2):
+        ff = sp.acc[i] / g if (sp.kind == KIND_LOCAL and math.isfinite(sp.acc[i])) else 0.0
+        if math.isfinite(vel_sp[i]):
+            tilt[i] = speed_axis(c.pid_vel[i], vel_sp[i], e.vel[i], cg, dt) + ff
+        else:
+            pid_reset(c.pid_vel[i])
+            tilt[i] = ff
+        c.vel_sp[i] = vel_sp[i]
+    tx, ty = limit_norm2(tilt[0], tilt[1], math.tan(math.radians(cg.tilt_max_deg)))
+    roll, pitch = tilt_to_attitude(tx, ty, e.euler[2])
+    c.att_sp[0], c.att_sp[1], c.att_sp[2] = roll, pitch, c.yaw_hold
+    # altitude
+    local = sp.kind == KIND_LOCAL
+    zr = sp.pos[2] if local else np.nan
+    zd_r = sp.vel[2] if (local and math.isfinite(sp.vel[2])) else 0.0
+    zdd_r = sp.acc[2] if (local and math.isfinite(sp.acc[2])) else 0.0
+    if local and not math.isfinite(zr) and not math.isfinite(sp.vel[2]) \
+            and math.isfinite(sp.acc[2]):
+        tilt_c = max(math.cos(e.euler[0]) * math.cos(e.euler[1]), 0.5)
+        c.thrust = mass * (clamp(zdd_r, -g, cg.acc_z_max) + g) / tilt_c
+        c.s1 = 0.0
+        c.vel_sp[2] = np.nan
+    else:
+        u1, s1 = altitude_smc(zr if math.isfinite(zr) else 0.0, zd_r, zdd_r, e.pos[2],
+                              e.vel[2], e.euler[0], e.euler[1], mass, g, cg,
+                              math.isfinite(zr))
+        c.thrust = u1
+        c.s1 = s1
+        c.vel_sp[2] = zd_r
+
+
+@kernel
+def cascade_update(c: np.void, sp: np.void, e: np.void, cg: np.void, vp: np.void, g: float,
+                   dt: float) -> None:
+    """One 1 kHz step of the whole cascade; writes `c.u` and `c.thrust`."""
+    mass = vp.mass + vp.payload_mass
+    hover = mass * g
+    u1_max = thrust_max(vp)
+    if c.armed == 0.0:
+        cascade_reset(c, e.euler[2])
+        c.thrust = 0.0
+        c.rate_sp[:] = 0.0
+        _land_detector(c, e, hover, dt)
+        return
+    if c.landed != 0.0:
+        if not _wants_up(sp, e, hover, u1_max):
+            cascade_reset(c, e.euler[2] if not math.isfinite(sp.yaw) else sp.yaw)
+            c.thrust = 0.0
+            c.rate_sp[:] = 0.0
+            c.att_sp[0], c.att_sp[1], c.att_sp[2] = 0.0, 0.0, c.yaw_hold
+            return
+        c.landed = 0.0
+        c.land_timer = 0.0
+    if math.isfinite(sp.yaw):
+        c.yaw_hold = wrap_pi(sp.yaw)
+    elif math.isfinite(sp.yaw_rate):
+        c.yaw_hold = wrap_pi(c.yaw_hold + sp.yaw_rate * dt)
+    if sp.kind == KIND_ATTITUDE:
+        r, p, y = euler_from_quat(sp.q)
+        c.yaw_hold = y
+        c.att_sp[0], c.att_sp[1], c.att_sp[2] = r, p, y
+        c.thrust = clamp(sp.thrust, 0.0, 1.0) * u1_max
+        c.vel_sp[:] = np.nan
+        attitude_control(c.att_sp, e.euler, cg, c.rate_sp)
+    elif sp.kind == KIND_RATES:
+        rmax = math.radians(cg.rate_max_deg)
+        ymax = math.radians(cg.yaw_rate_max_deg)
+        c.rate_sp[0] = clamp(sp.rates[0], -rmax, rmax)
+        c.rate_sp[1] = clamp(sp.rates[1], -rmax, rmax)
+        c.rate_sp[2] = clamp(sp.rates[2], -ymax, ymax)
+        c.yaw_hold = e.euler[2]
+        c.thrust = clamp(sp.thrust, 0.0, 1.0) * u1_max
+        c.vel_sp[:] = np.nan
+    else:
+        _local(c, sp, e, cg, mass, g, dt)
+        attitude_control(c.att_sp, e.euler, cg, c.rate_sp)
+    c.thrust = clamp(c.thrust, 0.0, u1_max)
+    rate_control(c.rate_sp, e.omega, cg, c.u)
+    _land_detector(c, e, hover, dt)

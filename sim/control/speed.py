@@ -1,0 +1,23 @@
+"""The speed loop S of eq. 15: horizontal speed error to attitude command, a PID per axis.
+
+K_ps (1 + 1/(T_is s) + T_ds s) with K_ps 0.24 rad/(m/s), T_is 1.25 s, T_ds 0.31 s (Z-N). Its
+output is the tilt of the thrust towards one world axis [rad, as a tangent], limited to the
+tilt limit (the cascade adds the acceleration feed-forward a_ff / g and limits the norm).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sim.control.pid import pid_update
+from sim.jit import kernel
+
+
+@kernel
+def speed_axis(st: np.ndarray, vel_sp: float, vel: float, cg: np.void, dt: float) -> float:
+    """Tilt [rad] towards one world axis for a speed setpoint and estimate [m/s] on it."""
+    return pid_update(st, cg.vel_p, cg.vel_ti, cg.vel_td, cg.d_filter_n,
+                      math.tan(math.radians(cg.vel_i_max_deg)),
+                      math.tan(math.radians(cg.tilt_max_deg)), vel_sp, vel, math.nan, dt)

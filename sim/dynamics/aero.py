@@ -1,0 +1,63 @@
+"""Aerodynamic forces on the airframe and the wind that drives them.
+
+Translational drag after eqs. 8-10: D = 1/2 C_D rho |v_a|^2 S, against the airspeed v_a, with the
+effective area S = S_t sin(alpha) + S_s cos(alpha), alpha being the angle between the airflow and
+the rotor plane (so a level vehicle in horizontal flow shows its side area, and tilting it shows
+more of its top). Added to it, linear rotor drag in the rotor plane (-k_d sum(w_i) v_a, blade
+flapping and induced drag, Mahony, Kumar & Corke 2012, the paper's ref. [9]); the paper's
+quadratic term alone cannot give Table II's first-order speed response at small speeds.
+
+Wind: a steady vector plus first-order Gauss-Markov gusts, discretised exactly.
+Called by `sim.dynamics.rigid_body` (drag) and the 1 kHz loop in `sim.step` (wind).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sim.jit import kernel
+
+
+@kernel
+def drag_force_W(vx: float, vy: float, vz: float, R_WB: np.ndarray, rotor_speed_sum: float,
+                 vp: np.void, air_density: float) -> tuple[float, float, float]:
+    """Total drag force in the world frame [N] for airspeed (vx, vy, vz) (vehicle minus wind,
+    world frame)."""
+    speed = math.sqrt(vx * vx + vy * vy + vz * vz)
+    fx = fy = fz = 0.0
+    if speed > 1e-9:
+        # sin(alpha): component of the flow direction along the body z axis (rotor-plane normal)
+        sin_a = abs(vx * R_WB[0, 2] + vy * R_WB[1, 2] + vz * R_WB[2, 2]) / speed
+        cos_a = math.sqrt(max(0.0, 1.0 - sin_a * sin_a))
+        area = vp.area_top * sin_a + vp.area_side * cos_a
+        k = 0.5 * vp.drag_coefficient * air_density * area * speed
+        fx, fy, fz = -k * vx, -k * vy, -k * vz
+    # rotor drag acts on the airspeed's components in the rotor plane (body x and y)
+    vbx = R_WB[0, 0] * vx + R_WB[1, 0] * vy + R_WB[2, 0] * vz
+    vby = R_WB[0, 1] * vx + R_WB[1, 1] * vy + R_WB[2, 1] * vz
+    c = -vp.rotor_drag * rotor_speed_sum
+    fx += c * (R_WB[0, 0] * vbx + R_WB[0, 1] * vby)
+    fy += c * (R_WB[1, 0] * vbx + R_WB[1, 1] * vby)
+    fz += c * (R_WB[2, 0] * vbx + R_WB[2, 1] * vby)
+    return fx, fy, fz
+
+
+@kernel
+def wind_step(gust_W: np.ndarray, env: np.void, noise: np.ndarray, dt: float,
+              wind_W: np.ndarray) -> None:
+    """Advance the gusts by `dt` (exact Gauss-Markov update) and write the wind into `wind_W`.
+
+    `noise` holds three standard normal draws. Vertical gusts are half the horizontal ones.
+    """
+    if env.wind == 0.0:
+        wind_W[:] = 0.0
+        gust_W[:] = 0.0
+        return
+    a = math.exp(-dt / env.gust_tau)
+    b = math.sqrt(1.0 - a * a)
+    for i in range(3):
+        std = env.gust_std if i < 2 else 0.5 * env.gust_std
+        gust_W[i] = a * gust_W[i] + std * b * noise[i]
+        wind_W[i] = env.wind_mean[i] + gust_W[i]

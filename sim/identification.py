@@ -1,0 +1,144 @@
+"""System identification of the paper's Sec. IV.A.1: fitting the rate subsystem C(s) of
+eq. 11 (Table I) and the speed transfer function STF(s) of eq. 13 (Table II) to logged data.
+
+Both are output-error fits (as Matlab's prediction-error method does for these model
+structures): the model is simulated from the logged input and its parameters minimise the
+squared difference to the logged output (scipy.optimize.least_squares, several starts).
+Pure functions on arrays; used by the simulator's calibration tests and by the ground
+station's `identify` command on flight logs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+__all__ = [
+    "FopdtFit",
+    "RateFit",
+    "fit_fopdt",
+    "fit_rate_subsystem",
+    "simulate_fopdt",
+    "simulate_rate_loop",
+]
+
+
+@dataclass(frozen=True)
+class FopdtFit:
+    """y = K / (tau s + 1) e^(-L s) u, fitted; `rmse` in the output's unit."""
+
+    gain: float
+    tau: float
+    delay: float
+    rmse: float
+    fit_percent: float
+    """Matlab's fit: 100 (1 - |y - y_hat| / |y - mean(y)|)."""
+
+
+@dataclass(frozen=True)
+class RateFit:
+    """Angular acceleration = K_a / (tau s + 1) u, fitted from rate commands and rates."""
+
+    gain: float
+    tau: float
+    rmse: float
+    fit_percent: float
+
+
+def _first_order(u: np.ndarray, dt: float, gain: float, tau: float, y0: float) -> np.ndarray:
+    """Exact ZOH response of K / (tau s + 1) to samples u, starting at y0."""
+    a = np.exp(-dt / tau)
+    y = np.empty_like(u)
+    state = y0
+    b = gain * (1.0 - a)
+    for i, ui in enumerate(u):
+        y[i] = state
+        state = a * state + b * ui
+    return y
+
+
+def simulate_fopdt(t: np.ndarray, u: np.ndarray, gain: float, tau: float, delay: float,
+                   y0: float = 0.0) -> np.ndarray:
+    """Response of K / (tau s + 1) e^(-L s) to u sampled at uniform times t."""
+    dt = float(t[1] - t[0])
+    u_late = np.interp(t - delay, t, u, left=u[0])
+    return _first_order(u_late, dt, gain, tau, y0)
+
+
+def _fit_percent(y: np.ndarray, y_hat: np.ndarray) -> float:
+    spread = np.linalg.norm(y - y.mean())
+    return float(100.0 * (1.0 - np.linalg.norm(y - y_hat) / spread)) if spread > 0 else 0.0
+
+
+def fit_fopdt(t: np.ndarray, u: np.ndarray, y: np.ndarray, *, max_delay: float = 2.0,
+              max_tau: float = 20.0) -> FopdtFit:
+    """Fit K, tau, L of eq. 13 to input u (attitude [rad]) and output y (speed [m/s]).
+
+    `t` must be uniformly sampled; y's first sample is taken as the initial condition.
+    """
+    t = np.asarray(t, float)
+    u = np.asarray(u, float)
+    y = np.asarray(y, float)
+    if len(t) < 10 or not (len(t) == len(u) == len(y)):
+        raise ValueError("need at least 10 samples of t, u and y of equal length")
+
+    def residual(p: np.ndarray) -> np.ndarray:
+        return simulate_fopdt(t, u, p[0], p[1], p[2], y[0]) - y
+
+    best = None
+    scale = np.std(y) / max(np.std(u), 1e-12)
+    for tau0 in (0.3, 1.0, 3.0):
+        for delay0 in (0.1, 0.5, 1.0):
+            r = least_squares(residual, [scale, tau0, delay0],
+                              bounds=([-np.inf, 1e-3, 0.0], [np.inf, max_tau, max_delay]))
+            if best is None or r.cost < best.cost:
+                best = r
+    k, tau, delay = best.x
+    y_hat = y + best.fun
+    return FopdtFit(float(k), float(tau), float(delay), float(np.sqrt(np.mean(best.fun**2))),
+                    _fit_percent(y, y_hat))
+
+
+def simulate_rate_loop(t: np.ndarray, rate_sp: np.ndarray, k_rp: float, gain: float,
+                       tau: float, rate0: float = 0.0, dt_sim: float = 1e-3) -> np.ndarray:
+    """Closed rate loop of Fig. 4: rate P (K_rp) around K_a / (s (tau s + 1)), simulated at
+    `dt_sim` from the rate setpoint (held between samples) and sampled at times t."""
+    sub = max(1, int(round((t[1] - t[0]) / dt_sim)))
+    h = (t[1] - t[0]) / sub
+    a = np.exp(-h / tau)
+    out = np.empty(len(t))
+    om, acc = rate0, 0.0
+    for i, sp in enumerate(rate_sp):
+        out[i] = om
+        for _ in range(sub):
+            u = k_rp * (sp - om)
+            om += acc * h
+            acc = a * acc + (1.0 - a) * gain * u
+    return out
+
+
+def fit_rate_subsystem(t: np.ndarray, rate_sp: np.ndarray, rate: np.ndarray,
+                       k_rp: float) -> RateFit:
+    """Fit K_a, tau of C(s) (eq. 11) from rate setpoints and measured rates of the closed
+    rate loop with the known P gain `k_rp`, as the paper did ("references and responses for
+    the rate loop"). Simulating the closed loop from the reference never drifts, unlike the
+    integrating open loop.
+    """
+    t = np.asarray(t, float)
+    rate_sp = np.asarray(rate_sp, float)
+    rate = np.asarray(rate, float)
+
+    def residual(p: np.ndarray) -> np.ndarray:
+        return simulate_rate_loop(t, rate_sp, k_rp, p[0], p[1], rate[0]) - rate
+
+    best = None
+    for gain0 in (5.0, 20.0, 60.0):
+        for tau0 in (0.0005, 0.003, 0.02):
+            r = least_squares(residual, [gain0, tau0], bounds=([0.1, 1e-4], [1e4, 0.5]))
+            if best is None or r.cost < best.cost:
+                best = r
+    gain, tau = best.x
+    return RateFit(float(gain), float(tau), float(np.sqrt(np.mean(best.fun**2))),
+                   _fit_percent(rate, rate + best.fun))

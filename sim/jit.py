@@ -1,0 +1,34 @@
+"""Compile options shared by every 1 kHz kernel of the simulator, set in one place.
+
+Kernels are numba `njit` functions on plain float64 arrays and numpy records, cached on disk
+(the first run compiles for a few tens of seconds; later runs load the cache). numba checks
+a cached kernel only against its own file, not against the kernels it calls, so the cache
+lives in a directory named after a hash of every source file of `sim`: any change compiles
+afresh. `nogil` lets the vehicle's thread step while the ground station's threads run.
+Set NUMBA_DISABLE_JIT=1 to step through kernels in a Python debugger.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+import numba
+
+
+def _cache_dir() -> str:
+    root = Path(__file__).resolve().parent
+    digest = hashlib.sha1()
+    for path in sorted(root.rglob("*.py")):
+        digest.update(path.relative_to(root).as_posix().encode())
+        digest.update(path.read_bytes())
+    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
+    return str(base / "hummingbird-gcs" / f"numba-{digest.hexdigest()[:16]}")
+
+
+if "NUMBA_CACHE_DIR" not in os.environ:
+    numba.config.CACHE_DIR = _cache_dir()
+
+kernel = numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
+"""Decorator for a compiled kernel: deterministic IEEE arithmetic, no GIL, disk cache."""

@@ -1,0 +1,30 @@
+"""Magnetometer: the Earth's field direction (unit vector) seen in the body frame, with noise."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sim.dynamics.rigid_body import QUAT
+from sim.jit import kernel
+from sim.rotation import rot_from_quat
+
+
+@kernel
+def field_W(env: np.void) -> tuple[float, float, float]:
+    """Unit field vector in the world ENU frame from inclination and declination."""
+    inc = math.radians(env.mag_inclination_deg)
+    dec = math.radians(env.mag_declination_deg)
+    return math.cos(inc) * math.sin(dec), math.cos(inc) * math.cos(dec), -math.sin(inc)
+
+
+@kernel
+def mag_sample(s: np.void, x: np.ndarray, sp: np.void, env: np.void, noise: np.ndarray) -> None:
+    """Take one magnetometer sample; `noise` holds three standard normal draws."""
+    R = rot_from_quat(x[QUAT:QUAT + 4])
+    mx, my, mz = field_W(env)
+    on = sp.mag_noise
+    for i in range(3):
+        s.mag[i] = R[0, i] * mx + R[1, i] * my + R[2, i] * mz + on * sp.mag_noise_std * noise[i]
+    s.mag_seq += 1.0

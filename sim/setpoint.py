@@ -1,0 +1,83 @@
+"""What the onboard controllers are asked to do: the setpoint record and its constructors.
+
+A setpoint follows PX4's convention that NaN means "not set": a position setpoint may carry
+a velocity and an acceleration feed-forward, a velocity setpoint has NaN positions, and so on,
+per axis, as the ignore bits of SET_POSITION_TARGET_LOCAL_NED say. World ENU, body FLU, SI.
+Filled by the MAVLink endpoint's offboard and auto modes and by tests; read by
+`sim.control.cascade`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+KIND_NONE, KIND_LOCAL, KIND_ATTITUDE, KIND_RATES = 0.0, 1.0, 2.0, 3.0
+"""Setpoint kinds: none (hold still), local position/velocity/acceleration, attitude + thrust,
+body rates + thrust."""
+
+SETPOINT_DTYPE = np.dtype(
+    [
+        ("kind", "f8"),
+        ("pos", "f8", (3,)),      # [m]
+        ("vel", "f8", (3,)),      # [m/s]
+        ("acc", "f8", (3,)),      # [m/s^2]
+        ("yaw", "f8"),            # [rad], ENU: 0 = facing east, counter-clockwise positive
+        ("yaw_rate", "f8"),       # [rad/s]
+        ("q", "f8", (4,)),        # attitude q_WB (w, x, y, z)
+        ("rates", "f8", (3,)),    # body rates [rad/s]
+        ("thrust", "f8"),         # collective thrust, 0..1 of the maximum
+    ],
+    align=True,
+)
+
+_NAN3 = (np.nan, np.nan, np.nan)
+
+
+def _vec(v: Sequence[float] | None) -> tuple[float, float, float]:
+    if v is None:
+        return _NAN3
+    if len(v) != 3:
+        raise ValueError(f"expected 3 components, got {len(v)}")
+    return float(v[0]), float(v[1]), float(v[2])
+
+
+def empty_setpoint() -> np.ndarray:
+    """A one-element setpoint array with every field unset."""
+    sp = np.zeros(1, SETPOINT_DTYPE)
+    for name in SETPOINT_DTYPE.names:
+        sp[0][name] = np.nan
+    sp[0]["kind"] = KIND_NONE
+    return sp
+
+
+def local_setpoint(pos: Sequence[float] | None = None, vel: Sequence[float] | None = None,
+                   acc: Sequence[float] | None = None, yaw: float | None = None,
+                   yaw_rate: float | None = None) -> np.ndarray:
+    """Position, velocity and/or acceleration setpoint (components may be NaN)."""
+    sp = empty_setpoint()
+    r = sp[0]
+    r["kind"] = KIND_LOCAL
+    r["pos"], r["vel"], r["acc"] = _vec(pos), _vec(vel), _vec(acc)
+    r["yaw"] = np.nan if yaw is None else float(yaw)
+    r["yaw_rate"] = np.nan if yaw_rate is None else float(yaw_rate)
+    return sp
+
+
+def attitude_setpoint(q_WB: Sequence[float], thrust: float) -> np.ndarray:
+    """Attitude (quaternion) and collective thrust (0..1) setpoint."""
+    sp = empty_setpoint()
+    sp[0]["kind"] = KIND_ATTITUDE
+    sp[0]["q"] = tuple(float(v) for v in q_WB)
+    sp[0]["thrust"] = float(thrust)
+    return sp
+
+
+def rates_setpoint(rates_B: Sequence[float], thrust: float) -> np.ndarray:
+    """Body rates and collective thrust (0..1) setpoint."""
+    sp = empty_setpoint()
+    sp[0]["kind"] = KIND_RATES
+    sp[0]["rates"] = _vec(rates_B)
+    sp[0]["thrust"] = float(thrust)
+    return sp

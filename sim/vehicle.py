@@ -1,0 +1,240 @@
+"""One simulated AscTec Hummingbird: its arrays, its noise streams, and stepping them.
+
+`SimVehicle` owns every array the 1 kHz kernel (`sim.step.run_steps`) works on and exposes what
+a caller needs: arm and disarm, a setpoint, stepping by n control steps, the estimate (what
+the vehicle believes; what MAVLink reports) and the truth (for tests and analysis), and
+parameter changes in flight. It has no clock: time is the step count times `DT`; pacing to
+the wall clock is `sim.clock`'s job. Who uses it: the MAVLink vehicle endpoint, the offline
+harness `sim.offline`, tests and benchmarks.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from sim.control.cascade import CTRL_DTYPE, thrust_max
+from sim.dynamics.integrate import make_work
+from sim.dynamics.rigid_body import NX, OMEGA, ON_GROUND, POS, QUAT, ROTOR, VEL
+from sim.estimator import EST_DTYPE
+from sim.noise import NoiseStream
+from sim.param_schema import to_record
+from sim.params import SimParams
+from sim.reduced import DELAY_LEN, NR, R_ATT, R_GROUND, R_POS, ReducedParams
+from sim.rotation import euler_from_quat, quat_from_euler
+from sim.sensors.delay import history_fill
+from sim.sensors.readings import SENSOR_DTYPE
+from sim.setpoint import SETPOINT_DTYPE, empty_setpoint
+from sim.step import run_steps
+
+__all__ = ["DT", "SimVehicle", "TrueState"]
+
+DT = 0.001
+"""Control step [s]: every onboard loop runs at 1 kHz (paper Sec. V)."""
+SUBSTEPS = 4
+"""Physics sub-steps per control step (RK4 at 0.25 ms, a quarter of the motor lag)."""
+
+Model = Literal["full", "reduced"]
+
+
+@dataclass(frozen=True)
+class TrueState:
+    """The vehicle's true state at one instant (world ENU, body FLU, SI)."""
+
+    time: float
+    pos_W: np.ndarray
+    vel_W: np.ndarray
+    q_WB: np.ndarray
+    euler: tuple[float, float, float]
+    omega_B: np.ndarray
+    rotor_speed: np.ndarray
+    on_ground: bool
+
+
+class SimVehicle:
+    """A simulated Hummingbird with the paper's onboard loops, stepped in 1 ms lockstep.
+
+    Parameters
+    ----------
+    params : the vehicle, sensors, environment, controller and estimator parameters.
+    seed : seeds every random stream (sensors, wind); the same seed and parameters give
+        bit-identical runs.
+    model : "full" (rigid body, motors, drag, sensors, estimator) or "reduced" (the identified
+        transfer functions of eqs. 12 and 14, the paper's Fig. 4 loop).
+    position, yaw : where it starts [m, world ENU] and its heading [rad].
+    airborne : start hovering (rotors at hover speed, armed, not landed) instead of resting
+        on the ground, disarmed.
+    substeps : physics sub-steps per control step.
+    """
+
+    def __init__(self, params: SimParams | None = None, *, seed: int = 0,
+                 model: Model = "full", position: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                 yaw: float = 0.0, airborne: bool = False, substeps: int = SUBSTEPS,
+                 reduced_params: ReducedParams | None = None) -> None:
+        if model not in ("full", "reduced"):
+            raise ValueError(f"model must be 'full' or 'reduced', not {model!r}")
+        if substeps < 1:
+            raise ValueError("substeps must be at least 1")
+        self.params = params or SimParams()
+        self.model: Model = model
+        self.seed = int(seed)
+        self.substeps = int(substeps)
+        self.reduced_params = reduced_params or ReducedParams()
+        self._load_records()
+        self.step_index = 0
+        sens = self.params.sensors
+        env = self.params.environment
+        self._streams = {
+            "imu": NoiseStream("imu", seed, sens.imu_noise),
+            "baro": NoiseStream("baro", seed, sens.baro_noise),
+            "mag": NoiseStream("mag", seed, sens.mag_noise),
+            "gps": NoiseStream("gps", seed, sens.gps_noise),
+            "wind": NoiseStream("wind", seed, env.wind),
+        }
+        self.x = np.zeros(NX)
+        self.sensors = np.zeros(1, SENSOR_DTYPE)
+        self.est = np.zeros(1, EST_DTYPE)
+        self.ctrl = np.zeros(1, CTRL_DTYPE)
+        self.setpoint = empty_setpoint()
+        self.rstate = np.zeros(NR)
+        self.rdelay = np.zeros((DELAY_LEN, 2))
+        self.gust = np.zeros(3)
+        self.wind = np.array(env.wind_mean) if env.wind else np.zeros(3)
+        self.rotor_cmd = np.zeros(4)
+        self._work = make_work()
+        bias = self._streams["imu"].initial(6)
+        self.sensors[0]["gyro_bias"] = bias[:3] * sens.gyro_bias_std
+        self.sensors[0]["accel_bias"] = bias[3:] * sens.accel_bias_std
+        self._place(np.asarray(position, dtype=float), float(yaw), airborne)
+
+    # -- set-up -------------------------------------------------------------------------
+
+    def _load_records(self) -> None:
+        p = self.params
+        self._vp = to_record(p.vehicle)
+        self._snp = to_record(p.sensors)
+        self._env = to_record(p.environment)
+        self._cg = to_record(p.controller)
+        self._eg = to_record(p.estimator)
+        self._rp = to_record(self.reduced_params)
+
+    def _place(self, pos: np.ndarray, yaw: float, airborne: bool) -> None:
+        x = self.x
+        x[POS:POS + 3] = pos
+        x[QUAT:QUAT + 4] = quat_from_euler(0.0, 0.0, yaw)
+        vp = self.params.vehicle
+        c = self.ctrl[0]
+        c["yaw_hold"] = yaw
+        if airborne:
+            hover = math.sqrt(vp.total_mass * self.params.environment.gravity / 4 / vp.k_thrust)
+            x[ROTOR:ROTOR + 4] = hover
+            x[ON_GROUND] = 0.0
+            c["armed"] = 1.0
+            c["landed"] = 0.0
+        else:
+            if pos[2] != 0.0:
+                raise ValueError("a vehicle on the ground starts at height 0")
+            x[ON_GROUND] = 1.0
+            c["landed"] = 1.0
+        r = self.rstate
+        r[R_POS:R_POS + 3] = pos
+        r[R_GROUND] = 0.0 if airborne else 1.0
+        r[R_ATT + 2] = yaw
+        history_fill(self.sensors[0], x)
+        if self.model == "reduced":
+            e = self.est[0]
+            e["pos"] = pos
+            e["euler"] = (0.0, 0.0, yaw)
+            e["q"] = quat_from_euler(0.0, 0.0, yaw)
+            e["initialized"] = 1.0
+
+    def update_params(self, params: SimParams) -> None:
+        """Take new parameters in flight (gains, limits, even the airframe), keeping the state.
+
+        A parameter that switches a noise stream on or off takes effect on the next vehicle.
+        """
+        self.params = params
+        self._load_records()
+
+    # -- commands -----------------------------------------------------------------------
+
+    def arm(self) -> None:
+        """Enable the motors (they idle until a setpoint asks to climb)."""
+        self.ctrl[0]["armed"] = 1.0
+
+    def disarm(self) -> None:
+        """Stop the motors at once, wherever the vehicle is (a kill)."""
+        self.ctrl[0]["armed"] = 0.0
+
+    @property
+    def armed(self) -> bool:
+        """Motors enabled."""
+        return bool(self.ctrl[0]["armed"])
+
+    @property
+    def landed(self) -> bool:
+        """The onboard land detector says the vehicle is on the ground."""
+        return bool(self.ctrl[0]["landed"])
+
+    def set_setpoint(self, sp: np.ndarray) -> None:
+        """Use setpoint `sp` (a `sim.setpoint` record array) from the next step on."""
+        if sp.dtype != SETPOINT_DTYPE:
+            raise TypeError("expected a sim.setpoint record")
+        self.setpoint[0] = sp.reshape(-1)[0]
+
+    # -- stepping -----------------------------------------------------------------------
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s] since the vehicle was created."""
+        return self.step_index * DT
+
+    def step(self, n: int = 1) -> None:
+        """Advance `n` control steps (n ms)."""
+        if n <= 0:
+            return
+        st = self._streams
+        self.step_index = run_steps(
+            n, self.step_index, DT, self.substeps, self.model == "reduced",
+            self.x, self.sensors, self.est, self.ctrl, self.setpoint,
+            self._vp, self._snp, self._env, self._cg, self._eg,
+            self.rstate, self.rdelay, self._rp, self.gust, self.wind, self.rotor_cmd,
+            self._work, st["imu"].take(n), st["baro"].take(n), st["mag"].take(n),
+            st["gps"].take(n), st["wind"].take(n))
+
+    def run_until(self, t: float) -> None:
+        """Step until simulated time `t` [s] (to the millisecond)."""
+        self.step(int(round(t / DT)) - self.step_index)
+
+    # -- what the vehicle believes, and the truth ---------------------------------------
+
+    @property
+    def estimate(self) -> np.void:
+        """The onboard estimate record (pos, vel, q, euler, omega, ...), world ENU."""
+        return self.est[0]
+
+    @property
+    def controller(self) -> np.void:
+        """The cascade's record (setpoints in use, outputs, land detector)."""
+        return self.ctrl[0]
+
+    def truth(self) -> TrueState:
+        """The true state now (copies)."""
+        if self.model == "reduced":
+            e = self.est[0]
+            return TrueState(self.time, e["pos"].copy(), e["vel"].copy(), e["q"].copy(),
+                             tuple(float(v) for v in e["euler"]), e["omega"].copy(),
+                             np.zeros(4), bool(self.rstate[R_GROUND]))
+        x = self.x
+        q = x[QUAT:QUAT + 4].copy()
+        return TrueState(self.time, x[POS:POS + 3].copy(), x[VEL:VEL + 3].copy(), q,
+                         tuple(float(v) for v in euler_from_quat(q)), x[OMEGA:OMEGA + 3].copy(),
+                         x[ROTOR:ROTOR + 4].copy(), bool(x[ON_GROUND]))
+
+    @property
+    def thrust_max(self) -> float:
+        """Largest collective thrust [N]."""
+        return float(thrust_max(self._vp[0]))

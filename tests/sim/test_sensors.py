@@ -1,0 +1,123 @@
+"""Sensors: rates, latency, noise levels, and independent seeded streams with off switches."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from sim.noise import NoiseStream
+from sim.param_schema import to_record
+from sim.params import SimParams
+from sim.rotation import rot_from_quat
+from sim.sensors.mag import field_W
+from sim.setpoint import local_setpoint
+from sim.vehicle import SimVehicle
+from tests.sim.conftest import NO_NOISE, NO_WIND
+
+
+def hovering(params: SimParams, seed: int = 0) -> SimVehicle:
+    v = SimVehicle(params, seed=seed, position=(0, 0, 3.0), airborne=True)
+    v.set_setpoint(local_setpoint(pos=(0, 0, 3.0), yaw=0.0))
+    return v
+
+
+def test_exact_imu_at_rest_reads_gravity_up():
+    v = SimVehicle(SimParams(sensors=NO_NOISE, environment=NO_WIND))
+    v.step(10)
+    s = v.sensors[0]
+    np.testing.assert_allclose(s["accel"], [0, 0, 9.81], atol=1e-12)
+    np.testing.assert_allclose(s["gyro"], 0, atol=1e-12)
+
+
+def test_gps_runs_at_5_hz_and_baro_at_its_rate():
+    v = hovering(SimParams())
+    v.step(1)
+    g0, b0 = v.sensors[0]["gps_seq"], v.sensors[0]["baro_seq"]
+    v.step(10000)
+    assert v.sensors[0]["gps_seq"] - g0 == pytest.approx(50, abs=1)
+    assert v.sensors[0]["baro_seq"] - b0 == pytest.approx(500, abs=1)
+
+
+def test_gps_is_late_by_its_latency():
+    p = SimParams(sensors=NO_NOISE, environment=NO_WIND)
+    v = SimVehicle(p, position=(0, 0, 3.0), airborne=True)
+    v.set_setpoint(local_setpoint(pos=(np.nan, np.nan, 3.0), vel=(1.0, 0, 0), yaw=0.0))
+    history = {}
+    for _ in range(6000):
+        v.step(1)
+        history[v.step_index] = v.truth().pos_W[0]
+    s = v.sensors[0]
+    lag_steps = round(p.sensors.gps_latency * 1000)
+    # the last fix was taken at the last multiple of 200 steps and shows the truth of then
+    k_fix = (v.step_index - 1) // 200 * 200
+    assert s["gps_pos"][0] == pytest.approx(history[k_fix - lag_steps], abs=1e-9)
+
+
+def test_noise_levels_match_their_parameters():
+    p = SimParams(environment=NO_WIND)
+    v = hovering(p, seed=4)
+    gyro, baro = [], []
+    v.step(2000)
+    for _ in range(4000):
+        v.step(1)
+        gyro.append(v.sensors[0]["gyro"][2] - v.truth().omega_B[2])
+        baro.append(v.sensors[0]["baro_height"] - v.truth().pos_W[2])
+    assert np.std(gyro) == pytest.approx(p.sensors.gyro_noise_std, rel=0.1)
+    assert np.std(baro) < 0.3
+
+
+def test_magnetometer_sees_the_field_in_the_body_frame():
+    p = SimParams(sensors=NO_NOISE, environment=NO_WIND)
+    v = SimVehicle(p, position=(0, 0, 3.0), yaw=0.7, airborne=True)
+    v.set_setpoint(local_setpoint(pos=(0, 0, 3.0), yaw=0.7))
+    v.step(100)
+    R = rot_from_quat(v.truth().q_WB)
+    m_W = np.array(field_W(to_record(p.environment)[0]))
+    np.testing.assert_allclose(v.sensors[0]["mag"], R.T @ m_W, atol=1e-9)
+
+
+def test_each_stream_is_independent_of_the_others_off_switch():
+    base = SimParams(environment=NO_WIND)
+    imu_off = base.replace(sensors=dataclasses.replace(base.sensors, imu_noise=False))
+
+    def gps_noise(params):
+        v = SimVehicle(params, seed=9)   # resting: truth is the origin, GPS shows its noise
+        fixes = []
+        for _ in range(20):
+            v.step(200)
+            fixes.append(v.sensors[0]["gps_pos"].copy())
+        return np.array(fixes)
+
+    a, b = gps_noise(base), gps_noise(imu_off)
+    assert np.array_equal(a, b)
+    assert np.std(a[:, 0]) > 0.01
+
+
+def test_noise_streams_do_not_depend_on_chunking():
+    a, b = NoiseStream("gps", 3, True), NoiseStream("gps", 3, True)
+    whole = a.take(3000)
+    parts = np.concatenate([b.take(n) for n in (1, 999, 1024, 976)])
+    assert np.array_equal(whole, parts)
+    off = NoiseStream("gps", 3, False)
+    assert not off.take(10).any()
+
+
+def test_estimator_converges_to_the_truth_in_hover():
+    v = hovering(SimParams(environment=NO_WIND), seed=2)
+    v.step(20000)
+    tr = v.truth()
+    e = v.estimate
+    np.testing.assert_allclose(e["euler"][:2], tr.euler[:2], atol=0.01)
+    assert abs(e["pos"][2] - tr.pos_W[2]) < 0.2
+    np.testing.assert_allclose(e["gyro_bias"], v.sensors[0]["gyro_bias"], atol=2e-3)
+
+
+def test_estimator_recovers_from_a_wrong_attitude():
+    p = SimParams(sensors=NO_NOISE, environment=NO_WIND)
+    v = SimVehicle(p)                 # resting, disarmed
+    v.step(1)
+    v.est[0]["q"] = (np.cos(0.1), np.sin(0.1), 0.0, 0.0)   # 0.2 rad of roll error
+    v.step(10000)
+    assert abs(v.estimate["euler"][0]) < 0.05
+    v.step(50000)   # the bias integral settles with the tilt (critically damped, ~7 s)
+    np.testing.assert_allclose(v.estimate["euler"], 0.0, atol=2e-3)
