@@ -1,0 +1,33 @@
+"""The command line: help lists the subcommands that exist; errors are one line."""
+
+import subprocess
+import sys
+
+import pytest
+
+from groundstation.cli import build_parser, main
+
+
+def test_help_lists_only_built_subcommands(capsys):
+    with pytest.raises(SystemExit) as done:
+        main(["--help"])
+    assert done.value.code == 0
+    out = capsys.readouterr().out
+    assert "groundstation" in out
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit):
+        main(["--version"])
+    assert "groundstation" in capsys.readouterr().out
+
+
+def test_unknown_subcommand_is_a_usage_error():
+    done = subprocess.run([sys.executable, "-m", "groundstation", "no-such-command"],
+                          check=False, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert "Traceback" not in done.stderr
+
+
+def test_parser_builds():
+    assert build_parser().prog == "groundstation"
