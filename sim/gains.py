@@ -1,5 +1,6 @@
 """Onboard software parameters: the paper's controller gains (eq. 15), the altitude sliding mode
-(eqs. 17-19, corrected), limits, and the state estimator's gains.
+(eqs. 17-19, corrected), limits, the state estimator's gains, and the commander's (flight
+modes, failsafes, auto modes).
 
 Shared by the simulated vehicle (its 1 kHz kernels read these as numpy records), the MAVLink
 endpoint (every field with a `px4_name` is a MAVLink parameter) and the Hummingbird bridge,
@@ -13,7 +14,7 @@ from dataclasses import dataclass
 
 from sim.param_schema import param, validate
 
-__all__ = ["ControllerGains", "EstimatorGains"]
+__all__ = ["CommanderParams", "ControllerGains", "EstimatorGains"]
 
 PAPER = "Dong et al., eq. 15 and Sec. IV"
 
@@ -124,6 +125,71 @@ class EstimatorGains:
                                "latency it sets the attitude-to-speed delay L of eq. 13",
                                min=0, max=50, source="calibrated, docs/calibration.md",
                                px4_name="HB_EST_XY_KV")
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+
+PX4 = "PX4 name and meaning"
+
+
+@dataclass(frozen=True)
+class CommanderParams:
+    """Flight modes, arming, failsafes and the auto modes (PX4's commander and navigator).
+
+    Names are PX4's so that MAVSDK, MAVProxy and QGroundControl read and set them as on PX4;
+    values are chosen for a 0.5 kg vehicle on a small field where PX4's defaults are for
+    larger ones (PX4's take-off altitude is 2.5 m, its return altitude 60 m).
+    """
+
+    SECTION = "commander"
+
+    offboard_loss_timeout: float = param(1.0, "s", "offboard setpoints older than this are "
+                                         "lost: the vehicle fails safe", min=0.05, max=60,
+                                         source=PX4 + ", default", px4_name="COM_OF_LOSS_T")
+    offboard_loss_action: int = param(4, "1", "after the hold, on offboard loss: 0 position "
+                                      "hold, 3 return, 4 land, 5 hold, 6 terminate, 7 disarm",
+                                      min=0, max=7, source="PX4 name; PX4's default 0 needs "
+                                      "R/C, this vehicle has none", px4_name="COM_OBL_RC_ACT")
+    failsafe_hold_time: float = param(5.0, "s", "hold this long before the failsafe action",
+                                      min=0, max=60, source=PX4 + ", default",
+                                      px4_name="COM_FAIL_ACT_T")
+    disarm_after_land: float = param(2.0, "s", "disarm this long after landing (0: never)",
+                                     min=0, max=60, source=PX4 + ", default",
+                                     px4_name="COM_DISARM_LAND")
+    disarm_preflight: float = param(10.0, "s", "disarm if armed this long without taking off "
+                                    "(0: never)", min=0, max=60, source=PX4 + ", default",
+                                    px4_name="COM_DISARM_PRFLT")
+    takeoff_altitude: float = param(2.5, "m", "take-off height above home (minimum for "
+                                    "NAV_TAKEOFF)", min=0.5, max=50, source=PX4 + ", default",
+                                    px4_name="MIS_TAKEOFF_ALT")
+    return_altitude: float = param(8.0, "m", "return height above home", min=1, max=100,
+                                   source="chosen (PX4: 60 m)", px4_name="RTL_RETURN_ALT")
+    takeoff_speed: float = param(1.0, "m/s", "climb speed in take-off", gt=0, max=5,
+                                 source="chosen (PX4: 1.5)", px4_name="MPC_TKO_SPEED")
+    land_speed: float = param(0.5, "m/s", "descent speed in landing", gt=0, max=3,
+                              source="chosen (PX4: 0.7)", px4_name="MPC_LAND_SPEED")
+    cruise_speed: float = param(2.0, "m/s", "speed of missions, returns and repositions",
+                                gt=0, max=15, source="chosen (PX4: 5)",
+                                px4_name="MPC_XY_CRUISE")
+    auto_accel: float = param(1.0, "m/s^2", "acceleration of auto-mode moves", gt=0, max=10,
+                              source="chosen", px4_name="MPC_ACC_HOR")
+    acceptance_radius: float = param(0.5, "m", "a waypoint is reached this close", gt=0,
+                                     max=50, source="chosen (PX4: 10)",
+                                     px4_name="NAV_ACC_RAD")
+    battery_warn: float = param(0.25, "1", "low battery warning below this charge", min=0,
+                                max=1, source=PX4 + " (0.15)", px4_name="BAT_LOW_THR")
+    battery_critical: float = param(0.15, "1", "no arming and return below this charge",
+                                    min=0, max=1, source=PX4 + " (0.07)",
+                                    px4_name="BAT_CRIT_THR")
+    battery_emergency: float = param(0.07, "1", "land at once below this charge", min=0,
+                                     max=1, source=PX4 + " (0.05)", px4_name="BAT_EMERGEN_THR")
+    geofence_radius: float = param(100.0, "m", "horizontal distance from home that triggers "
+                                   "a return (0: off)", min=0, max=10000,
+                                   source="PX4 name", px4_name="GF_MAX_HOR_DIST")
+    geofence_height: float = param(30.0, "m", "height above home that triggers a return "
+                                   "(0: off)", min=0, max=1000, source="PX4 name",
+                                   px4_name="GF_MAX_VER_DIST")
 
     def __post_init__(self) -> None:
         validate(self)

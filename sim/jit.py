@@ -3,8 +3,9 @@
 Kernels are numba `njit` functions on plain float64 arrays and numpy records, cached on disk
 (the first run compiles for a few tens of seconds; later runs load the cache). numba checks
 a cached kernel only against its own file, not against the kernels it calls, so the cache
-lives in a directory named after a hash of every source file of `sim`: any change compiles
-afresh. `nogil` lets the vehicle's thread step while the ground station's threads run.
+lives in a directory named after a hash of every kernel source file of `sim` (the files that
+use `@kernel`): any change to a kernel compiles them all afresh. `nogil` lets the vehicle's
+thread step while the ground station's threads run.
 Set NUMBA_DISABLE_JIT=1 to step through kernels in a Python debugger.
 """
 
@@ -21,14 +22,22 @@ def _cache_dir() -> str:
     root = Path(__file__).resolve().parent
     digest = hashlib.sha1()
     for path in sorted(root.rglob("*.py")):
-        digest.update(path.relative_to(root).as_posix().encode())
-        digest.update(path.read_bytes())
+        source = path.read_bytes()
+        if b"@kernel" in source:
+            digest.update(path.relative_to(root).as_posix().encode())
+            digest.update(source)
     base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
     return str(base / "hummingbird-gcs" / f"numba-{digest.hexdigest()[:16]}")
 
 
 if "NUMBA_CACHE_DIR" not in os.environ:
     numba.config.CACHE_DIR = _cache_dir()
+
+
+def cache_is_warm() -> bool:
+    """Compiled kernels are on disk already (else the first run compiles for a while)."""
+    path = Path(numba.config.CACHE_DIR)
+    return path.is_dir() and any(path.rglob("*.nbc"))
 
 kernel = numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
 """Decorator for a compiled kernel: deterministic IEEE arithmetic, no GIL, disk cache."""

@@ -11,6 +11,8 @@ so that the simulated vehicle identifies like the paper's (Tables I and II), see
     [environment]        # EnvironmentParams
     [controller]         # sim.gains.ControllerGains
     [estimator]          # sim.gains.EstimatorGains
+    [commander]          # sim.gains.CommanderParams (flight modes, failsafes)
+    [battery]            # BatteryParams
 
 Every key is optional; unknown keys and out-of-range values are errors that name the file,
 the table and the key. Frames: world ENU (z up, origin at the take-off point), body FLU.
@@ -25,10 +27,10 @@ from typing import Any
 
 import tomli_w
 
-from sim.gains import ControllerGains, EstimatorGains
+from sim.gains import CommanderParams, ControllerGains, EstimatorGains
 from sim.param_schema import ParamError, from_table, param, read_toml, to_table, validate
 
-__all__ = ["EnvironmentParams", "SensorParams", "SimParams", "VehicleParams"]
+__all__ = ["BatteryParams", "EnvironmentParams", "SensorParams", "SimParams", "VehicleParams"]
 
 ROTORPY = "RotorPy hummingbird_params"
 ROTORS = "RotorS hummingbird.xacro"
@@ -169,12 +171,37 @@ class EnvironmentParams:
         validate(self)
 
 
+@dataclass(frozen=True)
+class BatteryParams:
+    """The flight battery: a 3-cell LiPo (the Hummingbird's stock 2100 mAh pack)."""
+
+    SECTION = "battery"
+
+    capacity: float = param(2100.0, "mAh", "charge when full", gt=0, max=100000,
+                            source="AscTec stock pack")
+    cells: int = param(3, "1", "cells in series", min=1, max=12, source="AscTec stock pack")
+    initial_charge: float = param(1.0, "1", "state of charge at start", min=0, max=1)
+    internal_resistance: float = param(0.03, "ohm", "pack resistance (voltage sag)", min=0,
+                                       max=1, source="typical 2 Ah LiPo")
+    rotor_area: float = param(0.0314, "m^2", "disk area of one rotor (8 in. propeller)", gt=0,
+                              max=1, source="RotorS rotor radius 0.10 m")
+    efficiency: float = param(0.35, "1", "induced power / electrical power (figure of merit "
+                              "times motor and controller efficiency)", gt=0, max=1,
+                              source="chosen: ~6 A at hover, ~20 min of flight")
+    electronics_current: float = param(0.5, "A", "autopilot, GPS and radio", min=0, max=20)
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+
 _SECTIONS: dict[str, type] = {
     "vehicle": VehicleParams,
     "sensors": SensorParams,
     "environment": EnvironmentParams,
     "controller": ControllerGains,
     "estimator": EstimatorGains,
+    "commander": CommanderParams,
+    "battery": BatteryParams,
 }
 
 
@@ -187,6 +214,8 @@ class SimParams:
     environment: EnvironmentParams = field(default_factory=EnvironmentParams)
     controller: ControllerGains = field(default_factory=ControllerGains)
     estimator: EstimatorGains = field(default_factory=EstimatorGains)
+    commander: CommanderParams = field(default_factory=CommanderParams)
+    battery: BatteryParams = field(default_factory=BatteryParams)
 
     @classmethod
     def from_mapping(cls, data: dict[str, Any], origin: str = "<parameters>") -> SimParams:

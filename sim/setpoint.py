@@ -43,25 +43,33 @@ def _vec(v: Sequence[float] | None) -> tuple[float, float, float]:
     return float(v[0]), float(v[1]), float(v[2])
 
 
+_EMPTY = np.zeros(1, SETPOINT_DTYPE)
+for _name in SETPOINT_DTYPE.names:
+    _EMPTY[0][_name] = np.nan
+_EMPTY[0]["kind"] = KIND_NONE
+
+
 def empty_setpoint() -> np.ndarray:
     """A one-element setpoint array with every field unset."""
-    sp = np.zeros(1, SETPOINT_DTYPE)
-    for name in SETPOINT_DTYPE.names:
-        sp[0][name] = np.nan
-    sp[0]["kind"] = KIND_NONE
-    return sp
+    return _EMPTY.copy()
 
 
 def local_setpoint(pos: Sequence[float] | None = None, vel: Sequence[float] | None = None,
                    acc: Sequence[float] | None = None, yaw: float | None = None,
                    yaw_rate: float | None = None) -> np.ndarray:
     """Position, velocity and/or acceleration setpoint (components may be NaN)."""
-    sp = empty_setpoint()
-    r = sp[0]
-    r["kind"] = KIND_LOCAL
-    r["pos"], r["vel"], r["acc"] = _vec(pos), _vec(vel), _vec(acc)
-    r["yaw"] = np.nan if yaw is None else float(yaw)
-    r["yaw_rate"] = np.nan if yaw_rate is None else float(yaw_rate)
+    sp = _EMPTY.copy()
+    sp["kind"] = KIND_LOCAL
+    if pos is not None:
+        sp["pos"] = _vec(pos)
+    if vel is not None:
+        sp["vel"] = _vec(vel)
+    if acc is not None:
+        sp["acc"] = _vec(acc)
+    if yaw is not None:
+        sp["yaw"] = yaw
+    if yaw_rate is not None:
+        sp["yaw_rate"] = yaw_rate
     return sp
 
 

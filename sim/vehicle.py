@@ -114,12 +114,13 @@ class SimVehicle:
 
     def _load_records(self) -> None:
         p = self.params
-        self._vp = to_record(p.vehicle)
-        self._snp = to_record(p.sensors)
-        self._env = to_record(p.environment)
-        self._cg = to_record(p.controller)
-        self._eg = to_record(p.estimator)
-        self._rp = to_record(self.reduced_params)
+        # plain structured arrays: quicker for numba to dispatch on than record arrays
+        self._vp = to_record(p.vehicle).view(np.ndarray)
+        self._snp = to_record(p.sensors).view(np.ndarray)
+        self._env = to_record(p.environment).view(np.ndarray)
+        self._cg = to_record(p.controller).view(np.ndarray)
+        self._eg = to_record(p.estimator).view(np.ndarray)
+        self._rp = to_record(self.reduced_params).view(np.ndarray)
 
     def _place(self, pos: np.ndarray, yaw: float, airborne: bool) -> None:
         x = self.x
@@ -139,6 +140,7 @@ class SimVehicle:
                 raise ValueError("a vehicle on the ground starts at height 0")
             x[ON_GROUND] = 1.0
             c["landed"] = 1.0
+        self.est[0]["q"] = quat_from_euler(0.0, 0.0, yaw)   # until the first readings
         r = self.rstate
         r[R_POS:R_POS + 3] = pos
         r[R_GROUND] = 0.0 if airborne else 1.0
@@ -192,10 +194,7 @@ class SimVehicle:
         """Simulated time [s] since the vehicle was created."""
         return self.step_index * DT
 
-    def step(self, n: int = 1) -> None:
-        """Advance `n` control steps (n ms)."""
-        if n <= 0:
-            return
+    def _run(self, n: int) -> None:
         st = self._streams
         self.step_index = run_steps(
             n, self.step_index, DT, self.substeps, self.model == "reduced",
@@ -204,6 +203,15 @@ class SimVehicle:
             self.rstate, self.rdelay, self._rp, self.gust, self.wind, self.rotor_cmd,
             self._work, st["imu"].take(n), st["baro"].take(n), st["mag"].take(n),
             st["gps"].take(n), st["wind"].take(n))
+
+    def step(self, n: int = 1) -> None:
+        """Advance `n` control steps (n ms)."""
+        if n > 0:
+            self._run(n)
+
+    def warm_up(self) -> None:
+        """Compile (first run) or load the kernels now rather than at the first step."""
+        self._run(0)
 
     def run_until(self, t: float) -> None:
         """Step until simulated time `t` [s] (to the millisecond)."""

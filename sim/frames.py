@@ -1,0 +1,137 @@
+"""The one boundary between the model's frames and MAVLink's, and local <-> geodetic.
+
+Inside (the paper's model, the simulator, the ground station's trajectories): world ENU
+(x east, y north, z up, origin at the take-off point), body FLU (x forward, y left, z up),
+yaw counter-clockwise from east. On the wire (MAVLink): local NED (x north, y east, z down),
+body FRD, yaw clockwise from north. Every quantity crossing the boundary goes through one of
+these functions; names carry the frame (`pos_enu`, `q_ned`). Round trips are tested.
+
+Geodetic: positions near the origin map to latitude/longitude on a local tangent plane of
+the WGS-84 ellipsoid (accurate to millimetres within a few kilometres of home).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+__all__ = [
+    "enu_to_ned",
+    "euler_enu_to_ned",
+    "euler_ned_to_enu",
+    "geodetic_to_local",
+    "local_to_geodetic",
+    "ned_to_enu",
+    "quat_enu_flu_to_ned_frd",
+    "quat_ned_frd_to_enu_flu",
+    "rates_flu_to_frd",
+    "rates_frd_to_flu",
+    "yaw_enu_to_ned",
+    "yaw_ned_to_enu",
+]
+
+_SQRT_HALF = math.sqrt(0.5)
+# q_NE: rotation taking ENU coordinates to NED (a half turn about the (1, 1, 0)/sqrt2 axis)
+_Q_NED_ENU = np.array([0.0, _SQRT_HALF, _SQRT_HALF, 0.0])
+# q_FLU->FRD: a half turn about body x
+_Q_FLU_FRD = np.array([0.0, 1.0, 0.0, 0.0])
+
+WGS84_A = 6378137.0
+WGS84_E2 = 6.69437999014e-3
+
+
+def enu_to_ned(v_enu: Sequence[float]) -> np.ndarray:
+    """A world vector (position, velocity, acceleration) from ENU to NED."""
+    return np.array([v_enu[1], v_enu[0], -v_enu[2]], dtype=float)
+
+
+def ned_to_enu(v_ned: Sequence[float]) -> np.ndarray:
+    """A world vector from NED to ENU (the same swap, its own inverse)."""
+    return np.array([v_ned[1], v_ned[0], -v_ned[2]], dtype=float)
+
+
+def yaw_enu_to_ned(yaw_enu: float) -> float:
+    """Heading from 'counter-clockwise from east' to 'clockwise from north', in [-pi, pi)."""
+    return (math.pi / 2 - yaw_enu + math.pi) % (2 * math.pi) - math.pi
+
+
+def yaw_ned_to_enu(yaw_ned: float) -> float:
+    """Heading from 'clockwise from north' to 'counter-clockwise from east', in [-pi, pi)."""
+    return (math.pi / 2 - yaw_ned + math.pi) % (2 * math.pi) - math.pi
+
+
+def rates_flu_to_frd(w_flu: Sequence[float]) -> np.ndarray:
+    """Body rates (or any body vector) from FLU to FRD."""
+    return np.array([w_flu[0], -w_flu[1], -w_flu[2]], dtype=float)
+
+
+def rates_frd_to_flu(w_frd: Sequence[float]) -> np.ndarray:
+    """Body rates (or any body vector) from FRD to FLU."""
+    return np.array([w_frd[0], -w_frd[1], -w_frd[2]], dtype=float)
+
+
+def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.array([
+        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
+    ])
+
+
+def _canonical(q: np.ndarray) -> np.ndarray:
+    q = q / np.linalg.norm(q)
+    return -q if q[0] < 0 else q
+
+
+def quat_enu_flu_to_ned_frd(q_enu_flu: Sequence[float]) -> np.ndarray:
+    """Attitude (w, x, y, z) of body FLU in world ENU -> body FRD in world NED."""
+    q = np.asarray(q_enu_flu, dtype=float)
+    return _canonical(_qmul(_qmul(_Q_NED_ENU, q), _Q_FLU_FRD))
+
+
+def quat_ned_frd_to_enu_flu(q_ned_frd: Sequence[float]) -> np.ndarray:
+    """Attitude (w, x, y, z) of body FRD in world NED -> body FLU in world ENU."""
+    q = np.asarray(q_ned_frd, dtype=float)
+    conj = np.array([1.0, -1.0, -1.0, -1.0])
+    return _canonical(_qmul(_qmul(_Q_NED_ENU * conj, q), _Q_FLU_FRD * conj))
+
+
+def euler_enu_to_ned(roll: float, pitch: float, yaw: float) -> tuple[float, float, float]:
+    """Z-Y-X Euler angles of FLU-in-ENU -> FRD-in-NED (roll same, pitch and yaw mirrored)."""
+    return roll, -pitch, yaw_enu_to_ned(yaw)
+
+
+def euler_ned_to_enu(roll: float, pitch: float, yaw: float) -> tuple[float, float, float]:
+    """Z-Y-X Euler angles of FRD-in-NED -> FLU-in-ENU."""
+    return roll, -pitch, yaw_ned_to_enu(yaw)
+
+
+def _radii(lat_rad: float) -> tuple[float, float]:
+    """(meridian, prime vertical) radii of curvature [m] at a latitude."""
+    s2 = math.sin(lat_rad) ** 2
+    n = WGS84_A / math.sqrt(1.0 - WGS84_E2 * s2)
+    m = WGS84_A * (1.0 - WGS84_E2) / (1.0 - WGS84_E2 * s2) ** 1.5
+    return m, n
+
+
+def local_to_geodetic(pos_enu: Sequence[float], origin: tuple[float, float, float]
+                      ) -> tuple[float, float, float]:
+    """(lat deg, lon deg, alt m AMSL) of a local ENU position; `origin` likewise for (0,0,0)."""
+    lat0, lon0, alt0 = origin
+    m, n = _radii(math.radians(lat0))
+    lat = lat0 + math.degrees(pos_enu[1] / m)
+    lon = lon0 + math.degrees(pos_enu[0] / (n * math.cos(math.radians(lat0))))
+    return lat, lon, alt0 + pos_enu[2]
+
+
+def geodetic_to_local(lat: float, lon: float, alt: float,
+                      origin: tuple[float, float, float]) -> np.ndarray:
+    """Local ENU position [m] of a geodetic point (the inverse of `local_to_geodetic`)."""
+    lat0, lon0, alt0 = origin
+    m, n = _radii(math.radians(lat0))
+    east = math.radians(lon - lon0) * n * math.cos(math.radians(lat0))
+    north = math.radians(lat - lat0) * m
+    return np.array([east, north, alt - alt0])

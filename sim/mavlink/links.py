@@ -1,0 +1,152 @@
+"""MAVLink links as pymavlink and MAVProxy users write them, opened with one-line errors.
+
+    udpin:HOST:PORT   listen (replies go to whoever sent last), e.g. udpin:0.0.0.0:14550
+    udpout:HOST:PORT  send to a listener, e.g. udpout:127.0.0.1:14540 (PX4 SITL's default)
+    tcp:HOST:PORT     connect to a TCP server;  tcpin:HOST:PORT  serve one TCP client
+    DEVICE:BAUD       a serial port, e.g. /dev/ttyUSB0:57600 (also serial:DEVICE:BAUD)
+
+A `Link` reads whatever bytes are waiting, parses every complete packet among them (a
+datagram may carry several; a serial or TCP stream splits them) and counts what is garbage.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+from dataclasses import dataclass
+
+from sim.mavlink.dialect import mavlink, mavutil
+
+__all__ = ["Link", "LinkError", "LinkSpec", "parse_link"]
+
+_NET = re.compile(r"^(udpin|udpout|udp|tcp|tcpin):(.*):(\d{1,5})$")
+READ_CHUNK = 65536
+
+
+class LinkError(ValueError):
+    """A link that cannot be parsed or opened; the message says which and why, in one line."""
+
+
+@dataclass(frozen=True)
+class LinkSpec:
+    """A parsed connection string."""
+
+    kind: str       # udpin, udpout, tcp, tcpin, serial
+    address: str    # host or device
+    port: int       # port or baud rate
+
+    @property
+    def url(self) -> str:
+        """The pymavlink device string."""
+        if self.kind == "serial":
+            return self.address
+        return f"{self.kind}:{self.address}:{self.port}"
+
+
+def parse_link(text: str) -> LinkSpec:
+    """Parse a connection string, raising `LinkError` with the reason."""
+    s = text.strip()
+    m = _NET.match(s)
+    if m:
+        kind, host, port = m.group(1), m.group(2), int(m.group(3))
+        kind = "udpin" if kind == "udp" else kind
+        if not host:
+            raise LinkError(f"{text!r}: missing host (e.g. {kind}:127.0.0.1:{port})")
+        if not 0 < port < 65536 and not (port == 0 and kind in ("udpin", "tcpin")):
+            raise LinkError(f"{text!r}: port {port} is out of range 1-65535")
+        return LinkSpec(kind, host, port)
+    if s.startswith(("udpin:", "udpout:", "udp:", "tcp:", "tcpin:")):
+        raise LinkError(f"{text!r}: expected KIND:HOST:PORT, e.g. udpin:0.0.0.0:14550")
+    body = s[len("serial:"):] if s.startswith("serial:") else s
+    device, sep, baud = body.rpartition(":") if ":" in body else body.rpartition(",")
+    if not sep or not baud.isdigit() or not device:
+        raise LinkError(f"{text!r}: not a link; expected udpin:/udpout:/tcp:/tcpin:HOST:PORT "
+                        "or DEVICE:BAUD (e.g. /dev/ttyUSB0:57600)")
+    if int(baud) not in (9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600):
+        raise LinkError(f"{text!r}: unusual baud rate {baud}")
+    return LinkSpec("serial", device, int(baud))
+
+
+class Link:
+    """One open MAVLink connection."""
+
+    def __init__(self, spec: LinkSpec | str, source_system: int, source_component: int) -> None:
+        self.spec = parse_link(spec) if isinstance(spec, str) else spec
+        if self.spec.kind == "serial" and not os.path.exists(self.spec.address):
+            raise LinkError(f"{self.spec.address}: no such serial device")
+        try:
+            if self.spec.kind == "serial":
+                self.conn = mavutil.mavlink_connection(
+                    self.spec.address, baud=self.spec.port, source_system=source_system,
+                    source_component=source_component, autoreconnect=True)
+            else:
+                self.conn = mavutil.mavlink_connection(
+                    self.spec.url, source_system=source_system,
+                    source_component=source_component)
+        except (OSError, ValueError) as exc:
+            raise LinkError(f"cannot open {self.spec.url}: {exc}") from None
+        except Exception as exc:  # pyserial's SerialException and friends
+            raise LinkError(f"cannot open {self.spec.url}: {exc}") from None
+        self.conn.mav.robust_parsing = True
+        self.bad_packets = 0
+
+    @property
+    def name(self) -> str:
+        """The connection string."""
+        return self.spec.url
+
+    def fileno(self) -> int:
+        """File descriptor to wait on (select)."""
+        port = getattr(self.conn, "port", None)
+        if port is not None and hasattr(port, "fileno"):
+            return port.fileno()
+        return self.conn.fd
+
+    def local_port(self) -> int:
+        """The UDP or TCP port this end is bound to (e.g. after asking for port 0)."""
+        return self.conn.port.getsockname()[1]
+
+    def read(self) -> list:
+        """Every complete message waiting; garbage is counted in `bad_packets`, not returned."""
+        out = []
+        for _ in range(64):   # bounded: a flood cannot hold the caller
+            try:
+                data = self.conn.recv(READ_CHUNK)
+            except OSError:
+                break
+            if not data:
+                break
+            if isinstance(data, str):
+                data = data.encode("latin-1")
+            msgs = self.conn.mav.parse_buffer(data) or []
+            for m in msgs:
+                kind = m.get_type()
+                if kind == "BAD_DATA" or kind.startswith("UNKNOWN"):
+                    self.bad_packets += 1
+                else:
+                    out.append(m)
+            if self.spec.kind.startswith("udp") and self.conn.mav.buf_len() > 0:
+                self._drop_partial_frame()
+            if self.spec.kind in ("serial", "tcp", "tcpin") and len(data) < READ_CHUNK:
+                break
+        return out
+
+    def _drop_partial_frame(self) -> None:
+        """A datagram ended inside a frame: on UDP the rest can never come, and keeping it
+        would make the parser swallow the start of the next datagram."""
+        mav = self.conn.mav
+        mav.buf = bytearray()
+        mav.buf_index = 0
+        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+        self.bad_packets += 1
+
+    def write(self, packet: bytes) -> None:
+        """Send raw bytes (a packed message); errors on a lossy link are dropped."""
+        with contextlib.suppress(OSError):
+            self.conn.write(packet)
+
+    def close(self) -> None:
+        """Close the connection."""
+        with contextlib.suppress(OSError):
+            self.conn.close()

@@ -1,0 +1,215 @@
+"""Missions: the stored plan and the MAVLink mission protocol (upload, download, clear, set
+current), enough for QGroundControl, MAVProxy and MAVSDK's mission plugin.
+
+`MissionItem` is one MISSION_ITEM_INT, kept as sent. `MissionTransfer` runs the vehicle's
+side of the protocol: on MISSION_COUNT it requests every item with MISSION_REQUEST_INT,
+re-requests one that does not come within `ITEM_TIMEOUT` (up to `RETRIES` times), checks each
+(sequence, frame, command, coordinates) and ends with MISSION_ACK; on MISSION_REQUEST_LIST it
+answers MISSION_COUNT and then each requested item. Only the mission type 0 is stored; fence
+and rally plans are answered as empty and refused on upload (AUTOPILOT_VERSION does not claim
+them). Time is passed in (`now`), so timeouts follow the vehicle's clock.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.frames import geodetic_to_local
+from sim.mavlink.dialect import mavlink
+
+__all__ = ["MissionItem", "MissionTransfer", "item_target_enu"]
+
+ITEM_TIMEOUT = 1.0
+"""Seconds to wait for a requested item before asking again."""
+RETRIES = 5
+
+NAV_COMMANDS = {
+    mavlink.MAV_CMD_NAV_WAYPOINT,
+    mavlink.MAV_CMD_NAV_TAKEOFF,
+    mavlink.MAV_CMD_NAV_LAND,
+    mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH,
+    mavlink.MAV_CMD_NAV_LOITER_UNLIM,
+    mavlink.MAV_CMD_NAV_LOITER_TIME,
+}
+DO_COMMANDS = {mavlink.MAV_CMD_DO_CHANGE_SPEED}
+SUPPORTED_COMMANDS = NAV_COMMANDS | DO_COMMANDS
+GLOBAL_FRAMES = {
+    mavlink.MAV_FRAME_GLOBAL,
+    mavlink.MAV_FRAME_GLOBAL_INT,
+    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+}
+RELATIVE_FRAMES = {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
+
+
+@dataclass(frozen=True)
+class MissionItem:
+    """One mission item as MISSION_ITEM_INT carries it (x, y: degrees x 1e7 in global frames)."""
+
+    seq: int
+    frame: int
+    command: int
+    param1: float
+    param2: float
+    param3: float
+    param4: float
+    x: int
+    y: int
+    z: float
+    autocontinue: int = 1
+
+    @classmethod
+    def from_msg(cls, msg: object) -> MissionItem:
+        """From MISSION_ITEM_INT, or legacy MISSION_ITEM (float degrees)."""
+        if msg.get_type() == "MISSION_ITEM":
+            x, y = round(msg.x * 1e7), round(msg.y * 1e7)
+        else:
+            x, y = msg.x, msg.y
+        return cls(msg.seq, msg.frame, msg.command, msg.param1, msg.param2, msg.param3,
+                   msg.param4, int(x), int(y), float(msg.z), msg.autocontinue)
+
+    def problem(self) -> str | None:
+        """Why this item cannot be flown, or None (MAVLink's MAV_MISSION_RESULT reasons)."""
+        if self.command not in SUPPORTED_COMMANDS:
+            return "unsupported command"
+        if self.command in NAV_COMMANDS and self.command != mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            if self.frame not in GLOBAL_FRAMES:
+                return "unsupported frame"
+            if not math.isfinite(self.z):
+                return "invalid altitude"
+            lat, lon = self.x * 1e-7, self.y * 1e-7
+            if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+                return "invalid coordinates"
+        return None
+
+
+def item_target_enu(item: MissionItem, origin: tuple[float, float, float],
+                    home_alt_amsl: float) -> np.ndarray:
+    """The local ENU position a navigation item flies to (lat/lon 0/0 or NaN: none, NaN)."""
+    alt = item.z + home_alt_amsl if item.frame in RELATIVE_FRAMES else item.z
+    if item.x == 0 and item.y == 0:
+        up = geodetic_to_local(origin[0], origin[1], alt, origin)[2]
+        return np.array([math.nan, math.nan, up])
+    return geodetic_to_local(item.x * 1e-7, item.y * 1e-7, alt, origin)
+
+
+Send = Callable[[object], None]
+"""Sends a MAVLink message back on the link the protocol runs on."""
+
+
+class MissionTransfer:
+    """The vehicle side of one mission upload or download at a time."""
+
+    def __init__(self, on_new_plan: Callable[[list[MissionItem]], None]) -> None:
+        self.items: list[MissionItem] = []
+        self._on_new_plan = on_new_plan
+        self._upload: list[MissionItem | None] | None = None
+        self._peer: tuple[int, int] = (0, 0)
+        self._send: Send | None = None
+        self._asked_seq = -1
+        self._asked_at = 0.0
+        self._tries = 0
+        self.retries = 0
+        """Items asked for again after a timeout (for tests and logs)."""
+
+    @property
+    def uploading(self) -> bool:
+        """An upload is in progress."""
+        return self._upload is not None
+
+    def _ack(self, send: Send, peer: tuple[int, int], result: int, mission_type: int = 0) -> None:
+        send(mavlink.MAVLink_mission_ack_message(peer[0], peer[1], result, mission_type))
+
+    def _request(self, seq: int, now: float) -> None:
+        self._asked_seq, self._asked_at = seq, now
+        self._send(mavlink.MAVLink_mission_request_int_message(
+            self._peer[0], self._peer[1], seq, mavlink.MAV_MISSION_TYPE_MISSION))
+
+    def handle(self, msg: object, send: Send, now: float) -> None:
+        """Process one mission-protocol message from the peer (src system/component)."""
+        kind = msg.get_type()
+        peer = (msg.get_srcSystem(), msg.get_srcComponent())
+        mission_type = getattr(msg, "mission_type", 0)
+        if kind == "MISSION_COUNT":
+            if mission_type != mavlink.MAV_MISSION_TYPE_MISSION:
+                self._ack(send, peer, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)
+                return
+            self._peer, self._send = peer, send
+            if msg.count == 0:
+                self._finish([], send, peer)
+                return
+            self._upload = [None] * msg.count
+            self._tries = 0
+            self._request(0, now)
+        elif kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
+            self._receive_item(MissionItem.from_msg(msg), send, peer, now)
+        elif kind == "MISSION_REQUEST_LIST":
+            count = len(self.items) if mission_type == mavlink.MAV_MISSION_TYPE_MISSION else 0
+            send(mavlink.MAVLink_mission_count_message(peer[0], peer[1], count, mission_type))
+        elif kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+            self._send_item(msg.seq, kind == "MISSION_REQUEST_INT", send, peer, mission_type)
+        elif kind == "MISSION_CLEAR_ALL":
+            if mission_type == mavlink.MAV_MISSION_TYPE_MISSION:
+                self.items = []
+                self._upload = None
+                self._on_new_plan([])
+            self._ack(send, peer, mavlink.MAV_MISSION_ACCEPTED, mission_type)
+
+    def _receive_item(self, item: MissionItem, send: Send, peer: tuple[int, int],
+                      now: float) -> None:
+        if self._upload is None or peer != self._peer:
+            return  # not uploading, or someone else: ignore as PX4 does
+        if item.seq != self._asked_seq:
+            return  # a duplicate or an item we did not ask for yet
+        problem = item.problem()
+        if problem is not None:
+            codes = {"unsupported command": mavlink.MAV_MISSION_UNSUPPORTED,
+                     "unsupported frame": mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
+                     "invalid altitude": mavlink.MAV_MISSION_INVALID_PARAM7,
+                     "invalid coordinates": mavlink.MAV_MISSION_INVALID_PARAM5_X}
+            self._upload = None
+            self._ack(send, peer, codes[problem])
+            return
+        self._upload[item.seq] = item
+        self._tries = 0
+        if item.seq + 1 < len(self._upload):
+            self._request(item.seq + 1, now)
+        else:
+            self._finish(list(self._upload), send, peer)
+
+    def _finish(self, items: list[MissionItem], send: Send, peer: tuple[int, int]) -> None:
+        self._upload = None
+        self.items = items
+        self._on_new_plan(items)
+        self._ack(send, peer, mavlink.MAV_MISSION_ACCEPTED)
+
+    def _send_item(self, seq: int, as_int: bool, send: Send, peer: tuple[int, int],
+                   mission_type: int) -> None:
+        if mission_type != mavlink.MAV_MISSION_TYPE_MISSION or not 0 <= seq < len(self.items):
+            self._ack(send, peer, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)
+            return
+        it = self.items[seq]
+        if as_int:
+            send(mavlink.MAVLink_mission_item_int_message(
+                peer[0], peer[1], it.seq, it.frame, it.command, 0, it.autocontinue, it.param1,
+                it.param2, it.param3, it.param4, it.x, it.y, it.z, mission_type))
+        else:
+            send(mavlink.MAVLink_mission_item_message(
+                peer[0], peer[1], it.seq, it.frame, it.command, 0, it.autocontinue, it.param1,
+                it.param2, it.param3, it.param4, it.x * 1e-7, it.y * 1e-7, it.z, mission_type))
+
+    def tick(self, now: float) -> None:
+        """Re-request a late item; give up (MISSION_ACK error) after `RETRIES`."""
+        if self._upload is None or now - self._asked_at < ITEM_TIMEOUT:
+            return
+        if self._tries >= RETRIES:
+            self._upload = None
+            self._ack(self._send, self._peer, mavlink.MAV_MISSION_OPERATION_CANCELLED)
+            return
+        self._tries += 1
+        self.retries += 1
+        self._request(self._asked_seq, now)

@@ -1,0 +1,128 @@
+"""The MAVLink parameter protocol over the vehicle's parameter set (PX4 style).
+
+Every parameter declared with a `px4_name` in `sim.gains` (the paper's gains, the altitude
+sliding mode, limits, the estimator, the commander's failsafe times) is a MAVLink parameter,
+plus a few PX4 identity parameters clients look for (SYS_AUTOSTART, MAV_SYS_ID). Floats are
+REAL32; integers and booleans are INT32 sent bytewise in the float field, as PX4 does
+(MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE). The list is sorted by name; that order is
+the parameter index. A set out of range is refused and the old value echoed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import struct
+from dataclasses import dataclass
+from typing import get_type_hints
+
+from sim.mavlink.dialect import mavlink
+from sim.param_schema import ParamError, ParamSpec, specs
+from sim.params import SimParams
+
+__all__ = ["ParamEntry", "ParameterTable", "decode_value", "encode_value"]
+
+REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
+INT32 = mavlink.MAV_PARAM_TYPE_INT32
+INT_TYPES = {mavlink.MAV_PARAM_TYPE_UINT8, mavlink.MAV_PARAM_TYPE_INT8,
+             mavlink.MAV_PARAM_TYPE_UINT16, mavlink.MAV_PARAM_TYPE_INT16,
+             mavlink.MAV_PARAM_TYPE_UINT32, INT32}
+
+
+def encode_value(value: float | int, param_type: int) -> float:
+    """The float carried in PARAM_VALUE.param_value (integers bytewise)."""
+    if param_type == REAL32:
+        return float(value)
+    return struct.unpack("<f", struct.pack("<i", int(value)))[0]
+
+
+def decode_value(raw: float, param_type: int) -> float | int:
+    """The value a PARAM_SET or PARAM_VALUE carries."""
+    if param_type == REAL32:
+        return float(raw)
+    return struct.unpack("<i", struct.pack("<f", raw))[0]
+
+
+@dataclass(frozen=True)
+class ParamEntry:
+    """One MAVLink parameter: its name, where it lives, and its type."""
+
+    name: str
+    section: str | None      # SimParams section; None for a read-only identity parameter
+    field: str
+    param_type: int
+    spec: ParamSpec | None
+
+
+class ParameterTable:
+    """Names, indices, values and checked sets of a vehicle's MAVLink parameters."""
+
+    def __init__(self, params: SimParams, read_only: dict[str, int]) -> None:
+        self.params = params
+        self._read_only = dict(read_only)
+        entries = []
+        for section in dataclasses.fields(SimParams):
+            obj = getattr(params, section.name)
+            hints = get_type_hints(type(obj))
+            for name, spec in specs(obj).items():
+                if spec.px4_name:
+                    kind = INT32 if hints[name] in (int, bool) else REAL32
+                    entries.append(ParamEntry(spec.px4_name, section.name, name, kind, spec))
+        for name in read_only:
+            entries.append(ParamEntry(name, None, name, INT32, None))
+        entries.sort(key=lambda e: e.name)
+        names = [e.name for e in entries]
+        if len(set(names)) != len(names):
+            raise ValueError("two parameters share a MAVLink name")
+        self.entries = entries
+        self._by_name = {e.name: i for i, e in enumerate(entries)}
+
+    def __len__(self) -> int:
+        return len(self.entries)
+
+    def index(self, name: str) -> int | None:
+        """The index of a parameter name (None if there is no such parameter)."""
+        return self._by_name.get(name)
+
+    def value(self, entry: ParamEntry) -> float | int:
+        """A parameter's current value (booleans as 0/1)."""
+        if entry.section is None:
+            return self._read_only[entry.name]
+        v = getattr(getattr(self.params, entry.section), entry.field)
+        return int(v) if entry.param_type == INT32 else float(v)
+
+    def message(self, index: int) -> object:
+        """PARAM_VALUE for the parameter at `index`."""
+        e = self.entries[index]
+        name = e.name.encode("ascii")
+        return mavlink.MAVLink_param_value_message(name, encode_value(self.value(e), e.param_type),
+                                                   e.param_type, len(self.entries), index)
+
+    def set(self, name: str, raw: float, param_type: int) -> tuple[SimParams | None, str]:
+        """Check a PARAM_SET: (new parameter set, "") or (None, why refused)."""
+        i = self.index(name)
+        if i is None:
+            return None, f"no parameter {name}"
+        e = self.entries[i]
+        if e.section is None:
+            return None, f"{name} is read-only"
+        value: float | int = decode_value(raw, INT32 if param_type in INT_TYPES else REAL32)
+        if e.param_type == INT32:
+            if isinstance(value, float):
+                if not (math.isfinite(value) and value.is_integer()):
+                    return None, f"{name} must be a whole number"
+                value = int(value)
+            hint = get_type_hints(type(getattr(self.params, e.section)))[e.field]
+            if hint is bool:
+                if value not in (0, 1):
+                    return None, f"{name} must be 0 or 1"
+                value = bool(value)
+        elif not math.isfinite(value):
+            return None, f"{name}: {value} is not a number"
+        section = getattr(self.params, e.section)
+        try:
+            new_section = dataclasses.replace(section, **{e.field: value})
+        except ParamError as exc:
+            bounds = e.spec.bounds_text() if e.spec else ""
+            return None, f"{name} = {value:g} refused: must be {bounds}" if bounds else str(exc)
+        return dataclasses.replace(self.params, **{e.section: new_section}), ""

@@ -1,0 +1,218 @@
+"""Running a simulated vehicle on MAVLink: the loop that advances it and serves its endpoint.
+
+Paced (`speed` finite): the vehicle advances in ticks of `TICK_STEPS` ms, each at its wall
+time (`sim.clock.Pacer`); between ticks the loop waits on the links, so a command is handled
+the moment it arrives. Lockstep (`speed` infinite, `--speed max`): the vehicle's time stands
+still until a lockstep client (the ground station in fast mode) grants it a span with
+`LOCKSTEP_COMMAND`; it then runs that span as fast as the CPU allows, streaming telemetry on
+its own clock, and acknowledges with the time reached. Everything the client sends between
+grants takes effect at the same simulated instant, so a seed gives the same flight every
+time. While it waits for its first grant the vehicle still sends a heartbeat every second of
+wall time, so that it can be found.
+
+`VehicleServer` owns the vehicle, its backend and its endpoint; `InProcessVehicle` runs one
+in a thread behind a loopback UDP port, for the ground station when no --connect is given.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import select
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from sim.clock import Pacer
+from sim.mavlink.backend import SimBackend
+from sim.mavlink.commander import Outcome
+from sim.mavlink.dialect import mavlink
+from sim.mavlink.endpoint import CommandArgs, Px4Endpoint
+from sim.mavlink.links import Link, LinkError, parse_link
+from sim.mavlink.tlog import TlogWriter
+from sim.params import SimParams
+from sim.vehicle import SimVehicle
+
+__all__ = ["LOCKSTEP_COMMAND", "InProcessVehicle", "ServerConfig", "VehicleServer"]
+
+log = logging.getLogger("hummingbird.vehicle")
+
+LOCKSTEP_COMMAND = mavlink.MAV_CMD_USER_1
+"""COMMAND_INT with x = a vehicle time [ms since boot]: run until then, then acknowledge with
+result_param2 = the time reached. Only a vehicle in lockstep (`--speed max`) accepts it."""
+TICK_STEPS = 4
+"""Control steps (ms) between two endpoint ticks in real time: commands take effect within."""
+LOCKSTEP_TICK_STEPS = 20
+"""Longest span between two endpoint ticks in lockstep (the commander's 50 Hz); ticks come
+sooner when a telemetry message is due."""
+DEFAULT_LINKS = ("udpout:127.0.0.1:14540", "udpout:127.0.0.1:14550")
+ONBOARD_PORT = 14540
+"""Links to this port stream at PX4's onboard rates (it is the offboard-API port)."""
+SHANGHAI = (31.0252, 121.4337, 5.0)
+"""Default home (latitude, longitude, altitude AMSL): Shanghai Jiao Tong University."""
+
+
+@dataclass
+class ServerConfig:
+    """How to start a simulated vehicle on MAVLink."""
+
+    links: list[str] = field(default_factory=lambda: list(DEFAULT_LINKS))
+    speed: float = 1.0
+    sysid: int = 1
+    seed: int = 0
+    home: tuple[float, float, float] = SHANGHAI
+    params: SimParams = field(default_factory=SimParams)
+    model: str = "full"
+    tlog: Path | None = None
+
+    @property
+    def lockstep(self) -> bool:
+        """Time advances only when a lockstep client grants it."""
+        return math.isinf(self.speed)
+
+
+class VehicleServer:
+    """A simulated Hummingbird behind its PX4-compatible endpoint, and the loop running it."""
+
+    def __init__(self, config: ServerConfig) -> None:
+        if not 1 <= config.sysid <= 254:
+            raise ValueError(f"system id {config.sysid} is out of range 1-254")
+        self.config = config
+        self.vehicle = SimVehicle(config.params, seed=config.seed, model=config.model)
+        self.vehicle.warm_up()
+        self.backend = SimBackend(self.vehicle)
+        links: list[Link] = []
+        try:
+            for url in config.links:
+                links.append(Link(url, config.sysid, 1))
+        except LinkError:
+            for ln in links:
+                ln.close()
+            raise
+        onboard = {i for i, url in enumerate(config.links)
+                   if parse_link(url).port == ONBOARD_PORT}
+        tlog = TlogWriter(config.tlog) if config.tlog else None
+        self.endpoint = Px4Endpoint(self.backend, links, sysid=config.sysid, origin=config.home,
+                                    onboard=onboard, tlog=tlog, now=self.vehicle.time)
+        if config.lockstep:
+            self.endpoint.extra_commands[LOCKSTEP_COMMAND] = self._on_grant
+        self._grant: tuple[int, tuple[int, int], Link] | None = None
+        self._granted_once = False
+        self._stop = threading.Event()
+
+    # -- control ------------------------------------------------------------------------
+
+    def stop(self) -> None:
+        """Ask the loop to end (it does within 50 ms of wall time)."""
+        self._stop.set()
+
+    @property
+    def stopping(self) -> bool:
+        """stop() was called."""
+        return self._stop.is_set()
+
+    def run(self) -> None:
+        """Serve until `stop()`; closes links and the log on the way out."""
+        try:
+            self.endpoint.tick()
+            if self.config.lockstep:
+                self._lockstep_loop()
+            else:
+                self._paced_loop()
+        finally:
+            self.endpoint.close()
+
+    # -- waiting on the links -----------------------------------------------------------
+
+    def _wait_for_input(self, timeout: float) -> None:
+        fds = [ln.fileno() for ln in self.endpoint.links]
+        try:
+            ready, _, _ = select.select(fds, [], [], max(0.0, timeout))
+        except (OSError, ValueError):
+            time.sleep(max(0.0, timeout))
+            ready = fds
+        if ready:
+            self.endpoint.refresh()
+            self.endpoint.poll()
+
+    # -- the two loops ------------------------------------------------------------------
+
+    def _advance_tick(self, steps: int = TICK_STEPS) -> None:
+        self.backend.advance(steps)
+        self.endpoint.tick()
+
+    def _paced_loop(self) -> None:
+        pacer = Pacer(self.config.speed)
+        pacer.restart(self.vehicle.time)
+        while not self._stop.is_set():
+            due = pacer.wall_due(self.vehicle.time + TICK_STEPS * 1e-3)
+            while not self._stop.is_set():
+                remaining = due - time.monotonic()
+                if remaining <= 0:
+                    break
+                self._wait_for_input(min(remaining, 0.05))
+            if self._stop.is_set():
+                return
+            self._advance_tick()
+            self.endpoint.poll()
+
+    def _on_grant(self, args: CommandArgs, link: object) -> Outcome | None:
+        target_ms = int(args.params[4]) if args.is_int else int(args.p(1))
+        if target_ms <= self.vehicle.step_index:
+            return Outcome(mavlink.MAV_RESULT_ACCEPTED)   # already there
+        self._grant = (target_ms, args.src, link)
+        return None   # acknowledged when reached
+
+    def _lockstep_loop(self) -> None:
+        last_beat = -math.inf
+        log.info("lockstep: waiting for a ground station to grant time (--speed max)")
+        while not self._stop.is_set():
+            if self._grant is None:
+                if not self._granted_once and time.monotonic() - last_beat >= 1.0:
+                    last_beat = time.monotonic()
+                    self.endpoint.send(self.endpoint.telemetry.heartbeat(self.endpoint.state))
+                self._wait_for_input(0.05)
+                continue
+            self._granted_once = True
+            target_ms, src, link = self._grant
+            self._grant = None
+            while self.vehicle.step_index < target_ms and not self._stop.is_set():
+                k = self.vehicle.step_index
+                due = math.ceil(self.endpoint.next_due() * 1000.0 - 1e-6)
+                span = min(LOCKSTEP_TICK_STEPS, max(1, due - k), target_ms - k)
+                self._advance_tick(span)
+            self.endpoint.send(mavlink.MAVLink_command_ack_message(
+                LOCKSTEP_COMMAND, mavlink.MAV_RESULT_ACCEPTED, 0, self.vehicle.step_index,
+                src[0], src[1]), link)
+
+
+class InProcessVehicle:
+    """A simulated vehicle in a thread of this process, on a loopback UDP port.
+
+    `url` is what a ground station connects to (it must send first, as to any udpin)."""
+
+    def __init__(self, config: ServerConfig | None = None) -> None:
+        cfg = config or ServerConfig()
+        cfg.links = ["udpin:127.0.0.1:0"]
+        self.server = VehicleServer(cfg)
+        port = self.server.endpoint.links[0].local_port()
+        self.url = f"udpout:127.0.0.1:{port}"
+        self._thread = threading.Thread(target=self.server.run, name="sim vehicle", daemon=True)
+
+    def start(self) -> InProcessVehicle:
+        """Start serving; returns self."""
+        self._thread.start()
+        return self
+
+    def stop(self, timeout: float = 2.0) -> None:
+        """Stop and wait for the thread."""
+        self.server.stop()
+        if self._thread.is_alive():
+            self._thread.join(timeout)
+
+    def __enter__(self) -> InProcessVehicle:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()

@@ -1,0 +1,81 @@
+"""Straight-line moves with a trapezoidal speed profile: the building block of the auto
+modes (take-off, landing, return, waypoints) and of the ground station's go-to ramps.
+
+A move from `start` to `end` accelerates at `accel` up to `speed`, cruises, and brakes to a
+stop at `end` (a triangle when the distance is too short to reach cruise). Position and
+velocity are continuous; the acceleration is piecewise constant. Pure: `sample(t)` is a
+function of the time since the move began. Frame-agnostic (the callers use world ENU).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["LineMove", "MoveSample"]
+
+
+@dataclass(frozen=True)
+class MoveSample:
+    """Where a move is at one instant."""
+
+    pos: np.ndarray
+    vel: np.ndarray
+    acc: np.ndarray
+    done: bool
+
+
+@dataclass(frozen=True)
+class LineMove:
+    """A rest-to-rest straight line from `start` to `end` [m] at up to `speed` [m/s]."""
+
+    start: Sequence[float]
+    end: Sequence[float]
+    speed: float
+    accel: float = 1.0
+    _geometry: tuple = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if not (self.speed > 0 and math.isfinite(self.speed)):
+            raise ValueError(f"speed must be positive and finite, not {self.speed!r}")
+        if not (self.accel > 0 and math.isfinite(self.accel)):
+            raise ValueError(f"acceleration must be positive and finite, not {self.accel!r}")
+        a = np.asarray(self.start, dtype=float)
+        b = np.asarray(self.end, dtype=float)
+        if a.shape != b.shape or not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+            raise ValueError("start and end must be finite points of the same dimension")
+        length = float(np.linalg.norm(b - a))
+        direction = (b - a) / length if length > 0 else np.zeros_like(a)
+        v = min(self.speed, math.sqrt(length * self.accel))   # triangle if too short
+        t_acc = v / self.accel
+        t_cruise = (length - v * t_acc) / v if v > 0 else 0.0
+        object.__setattr__(self, "_geometry", (a, direction, length, v, t_acc, t_cruise))
+
+    @property
+    def duration(self) -> float:
+        """Time from start to stop [s]."""
+        _, _, _, _, t_acc, t_cruise = self._geometry
+        return 2 * t_acc + t_cruise
+
+    @property
+    def length(self) -> float:
+        """Distance covered [m]."""
+        return self._geometry[2]
+
+    def sample(self, t: float) -> MoveSample:
+        """The move `t` seconds after it began (before 0: at the start; after: at the end)."""
+        a, d, length, v, t_acc, t_cruise = self._geometry
+        if length == 0.0 or t >= self.duration:
+            return MoveSample(a + d * length, np.zeros_like(a), np.zeros_like(a), True)
+        t = max(0.0, t)
+        if t < t_acc:
+            s, sv, sa = 0.5 * self.accel * t * t, self.accel * t, self.accel
+        elif t < t_acc + t_cruise:
+            s, sv, sa = 0.5 * v * t_acc + v * (t - t_acc), v, 0.0
+        else:
+            tb = self.duration - t
+            s, sv, sa = length - 0.5 * self.accel * tb * tb, self.accel * tb, -self.accel
+        return MoveSample(a + d * s, d * sv, d * sa, False)
