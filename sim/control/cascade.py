@@ -31,6 +31,7 @@ CTRL_DTYPE = np.dtype(
         ("armed", "f8"),           # input: motors enabled
         ("landed", "f8"),          # land detector: 1 on the ground
         ("land_timer", "f8"),
+        ("contact", "f8"),         # land detector: ground contact suspected (not yet landed)
         ("pid_pos", "f8", (2, PID_STATE_SIZE)),
         ("pid_vel", "f8", (2, PID_STATE_SIZE)),
         ("yaw_hold", "f8"),        # heading held when the setpoint gives none [rad]
@@ -48,7 +49,7 @@ TAKEOFF_MARGIN = 0.2
 """A setpoint this far above the estimated height [m] (or climbing) makes a landed vehicle
 take off; below it, a landed vehicle idles."""
 LAND_TIME = 0.5
-"""Seconds of low thrust and no vertical motion near the ground before the vehicle is landed."""
+"""Seconds of ground contact before the vehicle is landed."""
 
 
 @kernel
@@ -83,14 +84,26 @@ def _wants_up(sp: np.void, e: np.void, hover: float, u1_max: float) -> bool:
 
 @kernel
 def _land_detector(c: np.void, e: np.void, hover: float, dt: float) -> None:
+    """Ground contact: no vertical motion near the ground while the thrust is below what
+    holds the vehicle up (or while a descent is asked for and does not happen). After
+    `LAND_TIME` of contact the vehicle is landed. During contact the horizontal loops stand
+    down (level attitude, integrators cleared), so a touchdown a little off the x-y setpoint
+    does not make the vehicle fight the ground (PX4's "maybe landed")."""
     if c.landed != 0.0:
+        c.contact = 0.0
         return
-    if abs(e.vel[2]) < 0.2 and c.thrust < 0.9 * hover and e.pos[2] < 1.0:
+    still = abs(e.vel[2]) < 0.2 and e.pos[2] < 1.0
+    sinking_asked = math.isfinite(c.vel_sp[2]) and c.vel_sp[2] < -0.1
+    low = c.thrust < 0.9 * hover or (sinking_asked and c.thrust < 0.97 * hover)
+    if still and low:
+        c.contact = 1.0
         c.land_timer += dt
     else:
+        c.contact = 0.0
         c.land_timer = 0.0
     if c.land_timer >= LAND_TIME:
         c.landed = 1.0
+        c.contact = 0.0
         c.land_timer = 0.0
 
 
@@ -123,6 +136,11 @@ def _local(c: np.void, sp: np.void, e: np.void, cg: np.void, mass: float, g: flo
             tilt[i] = ff
         c.vel_sp[i] = vel_sp[i]
     tx, ty = limit_norm2(tilt[0], tilt[1], math.tan(math.radians(cg.tilt_max_deg)))
+    if c.contact != 0.0:     # touching down: stay level, forget the horizontal integrals
+        tx = ty = 0.0
+        for i in range(2):
+            pid_reset(c.pid_pos[i])
+            pid_reset(c.pid_vel[i])
     roll, pitch = tilt_to_attitude(tx, ty, e.euler[2])
     c.att_sp[0], c.att_sp[1], c.att_sp[2] = roll, pitch, c.yaw_hold
     # altitude

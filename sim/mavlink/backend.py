@@ -17,7 +17,6 @@ import numpy as np
 from sim.battery import Battery, BatteryState
 from sim.dynamics.rigid_body import ROTOR
 from sim.params import SimParams
-from sim.rotation import euler_from_quat
 from sim.vehicle import DT, SimVehicle
 
 __all__ = ["GpsReport", "SimBackend", "VehicleBackend", "VehicleState"]
@@ -35,7 +34,7 @@ class GpsReport:
     samples: int             # fixes so far (changes with every new fix)
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class VehicleState:
     """One snapshot of a vehicle as its own estimator sees it (world ENU, body FLU, SI)."""
 
@@ -102,24 +101,26 @@ class SimBackend:
         self.battery.step(steps * DT, thrusts, self.params.environment.air_density)
 
     def state(self) -> VehicleState:
-        """The simulated vehicle's estimate, sensors and battery, as a snapshot."""
+        """The simulated vehicle's estimate, sensors and battery, as a snapshot (its arrays
+        are copies: the snapshot does not change as the vehicle steps on)."""
         v = self.vehicle
-        e = v.estimate
-        c = v.controller
+        e = v.est[0].copy()
+        c = v.ctrl[0].copy()
         s = v.sensors[0]
-        q = e["q"].copy()
         sens = self.params.sensors
-        gps = GpsReport(s["gps_pos"].copy(), s["gps_vel"].copy(),
-                        3 if s["gps_seq"] > 0 else 0, sens.gps_satellites, sens.gps_hdop,
-                        int(s["gps_seq"]))
+        seq = int(s["gps_seq"])
+        gps = GpsReport(s["gps_pos"].copy(), s["gps_vel"].copy(), 3 if seq > 0 else 0,
+                        sens.gps_satellites, sens.gps_hdop, seq)
+        pos = e["pos"]
+        r, p, y = e["euler"]
         return VehicleState(
-            time=v.time, pos_enu=e["pos"].copy(), vel_enu=e["vel"].copy(), q_enu_flu=q,
-            euler_enu=tuple(float(a) for a in euler_from_quat(q)),
-            omega_flu=e["omega"].copy(), baro_height=float(s["baro_height"]), gps=gps,
-            battery=self.battery.state(), armed=v.armed, landed=v.landed,
-            estimator_ok=bool(e["initialized"]) and all(math.isfinite(a) for a in e["pos"]),
-            thrust=float(c["thrust"]) / self._thrust_max, vel_sp_enu=c["vel_sp"].copy(),
-            att_sp_enu=tuple(float(a) for a in c["att_sp"]))
+            time=v.time, pos_enu=pos, vel_enu=e["vel"], q_enu_flu=e["q"],
+            euler_enu=(float(r), float(p), float(y)), omega_flu=e["omega"],
+            baro_height=float(s["baro_height"]), gps=gps, battery=self.battery.state(),
+            armed=bool(c["armed"]), landed=bool(c["landed"]),
+            estimator_ok=bool(e["initialized"]) and math.isfinite(pos[0] + pos[1] + pos[2]),
+            thrust=float(c["thrust"]) / self._thrust_max, vel_sp_enu=c["vel_sp"],
+            att_sp_enu=tuple(c["att_sp"].tolist()))
 
     def arm(self) -> None:
         """Start the motors."""

@@ -402,6 +402,9 @@ class Commander:
                 self._say(Severity.INFO, "Mission finished")
                 if self.mode == Px4Mode.MISSION:
                     self._enter(Px4Mode.LOITER)
+            elif ev.kind == "skipped":
+                self._say(Severity.WARNING, f"Mission item {ev.seq}: command not supported, "
+                          "skipped")
             elif ev.kind in ("reached", "current"):
                 self.events.append(Event(Severity.INFO, "", ev.kind, ev.seq))
         self.nav.events.clear()

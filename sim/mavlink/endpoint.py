@@ -11,6 +11,7 @@ See ../shared/docs/px4-mavlink-conformance.md for the behaviour copied from PX4.
 
 from __future__ import annotations
 
+import heapq
 import logging
 import math
 from collections.abc import Callable
@@ -98,6 +99,11 @@ class Px4Endpoint:
                           for i, link in enumerate(self.links)}
         self.extra_commands: dict[int, Handler] = {}
         self._pending_one_shots: list[tuple[int, Link]] = []
+        self.scheduled_setpoints = False
+        """In lockstep: a setpoint stamped (time_boot_ms) ahead of the vehicle's time waits
+        for that time, so a client may send several ahead of one grant."""
+        self._scheduled: list = []
+        self._arrivals = 0
         self.state: VehicleState = backend.state()
         self.telemetry.setpoint = local_setpoint(pos=self.state.pos_enu, yaw=0.0)
         self._last_complaint = -math.inf
@@ -126,11 +132,16 @@ class Px4Endpoint:
             self.tlog.write(packet, direction, self.telemetry.epoch + self.state.time)
 
     def send(self, msg: object, link: Link | None = None) -> None:
-        """Pack once and send on `link`, or on every link."""
+        """Pack once and queue on `link`, or on every link (sent by `flush()`)."""
         packet = msg.pack(self.encoder)
         for ln in (self.links if link is None else (link,)):
-            ln.write(packet)
+            ln.queue(packet)
         self._log_packet(packet, SENT)
+
+    def flush(self) -> None:
+        """Send everything queued (the loop calls this after every poll and tick)."""
+        for link in self.links:
+            link.flush()
 
     def statustext(self, severity: int, text: str) -> None:
         """STATUSTEXT to every link (split into 50-character chunks when longer)."""
@@ -164,6 +175,7 @@ class Px4Endpoint:
             if link.bad_packets > before:
                 self.counters.bad_packets += link.bad_packets - before
                 self.complain(f"{link.name}: dropped {link.bad_packets - before} bad packet(s)")
+        self.flush()
         return n
 
     def _for_me(self, msg: object) -> bool:
@@ -189,9 +201,9 @@ class Px4Endpoint:
             "COMMAND_LONG": self._on_command,
             "COMMAND_INT": self._on_command,
             "SET_MODE": self._on_set_mode,
-            "SET_POSITION_TARGET_LOCAL_NED": self._on_local_target,
-            "SET_POSITION_TARGET_GLOBAL_INT": self._on_global_target,
-            "SET_ATTITUDE_TARGET": self._on_attitude_target,
+            "SET_POSITION_TARGET_LOCAL_NED": self._on_setpoint,
+            "SET_POSITION_TARGET_GLOBAL_INT": self._on_setpoint,
+            "SET_ATTITUDE_TARGET": self._on_setpoint,
             "PARAM_REQUEST_LIST": self._on_param_list,
             "PARAM_REQUEST_READ": self._on_param_read,
             "PARAM_SET": self._on_param_set,
@@ -321,6 +333,30 @@ class Px4Endpoint:
         self.counters.refused += 1
         self.complain(f"{kind} {why}")
 
+    def _on_setpoint(self, msg: object, link: Link) -> None:
+        """An offboard setpoint: at once, or in lockstep at the time it is stamped with."""
+        if self.scheduled_setpoints and msg.time_boot_ms > round(self.state.time * 1000):
+            heapq.heappush(self._scheduled, (msg.time_boot_ms, self._arrivals, msg, link))
+            self._arrivals += 1
+            return
+        self._apply_setpoint(msg, link)
+
+    def _apply_setpoint(self, msg: object, link: Link) -> None:
+        {"SET_POSITION_TARGET_LOCAL_NED": self._on_local_target,
+         "SET_POSITION_TARGET_GLOBAL_INT": self._on_global_target,
+         "SET_ATTITUDE_TARGET": self._on_attitude_target}[msg.get_type()](msg, link)
+
+    def next_scheduled_ms(self) -> int | None:
+        """When the next stamped setpoint takes effect [ms of vehicle time], if any."""
+        return self._scheduled[0][0] if self._scheduled else None
+
+    def apply_due_setpoints(self) -> None:
+        """Apply the stamped setpoints whose time has come (lockstep)."""
+        now_ms = round(self.state.time * 1000)
+        while self._scheduled and self._scheduled[0][0] <= now_ms:
+            _, _, msg, link = heapq.heappop(self._scheduled)
+            self._apply_setpoint(msg, link)
+
     def _on_local_target(self, msg: object, link: Link) -> None:
         sp = self.decode_local_target(msg)
         if isinstance(sp, str):
@@ -342,35 +378,39 @@ class Px4Endpoint:
         if frame in (M.MAV_FRAME_BODY_NED, M.MAV_FRAME_BODY_OFFSET_NED):
             heading = math.pi / 2 - st.euler_enu[2]       # yaw in NED
             c, s = math.cos(heading), math.sin(heading)
-            pos, vel, acc = (np.array([c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]])
+            pos, vel, acc = ([c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]]
                              for v in (pos, vel, acc))
-        pos_enu, vel_enu, acc_enu = ned_to_enu(pos), ned_to_enu(vel), ned_to_enu(acc)
-        if frame != M.MAV_FRAME_LOCAL_NED:
-            pos_enu = np.where(np.isfinite(pos_enu), st.pos_enu + pos_enu, np.nan)
-        return local_setpoint(pos_enu, vel_enu, acc_enu, *self._yaw_fields(msg))
+        pos_enu = ned_to_enu(pos)
+        if frame != M.MAV_FRAME_LOCAL_NED:    # offsets from where the vehicle is
+            pos_enu = pos_enu + st.pos_enu     # (NaN stays NaN: not set)
+        return local_setpoint(pos_enu, ned_to_enu(vel), ned_to_enu(acc),
+                              *self._yaw_fields(msg))
 
-    def _masked_vectors(self, msg: object, xyz: tuple[float, float, float]
-                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | str:
+    @staticmethod
+    def _masked_vectors(msg: object, xyz: tuple[float, float, float]
+                        ) -> tuple[list[float], list[float], list[float]] | str:
         """(pos, vel, acc) NED with ignored fields NaN, or why the message is refused."""
         mask = msg.type_mask
         groups = ((xyz, (1, 2, 4), MAX_POSITION),
                   ((msg.vx, msg.vy, msg.vz), (8, 16, 32), MAX_SPEED),
                   ((msg.afx, msg.afy, msg.afz), (64, 128, 256), MAX_ACCEL))
         out = []
+        used = False
         for values, bits, limit in groups:
-            v = np.full(3, math.nan)
+            v = [math.nan, math.nan, math.nan]
             for i in range(3):
                 if not mask & bits[i]:
-                    if not math.isfinite(values[i]):
+                    x = float(values[i])
+                    if not math.isfinite(x):
                         return "has NaN or infinite values in used fields"
-                    v[i] = values[i]
-            used = v[np.isfinite(v)]
-            if used.size and np.abs(used).max() > limit:
-                return f"has absurd values ({np.abs(used).max():g} > {limit:g})"
+                    if abs(x) > limit:
+                        return f"has absurd values ({abs(x):g} > {limit:g})"
+                    v[i] = x
+                    used = True
             out.append(v)
-        if all(np.all(np.isnan(v)) for v in out):
+        if not used:
             return "ignores position, velocity and acceleration: invalid"
-        if mask & 512 and not np.all(np.isnan(out[2])):
+        if mask & 512 and any(math.isfinite(a) for a in out[2]):
             return "asks for force: not supported"
         return out[0], out[1], out[2]
 
@@ -405,8 +445,9 @@ class Px4Endpoint:
         if np.linalg.norm(pos) > MAX_POSITION:
             self._bad_setpoint("SET_POSITION_TARGET_GLOBAL_INT", "is too far from home")
             return
-        pos = np.where(np.isnan([1.0 if not msg.type_mask & b else math.nan
-                                 for b in (1, 2, 4)]), np.nan, pos)
+        for i, bit in enumerate((1, 2, 4)):
+            if msg.type_mask & bit:
+                pos[i] = math.nan
         sp = local_setpoint(pos, ned_to_enu(vel), ned_to_enu(acc), *self._yaw_fields(msg))
         self.commander.offboard_input(sp, self.state.time)
 
@@ -492,9 +533,12 @@ class Px4Endpoint:
         self.state = self.backend.state()
         return self.state
 
-    def tick(self) -> None:
-        """Run the commander on the current state and send what is due."""
+    def tick(self, flush: bool = True) -> None:
+        """Run the commander on the current state and queue what is due; send it unless
+        `flush` is False (in lockstep the server sends once per grant)."""
         st = self.refresh()
+        if self._scheduled:
+            self.apply_due_setpoints()
         was_armed = st.armed
         armed, sp = self.commander.update(st)
         if armed and not was_armed:
@@ -509,6 +553,8 @@ class Px4Endpoint:
             for msg_id in self._schedule(link).due(st.time):
                 self.send(self.telemetry.build(msg_id, st), link)
         self._send_requested()
+        if flush:
+            self.flush()
 
     def _send_requested(self) -> None:
         """Messages asked for with REQUEST_MESSAGE and friends, after their ACK."""
@@ -519,6 +565,11 @@ class Px4Endpoint:
     def next_due(self) -> float:
         """The earliest vehicle time at which a stream message is due."""
         return min((s.earliest() for s in self.schedules.values()), default=math.inf)
+
+    def fastest_interval_ms(self) -> int:
+        """The shortest stream interval of any link [ms]."""
+        return int(min((min(s.interval.values(), default=1.0) for s in self.schedules.values()),
+                       default=1.0) * 1000)
 
     def close(self) -> None:
         """Close links and log."""

@@ -22,6 +22,9 @@ __all__ = ["Link", "LinkError", "LinkSpec", "parse_link"]
 
 _NET = re.compile(r"^(udpin|udpout|udp|tcp|tcpin):(.*):(\d{1,5})$")
 READ_CHUNK = 65536
+DATAGRAM_MAX = 1200
+"""Queued packets go out together, in datagrams of at most this many bytes (under the
+Ethernet MTU; every MAVLink parser handles several packets per datagram, PX4 sends so)."""
 
 
 class LinkError(ValueError):
@@ -90,6 +93,8 @@ class Link:
             raise LinkError(f"cannot open {self.spec.url}: {exc}") from None
         self.conn.mav.robust_parsing = True
         self.bad_packets = 0
+        self._out: list[bytes] = []
+        self._queued = 0
 
     @property
     def name(self) -> str:
@@ -142,9 +147,35 @@ class Link:
         self.bad_packets += 1
 
     def write(self, packet: bytes) -> None:
-        """Send raw bytes (a packed message); errors on a lossy link are dropped."""
+        """Send raw bytes (a packed message) now; errors on a lossy link are dropped."""
         with contextlib.suppress(OSError):
             self.conn.write(packet)
+
+    def queue(self, packet: bytes) -> None:
+        """Send a packet with the next `flush()` (or now, once a datagram's worth waits)."""
+        self._out.append(packet)
+        self._queued += len(packet)
+        if self._queued >= DATAGRAM_MAX:
+            self.flush()
+
+    def flush(self) -> None:
+        """Send the queued packets, several to a datagram (one write on a stream)."""
+        if not self._out:
+            return
+        packets, self._out = self._out, []
+        self._queued = 0
+        if not self.spec.kind.startswith("udp"):
+            self.write(b"".join(packets))
+            return
+        chunk: list[bytes] = []
+        size = 0
+        for p in packets:
+            if chunk and size + len(p) > DATAGRAM_MAX:
+                self.write(b"".join(chunk))
+                chunk, size = [], 0
+            chunk.append(p)
+            size += len(p)
+        self.write(b"".join(chunk))
 
     def close(self) -> None:
         """Close the connection."""

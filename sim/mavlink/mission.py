@@ -35,8 +35,8 @@ NAV_COMMANDS = {
     mavlink.MAV_CMD_NAV_LOITER_UNLIM,
     mavlink.MAV_CMD_NAV_LOITER_TIME,
 }
-DO_COMMANDS = {mavlink.MAV_CMD_DO_CHANGE_SPEED}
-SUPPORTED_COMMANDS = NAV_COMMANDS | DO_COMMANDS
+NAV_LAST = 100
+"""MAV_CMD ids below this are navigation commands (NAV_*)."""
 GLOBAL_FRAMES = {
     mavlink.MAV_FRAME_GLOBAL,
     mavlink.MAV_FRAME_GLOBAL_INT,
@@ -73,8 +73,12 @@ class MissionItem:
                    msg.param4, int(x), int(y), float(msg.z), msg.autocontinue)
 
     def problem(self) -> str | None:
-        """Why this item cannot be flown, or None (MAVLink's MAV_MISSION_RESULT reasons)."""
-        if self.command not in SUPPORTED_COMMANDS:
+        """Why this item cannot be flown, or None (MAVLink's MAV_MISSION_RESULT reasons).
+
+        A navigation command this vehicle cannot fly is refused; other commands (camera,
+        gimbal, conditions) do not change the path and are accepted, then skipped in flight.
+        """
+        if self.command < NAV_LAST and self.command not in NAV_COMMANDS:
             return "unsupported command"
         if self.command in NAV_COMMANDS and self.command != mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             if self.frame not in GLOBAL_FRAMES:

@@ -20,7 +20,7 @@ from sim.frames import yaw_ned_to_enu
 from sim.gains import CommanderParams
 from sim.mavlink.backend import VehicleState
 from sim.mavlink.dialect import mavlink
-from sim.mavlink.mission import MissionItem, item_target_enu
+from sim.mavlink.mission import NAV_COMMANDS, MissionItem, item_target_enu
 from sim.motion import LineMove
 from sim.setpoint import local_setpoint
 
@@ -35,7 +35,8 @@ CLIMB_RADIUS = 0.3
 @dataclass(frozen=True)
 class NavEvent:
     """Something the navigator reports: 'reached' (a mission item, `seq`), 'current' (the item
-    now flown), 'mission_done', 'takeoff_done'."""
+    now flown), 'skipped' (an item without a path that this vehicle does not do),
+    'mission_done', 'takeoff_done'."""
 
     kind: str
     seq: int = -1
@@ -137,6 +138,7 @@ class Navigator:
     mission: list[MissionItem] = field(default_factory=list)
     mission_seq: int = 0
     in_mission: bool = False
+    mission_state: int = mavlink.MISSION_STATE_NO_MISSION
     speed: float | None = None                  # DO_CHANGE_SPEED override [m/s]
     home: np.ndarray = field(default_factory=lambda: np.zeros(3))
     events: list[NavEvent] = field(default_factory=list)
@@ -165,8 +167,10 @@ class Navigator:
     # -- modes --------------------------------------------------------------------------
 
     def clear(self) -> None:
-        """Drop every task and leave the mission."""
+        """Drop every task and leave the mission (paused, if it was being flown)."""
         self.tasks.clear()
+        if self.in_mission:
+            self.mission_state = mavlink.MISSION_STATE_PAUSED
         self.in_mission = False
 
     def hold(self, st: VehicleState, pos: np.ndarray | None = None,
@@ -222,8 +226,11 @@ class Navigator:
         """A new plan (the current item goes back to 0)."""
         self.mission = list(items)
         self.mission_seq = 0
+        self.mission_state = (mavlink.MISSION_STATE_NOT_STARTED if items
+                              else mavlink.MISSION_STATE_NO_MISSION)
         if self.in_mission:
             self.tasks.clear()
+            self.in_mission = False
 
     def start_mission(self, st: VehicleState, seq: int | None = None) -> bool:
         """Fly the mission from `seq` (default: the current item); False if there is none."""
@@ -231,6 +238,7 @@ class Navigator:
             return False
         self.clear()
         self.in_mission = True
+        self.mission_state = mavlink.MISSION_STATE_ACTIVE
         if seq is not None:
             self.mission_seq = seq
         self.mission_seq = min(self.mission_seq, len(self.mission) - 1)
@@ -245,15 +253,19 @@ class Navigator:
         while self.mission_seq < len(self.mission):
             item = self.mission[self.mission_seq]
             self.events.append(NavEvent("current", self.mission_seq))
-            if item.command == mavlink.MAV_CMD_DO_CHANGE_SPEED:
-                if item.param2 > 0:
+            if item.command not in NAV_COMMANDS:     # acts at once (or is skipped), no path
+                if item.command == mavlink.MAV_CMD_DO_CHANGE_SPEED and item.param2 > 0:
                     self.speed = float(item.param2)
+                elif item.command != mavlink.MAV_CMD_DO_CHANGE_SPEED:
+                    self.events.append(NavEvent("skipped", self.mission_seq))
                 self.events.append(NavEvent("reached", self.mission_seq))
                 self.mission_seq += 1
                 continue
             self._queue_item(st, item)
             return
         self.in_mission = False
+        self.mission_seq = len(self.mission) - 1
+        self.mission_state = mavlink.MISSION_STATE_COMPLETE
         self.events.append(NavEvent("mission_done"))
         if not st.landed:
             self.tasks.append(_Hold(st.pos_enu.copy(), st.euler_enu[2]))

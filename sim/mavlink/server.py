@@ -6,9 +6,10 @@ the moment it arrives. Lockstep (`speed` infinite, `--speed max`): the vehicle's
 still until a lockstep client (the ground station in fast mode) grants it a span with
 `LOCKSTEP_COMMAND`; it then runs that span as fast as the CPU allows, streaming telemetry on
 its own clock, and acknowledges with the time reached. Everything the client sends between
-grants takes effect at the same simulated instant, so a seed gives the same flight every
-time. While it waits for its first grant the vehicle still sends a heartbeat every second of
-wall time, so that it can be found.
+grants takes effect at the same simulated instant, and setpoints stamped with a later
+time_boot_ms at that time, so a client may send a grant's worth of setpoints ahead and a
+seed gives the same flight every time. While it waits for its first grant the vehicle still
+sends a heartbeat every second of wall time, so that it can be found.
 
 `VehicleServer` owns the vehicle, its backend and its endpoint; `InProcessVehicle` runs one
 in a thread behind a loopback UDP port, for the ground station when no --connect is given.
@@ -44,8 +45,9 @@ result_param2 = the time reached. Only a vehicle in lockstep (`--speed max`) acc
 TICK_STEPS = 4
 """Control steps (ms) between two endpoint ticks in real time: commands take effect within."""
 LOCKSTEP_TICK_STEPS = 20
-"""Longest span between two endpoint ticks in lockstep (the commander's 50 Hz); ticks come
-sooner when a telemetry message is due."""
+"""Span between two endpoint ticks in lockstep (the commander's 50 Hz), shorter only for a
+stream faster than that or a stamped setpoint; a message due within a tick goes at its end
+(rates stay exact on average)."""
 DEFAULT_LINKS = ("udpout:127.0.0.1:14540", "udpout:127.0.0.1:14550")
 ONBOARD_PORT = 14540
 """Links to this port stream at PX4's onboard rates (it is the offboard-API port)."""
@@ -97,6 +99,7 @@ class VehicleServer:
                                     onboard=onboard, tlog=tlog, now=self.vehicle.time)
         if config.lockstep:
             self.endpoint.extra_commands[LOCKSTEP_COMMAND] = self._on_grant
+            self.endpoint.scheduled_setpoints = True
         self._grant: tuple[int, tuple[int, int], Link] | None = None
         self._granted_once = False
         self._stop = threading.Event()
@@ -138,9 +141,9 @@ class VehicleServer:
 
     # -- the two loops ------------------------------------------------------------------
 
-    def _advance_tick(self, steps: int = TICK_STEPS) -> None:
+    def _advance_tick(self, steps: int = TICK_STEPS, flush: bool = True) -> None:
         self.backend.advance(steps)
-        self.endpoint.tick()
+        self.endpoint.tick(flush)
 
     def _paced_loop(self) -> None:
         pacer = Pacer(self.config.speed)
@@ -172,6 +175,7 @@ class VehicleServer:
                 if not self._granted_once and time.monotonic() - last_beat >= 1.0:
                     last_beat = time.monotonic()
                     self.endpoint.send(self.endpoint.telemetry.heartbeat(self.endpoint.state))
+                    self.endpoint.flush()
                 self._wait_for_input(0.05)
                 continue
             self._granted_once = True
@@ -179,12 +183,16 @@ class VehicleServer:
             self._grant = None
             while self.vehicle.step_index < target_ms and not self._stop.is_set():
                 k = self.vehicle.step_index
-                due = math.ceil(self.endpoint.next_due() * 1000.0 - 1e-6)
-                span = min(LOCKSTEP_TICK_STEPS, max(1, due - k), target_ms - k)
-                self._advance_tick(span)
+                tick = min(LOCKSTEP_TICK_STEPS, max(1, self.endpoint.fastest_interval_ms()))
+                end = (k // tick + 1) * tick
+                stamped = self.endpoint.next_scheduled_ms()
+                if stamped is not None and stamped > k:
+                    end = min(end, stamped)
+                self._advance_tick(min(end, target_ms) - k, flush=False)
             self.endpoint.send(mavlink.MAVLink_command_ack_message(
                 LOCKSTEP_COMMAND, mavlink.MAV_RESULT_ACCEPTED, 0, self.vehicle.step_index,
                 src[0], src[1]), link)
+            self.endpoint.flush()   # the span's telemetry (full datagrams went already)
 
 
 class InProcessVehicle:

@@ -268,10 +268,8 @@ class TelemetryBuilder:
     def mission_current(self, st: VehicleState) -> object:
         """MISSION_CURRENT: the item flown (or next) and the plan's size."""
         nav = self.commander.nav
-        total = len(nav.mission)
-        state = (M.MISSION_STATE_NO_MISSION if not total else
-                 M.MISSION_STATE_ACTIVE if nav.in_mission else M.MISSION_STATE_NOT_STARTED)
-        return M.MAVLink_mission_current_message(nav.mission_seq, total, state, 0)
+        return M.MAVLink_mission_current_message(nav.mission_seq, len(nav.mission),
+                                                 nav.mission_state, 0)
 
     def vfr_hud(self, st: VehicleState) -> object:
         """VFR_HUD: speeds, heading, throttle, altitude, climb."""

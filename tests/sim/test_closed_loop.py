@@ -176,3 +176,20 @@ def test_disarm_in_flight_is_a_kill():
     v.step(2000)
     tr = v.truth()
     assert tr.on_ground and np.all(tr.rotor_speed < 1.0)
+
+
+@pytest.mark.parametrize("seed", [31, 32, 33, 34])
+def test_landing_in_wind_touches_down_once_and_is_detected(seed: int):
+    # GIVEN a hover at 3 m in the default (gusty) wind
+    v = SimVehicle(SimParams(), seed=seed, position=(0, 0, 3.0), airborne=True)
+    fly(v, lambda t: local_setpoint(pos=(0, 0, 3.0), yaw=0.0), 10.0)
+    # WHEN it descends at 0.5 m/s holding x-y, as AUTO.LAND does
+    r = fly(v, lambda t: local_setpoint(pos=(0.0, 0.0, math.nan), vel=(0.0, 0.0, -0.5),
+                                        yaw=0.0), 15.0)
+    # THEN the land detector fires soon after touchdown and the vehicle stays put
+    touchdown = r.t[np.argmax(r.true_pos[:, 2] <= 0.0)]
+    landed_at = r.t[np.argmax(r.landed)]
+    assert r.landed[-1]
+    assert landed_at - touchdown < 1.5
+    after = r.after(landed_at)
+    assert np.ptp(r.true_pos[after, 0]) < 1e-9 and np.all(r.true_pos[after, 2] == 0.0)
