@@ -88,6 +88,36 @@ def build_parser() -> argparse.ArgumentParser:
                      help="log every message sent and received (tlog)")
     sim.add_argument("-v", "--verbose", action="store_true", help="log what the vehicle does")
     sim.set_defaults(run=run_sim)
+
+    fly = sub.add_parser(
+        "fly", help="fly a mission file and check it",
+        description="Fly a mission (missions/*.toml): pre-flight checks, arm, take off, the "
+                    "segments in offboard with setpoints at 50 Hz, land, and the mission's "
+                    "checks. With no --connect, on the simulated vehicle in this process. "
+                    "Ctrl-C aborts (hold, then land). Exit status: 0 every check passed, "
+                    "1 a check failed or the flight was aborted, 2 bad input, 3 link or "
+                    "vehicle failure.")
+    fly.add_argument("mission", type=Path, help="mission file (TOML)")
+    fly.add_argument("--connect", metavar="URL",
+                     help="the vehicle: udpin:0.0.0.0:14550, udpout:HOST:PORT, tcp:HOST:PORT, "
+                          "DEVICE:BAUD (default: the simulated vehicle, in process)")
+    fly.add_argument("--speed", type=_speed, default=1.0, metavar="1|N|max",
+                     help="real time, N times real time, or max (lockstep with the simulated "
+                          "vehicle: a 140 s mission in seconds)")
+    fly.add_argument("--log-dir", type=Path, default=Path("logs"), metavar="DIR",
+                     help="where flight logs go (default: ./logs)")
+    fly.add_argument("--seed", type=int, help="the simulated vehicle's seed (default: the "
+                                               "mission's)")
+    fly.add_argument("--model", choices=("full", "reduced"),
+                     help="the simulated vehicle's model (default: the mission's)")
+    fly.add_argument("-v", "--verbose", action="store_true", help="log what happens")
+    fly.set_defaults(run=run_fly)
+
+    check = sub.add_parser("check", help="validate mission files without flying",
+                           description="Validate mission files: every error names the file, "
+                                       "the line and the key. Exit status 2 if one is bad.")
+    check.add_argument("missions", type=Path, nargs="+", metavar="MISSION")
+    check.set_defaults(run=run_check)
     return parser
 
 
@@ -122,6 +152,78 @@ def run_sim(args: argparse.Namespace) -> int:
     server.run()
     print("stopped", flush=True)
     return EXIT_OK
+
+
+def run_check(args: argparse.Namespace) -> int:
+    """`groundstation check`: validate mission files."""
+    from groundstation.mission.schema import MissionError, load_mission
+
+    status = EXIT_OK
+    for path in args.missions:
+        try:
+            m = load_mission(path)
+        except MissionError as exc:
+            print(exc, file=sys.stderr)
+            status = EXIT_BAD_INPUT
+            continue
+        checks = sum(len(s.checks.limits()) for s in m.segments)
+        print(f"{path}: ok: {m.name}, {len(m.segments)} segments, {m.duration:.1f} s, "
+              f"{checks} checks")
+    return status
+
+
+def run_fly(args: argparse.Namespace) -> int:
+    """`groundstation fly`: fly one mission; the exit status says how it went."""
+    from groundstation.console import ProgressPrinter, summary_table
+    from groundstation.link import LinkError, LinkLost
+    from groundstation.logs import FlightLog
+    from groundstation.mission.runner import MissionRunner, Outcome
+    from groundstation.mission.schema import MissionError, load_mission
+    from groundstation.session import open_session, sim_params
+    from sim.mavlink.server import ServerConfig
+
+    try:
+        mission = load_mission(args.mission)
+    except MissionError as exc:
+        raise UsageError(str(exc)) from None
+    try:
+        log = FlightLog(args.log_dir, mission.name)
+    except OSError as exc:
+        raise UsageError(f"--log-dir {args.log_dir}: {exc.strerror or exc}") from None
+    seed = mission.vehicle.seed if args.seed is None else args.seed
+    sim = ServerConfig(seed=seed, model=args.model or mission.vehicle.model,
+                       params=sim_params(ServerConfig().params, mission.vehicle.wind,
+                                         mission.vehicle.gps_noise))
+    log.update(mission=mission.name, mission_file=str(args.mission),
+               mission_text=Path(args.mission).read_text(encoding="utf-8"),
+               vehicle=args.connect or "in-process simulated vehicle",
+               speed=None if args.speed == float("inf") else args.speed, seed=seed,
+               model=sim.model)
+    printer = ProgressPrinter()
+    print(f"mission {mission.name}: {len(mission.segments)} segments, {mission.duration:.1f} s"
+          f"; log {log.dir}", flush=True)
+    try:
+        session = open_session(args.connect, args.speed, sim=sim, tlog=log.tlog)
+    except (LinkError, LinkLost) as exc:
+        log.finish(status="failed", reason=str(exc))
+        print(f"groundstation fly: {exc}", file=sys.stderr)
+        return EXIT_LINK
+    runner = MissionRunner(mission, session.link, session.clock, progress=printer)
+    previous = signal.signal(signal.SIGINT, lambda *a: runner.abort())
+    try:
+        result = runner.run()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        session.close()
+        printer.close()
+    print(summary_table(result))
+    status = EXIT_OK if result.passed else (
+        EXIT_LINK if result.outcome == Outcome.FAILED else EXIT_CHECK_FAILED)
+    log.finish(status=result.outcome.value, reason=result.reason, exit_status=status,
+               checks=[log.record(c) | {"passed": c.passed} for c in result.checks],
+               stream=log.record(result.stream) if result.stream else None,
+               flight_time=result.flight_time)
+    return status
 
 
 def main(argv: Sequence[str] | None = None) -> int:

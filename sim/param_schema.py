@@ -53,6 +53,8 @@ class ParamSpec:
     source: str = ""
     px4_name: str | None = None
     """PX4-style name under which the MAVLink parameter protocol exposes it (None: not exposed)."""
+    choices: tuple[str, ...] = ()
+    """For a text parameter: the values it may take."""
 
     def bounds_text(self) -> str:
         """Human-readable range, e.g. '> 0', '0 .. 60'."""
@@ -76,12 +78,14 @@ def param(
     gt: float | None = None,
     source: str = "",
     px4_name: str | None = None,
+    choices: tuple[str, ...] = (),
 ) -> Any:
-    """Declare a dataclass field with its metadata (`gt` is an exclusive lower bound)."""
+    """Declare a dataclass field with its metadata (`gt` is an exclusive lower bound;
+    `choices` lists the values of a text parameter)."""
     if gt is not None:
-        spec = ParamSpec(unit, doc, gt, max, True, source, px4_name)
+        spec = ParamSpec(unit, doc, gt, max, True, source, px4_name, choices)
     else:
-        spec = ParamSpec(unit, doc, min, max, False, source, px4_name)
+        spec = ParamSpec(unit, doc, min, max, False, source, px4_name, choices)
     if isinstance(default, list):
         default = tuple(default)
     return dataclasses.field(default=default, metadata={"spec": spec})
@@ -93,10 +97,13 @@ def specs(cls_or_obj: Any) -> dict[str, ParamSpec]:
 
 
 def _field_kind(cls: type, name: str) -> tuple[type, int]:
-    """(element type, length) of a field: (float, 0) for a float, (float, 3) for a 3-tuple."""
+    """(element type, length) of a field: (float, 0) for a float, (float, 3) for a 3-tuple;
+    an optional number (`float | None`) is (float, -1)."""
     hint = get_type_hints(cls)[name]
-    if hint in (float, int, bool):
+    if hint in (float, int, bool, str):
         return hint, 0
+    if set(getattr(hint, "__args__", ())) == {float, type(None)}:
+        return float, -1
     args = getattr(hint, "__args__", ())
     if getattr(hint, "__origin__", None) is tuple and args and all(a is float for a in args):
         return float, len(args)
@@ -105,6 +112,10 @@ def _field_kind(cls: type, name: str) -> tuple[type, int]:
 
 def _check_number(owner: str, name: str, value: Any, kind: type, spec: ParamSpec) -> None:
     where = f"{owner}.{name} = {value!r}"
+    if kind is str:
+        if not isinstance(value, str) or (spec.choices and value not in spec.choices):
+            raise ParamError(f"{where}: must be one of " + ", ".join(map(repr, spec.choices)))
+        return
     if kind is bool:
         if not isinstance(value, bool):
             raise ParamError(f"{where}: must be true or false")
@@ -131,7 +142,10 @@ def validate(obj: Any) -> None:
         spec: ParamSpec = f.metadata["spec"]
         kind, length = _field_kind(cls, f.name)
         value = getattr(obj, f.name)
-        if length:
+        if length < 0:
+            if value is not None:
+                _check_number(owner, f.name, value, float, spec)
+        elif length:
             if not isinstance(value, tuple) or len(value) != length:
                 raise ParamError(f"{owner}.{f.name} = {value!r}: "
                                  f"must be a list of {length} numbers")
@@ -162,7 +176,7 @@ def from_table(cls: type, table: Mapping[str, Any], origin: str) -> Any:
             hint = f" (did you mean '{near[0]}'?)" if near else ""
             raise ParamError(f"{origin}: unknown key '{key}'{hint}")
         kind, length = _field_kind(cls, key)
-        if length and isinstance(raw, list):
+        if length > 0 and isinstance(raw, list):
             kwargs[key] = tuple(_as_float(v) for v in raw)
         elif kind is float:
             kwargs[key] = _as_float(raw)

@@ -150,9 +150,11 @@ class Px4Endpoint:
             self.send(M.MAVLink_statustext_message(severity, data, 0, 0))
             return
         chunk_id = (hash(text) & 0xFFFE) + 1
-        for seq, start in enumerate(range(0, len(data), 50)):
-            self.send(M.MAVLink_statustext_message(severity, data[start:start + 50], chunk_id,
-                                                   seq))
+        chunks = [data[i:i + 50] for i in range(0, len(data), 50)]
+        if len(chunks[-1]) == 50:
+            chunks.append(b"")      # a shorter last chunk tells the reader the text is whole
+        for seq, chunk in enumerate(chunks):
+            self.send(M.MAVLink_statustext_message(severity, chunk, chunk_id, seq))
 
     def complain(self, text: str) -> None:
         """A bad-input notice: logged, and on STATUSTEXT at most once a second."""

@@ -162,10 +162,8 @@ class VehicleServer:
 
     def _on_grant(self, args: CommandArgs, link: object) -> Outcome | None:
         target_ms = int(args.params[4]) if args.is_int else int(args.p(1))
-        if target_ms <= self.vehicle.step_index:
-            return Outcome(mavlink.MAV_RESULT_ACCEPTED)   # already there
-        self._grant = (target_ms, args.src, link)
-        return None   # acknowledged when reached
+        self._grant = (max(target_ms, self.vehicle.step_index), args.src, link)
+        return None   # acknowledged when reached (at once if it is already there)
 
     def _lockstep_loop(self) -> None:
         last_beat = -math.inf

@@ -1,0 +1,104 @@
+"""The ground station's clocks: the wall clock, or the simulated vehicle's in lockstep.
+
+Both give `now()` in seconds, `sleep_until(t)` on absolute deadlines, `stamp(msg)` (the
+time of a received message) and `unix(t)` (for log records). `WallClock` is monotonic time
+since it was made. `LockstepClock` is the vehicle's own time: `sleep_until(t)` grants the
+vehicle time up to t (MAV_CMD_USER_1, docs/px4-compat.md) and returns once it has got there,
+with everything it sent on the way already received; a message is stamped with its
+`time_boot_ms`. So in fast mode a 140 s mission takes seconds, and a seed gives the same
+flight and the same log every time.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+from groundstation.link import LinkLost, VehicleLink
+from sim.mavlink.dialect import mavlink
+from sim.mavlink.server import LOCKSTEP_COMMAND
+
+__all__ = ["LockstepClock", "WallClock"]
+
+GRANT_TIMEOUT = 30.0
+"""Wall seconds a lockstep grant may take before the vehicle counts as lost."""
+
+
+class WallClock:
+    """Monotonic wall time [s] since this clock was made, times `speed` (a vehicle running
+    at N times real time, `groundstation sim --speed N`, is flown on a clock N times fast)."""
+
+    lockstep = False
+
+    def __init__(self, speed: float = 1.0) -> None:
+        if not (speed > 0 and math.isfinite(speed)):
+            raise ValueError("a wall clock's speed must be positive and finite")
+        self.speed = speed
+        self._t0 = time.monotonic()
+        self._unix0 = time.time()
+
+    def now(self) -> float:
+        """Seconds since the clock started."""
+        return (time.monotonic() - self._t0) * self.speed
+
+    def sleep_until(self, t: float) -> float:
+        """Sleep until `t`; returns how late the call already was [s] (0 if on time)."""
+        remaining = t - self.now()
+        if remaining > 0:
+            time.sleep(remaining / self.speed)
+            return 0.0
+        return -remaining
+
+    def stamp(self, msg: object) -> float:
+        """Received messages are stamped on arrival."""
+        return self.now()
+
+    def unix(self, t: float) -> float:
+        """Unix time of clock time t."""
+        return self._unix0 + t
+
+
+class LockstepClock:
+    """The lockstep vehicle's time, advanced by grants over `link`."""
+
+    lockstep = True
+
+    def __init__(self, link: VehicleLink) -> None:
+        self.link = link
+        self._unix0 = time.time()
+        self._t = 0.0
+        link.clock = self
+        self._t = self._grant(0) / 1000.0    # where the vehicle stands
+
+    def now(self) -> float:
+        """The vehicle time reached by the last grant [s]."""
+        return self._t
+
+    def _grant(self, target_ms: int) -> int:
+        sysid, compid = self.link.target or (1, 1)
+        waiter = self.link.expect(lambda m: m.get_type() == "COMMAND_ACK"
+                                  and m.command == LOCKSTEP_COMMAND
+                                  and m.result_param2 >= target_ms)
+        self.link.send(mavlink.MAVLink_command_int_message(
+            sysid, compid, 0, LOCKSTEP_COMMAND, 0, 0, 0, 0, 0, 0, target_ms, 0, 0))
+        ack = self.link.wait(waiter, GRANT_TIMEOUT)
+        if ack is None:
+            raise LinkLost(f"the lockstep vehicle did not reach {target_ms} ms "
+                           f"within {GRANT_TIMEOUT:g} s")
+        return ack.result_param2
+
+    def sleep_until(self, t: float) -> float:
+        """Let the vehicle run to `t` (to the millisecond); never late."""
+        target = math.ceil(t * 1000.0 - 1e-6)
+        if target > round(self._t * 1000.0):
+            self._t = self._grant(target) / 1000.0
+        return 0.0
+
+    def stamp(self, msg: object) -> float:
+        """A message's own vehicle time if it has one, else the time reached."""
+        ms = getattr(msg, "time_boot_ms", None)
+        return ms / 1000.0 if ms is not None else self._t
+
+    def unix(self, t: float) -> float:
+        """Unix time for the log: the wall time of the start plus vehicle time."""
+        return self._unix0 + t

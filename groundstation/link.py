@@ -1,0 +1,419 @@
+"""The ground station's MAVLink link to one vehicle: discovery, heartbeat, link quality,
+reconnection, and typed commands that wait for their acknowledgement.
+
+`VehicleLink` owns a reader thread that parses everything the vehicle sends, keeps
+`telemetry` (the latest state, world ENU) up to date, answers waiters, and every second of
+wall time sends the ground station's HEARTBEAT, a TIMESYNC (round-trip latency) and checks
+for a lost link (no vehicle heartbeat for `HEARTBEAT_TIMEOUT` s). Serial and TCP links are
+reopened with back-off after an error. Commands (`arm`, `takeoff`, `set_mode`, `set_param`,
+...) are blocking calls, safe from any thread: retried when an ACK is lost, and raising
+`CommandError` with the vehicle's own reason (its STATUSTEXT) when refused. Every message
+in and out goes to the tlog when one is given.
+
+Time: `clock` (a `groundstation.clock` clock) stamps what arrives; in lockstep it is the
+vehicle's time, so the same flight gives the same log.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import select
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from enum import Enum
+
+from groundstation.telemetry import VehicleTelemetry
+from sim.mavlink.dialect import Px4Mode, mavlink
+from sim.mavlink.links import Link, LinkError, parse_link
+from sim.mavlink.parameters import INT_TYPES, decode_value, encode_value
+from sim.mavlink.tlog import RECEIVED, SENT, TlogWriter
+
+__all__ = ["CommandError", "LinkError", "LinkLost", "LinkState", "LinkStatus", "VehicleLink"]
+
+log = logging.getLogger("hummingbird.link")
+M = mavlink
+
+HEARTBEAT_TIMEOUT = 3.0
+"""Seconds without a vehicle heartbeat before the link counts as lost (MAVSDK uses 3 s)."""
+COMMAND_TIMEOUT = 1.0
+COMMAND_RETRIES = 3
+REASON_WAIT = 0.3
+"""After a refusal, how long to wait for the STATUSTEXT that says why [s of wall time]."""
+RESULT_NAMES = {M.MAV_RESULT_ACCEPTED: "accepted",
+                M.MAV_RESULT_TEMPORARILY_REJECTED: "temporarily rejected",
+                M.MAV_RESULT_DENIED: "denied", M.MAV_RESULT_UNSUPPORTED: "unsupported",
+                M.MAV_RESULT_FAILED: "failed", M.MAV_RESULT_IN_PROGRESS: "in progress"}
+
+
+class LinkState(Enum):
+    """Where the link stands."""
+
+    CONNECTING = "connecting"
+    CONNECTED = "connected"
+    LOST = "lost"
+
+
+class LinkLost(Exception):
+    """The vehicle stopped answering."""
+
+
+class CommandError(Exception):
+    """A command was refused (with the vehicle's reason) or never acknowledged."""
+
+    def __init__(self, what: str, result: int | None, reason: str = "") -> None:
+        verdict = "no answer" if result is None else RESULT_NAMES.get(result, str(result))
+        super().__init__(f"{what}: {verdict}" + (f" ({reason})" if reason else ""))
+        self.what = what
+        self.result = result
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class LinkStatus:
+    """Link quality, for the operator."""
+
+    state: LinkState
+    target: tuple[int, int] | None
+    received: int
+    lost: int
+    loss: float            # fraction of packets lost, recent window
+    rtt_ms: float          # TIMESYNC round trip (NaN until measured)
+    heartbeat_age: float   # seconds since the vehicle's last heartbeat (wall)
+    url: str
+
+
+class _Waiter:
+    def __init__(self, match: Callable[[object], bool]) -> None:
+        self.match = match
+        self.event = threading.Event()
+        self.msg = None
+
+
+class VehicleLink:
+    """A MAVLink connection to one vehicle, with its reader thread."""
+
+    def __init__(self, url: str, *, sysid: int = 255, compid: int = 190,
+                 tlog: TlogWriter | None = None, target_system: int | None = None) -> None:
+        self.spec = parse_link(url)
+        self._link = Link(self.spec, sysid, compid)
+        self.sysid, self.compid = sysid, compid
+        self.tlog = tlog
+        self.telemetry = VehicleTelemetry()
+        self.clock = None   # set by the owner (groundstation.clock); wall time until then
+        self._want_target = target_system
+        self.target: tuple[int, int] | None = None
+        self.state = LinkState.CONNECTING
+        self._send_lock = threading.Lock()
+        self._waiters: list[_Waiter] = []
+        self._waiters_lock = threading.Lock()
+        self._listeners: list[Callable[[object], None]] = []
+        self._stop = threading.Event()
+        self._connected = threading.Event()
+        self._last_heartbeat = -math.inf
+        self._last_housekeeping = -math.inf
+        self._seq: dict[tuple[int, int], int] = {}
+        self._window: deque = deque(maxlen=500)   # 1 received, 0 lost
+        self.received = 0
+        self.lost = 0
+        self.rtt_ms = math.nan
+        self._reopen_delay = 0.5
+        self._thread = threading.Thread(target=self._run, name="mavlink link", daemon=True)
+        self._thread.start()
+
+    # -- life cycle ---------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Stop the reader and close the connection (the tlog is the owner's)."""
+        self._stop.set()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(2.0)
+        self._link.close()
+
+    def wait_connected(self, timeout: float) -> tuple[int, int]:
+        """Wait (wall time) for the vehicle's first heartbeat; returns (sysid, compid)."""
+        if not self._connected.wait(timeout):
+            raise LinkLost(f"no vehicle heartbeat on {self.spec.url} within {timeout:g} s")
+        return self.target
+
+    def status(self) -> LinkStatus:
+        """Link quality now."""
+        window = list(self._window)
+        loss = 1.0 - sum(window) / len(window) if window else 0.0
+        return LinkStatus(self.state, self.target, self.received, self.lost, loss, self.rtt_ms,
+                          time.monotonic() - self._last_heartbeat, self.spec.url)
+
+    def add_listener(self, callback: Callable[[object], None]) -> None:
+        """Call `callback(item)` on the reader thread for every new Position, StatusText or
+        COMMAND_ACK (keep it short: it holds up the reader)."""
+        self._listeners.append(callback)
+
+    # -- sending ------------------------------------------------------------------------
+
+    def send(self, msg: object) -> None:
+        """Send one message (thread-safe); logged."""
+        with self._send_lock:
+            packet = msg.pack(self._link.conn.mav)
+            self._link.write(packet)
+        if self.tlog is not None:
+            self.tlog.write(packet, SENT, self._unix_now())
+
+    def _unix_now(self) -> float | None:
+        clock = self.clock
+        return clock.unix(clock.now()) if clock is not None else None
+
+    # -- the reader thread --------------------------------------------------------------
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                ready, _, _ = select.select([self._link.fileno()], [], [], 0.05)
+                if ready:
+                    for msg in self._link.read():
+                        self._handle(msg)
+            except (OSError, ValueError) as exc:
+                self._reopen(exc)
+            self._housekeeping()
+
+    def _reopen(self, exc: Exception) -> None:
+        if self.spec.kind.startswith("udp"):
+            return
+        log.warning("link %s: %s; reopening in %.1f s", self.spec.url, exc, self._reopen_delay)
+        self._set_state(LinkState.LOST)
+        self._stop.wait(self._reopen_delay)
+        self._reopen_delay = min(self._reopen_delay * 2, 8.0)
+        with contextlib.suppress(Exception):
+            self._link.close()
+        try:
+            self._link = Link(self.spec, self.sysid, self.compid)
+            self._reopen_delay = 0.5
+        except LinkError as err:
+            log.warning("%s", err)
+
+    def _set_state(self, state: LinkState) -> None:
+        if state != self.state:
+            self.state = state
+            log.info("link %s: %s", self.spec.url, state.value)
+            for cb in self._listeners:
+                cb(state)
+
+    def _housekeeping(self) -> None:
+        now = time.monotonic()
+        if now - self._last_housekeeping < 1.0:
+            return
+        self._last_housekeeping = now
+        self.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0,
+                                              M.MAV_STATE_ACTIVE, 3))
+        lockstep = self.clock is not None and self.clock.lockstep
+        if self.target is not None and not lockstep:
+            self.send(M.MAVLink_timesync_message(0, time.monotonic_ns()))
+        if self.state == LinkState.CONNECTED and not lockstep \
+                and now - self._last_heartbeat > HEARTBEAT_TIMEOUT:
+            self._set_state(LinkState.LOST)
+
+    def _stamp(self, msg: object) -> float:
+        clock = self.clock
+        return clock.stamp(msg) if clock is not None else time.monotonic()
+
+    def _handle(self, msg: object) -> None:
+        stamp = self._stamp(msg)
+        if self.tlog is not None:
+            clock = self.clock
+            self.tlog.write(msg.get_msgbuf(), RECEIVED,
+                            clock.unix(stamp) if clock is not None else None)
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        kind = msg.get_type()
+        if self.target is None:
+            if kind == "HEARTBEAT" and msg.type != M.MAV_TYPE_GCS \
+                    and msg.autopilot != M.MAV_AUTOPILOT_INVALID \
+                    and self._want_target in (None, src[0]):
+                self.target = src
+                self.telemetry.sysid = src[0]
+            else:
+                return
+        if src[0] != self.target[0]:
+            return
+        self._count(src, msg.get_seq())
+        if kind == "HEARTBEAT" and src == self.target:
+            self._last_heartbeat = time.monotonic()
+            if self.state != LinkState.CONNECTED:
+                self._set_state(LinkState.CONNECTED)
+            self._connected.set()
+        if kind == "TIMESYNC" and msg.tc1 != 0 and msg.ts1 != 0:
+            self.rtt_ms = (time.monotonic_ns() - msg.ts1) * 1e-6
+        item = self.telemetry.update(msg, stamp)
+        with self._waiters_lock:
+            for w in list(self._waiters):
+                if w.match(msg):
+                    w.msg = msg
+                    w.event.set()
+                    self._waiters.remove(w)
+        if item is not None or kind == "COMMAND_ACK":
+            for cb in self._listeners:
+                cb(item if item is not None else msg)
+
+    def _count(self, src: tuple[int, int], seq: int) -> None:
+        last = self._seq.get(src)
+        self._seq[src] = seq
+        self.received += 1
+        self._window.append(1)
+        if last is not None:
+            gap = (seq - last - 1) % 256
+            if 0 < gap < 128:     # a big jump is a restart, not 200 lost packets
+                self.lost += gap
+                self._window.extend([0] * min(gap, 50))
+
+    # -- waiting for answers ------------------------------------------------------------
+
+    def expect(self, match: Callable[[object], bool]) -> _Waiter:
+        """Register interest in a message before sending what provokes it."""
+        w = _Waiter(match)
+        with self._waiters_lock:
+            self._waiters.append(w)
+        return w
+
+    def wait(self, waiter: _Waiter, timeout: float) -> object | None:
+        """The awaited message, or None after `timeout` s of wall time."""
+        if not waiter.event.wait(timeout):
+            with self._waiters_lock:
+                if waiter in self._waiters:
+                    self._waiters.remove(waiter)
+            return None
+        return waiter.msg
+
+    def _target(self) -> tuple[int, int]:
+        if self.target is None:
+            raise LinkLost("no vehicle yet")
+        return self.target
+
+    def _reason_after(self, since: float) -> str:
+        """The vehicle's STATUSTEXT explaining a refusal (waits briefly for it)."""
+        deadline = time.monotonic() + REASON_WAIT
+        while True:
+            texts = [t for t in list(self.telemetry.texts)
+                     if t.time >= since and t.severity <= M.MAV_SEVERITY_WARNING]
+            if texts:
+                return texts[-1].text
+            if time.monotonic() >= deadline:
+                return ""
+            time.sleep(0.01)
+
+    # -- commands -----------------------------------------------------------------------
+
+    def command(self, command: int, *params: float, what: str | None = None,
+                use_int: bool = False, x: int = 0, y: int = 0, z: float = math.nan,
+                frame: int = M.MAV_FRAME_GLOBAL, timeout: float = COMMAND_TIMEOUT,
+                retries: int = COMMAND_RETRIES) -> object:
+        """Send a command until acknowledged; returns the ACK, raises CommandError."""
+        sysid, compid = self._target()
+        what = what or f"command {command}"
+        p = [float(v) for v in params] + [math.nan] * (7 - len(params))
+        since = self._stamp_now()
+        for attempt in range(retries + 1):
+            waiter = self.expect(lambda m: m.get_type() == "COMMAND_ACK" and m.command == command)
+            if use_int:
+                msg = M.MAVLink_command_int_message(sysid, compid, frame, command, 0, 0,
+                                                    *p[:4], x, y, z)
+            else:
+                msg = M.MAVLink_command_long_message(sysid, compid, command, attempt, *p)
+            self.send(msg)
+            ack = self.wait(waiter, timeout)
+            while ack is not None and ack.result == M.MAV_RESULT_IN_PROGRESS:
+                waiter = self.expect(lambda m: m.get_type() == "COMMAND_ACK"
+                                     and m.command == command)
+                ack = self.wait(waiter, 3 * timeout)
+            if ack is None:
+                log.info("%s: no ACK (attempt %d)", what, attempt + 1)
+                continue
+            if ack.result != M.MAV_RESULT_ACCEPTED:
+                raise CommandError(what, ack.result, self._reason_after(since))
+            return ack
+        raise CommandError(what, None)
+
+    def _stamp_now(self) -> float:
+        clock = self.clock
+        return clock.now() if clock is not None else time.monotonic()
+
+    def arm(self, force: bool = False) -> None:
+        """Arm (force: without the vehicle's checks)."""
+        self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, 21196 if force else math.nan,
+                     what="arm")
+
+    def disarm(self) -> None:
+        """Disarm (refused in the air)."""
+        self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0, what="disarm")
+
+    def kill(self) -> None:
+        """Stop the motors now, in the air too: sent three times without waiting."""
+        sysid, compid = self.target or (self._want_target or 1, 1)
+        for _ in range(3):
+            self.send(M.MAVLink_command_long_message(sysid, compid,
+                                                     M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0,
+                                                     21196, 0, 0, 0, 0, 0))
+
+    def takeoff(self, altitude_amsl: float = math.nan) -> None:
+        """AUTO.TAKEOFF to an altitude (NaN: the vehicle's MIS_TAKEOFF_ALT)."""
+        self.command(M.MAV_CMD_NAV_TAKEOFF, *([math.nan] * 6), altitude_amsl, what="take-off")
+
+    def land(self) -> None:
+        """AUTO.LAND where the vehicle is."""
+        self.command(M.MAV_CMD_NAV_LAND, what="land")
+
+    def return_to_launch(self) -> None:
+        """AUTO.RTL."""
+        self.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH, what="return")
+
+    def set_mode(self, mode: Px4Mode) -> None:
+        """A PX4 flight mode (DO_SET_MODE, as MAVSDK sends it)."""
+        main, sub = mode.value
+        base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (M.MAV_MODE_FLAG_SAFETY_ARMED
+                                                      if self.telemetry.armed else 0)
+        self.command(M.MAV_CMD_DO_SET_MODE, base, main, sub, what=f"mode {mode.label}")
+
+    def set_rate(self, msg_id: int, hz: float) -> None:
+        """Ask for a message at `hz` (0: its default rate, negative: off)."""
+        interval = 0 if hz == 0 else -1 if hz < 0 else 1e6 / hz
+        self.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, interval,
+                     what=f"rate of message {msg_id}")
+
+    def request(self, msg_id: int) -> None:
+        """Ask for one message now (REQUEST_MESSAGE)."""
+        self.command(M.MAV_CMD_REQUEST_MESSAGE, msg_id, what=f"message {msg_id}")
+
+    def get_param(self, name: str, timeout: float = COMMAND_TIMEOUT) -> float | int:
+        """A parameter's value (PARAM_REQUEST_READ), retried."""
+        sysid, compid = self._target()
+        for _ in range(COMMAND_RETRIES + 1):
+            waiter = self.expect(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == name)
+            self.send(M.MAVLink_param_request_read_message(sysid, compid, name.encode(), -1))
+            msg = self.wait(waiter, timeout)
+            if msg is not None:
+                return decode_value(msg.param_value, msg.param_type)
+        raise CommandError(f"read {name}", None)
+
+    def set_param(self, name: str, value: float | int, integer: bool = False) -> float | int:
+        """Set a parameter; returns the value the vehicle took, raises CommandError if it
+        kept another (out of range, read-only), with its reason."""
+        sysid, compid = self._target()
+        ptype = M.MAV_PARAM_TYPE_INT32 if integer else M.MAV_PARAM_TYPE_REAL32
+        since = self._stamp_now()
+        for _ in range(COMMAND_RETRIES + 1):
+            waiter = self.expect(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == name)
+            self.send(M.MAVLink_param_set_message(sysid, compid, name.encode(),
+                                                  encode_value(value, ptype), ptype))
+            msg = self.wait(waiter, COMMAND_TIMEOUT)
+            if msg is None:
+                continue
+            got = decode_value(msg.param_value, msg.param_type)
+            same = got == value if msg.param_type in INT_TYPES \
+                else math.isclose(got, value, rel_tol=1e-6, abs_tol=1e-7)
+            if not same:
+                raise CommandError(f"set {name} = {value:g}", M.MAV_RESULT_DENIED,
+                                   self._reason_after(since) or f"it kept {got:g}")
+            return got
+        raise CommandError(f"set {name}", None)
+

@@ -1,0 +1,74 @@
+"""Flight logs: a directory per flight with the tlog of every message and a JSON summary.
+
+    <log-dir>/<YYYYmmdd-HHMMSS>-<mission>/flight.tlog     pymavlink's format (mavlogdump.py,
+                                                          MAVExplorer), both directions
+    <log-dir>/<YYYYmmdd-HHMMSS>-<mission>/summary.json    mission, settings, vehicle
+                                                          parameters, check results
+
+The tlog is flushed at least every half second (`sim.mavlink.tlog`), so a killed process
+loses at most that; the summary is written when the flight starts ("status": "flying") and
+replaced atomically when it ends, so it is never half written.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from sim.mavlink.tlog import TlogWriter
+
+__all__ = ["FlightLog"]
+
+
+def _clean(value: Any) -> Any:
+    """JSON-safe: NaN and infinities become null, numpy numbers plain numbers."""
+    if isinstance(value, dict):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_clean(v) for v in value]
+    if hasattr(value, "item") and not isinstance(value, str):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+class FlightLog:
+    """One flight's log directory."""
+
+    def __init__(self, log_dir: str | Path, mission_name: str) -> None:
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", mission_name) or "flight"
+        base = Path(log_dir) / f"{stamp}-{safe}"
+        path, n = base, 1
+        while path.exists():
+            n += 1
+            path = base.with_name(f"{base.name}-{n}")
+        path.mkdir(parents=True)
+        self.dir = path
+        self.tlog = TlogWriter(path / "flight.tlog")
+        self.summary_path = path / "summary.json"
+        self.summary: dict[str, Any] = {"status": "flying", "started": time.time()}
+
+    def update(self, **fields: Any) -> None:
+        """Merge fields into the summary and write it (atomically)."""
+        self.summary.update(fields)
+        tmp = self.summary_path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(_clean(self.summary), indent=2), encoding="utf-8")
+        os.replace(tmp, self.summary_path)
+
+    def finish(self, **fields: Any) -> None:
+        """Write the final summary and close the tlog."""
+        self.update(ended=time.time(), **fields)
+        self.tlog.close()
+
+    @staticmethod
+    def record(obj: Any) -> dict[str, Any]:
+        """A dataclass as a JSON-ready dict."""
+        return _clean(asdict(obj))

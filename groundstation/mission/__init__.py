@@ -1,0 +1,1 @@
+"""Mission files: their format (`schema`), their checks (`checks`) and flying them (`runner`)."""

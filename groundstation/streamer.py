@@ -1,0 +1,170 @@
+"""The setpoint streamer: SET_POSITION_TARGET_LOCAL_NED at 50 Hz (1-200 Hz) from a
+trajectory, on absolute deadlines.
+
+Each setpoint is the trajectory sampled at its own deadline t0 + k / rate, carrying
+position, velocity and acceleration feed-forward and yaw (world ENU inside, converted to
+NED here). Deadlines never drift: a late tick is recorded, and if a whole period was missed
+the missed ticks are skipped (counted), never sent in a bunch.
+
+In real time the streamer is a thread of its own (`start()`), independent of whatever
+draws on a screen or writes a log. In lockstep, the owner calls `advance(t)`: the setpoints
+due up to t are sent stamped with their deadlines (the vehicle applies each at its time)
+and then the vehicle is granted time up to t. The source can be swapped at any moment
+(`set_source`); with none, nothing is sent (the vehicle's own failsafe takes over).
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from groundstation.trajectories.base import Setpoint
+from sim.frames import enu_to_ned, yaw_enu_to_ned
+from sim.mavlink.dialect import mavlink
+
+__all__ = ["SetpointStreamer", "StreamStats", "setpoint_message"]
+
+MASK_POS_VEL_ACC_YAW = 0b0000_1000_0000_0000
+"""type_mask: position, velocity, acceleration and yaw used; yaw rate ignored."""
+LATE = 1e-3
+"""A tick more than this late [s] counts as late."""
+
+Source = Callable[[float], Setpoint]
+"""The setpoint at ground-station time t."""
+
+
+def setpoint_message(sp: Setpoint, time_ms: int, target: tuple[int, int]) -> object:
+    """SET_POSITION_TARGET_LOCAL_NED for a world-ENU setpoint."""
+    p, v, a = enu_to_ned(sp.pos), enu_to_ned(sp.vel), enu_to_ned(sp.acc)
+    return mavlink.MAVLink_set_position_target_local_ned_message(
+        time_ms & 0xFFFFFFFF, target[0], target[1], mavlink.MAV_FRAME_LOCAL_NED,
+        MASK_POS_VEL_ACC_YAW, p[0], p[1], p[2], v[0], v[1], v[2], a[0], a[1], a[2],
+        yaw_enu_to_ned(sp.yaw), 0.0)
+
+
+@dataclass(frozen=True)
+class StreamStats:
+    """How the stream kept time."""
+
+    sent: int
+    late: int              # ticks more than LATE behind their deadline
+    skipped: int           # ticks dropped after missing a whole period
+    lateness_p50: float    # [s], over the recent window
+    lateness_p99: float
+    lateness_max: float
+    drift: float           # [s]: last send time - its deadline (0 = on schedule)
+
+
+class SetpointStreamer:
+    """Streams a source's setpoints to the vehicle at `rate` Hz."""
+
+    def __init__(self, link: object, clock: object, rate: float = 50.0) -> None:
+        if not 1.0 <= rate <= 200.0:
+            raise ValueError(f"setpoint rate {rate:g} Hz is outside 1-200 Hz")
+        self.link = link
+        self.clock = clock
+        self.rate = float(rate)
+        self.period = 1.0 / self.rate
+        self._source: Source | None = None
+        self._lock = threading.Lock()
+        self._t0: float | None = None
+        self._k = 0
+        self.sent = 0
+        self.late = 0
+        self.skipped = 0
+        self._lateness: deque = deque(maxlen=3000)
+        self._last_lateness = 0.0
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.last_setpoint: Setpoint | None = None
+
+    # -- what to send -------------------------------------------------------------------
+
+    def set_source(self, source: Source | None) -> None:
+        """Stream `source` from the next tick on (None: stop sending)."""
+        with self._lock:
+            self._source = source
+
+    @property
+    def streaming(self) -> bool:
+        """A source is set."""
+        return self._source is not None
+
+    def deadline(self, k: int) -> float:
+        """Tick k's deadline."""
+        return self._t0 + k * self.period
+
+    def _send(self, t: float) -> None:
+        with self._lock:
+            source = self._source
+        if source is None or self.link.target is None:
+            return
+        sp = source(t)
+        self.link.send(setpoint_message(sp, round(t * 1000), self.link.target))
+        self.last_setpoint = sp
+        self.sent += 1
+
+    def _record(self, lateness: float) -> None:
+        self._lateness.append(lateness)
+        self._last_lateness = lateness
+        if lateness > LATE:
+            self.late += 1
+
+    # -- lockstep -----------------------------------------------------------------------
+
+    def advance(self, t: float) -> None:
+        """Send every setpoint due up to `t` (stamped), then let the vehicle run to `t`."""
+        if self._t0 is None:
+            self._t0 = self.clock.now()
+        while self.deadline(self._k) <= t + 1e-9:
+            self._send(self.deadline(self._k))
+            self._record(0.0)
+            self._k += 1
+        self.clock.sleep_until(t)
+
+    # -- real time ----------------------------------------------------------------------
+
+    def start(self) -> None:
+        """Stream in a thread of its own on the wall clock."""
+        if self._thread is not None:
+            return
+        # a setpoint must not wait for the GIL longer than its deadline allows
+        sys.setswitchinterval(min(sys.getswitchinterval(), 0.0005))
+        self._t0 = self.clock.now()
+        self._thread = threading.Thread(target=self._run, name="setpoint streamer",
+                                        daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            due = self.deadline(self._k)
+            lateness = self.clock.sleep_until(due)
+            if self._stop.is_set():
+                return
+            if lateness > self.period:      # a whole period missed: skip, never bunch
+                missed = int(lateness // self.period)
+                self.skipped += missed
+                self._k += missed
+                due = self.deadline(self._k)
+                lateness = max(0.0, self.clock.now() - due)
+            self._send(due)
+            self._record(lateness)
+            self._k += 1
+
+    def stop(self) -> None:
+        """Stop the thread (real time)."""
+        self._stop.set()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(1.0)
+
+    def stats(self) -> StreamStats:
+        """Timing so far."""
+        lat = np.array(self._lateness) if self._lateness else np.zeros(1)
+        return StreamStats(self.sent, self.late, self.skipped, float(np.percentile(lat, 50)),
+                           float(np.percentile(lat, 99)), float(lat.max()),
+                           self._last_lateness)

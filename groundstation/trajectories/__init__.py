@@ -1,0 +1,10 @@
+"""Trajectories: pure functions of time giving the setpoint to fly (see `base`)."""
+
+from groundstation.trajectories.base import Setpoint, Trajectory, TrajectoryError
+from groundstation.trajectories.circle import Circle
+from groundstation.trajectories.path import Path
+from groundstation.trajectories.rectangle import Rectangle
+from groundstation.trajectories.simple import AltitudeStep, GoTo, Hover, Landing, Takeoff
+
+__all__ = ["AltitudeStep", "Circle", "GoTo", "Hover", "Landing", "Path", "Rectangle",
+           "Setpoint", "Takeoff", "Trajectory", "TrajectoryError"]

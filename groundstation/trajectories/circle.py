@@ -1,0 +1,72 @@
+"""The circle of the paper's Fig. 11: laps around a centre at constant speed.
+
+The circle passes through its start point (where the previous segment ended): the centre is
+`radius` away from it, in the direction `start_angle_deg + 180` (0: the centre lies west of
+the start). It is flown counter-clockwise or clockwise, `laps` times, at `speed` (or one lap
+per `period`), speeding up from rest and slowing down to rest at the start point.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from groundstation.trajectories.base import Setpoint, TrajectoryError, finite, positive, vec3
+from groundstation.trajectories.curves import Arc, Curve
+from groundstation.trajectories.simple import DEFAULT_ACCEL
+
+__all__ = ["Circle"]
+
+
+@dataclass(frozen=True)
+class Circle:
+    """`laps` circles of `radius` through `start` at `speed` [m/s] (or `period` [s])."""
+
+    start: Sequence[float]
+    radius: float
+    laps: float = 1.0
+    speed: float | None = None
+    period: float | None = None
+    direction: str = "ccw"
+    start_angle_deg: float = 0.0
+    accel: float = DEFAULT_ACCEL
+    yaw: float = 0.0
+    _curve: Curve = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        p = vec3(self.start, "start")
+        object.__setattr__(self, "start", p)
+        r = positive(self.radius, "radius", "m")
+        positive(self.laps, "laps", "laps")
+        if (self.speed is None) == (self.period is None):
+            raise TrajectoryError("speed", "give either speed or period, not both or neither")
+        speed = positive(self.speed, "speed", "m/s") if self.speed is not None else \
+            2 * math.pi * r / positive(self.period, "period", "seconds")
+        if self.direction not in ("ccw", "cw"):
+            raise TrajectoryError("direction", f"must be 'ccw' or 'cw', not {self.direction!r}")
+        positive(self.accel, "accel", "m/s^2")
+        if speed * speed / r > 0.5 * 9.81:
+            raise TrajectoryError("speed", f"{speed:.2f} m/s on a {r:g} m circle needs "
+                                  f"{speed * speed / r:.1f} m/s^2, more than the vehicle's")
+        a0 = math.radians(finite(self.start_angle_deg, "start_angle_deg"))
+        centre = (p[0] - r * math.cos(a0), p[1] - r * math.sin(a0))
+        sweep = 2 * math.pi * self.laps * (1.0 if self.direction == "ccw" else -1.0)
+        object.__setattr__(self, "_curve", Curve([Arc(centre, r, a0, sweep)], float(p[2]),
+                                                 speed, self.accel, finite(self.yaw, "yaw")))
+
+    @property
+    def centre(self) -> np.ndarray:
+        """Centre of the circle (x, y)."""
+        return np.array(self._curve.pieces[0].centre)
+
+    @property
+    def duration(self) -> float:
+        """[s]"""
+        return self._curve.duration
+
+    def sample(self, t: float) -> Setpoint:
+        """On the circle."""
+        return self._curve.sample(t)

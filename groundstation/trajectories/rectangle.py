@@ -1,0 +1,107 @@
+"""The rectangle of the paper's Fig. 10: laps around a `length` x `width` rectangle.
+
+It starts where the previous segment ended: the first side runs `length` metres along the
+heading `heading_deg` (0: east), the second `width` metres to its left (counter-clockwise)
+or right (clockwise). Corners are either stops (each side a rest-to-rest ramp, the vehicle
+halts at every corner) or rounds (quarter circles of `corner_radius`, flown at constant
+speed; then the rectangle's first corner lies `corner_radius` behind the start, so the
+vehicle starts on the first side, just after it).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from groundstation.trajectories.base import Setpoint, TrajectoryError, finite, positive, vec3
+from groundstation.trajectories.curves import Arc, Curve, Line
+from groundstation.trajectories.simple import DEFAULT_ACCEL
+from sim.motion import LineMove
+
+__all__ = ["Rectangle"]
+
+
+@dataclass(frozen=True)
+class Rectangle:
+    """`laps` times around a rectangle from `start`."""
+
+    start: Sequence[float]
+    length: float
+    width: float
+    speed: float
+    laps: int = 1
+    corners: str = "stop"
+    corner_radius: float = 0.5
+    direction: str = "ccw"
+    heading_deg: float = 0.0
+    accel: float = DEFAULT_ACCEL
+    yaw: float = 0.0
+    _parts: tuple = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        p = vec3(self.start, "start")
+        object.__setattr__(self, "start", p)
+        length = positive(self.length, "length", "m")
+        width = positive(self.width, "width", "m")
+        speed = positive(self.speed, "speed", "m/s")
+        accel = positive(self.accel, "accel", "m/s^2")
+        if not isinstance(self.laps, int) or isinstance(self.laps, bool) or self.laps < 1:
+            raise TrajectoryError("laps", f"must be a whole number of laps >= 1, "
+                                  f"not {self.laps!r}")
+        if self.direction not in ("ccw", "cw"):
+            raise TrajectoryError("direction", f"must be 'ccw' or 'cw', not {self.direction!r}")
+        h = math.radians(finite(self.heading_deg, "heading_deg"))
+        yaw = finite(self.yaw, "yaw")
+        u = np.array([math.cos(h), math.sin(h)])
+        turn = 1.0 if self.direction == "ccw" else -1.0
+        v = turn * np.array([-u[1], u[0]])
+        r = positive(self.corner_radius, "corner_radius", "m")
+        c0 = p[:2] - (r * u if self.corners == "round" else 0.0)
+        corners = [c0, c0 + length * u, c0 + length * u + width * v, c0 + width * v]
+        if self.corners == "stop":
+            parts = []
+            for _ in range(self.laps):
+                for i in range(4):
+                    a, b = corners[i], corners[(i + 1) % 4]
+                    parts.append(LineMove([a[0], a[1], p[2]], [b[0], b[1], p[2]], speed, accel))
+        elif self.corners == "round":
+            if 2 * r > min(length, width):
+                raise TrajectoryError("corner_radius", f"{r:g} m does not fit a "
+                                      f"{length:g} x {width:g} m rectangle")
+            if speed * speed / r > 0.5 * 9.81:
+                raise TrajectoryError("speed", f"{speed:g} m/s round a {r:g} m corner needs "
+                                      f"{speed * speed / r:.1f} m/s^2, more than the vehicle's")
+            dirs = [u, v, -u, -v]
+            pieces: list[Line | Arc] = []
+            for _ in range(self.laps):
+                for i in range(4):
+                    d, n = dirs[i], dirs[(i + 1) % 4]
+                    a = corners[i] + r * d
+                    b = corners[(i + 1) % 4] - r * d
+                    pieces.append(Line(tuple(a), tuple(b)))
+                    centre = b + r * n
+                    start = math.atan2(-n[1], -n[0])
+                    pieces.append(Arc(tuple(centre), r, start, turn * math.pi / 2))
+            parts = [Curve(pieces, float(p[2]), speed, accel, yaw)]
+        else:
+            raise TrajectoryError("corners", f"must be 'stop' or 'round', not {self.corners!r}")
+        object.__setattr__(self, "_parts", tuple(parts))
+
+    @property
+    def duration(self) -> float:
+        """[s]"""
+        return sum(part.duration for part in self._parts)
+
+    def sample(self, t: float) -> Setpoint:
+        """On the rectangle."""
+        for part in self._parts:
+            if t < part.duration or part is self._parts[-1]:
+                if isinstance(part, LineMove):
+                    s = part.sample(t)
+                    return Setpoint(s.pos, s.vel, s.acc, self.yaw)
+                return part.sample(t)
+            t -= part.duration
+        raise AssertionError("unreachable")

@@ -1,0 +1,129 @@
+"""Hover, go-to (the paper's ramps, Fig. 7), altitude step (Fig. 6), take-off and landing.
+
+Go-to, take-off and landing are straight lines with a trapezoidal speed profile
+(`sim.motion.LineMove`, shared with the vehicle's auto modes): position and velocity are
+continuous, the acceleration is limited. The altitude step is the paper's: the height
+reference jumps at the segment's start (the only discontinuity a trajectory may have).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from groundstation.trajectories.base import (
+    Setpoint,
+    TrajectoryError,
+    at_rest,
+    finite,
+    positive,
+    vec3,
+)
+from sim.motion import LineMove
+
+__all__ = ["AltitudeStep", "GoTo", "Hover", "Landing", "Takeoff"]
+
+DEFAULT_ACCEL = 1.0
+"""[m/s^2] Acceleration of go-to ramps unless a mission says otherwise."""
+
+
+@dataclass(frozen=True)
+class Hover:
+    """Hold `position` for `duration` seconds."""
+
+    position: Sequence[float]
+    duration: float
+    yaw: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "position", vec3(self.position, "position"))
+        positive(self.duration, "duration", "seconds")
+        finite(self.yaw, "yaw")
+
+    def sample(self, t: float) -> Setpoint:
+        """Always the same point."""
+        return at_rest(self.position, self.yaw)
+
+
+@dataclass(frozen=True)
+class GoTo:
+    """A straight line from `start` to `end` at up to `speed`, rest to rest, then `hold`
+    seconds at the end (the paper's position ramps)."""
+
+    start: Sequence[float]
+    end: Sequence[float]
+    speed: float
+    accel: float = DEFAULT_ACCEL
+    hold: float = 0.0
+    yaw: float = 0.0
+    _move: LineMove = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        a, b = vec3(self.start, "start"), vec3(self.end, "end")
+        object.__setattr__(self, "start", a)
+        object.__setattr__(self, "end", b)
+        positive(self.speed, "speed", "m/s")
+        positive(self.accel, "accel", "m/s^2")
+        finite(self.yaw, "yaw")
+        if not (math.isfinite(self.hold) and self.hold >= 0):
+            raise TrajectoryError("hold", f"must be zero or more seconds, not {self.hold!r}")
+        if np.linalg.norm(b - a) == 0 and self.hold == 0:
+            raise TrajectoryError("end", "is where the go-to starts: nothing to fly")
+        object.__setattr__(self, "_move", LineMove(a, b, self.speed, self.accel))
+
+    @property
+    def duration(self) -> float:
+        """Move time plus the hold [s]."""
+        return self._move.duration + self.hold
+
+    def sample(self, t: float) -> Setpoint:
+        """On the line, with its velocity and acceleration."""
+        s = self._move.sample(t)
+        return Setpoint(s.pos, s.vel, s.acc, self.yaw)
+
+
+@dataclass(frozen=True)
+class AltitudeStep:
+    """The height reference steps to `height` at `position`'s x-y, held `duration` s."""
+
+    position: Sequence[float]     # x, y and the height before the step
+    height: float
+    duration: float
+    yaw: float = 0.0
+
+    def __post_init__(self) -> None:
+        p = vec3(self.position, "position")
+        object.__setattr__(self, "position", p)
+        finite(self.height, "height")
+        positive(self.duration, "duration", "seconds")
+        if self.height == p[2]:
+            raise TrajectoryError("height", "is the height already: no step")
+        if self.height < 0.5:
+            raise TrajectoryError("height", f"{self.height:g} m is below the 0.5 m minimum")
+
+    def sample(self, t: float) -> Setpoint:
+        """The new height, at once."""
+        return at_rest((self.position[0], self.position[1], self.height), self.yaw)
+
+
+@dataclass(frozen=True)
+class Takeoff(GoTo):
+    """Straight up from a point on the ground to `end` (a go-to that must climb)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not (self.end[2] > self.start[2] and np.allclose(self.end[:2], self.start[:2])):
+            raise TrajectoryError("end", "a take-off climbs straight up")
+
+
+@dataclass(frozen=True)
+class Landing(GoTo):
+    """Straight down to the ground (height 0) at `speed`."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not (self.end[2] == 0.0 and np.allclose(self.end[:2], self.start[:2])):
+            raise TrajectoryError("end", "a landing descends straight down to height 0")

@@ -1,0 +1,155 @@
+"""Trajectories: the contract (pure functions of time), continuity, speed limits, the feed-
+forward matching the motion, and refusals of impossible parameters."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+import groundstation.trajectories as traj
+from groundstation.trajectories import (
+    AltitudeStep,
+    Circle,
+    GoTo,
+    Hover,
+    Landing,
+    Path,
+    Rectangle,
+    Setpoint,
+    Takeoff,
+    TrajectoryError,
+)
+
+EXAMPLES = {
+    "Hover": lambda: Hover((1, 2, 3), 5.0),
+    "GoTo": lambda: GoTo((0, 0, 3), (10, 0, 3), 1.0),
+    "AltitudeStep": lambda: AltitudeStep((0, 0, 3), 5.0, 10.0),
+    "Takeoff": lambda: Takeoff((0, 0, 0), (0, 0, 3), 0.5),
+    "Landing": lambda: Landing((0, 0, 3), (0, 0, 0), 0.5),
+    "Rectangle": lambda: Rectangle((0, 0, 3), 6.0, 4.0, 0.5, laps=2),
+    "Circle": lambda: Circle((0, 0, 3), 3.0, laps=2, speed=0.65),
+}
+
+
+def test_every_trajectory_class_has_an_example():
+    # a new trajectory in the package must be added here, and so gets all tests below
+    names = {n for n in traj.__all__ if n not in ("Setpoint", "Trajectory", "TrajectoryError",
+                                                   "Path")}
+    assert names == set(EXAMPLES)
+
+
+@pytest.mark.parametrize("name", sorted(EXAMPLES))
+def test_contract(name):
+    t = EXAMPLES[name]()
+    assert isinstance(t, traj.Trajectory)
+    assert t.duration > 0 and math.isfinite(t.duration)
+    for time in np.linspace(-1.0, t.duration + 1.0, 50):
+        sp = t.sample(float(time))
+        assert isinstance(sp, Setpoint)
+        for v in (sp.pos, sp.vel, sp.acc):
+            assert v.shape == (3,) and np.all(np.isfinite(v))
+    end = t.sample(t.duration)
+    np.testing.assert_allclose(end.vel, 0.0, atol=1e-9)       # every segment ends at rest
+    assert t.sample(t.duration + 5.0).pos.tolist() == end.pos.tolist()
+
+
+def finite_difference_error(t, dt=1e-4):
+    """Largest |vel - d(pos)/dt| and |acc - d(vel)/dt| away from the (allowed) step at 0."""
+    worst_v = worst_a = 0.0
+    for time in np.linspace(dt, t.duration - dt, 400):
+        a, b = t.sample(time - dt), t.sample(time + dt)
+        worst_v = max(worst_v, np.abs((b.pos - a.pos) / (2 * dt) - t.sample(time).vel).max())
+        worst_a = max(worst_a, np.abs((b.vel - a.vel) / (2 * dt) - t.sample(time).acc).max())
+    return worst_v, worst_a
+
+
+@pytest.mark.parametrize("name", sorted(EXAMPLES))
+def test_feed_forward_is_the_derivative_of_the_motion(name):
+    wv, wa = finite_difference_error(EXAMPLES[name]())
+    assert wv < 1e-3
+    assert wa < 5e-2 or name == "Rectangle"   # stop corners switch acceleration sharply
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(0.3, 4.0), st.floats(0.3, 3.0), st.floats(-20, 20), st.floats(-20, 20),
+       st.floats(1, 10))
+def test_goto_is_continuous_and_within_its_speed(speed, accel, x, y, z):
+    g = GoTo((0.0, 0.0, 3.0), (x, y, z), speed, accel=accel)
+    ts = np.linspace(0.0, g.duration, 300)
+    pos = np.array([g.sample(t).pos for t in ts])
+    vel = np.array([g.sample(t).vel for t in ts])
+    assert np.linalg.norm(vel, axis=1).max() <= speed + 1e-9
+    assert np.linalg.norm(np.diff(pos, axis=0), axis=1).max() <= speed * (ts[1] - ts[0]) + 1e-9
+    np.testing.assert_allclose(pos[-1], (x, y, z), atol=1e-9)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(1.0, 10.0), st.floats(0.2, 1.5), st.integers(1, 3),
+       st.sampled_from(["ccw", "cw"]), st.floats(-180, 180))
+def test_circle_stays_on_its_circle_within_its_speed(radius, speed, laps, direction, angle):
+    c = Circle((1.0, -2.0, 3.0), radius, laps=laps, speed=speed, direction=direction,
+               start_angle_deg=angle)
+    for t in np.linspace(0, c.duration, 200):
+        sp = c.sample(t)
+        assert abs(np.linalg.norm(sp.pos[:2] - c.centre) - radius) < 1e-9
+        assert np.linalg.norm(sp.vel) <= speed + 1e-9
+    np.testing.assert_allclose(c.sample(c.duration).pos, (1.0, -2.0, 3.0), atol=1e-9)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(2.0, 20.0), st.floats(2.0, 20.0), st.floats(0.2, 2.0),
+       st.sampled_from(["stop", "round"]), st.floats(-180, 180), st.integers(1, 3))
+def test_rectangle_closes_and_keeps_its_speed(length, width, speed, corners, heading, laps):
+    assume(corners == "stop" or speed * speed / 0.5 <= 0.5 * 9.81)   # else refused (below)
+    r = Rectangle((0.0, 0.0, 3.0), length, width, speed, laps=laps, corners=corners,
+                  corner_radius=0.5, heading_deg=heading)
+    ts = np.linspace(0, r.duration, 500)
+    pos = np.array([r.sample(t).pos for t in ts])
+    assert np.linalg.norm([r.sample(t).vel for t in ts], axis=1).max() <= speed + 1e-9
+    assert np.linalg.norm(np.diff(pos, axis=0), axis=1).max() <= speed * (ts[1] - ts[0]) + 1e-9
+    np.testing.assert_allclose(pos[-1], pos[0], atol=1e-9)
+    assert np.ptp(pos[:, 2]) == 0.0
+
+
+def test_round_corners_never_stop_on_the_way():
+    r = Rectangle((0.0, 0.0, 3.0), 6.0, 4.0, 0.8, laps=1, corners="round", corner_radius=1.0)
+    speeds = [np.linalg.norm(r.sample(t).vel) for t in np.linspace(3, r.duration - 3, 200)]
+    assert min(speeds) == pytest.approx(0.8)
+
+
+def test_a_path_joins_segments_and_refuses_gaps():
+    hover = Hover((0, 0, 3), 10.0)
+    ramp = GoTo((0, 0, 3), (10, 0, 3), 1.0, hold=5.0)
+    step = AltitudeStep((10, 0, 3), 5.0, 10.0)
+    p = Path((("hover", hover), ("ramp", ramp), ("step", step)))
+    assert p.duration == pytest.approx(10.0 + ramp.duration + 10.0)
+    assert p.segment_at(5.0) == 0 and p.segment_at(12.0) == 1 and p.segment_at(1e9) == 2
+    assert p.sample(p.duration).pos.tolist() == [10.0, 0.0, 5.0]
+    with pytest.raises(TrajectoryError, match="ramp: starts at"):
+        Path((("hover", hover), ("ramp", GoTo((1, 0, 3), (10, 0, 3), 1.0))))
+
+
+@pytest.mark.parametrize("make,field", [
+    (lambda: GoTo((0, 0, 3), (1, 0, 3), -1.0), "speed"),
+    (lambda: GoTo((0, 0, 3), (1, 0, 3), 1.0, accel=0), "accel"),
+    (lambda: GoTo((0, 0, 3), (0, 0, 3), 1.0), "end"),
+    (lambda: GoTo((0, 0, 3), (1, 0, math.nan), 1.0), "end"),
+    (lambda: Hover((0, 0), 5.0), "position"),
+    (lambda: Hover((0, 0, 3), 0.0), "duration"),
+    (lambda: Circle((0, 0, 3), 3.0, speed=1.0, period=10.0), "speed"),
+    (lambda: Circle((0, 0, 3), 1.0, speed=5.0), "speed"),
+    (lambda: Circle((0, 0, 3), 3.0, speed=1.0, direction="left"), "direction"),
+    (lambda: Rectangle((0, 0, 3), 6, 4, 0.5, laps=0), "laps"),
+    (lambda: Rectangle((0, 0, 3), 6, 4, 0.5, corners="round", corner_radius=3), "corner_radius"),
+    (lambda: Rectangle((0, 0, 3), 6, 4, 0.5, corners="square"), "corners"),
+    (lambda: AltitudeStep((0, 0, 3), 3.0, 5.0), "height"),
+    (lambda: AltitudeStep((0, 0, 3), 0.1, 5.0), "height"),
+    (lambda: Takeoff((0, 0, 0), (1, 0, 3), 0.5), "end"),
+    (lambda: Landing((0, 0, 3), (0, 0, 1), 0.5), "end"),
+])
+def test_impossible_parameters_are_refused_with_the_field(make, field):
+    with pytest.raises(TrajectoryError) as info:
+        make()
+    assert info.value.field == field
