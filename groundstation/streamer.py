@@ -135,26 +135,36 @@ class SetpointStreamer:
             return
         # a setpoint must not wait for the GIL longer than its deadline allows
         sys.setswitchinterval(min(sys.getswitchinterval(), 0.0005))
-        self._t0 = self.clock.now()
+        self.begin()
         self._thread = threading.Thread(target=self._run, name="setpoint streamer",
                                         daemon=True)
         self._thread.start()
 
+    def begin(self) -> None:
+        """Take now as the first deadline."""
+        self._t0 = self.clock.now()
+        self._k = 0
+
     def _run(self) -> None:
         while not self._stop.is_set():
+            self.step()
+
+    def step(self) -> None:
+        """One real-time tick: wait for the next deadline and send its setpoint; after a
+        whole period missed, skip the missed ticks (counted), never send them in a bunch."""
+        due = self.deadline(self._k)
+        lateness = self.clock.sleep_until(due)
+        if self._stop.is_set():
+            return
+        if lateness > self.period:
+            missed = int(lateness // self.period)
+            self.skipped += missed
+            self._k += missed
             due = self.deadline(self._k)
-            lateness = self.clock.sleep_until(due)
-            if self._stop.is_set():
-                return
-            if lateness > self.period:      # a whole period missed: skip, never bunch
-                missed = int(lateness // self.period)
-                self.skipped += missed
-                self._k += missed
-                due = self.deadline(self._k)
-                lateness = max(0.0, self.clock.now() - due)
-            self._send(due)
-            self._record(lateness)
-            self._k += 1
+            lateness = max(0.0, self.clock.now() - due)
+        self._send(due)
+        self._record(lateness)
+        self._k += 1
 
     def stop(self) -> None:
         """Stop the thread (real time)."""

@@ -108,9 +108,13 @@ class SimBackend:
         c = v.ctrl[0].copy()
         s = v.sensors[0]
         sens = self.params.sensors
-        seq = int(s["gps_seq"])
-        gps = GpsReport(s["gps_pos"].copy(), s["gps_vel"].copy(), 3 if seq > 0 else 0,
-                        sens.gps_satellites, sens.gps_hdop, seq)
+        if v.model == "reduced":   # no sensors: the identified model's outputs are measured
+            gps = GpsReport(e["pos"], e["vel"], 3, sens.gps_satellites, sens.gps_hdop,
+                            v.step_index // 200)
+        else:
+            seq = int(s["gps_seq"])
+            gps = GpsReport(s["gps_pos"].copy(), s["gps_vel"].copy(), 3 if seq > 0 else 0,
+                            sens.gps_satellites, sens.gps_hdop, seq)
         pos = e["pos"]
         r, p, y = e["euler"]
         return VehicleState(

@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import os
 import re
+import select
 from dataclasses import dataclass
 
 from sim.mavlink.dialect import mavlink, mavutil
@@ -113,14 +114,26 @@ class Link:
         return self.conn.port.getsockname()[1]
 
     def read(self) -> list:
-        """Every complete message waiting; garbage is counted in `bad_packets`, not returned."""
+        """Every complete message waiting; garbage is counted in `bad_packets`, not returned.
+
+        On a stream, a readable socket without data means the peer hung up: a TCP server
+        link drops its client and waits for the next one; a TCP client link raises
+        ConnectionError (the owner reconnects)."""
         out = []
-        for _ in range(64):   # bounded: a flood cannot hold the caller
+        had_client = self.spec.kind != "tcpin" or getattr(self.conn, "port", None) is not None
+        if self.spec.kind in ("tcp", "tcpin") and not select.select([self.fileno()], [], [],
+                                                                      0)[0]:
+            return out    # nothing waiting (pymavlink cannot tell that from end of file)
+        for attempt in range(64):   # bounded: a flood cannot hold the caller
             try:
                 data = self.conn.recv(READ_CHUNK)
             except OSError:
+                if self.spec.kind == "tcp":
+                    raise
                 break
             if not data:
+                if attempt == 0 and had_client:
+                    self._hung_up()
                 break
             if isinstance(data, str):
                 data = data.encode("latin-1")
@@ -136,6 +149,15 @@ class Link:
             if self.spec.kind in ("serial", "tcp", "tcpin") and len(data) < READ_CHUNK:
                 break
         return out
+
+    def _hung_up(self) -> None:
+        if self.spec.kind == "tcp":
+            raise ConnectionError(f"{self.name}: connection closed by the other end")
+        if self.spec.kind == "tcpin" and getattr(self.conn, "port", None) is not None:
+            with contextlib.suppress(OSError):
+                self.conn.port.close()
+            self.conn.port = None
+            self.conn.fd = self.conn.listen.fileno()
 
     def _drop_partial_frame(self) -> None:
         """A datagram ended inside a frame: on UDP the rest can never come, and keeping it

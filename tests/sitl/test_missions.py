@@ -1,0 +1,63 @@
+"""SITL regression: every shipped mission flown against the simulated vehicle in lockstep,
+full model with wind and GPS noise on (fixed seeds), then the identified model; each must
+pass all its checks, which are the paper's figures (Sec. V):
+
+- altitude steps (Fig. 6): steady error < 0.5 m, delay < 7 s;
+- ramps (Fig. 7): steady error < 0.5 m, overshoot < 15 %, delay < 3 s;
+- rectangle and circle (Figs. 10, 11): trajectory error < 0.5 m.
+"""
+
+import math
+from pathlib import Path
+
+import pytest
+
+from groundstation.mission.runner import MissionRunner, Outcome
+from groundstation.mission.schema import load_mission
+from groundstation.session import open_session, sim_params
+from sim.mavlink.server import ServerConfig
+from sim.params import SimParams
+
+MISSIONS = sorted((Path(__file__).resolve().parents[2] / "missions").glob("*.toml"))
+
+
+def fly(path: Path, model: str = "full", seed: int | None = None):
+    mission = load_mission(path)
+    sim = ServerConfig(seed=mission.vehicle.seed if seed is None else seed, model=model,
+                       params=sim_params(SimParams(), mission.vehicle.wind,
+                                         mission.vehicle.gps_noise))
+    session = open_session(None, math.inf, sim=sim)
+    try:
+        return mission, MissionRunner(mission, session.link, session.clock).run()
+    finally:
+        session.close()
+
+
+def describe(result) -> str:
+    return "; ".join(f"{c.segment} {c.check} {c.value:.3f}/{c.limit:g}" for c in result.checks
+                     if not c.passed) or result.reason
+
+
+@pytest.mark.parametrize("path", MISSIONS, ids=[p.stem for p in MISSIONS])
+def test_mission_passes_on_the_full_model(path):
+    mission, result = fly(path)
+    assert result.outcome == Outcome.COMPLETED, result.reason
+    assert result.checks or not any(s.checks.limits() for s in mission.segments)
+    assert result.passed, describe(result)
+    assert mission.vehicle.wind and mission.vehicle.gps_noise     # flown in the weather
+
+
+@pytest.mark.parametrize("path", MISSIONS, ids=[p.stem for p in MISSIONS])
+def test_mission_passes_on_the_reduced_model(path):
+    _, result = fly(path, model="reduced")
+    assert result.passed, describe(result)
+
+
+def test_a_seed_gives_the_same_flight():
+    smoke = next(p for p in MISSIONS if p.stem == "smoke")
+    _, a = fly(smoke, seed=3)
+    _, b = fly(smoke, seed=3)
+    assert [c.value for c in a.checks] == [c.value for c in b.checks]
+    assert (a.positions == b.positions).all()
+    _, c = fly(smoke, seed=4)
+    assert [x.value for x in a.checks] != [x.value for x in c.checks]
