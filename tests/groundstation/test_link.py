@@ -10,6 +10,7 @@ import time
 
 import pytest
 
+from groundstation.clock import LockstepClock
 from groundstation.link import CommandError, LinkError, LinkState, VehicleLink
 from sim.mavlink.dialect import Px4Mode, mavlink, mavutil
 from sim.mavlink.server import InProcessVehicle, ServerConfig
@@ -210,12 +211,11 @@ def test_against_the_simulated_vehicle():
         link = VehicleLink(vehicle.url)
         try:
             link.wait_connected(30)
-            from groundstation.clock import LockstepClock
             clock = LockstepClock(link)
             clock.sleep_until(2.0)
             assert link.get_param("HB_VEL_P") == pytest.approx(0.24)
             assert link.set_param("HB_POS_P", 0.6) == pytest.approx(0.6)
-            with pytest.raises(CommandError, match="must be > 0 and <= 51.2"):
+            with pytest.raises(CommandError, match=r"must be > 0 and <= 51\.2"):
                 link.set_param("MPC_TILTMAX_AIR", 80.0)
             with pytest.raises(CommandError, match="Offboard is currently not available"):
                 link.set_mode(Px4Mode.OFFBOARD)

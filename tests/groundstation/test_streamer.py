@@ -1,6 +1,7 @@
 """The setpoint streamer: absolute deadlines (no drift over 10 minutes), late ticks recorded
 and never bunched, the rate range, and stamped setpoints in lockstep."""
 
+import itertools
 import math
 import threading
 
@@ -68,7 +69,7 @@ def test_late_ticks_are_recorded_and_missed_ones_skipped_not_bunched():
     assert s.late >= 2
     assert s.skipped == 3
     stamps = [m.time_boot_ms for m in link.sent]
-    gaps = [b - a for a, b in zip(stamps, stamps[1:], strict=False)]
+    gaps = [b - a for a, b in itertools.pairwise(stamps)]
     assert min(gaps) >= 20            # never two setpoints for one deadline
     assert stamps == sorted(set(stamps))
 

@@ -1,0 +1,193 @@
+"""The mission runner's other endings: an operator abort, the vehicle leaving offboard, a
+vehicle that will not arm, and the CLI's exit statuses and logs."""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from groundstation.cli import main
+from groundstation.mission.runner import MissionRunner, Outcome, Phase
+from groundstation.mission.schema import parse_mission
+from groundstation.session import open_session
+from sim.gains import CommanderParams
+from sim.mavlink.dialect import Px4Mode, mavlink, mavutil
+from sim.mavlink.server import ServerConfig
+from sim.params import BatteryParams, SimParams
+
+ROOT = Path(__file__).resolve().parents[2]
+LONG = """
+name = "long"
+[[segment]]
+type = "circle"
+radius = 3
+speed = 0.6
+laps = 3
+[segment.checks]
+tracking_error = 0.5
+"""
+
+
+def runner_for(text: str, **sim):
+    mission = parse_mission(text)
+    session = open_session(None, math.inf, sim=ServerConfig(**sim))
+    return mission, session
+
+
+def test_an_operator_abort_holds_then_lands():
+    mission, session = runner_for(LONG)
+    try:
+        runner = None
+
+        def progress(phase, segment, t, total, err):
+            if phase == Phase.FLYING and t > 10.0:
+                runner.abort("stop now")
+
+        runner = MissionRunner(mission, session.link, session.clock, progress)
+        result = runner.run()
+        tel = session.link.telemetry
+        assert result.outcome == Outcome.ABORTED and result.reason == "stop now"
+        assert tel.landed == "on ground" and not tel.armed
+        assert result.checks == []            # an aborted flight is not checked
+        assert not result.passed
+    finally:
+        session.close()
+
+
+def test_the_vehicle_leaving_offboard_aborts_the_flight():
+    mission, session = runner_for(LONG)
+    try:
+        runner = None
+        sent = []
+
+        def progress(phase, segment, t, total, err):
+            if phase == Phase.FLYING and t > 5.0 and not sent:
+                sent.append(1)     # someone else (another ground station) takes over
+                session.link.send(mavlink.MAVLink_set_mode_message(
+                    1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | 128,
+                    Px4Mode.LOITER.custom_mode))
+
+        runner = MissionRunner(mission, session.link, session.clock, progress)
+        result = runner.run()
+        assert result.outcome == Outcome.ABORTED
+        assert "left offboard" in result.reason and "AUTO.LOITER" in result.reason
+        assert session.link.telemetry.landed == "on ground"
+    finally:
+        session.close()
+
+
+def test_a_vehicle_that_fails_its_preflight_checks_is_not_flown():
+    params = SimParams(battery=BatteryParams(initial_charge=0.2),
+                       commander=CommanderParams(battery_critical=0.1, battery_warn=0.15))
+    mission, session = runner_for(LONG, params=params)
+    try:
+        result = MissionRunner(mission, session.link, session.clock).run()
+        assert result.outcome == Outcome.FAILED
+        assert "battery 20% (need 30%)" in result.reason
+        assert not session.link.telemetry.armed
+    finally:
+        session.close()
+
+
+def write(tmp_path, text):
+    path = tmp_path / "m.toml"
+    path.write_text(text)
+    return path
+
+
+def test_fly_exit_status_0_and_its_log(tmp_path, capsys):
+    status = main(["fly", str(ROOT / "missions" / "smoke.toml"), "--speed", "max",
+                   "--log-dir", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert status == 0, out
+    assert "4 of 4 checks passed" in out
+    (flight,) = tmp_path.iterdir()
+    summary = json.loads((flight / "summary.json").read_text())
+    assert summary["status"] == "completed" and summary["exit_status"] == 0
+    assert summary["seed"] == 1 and len(summary["checks"]) == 4
+    assert "[[segment]]" in summary["mission_text"]
+    log = mavutil.mavlink_connection(str(flight / "flight.tlog"))
+    kinds = set()
+    while (m := log.recv_match()) is not None:
+        kinds.add(m.get_type())
+    assert {"HEARTBEAT", "LOCAL_POSITION_NED", "SET_POSITION_TARGET_LOCAL_NED",
+            "COMMAND_ACK"} <= kinds      # both directions
+
+
+def test_fly_exit_status_1_when_a_check_fails(tmp_path, capsys):
+    path = write(tmp_path, LONG.replace("laps = 3", "laps = 1").replace(
+        "tracking_error = 0.5", "tracking_error = 0.01"))
+    assert main(["fly", str(path), "--speed", "max", "--log-dir", str(tmp_path / "logs")]) == 1
+    assert "FAIL" in capsys.readouterr().out
+
+
+def test_fly_exit_status_2_on_a_bad_mission(tmp_path, capsys):
+    path = write(tmp_path, "[[segment]]\ntype = 'hover'\n")
+    assert main(["fly", str(path), "--log-dir", str(tmp_path)]) == 2
+    assert "missing 'duration'" in capsys.readouterr().err
+
+
+def test_fly_exit_status_3_without_a_vehicle(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr("groundstation.session.CONNECT_TIMEOUT", 1.5)
+    status = main(["fly", str(ROOT / "missions" / "smoke.toml"), "--connect",
+                   "udpin:127.0.0.1:14999", "--log-dir", str(tmp_path)])
+    assert status == 3
+    assert "no vehicle heartbeat" in capsys.readouterr().err
+
+
+def test_a_killed_flight_keeps_its_log_up_to_the_last_second(tmp_path):
+    proc = subprocess.Popen([sys.executable, "-m", "groundstation", "fly",
+                             str(ROOT / "missions" / "circle.toml"), "--speed", "2",
+                             "--log-dir", str(tmp_path)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        tlog = None
+        while time.monotonic() < deadline:
+            found = list(tmp_path.glob("*/flight.tlog"))
+            if found and found[0].stat().st_size > 50_000:
+                tlog = found[0]
+                break
+            time.sleep(0.2)
+        assert tlog is not None, "the flight did not start logging"
+        time.sleep(2.0)
+        killed_at = time.time()
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(5)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    log = mavutil.mavlink_connection(str(tlog))
+    last = None
+    while (m := log.recv_match()) is not None:
+        last = m._timestamp
+    assert last is not None and killed_at - last < 1.0
+
+
+def test_ctrl_c_aborts_safely(tmp_path):
+    proc = subprocess.Popen([sys.executable, "-m", "groundstation", "fly",
+                             str(ROOT / "missions" / "circle.toml"), "--speed", "4",
+                             "--log-dir", str(tmp_path)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    out = ""
+    try:
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            out += line
+            if line.startswith("flying  circle"):
+                break
+        proc.send_signal(signal.SIGINT)
+        rest, err = proc.communicate(timeout=90)
+        out += rest
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1, out + err
+    assert "outcome: aborted (aborted by the operator)" in out
+    assert "Traceback" not in err
+    assert "landing" in out
