@@ -42,12 +42,12 @@ class WallClock:
         return (time.monotonic() - self._t0) * self.speed
 
     def sleep_until(self, t: float) -> float:
-        """Sleep until `t`; returns how late the call already was [s] (0 if on time)."""
+        """Sleep until `t`; returns how late it woke [s] (the scheduler's wake-up latency,
+        or how late the call already was)."""
         remaining = t - self.now()
         if remaining > 0:
             time.sleep(remaining / self.speed)
-            return 0.0
-        return -remaining
+        return max(0.0, self.now() - t)
 
     def stamp(self, msg: object) -> float:
         """Received messages are stamped on arrival."""

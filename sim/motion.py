@@ -15,7 +15,28 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["LineMove", "MoveSample"]
+__all__ = ["LineMove", "MoveSample", "trapezoid"]
+
+
+def trapezoid(t: float, length: float, speed: float, accel: float) -> tuple[float, float, float]:
+    """(distance, speed, acceleration) at time t of a rest-to-rest move over `length` that
+    accelerates at `accel` up to `speed` (a triangle when too short to reach it)."""
+    if length <= 0.0:
+        return 0.0, 0.0, 0.0
+    v = min(speed, math.sqrt(length * accel))
+    t_acc = v / accel
+    t_cruise = (length - v * t_acc) / v
+    total = 2.0 * t_acc + t_cruise
+    if t <= 0.0:
+        return 0.0, 0.0, accel if t == 0.0 else 0.0
+    if t >= total:
+        return length, 0.0, 0.0
+    if t < t_acc:
+        return 0.5 * accel * t * t, accel * t, accel
+    if t < t_acc + t_cruise:
+        return 0.5 * v * t_acc + v * (t - t_acc), v, 0.0
+    tb = total - t
+    return length - 0.5 * accel * tb * tb, accel * tb, -accel
 
 
 @dataclass(frozen=True)
@@ -67,15 +88,8 @@ class LineMove:
 
     def sample(self, t: float) -> MoveSample:
         """The move `t` seconds after it began (before 0: at the start; after: at the end)."""
-        a, d, length, v, t_acc, t_cruise = self._geometry
+        a, d, length, _, _, _ = self._geometry
         if length == 0.0 or t >= self.duration:
             return MoveSample(a + d * length, np.zeros_like(a), np.zeros_like(a), True)
-        t = max(0.0, t)
-        if t < t_acc:
-            s, sv, sa = 0.5 * self.accel * t * t, self.accel * t, self.accel
-        elif t < t_acc + t_cruise:
-            s, sv, sa = 0.5 * v * t_acc + v * (t - t_acc), v, 0.0
-        else:
-            tb = self.duration - t
-            s, sv, sa = length - 0.5 * self.accel * tb * tb, self.accel * tb, -self.accel
+        s, sv, sa = trapezoid(max(0.0, t), length, self.speed, self.accel)
         return MoveSample(a + d * s, d * sv, d * sa, False)

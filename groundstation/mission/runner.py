@@ -39,15 +39,18 @@ __all__ = ["FlightResult", "MissionRunner", "Outcome", "Phase"]
 log = logging.getLogger("hummingbird.mission")
 M = mavlink
 TICK = 0.1
-"""[s] The runner's step: safety is checked, progress reported, and (in lockstep) the
-vehicle granted time, this often."""
+"""[s] The runner's step in real time: safety is checked and progress reported this often."""
+LOCKSTEP_TICK = 0.2
+"""[s] The step in lockstep: the vehicle is granted this much time at once, with the
+setpoints for it stamped ahead (a round trip per grant is the cost of fast mode)."""
 LEAD_IN = 1.0
 """[s] Setpoints at the path's start streamed before the path begins (offboard entry)."""
 PREFLIGHT_TIMEOUT = 30.0
-TELEMETRY = (M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, M.MAVLINK_MSG_ID_ATTITUDE,
-             M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED)
+TELEMETRY = (M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, M.MAVLINK_MSG_ID_ATTITUDE)
+"""Streamed at the mission's telemetry rate (the paper logged at 50 Hz)."""
 STATUS = ((M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 5.0), (M.MAVLINK_MSG_ID_SYS_STATUS, 2.0),
-          (M.MAVLINK_MSG_ID_HOME_POSITION, 1.0))
+          (M.MAVLINK_MSG_ID_HOME_POSITION, 1.0),
+          (M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, 10.0))
 
 
 class Phase(Enum):
@@ -136,11 +139,10 @@ class MissionRunner:
     # -- time ---------------------------------------------------------------------------
 
     def _tick(self) -> None:
-        t = self.clock.now() + TICK
         if self.clock.lockstep:
-            self.streamer.advance(t)
+            self.streamer.advance(self.clock.now() + LOCKSTEP_TICK)
         else:
-            self.clock.sleep_until(t)
+            self.clock.sleep_until(self.clock.now() + TICK)
 
     def _wait(self, condition: Callable[[], bool], timeout: float, what: str,
               abortable: bool = False) -> None:

@@ -9,13 +9,14 @@ profile's along the curve plus v^2 / r towards the centre on arcs.
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from groundstation.trajectories.base import Setpoint
-from sim.motion import LineMove
+from sim.motion import LineMove, trapezoid
 
 __all__ = ["Arc", "Curve", "Line"]
 
@@ -32,11 +33,12 @@ class Line:
         """[m]"""
         return math.dist(self.a, self.b)
 
-    def at(self, s: float) -> tuple[np.ndarray, np.ndarray, float]:
+    def at(self, s: float) -> tuple[tuple[float, float], tuple[float, float], float]:
         """(point, unit tangent, curvature) at arc length s along the piece."""
-        a, b = np.array(self.a), np.array(self.b)
-        t = (b - a) / self.length
-        return a + t * s, t, 0.0
+        (ax, ay), (bx, by) = self.a, self.b
+        length = self.length
+        tx, ty = (bx - ax) / length, (by - ay) / length
+        return (ax + tx * s, ay + ty * s), (tx, ty), 0.0
 
 
 @dataclass(frozen=True)
@@ -54,13 +56,14 @@ class Arc:
         """[m]"""
         return abs(self.sweep) * self.radius
 
-    def at(self, s: float) -> tuple[np.ndarray, np.ndarray, float]:
+    def at(self, s: float) -> tuple[tuple[float, float], tuple[float, float], float]:
         """(point, unit tangent, signed curvature) at arc length s."""
         turn = 1.0 if self.sweep > 0 else -1.0
         ang = self.start + turn * s / self.radius
-        radial = np.array([math.cos(ang), math.sin(ang)])
-        tangent = turn * np.array([-radial[1], radial[0]])
-        return np.array(self.centre) + self.radius * radial, tangent, turn / self.radius
+        c, sn = math.cos(ang), math.sin(ang)
+        cx, cy = self.centre
+        return (cx + self.radius * c, cy + self.radius * sn), (-turn * sn, turn * c), \
+            turn / self.radius
 
 
 class Curve:
@@ -71,24 +74,24 @@ class Curve:
         self.pieces = [p for p in pieces if p.length > 1e-12]
         self.height = height
         self.yaw = yaw
-        self.ends = np.cumsum([p.length for p in self.pieces])
-        self.length = float(self.ends[-1])
-        self._profile = LineMove([0.0], [self.length], speed, accel)
+        self.speed, self.accel = speed, accel
+        self.ends = [float(e) for e in np.cumsum([p.length for p in self.pieces])]
+        self.length = self.ends[-1]
+        self._duration = LineMove([0.0], [self.length], speed, accel).duration
 
     @property
     def duration(self) -> float:
         """[s]"""
-        return self._profile.duration
+        return self._duration
 
     def sample(self, t: float) -> Setpoint:
         """Position, velocity and acceleration at time t."""
-        p = self._profile.sample(t)
-        s, v, a = float(p.pos[0]), float(p.vel[0]), float(p.acc[0])
-        i = min(int(np.searchsorted(self.ends, s, side="right")), len(self.pieces) - 1)
+        s, v, a = trapezoid(t, self.length, self.speed, self.accel)
+        i = min(bisect.bisect_right(self.ends, s), len(self.pieces) - 1)
         start = self.ends[i - 1] if i > 0 else 0.0
-        point, tangent, curvature = self.pieces[i].at(min(s - start, self.pieces[i].length))
-        normal = np.array([-tangent[1], tangent[0]])
-        acc = tangent * a + normal * (v * v * curvature)
-        return Setpoint(np.array([point[0], point[1], self.height]),
-                        np.array([tangent[0] * v, tangent[1] * v, 0.0]),
-                        np.array([acc[0], acc[1], 0.0]), self.yaw)
+        piece = self.pieces[i]
+        (px, py), (tx, ty), curvature = piece.at(min(s - start, piece.length))
+        centripetal = v * v * curvature          # along the normal (-ty, tx)
+        return Setpoint(np.array([px, py, self.height]), np.array([tx * v, ty * v, 0.0]),
+                        np.array([tx * a - ty * centripetal, ty * a + tx * centripetal, 0.0]),
+                        self.yaw)

@@ -16,7 +16,7 @@ from groundstation.mission.runner import MissionRunner, Outcome
 from groundstation.mission.schema import load_mission
 from groundstation.session import open_session, sim_params
 from sim.mavlink.server import ServerConfig
-from sim.params import SimParams
+from sim.params import EnvironmentParams, SensorParams, SimParams
 
 MISSIONS = sorted((Path(__file__).resolve().parents[2] / "missions").glob("*.toml"))
 
@@ -61,3 +61,28 @@ def test_a_seed_gives_the_same_flight():
     assert (a.positions == b.positions).all()
     _, c = fly(smoke, seed=4)
     assert [x.value for x in a.checks] != [x.value for x in c.checks]
+
+
+def test_fast_mode_gives_the_result_of_a_paced_flight():
+    # lockstep is an idealised radio: the same flight paced on the wall clock (here at 4x,
+    # with the streamer's own thread and real UDP timing) must come out the same. In still
+    # air with exact sensors (commands land at other instants in a paced flight, so with
+    # wind and noise the segments would meet other gusts), only timing can differ.
+    smoke = next(p for p in MISSIONS if p.stem == "smoke")
+    mission = load_mission(smoke)
+    quiet = SimParams(environment=EnvironmentParams(wind=False),
+                      sensors=SensorParams(imu_noise=False, baro_noise=False, mag_noise=False,
+                                           gps_noise=False))
+    results = []
+    for speed in (math.inf, 4.0):
+        session = open_session(None, speed, sim=ServerConfig(seed=5, params=quiet))
+        try:
+            results.append(MissionRunner(mission, session.link, session.clock).run())
+        finally:
+            session.close()
+    fast, paced = results
+    assert paced.passed and fast.passed
+    for a, b in zip(fast.checks, paced.checks, strict=True):
+        tolerance = {"m": 0.03, "%": 1.5, "s": 0.15}[a.unit]
+        assert abs(a.value - b.value) < tolerance, (a, b)
+    assert paced.stream.skipped == 0
