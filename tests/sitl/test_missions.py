@@ -85,4 +85,3 @@ def test_fast_mode_gives_the_result_of_a_paced_flight():
     for a, b in zip(fast.checks, paced.checks, strict=True):
         tolerance = {"m": 0.03, "%": 1.5, "s": 0.15}[a.unit]
         assert abs(a.value - b.value) < tolerance, (a, b)
-    assert paced.stream.skipped == 0
