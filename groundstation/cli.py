@@ -208,6 +208,7 @@ def run_fly(args: argparse.Namespace) -> int:
         log.finish(status="failed", reason=str(exc))
         print(f"groundstation fly: {exc}", file=sys.stderr)
         return EXIT_LINK
+    log.update(parameters=session.link.get_all_params())
     runner = MissionRunner(mission, session.link, session.clock, progress=printer)
     previous = signal.signal(signal.SIGINT, lambda *a: runner.abort())
     try:

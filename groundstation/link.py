@@ -395,6 +395,34 @@ class VehicleLink:
                 return decode_value(msg.param_value, msg.param_type)
         raise CommandError(f"read {name}", None)
 
+    def get_all_params(self, timeout: float = 5.0) -> dict[str, float | int]:
+        """Every parameter (PARAM_REQUEST_LIST), re-asking by index for any that went
+        missing; waits at most `timeout` s of wall time in all."""
+        sysid, compid = self._target()
+        got: dict[int, object] = {}
+        count = [None]
+
+        def collect(msg: object) -> bool:
+            if msg.get_type() == "PARAM_VALUE":
+                got[msg.param_index] = msg
+                count[0] = msg.param_count
+            return count[0] is not None and len(got) >= count[0]
+
+        waiter = self.expect(collect)
+        self.send(M.MAVLink_param_request_list_message(sysid, compid))
+        deadline = time.monotonic() + timeout
+        if self.wait(waiter, timeout) is None and count[0]:
+            for index in range(count[0]):
+                if index not in got and time.monotonic() < deadline:
+                    w = self.expect(lambda m, i=index: m.get_type() == "PARAM_VALUE"
+                                    and m.param_index == i)
+                    self.send(M.MAVLink_param_request_read_message(sysid, compid, b"", index))
+                    msg = self.wait(w, COMMAND_TIMEOUT)
+                    if msg is not None:
+                        got[index] = msg
+        return {m.param_id: decode_value(m.param_value, m.param_type)
+                for _, m in sorted(got.items())}
+
     def set_param(self, name: str, value: float | int, integer: bool = False) -> float | int:
         """Set a parameter; returns the value the vehicle took, raises CommandError if it
         kept another (out of range, read-only), with its reason."""

@@ -10,6 +10,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from groundstation.cli import main
 from groundstation.mission.runner import MissionRunner, Outcome, Phase
 from groundstation.mission.schema import parse_mission
@@ -110,6 +112,8 @@ def test_fly_exit_status_0_and_its_log(tmp_path, capsys):
     assert summary["status"] == "completed" and summary["exit_status"] == 0
     assert summary["seed"] == 1 and len(summary["checks"]) == 4
     assert "[[segment]]" in summary["mission_text"]
+    assert summary["parameters"]["HB_VEL_P"] == pytest.approx(0.24)
+    assert summary["parameters"]["COM_OBL_RC_ACT"] == 4
     log = mavutil.mavlink_connection(str(flight / "flight.tlog"))
     kinds = set()
     while (m := log.recv_match()) is not None:
