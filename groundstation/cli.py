@@ -1,4 +1,5 @@
-"""The `groundstation` command line: one entry point, a subcommand per job.
+"""The `groundstation` command line: one entry point, a subcommand per job; with none, the
+terminal UI (`groundstation [--connect URL]`).
 
 `build_parser()` builds the parser; `main(argv)` parses, dispatches to one function per
 subcommand and returns the exit status; `entrypoint()` is the console script. Every error a
@@ -62,6 +63,21 @@ def build_parser() -> argparse.ArgumentParser:
                     "with Aerodynamic Concepts').")
     parser.add_argument("--version", action="version",
                         version=f"%(prog)s {version('hummingbird-gcs')}")
+    ui = parser.add_argument_group(
+        "terminal UI", "with no COMMAND, the operator's console opens: on the simulated "
+                       "vehicle in this process, or on --connect URL")
+    ui.add_argument("--connect", metavar="URL",
+                    help="the vehicle: udpin:0.0.0.0:14550, udpout:HOST:PORT, tcp:HOST:PORT, "
+                         "DEVICE:BAUD (default: the simulated vehicle, in process)")
+    ui.add_argument("--speed", type=_speed, default=1.0, metavar="1|N|max",
+                    help="the simulated vehicle's pace: real time, N times, or max (lockstep)")
+    ui.add_argument("--log-dir", type=Path, default=Path("logs"), metavar="DIR",
+                    help="where flight logs go (default: ./logs)")
+    ui.add_argument("--missions", type=Path, default=Path("missions"), metavar="DIR",
+                    help="the mission files offered (default: ./missions)")
+    ui.add_argument("--seed", type=int, default=0, help="the simulated vehicle's seed")
+    ui.add_argument("--model", choices=("full", "reduced"), default="full",
+                    help="the simulated vehicle's model")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     sim = sub.add_parser(
@@ -227,19 +243,55 @@ def run_fly(args: argparse.Namespace) -> int:
     return status
 
 
+def run_tui(args: argparse.Namespace) -> int:
+    """No subcommand: the terminal UI until the operator quits."""
+    from groundstation.operator import Operator
+    from groundstation.tui.app import HummingbirdApp
+    from sim.mavlink.links import LinkError, parse_link
+    from sim.mavlink.server import ServerConfig
+
+    if args.connect is not None:
+        try:
+            parse_link(args.connect)
+        except LinkError as exc:
+            raise UsageError(f"--connect {exc}") from None
+    try:
+        args.log_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"--log-dir {args.log_dir}: {exc.strerror or exc}") from None
+    if not args.missions.is_dir():
+        print(f"groundstation: no mission directory {args.missions}; open missions by path",
+              file=sys.stderr)
+    # the screen is the terminal's: log lines go to a file, not through stderr
+    root = logging.getLogger()
+    for handler in list(root.handlers):
+        root.removeHandler(handler)
+    handler = logging.FileHandler(args.log_dir / "console.log", encoding="utf-8")
+    handler.setFormatter(logging.Formatter("%(asctime)s %(name)s %(levelname)s: %(message)s"))
+    root.addHandler(handler)
+    root.setLevel(logging.INFO)
+    sim = ServerConfig(seed=args.seed, model=args.model) if args.connect is None else None
+    operator = Operator(args.connect, args.speed, sim=sim, log_dir=args.log_dir)
+    try:
+        HummingbirdApp(operator, missions_dir=args.missions).run()
+    finally:
+        operator.close()
+    return EXIT_OK
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line with `argv` (default: sys.argv[1:]); returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
-        parser.print_help()
-        return EXIT_OK
+        args.command, args.run = "", run_tui
     logging.basicConfig(level=logging.INFO if getattr(args, "verbose", False) else logging.WARNING,
                         format="%(asctime)s %(name)s: %(message)s", stream=sys.stderr)
     try:
         return args.run(args)
     except UsageError as exc:
-        print(f"groundstation {args.command}: {exc}", file=sys.stderr)
+        print(f"groundstation{' ' + args.command if args.command else ''}: {exc}",
+              file=sys.stderr)
         return EXIT_BAD_INPUT
 
 

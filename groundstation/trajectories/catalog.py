@@ -1,0 +1,150 @@
+"""The trajectories an operator picks from the console: their fields (with defaults, units
+and ranges) and how each is built from where the vehicle is.
+
+A `Choice` is one menu entry; `Choice.build(values, start)` turns the form's text values
+into a `Trajectory` starting at `start` (x, y, height from home), or raises
+`TrajectoryError` naming the field that is wrong and why, so the form can show the reason
+next to it. `check_fence` refuses a path that would leave the geofence before it is flown.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from groundstation.trajectories.base import Trajectory, TrajectoryError
+from groundstation.trajectories.circle import Circle
+from groundstation.trajectories.rectangle import Rectangle
+from groundstation.trajectories.simple import AltitudeStep, GoTo, Hover
+
+__all__ = ["CATALOG", "Choice", "Field", "check_fence", "sample_path"]
+
+MIN_HEIGHT = 0.5
+"""[m] No trajectory from the console goes lower (landing is its own action)."""
+
+
+@dataclass(frozen=True)
+class Field:
+    """One parameter of a trajectory, as the form shows it."""
+
+    name: str
+    label: str
+    default: str
+    unit: str = ""
+    kind: str = "float"                 # "float", "int" or "choice"
+    options: tuple[str, ...] = ()
+
+    def parse(self, text: str) -> float | int | str:
+        """The typed value of the form's text, or TrajectoryError naming this field."""
+        text = text.strip()
+        if self.kind == "choice":
+            if text not in self.options:
+                raise TrajectoryError(self.name, f"must be one of {', '.join(self.options)}")
+            return text
+        try:
+            value = int(text) if self.kind == "int" else float(text)
+        except ValueError:
+            what = "a whole number" if self.kind == "int" else "a number"
+            raise TrajectoryError(self.name, f"must be {what}, not {text!r}") from None
+        if not math.isfinite(value):
+            raise TrajectoryError(self.name, f"must be finite, not {text!r}")
+        return value
+
+
+Builder = Callable[[Mapping[str, float | int | str], tuple[float, float, float]], Trajectory]
+
+
+@dataclass(frozen=True)
+class Choice:
+    """A trajectory of the menu."""
+
+    key: str
+    title: str
+    description: str
+    fields: tuple[Field, ...]
+    make: Builder
+
+    def defaults(self) -> dict[str, str]:
+        """The form's initial text values."""
+        return {f.name: f.default for f in self.fields}
+
+    def build(self, values: Mapping[str, str], start: tuple[float, float, float]
+              ) -> Trajectory:
+        """The trajectory from the form's text `values`, starting at `start`."""
+        typed = {f.name: f.parse(values.get(f.name, f.default)) for f in self.fields}
+        return self.make(typed, start)
+
+
+def _height(value: float, name: str = "height") -> float:
+    if value < MIN_HEIGHT:
+        raise TrajectoryError(name, f"{value:g} m is below the {MIN_HEIGHT:g} m minimum")
+    return value
+
+
+def _goto(v: Mapping, start: tuple[float, float, float]) -> Trajectory:
+    end = (v["x"], v["y"], _height(v["height"]))
+    return GoTo(start, end, v["speed"], hold=v["hold"])
+
+
+def _rectangle(v: Mapping, start: tuple[float, float, float]) -> Trajectory:
+    return Rectangle(start, v["length"], v["width"], v["speed"], laps=v["laps"],
+                     corners=v["corners"], corner_radius=v["corner_radius"],
+                     direction=v["direction"], heading_deg=v["heading"])
+
+
+def _circle(v: Mapping, start: tuple[float, float, float]) -> Trajectory:
+    return Circle(start, v["radius"], laps=v["laps"], period=v["period"],
+                  direction=v["direction"], start_angle_deg=v["start_angle"])
+
+
+SPEED = Field("speed", "speed", "0.5", "m/s")
+DIRECTION = Field("direction", "direction", "ccw", kind="choice", options=("ccw", "cw"))
+
+CATALOG: tuple[Choice, ...] = (
+    Choice("hover", "hover", "hold where the vehicle is",
+           (Field("duration", "duration", "30", "s"),),
+           lambda v, s: Hover(s, v["duration"])),
+    Choice("goto", "go-to", "a straight ramp to a point (the paper's position ramps)",
+           (Field("x", "x (east)", "2", "m"), Field("y", "y (north)", "0", "m"),
+            Field("height", "height", "3", "m"), SPEED, Field("hold", "hold at end", "5", "s")),
+           _goto),
+    Choice("step", "altitude step", "the height reference steps at once (the paper's Fig. 9)",
+           (Field("height", "new height", "4", "m"), Field("duration", "hold", "20", "s")),
+           lambda v, s: AltitudeStep(s, _height(v["height"]), v["duration"])),
+    Choice("rectangle", "rectangle", "laps of a rectangle from here (the paper's Fig. 12)",
+           (Field("length", "length", "7", "m"), Field("width", "width", "5", "m"), SPEED,
+            Field("laps", "laps", "1", kind="int"),
+            Field("corners", "corners", "round", kind="choice", options=("round", "stop")),
+            Field("corner_radius", "corner radius", "1", "m"), DIRECTION,
+            Field("heading", "heading", "0", "deg")),
+           _rectangle),
+    Choice("circle", "circle", "laps of a circle through here (the paper's Fig. 13)",
+           (Field("radius", "radius", "3", "m"), Field("period", "period", "28", "s"),
+            Field("laps", "laps", "1"), DIRECTION,
+            Field("start_angle", "start angle", "0", "deg")),
+           _circle),
+)
+
+
+def sample_path(traj: Trajectory, points: int = 400) -> np.ndarray:
+    """`points` positions along the trajectory, evenly in time (n x 3)."""
+    ts = np.linspace(0.0, max(traj.duration, 0.0), points)
+    return np.array([traj.sample(float(t)).pos for t in ts])
+
+
+def check_fence(path: np.ndarray, radius: float, height: float) -> None:
+    """TrajectoryError if a point of `path` (relative to home) leaves the geofence or goes
+    below the minimum height."""
+    far = float(np.max(np.hypot(path[:, 0], path[:, 1])))
+    if far > radius:
+        raise TrajectoryError("path", f"reaches {far:.1f} m from home, outside the "
+                              f"{radius:g} m geofence")
+    top, low = float(np.max(path[:, 2])), float(np.min(path[:, 2]))
+    if top > height:
+        raise TrajectoryError("path", f"climbs to {top:.1f} m, above the {height:g} m "
+                              "geofence")
+    if low < MIN_HEIGHT - 1e-9:
+        raise TrajectoryError("path", f"goes down to {low:.1f} m, below {MIN_HEIGHT:g} m")

@@ -1,0 +1,310 @@
+"""The operator's console: a Textual app over an `Operator`.
+
+Tabs: Flight (telemetry against the setpoint, and the live plots), Trajectory (the form and
+its preview), Mission (open, fly, verdicts), Messages (the log). The status bar, the
+lost-link banner, the last action's result and the footer's keys are always visible.
+
+Every action runs in a worker thread (a command may wait for its ack) and ends in the
+action line: done, or refused with the reason. The screen redraws from `Operator.state()`
+ten times a second; the setpoints are not the screen's business (their thread streams on
+its own, see `groundstation.streamer`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+from textual.app import App, ComposeResult, SystemCommand
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical
+from textual.events import Resize
+from textual.screen import Screen
+from textual.widgets import Footer, Label, Static, TabbedContent, TabPane
+
+from groundstation.operator import Operator, OperatorState, Refused
+from groundstation.tui.screens.confirm import ConfirmScreen
+from groundstation.tui.screens.help import HelpScreen
+from groundstation.tui.screens.param import ParamScreen
+from groundstation.tui.widgets.event_log import EventLog
+from groundstation.tui.widgets.mission_panel import MissionPanel
+from groundstation.tui.widgets.plots import ErrorPlot, HeightPlot, TrackPlot
+from groundstation.tui.widgets.status_bar import StatusBar
+from groundstation.tui.widgets.telemetry_panel import TelemetryPanel
+from groundstation.tui.widgets.trajectory_form import TrajectoryForm
+
+__all__ = ["HummingbirdApp"]
+
+REFRESH = 0.1
+"""[s] Screen refresh (10 Hz)."""
+NARROW = 110
+SHORT = 32
+"""Below this many columns the flight tab shows one plot at a time (g cycles them); below
+this many rows it drops the recent-messages pane."""
+PLOTS = ("track", "height", "error")
+
+
+class HummingbirdApp(App[None]):
+    """The terminal UI."""
+
+    CSS_PATH = "app.tcss"
+    TITLE = "hummingbird-gcs"
+    BINDINGS = [
+        Binding("t", "takeoff", "Take off"),
+        Binding("s", "start_pause", "Fly/pause"),
+        Binding("h", "hold", "Hold"),
+        Binding("l", "land", "Land"),
+        Binding("r", "return", "Return"),
+        Binding("k", "kill", "KILL"),
+        Binding("ctrl+k", "kill", "KILL (from anywhere)", priority=True, show=False),
+        Binding("a", "arm", "Arm"),
+        Binding("d", "disarm", "Disarm", show=False),
+        Binding("c", "connect", "Connect"),
+        Binding("p", "param", "Parameter", show=False),
+        Binding("m", "fly_mission", "Fly the opened mission", show=False),
+        Binding("x", "abort_mission", "Abort the mission", show=False),
+        Binding("g", "cycle_plot", "Next plot (narrow screens)", show=False),
+        Binding("1", "tab('flight')", "Flight tab", show=False),
+        Binding("2", "tab('trajectory')", "Trajectory tab", show=False),
+        Binding("3", "tab('mission')", "Mission tab", show=False),
+        Binding("4", "tab('messages')", "Messages tab", show=False),
+        Binding("question_mark,f1", "help", "Help", key_display="?"),
+        Binding("q", "quit", "Quit"),
+        Binding("ctrl+q", "quit", "Quit", show=False, priority=True),
+    ]
+
+    def __init__(self, operator: Operator, *, missions_dir: Path = Path("missions"),
+                 autoconnect: bool = True, refresh: float = REFRESH) -> None:
+        super().__init__()
+        self.operator = operator
+        self.missions_dir = missions_dir
+        self.autoconnect = autoconnect
+        self.refresh_period = refresh
+        self.last_action = ""
+        self._plot = 0
+
+    # -- layout -------------------------------------------------------------------------
+
+    def compose(self) -> ComposeResult:
+        # kept by reference: the redraw must find them whatever screen is on top
+        self.status_bar = StatusBar(id="status")
+        self.banner = Static("", id="banner")
+        self.action_line = Label("", id="action")
+        self.telemetry = TelemetryPanel(id="telemetry")
+        self.recent = EventLog(max_lines=50, id="recent")
+        self.plots = (TrackPlot(id="plot-track"), HeightPlot(id="plot-height"),
+                      ErrorPlot(id="plot-error"))
+        self.form = TrajectoryForm(self._plan, id="form")
+        self.preview = TrackPlot(id="plot-preview")
+        self.missions = MissionPanel(self.missions_dir, id="missions")
+        self.message_log = EventLog(id="log")
+        self.tabs = TabbedContent(initial="flight", id="tabs")
+        yield self.status_bar
+        yield self.banner
+        yield self.action_line
+        with self.tabs:
+            with TabPane("Flight", id="flight"), Horizontal(id="flight-body"):
+                with Vertical(id="flight-left"):
+                    yield self.telemetry
+                    yield self.recent
+                with Vertical(id="plots"):
+                    yield from self.plots
+            with TabPane("Trajectory", id="trajectory"), Horizontal(id="trajectory-body"):
+                yield self.form
+                yield self.preview
+            with TabPane("Mission", id="mission"):
+                yield self.missions
+            with TabPane("Messages", id="messages"):
+                yield self.message_log
+        yield Footer(compact=True, show_command_palette=False)
+
+    def on_mount(self) -> None:
+        self._layout(self.size.width, self.size.height)
+        self.set_interval(self.refresh_period, self.redraw)
+        self.redraw()
+        if self.autoconnect:
+            self.action_connect()
+
+    def on_resize(self, event: Resize) -> None:
+        self._layout(event.size.width, event.size.height)
+
+    def _layout(self, width: int, height: int) -> None:
+        self.set_class(width < NARROW, "-narrow")
+        self.set_class(height < SHORT, "-short")
+        for i, plot in enumerate(self.plots):
+            plot.set_class(i == self._plot, "-shown")
+
+    # -- drawing ------------------------------------------------------------------------
+
+    def redraw(self) -> None:
+        """Draw the operator's state (10 Hz); hidden plots are not drawn."""
+        st = self.operator.state()
+        self.status_bar.show(st)
+        self._banner(st)
+        self.telemetry.show(st)
+        tab = self.tabs.active
+        if tab == "flight":
+            narrow = self.has_class("-narrow")
+            for i, plot in enumerate(self.plots):
+                if not narrow or i == self._plot:
+                    plot.show(st)
+            if not self.has_class("-short"):
+                self.recent.pull(self.operator)
+        elif tab == "trajectory":
+            self.preview.show(st)
+        self.message_log.pull(self.operator)
+        self.missions.show_result(st.mission_result)
+
+    def _banner(self, st: OperatorState) -> None:
+        lost = st.connected and st.link is not None and st.link.state.value == "lost"
+        self.banner.display = lost
+        if lost:
+            self.banner.update(f"LINK LOST: no heartbeat for {st.link.heartbeat_age:.1f} s. "
+                               "Reconnecting on its own; the vehicle's failsafe holds, then "
+                               "lands.")
+
+    def _plan(self, build: Callable) -> object:
+        return self.operator.plan(build)
+
+    def on_trajectory_form_changed(self, event: TrajectoryForm.Changed) -> None:
+        self.preview.preview = event.plan.path if event.plan is not None else None
+        self.preview.show(self.operator.state())
+
+    # -- actions ------------------------------------------------------------------------
+
+    def say(self, text: str, refused: bool = False) -> None:
+        """Show an action's result in the action line (a refusal stands out)."""
+        self.last_action = text
+        self.action_line.update(f"✗ {text}" if refused else f"✓ {text}")
+        self.action_line.set_class(refused, "-refused")
+        if refused:
+            self.operator.note("refused", text, 4)
+            self.notify(text, title="refused", severity="error", timeout=6)
+
+    def act(self, what: str, fn: Callable[..., str], *args: object) -> None:
+        """Run an operator action in a worker thread; say how it ended."""
+        def work() -> None:
+            try:
+                result = fn(*args)
+            except Refused as exc:
+                self.call_from_thread(self.say, f"{what}: {exc}", True)
+            else:
+                self.call_from_thread(self.say, result)
+        self.run_worker(work, name=what, group="actions", thread=True)
+
+    def action_connect(self) -> None:
+        """Connect to the vehicle (the embedded simulator by default)."""
+        self.say("connecting…")
+        self.act("connect", self.operator.connect)
+
+    def action_arm(self) -> None:
+        """Arm the vehicle."""
+        self.act("arm", self.operator.arm)
+
+    def action_disarm(self) -> None:
+        """Disarm on the ground."""
+        self.act("disarm", self.operator.disarm)
+
+    def action_takeoff(self) -> None:
+        """Arm and take off to the take-off height."""
+        self.act("take-off", self.operator.takeoff)
+
+    def action_start_pause(self) -> None:
+        """Pause or resume the trajectory flying, or start the one in the form."""
+        st = self.operator.state()
+        if st.trajectory is not None and st.streaming:
+            self.act("pause", self.operator.toggle_pause)
+            return
+        plan = self.form.validate()
+        if plan is None:
+            self.say(f"start: the trajectory form is not valid: {self.form.error} (tab 2)",
+                     True)
+            return
+        self.act(f"start {plan.choice.title}", self.operator.start_trajectory,
+                 plan.choice.title, plan.build)
+
+    def action_hold(self) -> None:
+        """Hold where the vehicle is."""
+        self.act("hold", self.operator.hold)
+
+    def action_land(self) -> None:
+        """Land where the vehicle is."""
+        self.act("land", self.operator.land)
+
+    def action_return(self) -> None:
+        """Return home and land."""
+        self.act("return", self.operator.return_to_launch)
+
+    def action_kill(self) -> None:
+        """Motors off, after a confirmation (k or y confirms)."""
+        if isinstance(self.screen, ConfirmScreen):
+            return
+
+        def answered(yes: bool | None) -> None:
+            if yes:
+                self.act("kill", self.operator.kill)
+            else:
+                self.say("kill cancelled")
+        self.push_screen(ConfirmScreen("KILL the motors now?", "The vehicle falls wherever "
+                                       "it is. k or y: kill.", also_yes="k", danger=True),
+                         answered)
+
+    def action_param(self) -> None:
+        """Set a vehicle parameter."""
+        def answered(answer: tuple[str, float] | None) -> None:
+            if answer is not None:
+                self.act(f"set {answer[0]}", self.operator.set_param, *answer)
+        self.push_screen(ParamScreen(self.operator.parameters), answered)
+
+    def action_fly_mission(self) -> None:
+        """Fly the mission opened in the mission panel."""
+        mission = self.missions.mission
+        if mission is None:
+            self.say("fly mission: open one in the mission tab first (3)", True)
+            return
+        self.act(f"mission {mission.name}", self.operator.fly_mission, mission)
+
+    def action_abort_mission(self) -> None:
+        """Abort the mission: hold, then land."""
+        self.act("abort", self.operator.abort_mission)
+
+    def action_cycle_plot(self) -> None:
+        """Show the next plot (when there is room for one only)."""
+        self._plot = (self._plot + 1) % len(PLOTS)
+        self._layout(self.size.width, self.size.height)
+
+    def action_tab(self, tab: str) -> None:
+        """Switch tab."""
+        self.tabs.active = tab
+
+    def action_help(self) -> None:
+        """The help screen."""
+        if not isinstance(self.screen, HelpScreen):
+            self.push_screen(HelpScreen(list(self.BINDINGS)))
+
+    async def action_quit(self) -> None:
+        """Quit, asking first while the vehicle is armed."""
+        st = self.operator.state()
+        if not st.telemetry.armed:
+            self.exit()
+            return
+
+        def answered(yes: bool | None) -> None:
+            if yes:
+                self.exit()
+            else:
+                self.say("quit cancelled")
+        self.push_screen(ConfirmScreen("The vehicle is ARMED. Quit anyway?",
+                                       "Setpoints stop: the vehicle's failsafe holds, then "
+                                       "lands.", danger=True), answered)
+
+    def get_system_commands(self, screen: Screen) -> Iterable[SystemCommand]:
+        """The command palette offers every console action."""
+        yield from super().get_system_commands(screen)
+        seen = {"quit", "help"}
+        for b in self.BINDINGS:
+            if b.action in seen or b.action.startswith("tab"):
+                continue
+            seen.add(b.action)
+            yield SystemCommand(b.description, f"key {b.key_display or b.key}",
+                                lambda a=b.action: self.run_action(a))

@@ -1,0 +1,55 @@
+"""The status bar, always visible: link, vehicle, GPS, battery, setpoint stream, flight
+time. It turns red (class `lost`) when the link is lost or there is no vehicle."""
+
+from __future__ import annotations
+
+from rich.text import Text
+from textual.widgets import Static
+
+from groundstation.link import LinkState
+from groundstation.operator import OperatorState
+from groundstation.tui.format import GPS_FIX, clock, mode_text, num
+
+
+class StatusBar(Static):
+    """Two lines of the vehicle's vital signs."""
+
+    def show(self, st: OperatorState) -> None:
+        """Draw a state."""
+        tel = st.telemetry
+        line1 = Text()
+        lost = not st.connected or st.link is None or st.link.state != LinkState.CONNECTED
+        if not st.connected:
+            line1.append(" LINK  not connected ", style="bold reverse")
+        elif lost:
+            line1.append(f" LINK LOST {st.link.heartbeat_age:4.1f} s ", style="bold reverse")
+        else:
+            rtt = f"{st.link.rtt_ms:.1f} ms" if st.link.rtt_ms == st.link.rtt_ms else "lockstep"
+            line1.append(f" LINK ok  loss {st.link.loss:4.1%}  {rtt} ", style="bold")
+        self.set_class(lost, "lost")
+        line1.append("  ")
+        if st.connected:
+            armed = "ARMED" if tel.armed else "disarmed"
+            line1.append(f"sys {tel.sysid}  ")
+            line1.append(mode_text(tel), style="bold")
+            line1.append(f"  {armed}", style="bold reverse" if tel.armed else "")
+            line1.append(f"  {tel.landed}")
+        line2 = Text()
+        if st.connected:
+            line2.append(f" GPS {GPS_FIX.get(tel.gps_fix, '?')} {tel.satellites} sats")
+            line2.append(f"   BAT {num(tel.battery_voltage, '4.1f')} V "
+                         f"{num(tel.battery_remaining * 100, '3.0f')} %")
+            s = st.stream
+            if st.streaming and s is not None:
+                line2.append(f"   SP {s.sent} sent, p99 late {s.lateness_p99 * 1e3:4.1f} ms",
+                             style="bold")
+            else:
+                line2.append("   SP idle")
+            line2.append(f"   T+{clock(st.flight_time)}")
+            if st.mission:
+                phase = st.mission_phase.value if st.mission_phase else ""
+                line2.append(f"   MISSION {st.mission} {phase}", style="bold")
+            elif st.trajectory:
+                line2.append(f"   {st.trajectory}{' (paused)' if st.paused else ''}",
+                             style="bold")
+        self.update(Text("\n").join([line1, line2]))

@@ -1,0 +1,87 @@
+"""Helpers of the terminal UI's tests: waiting on the operator's state while the app runs,
+and a UDP relay that can cut the link."""
+
+from __future__ import annotations
+
+import asyncio
+import io
+import socket
+import threading
+import time
+
+import pytest
+from rich.console import Console
+
+
+@pytest.fixture(autouse=True)
+def brief_idle_waits(monkeypatch):
+    """Pilot.press waits for the process to go idle (at most 1 s, twice per key); with the
+    simulated vehicle in lockstep the process is never idle, so each key would cost 2 s.
+    A short sleep lets the app handle the key just as well."""
+    async def brief(min_sleep: float = 0.0, max_sleep: float = 1.0) -> None:
+        await asyncio.sleep(0.02)
+    monkeypatch.setattr("textual.app.wait_for_idle", brief)
+
+
+def plain(renderable, width: int = 120) -> str:
+    """What a rich renderable reads as, without styles."""
+    console = Console(width=width, file=io.StringIO())
+    console.print(renderable)
+    return console.file.getvalue()
+
+
+async def wait_for(pilot, condition, timeout: float = 30.0, what: str = "condition"):
+    """Let the app run until `condition()` holds; fail after `timeout` wall seconds."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if condition():
+            return
+        await pilot.pause(0.05)
+    pytest.fail(f"timed out waiting for {what}")
+
+
+class Relay:
+    """Forwards UDP between a ground station (which sends to `port`) and a vehicle's udpin
+    port; while `cut` is set every datagram is dropped, both ways."""
+
+    def __init__(self, vehicle_port: int) -> None:
+        self.vehicle = ("127.0.0.1", vehicle_port)
+        self.gcs_side = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.gcs_side.bind(("127.0.0.1", 0))
+        self.gcs_side.settimeout(0.05)
+        self.port = self.gcs_side.getsockname()[1]
+        self.vehicle_side = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.vehicle_side.settimeout(0.05)
+        self.cut = threading.Event()
+        self._stop = threading.Event()
+        self._gcs: tuple[str, int] | None = None
+        self._threads = [threading.Thread(target=self._up, daemon=True),
+                         threading.Thread(target=self._down, daemon=True)]
+        for t in self._threads:
+            t.start()
+
+    def _up(self) -> None:
+        while not self._stop.is_set():
+            try:
+                data, addr = self.gcs_side.recvfrom(65536)
+            except (TimeoutError, OSError):
+                continue
+            self._gcs = addr
+            if not self.cut.is_set():
+                self.vehicle_side.sendto(data, self.vehicle)
+
+    def _down(self) -> None:
+        while not self._stop.is_set():
+            try:
+                data, _ = self.vehicle_side.recvfrom(65536)
+            except (TimeoutError, OSError):
+                continue
+            if self._gcs is not None and not self.cut.is_set():
+                self.gcs_side.sendto(data, self._gcs)
+
+    def close(self) -> None:
+        self._stop.set()
+        for t in self._threads:
+            t.join(1.0)
+        self.gcs_side.close()
+        self.vehicle_side.close()
