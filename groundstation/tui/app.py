@@ -59,7 +59,7 @@ class HummingbirdApp(App[None]):
         Binding("ctrl+k", "kill", "KILL (from anywhere)", priority=True, show=False),
         Binding("a", "arm", "Arm"),
         Binding("d", "disarm", "Disarm", show=False),
-        Binding("c", "connect", "Connect"),
+        Binding("c", "connect", "Connect", show=False),
         Binding("p", "param", "Parameter", show=False),
         Binding("m", "fly_mission", "Fly the opened mission", show=False),
         Binding("x", "abort_mission", "Abort the mission", show=False),

@@ -69,7 +69,7 @@ class TrackPlot(_Plot):
         refs = [r[2] - home for r in rows if r[2] is not None]
         if refs:
             plt.plot([p[0] for p in refs], [p[1] for p in refs], label="reference",
-                     marker="dot")
+                     marker="braille")
         if rows:
             vx, vy = [r[1][0] - home[0] for r in rows], [r[1][1] - home[1] for r in rows]
             plt.plot(vx, vy, label="vehicle", marker="braille")
@@ -93,7 +93,7 @@ class HeightPlot(_Plot):
             ref = [(r[0], r[2][2] - h0) for r in rows if r[2] is not None]
             if ref:
                 plt.plot([a for a, _ in ref], [b for _, b in ref], label="reference",
-                         marker="dot")
+                         marker="braille")
             heights = [r[1][2] - h0 for r in rows]
             plt.plot([r[0] for r in rows], heights, label="vehicle", marker="braille")
             plt.ylim(*_span(heights + [b for _, b in ref], MIN_SPAN / 2))

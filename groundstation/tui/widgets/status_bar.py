@@ -32,7 +32,9 @@ class StatusBar(Static):
             armed = "ARMED" if tel.armed else "disarmed"
             line1.append(f"sys {tel.sysid}  ")
             line1.append(mode_text(tel), style="bold")
-            line1.append(f"  {armed}", style="bold reverse" if tel.armed else "")
+            line1.append("  ")
+            line1.append(f" {armed} " if tel.armed else armed,
+                         style="bold reverse" if tel.armed else "")
             line1.append(f"  {tel.landed}")
         line2 = Text()
         if st.connected:
