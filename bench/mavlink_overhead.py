@@ -5,7 +5,7 @@ over loopback at real-time pace. Long grants measure the endpoint; 20 ms grants 
 round trip per setpoint period costs (the ground station grants longer spans and stamps its
 setpoints instead).
 
-    python bench/mavlink_overhead.py [--seconds 60] [--commands 500]
+    python -m bench.mavlink_overhead [--seconds 60] [--commands 500]
 
 Targets (issue 3): the endpoint costs less than half of the bare simulator's speed in fast
 mode; round trip p99 under 5 ms at real-time pace.

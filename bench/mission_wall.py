@@ -1,6 +1,6 @@
 """Wall time of a mission in fast mode (lockstep with the in-process simulated vehicle).
 
-    python bench/mission_wall.py [missions/rectangle.toml]
+    python -m bench.mission_wall [missions/rectangle.toml]
 
 Target (issue 4): the 140 s rectangle in under 5 s on this machine. The first run of a
 session loads the simulator's compiled kernels; the figure is for the flight itself.

@@ -1,7 +1,7 @@
 """Real-time factor of one simulated Hummingbird: full model, sensors, estimator and all
 onboard loops at 1 kHz, headless (target: at least 100x on a 2-core machine).
 
-    python bench/sim_speed.py [--seconds 140]
+    python -m bench.sim_speed [--seconds 140]
 
 Prints simulated seconds per wall second for setpoints at 50 Hz (the ground station's rate),
 for 1 s chunks, and for the reduced model. The first call compiles (not timed).

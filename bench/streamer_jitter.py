@@ -1,7 +1,7 @@
 """Setpoint streamer timing in real time: 60 s at 50 Hz to the simulated vehicle (its own
 process, `groundstation sim`), with a CPU hog on the other core.
 
-    python bench/streamer_jitter.py [--seconds 60] [--rate 50] [--no-hog]
+    python -m bench.streamer_jitter [--seconds 60] [--rate 50] [--no-hog]
 
 Prints the interval error (actual interval between two setpoints minus the period)
 p50/p99/max, the lateness of sends against their deadlines, the drift (the last send's
@@ -12,47 +12,24 @@ Targets (issue 4): p99 < 2 ms, drift 0, CPU < 5 % of one core.
 from __future__ import annotations
 
 import argparse
-import os
-import resource
-import socket
-import subprocess
-import sys
 import time
 
-import numpy as np
-
+from bench.jitter import cpu_seconds, free_port, report, start_hog, start_vehicle
 from groundstation.clock import WallClock
 from groundstation.link import VehicleLink
 from groundstation.streamer import SetpointStreamer
 from groundstation.trajectories import Hover
 
-HOG = "import os\nos.sched_setaffinity(0, {%d})\nwhile True: pass\n"
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def cpu_seconds() -> float:
-    r = resource.getrusage(resource.RUSAGE_SELF)
-    return r.ru_utime + r.ru_stime
-
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=60.0)
+    parser.add_argument("--seconds", type=float, default=60.0, help="at most 60")
     parser.add_argument("--rate", type=float, default=50.0)
     parser.add_argument("--no-hog", action="store_true")
     args = parser.parse_args()
     port = free_port()
-    vehicle = subprocess.Popen([sys.executable, "-m", "groundstation", "sim", "--mavlink",
-                                f"udpin:127.0.0.1:{port}"], stdout=subprocess.DEVNULL)
-    cores = sorted(os.sched_getaffinity(0))
-    hog = None
-    if not args.no_hog and len(cores) > 1:
-        hog = subprocess.Popen([sys.executable, "-c", HOG % cores[-1]])
+    vehicle = start_vehicle(port)
+    hog = None if args.no_hog else start_hog()
     try:
         link = VehicleLink(f"udpout:127.0.0.1:{port}")
         link.wait_connected(60.0)
@@ -65,19 +42,8 @@ def main() -> None:
         time.sleep(args.seconds)
         streamer.stop()
         cpu, wall = cpu_seconds() - cpu0, time.monotonic() - wall0
-        lateness = np.array(streamer._lateness)
-        intervals = np.abs(np.diff(lateness)) * 1e3
-        stats = streamer.stats()
-        expected = int(args.seconds * args.rate)
-        print(f"{stats.sent} setpoints in {args.seconds:g} s at {args.rate:g} Hz "
-              f"(expected {expected} +-1), {stats.late} late > 1 ms, {stats.skipped} skipped"
-              f"{'' if hog else ', no CPU hog'}")
-        print(f"interval error: p50 {np.percentile(intervals, 50):.3f} ms, "
-              f"p99 {np.percentile(intervals, 99):.3f} ms, max {intervals.max():.3f} ms")
-        print(f"lateness:       p50 {stats.lateness_p50 * 1e3:.3f} ms, "
-              f"p99 {stats.lateness_p99 * 1e3:.3f} ms, max {stats.lateness_max * 1e3:.3f} ms")
-        print(f"drift: {stats.drift * 1e3:.3f} ms; ground station CPU: "
-              f"{100 * cpu / wall:.1f} % of one core (link reader, heartbeat and streamer)")
+        report(streamer.lateness(), args.rate, wall, streamer.skipped,
+               {"ground station (link reader, heartbeat, streamer)": cpu}, hog is not None)
         link.close()
     finally:
         vehicle.terminate()

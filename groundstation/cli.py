@@ -245,7 +245,7 @@ def run_fly(args: argparse.Namespace) -> int:
 
 def run_tui(args: argparse.Namespace) -> int:
     """No subcommand: the terminal UI until the operator quits."""
-    from groundstation.operator import Operator
+    from groundstation.operator_host import RemoteOperator
     from groundstation.tui.app import HummingbirdApp
     from sim.mavlink.links import LinkError, parse_link
     from sim.mavlink.server import ServerConfig
@@ -271,11 +271,12 @@ def run_tui(args: argparse.Namespace) -> int:
     root.addHandler(handler)
     root.setLevel(logging.INFO)
     sim = ServerConfig(seed=args.seed, model=args.model) if args.connect is None else None
-    operator = Operator(args.connect, args.speed, sim=sim, log_dir=args.log_dir)
+    operator = RemoteOperator(args.connect, args.speed, sim=sim, log_dir=args.log_dir,
+                              log_file=args.log_dir / "console.log")
     try:
         HummingbirdApp(operator, missions_dir=args.missions).run()
     finally:
-        operator.close()
+        operator.shutdown()
     return EXIT_OK
 
 

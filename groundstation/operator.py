@@ -5,7 +5,8 @@ The terminal UI (`groundstation.tui`) is a thin view over an `Operator`: it call
 actions (each raises `Refused` with a reason the operator can read, or returns what it did)
 and draws `state()` ten times a second. The operator keeps flying when nothing draws: its
 driver thread records the track for the plots, watches the geofence, logs the flight, and in
-lockstep (`--speed max`) is the one that advances the vehicle's time. The safeguards of the
+lockstep (`--speed max`) is the one that advances the vehicle's time (as fast as it can while
+the vehicle is busy, at real time while it waits: `racing`). The safeguards of the
 core stay in force: a trajectory enters offboard the PX4 way (setpoints first), and nothing
 here stops streaming while the vehicle is in offboard (hold and land switch mode first).
 """
@@ -25,13 +26,13 @@ import numpy as np
 from groundstation.link import CommandError, LinkLost, LinkState, LinkStatus
 from groundstation.logs import FlightLog
 from groundstation.mission.runner import FlightResult, MissionRunner, Phase
-from groundstation.mission.schema import Mission
+from groundstation.mission.schema import Mission, MissionError, load_mission
 from groundstation.mission.settings import Safety
 from groundstation.session import Session, open_session
 from groundstation.streamer import SetpointStreamer, StreamStats
 from groundstation.telemetry import StatusText, VehicleTelemetry
 from groundstation.trajectories import Setpoint, Trajectory, TrajectoryError
-from groundstation.trajectories.catalog import check_fence, sample_path
+from groundstation.trajectories.catalog import check_fence, choice_of, sample_path
 from sim.mavlink.dialect import Px4Mode
 from sim.mavlink.server import ServerConfig
 
@@ -50,6 +51,8 @@ EXTENDED_SYS_STATE, SYS_STATUS, HOME_POSITION."""
 LOCKSTEP_TICK = 0.1
 FLYABLE = (Px4Mode.LOITER, Px4Mode.POSCTL, Px4Mode.OFFBOARD)
 """Modes from which a trajectory may start."""
+RACING_MODES = (Px4Mode.TAKEOFF, Px4Mode.LAND, Px4Mode.RTL)
+"""Modes in which fast mode runs as fast as it can (see `Operator.racing`)."""
 
 
 class Refused(Exception):
@@ -84,7 +87,8 @@ class OperatorState:
     mission: str | None             # mission running, if any
     mission_phase: Phase | None
     mission_result: FlightResult | None
-    track: list = field(default_factory=list)        # (t, pos, ref pos) tuples
+    track: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))
+    """Rows t, x, y, z, ref x, ref y, ref z (world ENU; NaN reference when none)."""
     lockstep: bool = False
     home: np.ndarray = field(default_factory=lambda: np.zeros(3))   # world ENU
     progress: tuple[float, float] | None = None     # trajectory (elapsed, duration) [s]
@@ -109,7 +113,8 @@ class Operator:
         self.takeoff_height = 3.0
         self.parameters: dict[str, float] = {}
         self._lock = threading.RLock()
-        self._track: deque = deque(maxlen=TRACK_KEPT)
+        self._track = np.full((TRACK_KEPT, 7), np.nan)
+        self._track_n = 0             # rows written so far (the buffer is a ring)
         self._source_traj: Trajectory | None = None
         self._traj_name: str | None = None
         self._traj_t0 = 0.0
@@ -225,12 +230,15 @@ class Operator:
                 return
             try:
                 if session.clock.lockstep:
+                    started = time.monotonic()
                     with self._advance_lock:
                         running = self._runner is not None
                         if not running:       # a running mission drives the clock itself
                             self.streamer.advance(session.clock.now() + LOCKSTEP_TICK)
                     if running:
                         time.sleep(0.01)
+                    elif not self.racing():
+                        time.sleep(max(0.0, LOCKSTEP_TICK - (time.monotonic() - started)))
                 else:
                     time.sleep(TRACK_EVERY)
                 self._watch()
@@ -241,6 +249,21 @@ class Operator:
                 log.exception("operator driver")
                 self.note("info", f"internal error: {exc}", 3)
                 time.sleep(0.5)
+
+    def racing(self) -> bool:
+        """In fast mode, time races while the vehicle is doing something (taking off,
+        flying a trajectory or a mission, landing, returning) and runs at real time while it
+        waits for the operator (on the ground, holding), so that waiting does not drain the
+        battery or trip the vehicle's timeouts in a blink."""
+        if self._runner is not None:
+            return True
+        tel = self.session.link.telemetry if self.session else None
+        if tel is None or not tel.armed:
+            return False
+        if tel.mode in RACING_MODES or tel.landed in ("taking off", "landing"):
+            return True
+        progress = self._progress(self.session.clock.now())
+        return progress is not None and progress[0] < progress[1] and self._paused_at is None
 
     def _watch(self) -> None:
         tel = self.session.link.telemetry
@@ -256,8 +279,10 @@ class Operator:
         if now - self._last_track >= TRACK_EVERY and np.all(np.isfinite(tel.pos_enu)):
             self._last_track = now
             ref = self.reference()
-            self._track.append((now, tel.pos_enu.copy(),
-                                ref.pos.copy() if ref is not None else None))
+            row = self._track[self._track_n % TRACK_KEPT]
+            row[0], row[1:4] = now, tel.pos_enu
+            row[4:7] = ref.pos if ref is not None else np.nan
+            self._track_n += 1
         progress = self._progress(now)
         if progress is not None and progress[0] >= progress[1] and not self._finished_noted:
             self._finished_noted = True
@@ -294,7 +319,7 @@ class Operator:
             vehicle=self.connect_url or "in-process simulated vehicle", source="terminal UI",
             speed=None if math.isinf(self.speed) else self.speed, parameters=self.parameters,
             mission=self._mission.name if self._mission else None,
-            mission_file=str(self._mission.path) if self._mission else None)
+            mission_file=self._mission.source if self._mission else None)
         self.session.link.tlog = self._flight_log.tlog
         self.note("info", f"logging to {self._flight_log.dir}")
 
@@ -347,6 +372,18 @@ class Operator:
             end = self._pause_t if self._paused_at is not None else now
             return max(0.0, end - self._traj_t0), self._source_traj.duration
 
+    def stream_lateness(self, last: int) -> np.ndarray:
+        """The setpoint stream's last `last` lateness figures [s] (for its benchmark)."""
+        return self.streamer.lateness(last) if self.streamer else np.zeros(0)
+
+    def track(self) -> np.ndarray:
+        """The recorded track, oldest first (a copy)."""
+        n = self._track_n
+        if n <= TRACK_KEPT:
+            return self._track[:n].copy()
+        k = n % TRACK_KEPT
+        return np.concatenate((self._track[k:], self._track[:k]))
+
     def reference(self) -> Setpoint | None:
         """The setpoint being streamed now (world ENU), if any."""
         if self.streamer is None or not self.streamer.streaming:
@@ -368,7 +405,7 @@ class Operator:
             self._paused_at is not None,
             now - self._armed_at if self._armed_at is not None else 0.0, now,
             self._mission.name if self._runner is not None else None, self._mission_phase,
-            self._mission_result, list(self._track), session.clock.lockstep, self.home(),
+            self._mission_result, self.track(), session.clock.lockstep, self.home(),
             self._progress(now), self._planned)
 
     # -- actions ------------------------------------------------------------------------
@@ -430,6 +467,17 @@ class Operator:
         path = sample_path(traj)
         check_fence(path, self.safety.geofence_radius, self.safety.geofence_height)
         return traj, path
+
+    def plan_choice(self, key: str, values: dict[str, str]) -> tuple[float, np.ndarray]:
+        """`plan` for a trajectory of the console's menu (`catalog.CATALOG`) from its form's
+        text values: its duration and path."""
+        traj, path = self.plan(lambda start: choice_of(key).build(values, start))
+        return traj.duration, path
+
+    def start_choice(self, key: str, values: dict[str, str]) -> str:
+        """`start_trajectory` for a trajectory of the menu, from its form's values."""
+        choice = choice_of(key)
+        return self.start_trajectory(choice.title, lambda start: choice.build(values, start))
 
     def start_trajectory(self, name: str, build: object) -> str:
         """Fly a trajectory that `build(start)` makes from where the vehicle is (relative
@@ -562,6 +610,18 @@ class Operator:
         return f"{name} = {got:g}"
 
     # -- missions -----------------------------------------------------------------------
+
+    def fly_mission_file(self, path: str) -> str:
+        """`fly_mission` of a mission file."""
+        try:
+            mission = load_mission(path)
+        except MissionError as exc:
+            raise Refused(str(exc)) from None
+        return self.fly_mission(mission)
+
+    def get_parameters(self) -> dict[str, float]:
+        """The vehicle's parameters as last read or set."""
+        return dict(self.parameters)
 
     def fly_mission(self, mission: Mission, done: object = None) -> str:
         """Fly a mission in a thread of its own (from the ground: it arms and takes off);

@@ -6,8 +6,9 @@ position, velocity and acceleration feed-forward and yaw (world ENU inside, conv
 NED here). Deadlines never drift: a late tick is recorded, and if a whole period was missed
 the missed ticks are skipped (counted), never sent in a bunch.
 
-In real time the streamer is a thread of its own (`start()`), independent of whatever
-draws on a screen or writes a log. In lockstep, the owner calls `advance(t)`: the setpoints
+In real time the streamer is a thread of its own (`start()`), at a real-time priority where
+the system allows, independent of whatever writes a log (the terminal UI draws in another
+process: `groundstation.operator_host`). In lockstep, the owner calls `advance(t)`: the setpoints
 due up to t are sent stamped with their deadlines (the vehicle applies each at its time)
 and then the vehicle is granted time up to t. The source can be swapped at any moment
 (`set_source`); with none, nothing is sent (the vehicle's own failsafe takes over).
@@ -15,6 +16,8 @@ and then the vehicle is granted time up to t. The source can be swapped at any m
 
 from __future__ import annotations
 
+import logging
+import os
 import sys
 import threading
 from collections import deque
@@ -29,10 +32,15 @@ from sim.mavlink.dialect import mavlink
 
 __all__ = ["SetpointStreamer", "StreamStats", "setpoint_message"]
 
+log = logging.getLogger("hummingbird.streamer")
+
 MASK_POS_VEL_ACC_YAW = 0b0000_1000_0000_0000
 """type_mask: position, velocity, acceleration and yaw used; yaw rate ignored."""
 LATE = 1e-3
 """A tick more than this late [s] counts as late."""
+REALTIME_PRIORITY = 20
+"""SCHED_FIFO priority of the streamer thread: above normal threads, below the kernel's
+interrupt threads (50)."""
 
 Source = Callable[[float], Setpoint]
 """The setpoint at ground-station time t."""
@@ -60,6 +68,19 @@ class StreamStats:
     drift: float           # [s]: last send time - its deadline (0 = on schedule)
 
 
+def _realtime_priority() -> bool:
+    """Raise the calling thread to SCHED_FIFO (a busy machine then still wakes it within
+    microseconds: bench/streamer_jitter.py); without the privilege (CAP_SYS_NICE or an
+    rtprio limit) it stays a normal thread, said once in the log."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
+    except (AttributeError, OSError) as exc:
+        log.info("setpoint streamer at normal priority (no real-time priority: %s)", exc)
+        return False
+    log.info("setpoint streamer at real-time priority SCHED_FIFO %d", REALTIME_PRIORITY)
+    return True
+
+
 class SetpointStreamer:
     """Streams a source's setpoints to the vehicle at `rate` Hz."""
 
@@ -82,6 +103,8 @@ class SetpointStreamer:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.last_setpoint: Setpoint | None = None
+        self.realtime = False
+        """The thread runs at a real-time priority (SCHED_FIFO), where the system allows."""
 
     # -- what to send -------------------------------------------------------------------
 
@@ -146,6 +169,7 @@ class SetpointStreamer:
         self._k = 0
 
     def _run(self) -> None:
+        self.realtime = _realtime_priority()
         while not self._stop.is_set():
             self.step()
 
@@ -171,6 +195,11 @@ class SetpointStreamer:
         self._stop.set()
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(1.0)
+
+    def lateness(self, last: int | None = None) -> np.ndarray:
+        """The last `last` ticks' lateness [s] (all kept: 3000), oldest first."""
+        lat = np.array(self._lateness)
+        return lat if last is None else lat[max(0, len(lat) - last):]
 
     def stats(self) -> StreamStats:
         """Timing so far."""

@@ -78,6 +78,16 @@ class VehicleTelemetry:
     _chunks: dict = field(default_factory=dict, repr=False)
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
+    def __getstate__(self) -> dict:
+        # a snapshot crosses to the console's process; its lock stays here
+        state = self.__dict__.copy()
+        del state["_lock"]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._lock = threading.Lock()
+
     @property
     def landed(self) -> str:
         """'on ground', 'in air', 'taking off', 'landing' or 'unknown'."""

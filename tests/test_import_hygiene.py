@@ -7,6 +7,7 @@ import sys
 
 import pytest
 
+import groundstation
 import sim
 
 
@@ -25,7 +26,6 @@ def test_sim_does_not_import_groundstation_or_textual(module):
 
 
 def core_modules():
-    import groundstation
     return sorted(m.name for m in pkgutil.walk_packages(groundstation.__path__,
                                                         "groundstation.")
                   if not m.name.startswith("groundstation.tui"))

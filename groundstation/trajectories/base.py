@@ -28,6 +28,10 @@ class TrajectoryError(ValueError):
         self.field = field
         self.reason = message
 
+    def __reduce__(self) -> tuple:
+        # crosses process boundaries whole (the console's operator runs in its own process)
+        return (type(self), (self.field, self.reason))
+
 
 @dataclass(frozen=True)
 class Setpoint:

@@ -20,7 +20,7 @@ from groundstation.trajectories.circle import Circle
 from groundstation.trajectories.rectangle import Rectangle
 from groundstation.trajectories.simple import AltitudeStep, GoTo, Hover
 
-__all__ = ["CATALOG", "Choice", "Field", "check_fence", "sample_path"]
+__all__ = ["CATALOG", "Choice", "Field", "check_fence", "choice_of", "sample_path"]
 
 MIN_HEIGHT = 0.5
 """[m] No trajectory from the console goes lower (landing is its own action)."""
@@ -127,6 +127,15 @@ CATALOG: tuple[Choice, ...] = (
             Field("start_angle", "start angle", "0", "deg")),
            _circle),
 )
+
+
+def choice_of(key: str) -> Choice:
+    """The menu entry `key`, or TrajectoryError."""
+    for choice in CATALOG:
+        if choice.key == key:
+            return choice
+    raise TrajectoryError("type", f"no trajectory {key!r} (known: "
+                          f"{', '.join(c.key for c in CATALOG)})")
 
 
 def sample_path(traj: Trajectory, points: int = 400) -> np.ndarray:

@@ -68,6 +68,7 @@ class HummingbirdApp(App[None]):
         Binding("2", "tab('trajectory')", "Trajectory tab", show=False),
         Binding("3", "tab('mission')", "Mission tab", show=False),
         Binding("4", "tab('messages')", "Messages tab", show=False),
+        Binding("escape", "leave_field", "Leave the field (keys act again)", show=False),
         Binding("question_mark,f1", "help", "Help", key_display="?"),
         Binding("q", "quit", "Quit"),
         Binding("ctrl+q", "quit", "Quit", show=False, priority=True),
@@ -94,7 +95,7 @@ class HummingbirdApp(App[None]):
         self.recent = EventLog(max_lines=50, id="recent")
         self.plots = (TrackPlot(id="plot-track"), HeightPlot(id="plot-height"),
                       ErrorPlot(id="plot-error"))
-        self.form = TrajectoryForm(self._plan, id="form")
+        self.form = TrajectoryForm(self.operator.plan_choice, id="form")
         self.preview = TrackPlot(id="plot-preview")
         self.missions = MissionPanel(self.missions_dir, id="missions")
         self.message_log = EventLog(id="log")
@@ -163,9 +164,6 @@ class HummingbirdApp(App[None]):
                                "Reconnecting on its own; the vehicle's failsafe holds, then "
                                "lands.")
 
-    def _plan(self, build: Callable) -> object:
-        return self.operator.plan(build)
-
     def on_trajectory_form_changed(self, event: TrajectoryForm.Changed) -> None:
         self.preview.preview = event.plan.path if event.plan is not None else None
         self.preview.show(self.operator.state())
@@ -220,8 +218,8 @@ class HummingbirdApp(App[None]):
             self.say(f"start: the trajectory form is not valid: {self.form.error} (tab 2)",
                      True)
             return
-        self.act(f"start {plan.choice.title}", self.operator.start_trajectory,
-                 plan.choice.title, plan.build)
+        self.act(f"start {plan.choice.title}", self.operator.start_choice, plan.choice.key,
+                 plan.values)
 
     def action_hold(self) -> None:
         """Hold where the vehicle is."""
@@ -254,7 +252,7 @@ class HummingbirdApp(App[None]):
         def answered(answer: tuple[str, float] | None) -> None:
             if answer is not None:
                 self.act(f"set {answer[0]}", self.operator.set_param, *answer)
-        self.push_screen(ParamScreen(self.operator.parameters), answered)
+        self.push_screen(ParamScreen(self.operator.get_parameters()), answered)
 
     def action_fly_mission(self) -> None:
         """Fly the mission opened in the mission panel."""
@@ -262,7 +260,7 @@ class HummingbirdApp(App[None]):
         if mission is None:
             self.say("fly mission: open one in the mission tab first (3)", True)
             return
-        self.act(f"mission {mission.name}", self.operator.fly_mission, mission)
+        self.act(f"mission {mission.name}", self.operator.fly_mission_file, mission.source)
 
     def action_abort_mission(self) -> None:
         """Abort the mission: hold, then land."""
@@ -276,6 +274,10 @@ class HummingbirdApp(App[None]):
     def action_tab(self, tab: str) -> None:
         """Switch tab."""
         self.tabs.active = tab
+
+    def action_leave_field(self) -> None:
+        """Take the focus off a text field, so that letters are keys again."""
+        self.screen.set_focus(None)
 
     def action_help(self) -> None:
         """The help screen."""

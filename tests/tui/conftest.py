@@ -37,7 +37,8 @@ async def wait_for(pilot, condition, timeout: float = 30.0, what: str = "conditi
         if condition():
             return
         await pilot.pause(0.05)
-    pytest.fail(f"timed out waiting for {what}")
+    last = getattr(pilot.app, "last_action", None)
+    pytest.fail(f"timed out waiting for {what}" + (f" (last action: {last})" if last else ""))
 
 
 class Relay:

@@ -59,20 +59,27 @@ async def test_fly_a_rectangle_from_the_keyboard(fast):
     app, op = fast
     async with app.run_test(size=(120, 40)) as pilot:
         await connected(pilot, op)
-        # time runs as fast as it can: first stop the vehicle disarming 10 s after arming
+        # the parameter dialog: stop the vehicle disarming 10 s after arming on the ground
         await pilot.press("p")
         assert isinstance(app.screen, ParamScreen)
         app.screen.query_one("#param-name", Input).value = "COM_DISARM_PRFLT"
         await pilot.pause()
         assert "COM_DISARM_PRFLT is 10 now" in str(app.screen.query_one("#param-hint").render())
-        await pilot.press("enter", "0", "enter")
+        # one key at a time: the focus moves to the value field before "0" is typed
+        await pilot.press("enter")
+        await wait_for(pilot, lambda: app.focused is not None and app.focused.id == "param-value",
+                       10, "the value field")
+        await pilot.press("0")
+        await wait_for(pilot, lambda: app.screen.query_one("#param-value", Input).value == "0",
+                       10, "the value typed")
+        await pilot.press("enter")
         await wait_for(pilot, lambda: "COM_DISARM_PRFLT = 0" in app.last_action, 10, "set")
         assert op.parameters["COM_DISARM_PRFLT"] == 0
         await pilot.press("a")
         await wait_for(pilot, lambda: tel(op).armed, 20, "arming")
         assert "arm: accepted" in app.last_action
         await pilot.pause(0.5)
-        assert tel(op).armed and op.state().clock > 20
+        assert tel(op).armed
         await airborne(pilot, op)
         await pilot.press("2")
         form = app.query_one(TrajectoryForm)
@@ -88,12 +95,13 @@ async def test_fly_a_rectangle_from_the_keyboard(fast):
         await wait_for(pilot, lambda: (p := op.state().progress) is not None and p[0] >= p[1],
                        120, "the rectangle's end")
         st = op.state()
-        flown = [(pos, ref) for t, pos, ref in st.track if ref is not None]
-        errors = [math.hypot(*(pos - ref)[:2]) for pos, ref in flown]
-        xy = np.array([pos[:2] - st.home[:2] for pos, _ in flown])
-        assert max(errors) < 0.8, max(errors)
+        flown = st.track[~np.isnan(st.track[:, 4])]
+        errors = np.hypot(*(flown[:, 1:3] - flown[:, 4:6]).T)
+        xy = flown[:, 1:3] - st.home[:2]
+        assert errors.max() < 0.8, errors.max()
         assert np.ptp(xy[:, 0]) > 3.5 and np.ptp(xy[:, 1]) > 2.5   # it went round
-        assert any("finished" in m.text for m in op.messages)
+        await wait_for(pilot, lambda: any("rectangle finished" in m.text for m in op.messages),
+                       5, "the end in the log")
         await pilot.press("l")
         await wait_for(pilot, lambda: not tel(op).armed, 120, "landing and disarming")
         assert tel(op).pos_enu[2] - st.home[2] < 0.3

@@ -11,7 +11,6 @@ import time
 
 import numpy as np
 import pytest
-from pymavlink.dialects.v20 import common as M
 
 from groundstation.link import LinkState, LinkStatus
 from groundstation.operator import LogLine, Operator, OperatorState
@@ -19,7 +18,7 @@ from groundstation.streamer import StreamStats
 from groundstation.telemetry import VehicleTelemetry
 from groundstation.trajectories import Rectangle
 from groundstation.tui.app import HummingbirdApp
-from sim.mavlink.dialect import Px4Mode
+from sim.mavlink.dialect import Px4Mode, mavlink
 
 SIZES = [(80, 24), (120, 40)]
 NOON = time.mktime((2026, 12, 13, 12, 0, 0, 0, 0, -1))
@@ -36,7 +35,7 @@ class StillOperator(Operator):
         for t in np.arange(0.0, 18.0, 0.1):
             ref = rect.sample(t).pos + home
             pos = rect.sample(t - 0.4).pos + home + np.array([0.02, -0.01, 0.01])
-            track.append((float(t), pos, ref))
+            track.append([t, *pos, *ref])
         ref = rect.sample(18.0)
         self._still = OperatorState(
             connected=True,
@@ -44,7 +43,7 @@ class StillOperator(Operator):
                             "udpout:127.0.0.1:14540"),
             telemetry=VehicleTelemetry(
                 sysid=1, mode=Px4Mode.OFFBOARD, armed=True,
-                landed_state=M.MAV_LANDED_STATE_IN_AIR, pos_enu=track[-1][1].copy(),
+                landed_state=mavlink.MAV_LANDED_STATE_IN_AIR, pos_enu=np.array(track[-1][1:4]),
                 vel_enu=np.array([0.41, 0.28, 0.0]),
                 euler_enu=(math.radians(1.5), math.radians(-2.0), math.radians(0.3)),
                 gps_fix=3, satellites=10, battery_voltage=12.2, battery_remaining=0.81,
@@ -52,7 +51,8 @@ class StillOperator(Operator):
             reference=type(ref)(ref.pos + home, ref.vel, ref.acc, ref.yaw),
             stream=StreamStats(2000, 0, 0, 0.00002, 0.0007, 0.0011, 0.0),
             streaming=True, trajectory="rectangle", paused=False, flight_time=52.0,
-            clock=60.0, mission=None, mission_phase=None, mission_result=None, track=track,
+            clock=60.0, mission=None, mission_phase=None, mission_result=None,
+            track=np.array(track),
             lockstep=False, home=home, progress=(18.0, rect.duration),
             planned=np.array([rect.sample(t).pos + home
                               for t in np.linspace(0, rect.duration, 200)]))

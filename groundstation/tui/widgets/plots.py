@@ -4,8 +4,6 @@ track at the screen's refresh (10 Hz), decimated so a long flight costs the same
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from textual_plotext import PlotextPlot
 
@@ -17,7 +15,7 @@ MIN_SPAN = 4.0
 """[m] The x-y plot shows at least this much."""
 
 
-def _decimate(rows: list | np.ndarray) -> list | np.ndarray:
+def _decimate(rows: np.ndarray) -> np.ndarray:
     step = max(1, len(rows) // POINTS)
     return rows[::step]
 
@@ -57,21 +55,19 @@ class TrackPlot(_Plot):
         home = st.home
         path = self.preview if self.preview is not None else (
             st.planned - home if st.planned is not None else None)
-        if path is not None and len(path):
-            path = _decimate(path)
-            plt.plot(path[:, 0].tolist(), path[:, 1].tolist(),
-                     label="preview" if self.preview is not None else "path", marker="dot",
-                     color="gray")
-        rows = _decimate(st.track)
         xs, ys = [], []
         if path is not None and len(path):
+            path = _decimate(path)
             xs, ys = path[:, 0].tolist(), path[:, 1].tolist()
-        refs = [r[2] - home for r in rows if r[2] is not None]
-        if refs:
-            plt.plot([p[0] for p in refs], [p[1] for p in refs], label="reference",
-                     marker="braille")
-        if rows:
-            vx, vy = [r[1][0] - home[0] for r in rows], [r[1][1] - home[1] for r in rows]
+            plt.plot(xs, ys, label="preview" if self.preview is not None else "path",
+                     marker="dot", color="gray")
+        rows = _decimate(st.track)
+        refs = rows[~np.isnan(rows[:, 4])]
+        if len(refs):
+            plt.plot((refs[:, 4] - home[0]).tolist(), (refs[:, 5] - home[1]).tolist(),
+                     label="reference", marker="braille")
+        if len(rows):
+            vx, vy = (rows[:, 1] - home[0]).tolist(), (rows[:, 2] - home[1]).tolist()
             plt.plot(vx, vy, label="vehicle", marker="braille")
             xs, ys = xs + vx, ys + vy
         plt.xlim(*_span(xs, MIN_SPAN))
@@ -88,15 +84,15 @@ class HeightPlot(_Plot):
         """Draw the height."""
         plt = self._start()
         rows = _decimate(st.track)
-        h0 = st.home[2]
-        if rows:
-            ref = [(r[0], r[2][2] - h0) for r in rows if r[2] is not None]
-            if ref:
-                plt.plot([a for a, _ in ref], [b for _, b in ref], label="reference",
+        if len(rows):
+            h0 = st.home[2]
+            refs = rows[~np.isnan(rows[:, 6])]
+            if len(refs):
+                plt.plot(refs[:, 0].tolist(), (refs[:, 6] - h0).tolist(), label="reference",
                          marker="braille")
-            heights = [r[1][2] - h0 for r in rows]
-            plt.plot([r[0] for r in rows], heights, label="vehicle", marker="braille")
-            plt.ylim(*_span(heights + [b for _, b in ref], MIN_SPAN / 2))
+            heights = (rows[:, 3] - h0).tolist()
+            plt.plot(rows[:, 0].tolist(), heights, label="vehicle", marker="braille")
+            plt.ylim(*_span(heights + (refs[:, 6] - h0).tolist(), MIN_SPAN / 2))
         self.refresh()
 
 
@@ -108,9 +104,9 @@ class ErrorPlot(_Plot):
     def show(self, st: OperatorState) -> None:
         """Draw the error."""
         plt = self._start()
-        rows = [r for r in _decimate(st.track) if r[2] is not None]
-        if rows:
-            plt.plot([r[0] for r in rows],
-                     [math.hypot(r[1][0] - r[2][0], r[1][1] - r[2][1]) for r in rows],
-                     marker="braille")
+        rows = _decimate(st.track)
+        rows = rows[~np.isnan(rows[:, 4])]
+        if len(rows):
+            error = np.hypot(rows[:, 1] - rows[:, 4], rows[:, 2] - rows[:, 5])
+            plt.plot(rows[:, 0].tolist(), error.tolist(), marker="braille")
         self.refresh()

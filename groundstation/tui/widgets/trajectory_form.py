@@ -19,16 +19,12 @@ from groundstation.trajectories.catalog import CATALOG, Choice, Field
 
 @dataclass(frozen=True)
 class Plan:
-    """A valid form: what to build, and its path (relative to home) for the preview."""
+    """A valid form: what to fly, and its path (relative to home) for the preview."""
 
     choice: Choice
     values: dict[str, str]
     duration: float
     path: np.ndarray
-
-    def build(self, start: tuple[float, float, float]) -> object:
-        """The trajectory from `start` (what the operator flies)."""
-        return self.choice.build(self.values, start)
 
 
 class TrajectoryForm(Vertical):
@@ -42,8 +38,8 @@ class TrajectoryForm(Vertical):
             self.plan = plan
 
     def __init__(self, planner: object, *, id: str | None = None) -> None:
-        """`planner(build)` returns (trajectory, path) or raises TrajectoryError (the
-        operator's `plan`, which knows where the vehicle is and the geofence)."""
+        """`planner(key, values)` returns (duration, path) or raises TrajectoryError (the
+        operator's `plan_choice`, which knows where the vehicle is and the geofence)."""
         super().__init__(id=id)
         self.planner = planner
         self.choice = CATALOG[0]
@@ -53,7 +49,9 @@ class TrajectoryForm(Vertical):
     def compose(self) -> ComposeResult:
         yield Select([(c.title, c.key) for c in CATALOG], value=self.choice.key,
                      allow_blank=False, id="traj-kind", compact=True)
-        with VerticalScroll(id="traj-fields"):
+        fields = VerticalScroll(id="traj-fields")
+        fields.can_focus = False      # Tab goes from field to field, not to the scroller
+        with fields:
             for choice in CATALOG:
                 with Vertical(id=f"fields-{choice.key}", classes="field-set"):
                     yield Static(choice.description, classes="traj-about")
@@ -99,11 +97,11 @@ class TrajectoryForm(Vertical):
         values = self.values()
         bad = None
         try:
-            traj, path = self.planner(lambda start: self.choice.build(values, start))
+            duration, path = self.planner(self.choice.key, values)
         except TrajectoryError as exc:
             self.plan, self.error, bad = None, str(exc), exc.field
         else:
-            self.plan = Plan(self.choice, values, traj.duration, path)
+            self.plan = Plan(self.choice, values, duration, path)
             self.error = ""
         for f in self.choice.fields:
             self.query_one(f"#{self.choice.key}-{f.name}").set_class(f.name == bad, "-invalid")

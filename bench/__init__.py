@@ -1,0 +1,1 @@
+"""Benchmarks, run by hand (`python -m bench.<name>`); each prints its figures."""
