@@ -103,7 +103,48 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--tlog", type=Path, metavar="FILE",
                      help="log every message sent and received (tlog)")
     sim.add_argument("-v", "--verbose", action="store_true", help="log what the vehicle does")
+    llp = sim.add_argument_group(
+        "emulated Hummingbird", "--asctec-serial serves the vehicle as a stock AscTec LLP "
+        "(its serial protocol, in real time) instead of on MAVLink, for the bridge")
+    llp.add_argument("--asctec-serial", metavar="pty|tcp:HOST:PORT",
+                     help="a pseudo-terminal (its path is printed) or a TCP port")
+    llp.add_argument("--asctec-baud", type=int, default=57600, metavar="BAUD",
+                     help="the serial line's pace (default 57600, 8N1)")
+    llp.add_argument("--asctec-axes", choices=("ned", "ccny"), default="ned",
+                     help="the LLP firmware's axes: ned (2012 on) or ccny (older)")
+    llp.add_argument("--asctec-gesture", choices=("sdk", "toggle-negative", "toggle-positive"),
+                     default="sdk", help="the motor start/stop stick gesture's yaw sign")
+    llp.add_argument("--rc-serial-switch", choices=("on", "off"), default="on",
+                     help="the R/C's serial-interface switch (off: commands are ignored)")
+    llp.add_argument("--rc-mode", choices=("acc", "gps"), default="acc",
+                     help="the R/C's flight-mode switch")
     sim.set_defaults(run=run_sim)
+
+    bridge = sub.add_parser(
+        "bridge", help="a real Hummingbird on MAVLink, through its LLP serial port",
+        description="The Hummingbird bridge: speaks the AscTec LLP serial protocol to the "
+                    "vehicle (LL Serial 0) and serves the same PX4-compatible MAVLink endpoint "
+                    "as the simulated vehicle, running the paper's position, speed and "
+                    "altitude loops on the bridge. The safety pilot's R/C keeps the serial "
+                    "switch: when the serial link is lost the bridge lets go.")
+    bridge.add_argument("--serial", required=True, metavar="DEV[:BAUD]",
+                        help="/dev/ttyUSB0:57600, or socket://HOST:PORT (an emulator)")
+    bridge.add_argument("--baud", type=int, metavar="BAUD",
+                        help="baud rate when DEV has none (default 57600)")
+    bridge.add_argument("--mavlink", metavar="URL", action="append",
+                        help="as for sim (default: udpout to 14540 and 14550)")
+    bridge.add_argument("--sysid", type=_sysid, default=1, help="MAVLink system id (1-254)")
+    bridge.add_argument("--axes", choices=("ned", "ccny"), default="ned",
+                        help="the LLP firmware's axes: ned (2012 on) or ccny (older)")
+    bridge.add_argument("--gesture", choices=("sdk", "toggle-negative", "toggle-positive"),
+                        default="sdk", help="the motor start/stop gesture's yaw sign")
+    bridge.add_argument("--params", type=Path, metavar="FILE",
+                        help="parameter file (TOML): gains, limits, commander settings")
+    bridge.add_argument("--home", type=_home, metavar="LAT,LON,ALT",
+                        help="the local origin (default: the vehicle's first GPS fix)")
+    bridge.add_argument("--tlog", type=Path, metavar="FILE", help="log MAVLink (tlog)")
+    bridge.add_argument("-v", "--verbose", action="store_true", help="log what the bridge does")
+    bridge.set_defaults(run=run_bridge)
 
     fly = sub.add_parser(
         "fly", help="fly a mission file and check it",
@@ -148,6 +189,8 @@ def run_sim(args: argparse.Namespace) -> int:
         params = SimParams.load(args.params) if args.params else SimParams()
     except ParamError as exc:
         raise UsageError(str(exc)) from None
+    if args.asctec_serial:
+        return _serve_llp(args, params)
     config = ServerConfig(links=args.mavlink or list(DEFAULT_LINKS), speed=args.speed,
                           sysid=args.sysid, seed=args.seed, home=args.home or SHANGHAI,
                           params=params, model=args.model, tlog=args.tlog)
@@ -157,15 +200,83 @@ def run_sim(args: argparse.Namespace) -> int:
         print(f"groundstation sim: {exc}", file=sys.stderr)
         return EXIT_LINK
 
-    def _stop(signum: int, frame: object) -> None:
-        server.stop()
-
-    signal.signal(signal.SIGINT, _stop)
-    signal.signal(signal.SIGTERM, _stop)
+    _until_signal(server.stop)
     pace = "lockstep (--speed max)" if config.lockstep else f"{config.speed:g}x real time"
     print(f"Hummingbird sim, system {config.sysid}, {config.model} model, {pace}, on "
           + ", ".join(config.links), flush=True)
     server.run()
+    print("stopped", flush=True)
+    return EXIT_OK
+
+
+def _until_signal(stop: object) -> None:
+    """Ctrl-C and SIGTERM call `stop()`."""
+    signal.signal(signal.SIGINT, lambda *a: stop())
+    signal.signal(signal.SIGTERM, lambda *a: stop())
+
+
+def _serve_llp(args: argparse.Namespace, params: object) -> int:
+    """`groundstation sim --asctec-serial`: the emulated LLP on a pty or a TCP port."""
+    from sim.asctec.llp import EmulatedLlp, LlpConfig
+    from sim.asctec.serial_server import LlpSerialServer
+    from sim.mavlink.backend import SimBackend
+    from sim.mavlink.server import SHANGHAI
+    from sim.vehicle import SimVehicle
+
+    if args.speed != 1.0:
+        raise UsageError("--asctec-serial runs in real time only (the serial line is paced)")
+    if args.mavlink:
+        raise UsageError("--asctec-serial serves the vehicle on serial instead of MAVLink: "
+                         "drop --mavlink (the bridge gives it MAVLink)")
+    config = LlpConfig(axes=args.asctec_axes, gesture=args.asctec_gesture,
+                       serial_switch=args.rc_serial_switch == "on", flight_mode=args.rc_mode)
+    vehicle = SimVehicle(params, seed=args.seed, model=args.model)
+    vehicle.warm_up()
+    llp = EmulatedLlp(SimBackend(vehicle), args.home or SHANGHAI, config)
+    try:
+        server = LlpSerialServer(llp, args.asctec_serial, args.asctec_baud)
+    except ValueError as exc:
+        raise UsageError(f"--asctec-serial: {exc}") from None
+    _until_signal(server.stop)
+    print(f"Hummingbird LLP emulator on {server.address} at {args.asctec_baud} baud "
+          f"({config.axes} axes, serial switch {args.rc_serial_switch}, {config.flight_mode} "
+          "mode)", flush=True)
+    server.run()
+    print("stopped", flush=True)
+    return EXIT_OK
+
+
+def run_bridge(args: argparse.Namespace) -> int:
+    """`groundstation bridge`: a real Hummingbird on MAVLink until Ctrl-C or SIGTERM."""
+    from groundstation.bridge.llp_link import BridgeError, parse_serial_spec
+    from groundstation.bridge.server import BridgeConfig, BridgeServer
+    from sim.mavlink.links import LinkError
+    from sim.mavlink.server import DEFAULT_LINKS
+    from sim.param_schema import ParamError
+    from sim.params import SimParams
+
+    try:
+        params = SimParams.load(args.params) if args.params else SimParams()
+        url, baud = parse_serial_spec(args.serial, args.baud)
+    except (ParamError, BridgeError) as exc:
+        raise UsageError(str(exc)) from None
+    config = BridgeConfig(serial_url=url, baud=baud, links=args.mavlink or list(DEFAULT_LINKS),
+                          sysid=args.sysid, axes=args.axes, gesture=args.gesture,
+                          params=params, tlog=args.tlog, home=args.home)
+    try:
+        server = BridgeServer(config)
+    except (BridgeError, LinkError) as exc:
+        print(f"groundstation bridge: {exc}", file=sys.stderr)
+        return EXIT_LINK
+    _until_signal(server.stop)
+    print(f"Hummingbird bridge: {url} at {baud} baud, {server.schedule.rate:g} Hz cycle; "
+          f"MAVLink on {', '.join(config.links)}; waiting for the vehicle's GPS fix",
+          flush=True)
+    try:
+        server.run()
+    except BridgeError as exc:
+        print(f"groundstation bridge: {exc}", file=sys.stderr)
+        return EXIT_LINK
     print("stopped", flush=True)
     return EXIT_OK
 

@@ -15,11 +15,17 @@ import numpy as np
 
 from sim.params import BatteryParams
 
-__all__ = ["Battery", "BatteryState"]
+__all__ = ["Battery", "BatteryState", "charge_from_voltage"]
 
 # open-circuit voltage per cell [V] at state of charge 0, 0.1, ..., 1.0 (typical LiPo)
 _OCV_SOC = np.linspace(0.0, 1.0, 11)
 _OCV_V = np.array([3.30, 3.60, 3.69, 3.73, 3.77, 3.80, 3.84, 3.88, 3.95, 4.05, 4.20])
+
+
+def charge_from_voltage(cell_voltage: float) -> float:
+    """State of charge 0..1 read off the discharge curve (what a real pack's voltage tells,
+    pessimistic under load)."""
+    return float(np.interp(cell_voltage, _OCV_V, _OCV_SOC))
 
 
 @dataclass(frozen=True)

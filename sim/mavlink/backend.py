@@ -53,6 +53,7 @@ class VehicleState:
     thrust: float            # collective thrust, fraction of the maximum
     vel_sp_enu: np.ndarray   # speed setpoint the controllers use (NaN where unused)
     att_sp_enu: tuple[float, float, float]
+    link_errors: int = 0     # errors on the link to the vehicle itself (the bridge's serial)
 
 
 class VehicleBackend(Protocol):

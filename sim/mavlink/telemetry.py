@@ -218,7 +218,8 @@ class TelemetryBuilder:
         return M.MAVLink_sys_status_message(
             present, present, self.sensor_health(st), 100, int(b.voltage * 1000),
             int(b.current * 100), int(round(b.remaining * 100)), min(drop, 10000),
-            min(n.bad_packets, 65535), min(n.refused, 65535), min(n.other_system, 65535), 0, 0)
+            min(n.bad_packets, 65535), min(n.refused, 65535), min(n.other_system, 65535),
+            min(st.link_errors, 65535), 0)
 
     def system_time(self, st: VehicleState) -> object:
         """SYSTEM_TIME: wall time of boot plus the vehicle's time."""

@@ -1,0 +1,239 @@
+"""The real Hummingbird as a `VehicleBackend`: the paper's outer loops on the bridge, the
+LLP's attitude and rate loops on the vehicle.
+
+Each serial cycle (at the rate `PollSchedule` chose for the baud) the bridge polls
+(`poll()`) and, as soon as the IMU reply is in (`control()`), updates its estimate, runs
+the same cascade kernel as the simulated vehicle (`sim.control.cascade`: position PID,
+speed PID, altitude sliding mode, land detector) on the setpoint the endpoint gave, and
+sends the result as a CTRL_INPUT: roll and pitch as tilt sticks, the heading hold as a
+yaw-rate stick kept below the motor gesture (|yaw| <= `YAW_LIMIT`), the collective as
+thrust counts.
+
+Arming and disarming are the stick gesture (minimum thrust, full yaw), held until LL_STATUS
+shows the motors changed, at most `GESTURE_MAX` seconds, then a neutral command. When the
+serial link is lost every command has its ctrl bits clear, so the safety pilot's R/C has
+the vehicle; it is reported as not ready (no estimate) until the link is back.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+
+import numpy as np
+
+from groundstation.bridge.estimator import BridgeEstimator
+from groundstation.bridge.llp_link import LlpLink
+from groundstation.bridge.schedule import PollSchedule
+from sim.asctec import units
+from sim.asctec.llp import Gesture
+from sim.asctec.packets import (
+    CTRL_ALL,
+    CTRL_THRUST,
+    CTRL_YAW,
+    CtrlInput,
+    GpsData,
+    ImuCalcData,
+    LLStatus,
+)
+from sim.asctec.protocol import encode_ctrl_input, encode_poll
+from sim.battery import BatteryState, charge_from_voltage
+from sim.control.cascade import CTRL_DTYPE, cascade_update, thrust_max
+from sim.estimator import EST_DTYPE
+from sim.mavlink.backend import VehicleState
+from sim.param_schema import to_record
+from sim.params import SimParams
+from sim.rotation import wrap_pi
+from sim.setpoint import SETPOINT_DTYPE, empty_setpoint
+
+__all__ = ["BridgeBackend"]
+
+log = logging.getLogger("hummingbird.bridge")
+
+YAW_LIMIT = 1700
+"""Largest yaw stick in flight: well below the motor start/stop gesture (ETH clamps here)."""
+GESTURE_MAX = 1.5
+NEUTRAL_AFTER = 0.2
+STATUS_STALE = 1.5
+
+
+class BridgeBackend:
+    """The vehicle on the other end of an `LlpLink`; `poll()` then `control()` once per
+    serial cycle. Computing the command on a fresh IMU sample matters: at 57600 baud the
+    reply takes most of a 25 ms cycle, and a command computed on a sample that is sometimes
+    new and sometimes not makes the speed loop's derivative ring at the cycle rate."""
+
+    def __init__(self, link: LlpLink, schedule: PollSchedule, params: SimParams,
+                 axes: units.Axes = "ned", gesture: Gesture = "sdk",
+                 origin: tuple[float, float, float] | None = None) -> None:
+        self.link = link
+        self.schedule = schedule
+        self.axes = axes
+        self.gesture = gesture
+        self._t0 = time.monotonic()
+        self.estimator = BridgeEstimator(axes, params.estimator, origin)
+        self.ctrl = np.zeros(1, CTRL_DTYPE)
+        self.ctrl[0]["landed"] = 1.0
+        self.est = np.zeros(1, EST_DTYPE)
+        self.setpoint = empty_setpoint()
+        self.update_params(params)
+        self.cycles = 0
+        self.last_command = CtrlInput()
+        self.last_command_time = -math.inf
+        self._want_motors: bool | None = None    # a gesture under way: motors on or off
+        self._gesture_start = 0.0
+        self._neutral_until = -math.inf
+        self.problem: str | None = None          # the last thing that went wrong, once
+        self._imu_used: float | None = None      # arrival time of the sample last flown on
+
+    # -- the VehicleBackend protocol -----------------------------------------------------
+
+    @property
+    def time(self) -> float:
+        """Seconds since the bridge started."""
+        return time.monotonic() - self._t0
+
+    def update_params(self, params: SimParams) -> None:
+        """New gains and limits from the parameter table."""
+        self.params = params
+        self._cg = to_record(params.controller).view(np.ndarray)
+        self._vp = to_record(params.vehicle).view(np.ndarray)
+        self._u1_max = float(thrust_max(self._vp[0]))
+
+    def arm(self) -> None:
+        """Start the motors with the stick gesture (if they are not on or starting)."""
+        if not self.motors_on and self._want_motors is not True:
+            self._start_gesture(True)
+
+    def disarm(self) -> None:
+        """Stop the motors with the gesture (in the air, a kill)."""
+        if self._want_motors is not False and (self.motors_on or self._want_motors):
+            self._start_gesture(False)
+
+    def set_setpoint(self, sp: np.ndarray) -> None:
+        """Fly to a `sim.setpoint` record from the next cycle on."""
+        if sp.dtype != SETPOINT_DTYPE:
+            raise TypeError("expected a sim.setpoint record")
+        self.setpoint[0] = sp.reshape(-1)[0]
+
+    def state(self) -> VehicleState:
+        """The vehicle as the bridge sees it."""
+        e, c = self.estimator, self.ctrl[0]
+        status = self.link.latest(LLStatus)
+        volts = status[1].battery_voltage_1 * 1e-3 if status else 0.0
+        cells = self.params.battery.cells
+        battery = BatteryState(volts, 0.0, charge_from_voltage(volts / cells) if volts else 0.0,
+                               0.0)
+        ready = (not self.link.lost and e.initialized and e.heading_ok
+                 and e.gps.fix_type >= 3)
+        motors = self.motors_on
+        return VehicleState(
+            time=self.time, pos_enu=e.pos.copy(), vel_enu=e.vel.copy(), q_enu_flu=e.q.copy(),
+            euler_enu=e.euler, omega_flu=e.omega.copy(), baro_height=e.baro_height,
+            gps=e.gps, battery=battery, armed=motors, landed=bool(c["landed"]) or not motors,
+            estimator_ok=ready, thrust=float(c["thrust"]) / self._u1_max,
+            vel_sp_enu=c["vel_sp"].copy(), att_sp_enu=tuple(c["att_sp"].tolist()),
+            link_errors=self.link.errors)
+
+    # -- what the LLP says ----------------------------------------------------------------
+
+    @property
+    def motors_on(self) -> bool:
+        """LL_STATUS says the motors turn (False when it is stale)."""
+        status = self.link.latest(LLStatus)
+        return bool(status and status[1].motors_on and time.monotonic() - status[0] < STATUS_STALE)
+
+    @property
+    def flight_mode(self) -> int:
+        """The latest LL_STATUS.flightMode bits (0 before the first)."""
+        status = self.link.latest(LLStatus)
+        return status[1].flight_mode if status else 0
+
+    # -- the cycle ------------------------------------------------------------------------
+
+    def poll(self) -> None:
+        """The first half of a serial cycle: ask for this cycle's packets."""
+        self.link.imu_fresh.clear()
+        gesture = self._want_motors is not None
+        self.link.write(encode_poll(self.schedule.mask(self.cycles, gesture)), "p")
+        self.cycles += 1
+
+    def control(self) -> CtrlInput:
+        """The second half, once the IMU reply is in (or the cycle is nearly over):
+        estimate, control, command. Returns the command sent."""
+        lost = self.link.check_health()
+        imu = self.link.latest(ImuCalcData)
+        self.estimator.update(imu, self.link.latest(GpsData))
+        cmd = self._command(lost, imu[0] if imu else None)
+        self.link.write(encode_ctrl_input(cmd), "di")
+        self.last_command, self.last_command_time = cmd, time.monotonic()
+        return cmd
+
+    def cycle(self) -> CtrlInput:
+        """A whole cycle without waiting for the reply (before the endpoint is up)."""
+        self.poll()
+        return self.control()
+
+    def _start_gesture(self, on: bool) -> None:
+        self._want_motors = on
+        self._gesture_start = time.monotonic()
+        log.info("motors %s: stick gesture", "start" if on else "stop")
+
+    def _gesture_command(self) -> CtrlInput | None:
+        """The gesture, or the neutral command after it, while one is under way."""
+        now = time.monotonic()
+        if self._want_motors is not None:
+            if self.motors_on == self._want_motors:
+                self._want_motors = None
+                self._neutral_until = now + NEUTRAL_AFTER
+            elif now - self._gesture_start > GESTURE_MAX:
+                what = "start" if self._want_motors else "stop"
+                self.problem = (f"the motors did not {what} within {GESTURE_MAX:g} s of the "
+                                "stick gesture: is the serial switch on, the vehicle level?")
+                log.warning("%s", self.problem)
+                self._want_motors = None
+                self._neutral_until = now + NEUTRAL_AFTER
+            else:
+                if self.gesture == "sdk":
+                    yaw = -units.STICK_MAX if self._want_motors else units.STICK_MAX
+                else:
+                    yaw = -units.STICK_MAX if self.gesture == "toggle-negative" \
+                        else units.STICK_MAX
+                return CtrlInput.make(0, 0, yaw, 0, CTRL_YAW | CTRL_THRUST)
+        if now < self._neutral_until:
+            return CtrlInput.make(0, 0, 0, 0, CTRL_YAW | CTRL_THRUST)
+        return None
+
+    def _command(self, lost: bool, imu_time: float | None) -> CtrlInput:
+        c, e = self.ctrl[0], self.est[0]
+        est = self.estimator
+        e["q"], e["euler"], e["omega"] = est.q, est.euler, est.omega
+        e["pos"], e["vel"] = est.pos, est.vel
+        motors = self.motors_on and not lost
+        c["armed"] = 1.0 if motors else 0.0
+        if lost:
+            self._want_motors = None
+            return CtrlInput.make(0, 0, 0, 0, 0)       # hands off: the R/C has it
+        gesture = self._gesture_command()
+        if gesture is not None:
+            return gesture
+        nominal = 1.0 / self.schedule.rate
+        if imu_time is None or imu_time == self._imu_used:
+            if motors and self.last_command.ctrl == CTRL_ALL:
+                return self.last_command    # no new sample: the loops wait for one
+        else:
+            dt = imu_time - self._imu_used if self._imu_used is not None else nominal
+            self._imu_used = imu_time
+            cascade_update(c, self.setpoint[0], e, self._cg[0], self._vp[0],
+                           self.params.environment.gravity,
+                           min(max(dt, 0.5 * nominal), 3.0 * nominal))
+        if not motors:
+            return CtrlInput.make(0, 0, 0, 0, 0)
+        roll, pitch, yaw_sp = (float(v) for v in c["att_sp"])
+        pitch_stick, roll_stick = units.sticks_from_tilt(roll, pitch, self.axes)
+        yaw_rate = self._cg[0]["yaw_p"] * wrap_pi(yaw_sp - est.euler[2])
+        yaw_stick = units.yaw_rate_to_stick(yaw_rate, self.axes, YAW_LIMIT)
+        thrust = round(float(c["thrust"]) / self._u1_max * units.THRUST_MAX)
+        thrust = max(0, min(units.THRUST_MAX, thrust))
+        return CtrlInput.make(pitch_stick, roll_stick, yaw_stick, thrust, CTRL_ALL)

@@ -1,0 +1,161 @@
+"""Running the bridge: the serial cycle and the PX4-compatible MAVLink endpoint in one loop.
+
+The loop wakes for each serial cycle on an absolute schedule (`PollSchedule.rate`), runs the
+backend's cycle and the endpoint's tick; between cycles it waits on the MAVLink links, so a
+setpoint is taken the moment it arrives and flown from the next cycle. The endpoint is the
+simulated vehicle's (`sim.mavlink.endpoint.Px4Endpoint`): the same telemetry, commands,
+parameters, modes and failsafes, with the backend in place of the simulator.
+"""
+
+from __future__ import annotations
+
+import logging
+import select
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from groundstation.bridge.backend import BridgeBackend
+from groundstation.bridge.llp_link import BridgeError, LlpLink, open_serial
+from groundstation.bridge.schedule import PollSchedule
+from sim.asctec import units
+from sim.asctec.llp import Gesture
+from sim.mavlink.endpoint import Px4Endpoint
+from sim.mavlink.links import Link, LinkError, parse_link
+from sim.mavlink.server import DEFAULT_LINKS, ONBOARD_PORT
+from sim.mavlink.tlog import TlogWriter
+from sim.params import SimParams
+
+__all__ = ["BridgeConfig", "BridgeServer"]
+
+log = logging.getLogger("hummingbird.bridge")
+
+CONTROL_BY = 0.9
+"""The command goes out when the IMU reply is in, or at this fraction of the cycle."""
+WAKE = 0.001
+"""How often [s] the loop looks for the IMU reply while it waits on MAVLink."""
+FIRST_FIX_WAIT = 30.0
+"""Seconds the bridge waits for the vehicle's first GPS fix (its local origin)."""
+
+
+@dataclass
+class BridgeConfig:
+    """How to start the bridge."""
+
+    serial_url: str
+    baud: int = 57600
+    links: list[str] = field(default_factory=lambda: list(DEFAULT_LINKS))
+    sysid: int = 1
+    axes: units.Axes = "ned"
+    gesture: Gesture = "sdk"
+    params: SimParams = field(default_factory=SimParams)
+    tlog: Path | None = None
+    home: tuple[float, float, float] | None = None
+    """The local origin (lat, lon, alt); None: the vehicle's first GPS fix."""
+
+
+class BridgeServer:
+    """The serial link, the backend and the endpoint; `run()` serves until `stop()`."""
+
+    def __init__(self, config: BridgeConfig) -> None:
+        if not 1 <= config.sysid <= 254:
+            raise BridgeError(f"system id {config.sysid} is out of range 1-254")
+        self.config = config
+        self.schedule = PollSchedule(config.baud)
+        self.link = LlpLink(open_serial(config.serial_url, config.baud))
+        self.backend = BridgeBackend(self.link, self.schedule, config.params, config.axes,
+                                     config.gesture, config.home)
+        self.endpoint: Px4Endpoint | None = None
+        self._stop = threading.Event()
+        self._links: list[Link] = []
+        try:
+            for url in config.links:
+                self._links.append(Link(url, config.sysid, 1))
+        except LinkError:
+            self.close()
+            raise
+
+    def stop(self) -> None:
+        """Ask the loop to end."""
+        self._stop.set()
+
+    def close(self) -> None:
+        """Stop the serial reader and close every link."""
+        self.link.close()
+        if self.endpoint is not None:
+            self.endpoint.close()
+        else:
+            for ln in self._links:
+                ln.close()
+
+    def wait_for_origin(self, timeout: float = FIRST_FIX_WAIT) -> tuple[float, float, float]:
+        """Cycle (motors untouched) until the vehicle has a 3D fix; its place is the origin."""
+        end = time.monotonic() + timeout
+        period = 1.0 / self.schedule.rate
+        while not self._stop.is_set():
+            self.backend.cycle()
+            origin = self.backend.estimator.origin
+            if origin is not None and self.backend.estimator.initialized:
+                return origin
+            if time.monotonic() > end:
+                heard = "no telemetry at all" if self.link.counters.frames == 0 \
+                    else "telemetry but no 3D GPS fix"
+                raise BridgeError(f"serial {self.config.serial_url}: {heard} within "
+                                  f"{timeout:g} s (baud {self.config.baud}?)")
+            time.sleep(period)
+        raise BridgeError("stopped before the vehicle had a GPS fix")
+
+    def run(self) -> None:
+        """Serve until `stop()`; closes everything on the way out."""
+        try:
+            origin = self.wait_for_origin()
+            tlog = TlogWriter(self.config.tlog) if self.config.tlog else None
+            onboard = {i for i, url in enumerate(self.config.links)
+                       if parse_link(url).port == ONBOARD_PORT}
+            self.endpoint = Px4Endpoint(self.backend, self._links, sysid=self.config.sysid,
+                                        origin=origin, onboard=onboard, tlog=tlog,
+                                        now=self.backend.time)
+            log.info("bridge up: origin %.7f, %.7f, %.1f m; %g Hz serial cycle",
+                     *origin, self.schedule.rate)
+            self._loop()
+        finally:
+            self.close()
+
+    def _loop(self) -> None:
+        ep = self.endpoint
+        assert ep is not None
+        period = 1.0 / self.schedule.rate
+        due = time.monotonic()
+        reported = None
+        fresh = self.link.imu_fresh
+        while not self._stop.is_set():
+            self.backend.poll()
+            self._serve_until(due + CONTROL_BY * period, fresh.is_set)
+            self.backend.control()
+            ep.tick()
+            if self.backend.problem and self.backend.problem != reported:
+                reported = self.backend.problem
+                ep.statustext(4, reported)
+            due += period
+            if time.monotonic() - due > 0.5:       # far behind (suspended): start afresh
+                due = time.monotonic()
+            self._serve_until(due)
+
+    def _serve_until(self, deadline: float, done: object = None) -> None:
+        """Take MAVLink messages as they come until `deadline` or `done()`."""
+        ep = self.endpoint
+        fds = [ln.fileno() for ln in ep.links]
+        while not self._stop.is_set() and not (done is not None and done()):
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return
+            step = min(remaining, WAKE) if done is not None else remaining
+            try:
+                ready, _, _ = select.select(fds, [], [], step)
+            except (OSError, ValueError):
+                time.sleep(step)
+                ready = []
+            if ready:
+                ep.refresh()
+                ep.poll()
