@@ -20,12 +20,13 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Callable
 
 import numpy as np
 
 from groundstation.bridge.estimator import BridgeEstimator
 from groundstation.bridge.llp_link import LlpLink
-from groundstation.bridge.schedule import PollSchedule
+from groundstation.bridge.schedule import FixTracker, PollSchedule
 from sim.asctec import units
 from sim.asctec.llp import Gesture
 from sim.asctec.packets import (
@@ -66,12 +67,14 @@ class BridgeBackend:
 
     def __init__(self, link: LlpLink, schedule: PollSchedule, params: SimParams,
                  axes: units.Axes = "ned", gesture: Gesture = "sdk",
-                 origin: tuple[float, float, float] | None = None) -> None:
+                 origin: tuple[float, float, float] | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.link = link
         self.schedule = schedule
         self.axes = axes
         self.gesture = gesture
-        self._t0 = time.monotonic()
+        self.clock = clock
+        self._t0 = clock()
         self.estimator = BridgeEstimator(axes, params.estimator, origin)
         self.ctrl = np.zeros(1, CTRL_DTYPE)
         self.ctrl[0]["landed"] = 1.0
@@ -86,13 +89,15 @@ class BridgeBackend:
         self._neutral_until = -math.inf
         self.problem: str | None = None          # the last thing that went wrong, once
         self._imu_used: float | None = None      # arrival time of the sample last flown on
+        self._gps_seen: float | None = None
+        self.fixes = FixTracker(1.0 / schedule.rate)
 
     # -- the VehicleBackend protocol -----------------------------------------------------
 
     @property
     def time(self) -> float:
         """Seconds since the bridge started."""
-        return time.monotonic() - self._t0
+        return self.clock() - self._t0
 
     def update_params(self, params: SimParams) -> None:
         """New gains and limits from the parameter table."""
@@ -142,7 +147,7 @@ class BridgeBackend:
     def motors_on(self) -> bool:
         """LL_STATUS says the motors turn (False when it is stale)."""
         status = self.link.latest(LLStatus)
-        return bool(status and status[1].motors_on and time.monotonic() - status[0] < STATUS_STALE)
+        return bool(status and status[1].motors_on and self.clock() - status[0] < STATUS_STALE)
 
     @property
     def flight_mode(self) -> int:
@@ -156,18 +161,22 @@ class BridgeBackend:
         """The first half of a serial cycle: ask for this cycle's packets."""
         self.link.imu_fresh.clear()
         gesture = self._want_motors is not None
-        self.link.write(encode_poll(self.schedule.mask(self.cycles, gesture)), "p")
+        gps = self.fixes.wanted(self.clock())
+        self.link.write(encode_poll(self.schedule.mask(self.cycles, gps, gesture)), "p")
         self.cycles += 1
 
     def control(self) -> CtrlInput:
         """The second half, once the IMU reply is in (or the cycle is nearly over):
         estimate, control, command. Returns the command sent."""
         lost = self.link.check_health()
-        imu = self.link.latest(ImuCalcData)
-        self.estimator.update(imu, self.link.latest(GpsData))
+        imu, gps = self.link.latest(ImuCalcData), self.link.latest(GpsData)
+        if gps is not None and gps[0] != self._gps_seen:
+            self._gps_seen = gps[0]
+            self.fixes.seen(gps[1])
+        self.estimator.update(imu, gps)
         cmd = self._command(lost, imu[0] if imu else None)
         self.link.write(encode_ctrl_input(cmd), "di")
-        self.last_command, self.last_command_time = cmd, time.monotonic()
+        self.last_command, self.last_command_time = cmd, self.clock()
         return cmd
 
     def cycle(self) -> CtrlInput:
@@ -177,12 +186,12 @@ class BridgeBackend:
 
     def _start_gesture(self, on: bool) -> None:
         self._want_motors = on
-        self._gesture_start = time.monotonic()
+        self._gesture_start = self.clock()
         log.info("motors %s: stick gesture", "start" if on else "stop")
 
     def _gesture_command(self) -> CtrlInput | None:
         """The gesture, or the neutral command after it, while one is under way."""
-        now = time.monotonic()
+        now = self.clock()
         if self._want_motors is not None:
             if self.motors_on == self._want_motors:
                 self._want_motors = None

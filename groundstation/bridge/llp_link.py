@@ -14,6 +14,7 @@ import contextlib
 import logging
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import serial
@@ -90,8 +91,10 @@ class SerialCounters:
 class LlpLink:
     """The latest packets from the LLP, read by a thread; commands written by the caller."""
 
-    def __init__(self, port: serial.SerialBase) -> None:
+    def __init__(self, port: serial.SerialBase,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.port = port
+        self.clock = clock
         self.parser = VehicleStreamParser()
         self.counters = SerialCounters()
         self._lock = threading.Lock()
@@ -119,10 +122,11 @@ class LlpLink:
                 time.sleep(0.05)     # a vanished USB adapter: the health check reports it
                 continue
             if chunk:
-                self._take(chunk)
+                self.receive(chunk)
 
-    def _take(self, chunk: bytes) -> None:
-        now = time.monotonic()
+    def receive(self, chunk: bytes) -> None:
+        """Bytes from the port (the reader thread's; a modelled line in tests calls it)."""
+        now = self.clock()
         messages = self.parser.feed(chunk)
         with self._lock:
             self.counters.bytes_in += len(chunk)
@@ -152,7 +156,7 @@ class LlpLink:
 
     def check_health(self) -> bool:
         """Update and return `lost` (True: the vehicle is not heard or not understood)."""
-        now = time.monotonic()
+        now = self.clock()
         with self._lock:
             silent = now - self._last_good > LOST_AFTER
             garbled = self._crc_run >= CRC_RUN

@@ -337,7 +337,9 @@ class EmulatedLlp:
     def _gps(self, s: VehicleState) -> GpsData:
         g = s.gps
         lat, lon, alt = local_to_geodetic(g.pos_enu, self.home)
-        heading = units.attitude_to_llp(0.0, 0.0, s.euler_enu[2], "ned")[2]
+        # the receiver's course over ground: it changes with the fix only, as on a receiver
+        course = math.atan2(g.vel_enu[1], g.vel_enu[0])
+        heading = units.attitude_to_llp(0.0, 0.0, course, "ned")[2]
         fix = g.fix_type >= 3
         return GpsData(latitude=round(lat * 1e7), longitude=round(lon * 1e7),
                        height=round(alt * 1000), speed_x=round(g.vel_enu[0] * 1000),

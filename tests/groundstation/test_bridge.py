@@ -1,0 +1,349 @@
+"""The Hummingbird bridge: its port errors, its poll schedule, and the bridge against the
+emulated LLP over a pseudo-terminal at 57600 baud in real time: arming by the gesture,
+serial loss, the yaw clamp; MAVSDK's view of it; and a rectangle flown end to end through
+`groundstation fly`, `groundstation bridge` and `groundstation sim --asctec-serial`."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from groundstation.bridge.backend import YAW_LIMIT, BridgeBackend
+from groundstation.bridge.llp_link import BridgeError, LlpLink, open_serial, parse_serial_spec
+from groundstation.bridge.schedule import LOAD_LIMIT, FixTracker, PollSchedule
+from groundstation.trajectories.rectangle import Rectangle
+from sim.asctec.llp import EmulatedLlp, LlpConfig
+from sim.asctec.packets import GpsData
+from sim.asctec.serial_server import LlpSerialServer
+from sim.mavlink.backend import SimBackend
+from sim.params import SimParams
+from sim.setpoint import local_setpoint
+from sim.vehicle import SimVehicle
+from tests.groundstation.bridge_line import ModelledLine
+from tests.sim.test_mavsdk_conformance import (
+    FlightMode,
+    TelemetryAsync,
+    _destroy,
+    _healthy,
+    _home,
+    connect,
+    run,
+    until,
+)
+
+ROOT = Path(__file__).resolve().parents[2]
+HOME = (31.0252, 121.4337, 5.0)
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+# -- the port and the schedule ------------------------------------------------------------
+
+def test_serial_specs():
+    assert parse_serial_spec("/dev/ttyUSB0:115200") == ("/dev/ttyUSB0", 115200)
+    assert parse_serial_spec("/dev/ttyUSB0") == ("/dev/ttyUSB0", 57600)
+    assert parse_serial_spec("socket://127.0.0.1:5760") == ("socket://127.0.0.1:5760", 57600)
+    assert parse_serial_spec("socket://127.0.0.1:5760", 115200)[1] == 115200
+    with pytest.raises(BridgeError, match="baud 12345"):
+        parse_serial_spec("/dev/ttyUSB0:12345")
+
+
+def test_port_errors_name_the_port_and_the_reason(tmp_path):
+    with pytest.raises(BridgeError, match=r"/nonexistent/tty: no such device"):
+        open_serial("/nonexistent/tty", 57600)
+    plain = tmp_path / "not-a-tty"
+    plain.write_text("")
+    with pytest.raises(BridgeError, match="not a serial device"):
+        open_serial(str(plain), 57600)
+    master, slave = os.openpty()
+    path = os.ttyname(slave)
+    first = open_serial(path, 57600)
+    try:
+        with pytest.raises(BridgeError, match="busy"):
+            open_serial(path, 57600)
+    finally:
+        first.close()
+        os.close(master)
+        os.close(slave)
+
+
+def test_the_command_line_says_what_is_wrong_in_one_line(tmp_path):
+    done = subprocess.run([sys.executable, "-m", "groundstation", "bridge", "--serial",
+                           "/nonexistent/tty"], check=False, capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 3
+    assert done.stderr.strip().count("\n") == 0 and "no such device" in done.stderr
+    done = subprocess.run([sys.executable, "-m", "groundstation", "bridge", "--serial",
+                           "/dev/ttyUSB9:1234"], check=False, capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 2 and "baud 1234" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_the_schedule_fits_the_baud():
+    slow, fast = PollSchedule(57600), PollSchedule(115200)
+    assert slow.rate == 40 and slow.load <= LOAD_LIMIT
+    assert fast.rate == 50 and fast.load < 0.6
+    masks = [slow.mask(k, gps=False) for k in range(40)]
+    assert all(m & 0x0004 for m in masks)                 # IMU_CALCDATA every cycle
+    assert sum(bool(m & 0x0001) for m in masks) == 2       # LL_STATUS at 2 Hz
+    assert sum(bool(slow.mask(k, False, status_fast=True) & 1) for k in range(40)) == 10
+    assert slow.mask(3, gps=True) & 0x0080
+    with pytest.raises(ValueError, match="too slow"):
+        PollSchedule(9600)
+
+
+def fix(n: int) -> GpsData:
+    return GpsData(latitude=310252000 + n, longitude=1214337000, status=3, heading=n * 7)
+
+
+@pytest.mark.parametrize("phase_ms", [0, 3, 11, 19, 24])
+def test_the_fix_tracker_locks_onto_the_receivers_phase(phase_ms):
+    """A 5 Hz receiver at any phase against a 40 Hz cycle: after the first second each fix
+    is read within a cycle of appearing, at about one poll per fix."""
+    cycle, tracker = 0.025, FixTracker(0.025)
+    polls, lags = 0, []
+    answered: list[tuple[float, int]] = []
+    for k in range(400):                            # 10 s of cycles
+        now = k * cycle
+        n = int((now - phase_ms * 1e-3 + 1e-9) // 0.2)   # the receiver's fix number now
+        for t, m in answered:                        # replies come a cycle later
+            tracker.seen(fix(m))
+            if now > 2.0 and m != getattr(tracker, "_lag_n", None):
+                tracker._lag_n = m
+                lags.append(t - (m * 0.2 + phase_ms * 1e-3))
+        answered = []
+        if tracker.wanted(now):
+            polls += now > 2.0
+            answered.append((now, n))
+    assert tracker.locked
+    assert max(lags) < cycle + 1e-9, lags            # read within a cycle of the fix
+    assert polls / 40 < 1.3                          # 40 fixes in the last 8 s
+
+
+def test_a_receiver_that_repeats_itself_is_polled_once_per_period():
+    tracker = FixTracker(0.025)
+    polls = sum(tracker.wanted(k * 0.025) and (tracker.seen(fix(0)) or True)
+                for k in range(400))
+    assert polls <= 60 and not tracker.locked
+
+
+def test_a_lap_of_the_rectangle_on_the_modelled_line():
+    """Deterministic and faster than real time: the bridge and the emulated LLP on a modelled
+    57600 baud line fly one lap of Fig. 10's rectangle."""
+    line = ModelledLine(57600, seed=10)
+    b = line.backend
+    try:
+        assert line.run(5, lambda: b.state().estimator_ok)
+        b.arm()
+        assert line.run(3, lambda: b.state().armed)
+        home = b.state().pos_enu.copy()
+        b.set_setpoint(local_setpoint(pos=home + np.array([0, 0, 3])))
+        assert line.run(15, lambda: abs(b.state().pos_enu[2] - home[2] - 3) < 0.1)
+        line.run(3)
+        lap = Rectangle(start=home + np.array([0, 0, 3]), length=7, width=5, speed=0.5,
+                        corners="round", corner_radius=1.0)
+        t0, errors = line.now, []
+
+        def follow(t: float) -> None:
+            sp = lap.sample(t - t0)
+            b.set_setpoint(local_setpoint(pos=sp.pos, vel=sp.vel, acc=sp.acc, yaw=sp.yaw))
+            errors.append(float(np.hypot(*(b.state().pos_enu[:2] - sp.pos[:2]))))
+
+        line.run(lap.duration, each=follow)
+        state = b.state()
+    finally:
+        line.close()
+    print(f"modelled line: max tracking error {max(errors):.2f} m, mean {np.mean(errors):.2f} m")
+    assert max(errors) < 0.8 and np.mean(errors) < 0.3
+    assert abs(state.pos_enu[2] - home[2] - 3) < 0.3
+    assert line.link.errors == 0 and line.link.counters.frames > 2000
+
+
+# -- the bridge against the emulator on a pty ----------------------------------------------
+
+class Bench:
+    """An emulated LLP on a pty in a thread, and a bridge backend cycling on it."""
+
+    def __init__(self, **config) -> None:
+        self.vehicle = SimVehicle(seed=4)
+        self.vehicle.warm_up()
+        self.llp = EmulatedLlp(SimBackend(self.vehicle), HOME, LlpConfig(**config))
+        self.server = LlpSerialServer(self.llp, "pty", 57600)
+        self.thread = threading.Thread(target=self.server.run, daemon=True)
+        self.thread.start()
+        self.link = LlpLink(open_serial(self.server.address, 57600))
+        self.backend = BridgeBackend(self.link, PollSchedule(57600), SimParams(),
+                                     gesture=config.get("gesture", "sdk"))
+        self.commands = []
+
+    def run(self, seconds: float, until=None) -> bool:
+        period = 1.0 / self.backend.schedule.rate
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.backend.poll()
+            self.link.imu_fresh.wait(0.9 * period)
+            self.commands.append(self.backend.control())
+            if until is not None and until():
+                return True
+            time.sleep(0.1 * period)
+        return False
+
+    def close(self) -> None:
+        self.server.stop()
+        self.thread.join(2)
+        self.link.close()
+
+
+@pytest.fixture
+def bench():
+    b = Bench()
+    yield b
+    b.close()
+
+
+def test_arming_by_the_gesture_and_flying_a_setpoint(bench):
+    b = bench.backend
+    assert bench.run(5, lambda: b.state().estimator_ok), "no estimate from the LLP"
+    assert not b.state().armed
+    b.arm()
+    assert bench.run(3, lambda: b.state().armed), "the motors did not start"
+    assert bench.vehicle.armed
+    gestures = [c for c in bench.commands if abs(c.yaw) == 2047]
+    assert gestures and all(c.thrust == 0 and c.ctrl == 0x0C for c in gestures)
+    b.set_setpoint(local_setpoint(pos=(0.0, 0.0, 2.0), yaw=math.radians(170)))
+    bench.commands.clear()
+    assert bench.run(12, lambda: abs(bench.vehicle.truth().pos_W[2] - 2.0) < 0.3
+                     and abs(b.state().vel_enu[2]) < 0.2), "no climb to 2 m"
+    # the heading step asks for a fast turn: the yaw stick stays clear of the gesture
+    assert max(abs(c.yaw) for c in bench.commands) <= YAW_LIMIT
+    neutral = [c for c in bench.commands if c.ctrl == 0x0C]       # after the gesture
+    assert neutral and all(c.yaw == 0 and c.thrust == 0 for c in neutral)
+    assert all(c.ctrl == 0x0F for c in bench.commands[len(neutral):])
+    state = b.state()
+    assert state.link_errors == 0 and 11.0 < state.battery.voltage < 12.7
+    b.disarm()
+    assert bench.run(3, lambda: not bench.vehicle.armed), "the motors did not stop"
+
+
+def test_a_lost_serial_link_lets_go(bench):
+    b = bench.backend
+    assert bench.run(5, lambda: b.state().estimator_ok)
+    bench.server.stop()                                     # the cable is pulled
+    bench.thread.join(2)
+    assert bench.run(2, lambda: b.link.lost), "the loss was not noticed"
+    state = b.state()
+    assert not state.estimator_ok and state.link_errors >= 1
+    assert bench.commands[-1].ctrl == 0                   # the R/C has the vehicle
+
+
+def test_a_gesture_that_does_nothing_is_reported():
+    bench = Bench(serial_switch=False)
+    try:
+        b = bench.backend
+        assert bench.run(5, lambda: b.state().estimator_ok)
+        b.arm()
+        bench.run(2.5)
+        assert not bench.vehicle.armed and not b.state().armed
+        assert "did not start" in (b.problem or "")
+    finally:
+        bench.close()
+
+
+# -- the bridge as a program ---------------------------------------------------------------
+
+def start(args: list[str], first_line: bool = True) -> tuple[subprocess.Popen, str]:
+    proc = subprocess.Popen([sys.executable, "-m", "groundstation", *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = proc.stdout.readline() if first_line else ""
+    return proc, line
+
+
+def stop(proc: subprocess.Popen) -> str:
+    proc.terminate()
+    try:
+        _, err = proc.communicate(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        raise AssertionError(f"{proc.args} did not stop within 10 s of SIGTERM") from None
+    assert "Traceback" not in err, err
+    return err
+
+
+@pytest.fixture
+def bridged():
+    """`groundstation sim --asctec-serial pty` and `groundstation bridge` on it; yields the
+    UDP port the bridge listens on for a ground station."""
+    llp, line = start(["sim", "--asctec-serial", "pty", "--seed", "10"])
+    assert "LLP emulator on /dev/" in line, line
+    pty = line.split(" on ")[1].split()[0]
+    port = free_udp_port()
+    bridge, line = start(["bridge", "--serial", f"{pty}:57600", "--mavlink",
+                          f"udpin:127.0.0.1:{port}"])
+    assert "Hummingbird bridge" in line, line
+    yield port, bridge
+    stop(bridge)
+    stop(llp)
+
+
+def test_a_rectangle_through_the_bridge(bridged, tmp_path):
+    port, _ = bridged
+    done = subprocess.run([sys.executable, "-m", "groundstation", "fly",
+                           str(ROOT / "tests/data/bridge_rectangle.toml"), "--connect",
+                           f"udpout:127.0.0.1:{port}", "--log-dir", str(tmp_path)],
+                          check=False, capture_output=True, text=True, timeout=240)
+    print(done.stdout)
+    assert done.returncode == 0, done.stdout + done.stderr
+    summary = json.loads(next(tmp_path.glob("*/summary.json")).read_text())
+    check = summary["checks"][0]
+    assert check["check"] == "tracking_error" and check["passed"]
+    print(f"bridge rectangle: tracking error {check['value']:.2f} m (paper: 0.5 m)")
+    assert summary["parameters"]["HB_VEL_P"] == pytest.approx(0.24)   # the same table
+
+
+def test_mavsdk_sees_the_bridge_as_the_simulated_vehicle():
+    llp, line = start(["sim", "--asctec-serial", "pty", "--seed", "3"])
+    pty = line.split(" on ")[1].split()[0]
+    port = free_udp_port()
+    bridge, _ = start(["bridge", "--serial", f"{pty}:57600", "--mavlink",
+                       f"udpout:127.0.0.1:{port}"])
+
+    async def scenario():
+        mavsdk, system = await connect(port)
+        try:
+            assert (await system.autopilot_type()).name == "PX4"
+            assert (await system.vehicle_type()).name == "MULTICOPTER"
+            tel = TelemetryAsync(system)
+            health = await until(lambda: _healthy(tel), 30, "health all ok")
+            assert health.is_armable
+            assert await tel.flight_mode() == FlightMode.POSCTL
+            home = await until(lambda: _home(tel), 10, "home position")
+            position = await tel.position()
+            battery = await tel.battery()
+            return home, position, battery
+        finally:
+            await _destroy(mavsdk)
+
+    try:
+        home, position, battery = run(scenario())
+    finally:
+        stop(bridge)
+        stop(llp)
+    assert home.latitude_deg == pytest.approx(HOME[0], abs=1e-4)
+    assert position.latitude_deg == pytest.approx(HOME[0], abs=1e-4)
+    assert position.longitude_deg == pytest.approx(HOME[1], abs=1e-4)
+    assert abs(position.relative_altitude_m) < 1.0
+    assert 11.0 < battery.voltage_v < 12.7
