@@ -54,6 +54,15 @@ def _sysid(text: str) -> int:
     return n
 
 
+def _firmware_options(group: argparse._ActionsContainer, prefix: str) -> None:
+    """What differs between LLP firmwares: the axes and the motor gesture."""
+    group.add_argument(f"{prefix}axes", choices=("ned", "ccny"), default="ned",
+                       help="the LLP firmware's axes: ned (2012 on) or ccny (older)")
+    group.add_argument(f"{prefix}gesture", choices=("sdk", "toggle-negative",
+                                                    "toggle-positive"), default="sdk",
+                       help="the motor start/stop stick gesture's yaw sign")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand that exists."""
     parser = argparse.ArgumentParser(
@@ -110,10 +119,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="a pseudo-terminal (its path is printed) or a TCP port")
     llp.add_argument("--asctec-baud", type=int, default=57600, metavar="BAUD",
                      help="the serial line's pace (default 57600, 8N1)")
-    llp.add_argument("--asctec-axes", choices=("ned", "ccny"), default="ned",
-                     help="the LLP firmware's axes: ned (2012 on) or ccny (older)")
-    llp.add_argument("--asctec-gesture", choices=("sdk", "toggle-negative", "toggle-positive"),
-                     default="sdk", help="the motor start/stop stick gesture's yaw sign")
+    _firmware_options(llp, "--asctec-")
     llp.add_argument("--rc-serial-switch", choices=("on", "off"), default="on",
                      help="the R/C's serial-interface switch (off: commands are ignored)")
     llp.add_argument("--rc-mode", choices=("acc", "gps"), default="acc",
@@ -134,10 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
     bridge.add_argument("--mavlink", metavar="URL", action="append",
                         help="as for sim (default: udpout to 14540 and 14550)")
     bridge.add_argument("--sysid", type=_sysid, default=1, help="MAVLink system id (1-254)")
-    bridge.add_argument("--axes", choices=("ned", "ccny"), default="ned",
-                        help="the LLP firmware's axes: ned (2012 on) or ccny (older)")
-    bridge.add_argument("--gesture", choices=("sdk", "toggle-negative", "toggle-positive"),
-                        default="sdk", help="the motor start/stop gesture's yaw sign")
+    _firmware_options(bridge, "--")
     bridge.add_argument("--params", type=Path, metavar="FILE",
                         help="parameter file (TOML): gains, limits, commander settings")
     bridge.add_argument("--home", type=_home, metavar="LAT,LON,ALT",

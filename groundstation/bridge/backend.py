@@ -7,7 +7,8 @@ the same cascade kernel as the simulated vehicle (`sim.control.cascade`: positio
 speed PID, altitude sliding mode, land detector) on the setpoint the endpoint gave, and
 sends the result as a CTRL_INPUT: roll and pitch as tilt sticks, the heading hold as a
 yaw-rate stick kept below the motor gesture (|yaw| <= `YAW_LIMIT`), the collective as
-thrust counts.
+thrust counts. A body-rates setpoint (SET_ATTITUDE_TARGET with rates) is integrated into
+an attitude, since the LLP's sticks are attitude.
 
 Arming and disarming are the stick gesture (minimum thrust, full yaw), held until LL_STATUS
 shows the motors changed, at most `GESTURE_MAX` seconds, then a neutral command. When the
@@ -46,7 +47,7 @@ from sim.mavlink.backend import VehicleState
 from sim.param_schema import to_record
 from sim.params import SimParams
 from sim.rotation import wrap_pi
-from sim.setpoint import SETPOINT_DTYPE, empty_setpoint
+from sim.setpoint import KIND_RATES, SETPOINT_DTYPE, empty_setpoint
 
 __all__ = ["BridgeBackend"]
 
@@ -90,6 +91,7 @@ class BridgeBackend:
         self.problem: str | None = None          # the last thing that went wrong, once
         self._imu_used: float | None = None      # arrival time of the sample last flown on
         self._gps_seen: float | None = None
+        self._rates_att = np.zeros(2)            # attitude a body-rates setpoint has reached
         self.fixes = FixTracker(1.0 / schedule.rate)
 
     # -- the VehicleBackend protocol -----------------------------------------------------
@@ -231,17 +233,26 @@ class BridgeBackend:
         if imu_time is None or imu_time == self._imu_used:
             if motors and self.last_command.ctrl == CTRL_ALL:
                 return self.last_command    # no new sample: the loops wait for one
+            dt = 0.0
         else:
             dt = imu_time - self._imu_used if self._imu_used is not None else nominal
+            dt = min(max(dt, 0.5 * nominal), 3.0 * nominal)
             self._imu_used = imu_time
             cascade_update(c, self.setpoint[0], e, self._cg[0], self._vp[0],
-                           self.params.environment.gravity,
-                           min(max(dt, 0.5 * nominal), 3.0 * nominal))
+                           self.params.environment.gravity, dt)
         if not motors:
             return CtrlInput.make(0, 0, 0, 0, 0)
         roll, pitch, yaw_sp = (float(v) for v in c["att_sp"])
-        pitch_stick, roll_stick = units.sticks_from_tilt(roll, pitch, self.axes)
         yaw_rate = self._cg[0]["yaw_p"] * wrap_pi(yaw_sp - est.euler[2])
+        if self.setpoint[0]["kind"] == KIND_RATES:
+            # the LLP takes an attitude: body rates are integrated into one (small angles)
+            tilt = math.radians(self._cg[0]["tilt_max_deg"])
+            self._rates_att = np.clip(self._rates_att + c["rate_sp"][:2] * dt, -tilt, tilt)
+            roll, pitch = (float(v) for v in self._rates_att)
+            yaw_rate = float(c["rate_sp"][2])
+        else:
+            self._rates_att = np.array([roll, pitch])
+        pitch_stick, roll_stick = units.sticks_from_tilt(roll, pitch, self.axes)
         yaw_stick = units.yaw_rate_to_stick(yaw_rate, self.axes, YAW_LIMIT)
         thrust = round(float(c["thrust"]) / self._u1_max * units.THRUST_MAX)
         thrust = max(0, min(units.THRUST_MAX, thrust))

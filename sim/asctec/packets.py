@@ -215,23 +215,12 @@ class GpsData(Packet):
 
 
 @dataclass(frozen=True)
-class GpsDataAdvanced(Packet):
+class GpsDataAdvanced(GpsData):
     """GPS_DATA_ADVANCED: GPS_DATA and the LLP's fused position and speed."""
 
-    LAYOUT: ClassVar[str] = "<iiiiiiIIIIiiiii"
+    LAYOUT: ClassVar[str] = GpsData.LAYOUT + "iiii"
     DESCRIPTOR: ClassVar[int] = 0x29
     REQUEST: ClassVar[int] = 0x0200
-    latitude: int = 0
-    longitude: int = 0
-    height: int = 0
-    speed_x: int = 0
-    speed_y: int = 0
-    heading: int = 0
-    horizontal_accuracy: int = 0
-    vertical_accuracy: int = 0
-    speed_accuracy: int = 0
-    num_sv: int = 0
-    status: int = 0
     latitude_best_estimate: int = 0
     longitude_best_estimate: int = 0
     speed_x_best_estimate: int = 0

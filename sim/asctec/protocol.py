@@ -146,14 +146,8 @@ class VehicleStreamParser:
         c = self.counters
         while True:
             i, kind = _next_start(buf)
-            if i < 0:
-                keep = _partial_start_len(buf)
-                c.garbage_bytes += len(buf) - keep
-                del buf[:len(buf) - keep]
+            if not _skip_to(buf, i, c):
                 return out
-            if i:
-                c.garbage_bytes += i
-                del buf[:i]
             if kind == "ack":
                 if len(buf) < 5:
                     return out
@@ -202,6 +196,19 @@ def _next_start(buf: bytearray) -> tuple[int, str]:
     return min(found) if found else (-1, "")
 
 
+def _skip_to(buf: bytearray, i: int, c: ParserCounters) -> bool:
+    """Drop the garbage before a start at `i`; without one (i < 0), drop all but what could
+    begin a start string, and say so (False)."""
+    if i < 0:
+        keep = _partial_start_len(buf)
+        c.garbage_bytes += len(buf) - keep
+        del buf[:len(buf) - keep]
+        return False
+    c.garbage_bytes += i
+    del buf[:i]
+    return True
+
+
 def _partial_start_len(buf: bytearray) -> int:
     """How many trailing bytes could begin a start string."""
     if buf.endswith(b">*"):
@@ -228,15 +235,8 @@ class HostStreamParser:
         out: list[Command] = []
         c = self.counters
         while True:
-            i = buf.find(START)
-            if i < 0:
-                keep = _partial_start_len(buf)
-                c.garbage_bytes += len(buf) - keep
-                del buf[:len(buf) - keep]
+            if not _skip_to(buf, buf.find(START), c):
                 return out
-            if i:
-                c.garbage_bytes += i
-                del buf[:i]
             if len(buf) < 4:
                 return out
             letter = chr(buf[3])
