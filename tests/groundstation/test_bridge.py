@@ -23,7 +23,8 @@ from groundstation.bridge.llp_link import BridgeError, LlpLink, open_serial, par
 from groundstation.bridge.schedule import LOAD_LIMIT, FixTracker, PollSchedule
 from groundstation.trajectories.rectangle import Rectangle
 from sim.asctec.llp import EmulatedLlp, LlpConfig
-from sim.asctec.packets import GpsData
+from sim.asctec.packets import GpsData, LLStatus
+from sim.asctec.protocol import encode_packet
 from sim.asctec.serial_server import LlpSerialServer
 from sim.mavlink.backend import SimBackend
 from sim.params import SimParams
@@ -171,6 +172,48 @@ def test_a_lap_of_the_rectangle_on_the_modelled_line():
     assert max(errors) < 0.8 and np.mean(errors) < 0.3
     assert abs(state.pos_enu[2] - home[2] - 3) < 0.3
     assert line.link.errors == 0 and line.link.counters.frames > 2000
+
+
+class _QuietPort:
+    def read(self, n: int) -> bytes:
+        time.sleep(0.01)
+        return b""
+
+    def write(self, data: bytes) -> int:
+        return len(data)
+
+    def cancel_read(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def test_a_run_of_bad_crcs_loses_the_link_and_good_frames_find_it_again():
+    now = [0.0]
+    link = LlpLink(_QuietPort(), clock=lambda: now[0])
+    good = encode_packet(LLStatus(motors_on=1))
+    try:
+        for k in range(50):                           # 1.25 s of good frames
+            now[0] = k * 0.025
+            link.receive(good)
+            link.check_health()
+        assert not link.lost
+        bad = bytearray(good)
+        bad[8] ^= 0xFF
+        for _ in range(5):
+            link.receive(bytes(bad))
+        assert link.check_health() and link.errors == 6   # 5 CRC errors and the loss
+        for k in range(20):
+            now[0] = 1.3 + k * 0.025
+            link.receive(good)
+        assert link.check_health()                    # not yet: 1 s of good frames first
+        for k in range(30):
+            now[0] = 1.8 + k * 0.025
+            link.receive(good)
+        assert not link.check_health()
+    finally:
+        link.close()
 
 
 # -- the bridge against the emulator on a pty ----------------------------------------------

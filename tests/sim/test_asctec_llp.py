@@ -192,6 +192,7 @@ def test_waypoints_fly_in_gps_mode_only():
     gps = Client(flight_mode="gps")
     gps.take_off()
     start = gps.vehicle.truth().pos_W.copy()
+    gps.send(encode_waypoint_command("l"))             # launch: home is here
     gps.send(encode_waypoint(Waypoint(properties=0x02, x=3000, y=-2000, height=2500,
                                       pos_acc=500).with_checksum()))
     gps.fly(1.0, None)
@@ -204,6 +205,10 @@ def test_waypoints_fly_in_gps_mode_only():
     assert here[2] == pytest.approx(2.5, abs=0.4)
     way = gps.poll(CurrentWay.REQUEST)[CurrentWay]
     assert way.navigation_status & 0x01 and way.distance_to_wp < 10
+    gps.send(encode_waypoint_command("h"))             # come home, at this height
+    gps.fly(8.0, None)
+    back = gps.vehicle.truth().pos_W
+    assert np.hypot(*(back[:2] - start[:2])) < 0.5 and back[2] == pytest.approx(2.5, abs=0.4)
     gps.send(encode_waypoint_command("e"))             # end flight: land here
     gps.fly(10.0, None)
     assert gps.vehicle.truth().pos_W[2] < 0.2 and not gps.vehicle.armed
