@@ -280,6 +280,8 @@ def run_bridge(args: argparse.Namespace) -> int:
     except BridgeError as exc:
         print(f"groundstation bridge: {exc}", file=sys.stderr)
         return EXIT_LINK
+    finally:
+        print(f"serial: {server.link.summary()}", flush=True)
     print("stopped", flush=True)
     return EXIT_OK
 

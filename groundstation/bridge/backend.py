@@ -11,7 +11,10 @@ thrust counts. A body-rates setpoint (SET_ATTITUDE_TARGET with rates) is integra
 an attitude, since the LLP's sticks are attitude.
 
 Arming and disarming are the stick gesture (minimum thrust, full yaw), held until LL_STATUS
-shows the motors changed, at most `GESTURE_MAX` seconds, then a neutral command. When the
+shows the motors changed, at most `GESTURE_MAX` seconds, then a neutral command. A start
+that does nothing is given up (`take_refusal` tells the endpoint, which disarms); a stop
+(a kill) keeps the thrust at zero and repeats the gesture until the motors stop. Motors
+the bridge did not start (a bridge restarted in flight) are left to the R/C. When the
 serial link is lost every command has its ctrl bits clear, so the safety pilot's R/C has
 the vehicle; it is reported as not ready (no estimate) until the link is back.
 """
@@ -56,6 +59,7 @@ log = logging.getLogger("hummingbird.bridge")
 YAW_LIMIT = 1700
 """Largest yaw stick in flight: well below the motor start/stop gesture (ETH clamps here)."""
 GESTURE_MAX = 1.5
+GESTURE_RETRY = 2.0
 NEUTRAL_AFTER = 0.2
 STATUS_STALE = 1.5
 
@@ -84,8 +88,10 @@ class BridgeBackend:
         self.update_params(params)
         self.cycles = 0
         self.last_command = CtrlInput()
-        self.last_command_time = -math.inf
         self._want_motors: bool | None = None    # a gesture under way: motors on or off
+        self._armed_wanted = False               # the endpoint wants the motors on
+        self._stopping = False                   # disarmed (killed): thrust zero until off
+        self._refusal: str | None = None
         self._gesture_start = 0.0
         self._neutral_until = -math.inf
         self.problem: str | None = None          # the last thing that went wrong, once
@@ -109,14 +115,26 @@ class BridgeBackend:
         self._u1_max = float(thrust_max(self._vp[0]))
 
     def arm(self) -> None:
-        """Start the motors with the stick gesture (if they are not on or starting)."""
-        if not self.motors_on and self._want_motors is not True:
+        """Start the motors with the stick gesture (once per request: the endpoint asks
+        again every tick until the motors turn)."""
+        if self._armed_wanted:
+            return
+        self._armed_wanted, self._stopping = True, False
+        if not self.motors_on:
             self._start_gesture(True)
 
     def disarm(self) -> None:
-        """Stop the motors with the gesture (in the air, a kill)."""
-        if self._want_motors is not False and (self.motors_on or self._want_motors):
+        """Stop the motors: thrust to zero at once, and the stop gesture (in the air, a
+        kill). Until LL_STATUS shows them stopped, the thrust stays at zero."""
+        self._armed_wanted = False
+        if self.motors_on or self._want_motors:
+            self._stopping = True
             self._start_gesture(False)
+
+    def take_refusal(self) -> str | None:
+        """Why the last arm request came to nothing (once), or None."""
+        why, self._refusal = self._refusal, None
+        return why
 
     def set_setpoint(self, sp: np.ndarray) -> None:
         """Fly to a `sim.setpoint` record from the next cycle on."""
@@ -178,7 +196,7 @@ class BridgeBackend:
         self.estimator.update(imu, gps)
         cmd = self._command(lost, imu[0] if imu else None)
         self.link.write(encode_ctrl_input(cmd), "di")
-        self.last_command, self.last_command_time = cmd, self.clock()
+        self.last_command = cmd
         return cmd
 
     def cycle(self) -> CtrlInput:
@@ -201,8 +219,11 @@ class BridgeBackend:
             elif now - self._gesture_start > GESTURE_MAX:
                 what = "start" if self._want_motors else "stop"
                 self.problem = (f"the motors did not {what} within {GESTURE_MAX:g} s of the "
-                                "stick gesture: is the serial switch on, the vehicle level?")
+                                "stick gesture: is the serial switch on?")
                 log.warning("%s", self.problem)
+                if self._want_motors:
+                    self._armed_wanted = False
+                    self._refusal = self.problem
                 self._want_motors = None
                 self._neutral_until = now + NEUTRAL_AFTER
             else:
@@ -229,6 +250,16 @@ class BridgeBackend:
         gesture = self._gesture_command()
         if gesture is not None:
             return gesture
+        if not self.motors_on:
+            self._stopping = False
+        elif self._stopping:                            # killed, the motors still turn
+            if self.clock() - self._gesture_start > GESTURE_RETRY:
+                self._start_gesture(False)
+            return CtrlInput.make(0, 0, 0, 0, CTRL_YAW | CTRL_THRUST)
+        elif not self._armed_wanted:
+            # motors on that the bridge did not start (it was restarted in flight, or the
+            # R/C started them): hands off
+            return CtrlInput.make(0, 0, 0, 0, 0)
         nominal = 1.0 / self.schedule.rate
         if imu_time is None or imu_time == self._imu_used:
             if motors and self.last_command.ctrl == CTRL_ALL:

@@ -104,7 +104,6 @@ class LlpLink:
         self._crc_run = 0
         self._crc_seen = 0
         self.lost = True
-        self.last_ack: tuple[float, int] | None = None
         self.imu_fresh = threading.Event()     # set when an IMU_CALCDATA arrives
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._read, name="llp reader", daemon=True)
@@ -147,7 +146,6 @@ class LlpLink:
                             self.imu_fresh.set()
                 elif isinstance(m, Ack):
                     self.counters.acks += 1
-                    self.last_ack = (now, m.code)
 
     def latest(self, cls: type[Packet]) -> tuple[float, Packet] | None:
         """(arrival time, packet) of the newest packet of a kind, or None."""
@@ -174,6 +172,15 @@ class LlpLink:
                 self.lost = False
                 log.info("LLP link up")
         return self.lost
+
+    def summary(self) -> str:
+        """Every counter, in one line (for the log and the operator)."""
+        with self._lock:
+            n, p = self.counters, self.parser.counters
+            return (f"{n.frames} frames, {n.acks} acks in; {n.commands} commands, {n.polls} "
+                    f"polls out; {p.crc_errors} CRC errors, {p.length_errors} length errors, "
+                    f"{p.garbage_bytes} bytes skipped, {n.write_errors} write errors, "
+                    f"{n.losses} losses")
 
     @property
     def errors(self) -> int:

@@ -83,6 +83,7 @@ class BridgeServer:
     def close(self) -> None:
         """Stop the serial reader and close every link."""
         self.link.close()
+        log.info("serial: %s", self.link.summary())
         if self.endpoint is not None:
             self.endpoint.close()
         else:

@@ -76,6 +76,9 @@ class VehicleBackend(Protocol):
     def update_params(self, params: SimParams) -> None:
         """Take new parameters in flight."""
 
+    def take_refusal(self) -> str | None:
+        """Why the last arm request came to nothing (reported once), or None."""
+
 
 class SimBackend:
     """The simulated Hummingbird behind the endpoint; it advances only when told to."""
@@ -138,6 +141,10 @@ class SimBackend:
     def set_setpoint(self, sp: np.ndarray) -> None:
         """Pass a setpoint to the onboard cascade."""
         self.vehicle.set_setpoint(sp)
+
+    def take_refusal(self) -> str | None:
+        """The simulated motors always start."""
+        return None
 
     def update_params(self, params: SimParams) -> None:
         """New gains, limits, commander settings take effect at the next step."""

@@ -105,6 +105,7 @@ class Px4Endpoint:
         self._scheduled: list = []
         self._arrivals = 0
         self.state: VehicleState = backend.state()
+        self._commander_armed = False
         self.telemetry.setpoint = local_setpoint(pos=self.state.pos_enu, yaw=0.0)
         self._last_complaint = -math.inf
         self._commands: dict[int, Handler] = {
@@ -246,6 +247,8 @@ class Px4Endpoint:
         force = round(a.p(2)) == FORCE_MAGIC if math.isfinite(a.p(2)) else False
         if a.p(1) >= 0.5:
             return self.commander.arm(self.state, force)
+        if force:
+            self.backend.disarm()   # a kill acts even on motors the commander did not start
         return self.commander.disarm(self.state, force)
 
     def _cmd_takeoff(self, a: CommandArgs, link: Link) -> Outcome:
@@ -311,6 +314,7 @@ class Px4Endpoint:
 
     def _cmd_terminate(self, a: CommandArgs, link: Link) -> Outcome:
         if math.isfinite(a.p(1)) and a.p(1) >= 0.5:
+            self.backend.disarm()
             return self.commander.terminate()
         return Outcome(M.MAV_RESULT_ACCEPTED)
 
@@ -541,12 +545,19 @@ class Px4Endpoint:
         st = self.refresh()
         if self._scheduled:
             self.apply_due_setpoints()
-        was_armed = st.armed
         armed, sp = self.commander.update(st)
-        if armed and not was_armed:
-            self.backend.arm()
-        elif not armed and was_armed:
+        if armed and not st.armed:          # wanted on, not turning (yet): ask (again)
+            why = self.backend.take_refusal()
+            if why:        # a real vehicle's motors did not start: say so, and disarm
+                self.commander.disarm(st, force=True, why=why)
+                armed = False
+            else:
+                self.backend.arm()
+        # disarm on the commander's own change only: motors it did not start (a bridge
+        # restarted in flight) are not stopped behind the pilot's back
+        if self._commander_armed and not armed:
             self.backend.disarm()
+        self._commander_armed = armed
         self.backend.set_setpoint(sp)
         self.telemetry.setpoint = sp
         self.mission.tick(st.time)

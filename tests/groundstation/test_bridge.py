@@ -27,6 +27,7 @@ from sim.asctec.packets import GpsData, LLStatus
 from sim.asctec.protocol import encode_packet
 from sim.asctec.serial_server import LlpSerialServer
 from sim.mavlink.backend import SimBackend
+from sim.mavlink.endpoint import Px4Endpoint
 from sim.params import SimParams
 from sim.setpoint import local_setpoint
 from sim.vehicle import SimVehicle
@@ -302,8 +303,45 @@ def test_a_gesture_that_does_nothing_is_reported():
         bench.run(2.5)
         assert not bench.vehicle.armed and not b.state().armed
         assert "did not start" in (b.problem or "")
+        assert "did not start" in b.take_refusal() and b.take_refusal() is None
+        bench.commands.clear()
+        bench.run(2.0)                               # given up: no more gestures
+        assert not any(abs(c.yaw) == 2047 for c in bench.commands)
     finally:
         bench.close()
+
+
+def test_a_kill_in_the_air_cuts_the_thrust_at_once(bench):
+    b = bench.backend
+    assert bench.run(5, lambda: b.state().estimator_ok)
+    b.arm()
+    assert bench.run(3, lambda: b.state().armed)
+    b.set_setpoint(local_setpoint(pos=(0.0, 0.0, 2.0)))
+    assert bench.run(10, lambda: bench.vehicle.truth().pos_W[2] > 1.5)
+    bench.commands.clear()
+    b.disarm()
+    assert bench.run(3, lambda: not bench.vehicle.armed), "the motors did not stop"
+    assert all(c.thrust == 0 and not c.ctrl & 0x03 for c in bench.commands)
+    assert bench.vehicle.truth().pos_W[2] < 1.6           # falling
+
+
+def test_a_bridge_restarted_in_flight_keeps_its_hands_off(bench):
+    b = bench.backend
+    assert bench.run(5, lambda: b.state().estimator_ok)
+    b.arm()
+    assert bench.run(3, lambda: b.state().armed)
+    b.set_setpoint(local_setpoint(pos=(0.0, 0.0, 2.0)))
+    assert bench.run(10, lambda: bench.vehicle.truth().pos_W[2] > 1.8)
+    bench.backend = fresh = BridgeBackend(bench.link, PollSchedule(57600), SimParams())
+    endpoint = Px4Endpoint(fresh, [], origin=HOME)     # its commander boots disarmed
+    bench.commands.clear()
+    bench.run(3, lambda: endpoint.tick() and False)
+    assert fresh.state().armed                              # it sees the motors turning
+    assert all(c.ctrl == 0 for c in bench.commands)         # and does not command them
+    assert bench.vehicle.armed and bench.vehicle.truth().pos_W[2] > 1.0   # the R/C holds
+    endpoint.commander.terminate()                          # a kill still works
+    fresh.disarm()
+    assert bench.run(3, lambda: not bench.vehicle.armed)
 
 
 # -- the bridge as a program ---------------------------------------------------------------
