@@ -246,6 +246,15 @@ class Bench:
             time.sleep(0.1 * period)
         return False
 
+    def climb(self, above: float) -> None:
+        """Arm and climb towards 2 m until higher than `above`."""
+        b = self.backend
+        assert self.run(5, lambda: b.state().estimator_ok), "no estimate from the LLP"
+        b.arm()
+        assert self.run(3, lambda: b.state().armed), "the motors did not start"
+        b.set_setpoint(local_setpoint(pos=(0.0, 0.0, 2.0)))
+        assert self.run(10, lambda: self.vehicle.truth().pos_W[2] > above), "no climb"
+
     def close(self) -> None:
         self.server.stop()
         self.thread.join(2)
@@ -313,11 +322,7 @@ def test_a_gesture_that_does_nothing_is_reported():
 
 def test_a_kill_in_the_air_cuts_the_thrust_at_once(bench):
     b = bench.backend
-    assert bench.run(5, lambda: b.state().estimator_ok)
-    b.arm()
-    assert bench.run(3, lambda: b.state().armed)
-    b.set_setpoint(local_setpoint(pos=(0.0, 0.0, 2.0)))
-    assert bench.run(10, lambda: bench.vehicle.truth().pos_W[2] > 1.5)
+    bench.climb(1.5)
     bench.commands.clear()
     b.disarm()
     assert bench.run(3, lambda: not bench.vehicle.armed), "the motors did not stop"
@@ -326,12 +331,7 @@ def test_a_kill_in_the_air_cuts_the_thrust_at_once(bench):
 
 
 def test_a_bridge_restarted_in_flight_keeps_its_hands_off(bench):
-    b = bench.backend
-    assert bench.run(5, lambda: b.state().estimator_ok)
-    b.arm()
-    assert bench.run(3, lambda: b.state().armed)
-    b.set_setpoint(local_setpoint(pos=(0.0, 0.0, 2.0)))
-    assert bench.run(10, lambda: bench.vehicle.truth().pos_W[2] > 1.8)
+    bench.climb(1.8)
     bench.backend = fresh = BridgeBackend(bench.link, PollSchedule(57600), SimParams())
     endpoint = Px4Endpoint(fresh, [], origin=HOME)     # its commander boots disarmed
     bench.commands.clear()
