@@ -2,9 +2,9 @@
 
 Bytes cross the line at baud/10 per second each way, in order, as on a UART; the LLP steps
 at 1 kHz; the bridge polls and commands as its server loop does (poll at the cycle start,
-command when the IMU reply is in or at 0.9 of the cycle). Everything runs as fast as the
-CPU allows and the same seed gives the same flight, so tests can fly through the bridge
-without waiting for the wall clock.
+command when the IMU reply is in or at `CONTROL_BY` of the cycle). Everything runs as fast
+as the CPU allows and the same seed gives the same flight, so tests can fly through the
+bridge without waiting for the wall clock.
 """
 
 from __future__ import annotations

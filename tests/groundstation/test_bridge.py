@@ -21,6 +21,7 @@ import pytest
 from groundstation.bridge.backend import YAW_LIMIT, BridgeBackend
 from groundstation.bridge.llp_link import BridgeError, LlpLink, open_serial, parse_serial_spec
 from groundstation.bridge.schedule import LOAD_LIMIT, FixTracker, PollSchedule
+from groundstation.bridge.server import CONTROL_BY
 from groundstation.trajectories.rectangle import Rectangle
 from sim.asctec.llp import EmulatedLlp, LlpConfig
 from sim.asctec.packets import GpsData, LLStatus
@@ -239,7 +240,7 @@ class Bench:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             self.backend.poll()
-            self.link.imu_fresh.wait(0.9 * period)
+            self.link.imu_fresh.wait(CONTROL_BY * period)
             self.commands.append(self.backend.control())
             if until is not None and until():
                 return True
