@@ -220,11 +220,12 @@ class EmulatedLlp:
         v = self.backend.vehicle
         if not v.armed:
             return empty_setpoint()
-        state = self.backend.state()
+        est = v.estimate            # the LLP's own estimate (a full snapshot costs more)
+        yaw = float(est["euler"][2])
         if self._goto is not None or self._landing:
-            return self._navigate(state)
+            return self._navigate(est["pos"])
         if not self.serial_active:
-            self._yaw_target = state.euler_enu[2]
+            self._yaw_target = yaw
             return local_setpoint(vel=(0.0, 0.0, 0.0))      # the R/C pilot holds
         c, axes = self.cmd, self.config.axes
         if c.ctrl & CTRL_YAW and abs(c.yaw) < GESTURE_YAW:
@@ -235,7 +236,6 @@ class EmulatedLlp:
         if self.config.flight_mode == "gps":
             forward = -pitch_stick / units.STICK_MAX * units.GPS_SPEED_FULL
             right = roll_stick / units.STICK_MAX * units.GPS_SPEED_FULL
-            yaw = state.euler_enu[2]
             ve = forward * math.cos(yaw) + right * math.sin(yaw)
             vn = forward * math.sin(yaw) - right * math.cos(yaw)
             climb = units.climb_from_stick(c.thrust) if c.ctrl & CTRL_THRUST else 0.0
@@ -244,13 +244,12 @@ class EmulatedLlp:
         thrust = c.thrust / units.THRUST_MAX if c.ctrl & CTRL_THRUST else 0.0
         return attitude_setpoint(quat_from_euler(roll, pitch, self._yaw_target), thrust)
 
-    def _navigate(self, state: VehicleState) -> np.ndarray:
+    def _navigate(self, p: np.ndarray) -> np.ndarray:
         if self._landing:
             if self.backend.vehicle.landed:
                 self.backend.disarm()
                 self._landing = False
                 return empty_setpoint()
-            p = state.pos_enu
             return local_setpoint(pos=(p[0], p[1], math.nan), vel=(math.nan, math.nan, -0.5))
         return local_setpoint(pos=tuple(self._goto))
 
