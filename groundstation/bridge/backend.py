@@ -32,7 +32,7 @@ from groundstation.bridge.estimator import BridgeEstimator
 from groundstation.bridge.llp_link import LlpLink
 from groundstation.bridge.schedule import FixTracker, PollSchedule
 from sim.asctec import units
-from sim.asctec.llp import Gesture
+from sim.asctec.llp import Gesture, gesture_yaw
 from sim.asctec.packets import (
     CTRL_ALL,
     CTRL_THRUST,
@@ -95,7 +95,6 @@ class BridgeBackend:
         self._gesture_start = 0.0
         self._neutral_until = -math.inf
         self.problem: str | None = None          # the last thing that went wrong, once
-        self._imu_used: float | None = None      # arrival time of the sample last flown on
         self._gps_seen: float | None = None
         self._rates_att = np.zeros(2)            # attitude a body-rates setpoint has reached
         self.fixes = FixTracker(1.0 / schedule.rate)
@@ -127,7 +126,7 @@ class BridgeBackend:
         """Stop the motors: thrust to zero at once, and the stop gesture (in the air, a
         kill). Until LL_STATUS shows them stopped, the thrust stays at zero."""
         self._armed_wanted = False
-        if self.motors_on or self._want_motors:
+        if not self._stopping and (self.motors_on or self._want_motors):
             self._stopping = True
             self._start_gesture(False)
 
@@ -169,12 +168,6 @@ class BridgeBackend:
         status = self.link.latest(LLStatus)
         return bool(status and status[1].motors_on and self.clock() - status[0] < STATUS_STALE)
 
-    @property
-    def flight_mode(self) -> int:
-        """The latest LL_STATUS.flightMode bits (0 before the first)."""
-        status = self.link.latest(LLStatus)
-        return status[1].flight_mode if status else 0
-
     # -- the cycle ------------------------------------------------------------------------
 
     def poll(self) -> None:
@@ -189,12 +182,17 @@ class BridgeBackend:
         """The second half, once the IMU reply is in (or the cycle is nearly over):
         estimate, control, command. Returns the command sent."""
         lost = self.link.check_health()
-        imu, gps = self.link.latest(ImuCalcData), self.link.latest(GpsData)
+        gps = self.link.latest(GpsData)
         if gps is not None and gps[0] != self._gps_seen:
             self._gps_seen = gps[0]
             self.fixes.seen(gps[1])
-        self.estimator.update(imu, gps)
-        cmd = self._command(lost, imu[0] if imu else None)
+            self.estimator.take_fix(gps[1])
+        imu = self.link.latest(ImuCalcData)
+        dt = None                                       # no new sample
+        if imu is not None and imu[0] != self.estimator.imu_time:
+            nominal = 1.0 / self.schedule.rate
+            dt = min(max(self.estimator.take_imu(*imu), 0.5 * nominal), 3.0 * nominal)
+        cmd = self._command(lost, dt)
         self.link.write(encode_ctrl_input(cmd), "di")
         self.last_command = cmd
         return cmd
@@ -227,17 +225,15 @@ class BridgeBackend:
                 self._want_motors = None
                 self._neutral_until = now + NEUTRAL_AFTER
             else:
-                if self.gesture == "sdk":
-                    yaw = -units.STICK_MAX if self._want_motors else units.STICK_MAX
-                else:
-                    yaw = -units.STICK_MAX if self.gesture == "toggle-negative" \
-                        else units.STICK_MAX
-                return CtrlInput.make(0, 0, yaw, 0, CTRL_YAW | CTRL_THRUST)
+                return CtrlInput.make(0, 0, gesture_yaw(self.gesture, self._want_motors), 0,
+                                      CTRL_YAW | CTRL_THRUST)
         if now < self._neutral_until:
             return CtrlInput.make(0, 0, 0, 0, CTRL_YAW | CTRL_THRUST)
         return None
 
-    def _command(self, lost: bool, imu_time: float | None) -> CtrlInput:
+    def _command(self, lost: bool, dt: float | None) -> CtrlInput:
+        """The command of this cycle; `dt`: the time since the last IMU sample, None when
+        no new one came."""
         c, e = self.ctrl[0], self.est[0]
         est = self.estimator
         e["q"], e["euler"], e["omega"] = est.q, est.euler, est.omega
@@ -250,7 +246,7 @@ class BridgeBackend:
         gesture = self._gesture_command()
         if gesture is not None:
             return gesture
-        if not self.motors_on:
+        if not motors:
             self._stopping = False
         elif self._stopping:                            # killed, the motors still turn
             if self.clock() - self._gesture_start > GESTURE_RETRY:
@@ -260,15 +256,11 @@ class BridgeBackend:
             # motors on that the bridge did not start (it was restarted in flight, or the
             # R/C started them): hands off
             return CtrlInput.make(0, 0, 0, 0, 0)
-        nominal = 1.0 / self.schedule.rate
-        if imu_time is None or imu_time == self._imu_used:
+        if dt is None:
             if motors and self.last_command.ctrl == CTRL_ALL:
                 return self.last_command    # no new sample: the loops wait for one
             dt = 0.0
         else:
-            dt = imu_time - self._imu_used if self._imu_used is not None else nominal
-            dt = min(max(dt, 0.5 * nominal), 3.0 * nominal)
-            self._imu_used = imu_time
             cascade_update(c, self.setpoint[0], e, self._cg[0], self._vp[0],
                            self.params.environment.gravity, dt)
         if not motors:

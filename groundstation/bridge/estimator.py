@@ -29,7 +29,8 @@ the next fix."""
 
 
 class BridgeEstimator:
-    """World ENU, body FLU, SI; `update()` with each new IMU_CALCDATA and GPS_DATA."""
+    """World ENU, body FLU, SI; `take_imu` and `take_fix` with each new IMU_CALCDATA and
+    GPS_DATA (the caller knows which are new)."""
 
     def __init__(self, axes: units.Axes, gains: EstimatorGains,
                  origin: tuple[float, float, float] | None = None) -> None:
@@ -45,18 +46,16 @@ class BridgeEstimator:
         self.gps = GpsReport(np.zeros(3), np.zeros(3), 0, 0, 99.0, 0)
         self.initialized = False
         self._imu_time: float | None = None
-        self._gps_time: float | None = None
         self._height0: float | None = None
 
-    def update(self, imu: tuple[float, ImuCalcData] | None,
-               gps: tuple[float, GpsData] | None) -> None:
-        """Take the latest packets (arrival time, packet); each is used once."""
-        if gps is not None and gps[0] != self._gps_time:
-            self._gps_time = gps[0]
-            self._take_fix(gps[1])
-        if imu is None or imu[0] == self._imu_time:
-            return
-        t, p = imu
+    @property
+    def imu_time(self) -> float | None:
+        """Arrival time of the last IMU_CALCDATA taken (None before the first)."""
+        return self._imu_time
+
+    def take_imu(self, t: float, p: ImuCalcData) -> float:
+        """A new IMU_CALCDATA that arrived at `t`; returns the time since the one before
+        (0 for the first)."""
         dt = t - self._imu_time if self._imu_time is not None else 0.0
         self._imu_time = t
         a = self.axes
@@ -68,18 +67,18 @@ class BridgeEstimator:
         self.pos[2] = p.height * 1e-3 - self._height0
         self.vel[2] = p.dheight * 1e-3
         self.baro_height = p.height_reference * 1e-3 - self._height0
-        if not self.initialized:
-            return
-        if not 0.0 < dt <= MAX_GAP:
-            return
+        if not self.initialized or not 0.0 < dt <= MAX_GAP:
+            return dt
         f = units.specific_force_from_llp(p.acc_x_calib, p.acc_y_calib, p.acc_z_calib, a)
         acc = rot_from_quat(self.q) @ f
         g, fix = self.gains, self.gps
         for i in range(2):
             self.pos[i] += dt * (self.vel[i] + g.xy_pos_gain * (fix.pos_enu[i] - self.pos[i]))
             self.vel[i] += dt * (acc[i] + g.xy_vel_gain * (fix.vel_enu[i] - self.vel[i]))
+        return dt
 
-    def _take_fix(self, p: GpsData) -> None:
+    def take_fix(self, p: GpsData) -> None:
+        """A new GPS_DATA."""
         fix_3d = (p.status & 0x03) == 0x03
         lat, lon, alt = p.latitude * 1e-7, p.longitude * 1e-7, p.height * 1e-3
         if fix_3d and self.origin is None:

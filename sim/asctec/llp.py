@@ -57,7 +57,7 @@ from sim.mavlink.backend import SimBackend, VehicleState
 from sim.rotation import quat_from_euler, wrap_pi
 from sim.setpoint import attitude_setpoint, empty_setpoint, local_setpoint
 
-__all__ = ["EmulatedLlp", "LlpConfig"]
+__all__ = ["EmulatedLlp", "LlpConfig", "gesture_yaw"]
 
 Gesture = Literal["sdk", "toggle-negative", "toggle-positive"]
 GESTURES: tuple[str, ...] = ("sdk", "toggle-negative", "toggle-positive")
@@ -66,6 +66,13 @@ GESTURE_THRUST = 100   # thrust counts below which the thrust stick is "at minim
 ACC_FILTER_TAU = 0.02
 """Time constant [s] of the low pass on the accelerations IMU_CALCDATA reports (the LLP
 filters at 1 kHz; a host polling at 40 Hz must not see single noisy samples)."""
+
+
+def gesture_yaw(gesture: Gesture, start: bool) -> int:
+    """The yaw stick of the motor start (or stop) gesture in a convention."""
+    if gesture == "sdk":
+        return -units.STICK_MAX if start else units.STICK_MAX
+    return -units.STICK_MAX if gesture == "toggle-negative" else units.STICK_MAX
 
 
 @dataclass
@@ -199,20 +206,14 @@ class EmulatedLlp:
             return
         self._gesture_done = True
         armed = self.backend.vehicle.armed
-        mode = self.config.gesture
-        if mode == "sdk":
-            start = direction < 0
-        else:
-            wanted = -1 if mode == "toggle-negative" else 1
-            if direction != wanted:
-                return
-            start = not armed
-        if start and not armed and self.backend.vehicle.landed:
+        if direction * units.STICK_MAX != gesture_yaw(self.config.gesture, not armed):
+            return
+        if armed:
+            self.backend.disarm()
+        elif self.backend.vehicle.landed:
             self.backend.arm()
             self._motors_since = self.time
-            self._yaw_target = self.backend.state().euler_enu[2]
-        elif not start and armed:
-            self.backend.disarm()
+            self._yaw_target = float(self.backend.vehicle.estimate["euler"][2])
 
     # -- what the vehicle is asked to do ------------------------------------------------
 
