@@ -84,6 +84,14 @@ def finite(value: float, field: str) -> float:
     return float(value)
 
 
+def one_of(value: object, field: str, options: tuple[str, ...]) -> str:
+    """One of `options`, or TrajectoryError."""
+    if value not in options:
+        raise TrajectoryError(field, f"must be {' or '.join(map(repr, options))}, "
+                                     f"not {value!r}")
+    return str(value)
+
+
 def at_rest(pos: np.ndarray, yaw: float) -> Setpoint:
     """A setpoint holding `pos` at heading `yaw`."""
     return Setpoint(np.array(pos, dtype=float), np.zeros(3), np.zeros(3), yaw)

@@ -14,7 +14,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from groundstation.trajectories.base import Setpoint, TrajectoryError, finite, positive, vec3
+from groundstation.trajectories.base import (
+    Setpoint,
+    TrajectoryError,
+    finite,
+    one_of,
+    positive,
+    vec3,
+)
 from groundstation.trajectories.curves import Arc, Curve
 from groundstation.trajectories.simple import DEFAULT_ACCEL
 
@@ -45,8 +52,7 @@ class Circle:
             raise TrajectoryError("speed", "give either speed or period, not both or neither")
         speed = positive(self.speed, "speed", "m/s") if self.speed is not None else \
             2 * math.pi * r / positive(self.period, "period", "seconds")
-        if self.direction not in ("ccw", "cw"):
-            raise TrajectoryError("direction", f"must be 'ccw' or 'cw', not {self.direction!r}")
+        one_of(self.direction, "direction", ("ccw", "cw"))
         positive(self.accel, "accel", "m/s^2")
         if speed * speed / r > 0.5 * 9.81:
             raise TrajectoryError("speed", f"{speed:.2f} m/s on a {r:g} m circle needs "

@@ -16,7 +16,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from groundstation.trajectories.base import Setpoint, TrajectoryError, finite, positive, vec3
+from groundstation.trajectories.base import (
+    Setpoint,
+    TrajectoryError,
+    finite,
+    one_of,
+    positive,
+    vec3,
+)
 from groundstation.trajectories.curves import Arc, Curve, Line
 from groundstation.trajectories.simple import DEFAULT_ACCEL
 from sim.motion import LineMove
@@ -51,14 +58,14 @@ class Rectangle:
         if not isinstance(self.laps, int) or isinstance(self.laps, bool) or self.laps < 1:
             raise TrajectoryError("laps", f"must be a whole number of laps >= 1, "
                                   f"not {self.laps!r}")
-        if self.direction not in ("ccw", "cw"):
-            raise TrajectoryError("direction", f"must be 'ccw' or 'cw', not {self.direction!r}")
+        one_of(self.direction, "direction", ("ccw", "cw"))
         h = math.radians(finite(self.heading_deg, "heading_deg"))
         yaw = finite(self.yaw, "yaw")
         u = np.array([math.cos(h), math.sin(h)])
         turn = 1.0 if self.direction == "ccw" else -1.0
         v = turn * np.array([-u[1], u[0]])
         r = positive(self.corner_radius, "corner_radius", "m")
+        one_of(self.corners, "corners", ("stop", "round"))
         c0 = p[:2] - (r * u if self.corners == "round" else 0.0)
         corners = [c0, c0 + length * u, c0 + length * u + width * v, c0 + width * v]
         if self.corners == "stop":
@@ -67,7 +74,7 @@ class Rectangle:
                 for i in range(4):
                     a, b = corners[i], corners[(i + 1) % 4]
                     parts.append(LineMove([a[0], a[1], p[2]], [b[0], b[1], p[2]], speed, accel))
-        elif self.corners == "round":
+        else:
             if 2 * r > min(length, width):
                 raise TrajectoryError("corner_radius", f"{r:g} m does not fit a "
                                       f"{length:g} x {width:g} m rectangle")
@@ -86,8 +93,6 @@ class Rectangle:
                     start = math.atan2(-n[1], -n[0])
                     pieces.append(Arc(tuple(centre), r, start, turn * math.pi / 2))
             parts = [Curve(pieces, float(p[2]), speed, accel, yaw)]
-        else:
-            raise TrajectoryError("corners", f"must be 'stop' or 'round', not {self.corners!r}")
         object.__setattr__(self, "_parts", tuple(parts))
 
     @property
