@@ -36,8 +36,8 @@ from sim.mavlink.dialect import Px4Mode
 from sim.mavlink.server import SHANGHAI
 from sim.vehicle import SimVehicle
 
-FLIP = 0.5        # seconds between heading flips
-RATE = 50.0       # setpoints per second
+FLIP = 0.5  # seconds between heading flips
+RATE = 50.0  # setpoints per second
 
 
 class Watched(EmulatedLlp):
@@ -66,10 +66,21 @@ def measure(baud: int, seconds: float) -> dict[str, float]:
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()
     port = free_port()
-    bridge = subprocess.Popen([sys.executable, "-m", "groundstation", "bridge", "--serial",
-                               f"{server.address}:{baud}", "--mavlink",
-                               f"udpin:127.0.0.1:{port}"], stdout=subprocess.DEVNULL,
-                              stderr=subprocess.PIPE, text=True)
+    bridge = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "groundstation",
+            "bridge",
+            "--serial",
+            f"{server.address}:{baud}",
+            "--mavlink",
+            f"udpin:127.0.0.1:{port}",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         link = VehicleLink(f"udpout:127.0.0.1:{port}")
         link.wait_connected(60.0)
@@ -90,15 +101,14 @@ def measure(baud: int, seconds: float) -> dict[str, float]:
                 send(0.0)
                 time.sleep(1 / RATE)
 
-        link.set_param("COM_DISARM_PRFLT", 0.0)   # stay armed on the ground
-        hold(0.5)                                 # PX4's rule: setpoints before offboard
+        link.set_param("COM_DISARM_PRFLT", 0.0)  # stay armed on the ground
+        hold(0.5)  # PX4's rule: setpoints before offboard
         link.set_mode(Px4Mode.OFFBOARD)
         link.arm()
-        hold(1.0)                                 # the motor gesture
+        hold(1.0)  # the motor gesture
         t0 = time.monotonic()
         k = 0
-        counts0 = (len(llp.arrivals), llp.polls, llp.imu_frames, server.bytes_in,
-                   server.bytes_out)
+        counts0 = (len(llp.arrivals), llp.polls, llp.imu_frames, server.bytes_in, server.bytes_out)
         while time.monotonic() - t0 < seconds:
             now = time.monotonic()
             flip = int((now - t0) / FLIP)
@@ -110,8 +120,7 @@ def measure(baud: int, seconds: float) -> dict[str, float]:
             k += 1
             time.sleep(max(0.0, t0 + k / RATE - time.monotonic()))
         wall = time.monotonic() - t0
-        counts = (len(llp.arrivals), llp.polls, llp.imu_frames, server.bytes_in,
-                  server.bytes_out)
+        counts = (len(llp.arrivals), llp.polls, llp.imu_frames, server.bytes_in, server.bytes_out)
         link.disarm()
         link.close()
     finally:
@@ -127,12 +136,19 @@ def measure(baud: int, seconds: float) -> dict[str, float]:
         if after:
             lags.append(after[0] - t_flip)
     d = [b - a for a, b in zip(counts0, counts, strict=True)]
-    return {"baud": baud, "flips": len(flips), "measured": len(lags),
-            "p50": float(np.percentile(lags, 50)) * 1e3 if lags else math.nan,
-            "p99": float(np.percentile(lags, 99)) * 1e3 if lags else math.nan,
-            "max": max(lags) * 1e3 if lags else math.nan,
-            "commands": d[0] / wall, "polls": d[1] / wall, "imu": d[2] / wall,
-            "up": d[3] / wall, "down": d[4] / wall}
+    return {
+        "baud": baud,
+        "flips": len(flips),
+        "measured": len(lags),
+        "p50": float(np.percentile(lags, 50)) * 1e3 if lags else math.nan,
+        "p99": float(np.percentile(lags, 99)) * 1e3 if lags else math.nan,
+        "max": max(lags) * 1e3 if lags else math.nan,
+        "commands": d[0] / wall,
+        "polls": d[1] / wall,
+        "imu": d[2] / wall,
+        "up": d[3] / wall,
+        "down": d[4] / wall,
+    }
 
 
 def main() -> None:
@@ -140,13 +156,17 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=20.0)
     parser.add_argument("--bauds", default="57600,115200")
     args = parser.parse_args()
-    print(f"{'baud':>7} {'flips':>5} {'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} "
-          f"{'cmd/s':>6} {'imu/s':>6} {'up B/s':>7} {'down B/s':>8} {'load':>5}")
+    print(
+        f"{'baud':>7} {'flips':>5} {'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} "
+        f"{'cmd/s':>6} {'imu/s':>6} {'up B/s':>7} {'down B/s':>8} {'load':>5}"
+    )
     for baud in (int(b) for b in args.bauds.split(",")):
         r = measure(baud, args.seconds)
-        print(f"{r['baud']:>7} {r['measured']:>2}/{r['flips']:<2} {r['p50']:>7.1f} "
-              f"{r['p99']:>7.1f} {r['max']:>7.1f} {r['commands']:>6.1f} {r['imu']:>6.1f} "
-              f"{r['up']:>7.0f} {r['down']:>8.0f} {r['down'] / (baud / 10):>5.0%}")
+        print(
+            f"{r['baud']:>7} {r['measured']:>2}/{r['flips']:<2} {r['p50']:>7.1f} "
+            f"{r['p99']:>7.1f} {r['max']:>7.1f} {r['commands']:>6.1f} {r['imu']:>6.1f} "
+            f"{r['up']:>7.0f} {r['down']:>8.0f} {r['down'] / (baud / 10):>5.0%}"
+        )
 
 
 if __name__ == "__main__":

@@ -33,8 +33,10 @@ def cpu_seconds(pid: int | None = None) -> float:
 
 def start_vehicle(port: int) -> subprocess.Popen:
     """`groundstation sim` in real time, listening on a loopback port."""
-    return subprocess.Popen([sys.executable, "-m", "groundstation", "sim", "--mavlink",
-                             f"udpin:127.0.0.1:{port}"], stdout=subprocess.DEVNULL)
+    return subprocess.Popen(
+        [sys.executable, "-m", "groundstation", "sim", "--mavlink", f"udpin:127.0.0.1:{port}"],
+        stdout=subprocess.DEVNULL,
+    )
 
 
 def start_hog() -> subprocess.Popen | None:
@@ -45,17 +47,32 @@ def start_hog() -> subprocess.Popen | None:
     return subprocess.Popen([sys.executable, "-c", HOG % cores[-1]])
 
 
-def report(lateness: np.ndarray, rate: float, seconds: float, skipped: int,
-           cpu: dict[str, float], hog: bool) -> None:
+def report(
+    lateness: np.ndarray,
+    rate: float,
+    seconds: float,
+    skipped: int,
+    cpu: dict[str, float],
+    hog: bool,
+) -> None:
     """Print the count, interval error, lateness, drift and CPU figures of a run."""
     intervals = np.abs(np.diff(lateness)) * 1e3
     late = int(np.sum(lateness > 1e-3))
-    print(f"{len(lateness)} setpoints in {seconds:g} s at {rate:g} Hz "
-          f"(expected {int(seconds * rate)} +-1), {late} late > 1 ms, {skipped} skipped"
-          f"{'' if hog else ', no CPU hog'}")
-    print(f"interval error: p50 {np.percentile(intervals, 50):.3f} ms, "
-          f"p99 {np.percentile(intervals, 99):.3f} ms, max {intervals.max():.3f} ms")
-    print(f"lateness:       p50 {np.percentile(lateness, 50) * 1e3:.3f} ms, "
-          f"p99 {np.percentile(lateness, 99) * 1e3:.3f} ms, max {lateness.max() * 1e3:.3f} ms")
-    print(f"drift: {lateness[-1] * 1e3:.3f} ms; CPU: " + ", ".join(
-        f"{what} {100 * c / seconds:.1f} %" for what, c in cpu.items()) + " of one core")
+    print(
+        f"{len(lateness)} setpoints in {seconds:g} s at {rate:g} Hz "
+        f"(expected {int(seconds * rate)} +-1), {late} late > 1 ms, {skipped} skipped"
+        f"{'' if hog else ', no CPU hog'}"
+    )
+    print(
+        f"interval error: p50 {np.percentile(intervals, 50):.3f} ms, "
+        f"p99 {np.percentile(intervals, 99):.3f} ms, max {intervals.max():.3f} ms"
+    )
+    print(
+        f"lateness:       p50 {np.percentile(lateness, 50) * 1e3:.3f} ms, "
+        f"p99 {np.percentile(lateness, 99) * 1e3:.3f} ms, max {lateness.max() * 1e3:.3f} ms"
+    )
+    print(
+        f"drift: {lateness[-1] * 1e3:.3f} ms; CPU: "
+        + ", ".join(f"{what} {100 * c / seconds:.1f} %" for what, c in cpu.items())
+        + " of one core"
+    )

@@ -39,7 +39,7 @@ def bare_rtf(seconds: float) -> float:
 
 def client(url: str):
     c = mavutil.mavlink_connection(url, source_system=255, source_component=190)
-    for _ in range(120):     # until the vehicle is up (the first run compiles it)
+    for _ in range(120):  # until the vehicle is up (the first run compiles it)
         c.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
         if c.recv_match(type="HEARTBEAT", blocking=True, timeout=1.0) is not None:
             return c
@@ -52,27 +52,41 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def lockstep_rtf(seconds: float, grant_ms: int, gcs_rates: bool,
-                 setpoints: bool) -> tuple[float, int]:
+def lockstep_rtf(
+    seconds: float, grant_ms: int, gcs_rates: bool, setpoints: bool
+) -> tuple[float, int]:
     """RTF of a vehicle in its own process (`groundstation sim --speed max`) driven by grants
     of `grant_ms`, with (or without) a stamped setpoint every 20 ms; returns (RTF, messages
     received)."""
     port = free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "groundstation", "sim", "--speed", "max",
-                             "--mavlink", f"udpin:127.0.0.1:{port}"], stdout=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "groundstation",
+            "sim",
+            "--speed",
+            "max",
+            "--mavlink",
+            f"udpin:127.0.0.1:{port}",
+        ],
+        stdout=subprocess.DEVNULL,
+    )
     try:
         c = client(f"udpout:127.0.0.1:{port}")
-        if gcs_rates:   # what the ground station asks for when it flies a mission
+        if gcs_rates:  # what the ground station asks for when it flies a mission
             for msg_id in (32, 30, 85, 33):
-                c.mav.command_long_send(1, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
-                                        msg_id, 20_000, 0, 0, 0, 0, 0)
+                c.mav.command_long_send(
+                    1, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, 20_000, 0, 0, 0, 0, 0
+                )
                 c.recv_match(type="COMMAND_ACK", blocking=True, timeout=5)
         t_ms, received = 0, 0
         start = time.perf_counter()
         for _ in range(int(seconds * 1000 / grant_ms)):
             for k in range(t_ms + 20, t_ms + grant_ms + 1, 20) if setpoints else ():
-                c.mav.set_position_target_local_ned_send(k, 1, 1, 1, 0x09C0, 0, 0, -3, 0, 0,
-                                                         0, 0, 0, 0, 0, 0)
+                c.mav.set_position_target_local_ned_send(
+                    k, 1, 1, 1, 0x09C0, 0, 0, -3, 0, 0, 0, 0, 0, 0, 0, 0
+                )
             t_ms += grant_ms
             c.mav.command_int_send(1, 1, 0, LOCKSTEP_COMMAND, 0, 0, 0, 0, 0, 0, t_ms, 0, 0)
             while True:
@@ -94,8 +108,7 @@ def round_trips(n: int) -> np.ndarray:
         out = []
         for _ in range(n):
             t0 = time.perf_counter()
-            c.mav.command_long_send(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, 245,
-                                    0, 0, 0, 0, 0, 0)
+            c.mav.command_long_send(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, 245, 0, 0, 0, 0, 0, 0)
             while True:
                 m = c.recv_match(type="COMMAND_ACK", blocking=True, timeout=2)
                 if m is None or m.command == mavlink.MAV_CMD_REQUEST_MESSAGE:
@@ -112,17 +125,26 @@ def main() -> None:
     args = parser.parse_args()
     bare = bare_rtf(args.seconds)
     print(f"bare simulator (50 Hz chunks)                       : {bare:6.0f}x real time")
-    for grant, gcs, sps in ((1000, False, False), (1000, False, True), (100, True, True),
-                            (20, True, True)):
+    for grant, gcs, sps in (
+        (1000, False, False),
+        (1000, False, True),
+        (100, True, True),
+        (20, True, True),
+    ):
         rtf, n = lockstep_rtf(args.seconds, grant, gcs, sps)
-        what = ("50 Hz GCS streams" if gcs else "default telemetry") + \
-            (" + 50 Hz setpoints" if sps else "")
-        print(f"endpoint, {what:36s}, {grant:4d} ms grants, {n / args.seconds:4.0f} msg/s out: "
-              f"{rtf:5.0f}x ({rtf / bare:.0%} of bare)")
+        what = ("50 Hz GCS streams" if gcs else "default telemetry") + (
+            " + 50 Hz setpoints" if sps else ""
+        )
+        print(
+            f"endpoint, {what:36s}, {grant:4d} ms grants, {n / args.seconds:4.0f} msg/s out: "
+            f"{rtf:5.0f}x ({rtf / bare:.0%} of bare)"
+        )
     rtt = round_trips(args.commands)
-    print(f"command round trip at real time, {len(rtt)} commands: "
-          f"p50 {np.percentile(rtt, 50):.2f} ms, p99 {np.percentile(rtt, 99):.2f} ms, "
-          f"max {rtt.max():.2f} ms")
+    print(
+        f"command round trip at real time, {len(rtt)} commands: "
+        f"p50 {np.percentile(rtt, 50):.2f} ms, p99 {np.percentile(rtt, 99):.2f} ms, "
+        f"max {rtt.max():.2f} ms"
+    )
 
 
 if __name__ == "__main__":

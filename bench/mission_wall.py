@@ -32,11 +32,13 @@ def main() -> None:
         result = MissionRunner(mission, session.link, session.clock).run()
         flown = time.perf_counter()
         session.close()
-        print(f"run {i + 1}: {mission.name}, {result.flight_time:.0f} s of flight "
-              f"({mission.duration:.0f} s of segments, plus take-off and landing): "
-              f"{flown - connected:.2f} s wall ({result.flight_time / (flown - connected):.0f}x)"
-              f", start-up {connected - start:.2f} s; {result.outcome.value}, "
-              f"{'passed' if result.passed else 'FAILED'}")
+        print(
+            f"run {i + 1}: {mission.name}, {result.flight_time:.0f} s of flight "
+            f"({mission.duration:.0f} s of segments, plus take-off and landing): "
+            f"{flown - connected:.2f} s wall ({result.flight_time / (flown - connected):.0f}x)"
+            f", start-up {connected - start:.2f} s; {result.outcome.value}, "
+            f"{'passed' if result.passed else 'FAILED'}"
+        )
 
 
 if __name__ == "__main__":

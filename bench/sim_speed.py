@@ -19,8 +19,11 @@ from sim.vehicle import SimVehicle
 
 def circle(t: float):
     w = 0.65 / 3.0
-    return local_setpoint(pos=(3 * math.cos(w * t) - 3, 3 * math.sin(w * t), 3.0),
-                          vel=(-0.65 * math.sin(w * t), 0.65 * math.cos(w * t), 0.0), yaw=0.0)
+    return local_setpoint(
+        pos=(3 * math.cos(w * t) - 3, 3 * math.sin(w * t), 3.0),
+        vel=(-0.65 * math.sin(w * t), 0.65 * math.cos(w * t), 0.0),
+        yaw=0.0,
+    )
 
 
 def rtf(model: str, seconds: float, chunk: int) -> float:

@@ -42,8 +42,14 @@ def main() -> None:
         time.sleep(args.seconds)
         streamer.stop()
         cpu, wall = cpu_seconds() - cpu0, time.monotonic() - wall0
-        report(streamer.lateness(), args.rate, wall, streamer.skipped,
-               {"ground station (link reader, heartbeat, streamer)": cpu}, hog is not None)
+        report(
+            streamer.lateness(),
+            args.rate,
+            wall,
+            streamer.skipped,
+            {"ground station (link reader, heartbeat, streamer)": cpu},
+            hog is not None,
+        )
         link.close()
     finally:
         vehicle.terminate()

@@ -33,14 +33,17 @@ async def until(condition: object, timeout: float, what: str) -> None:
         await asyncio.sleep(0.1)
 
 
-async def fly(app: HummingbirdApp, op: RemoteOperator, seconds: float, hog: bool,
-              operator_pid: int) -> None:
+async def fly(
+    app: HummingbirdApp, op: RemoteOperator, seconds: float, hog: bool, operator_pid: int
+) -> None:
     def tel() -> object:
         return op.state().telemetry
+
     await until(lambda: op.state().connected, 60, "the connection")
     await app.run_action("takeoff")
-    await until(lambda: tel().mode == Px4Mode.LOITER and tel().landed == "in air", 60,
-                "the take-off")
+    await until(
+        lambda: tel().mode == Px4Mode.LOITER and tel().landed == "in air", 60, "the take-off"
+    )
     app.query_one("#traj-kind").value = "circle"
     await asyncio.sleep(0.2)
     app.form.set_value("laps", "3")
@@ -52,9 +55,10 @@ async def fly(app: HummingbirdApp, op: RemoteOperator, seconds: float, hog: bool
     def counted() -> None:
         redraw()
         count[0] += 1
+
     app.redraw = counted
-    app.set_interval(app.refresh_period, counted)     # the measured timer (the app's own
-    sent0 = op.state().stream.sent                     # 10 Hz one keeps running too)
+    app.set_interval(app.refresh_period, counted)  # the measured timer (the app's own
+    sent0 = op.state().stream.sent  # 10 Hz one keeps running too)
     skipped0 = op.state().stream.skipped
     cpu0 = cpu_seconds(), cpu_seconds(operator_pid)
     wall0 = time.monotonic()
@@ -63,10 +67,18 @@ async def fly(app: HummingbirdApp, op: RemoteOperator, seconds: float, hog: bool
     cpu = cpu_seconds() - cpu0[0], cpu_seconds(operator_pid) - cpu0[1]
     stream = op.state().stream
     lateness = np.asarray(op.stream_lateness(stream.sent - sent0))
-    report(lateness, 50.0, wall, stream.skipped - skipped0,
-           {"UI process": cpu[0], "operator process": cpu[1]}, hog)
-    print(f"UI redraws: {count[0] / wall:.1f} per second (the app's 10 Hz timer and a second "
-          "one: twice the load)")
+    report(
+        lateness,
+        50.0,
+        wall,
+        stream.skipped - skipped0,
+        {"UI process": cpu[0], "operator process": cpu[1]},
+        hog,
+    )
+    print(
+        f"UI redraws: {count[0] / wall:.1f} per second (the app's 10 Hz timer and a second "
+        "one: twice the load)"
+    )
     await app.run_action("land")
     await until(lambda: not tel().armed, 60, "the landing")
 
@@ -88,6 +100,7 @@ def main() -> None:
     async def run() -> None:
         async with app.run_test(headless=True, size=(width, height)):
             await fly(app, op, args.seconds, hog is not None, op.pid)
+
     try:
         asyncio.run(run())
     finally:

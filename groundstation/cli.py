@@ -28,8 +28,8 @@ def _home(text: str) -> tuple[float, float, float]:
         lat, lon, alt = (float(v) for v in text.split(","))
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"expected LAT,LON,ALT in degrees and metres, e.g. 31.0252,121.4337,5, "
-            f"not {text!r}") from None
+            f"expected LAT,LON,ALT in degrees and metres, e.g. 31.0252,121.4337,5, not {text!r}"
+        ) from None
     if not (-90 <= lat <= 90 and -180 <= lon <= 180 and -500 <= alt <= 9000):
         raise argparse.ArgumentTypeError(f"home {text!r} is out of range")
     return lat, lon, alt
@@ -37,6 +37,7 @@ def _home(text: str) -> tuple[float, float, float]:
 
 def _speed(text: str) -> float:
     from sim.clock import parse_speed
+
     try:
         return parse_speed(text)
     except ValueError as exc:
@@ -47,8 +48,9 @@ def _sysid(text: str) -> int:
     try:
         n = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"system id must be a whole number, not {text!r}") \
-            from None
+        raise argparse.ArgumentTypeError(
+            f"system id must be a whole number, not {text!r}"
+        ) from None
     if not 1 <= n <= 254:
         raise argparse.ArgumentTypeError(f"system id {n} is out of range 1-254")
     return n
@@ -56,11 +58,18 @@ def _sysid(text: str) -> int:
 
 def _firmware_options(group: argparse._ActionsContainer, prefix: str) -> None:
     """What differs between LLP firmwares: the axes and the motor gesture."""
-    group.add_argument(f"{prefix}axes", choices=("ned", "ccny"), default="ned",
-                       help="the LLP firmware's axes: ned (2012 on) or ccny (older)")
-    group.add_argument(f"{prefix}gesture", choices=("sdk", "toggle-negative",
-                                                    "toggle-positive"), default="sdk",
-                       help="the motor start/stop stick gesture's yaw sign")
+    group.add_argument(
+        f"{prefix}axes",
+        choices=("ned", "ccny"),
+        default="ned",
+        help="the LLP firmware's axes: ned (2012 on) or ccny (older)",
+    )
+    group.add_argument(
+        f"{prefix}gesture",
+        choices=("sdk", "toggle-negative", "toggle-positive"),
+        default="sdk",
+        help="the motor start/stop stick gesture's yaw sign",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -68,114 +77,213 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="groundstation",
         description="Ground station, Hummingbird bridge and simulator for the AscTec "
-                    "Hummingbird (Dong et al., 'Modeling and Control of a Quadrotor UAV "
-                    "with Aerodynamic Concepts').")
-    parser.add_argument("--version", action="version",
-                        version=f"%(prog)s {version('hummingbird-gcs')}")
+        "Hummingbird (Dong et al., 'Modeling and Control of a Quadrotor UAV "
+        "with Aerodynamic Concepts').",
+    )
+    parser.add_argument(
+        "--version", action="version", version=f"%(prog)s {version('hummingbird-gcs')}"
+    )
     ui = parser.add_argument_group(
-        "terminal UI", "with no COMMAND, the operator's console opens: on the simulated "
-                       "vehicle in this process, or on --connect URL")
-    ui.add_argument("--connect", metavar="URL",
-                    help="the vehicle: udpin:0.0.0.0:14550, udpout:HOST:PORT, tcp:HOST:PORT, "
-                         "DEVICE:BAUD (default: the simulated vehicle, in process)")
-    ui.add_argument("--speed", type=_speed, default=1.0, metavar="1|N|max",
-                    help="the simulated vehicle's pace: real time, N times, or max (lockstep)")
-    ui.add_argument("--log-dir", type=Path, default=Path("logs"), metavar="DIR",
-                    help="where flight logs go (default: ./logs)")
-    ui.add_argument("--missions", type=Path, default=Path("missions"), metavar="DIR",
-                    help="the mission files offered (default: ./missions)")
+        "terminal UI",
+        "with no COMMAND, the operator's console opens: on the simulated "
+        "vehicle in this process, or on --connect URL",
+    )
+    ui.add_argument(
+        "--connect",
+        metavar="URL",
+        help="the vehicle: udpin:0.0.0.0:14550, udpout:HOST:PORT, tcp:HOST:PORT, "
+        "DEVICE:BAUD (default: the simulated vehicle, in process)",
+    )
+    ui.add_argument(
+        "--speed",
+        type=_speed,
+        default=1.0,
+        metavar="1|N|max",
+        help="the simulated vehicle's pace: real time, N times, or max (lockstep)",
+    )
+    ui.add_argument(
+        "--log-dir",
+        type=Path,
+        default=Path("logs"),
+        metavar="DIR",
+        help="where flight logs go (default: ./logs)",
+    )
+    ui.add_argument(
+        "--missions",
+        type=Path,
+        default=Path("missions"),
+        metavar="DIR",
+        help="the mission files offered (default: ./missions)",
+    )
     ui.add_argument("--seed", type=int, default=0, help="the simulated vehicle's seed")
-    ui.add_argument("--model", choices=("full", "reduced"), default="full",
-                    help="the simulated vehicle's model")
+    ui.add_argument(
+        "--model", choices=("full", "reduced"), default="full", help="the simulated vehicle's model"
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     sim = sub.add_parser(
-        "sim", help="a simulated Hummingbird on MAVLink, as a PX4 vehicle",
+        "sim",
+        help="a simulated Hummingbird on MAVLink, as a PX4 vehicle",
         description="A simulated AscTec Hummingbird (the paper's full model and its onboard "
-                    "loops at 1 kHz) behind a PX4-compatible MAVLink endpoint, for this "
-                    "ground station, MAVSDK, MAVProxy or QGroundControl. By default it sends "
-                    "to udpout:127.0.0.1:14540 (offboard APIs) and udpout:127.0.0.1:14550 "
-                    "(ground stations), like PX4 SITL.")
-    sim.add_argument("--mavlink", metavar="URL", action="append",
-                     help="udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT "
-                          "or DEVICE:BAUD; repeat for several (default: PX4 SITL's two)")
-    sim.add_argument("--speed", type=_speed, default=1.0, metavar="1|N|max",
-                     help="real time (1), N times real time, or max: lockstep with a ground "
-                          "station in fast mode (time stands still until it is granted)")
+        "loops at 1 kHz) behind a PX4-compatible MAVLink endpoint, for this "
+        "ground station, MAVSDK, MAVProxy or QGroundControl. By default it sends "
+        "to udpout:127.0.0.1:14540 (offboard APIs) and udpout:127.0.0.1:14550 "
+        "(ground stations), like PX4 SITL.",
+    )
+    sim.add_argument(
+        "--mavlink",
+        metavar="URL",
+        action="append",
+        help="udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT "
+        "or DEVICE:BAUD; repeat for several (default: PX4 SITL's two)",
+    )
+    sim.add_argument(
+        "--speed",
+        type=_speed,
+        default=1.0,
+        metavar="1|N|max",
+        help="real time (1), N times real time, or max: lockstep with a ground "
+        "station in fast mode (time stands still until it is granted)",
+    )
     sim.add_argument("--params", type=Path, metavar="FILE", help="parameter file (TOML)")
     sim.add_argument("--seed", type=int, default=0, help="seed of every random stream")
     sim.add_argument("--sysid", type=_sysid, default=1, help="MAVLink system id (1-254)")
-    sim.add_argument("--home", type=_home, metavar="LAT,LON,ALT",
-                     help="where the local origin is (default: Shanghai, the paper's)")
-    sim.add_argument("--model", choices=("full", "reduced"), default="full",
-                     help="the full model, or the identified one (eqs. 12 and 14)")
-    sim.add_argument("--tlog", type=Path, metavar="FILE",
-                     help="log every message sent and received (tlog)")
+    sim.add_argument(
+        "--home",
+        type=_home,
+        metavar="LAT,LON,ALT",
+        help="where the local origin is (default: Shanghai, the paper's)",
+    )
+    sim.add_argument(
+        "--model",
+        choices=("full", "reduced"),
+        default="full",
+        help="the full model, or the identified one (eqs. 12 and 14)",
+    )
+    sim.add_argument(
+        "--tlog", type=Path, metavar="FILE", help="log every message sent and received (tlog)"
+    )
     sim.add_argument("-v", "--verbose", action="store_true", help="log what the vehicle does")
     llp = sim.add_argument_group(
-        "emulated Hummingbird", "--asctec-serial serves the vehicle as a stock AscTec LLP "
-        "(its serial protocol, in real time) instead of on MAVLink, for the bridge")
-    llp.add_argument("--asctec-serial", metavar="pty|tcp:HOST:PORT",
-                     help="a pseudo-terminal (its path is printed) or a TCP port")
-    llp.add_argument("--asctec-baud", type=int, default=57600, metavar="BAUD",
-                     help="the serial line's pace (default 57600, 8N1)")
+        "emulated Hummingbird",
+        "--asctec-serial serves the vehicle as a stock AscTec LLP "
+        "(its serial protocol, in real time) instead of on MAVLink, for the bridge",
+    )
+    llp.add_argument(
+        "--asctec-serial",
+        metavar="pty|tcp:HOST:PORT",
+        help="a pseudo-terminal (its path is printed) or a TCP port",
+    )
+    llp.add_argument(
+        "--asctec-baud",
+        type=int,
+        default=57600,
+        metavar="BAUD",
+        help="the serial line's pace (default 57600, 8N1)",
+    )
     _firmware_options(llp, "--asctec-")
-    llp.add_argument("--rc-serial-switch", choices=("on", "off"), default="on",
-                     help="the R/C's serial-interface switch (off: commands are ignored)")
-    llp.add_argument("--rc-mode", choices=("acc", "gps"), default="acc",
-                     help="the R/C's flight-mode switch")
+    llp.add_argument(
+        "--rc-serial-switch",
+        choices=("on", "off"),
+        default="on",
+        help="the R/C's serial-interface switch (off: commands are ignored)",
+    )
+    llp.add_argument(
+        "--rc-mode", choices=("acc", "gps"), default="acc", help="the R/C's flight-mode switch"
+    )
     sim.set_defaults(run=run_sim)
 
     bridge = sub.add_parser(
-        "bridge", help="a real Hummingbird on MAVLink, through its LLP serial port",
+        "bridge",
+        help="a real Hummingbird on MAVLink, through its LLP serial port",
         description="The Hummingbird bridge: speaks the AscTec LLP serial protocol to the "
-                    "vehicle (LL Serial 0) and serves the same PX4-compatible MAVLink endpoint "
-                    "as the simulated vehicle, running the paper's position, speed and "
-                    "altitude loops on the bridge. The safety pilot's R/C keeps the serial "
-                    "switch: when the serial link is lost the bridge lets go.")
-    bridge.add_argument("--serial", required=True, metavar="DEV[:BAUD]",
-                        help="/dev/ttyUSB0:57600, or socket://HOST:PORT (an emulator)")
-    bridge.add_argument("--baud", type=int, metavar="BAUD",
-                        help="baud rate when DEV has none (default 57600)")
-    bridge.add_argument("--mavlink", metavar="URL", action="append",
-                        help="as for sim (default: udpout to 14540 and 14550)")
+        "vehicle (LL Serial 0) and serves the same PX4-compatible MAVLink endpoint "
+        "as the simulated vehicle, running the paper's position, speed and "
+        "altitude loops on the bridge. The safety pilot's R/C keeps the serial "
+        "switch: when the serial link is lost the bridge lets go.",
+    )
+    bridge.add_argument(
+        "--serial",
+        required=True,
+        metavar="DEV[:BAUD]",
+        help="/dev/ttyUSB0:57600, or socket://HOST:PORT (an emulator)",
+    )
+    bridge.add_argument(
+        "--baud", type=int, metavar="BAUD", help="baud rate when DEV has none (default 57600)"
+    )
+    bridge.add_argument(
+        "--mavlink",
+        metavar="URL",
+        action="append",
+        help="as for sim (default: udpout to 14540 and 14550)",
+    )
     bridge.add_argument("--sysid", type=_sysid, default=1, help="MAVLink system id (1-254)")
     _firmware_options(bridge, "--")
-    bridge.add_argument("--params", type=Path, metavar="FILE",
-                        help="parameter file (TOML): gains, limits, commander settings")
-    bridge.add_argument("--home", type=_home, metavar="LAT,LON,ALT",
-                        help="the local origin (default: the vehicle's first GPS fix)")
+    bridge.add_argument(
+        "--params",
+        type=Path,
+        metavar="FILE",
+        help="parameter file (TOML): gains, limits, commander settings",
+    )
+    bridge.add_argument(
+        "--home",
+        type=_home,
+        metavar="LAT,LON,ALT",
+        help="the local origin (default: the vehicle's first GPS fix)",
+    )
     bridge.add_argument("--tlog", type=Path, metavar="FILE", help="log MAVLink (tlog)")
     bridge.add_argument("-v", "--verbose", action="store_true", help="log what the bridge does")
     bridge.set_defaults(run=run_bridge)
 
     fly = sub.add_parser(
-        "fly", help="fly a mission file and check it",
+        "fly",
+        help="fly a mission file and check it",
         description="Fly a mission (missions/*.toml): pre-flight checks, arm, take off, the "
-                    "segments in offboard with setpoints at 50 Hz, land, and the mission's "
-                    "checks. With no --connect, on the simulated vehicle in this process. "
-                    "Ctrl-C aborts (hold, then land). Exit status: 0 every check passed, "
-                    "1 a check failed or the flight was aborted, 2 bad input, 3 link or "
-                    "vehicle failure.")
+        "segments in offboard with setpoints at 50 Hz, land, and the mission's "
+        "checks. With no --connect, on the simulated vehicle in this process. "
+        "Ctrl-C aborts (hold, then land). Exit status: 0 every check passed, "
+        "1 a check failed or the flight was aborted, 2 bad input, 3 link or "
+        "vehicle failure.",
+    )
     fly.add_argument("mission", type=Path, help="mission file (TOML)")
-    fly.add_argument("--connect", metavar="URL",
-                     help="the vehicle: udpin:0.0.0.0:14550, udpout:HOST:PORT, tcp:HOST:PORT, "
-                          "DEVICE:BAUD (default: the simulated vehicle, in process)")
-    fly.add_argument("--speed", type=_speed, default=1.0, metavar="1|N|max",
-                     help="real time, N times real time, or max (lockstep with the simulated "
-                          "vehicle: a 140 s mission in seconds)")
-    fly.add_argument("--log-dir", type=Path, default=Path("logs"), metavar="DIR",
-                     help="where flight logs go (default: ./logs)")
-    fly.add_argument("--seed", type=int, help="the simulated vehicle's seed (default: the "
-                                               "mission's)")
-    fly.add_argument("--model", choices=("full", "reduced"),
-                     help="the simulated vehicle's model (default: the mission's)")
+    fly.add_argument(
+        "--connect",
+        metavar="URL",
+        help="the vehicle: udpin:0.0.0.0:14550, udpout:HOST:PORT, tcp:HOST:PORT, "
+        "DEVICE:BAUD (default: the simulated vehicle, in process)",
+    )
+    fly.add_argument(
+        "--speed",
+        type=_speed,
+        default=1.0,
+        metavar="1|N|max",
+        help="real time, N times real time, or max (lockstep with the simulated "
+        "vehicle: a 140 s mission in seconds)",
+    )
+    fly.add_argument(
+        "--log-dir",
+        type=Path,
+        default=Path("logs"),
+        metavar="DIR",
+        help="where flight logs go (default: ./logs)",
+    )
+    fly.add_argument(
+        "--seed", type=int, help="the simulated vehicle's seed (default: the mission's)"
+    )
+    fly.add_argument(
+        "--model",
+        choices=("full", "reduced"),
+        help="the simulated vehicle's model (default: the mission's)",
+    )
     fly.add_argument("-v", "--verbose", action="store_true", help="log what happens")
     fly.set_defaults(run=run_fly)
 
-    check = sub.add_parser("check", help="validate mission files without flying",
-                           description="Validate mission files: every error names the file, "
-                                       "the line and the key. Exit status 2 if one is bad.")
+    check = sub.add_parser(
+        "check",
+        help="validate mission files without flying",
+        description="Validate mission files: every error names the file, "
+        "the line and the key. Exit status 2 if one is bad.",
+    )
     check.add_argument("missions", type=Path, nargs="+", metavar="MISSION")
     check.set_defaults(run=run_check)
     return parser
@@ -194,9 +302,16 @@ def run_sim(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     if args.asctec_serial:
         return _serve_llp(args, params)
-    config = ServerConfig(links=args.mavlink or list(DEFAULT_LINKS), speed=args.speed,
-                          sysid=args.sysid, seed=args.seed, home=args.home or SHANGHAI,
-                          params=params, model=args.model, tlog=args.tlog)
+    config = ServerConfig(
+        links=args.mavlink or list(DEFAULT_LINKS),
+        speed=args.speed,
+        sysid=args.sysid,
+        seed=args.seed,
+        home=args.home or SHANGHAI,
+        params=params,
+        model=args.model,
+        tlog=args.tlog,
+    )
     try:
         server = VehicleServer(config)
     except LinkError as exc:
@@ -205,8 +320,11 @@ def run_sim(args: argparse.Namespace) -> int:
 
     _until_signal(server.stop)
     pace = "lockstep (--speed max)" if config.lockstep else f"{config.speed:g}x real time"
-    print(f"Hummingbird sim, system {config.sysid}, {config.model} model, {pace}, on "
-          + ", ".join(config.links), flush=True)
+    print(
+        f"Hummingbird sim, system {config.sysid}, {config.model} model, {pace}, on "
+        + ", ".join(config.links),
+        flush=True,
+    )
     server.run()
     print("stopped", flush=True)
     return EXIT_OK
@@ -229,10 +347,16 @@ def _serve_llp(args: argparse.Namespace, params: object) -> int:
     if args.speed != 1.0:
         raise UsageError("--asctec-serial runs in real time only (the serial line is paced)")
     if args.mavlink:
-        raise UsageError("--asctec-serial serves the vehicle on serial instead of MAVLink: "
-                         "drop --mavlink (the bridge gives it MAVLink)")
-    config = LlpConfig(axes=args.asctec_axes, gesture=args.asctec_gesture,
-                       serial_switch=args.rc_serial_switch == "on", flight_mode=args.rc_mode)
+        raise UsageError(
+            "--asctec-serial serves the vehicle on serial instead of MAVLink: "
+            "drop --mavlink (the bridge gives it MAVLink)"
+        )
+    config = LlpConfig(
+        axes=args.asctec_axes,
+        gesture=args.asctec_gesture,
+        serial_switch=args.rc_serial_switch == "on",
+        flight_mode=args.rc_mode,
+    )
     vehicle = SimVehicle(params, seed=args.seed, model=args.model)
     vehicle.warm_up()
     llp = EmulatedLlp(SimBackend(vehicle), args.home or SHANGHAI, config)
@@ -241,9 +365,12 @@ def _serve_llp(args: argparse.Namespace, params: object) -> int:
     except ValueError as exc:
         raise UsageError(f"--asctec-serial: {exc}") from None
     _until_signal(server.stop)
-    print(f"Hummingbird LLP emulator on {server.address} at {args.asctec_baud} baud "
-          f"({config.axes} axes, serial switch {args.rc_serial_switch}, {config.flight_mode} "
-          "mode)", flush=True)
+    print(
+        f"Hummingbird LLP emulator on {server.address} at {args.asctec_baud} baud "
+        f"({config.axes} axes, serial switch {args.rc_serial_switch}, {config.flight_mode} "
+        "mode)",
+        flush=True,
+    )
     server.run()
     print("stopped", flush=True)
     return EXIT_OK
@@ -263,18 +390,28 @@ def run_bridge(args: argparse.Namespace) -> int:
         url, baud = parse_serial_spec(args.serial, args.baud)
     except (ParamError, BridgeError) as exc:
         raise UsageError(str(exc)) from None
-    config = BridgeConfig(serial_url=url, baud=baud, links=args.mavlink or list(DEFAULT_LINKS),
-                          sysid=args.sysid, axes=args.axes, gesture=args.gesture,
-                          params=params, tlog=args.tlog, home=args.home)
+    config = BridgeConfig(
+        serial_url=url,
+        baud=baud,
+        links=args.mavlink or list(DEFAULT_LINKS),
+        sysid=args.sysid,
+        axes=args.axes,
+        gesture=args.gesture,
+        params=params,
+        tlog=args.tlog,
+        home=args.home,
+    )
     try:
         server = BridgeServer(config)
     except (BridgeError, LinkError) as exc:
         print(f"groundstation bridge: {exc}", file=sys.stderr)
         return EXIT_LINK
     _until_signal(server.stop)
-    print(f"Hummingbird bridge: {url} at {baud} baud, {server.schedule.rate:g} Hz cycle; "
-          f"MAVLink on {', '.join(config.links)}; waiting for the vehicle's GPS fix",
-          flush=True)
+    print(
+        f"Hummingbird bridge: {url} at {baud} baud, {server.schedule.rate:g} Hz cycle; "
+        f"MAVLink on {', '.join(config.links)}; waiting for the vehicle's GPS fix",
+        flush=True,
+    )
     try:
         server.run()
     except BridgeError as exc:
@@ -299,8 +436,9 @@ def run_check(args: argparse.Namespace) -> int:
             status = EXIT_BAD_INPUT
             continue
         checks = sum(len(s.checks.limits()) for s in m.segments)
-        print(f"{path}: ok: {m.name}, {len(m.segments)} segments, {m.duration:.1f} s, "
-              f"{checks} checks")
+        print(
+            f"{path}: ok: {m.name}, {len(m.segments)} segments, {m.duration:.1f} s, {checks} checks"
+        )
     return status
 
 
@@ -323,17 +461,26 @@ def run_fly(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise UsageError(f"--log-dir {args.log_dir}: {exc.strerror or exc}") from None
     seed = mission.vehicle.seed if args.seed is None else args.seed
-    sim = ServerConfig(seed=seed, model=args.model or mission.vehicle.model,
-                       params=sim_params(ServerConfig().params, mission.vehicle.wind,
-                                         mission.vehicle.gps_noise))
-    log.update(mission=mission.name, mission_file=str(args.mission),
-               mission_text=Path(args.mission).read_text(encoding="utf-8"),
-               vehicle=args.connect or "in-process simulated vehicle",
-               speed=None if args.speed == float("inf") else args.speed, seed=seed,
-               model=sim.model)
+    sim = ServerConfig(
+        seed=seed,
+        model=args.model or mission.vehicle.model,
+        params=sim_params(ServerConfig().params, mission.vehicle.wind, mission.vehicle.gps_noise),
+    )
+    log.update(
+        mission=mission.name,
+        mission_file=str(args.mission),
+        mission_text=Path(args.mission).read_text(encoding="utf-8"),
+        vehicle=args.connect or "in-process simulated vehicle",
+        speed=None if args.speed == float("inf") else args.speed,
+        seed=seed,
+        model=sim.model,
+    )
     printer = ProgressPrinter()
-    print(f"mission {mission.name}: {len(mission.segments)} segments, {mission.duration:.1f} s"
-          f"; log {log.dir}", flush=True)
+    print(
+        f"mission {mission.name}: {len(mission.segments)} segments, {mission.duration:.1f} s"
+        f"; log {log.dir}",
+        flush=True,
+    )
     try:
         session = open_session(args.connect, args.speed, sim=sim, tlog=log.tlog)
     except (LinkError, LinkLost) as exc:
@@ -350,12 +497,19 @@ def run_fly(args: argparse.Namespace) -> int:
         session.close()
         printer.close()
     print(summary_table(result))
-    status = EXIT_OK if result.passed else (
-        EXIT_LINK if result.outcome == Outcome.FAILED else EXIT_CHECK_FAILED)
-    log.finish(status=result.outcome.value, reason=result.reason, exit_status=status,
-               checks=[log.record(c) | {"passed": c.passed} for c in result.checks],
-               stream=log.record(result.stream) if result.stream else None,
-               flight_time=result.flight_time)
+    status = (
+        EXIT_OK
+        if result.passed
+        else (EXIT_LINK if result.outcome == Outcome.FAILED else EXIT_CHECK_FAILED)
+    )
+    log.finish(
+        status=result.outcome.value,
+        reason=result.reason,
+        exit_status=status,
+        checks=[log.record(c) | {"passed": c.passed} for c in result.checks],
+        stream=log.record(result.stream) if result.stream else None,
+        flight_time=result.flight_time,
+    )
     return status
 
 
@@ -376,8 +530,10 @@ def run_tui(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise UsageError(f"--log-dir {args.log_dir}: {exc.strerror or exc}") from None
     if not args.missions.is_dir():
-        print(f"groundstation: no mission directory {args.missions}; open missions by path",
-              file=sys.stderr)
+        print(
+            f"groundstation: no mission directory {args.missions}; open missions by path",
+            file=sys.stderr,
+        )
     # the screen is the terminal's: log lines go to a file, not through stderr
     root = logging.getLogger()
     for handler in list(root.handlers):
@@ -387,8 +543,13 @@ def run_tui(args: argparse.Namespace) -> int:
     root.addHandler(handler)
     root.setLevel(logging.INFO)
     sim = ServerConfig(seed=args.seed, model=args.model) if args.connect is None else None
-    operator = RemoteOperator(args.connect, args.speed, sim=sim, log_dir=args.log_dir,
-                              log_file=args.log_dir / "console.log")
+    operator = RemoteOperator(
+        args.connect,
+        args.speed,
+        sim=sim,
+        log_dir=args.log_dir,
+        log_file=args.log_dir / "console.log",
+    )
     try:
         HummingbirdApp(operator, missions_dir=args.missions).run()
     finally:
@@ -402,13 +563,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.command is None:
         args.command, args.run = "", run_tui
-    logging.basicConfig(level=logging.INFO if getattr(args, "verbose", False) else logging.WARNING,
-                        format="%(asctime)s %(name)s: %(message)s", stream=sys.stderr)
+    logging.basicConfig(
+        level=logging.INFO if getattr(args, "verbose", False) else logging.WARNING,
+        format="%(asctime)s %(name)s: %(message)s",
+        stream=sys.stderr,
+    )
     try:
         return args.run(args)
     except UsageError as exc:
-        print(f"groundstation{' ' + args.command if args.command else ''}: {exc}",
-              file=sys.stderr)
+        print(f"groundstation{' ' + args.command if args.command else ''}: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
 
 

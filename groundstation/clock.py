@@ -68,7 +68,7 @@ class LockstepClock:
         self._unix0 = time.time()
         self._t = 0.0
         link.clock = self
-        self._t = self._grant(0) / 1000.0    # where the vehicle stands
+        self._t = self._grant(0) / 1000.0  # where the vehicle stands
 
     def now(self) -> float:
         """The vehicle time reached by the last grant [s]."""
@@ -76,15 +76,23 @@ class LockstepClock:
 
     def _grant(self, target_ms: int) -> int:
         sysid, compid = self.link.target or (1, 1)
-        waiter = self.link.expect(lambda m: m.get_type() == "COMMAND_ACK"
-                                  and m.command == LOCKSTEP_COMMAND
-                                  and m.result_param2 >= target_ms)
-        self.link.send(mavlink.MAVLink_command_int_message(
-            sysid, compid, 0, LOCKSTEP_COMMAND, 0, 0, 0, 0, 0, 0, target_ms, 0, 0))
+        waiter = self.link.expect(
+            lambda m: (
+                m.get_type() == "COMMAND_ACK"
+                and m.command == LOCKSTEP_COMMAND
+                and m.result_param2 >= target_ms
+            )
+        )
+        self.link.send(
+            mavlink.MAVLink_command_int_message(
+                sysid, compid, 0, LOCKSTEP_COMMAND, 0, 0, 0, 0, 0, 0, target_ms, 0, 0
+            )
+        )
         ack = self.link.wait(waiter, GRANT_TIMEOUT)
         if ack is None:
-            raise LinkLost(f"the lockstep vehicle did not reach {target_ms} ms "
-                           f"within {GRANT_TIMEOUT:g} s")
+            raise LinkLost(
+                f"the lockstep vehicle did not reach {target_ms} ms within {GRANT_TIMEOUT:g} s"
+            )
         return ack.result_param2
 
     def sleep_until(self, t: float) -> float:

@@ -29,8 +29,7 @@ class ProgressPrinter:
         self._phase: Phase | None = None
         self._next_plain = 0.0
 
-    def __call__(self, phase: Phase, segment: str, t: float, total: float,
-                 error: float) -> None:
+    def __call__(self, phase: Phase, segment: str, t: float, total: float, error: float) -> None:
         if phase != self._phase:
             self._phase = phase
             self._line(f"{phase.value}", final=True)
@@ -61,19 +60,22 @@ class ProgressPrinter:
 
 def summary_table(result: FlightResult) -> str:
     """The flight's outcome and every check, as text."""
-    lines = [f"outcome: {result.outcome.value}" + (f" ({result.reason})" if result.reason
-                                                   else "")]
+    lines = [f"outcome: {result.outcome.value}" + (f" ({result.reason})" if result.reason else "")]
     if result.stream is not None:
         s = result.stream
-        lines.append(f"setpoints: {s.sent} sent, {s.late} late, {s.skipped} skipped, "
-                     f"lateness p99 {s.lateness_p99 * 1e3:.2f} ms")
+        lines.append(
+            f"setpoints: {s.sent} sent, {s.late} late, {s.skipped} skipped, "
+            f"lateness p99 {s.lateness_p99 * 1e3:.2f} ms"
+        )
     if result.checks:
         w = max(len("segment"), *(len(c.segment) for c in result.checks))
         lines.append(f"{'segment':<{w}}  {'check':<15} {'limit':>9} {'measured':>9}  verdict")
         for c in result.checks:
             value = f"{c.value:9.3f}" if math.isfinite(c.value) else "      n/a"
-            lines.append(f"{c.segment:<{w}}  {c.check:<15} {c.limit:8.3g}{c.unit:<1} "
-                         f"{value}{c.unit:<1}  {'pass' if c.passed else 'FAIL'}")
+            lines.append(
+                f"{c.segment:<{w}}  {c.check:<15} {c.limit:8.3g}{c.unit:<1} "
+                f"{value}{c.unit:<1}  {'pass' if c.passed else 'FAIL'}"
+            )
         failed = sum(not c.passed for c in result.checks)
         lines.append(f"{len(result.checks) - failed} of {len(result.checks)} checks passed")
     elif result.outcome.value == "completed":

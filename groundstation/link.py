@@ -44,10 +44,14 @@ COMMAND_TIMEOUT = 1.0
 COMMAND_RETRIES = 3
 REASON_WAIT = 0.3
 """After a refusal, how long to wait for the STATUSTEXT that says why [s of wall time]."""
-RESULT_NAMES = {M.MAV_RESULT_ACCEPTED: "accepted",
-                M.MAV_RESULT_TEMPORARILY_REJECTED: "temporarily rejected",
-                M.MAV_RESULT_DENIED: "denied", M.MAV_RESULT_UNSUPPORTED: "unsupported",
-                M.MAV_RESULT_FAILED: "failed", M.MAV_RESULT_IN_PROGRESS: "in progress"}
+RESULT_NAMES = {
+    M.MAV_RESULT_ACCEPTED: "accepted",
+    M.MAV_RESULT_TEMPORARILY_REJECTED: "temporarily rejected",
+    M.MAV_RESULT_DENIED: "denied",
+    M.MAV_RESULT_UNSUPPORTED: "unsupported",
+    M.MAV_RESULT_FAILED: "failed",
+    M.MAV_RESULT_IN_PROGRESS: "in progress",
+}
 
 
 class LinkState(Enum):
@@ -81,9 +85,9 @@ class LinkStatus:
     target: tuple[int, int] | None
     received: int
     lost: int
-    loss: float            # fraction of packets lost, recent window
-    rtt_ms: float          # TIMESYNC round trip (NaN until measured)
-    heartbeat_age: float   # seconds since the vehicle's last heartbeat (wall)
+    loss: float  # fraction of packets lost, recent window
+    rtt_ms: float  # TIMESYNC round trip (NaN until measured)
+    heartbeat_age: float  # seconds since the vehicle's last heartbeat (wall)
     url: str
 
 
@@ -97,14 +101,21 @@ class _Waiter:
 class VehicleLink:
     """A MAVLink connection to one vehicle, with its reader thread."""
 
-    def __init__(self, url: str, *, sysid: int = 255, compid: int = 190,
-                 tlog: TlogWriter | None = None, target_system: int | None = None) -> None:
+    def __init__(
+        self,
+        url: str,
+        *,
+        sysid: int = 255,
+        compid: int = 190,
+        tlog: TlogWriter | None = None,
+        target_system: int | None = None,
+    ) -> None:
         self.spec = parse_link(url)
         self._link = Link(self.spec, sysid, compid)
         self.sysid, self.compid = sysid, compid
         self.tlog = tlog
         self.telemetry = VehicleTelemetry()
-        self.clock = None   # set by the owner (groundstation.clock); wall time until then
+        self.clock = None  # set by the owner (groundstation.clock); wall time until then
         self._want_target = target_system
         self.target: tuple[int, int] | None = None
         self.state = LinkState.CONNECTING
@@ -117,7 +128,7 @@ class VehicleLink:
         self._last_heartbeat = -math.inf
         self._last_housekeeping = -math.inf
         self._seq: dict[tuple[int, int], int] = {}
-        self._window: deque = deque(maxlen=500)   # 1 received, 0 lost
+        self._window: deque = deque(maxlen=500)  # 1 received, 0 lost
         self.received = 0
         self.lost = 0
         self.rtt_ms = math.nan
@@ -144,8 +155,16 @@ class VehicleLink:
         """Link quality now."""
         window = list(self._window)
         loss = 1.0 - sum(window) / len(window) if window else 0.0
-        return LinkStatus(self.state, self.target, self.received, self.lost, loss, self.rtt_ms,
-                          time.monotonic() - self._last_heartbeat, self.spec.url)
+        return LinkStatus(
+            self.state,
+            self.target,
+            self.received,
+            self.lost,
+            loss,
+            self.rtt_ms,
+            time.monotonic() - self._last_heartbeat,
+            self.spec.url,
+        )
 
     def add_listener(self, callback: Callable[[object], None]) -> None:
         """Call `callback(item)` on the reader thread for every new Position, StatusText or
@@ -206,13 +225,19 @@ class VehicleLink:
         if now - self._last_housekeeping < 1.0:
             return
         self._last_housekeeping = now
-        self.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0,
-                                              M.MAV_STATE_ACTIVE, 3))
+        self.send(
+            M.MAVLink_heartbeat_message(
+                M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, M.MAV_STATE_ACTIVE, 3
+            )
+        )
         lockstep = self.clock is not None and self.clock.lockstep
         if self.target is not None and not lockstep:
             self.send(M.MAVLink_timesync_message(0, time.monotonic_ns()))
-        if self.state == LinkState.CONNECTED and not lockstep \
-                and now - self._last_heartbeat > HEARTBEAT_TIMEOUT:
+        if (
+            self.state == LinkState.CONNECTED
+            and not lockstep
+            and now - self._last_heartbeat > HEARTBEAT_TIMEOUT
+        ):
             self._set_state(LinkState.LOST)
 
     def _stamp(self, msg: object) -> float:
@@ -223,14 +248,18 @@ class VehicleLink:
         stamp = self._stamp(msg)
         if self.tlog is not None:
             clock = self.clock
-            self.tlog.write(msg.get_msgbuf(), RECEIVED,
-                            clock.unix(stamp) if clock is not None else None)
+            self.tlog.write(
+                msg.get_msgbuf(), RECEIVED, clock.unix(stamp) if clock is not None else None
+            )
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         kind = msg.get_type()
         if self.target is None:
-            if kind == "HEARTBEAT" and msg.type != M.MAV_TYPE_GCS \
-                    and msg.autopilot != M.MAV_AUTOPILOT_INVALID \
-                    and self._want_target in (None, src[0]):
+            if (
+                kind == "HEARTBEAT"
+                and msg.type != M.MAV_TYPE_GCS
+                and msg.autopilot != M.MAV_AUTOPILOT_INVALID
+                and self._want_target in (None, src[0])
+            ):
                 self.target = src
                 self.telemetry.sysid = src[0]
             else:
@@ -263,7 +292,7 @@ class VehicleLink:
         self._window.append(1)
         if last is not None:
             gap = (seq - last - 1) % 256
-            if 0 < gap < 128:     # a big jump is a restart, not 200 lost packets
+            if 0 < gap < 128:  # a big jump is a restart, not 200 lost packets
                 self.lost += gap
                 self._window.extend([0] * min(gap, 50))
 
@@ -294,8 +323,11 @@ class VehicleLink:
         """The vehicle's STATUSTEXT explaining a refusal (waits briefly for it)."""
         deadline = time.monotonic() + REASON_WAIT
         while True:
-            texts = [t for t in list(self.telemetry.texts)
-                     if t.time >= since and t.severity <= M.MAV_SEVERITY_WARNING]
+            texts = [
+                t
+                for t in list(self.telemetry.texts)
+                if t.time >= since and t.severity <= M.MAV_SEVERITY_WARNING
+            ]
             if texts:
                 return texts[-1].text
             if time.monotonic() >= deadline:
@@ -304,10 +336,19 @@ class VehicleLink:
 
     # -- commands -----------------------------------------------------------------------
 
-    def command(self, command: int, *params: float, what: str | None = None,
-                use_int: bool = False, x: int = 0, y: int = 0, z: float = math.nan,
-                frame: int = M.MAV_FRAME_GLOBAL, timeout: float = COMMAND_TIMEOUT,
-                retries: int = COMMAND_RETRIES) -> object:
+    def command(
+        self,
+        command: int,
+        *params: float,
+        what: str | None = None,
+        use_int: bool = False,
+        x: int = 0,
+        y: int = 0,
+        z: float = math.nan,
+        frame: int = M.MAV_FRAME_GLOBAL,
+        timeout: float = COMMAND_TIMEOUT,
+        retries: int = COMMAND_RETRIES,
+    ) -> object:
         """Send a command until acknowledged; returns the ACK, raises CommandError."""
         sysid, compid = self._target()
         what = what or f"command {command}"
@@ -316,15 +357,17 @@ class VehicleLink:
         for attempt in range(retries + 1):
             waiter = self.expect(lambda m: m.get_type() == "COMMAND_ACK" and m.command == command)
             if use_int:
-                msg = M.MAVLink_command_int_message(sysid, compid, frame, command, 0, 0,
-                                                    *p[:4], x, y, z)
+                msg = M.MAVLink_command_int_message(
+                    sysid, compid, frame, command, 0, 0, *p[:4], x, y, z
+                )
             else:
                 msg = M.MAVLink_command_long_message(sysid, compid, command, attempt, *p)
             self.send(msg)
             ack = self.wait(waiter, timeout)
             while ack is not None and ack.result == M.MAV_RESULT_IN_PROGRESS:
-                waiter = self.expect(lambda m: m.get_type() == "COMMAND_ACK"
-                                     and m.command == command)
+                waiter = self.expect(
+                    lambda m: m.get_type() == "COMMAND_ACK" and m.command == command
+                )
                 ack = self.wait(waiter, 3 * timeout)
             if ack is None:
                 log.info("%s: no ACK (attempt %d)", what, attempt + 1)
@@ -340,8 +383,7 @@ class VehicleLink:
 
     def arm(self, force: bool = False) -> None:
         """Arm (force: without the vehicle's checks)."""
-        self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, 21196 if force else math.nan,
-                     what="arm")
+        self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, 21196 if force else math.nan, what="arm")
 
     def disarm(self) -> None:
         """Disarm (refused in the air)."""
@@ -351,9 +393,11 @@ class VehicleLink:
         """Stop the motors now, in the air too: sent three times without waiting."""
         sysid, compid = self.target or (self._want_target or 1, 1)
         for _ in range(3):
-            self.send(M.MAVLink_command_long_message(sysid, compid,
-                                                     M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0,
-                                                     21196, 0, 0, 0, 0, 0))
+            self.send(
+                M.MAVLink_command_long_message(
+                    sysid, compid, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 21196, 0, 0, 0, 0, 0
+                )
+            )
 
     def takeoff(self, altitude_amsl: float = math.nan) -> None:
         """AUTO.TAKEOFF to an altitude (NaN: the vehicle's MIS_TAKEOFF_ALT)."""
@@ -370,15 +414,17 @@ class VehicleLink:
     def set_mode(self, mode: Px4Mode) -> None:
         """A PX4 flight mode (DO_SET_MODE, as MAVSDK sends it)."""
         main, sub = mode.value
-        base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (M.MAV_MODE_FLAG_SAFETY_ARMED
-                                                      if self.telemetry.armed else 0)
+        base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (
+            M.MAV_MODE_FLAG_SAFETY_ARMED if self.telemetry.armed else 0
+        )
         self.command(M.MAV_CMD_DO_SET_MODE, base, main, sub, what=f"mode {mode.label}")
 
     def set_rate(self, msg_id: int, hz: float) -> None:
         """Ask for a message at `hz` (0: its default rate, negative: off)."""
         interval = 0 if hz == 0 else -1 if hz < 0 else 1e6 / hz
-        self.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, interval,
-                     what=f"rate of message {msg_id}")
+        self.command(
+            M.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, interval, what=f"rate of message {msg_id}"
+        )
 
     def request(self, msg_id: int) -> None:
         """Ask for one message now (REQUEST_MESSAGE)."""
@@ -414,14 +460,16 @@ class VehicleLink:
         if self.wait(waiter, timeout) is None and count[0]:
             for index in range(count[0]):
                 if index not in got and time.monotonic() < deadline:
-                    w = self.expect(lambda m, i=index: m.get_type() == "PARAM_VALUE"
-                                    and m.param_index == i)
+                    w = self.expect(
+                        lambda m, i=index: m.get_type() == "PARAM_VALUE" and m.param_index == i
+                    )
                     self.send(M.MAVLink_param_request_read_message(sysid, compid, b"", index))
                     msg = self.wait(w, COMMAND_TIMEOUT)
                     if msg is not None:
                         got[index] = msg
-        return {m.param_id: decode_value(m.param_value, m.param_type)
-                for _, m in sorted(got.items())}
+        return {
+            m.param_id: decode_value(m.param_value, m.param_type) for _, m in sorted(got.items())
+        }
 
     def set_param(self, name: str, value: float | int, integer: bool = False) -> float | int:
         """Set a parameter; returns the value the vehicle took, raises CommandError if it
@@ -431,17 +479,25 @@ class VehicleLink:
         since = self._stamp_now()
         for _ in range(COMMAND_RETRIES + 1):
             waiter = self.expect(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == name)
-            self.send(M.MAVLink_param_set_message(sysid, compid, name.encode(),
-                                                  encode_value(value, ptype), ptype))
+            self.send(
+                M.MAVLink_param_set_message(
+                    sysid, compid, name.encode(), encode_value(value, ptype), ptype
+                )
+            )
             msg = self.wait(waiter, COMMAND_TIMEOUT)
             if msg is None:
                 continue
             got = decode_value(msg.param_value, msg.param_type)
-            same = got == value if msg.param_type in INT_TYPES \
+            same = (
+                got == value
+                if msg.param_type in INT_TYPES
                 else math.isclose(got, value, rel_tol=1e-6, abs_tol=1e-7)
+            )
             if not same:
-                raise CommandError(f"set {name} = {value:g}", M.MAV_RESULT_DENIED,
-                                   self._reason_after(since) or f"it kept {got:g}")
+                raise CommandError(
+                    f"set {name} = {value:g}",
+                    M.MAV_RESULT_DENIED,
+                    self._reason_after(since) or f"it kept {got:g}",
+                )
             return got
         raise CommandError(f"set {name}", None)
-

@@ -64,8 +64,8 @@ class Refused(Exception):
 class LogLine:
     """One line of the message log."""
 
-    wall: float          # time.time()
-    kind: str            # "vehicle", "ack", "refused", "link", "info"
+    wall: float  # time.time()
+    kind: str  # "vehicle", "ack", "refused", "link", "info"
     text: str
     severity: int = 6
 
@@ -80,27 +80,32 @@ class OperatorState:
     reference: Setpoint | None
     stream: StreamStats | None
     streaming: bool
-    trajectory: str | None          # name of the trajectory being flown
+    trajectory: str | None  # name of the trajectory being flown
     paused: bool
-    flight_time: float              # [s] since arming (0 when disarmed)
-    clock: float                    # the flight clock [s]
-    mission: str | None             # mission running, if any
+    flight_time: float  # [s] since arming (0 when disarmed)
+    clock: float  # the flight clock [s]
+    mission: str | None  # mission running, if any
     mission_phase: Phase | None
     mission_result: FlightResult | None
     track: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))
     """Rows t, x, y, z, ref x, ref y, ref z (world ENU; NaN reference when none)."""
     lockstep: bool = False
-    home: np.ndarray = field(default_factory=lambda: np.zeros(3))   # world ENU
-    progress: tuple[float, float] | None = None     # trajectory (elapsed, duration) [s]
-    planned: np.ndarray | None = None               # the trajectory's whole path, world ENU
+    home: np.ndarray = field(default_factory=lambda: np.zeros(3))  # world ENU
+    progress: tuple[float, float] | None = None  # trajectory (elapsed, duration) [s]
+    planned: np.ndarray | None = None  # the trajectory's whole path, world ENU
 
 
 class Operator:
     """The console's logic over one session."""
 
-    def __init__(self, connect: str | None = None, speed: float = 1.0,
-                 sim: ServerConfig | None = None, log_dir: Path | None = Path("logs"),
-                 safety: Safety | None = None) -> None:
+    def __init__(
+        self,
+        connect: str | None = None,
+        speed: float = 1.0,
+        sim: ServerConfig | None = None,
+        log_dir: Path | None = Path("logs"),
+        safety: Safety | None = None,
+    ) -> None:
         self.connect_url = connect
         self.speed = speed
         self.sim = sim
@@ -114,7 +119,7 @@ class Operator:
         self.parameters: dict[str, float] = {}
         self._lock = threading.RLock()
         self._track = np.full((TRACK_KEPT, 7), np.nan)
-        self._track_n = 0             # rows written so far (the buffer is a ring)
+        self._track_n = 0  # rows written so far (the buffer is a ring)
         self._source_traj: Trajectory | None = None
         self._traj_name: str | None = None
         self._traj_t0 = 0.0
@@ -151,7 +156,7 @@ class Operator:
         """The lines added after the first `count` (those still kept), and the new count."""
         with self._lock:
             new = min(self.message_count - count, len(self.messages))
-            return self.message_count, list(self.messages)[len(self.messages) - new:]
+            return self.message_count, list(self.messages)[len(self.messages) - new :]
 
     def _on_link_item(self, item: object) -> None:
         if isinstance(item, StatusText):
@@ -233,7 +238,7 @@ class Operator:
                     started = time.monotonic()
                     with self._advance_lock:
                         running = self._runner is not None
-                        if not running:       # a running mission drives the clock itself
+                        if not running:  # a running mission drives the clock itself
                             self.streamer.advance(session.clock.now() + LOCKSTEP_TICK)
                     if running:
                         time.sleep(0.01)
@@ -274,7 +279,7 @@ class Operator:
             self._start_flight_log()
         elif not tel.armed and self._armed_at is not None:
             self._armed_at = None
-            if self._runner is None:      # a mission's log ends with its results
+            if self._runner is None:  # a mission's log ends with its results
                 self._finish_flight_log(self._pending_result)
         if now - self._last_track >= TRACK_EVERY and np.all(np.isfinite(tel.pos_enu)):
             self._last_track = now
@@ -289,8 +294,10 @@ class Operator:
             self.note("info", f"{self._traj_name} finished: holding its end point")
         if tel.armed and tel.mode == Px4Mode.OFFBOARD and self._runner is None:
             offset = tel.pos_enu - self.home()
-            out = math.hypot(offset[0], offset[1]) > self.safety.geofence_radius \
+            out = (
+                math.hypot(offset[0], offset[1]) > self.safety.geofence_radius
                 or offset[2] > self.safety.geofence_height
+            )
             if out and not self._fenced:
                 self._fenced = True
                 self.note("refused", "geofence breached: holding", 2)
@@ -310,16 +317,20 @@ class Operator:
 
     def _open_flight_log(self) -> None:
         try:
-            self._flight_log = FlightLog(self.log_dir, self._mission.name if self._mission
-                                         else "console")
+            self._flight_log = FlightLog(
+                self.log_dir, self._mission.name if self._mission else "console"
+            )
         except OSError as exc:
             self.note("info", f"cannot log this flight: {exc}", 3)
             return
         self._flight_log.update(
-            vehicle=self.connect_url or "in-process simulated vehicle", source="terminal UI",
-            speed=None if math.isinf(self.speed) else self.speed, parameters=self.parameters,
+            vehicle=self.connect_url or "in-process simulated vehicle",
+            source="terminal UI",
+            speed=None if math.isinf(self.speed) else self.speed,
+            parameters=self.parameters,
             mission=self._mission.name if self._mission else None,
-            mission_file=self._mission.source if self._mission else None)
+            mission_file=self._mission.source if self._mission else None,
+        )
         self.session.link.tlog = self._flight_log.tlog
         self.note("info", f"logging to {self._flight_log.dir}")
 
@@ -335,13 +346,17 @@ class Operator:
         stream = self.streamer.stats() if self.streamer else None
         if result is not None:
             self._flight_log.finish(
-                status=result.outcome.value, reason=result.reason,
+                status=result.outcome.value,
+                reason=result.reason,
                 checks=[FlightLog.record(c) | {"passed": c.passed} for c in result.checks],
                 stream=FlightLog.record(result.stream) if result.stream else None,
-                flight_time=result.flight_time)
+                flight_time=result.flight_time,
+            )
         else:
-            self._flight_log.finish(status="disarmed" if self.session else "console closed",
-                                    stream=FlightLog.record(stream) if stream else None)
+            self._flight_log.finish(
+                status="disarmed" if self.session else "console closed",
+                stream=FlightLog.record(stream) if stream else None,
+            )
         self._flight_log = None
 
     # -- state --------------------------------------------------------------------------
@@ -360,8 +375,12 @@ class Operator:
         """Where a trajectory started now would begin (relative to home): the vehicle, or
         above home at the take-off height when it is not flying."""
         tel = self.session.link.telemetry if self.session else None
-        if tel is None or not tel.armed or tel.landed != "in air" \
-                or not np.all(np.isfinite(tel.pos_enu)):
+        if (
+            tel is None
+            or not tel.armed
+            or tel.landed != "in air"
+            or not np.all(np.isfinite(tel.pos_enu))
+        ):
             return (0.0, 0.0, self.takeoff_height)
         return tuple((tel.pos_enu - self.home()).tolist())
 
@@ -394,19 +413,43 @@ class Operator:
         """A snapshot for the screen."""
         session = self.session
         if session is None:
-            return OperatorState(False, None, VehicleTelemetry(), None, None, False, None,
-                                 False, 0.0, 0.0, None, None, self._mission_result,
-                                 home=self.home())
+            return OperatorState(
+                False,
+                None,
+                VehicleTelemetry(),
+                None,
+                None,
+                False,
+                None,
+                False,
+                0.0,
+                0.0,
+                None,
+                None,
+                self._mission_result,
+                home=self.home(),
+            )
         now = session.clock.now()
         return OperatorState(
-            True, session.link.status(), session.link.telemetry.snapshot(), self.reference(),
+            True,
+            session.link.status(),
+            session.link.telemetry.snapshot(),
+            self.reference(),
             self.streamer.stats() if self.streamer else None,
-            bool(self.streamer and self.streamer.streaming), self._traj_name,
+            bool(self.streamer and self.streamer.streaming),
+            self._traj_name,
             self._paused_at is not None,
-            now - self._armed_at if self._armed_at is not None else 0.0, now,
-            self._mission.name if self._runner is not None else None, self._mission_phase,
-            self._mission_result, self.track(), session.clock.lockstep, self.home(),
-            self._progress(now), self._planned)
+            now - self._armed_at if self._armed_at is not None else 0.0,
+            now,
+            self._mission.name if self._runner is not None else None,
+            self._mission_phase,
+            self._mission_result,
+            self.track(),
+            session.clock.lockstep,
+            self.home(),
+            self._progress(now),
+            self._planned,
+        )
 
     # -- actions ------------------------------------------------------------------------
 
@@ -450,8 +493,9 @@ class Operator:
         if tel.armed and tel.landed != "on ground":
             raise Refused("already flying")
         if not 0.5 <= height <= self.safety.geofence_height:
-            raise Refused(f"take-off height {height:g} m is outside 0.5-"
-                          f"{self.safety.geofence_height:g} m")
+            raise Refused(
+                f"take-off height {height:g} m is outside 0.5-{self.safety.geofence_height:g} m"
+            )
         try:
             session.link.set_param("MIS_TAKEOFF_ALT", float(height))
         except CommandError as exc:
@@ -486,8 +530,9 @@ class Operator:
         if not tel.armed or tel.landed == "on ground":
             raise Refused("not flying: take off first (t)")
         if tel.mode not in FLYABLE:
-            raise Refused(f"the vehicle is in {tel.mode.label if tel.mode else '?'}: "
-                          "hold first (h)")
+            raise Refused(
+                f"the vehicle is in {tel.mode.label if tel.mode else '?'}: hold first (h)"
+            )
         try:
             traj, path = self.plan(build)
         except TrajectoryError as exc:
@@ -512,7 +557,7 @@ class Operator:
         end = clock.now() + seconds
         while clock.now() < end:
             if clock.lockstep:
-                time.sleep(0.005)      # the driver advances time
+                time.sleep(0.005)  # the driver advances time
             else:
                 time.sleep(0.02)
 
@@ -536,7 +581,7 @@ class Operator:
                 self._pause_t = now
                 self.note("info", f"{self._traj_name} paused")
                 return "paused"
-            self._traj_t0 += now - self._pause_t     # resume where it stopped
+            self._traj_t0 += now - self._pause_t  # resume where it stopped
             self._paused_at = None
             self.note("info", f"{self._traj_name} resumed")
             return "resumed"
@@ -549,7 +594,7 @@ class Operator:
             result = self._command(what, session.link.set_mode, mode)
         else:
             result = self._command(what, fn)
-        self._clear_trajectory()               # only after the vehicle left offboard
+        self._clear_trajectory()  # only after the vehicle left offboard
         return result
 
     def _clear_trajectory(self) -> None:
@@ -601,8 +646,9 @@ class Operator:
         if integer and float(value) != int(value):
             raise Refused(f"{name} takes whole numbers")
         try:
-            got = session.link.set_param(name, int(value) if integer else float(value),
-                                         integer=integer)
+            got = session.link.set_param(
+                name, int(value) if integer else float(value), integer=integer
+            )
         except CommandError as exc:
             raise Refused(str(exc)) from None
         self.parameters[name] = got
@@ -649,13 +695,16 @@ class Operator:
                 self._finish_flight_log(result)
             self._mission = None
             passed = sum(c.passed for c in result.checks)
-            self.note("info", f"mission {mission.name}: {result.outcome.value}, {passed} of "
-                      f"{len(result.checks)} checks passed" + (f" ({result.reason})"
-                                                              if result.reason else ""))
+            self.note(
+                "info",
+                f"mission {mission.name}: {result.outcome.value}, {passed} of "
+                f"{len(result.checks)} checks passed"
+                + (f" ({result.reason})" if result.reason else ""),
+            )
             if done is not None:
                 done(result)
 
-        with self._advance_lock:       # the driver's advance in flight ends first
+        with self._advance_lock:  # the driver's advance in flight ends first
             self._runner = runner
         threading.Thread(target=run, name=f"mission {mission.name}", daemon=True).start()
         return f"flying mission {mission.name}"
@@ -672,4 +721,3 @@ class Operator:
     def mission_running(self) -> bool:
         """A mission is being flown."""
         return self._runner is not None
-

@@ -26,10 +26,29 @@ from groundstation.operator import Operator
 
 __all__ = ["RemoteOperator"]
 
-EXPOSED = ("state", "messages_since", "note", "start_point", "plan_choice", "start_choice",
-           "connect", "arm", "disarm", "takeoff", "toggle_pause", "hold", "land",
-           "return_to_launch", "kill", "set_param", "fly_mission_file", "abort_mission",
-           "get_parameters", "stream_lateness", "close")
+EXPOSED = (
+    "state",
+    "messages_since",
+    "note",
+    "start_point",
+    "plan_choice",
+    "start_choice",
+    "connect",
+    "arm",
+    "disarm",
+    "takeoff",
+    "toggle_pause",
+    "hold",
+    "land",
+    "return_to_launch",
+    "kill",
+    "set_param",
+    "fly_mission_file",
+    "abort_mission",
+    "get_parameters",
+    "stream_lateness",
+    "close",
+)
 """What the UI may call."""
 
 _hosted: list[Operator] = []
@@ -62,8 +81,7 @@ def _setup(log_file: str | None, parent: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if log_file:
         handler = logging.FileHandler(log_file, encoding="utf-8")
-        handler.setFormatter(logging.Formatter("%(asctime)s %(name)s %(levelname)s: "
-                                               "%(message)s"))
+        handler.setFormatter(logging.Formatter("%(asctime)s %(name)s %(levelname)s: %(message)s"))
         root = logging.getLogger()
         root.addHandler(handler)
         root.setLevel(logging.INFO)

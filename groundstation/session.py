@@ -48,9 +48,14 @@ def sim_params(base: SimParams, wind: bool = True, gps_noise: bool = True) -> Si
     return base.replace(environment=env, sensors=sens)
 
 
-def open_session(connect: str | None, speed: float = 1.0, *,
-                 sim: ServerConfig | None = None, tlog: TlogWriter | None = None,
-                 timeout: float = CONNECT_TIMEOUT) -> Session:
+def open_session(
+    connect: str | None,
+    speed: float = 1.0,
+    *,
+    sim: ServerConfig | None = None,
+    tlog: TlogWriter | None = None,
+    timeout: float = CONNECT_TIMEOUT,
+) -> Session:
     """Connect to `connect` (a URL), or start the in-process simulated vehicle (`sim`).
 
     Raises LinkError (cannot open) or LinkLost (no heartbeat)."""

@@ -50,9 +50,23 @@ def setpoint_message(sp: Setpoint, time_ms: int, target: tuple[int, int]) -> obj
     """SET_POSITION_TARGET_LOCAL_NED for a world-ENU setpoint."""
     p, v, a = enu_to_ned(sp.pos), enu_to_ned(sp.vel), enu_to_ned(sp.acc)
     return mavlink.MAVLink_set_position_target_local_ned_message(
-        time_ms & 0xFFFFFFFF, target[0], target[1], mavlink.MAV_FRAME_LOCAL_NED,
-        MASK_POS_VEL_ACC_YAW, p[0], p[1], p[2], v[0], v[1], v[2], a[0], a[1], a[2],
-        yaw_enu_to_ned(sp.yaw), 0.0)
+        time_ms & 0xFFFFFFFF,
+        target[0],
+        target[1],
+        mavlink.MAV_FRAME_LOCAL_NED,
+        MASK_POS_VEL_ACC_YAW,
+        p[0],
+        p[1],
+        p[2],
+        v[0],
+        v[1],
+        v[2],
+        a[0],
+        a[1],
+        a[2],
+        yaw_enu_to_ned(sp.yaw),
+        0.0,
+    )
 
 
 @dataclass(frozen=True)
@@ -60,12 +74,12 @@ class StreamStats:
     """How the stream kept time."""
 
     sent: int
-    late: int              # ticks more than LATE behind their deadline
-    skipped: int           # ticks dropped after missing a whole period
-    lateness_p50: float    # [s], over the recent window
+    late: int  # ticks more than LATE behind their deadline
+    skipped: int  # ticks dropped after missing a whole period
+    lateness_p50: float  # [s], over the recent window
     lateness_p99: float
     lateness_max: float
-    drift: float           # [s]: last send time - its deadline (0 = on schedule)
+    drift: float  # [s]: last send time - its deadline (0 = on schedule)
 
 
 def _realtime_priority() -> bool:
@@ -159,8 +173,7 @@ class SetpointStreamer:
         # a setpoint must not wait for the GIL longer than its deadline allows
         sys.setswitchinterval(min(sys.getswitchinterval(), 0.0005))
         self.begin()
-        self._thread = threading.Thread(target=self._run, name="setpoint streamer",
-                                        daemon=True)
+        self._thread = threading.Thread(target=self._run, name="setpoint streamer", daemon=True)
         self._thread.start()
 
     def begin(self) -> None:
@@ -199,11 +212,17 @@ class SetpointStreamer:
     def lateness(self, last: int | None = None) -> np.ndarray:
         """The last `last` ticks' lateness [s] (all kept: 3000), oldest first."""
         lat = np.array(self._lateness)
-        return lat if last is None else lat[max(0, len(lat) - last):]
+        return lat if last is None else lat[max(0, len(lat) - last) :]
 
     def stats(self) -> StreamStats:
         """Timing so far."""
         lat = np.array(self._lateness) if self._lateness else np.zeros(1)
-        return StreamStats(self.sent, self.late, self.skipped, float(np.percentile(lat, 50)),
-                           float(np.percentile(lat, 99)), float(lat.max()),
-                           self._last_lateness)
+        return StreamStats(
+            self.sent,
+            self.late,
+            self.skipped,
+            float(np.percentile(lat, 50)),
+            float(np.percentile(lat, 99)),
+            float(lat.max()),
+            self._last_lateness,
+        )

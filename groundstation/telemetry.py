@@ -24,9 +24,13 @@ from sim.mavlink.dialect import Px4Mode, mavlink
 __all__ = ["Position", "StatusText", "VehicleTelemetry"]
 
 M = mavlink
-LANDED = {M.MAV_LANDED_STATE_UNDEFINED: "unknown", M.MAV_LANDED_STATE_ON_GROUND: "on ground",
-          M.MAV_LANDED_STATE_IN_AIR: "in air", M.MAV_LANDED_STATE_TAKEOFF: "taking off",
-          M.MAV_LANDED_STATE_LANDING: "landing"}
+LANDED = {
+    M.MAV_LANDED_STATE_UNDEFINED: "unknown",
+    M.MAV_LANDED_STATE_ON_GROUND: "on ground",
+    M.MAV_LANDED_STATE_IN_AIR: "in air",
+    M.MAV_LANDED_STATE_TAKEOFF: "taking off",
+    M.MAV_LANDED_STATE_LANDING: "landing",
+}
 TEXTS_KEPT = 200
 
 
@@ -65,14 +69,14 @@ class VehicleTelemetry:
     gps_fix: int = 0
     satellites: int = 0
     battery_voltage: float = math.nan
-    battery_remaining: float = math.nan     # 0..1
+    battery_remaining: float = math.nan  # 0..1
     prearm_ok: bool = False
     home_lla: tuple[float, float, float] | None = None
     home_enu: np.ndarray | None = None
     origin_lla: tuple[float, float, float] | None = None
     mission_current: int = -1
     mission_state: int = 0
-    position_time: float = math.nan         # when pos_enu was sampled (ground clock)
+    position_time: float = math.nan  # when pos_enu was sampled (ground clock)
     heartbeat_time: float = math.nan
     texts: deque = field(default_factory=lambda: deque(maxlen=TEXTS_KEPT))
     _chunks: dict = field(default_factory=dict, repr=False)
@@ -104,7 +108,7 @@ class VehicleTelemetry:
         if len(msg.text.encode("utf-8")) < 50:
             del self._chunks[chunk_id]
             return "".join(parts[k] for k in sorted(parts))
-        if len(self._chunks) > 16:      # abandoned texts
+        if len(self._chunks) > 16:  # abandoned texts
             self._chunks.pop(next(iter(self._chunks)))
         return None
 
@@ -125,8 +129,11 @@ class VehicleTelemetry:
         with self._lock:
             if kind == "HEARTBEAT":
                 self.heartbeat_time = now
-                self.mode = Px4Mode.from_custom_mode(msg.custom_mode) \
-                    if msg.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED else None
+                self.mode = (
+                    Px4Mode.from_custom_mode(msg.custom_mode)
+                    if msg.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+                    else None
+                )
                 self.armed = bool(msg.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
                 self.system_status = msg.system_status
             elif kind == "LOCAL_POSITION_NED":
@@ -148,13 +155,13 @@ class VehicleTelemetry:
                 self.battery_voltage = msg.voltage_battery / 1000.0
                 if msg.battery_remaining >= 0:
                     self.battery_remaining = msg.battery_remaining / 100.0
-                self.prearm_ok = bool(msg.onboard_control_sensors_health
-                                      & M.MAV_SYS_STATUS_PREARM_CHECK)
+                self.prearm_ok = bool(
+                    msg.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK
+                )
             elif kind == "BATTERY_STATUS" and msg.battery_remaining >= 0:
                 self.battery_remaining = msg.battery_remaining / 100.0
             elif kind == "HOME_POSITION":
-                self.home_lla = (msg.latitude * 1e-7, msg.longitude * 1e-7,
-                                 msg.altitude * 1e-3)
+                self.home_lla = (msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
                 self.home_enu = ned_to_enu((msg.x, msg.y, msg.z))
                 self.origin_lla = _origin_of(self.home_lla, self.home_enu)
             elif kind == "MISSION_CURRENT":
@@ -170,7 +177,8 @@ class VehicleTelemetry:
         return None
 
 
-def _origin_of(home_lla: tuple[float, float, float], home_enu: np.ndarray
-               ) -> tuple[float, float, float]:
+def _origin_of(
+    home_lla: tuple[float, float, float], home_enu: np.ndarray
+) -> tuple[float, float, float]:
     """The geodetic point of the local origin, from home's geodetic and local positions."""
     return local_to_geodetic(-home_enu, home_lla)

@@ -32,9 +32,9 @@ def charge_from_voltage(cell_voltage: float) -> float:
 class BatteryState:
     """What the battery reports."""
 
-    voltage: float      # pack terminal voltage [V]
-    current: float      # [A]
-    remaining: float    # state of charge 0..1
+    voltage: float  # pack terminal voltage [V]
+    current: float  # [A]
+    remaining: float  # state of charge 0..1
     consumed_mah: float
 
 
@@ -43,7 +43,7 @@ class Battery:
 
     def __init__(self, params: BatteryParams) -> None:
         self.params = params
-        self._charge = params.initial_charge      # state of charge 0..1
+        self._charge = params.initial_charge  # state of charge 0..1
         self._current = params.electronics_current
         self._state = self._report()
 
@@ -72,4 +72,5 @@ class Battery:
             voltage=self.voltage_open - self._current * p.internal_resistance,
             current=self._current,
             remaining=self._charge,
-            consumed_mah=(p.initial_charge - self._charge) * p.capacity)
+            consumed_mah=(p.initial_charge - self._charge) * p.capacity,
+        )

@@ -34,14 +34,19 @@ class Pacer:
     `clock` and `sleep` are injectable (monotonic seconds and a sleep function) for tests.
     """
 
-    def __init__(self, speed: float = 1.0, *, clock: Callable[[], float] = time.monotonic,
-                 sleep: Callable[[float], None] = time.sleep) -> None:
+    def __init__(
+        self,
+        speed: float = 1.0,
+        *,
+        clock: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], None] = time.sleep,
+    ) -> None:
         if not speed > 0:
             raise ValueError("speed must be positive")
         self.speed = float(speed)
         self._clock = clock
         self._sleep = sleep
-        self._origin: tuple[float, float] | None = None   # (wall, sim) at the start
+        self._origin: tuple[float, float] | None = None  # (wall, sim) at the start
 
     @property
     def fast(self) -> bool:

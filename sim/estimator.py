@@ -24,15 +24,15 @@ from sim.sensors.mag import field_W
 
 EST_DTYPE = np.dtype(
     [
-        ("q", "f8", (4,)),           # attitude estimate q_WB
-        ("euler", "f8", (3,)),       # roll, pitch, yaw [rad]
-        ("omega", "f8", (3,)),       # bias-corrected body rates [rad/s]
+        ("q", "f8", (4,)),  # attitude estimate q_WB
+        ("euler", "f8", (3,)),  # roll, pitch, yaw [rad]
+        ("omega", "f8", (3,)),  # bias-corrected body rates [rad/s]
         ("gyro_bias", "f8", (3,)),
-        ("pos", "f8", (3,)),         # world ENU [m]
-        ("vel", "f8", (3,)),         # world ENU [m/s]
+        ("pos", "f8", (3,)),  # world ENU [m]
+        ("vel", "f8", (3,)),  # world ENU [m/s]
         ("acc_bias_z", "f8"),
-        ("baro_height", "f8"),       # latest barometer sample, held
-        ("gps_pos", "f8", (3,)),     # latest GPS fix, held
+        ("baro_height", "f8"),  # latest barometer sample, held
+        ("gps_pos", "f8", (3,)),  # latest GPS fix, held
         ("gps_vel", "f8", (3,)),
         ("initialized", "f8"),
     ],
@@ -71,8 +71,8 @@ def estimator_init(e: np.void, s: np.void, env: np.void) -> None:
 @kernel
 def _attitude_update(e: np.void, s: np.void, eg: np.void, env: np.void, dt: float) -> None:
     R = rot_from_quat(e.q)
-    ex = ey = ez = 0.0   # direction errors, body frame, each weighted by its gain
-    bx = by = bz = 0.0   # the same, unweighted, for the bias integral
+    ex = ey = ez = 0.0  # direction errors, body frame, each weighted by its gain
+    bx = by = bz = 0.0  # the same, unweighted, for the bias integral
     ax, ay, az = s.accel[0], s.accel[1], s.accel[2]
     an = math.sqrt(ax * ax + ay * ay + az * az)
     if 0.5 * env.gravity < an < 1.5 * env.gravity:

@@ -73,12 +73,14 @@ def rates_frd_to_flu(w_frd: Sequence[float]) -> np.ndarray:
 
 
 def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.array([
-        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
-        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
-        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
-        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
-    ])
+    return np.array(
+        [
+            a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+            a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+            a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+            a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
+        ]
+    )
 
 
 def _canonical(q: np.ndarray) -> np.ndarray:
@@ -117,8 +119,9 @@ def _radii(lat_rad: float) -> tuple[float, float]:
     return m, n
 
 
-def local_to_geodetic(pos_enu: Sequence[float], origin: tuple[float, float, float]
-                      ) -> tuple[float, float, float]:
+def local_to_geodetic(
+    pos_enu: Sequence[float], origin: tuple[float, float, float]
+) -> tuple[float, float, float]:
     """(lat deg, lon deg, alt m AMSL) of a local ENU position; `origin` likewise for (0,0,0)."""
     lat0, lon0, alt0 = origin
     m, n = _radii(math.radians(lat0))
@@ -127,8 +130,9 @@ def local_to_geodetic(pos_enu: Sequence[float], origin: tuple[float, float, floa
     return lat, lon, alt0 + pos_enu[2]
 
 
-def geodetic_to_local(lat: float, lon: float, alt: float,
-                      origin: tuple[float, float, float]) -> np.ndarray:
+def geodetic_to_local(
+    lat: float, lon: float, alt: float, origin: tuple[float, float, float]
+) -> np.ndarray:
     """Local ENU position [m] of a geodetic point (the inverse of `local_to_geodetic`)."""
     lat0, lon0, alt0 = origin
     m, n = _radii(math.radians(lat0))

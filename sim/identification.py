@@ -59,8 +59,9 @@ def _first_order(u: np.ndarray, dt: float, gain: float, tau: float, y0: float) -
     return y
 
 
-def simulate_fopdt(t: np.ndarray, u: np.ndarray, gain: float, tau: float, delay: float,
-                   y0: float = 0.0) -> np.ndarray:
+def simulate_fopdt(
+    t: np.ndarray, u: np.ndarray, gain: float, tau: float, delay: float, y0: float = 0.0
+) -> np.ndarray:
     """Response of K / (tau s + 1) e^(-L s) to u sampled at uniform times t."""
     dt = float(t[1] - t[0])
     u_late = np.interp(t - delay, t, u, left=u[0])
@@ -72,8 +73,9 @@ def _fit_percent(y: np.ndarray, y_hat: np.ndarray) -> float:
     return float(100.0 * (1.0 - np.linalg.norm(y - y_hat) / spread)) if spread > 0 else 0.0
 
 
-def fit_fopdt(t: np.ndarray, u: np.ndarray, y: np.ndarray, *, max_delay: float = 2.0,
-              max_tau: float = 20.0) -> FopdtFit:
+def fit_fopdt(
+    t: np.ndarray, u: np.ndarray, y: np.ndarray, *, max_delay: float = 2.0, max_tau: float = 20.0
+) -> FopdtFit:
     """Fit K, tau, L of eq. 13 to input u (attitude [rad]) and output y (speed [m/s]).
 
     `t` must be uniformly sampled; y's first sample is taken as the initial condition.
@@ -91,18 +93,33 @@ def fit_fopdt(t: np.ndarray, u: np.ndarray, y: np.ndarray, *, max_delay: float =
     scale = np.std(y) / max(np.std(u), 1e-12)
     for tau0 in (0.3, 1.0, 3.0):
         for delay0 in (0.1, 0.5, 1.0):
-            r = least_squares(residual, [scale, tau0, delay0],
-                              bounds=([-np.inf, 1e-3, 0.0], [np.inf, max_tau, max_delay]))
+            r = least_squares(
+                residual,
+                [scale, tau0, delay0],
+                bounds=([-np.inf, 1e-3, 0.0], [np.inf, max_tau, max_delay]),
+            )
             if best is None or r.cost < best.cost:
                 best = r
     k, tau, delay = best.x
     y_hat = y + best.fun
-    return FopdtFit(float(k), float(tau), float(delay), float(np.sqrt(np.mean(best.fun**2))),
-                    _fit_percent(y, y_hat))
+    return FopdtFit(
+        float(k),
+        float(tau),
+        float(delay),
+        float(np.sqrt(np.mean(best.fun**2))),
+        _fit_percent(y, y_hat),
+    )
 
 
-def simulate_rate_loop(t: np.ndarray, rate_sp: np.ndarray, k_rp: float, gain: float,
-                       tau: float, rate0: float = 0.0, dt_sim: float = 1e-3) -> np.ndarray:
+def simulate_rate_loop(
+    t: np.ndarray,
+    rate_sp: np.ndarray,
+    k_rp: float,
+    gain: float,
+    tau: float,
+    rate0: float = 0.0,
+    dt_sim: float = 1e-3,
+) -> np.ndarray:
     """Closed rate loop of Fig. 4: rate P (K_rp) around K_a / (s (tau s + 1)), simulated at
     `dt_sim` from the rate setpoint (held between samples) and sampled at times t."""
     sub = max(1, int(round((t[1] - t[0]) / dt_sim)))
@@ -119,8 +136,9 @@ def simulate_rate_loop(t: np.ndarray, rate_sp: np.ndarray, k_rp: float, gain: fl
     return out
 
 
-def fit_rate_subsystem(t: np.ndarray, rate_sp: np.ndarray, rate: np.ndarray,
-                       k_rp: float) -> RateFit:
+def fit_rate_subsystem(
+    t: np.ndarray, rate_sp: np.ndarray, rate: np.ndarray, k_rp: float
+) -> RateFit:
     """Fit K_a, tau of C(s) (eq. 11) from rate setpoints and measured rates of the closed
     rate loop with the known P gain `k_rp`, as the paper did ("references and responses for
     the rate loop"). Simulating the closed loop from the reference never drifts, unlike the
@@ -140,5 +158,9 @@ def fit_rate_subsystem(t: np.ndarray, rate_sp: np.ndarray, rate: np.ndarray,
             if best is None or r.cost < best.cost:
                 best = r
     gain, tau = best.x
-    return RateFit(float(gain), float(tau), float(np.sqrt(np.mean(best.fun**2))),
-                   _fit_percent(rate, rate + best.fun))
+    return RateFit(
+        float(gain),
+        float(tau),
+        float(np.sqrt(np.mean(best.fun**2))),
+        _fit_percent(rate, rate + best.fun),
+    )

@@ -39,5 +39,6 @@ def cache_is_warm() -> bool:
     path = Path(numba.config.CACHE_DIR)
     return path.is_dir() and any(path.rglob("*.nbc"))
 
+
 kernel = numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
 """Decorator for a compiled kernel: deterministic IEEE arithmetic, no GIL, disk cache."""

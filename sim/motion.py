@@ -70,7 +70,7 @@ class LineMove:
             raise ValueError("start and end must be finite points of the same dimension")
         length = float(np.linalg.norm(b - a))
         direction = (b - a) / length if length > 0 else np.zeros_like(a)
-        v = min(self.speed, math.sqrt(length * self.accel))   # triangle if too short
+        v = min(self.speed, math.sqrt(length * self.accel))  # triangle if too short
         t_acc = v / self.accel
         t_cruise = (length - v * t_acc) / v if v > 0 else 0.0
         object.__setattr__(self, "_geometry", (a, direction, length, v, t_acc, t_cruise))

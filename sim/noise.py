@@ -11,10 +11,10 @@ from __future__ import annotations
 import numpy as np
 
 STREAMS: dict[str, tuple[int, int]] = {
-    "imu": (0, 6),    # gyro 3, accelerometer 3
-    "baro": (1, 2),   # white noise, drift
+    "imu": (0, 6),  # gyro 3, accelerometer 3
+    "baro": (1, 2),  # white noise, drift
     "mag": (2, 3),
-    "gps": (3, 8),    # position 3, velocity 3, drift 2
+    "gps": (3, 8),  # position 3, velocity 3, drift 2
     "wind": (4, 3),
 }
 """Stream name -> (fixed index in the seed tree, normals per control step)."""
@@ -49,7 +49,7 @@ class NoiseStream:
                 self._zeros = np.zeros((n, self.width))
             return self._zeros[:n]
         if self._pos + n > len(self._buf):
-            rest = self._buf[self._pos:]
+            rest = self._buf[self._pos :]
             blocks = [rest]
             have = len(rest)
             while have < n:
@@ -57,6 +57,6 @@ class NoiseStream:
                 have += BLOCK
             self._buf = np.concatenate(blocks)
             self._pos = 0
-        rows = self._buf[self._pos:self._pos + n]
+        rows = self._buf[self._pos : self._pos + n]
         self._pos += n
         return rows

@@ -25,16 +25,16 @@ class FlightRecord:
     """Samples at the setpoint rate; arrays of shape (n,) or (n, 3). World ENU, SI."""
 
     t: np.ndarray
-    ref_pos: np.ndarray       # setpoint position (NaN where unset)
+    ref_pos: np.ndarray  # setpoint position (NaN where unset)
     ref_vel: np.ndarray
-    est_pos: np.ndarray       # what the vehicle believes (what it reports on MAVLink)
+    est_pos: np.ndarray  # what the vehicle believes (what it reports on MAVLink)
     est_vel: np.ndarray
-    est_euler: np.ndarray     # roll, pitch, yaw
+    est_euler: np.ndarray  # roll, pitch, yaw
     true_pos: np.ndarray
     true_vel: np.ndarray
     true_euler: np.ndarray
-    att_sp: np.ndarray        # attitude setpoint in use
-    thrust: np.ndarray        # U1 [N]
+    att_sp: np.ndarray  # attitude setpoint in use
+    thrust: np.ndarray  # U1 [N]
     landed: np.ndarray
 
     def after(self, t0: float, t1: float = np.inf) -> np.ndarray:
@@ -42,8 +42,9 @@ class FlightRecord:
         return (self.t >= t0) & (self.t < t1)
 
 
-def fly(vehicle: SimVehicle, setpoint_fn: SetpointFn, duration: float,
-        rate: float = 50.0) -> FlightRecord:
+def fly(
+    vehicle: SimVehicle, setpoint_fn: SetpointFn, duration: float, rate: float = 50.0
+) -> FlightRecord:
     """Fly `duration` seconds from the vehicle's current time with setpoints at `rate` Hz."""
     every = max(1, int(round(1.0 / (rate * DT))))
     n = int(round(duration / (every * DT)))

@@ -147,8 +147,9 @@ def validate(obj: Any) -> None:
                 _check_number(owner, f.name, value, float, spec)
         elif length:
             if not isinstance(value, tuple) or len(value) != length:
-                raise ParamError(f"{owner}.{f.name} = {value!r}: "
-                                 f"must be a list of {length} numbers")
+                raise ParamError(
+                    f"{owner}.{f.name} = {value!r}: must be a list of {length} numbers"
+                )
             for i, v in enumerate(value):
                 _check_number(owner, f"{f.name}[{i}]", v, float, spec)
         else:

@@ -31,8 +31,7 @@ class ReducedParams:
 
     SECTION = "reduced"
 
-    rate_gain: float = param(19.0, "rad/s^2", "K_a of C(s)", gt=0, max=1000,
-                             source="paper eq. 12")
+    rate_gain: float = param(19.0, "rad/s^2", "K_a of C(s)", gt=0, max=1000, source="paper eq. 12")
     rate_tau: float = param(0.001, "s", "tau_m of C(s)", gt=0, max=1, source="paper eq. 12")
     speed_gain: float = param(11.7, "m/s/rad", "K_s of STF(s)", gt=0, max=1000, source=PAPER)
     speed_tau: float = param(1.6, "s", "tau_s of STF(s)", gt=0, max=100, source=PAPER)
@@ -50,8 +49,18 @@ DELAY_LEN = 2048
 
 
 @kernel
-def reduced_step(r: np.ndarray, delay: np.ndarray, u: np.ndarray, U1: float, armed: bool,
-                 rp: np.void, mass: float, g: float, dt: float, e: np.void) -> None:
+def reduced_step(
+    r: np.ndarray,
+    delay: np.ndarray,
+    u: np.ndarray,
+    U1: float,
+    armed: bool,
+    rp: np.void,
+    mass: float,
+    g: float,
+    dt: float,
+    e: np.void,
+) -> None:
     """Advance the reduced model by `dt` and write its outputs into the estimate record `e`."""
     a = math.exp(-dt / rp.rate_tau)
     for i in range(3):

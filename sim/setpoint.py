@@ -20,14 +20,14 @@ body rates + thrust."""
 SETPOINT_DTYPE = np.dtype(
     [
         ("kind", "f8"),
-        ("pos", "f8", (3,)),      # [m]
-        ("vel", "f8", (3,)),      # [m/s]
-        ("acc", "f8", (3,)),      # [m/s^2]
-        ("yaw", "f8"),            # [rad], ENU: 0 = facing east, counter-clockwise positive
-        ("yaw_rate", "f8"),       # [rad/s]
-        ("q", "f8", (4,)),        # attitude q_WB (w, x, y, z)
-        ("rates", "f8", (3,)),    # body rates [rad/s]
-        ("thrust", "f8"),         # collective thrust, 0..1 of the maximum
+        ("pos", "f8", (3,)),  # [m]
+        ("vel", "f8", (3,)),  # [m/s]
+        ("acc", "f8", (3,)),  # [m/s^2]
+        ("yaw", "f8"),  # [rad], ENU: 0 = facing east, counter-clockwise positive
+        ("yaw_rate", "f8"),  # [rad/s]
+        ("q", "f8", (4,)),  # attitude q_WB (w, x, y, z)
+        ("rates", "f8", (3,)),  # body rates [rad/s]
+        ("thrust", "f8"),  # collective thrust, 0..1 of the maximum
     ],
     align=True,
 )
@@ -54,9 +54,13 @@ def empty_setpoint() -> np.ndarray:
     return _EMPTY.copy()
 
 
-def local_setpoint(pos: Sequence[float] | None = None, vel: Sequence[float] | None = None,
-                   acc: Sequence[float] | None = None, yaw: float | None = None,
-                   yaw_rate: float | None = None) -> np.ndarray:
+def local_setpoint(
+    pos: Sequence[float] | None = None,
+    vel: Sequence[float] | None = None,
+    acc: Sequence[float] | None = None,
+    yaw: float | None = None,
+    yaw_rate: float | None = None,
+) -> np.ndarray:
     """Position, velocity and/or acceleration setpoint (components may be NaN)."""
     sp = _EMPTY.copy()
     sp["kind"] = KIND_LOCAL

@@ -39,9 +39,18 @@ def period_steps(rate_hz: float, dt: float) -> int:
 
 
 @kernel
-def sample_sensors(k: int, x: np.ndarray, s: np.void, snp: np.void, env: np.void, dt: float,
-                   n_imu: np.ndarray, n_baro: np.ndarray, n_mag: np.ndarray,
-                   n_gps: np.ndarray) -> None:
+def sample_sensors(
+    k: int,
+    x: np.ndarray,
+    s: np.void,
+    snp: np.void,
+    env: np.void,
+    dt: float,
+    n_imu: np.ndarray,
+    n_baro: np.ndarray,
+    n_mag: np.ndarray,
+    n_gps: np.ndarray,
+) -> None:
     """Take the samples due at step `k` (noise rows for this step)."""
     imu_sample(s, x, snp, env, n_imu)
     baro_every = period_steps(snp.baro_rate, dt)
@@ -55,14 +64,35 @@ def sample_sensors(k: int, x: np.ndarray, s: np.void, snp: np.void, env: np.void
 
 
 @kernel
-def run_steps(n: int, k0: int, dt: float, substeps: int, reduced: bool,
-              x: np.ndarray, s_arr: np.ndarray, e_arr: np.ndarray, c_arr: np.ndarray,
-              sp_arr: np.ndarray, vp_arr: np.ndarray, snp_arr: np.ndarray,
-              env_arr: np.ndarray, cg_arr: np.ndarray, eg_arr: np.ndarray,
-              rstate: np.ndarray, rdelay: np.ndarray, rp_arr: np.ndarray,
-              gust: np.ndarray, wind: np.ndarray, rotor_cmd: np.ndarray, work: np.ndarray,
-              n_imu: np.ndarray, n_baro: np.ndarray, n_mag: np.ndarray, n_gps: np.ndarray,
-              n_wind: np.ndarray) -> int:
+def run_steps(
+    n: int,
+    k0: int,
+    dt: float,
+    substeps: int,
+    reduced: bool,
+    x: np.ndarray,
+    s_arr: np.ndarray,
+    e_arr: np.ndarray,
+    c_arr: np.ndarray,
+    sp_arr: np.ndarray,
+    vp_arr: np.ndarray,
+    snp_arr: np.ndarray,
+    env_arr: np.ndarray,
+    cg_arr: np.ndarray,
+    eg_arr: np.ndarray,
+    rstate: np.ndarray,
+    rdelay: np.ndarray,
+    rp_arr: np.ndarray,
+    gust: np.ndarray,
+    wind: np.ndarray,
+    rotor_cmd: np.ndarray,
+    work: np.ndarray,
+    n_imu: np.ndarray,
+    n_baro: np.ndarray,
+    n_mag: np.ndarray,
+    n_gps: np.ndarray,
+    n_wind: np.ndarray,
+) -> int:
     """Advance `n` control steps from step index `k0`; returns the next step index.
 
     Records come as one-element arrays (so the kernel writes into the caller's memory).
@@ -83,8 +113,14 @@ def run_steps(n: int, k0: int, dt: float, substeps: int, reduced: bool,
             continue
         if armed:
             ka = cg.rate_effectiveness
-            mix(c.thrust, ka * vp.ixx * c.u[0], ka * vp.iyy * c.u[1], ka * vp.izz * c.u[2],
-                vp, rotor_cmd)
+            mix(
+                c.thrust,
+                ka * vp.ixx * c.u[0],
+                ka * vp.iyy * c.u[1],
+                ka * vp.izz * c.u[2],
+                vp,
+                rotor_cmd,
+            )
         else:
             rotor_cmd[:] = 0.0
         step_physics(x, rotor_cmd, wind, vp, env, dt, substeps, work)

@@ -70,10 +70,18 @@ class SimVehicle:
     substeps : physics sub-steps per control step.
     """
 
-    def __init__(self, params: SimParams | None = None, *, seed: int = 0,
-                 model: Model = "full", position: tuple[float, float, float] = (0.0, 0.0, 0.0),
-                 yaw: float = 0.0, airborne: bool = False, substeps: int = SUBSTEPS,
-                 reduced_params: ReducedParams | None = None) -> None:
+    def __init__(
+        self,
+        params: SimParams | None = None,
+        *,
+        seed: int = 0,
+        model: Model = "full",
+        position: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        yaw: float = 0.0,
+        airborne: bool = False,
+        substeps: int = SUBSTEPS,
+        reduced_params: ReducedParams | None = None,
+    ) -> None:
         if model not in ("full", "reduced"):
             raise ValueError(f"model must be 'full' or 'reduced', not {model!r}")
         if substeps < 1:
@@ -124,14 +132,14 @@ class SimVehicle:
 
     def _place(self, pos: np.ndarray, yaw: float, airborne: bool) -> None:
         x = self.x
-        x[POS:POS + 3] = pos
-        x[QUAT:QUAT + 4] = quat_from_euler(0.0, 0.0, yaw)
+        x[POS : POS + 3] = pos
+        x[QUAT : QUAT + 4] = quat_from_euler(0.0, 0.0, yaw)
         vp = self.params.vehicle
         c = self.ctrl[0]
         c["yaw_hold"] = yaw
         if airborne:
             hover = math.sqrt(vp.total_mass * self.params.environment.gravity / 4 / vp.k_thrust)
-            x[ROTOR:ROTOR + 4] = hover
+            x[ROTOR : ROTOR + 4] = hover
             x[ON_GROUND] = 0.0
             c["armed"] = 1.0
             c["landed"] = 0.0
@@ -140,9 +148,9 @@ class SimVehicle:
                 raise ValueError("a vehicle on the ground starts at height 0")
             x[ON_GROUND] = 1.0
             c["landed"] = 1.0
-        self.est[0]["q"] = quat_from_euler(0.0, 0.0, yaw)   # until the first readings
+        self.est[0]["q"] = quat_from_euler(0.0, 0.0, yaw)  # until the first readings
         r = self.rstate
-        r[R_POS:R_POS + 3] = pos
+        r[R_POS : R_POS + 3] = pos
         r[R_GROUND] = 0.0 if airborne else 1.0
         r[R_ATT + 2] = yaw
         history_fill(self.sensors[0], x)
@@ -197,12 +205,34 @@ class SimVehicle:
     def _run(self, n: int) -> None:
         st = self._streams
         self.step_index = run_steps(
-            n, self.step_index, DT, self.substeps, self.model == "reduced",
-            self.x, self.sensors, self.est, self.ctrl, self.setpoint,
-            self._vp, self._snp, self._env, self._cg, self._eg,
-            self.rstate, self.rdelay, self._rp, self.gust, self.wind, self.rotor_cmd,
-            self._work, st["imu"].take(n), st["baro"].take(n), st["mag"].take(n),
-            st["gps"].take(n), st["wind"].take(n))
+            n,
+            self.step_index,
+            DT,
+            self.substeps,
+            self.model == "reduced",
+            self.x,
+            self.sensors,
+            self.est,
+            self.ctrl,
+            self.setpoint,
+            self._vp,
+            self._snp,
+            self._env,
+            self._cg,
+            self._eg,
+            self.rstate,
+            self.rdelay,
+            self._rp,
+            self.gust,
+            self.wind,
+            self.rotor_cmd,
+            self._work,
+            st["imu"].take(n),
+            st["baro"].take(n),
+            st["mag"].take(n),
+            st["gps"].take(n),
+            st["wind"].take(n),
+        )
 
     def step(self, n: int = 1) -> None:
         """Advance `n` control steps (n ms)."""
@@ -233,14 +263,28 @@ class SimVehicle:
         """The true state now (copies)."""
         if self.model == "reduced":
             e = self.est[0]
-            return TrueState(self.time, e["pos"].copy(), e["vel"].copy(), e["q"].copy(),
-                             tuple(float(v) for v in e["euler"]), e["omega"].copy(),
-                             np.zeros(4), bool(self.rstate[R_GROUND]))
+            return TrueState(
+                self.time,
+                e["pos"].copy(),
+                e["vel"].copy(),
+                e["q"].copy(),
+                tuple(float(v) for v in e["euler"]),
+                e["omega"].copy(),
+                np.zeros(4),
+                bool(self.rstate[R_GROUND]),
+            )
         x = self.x
-        q = x[QUAT:QUAT + 4].copy()
-        return TrueState(self.time, x[POS:POS + 3].copy(), x[VEL:VEL + 3].copy(), q,
-                         tuple(float(v) for v in euler_from_quat(q)), x[OMEGA:OMEGA + 3].copy(),
-                         x[ROTOR:ROTOR + 4].copy(), bool(x[ON_GROUND]))
+        q = x[QUAT : QUAT + 4].copy()
+        return TrueState(
+            self.time,
+            x[POS : POS + 3].copy(),
+            x[VEL : VEL + 3].copy(),
+            q,
+            tuple(float(v) for v in euler_from_quat(q)),
+            x[OMEGA : OMEGA + 3].copy(),
+            x[ROTOR : ROTOR + 4].copy(),
+            bool(x[ON_GROUND]),
+        )
 
     @property
     def thrust_max(self) -> float:

@@ -70,10 +70,16 @@ class BridgeBackend:
     reply takes most of a 25 ms cycle, and a command computed on a sample that is sometimes
     new and sometimes not makes the speed loop's derivative ring at the cycle rate."""
 
-    def __init__(self, link: LlpLink, schedule: PollSchedule, params: SimParams,
-                 axes: units.Axes = "ned", gesture: Gesture = "sdk",
-                 origin: tuple[float, float, float] | None = None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self,
+        link: LlpLink,
+        schedule: PollSchedule,
+        params: SimParams,
+        axes: units.Axes = "ned",
+        gesture: Gesture = "sdk",
+        origin: tuple[float, float, float] | None = None,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         self.link = link
         self.schedule = schedule
         self.axes = axes
@@ -88,15 +94,15 @@ class BridgeBackend:
         self.update_params(params)
         self.cycles = 0
         self.last_command = CtrlInput()
-        self._want_motors: bool | None = None    # a gesture under way: motors on or off
-        self._armed_wanted = False               # the endpoint wants the motors on
-        self._stopping = False                   # disarmed (killed): thrust zero until off
+        self._want_motors: bool | None = None  # a gesture under way: motors on or off
+        self._armed_wanted = False  # the endpoint wants the motors on
+        self._stopping = False  # disarmed (killed): thrust zero until off
         self._refusal: str | None = None
         self._gesture_start = 0.0
         self._neutral_until = -math.inf
-        self.problem: str | None = None          # the last thing that went wrong, once
+        self.problem: str | None = None  # the last thing that went wrong, once
         self._gps_seen: float | None = None
-        self._rates_att = np.zeros(2)            # attitude a body-rates setpoint has reached
+        self._rates_att = np.zeros(2)  # attitude a body-rates setpoint has reached
         self.fixes = FixTracker(1.0 / schedule.rate)
 
     # -- the VehicleBackend protocol -----------------------------------------------------
@@ -147,18 +153,29 @@ class BridgeBackend:
         status = self.link.latest(LLStatus)
         volts = status[1].battery_voltage_1 * 1e-3 if status else 0.0
         cells = self.params.battery.cells
-        battery = BatteryState(volts, 0.0, charge_from_voltage(volts / cells) if volts else 0.0,
-                               0.0)
-        ready = (not self.link.lost and e.initialized and e.heading_ok
-                 and e.gps.fix_type >= 3)
+        battery = BatteryState(
+            volts, 0.0, charge_from_voltage(volts / cells) if volts else 0.0, 0.0
+        )
+        ready = not self.link.lost and e.initialized and e.heading_ok and e.gps.fix_type >= 3
         motors = self.motors_on
         return VehicleState(
-            time=self.time, pos_enu=e.pos.copy(), vel_enu=e.vel.copy(), q_enu_flu=e.q.copy(),
-            euler_enu=e.euler, omega_flu=e.omega.copy(), baro_height=e.baro_height,
-            gps=e.gps, battery=battery, armed=motors, landed=bool(c["landed"]) or not motors,
-            estimator_ok=ready, thrust=float(c["thrust"]) / self._u1_max,
-            vel_sp_enu=c["vel_sp"].copy(), att_sp_enu=tuple(c["att_sp"].tolist()),
-            link_errors=self.link.errors)
+            time=self.time,
+            pos_enu=e.pos.copy(),
+            vel_enu=e.vel.copy(),
+            q_enu_flu=e.q.copy(),
+            euler_enu=e.euler,
+            omega_flu=e.omega.copy(),
+            baro_height=e.baro_height,
+            gps=e.gps,
+            battery=battery,
+            armed=motors,
+            landed=bool(c["landed"]) or not motors,
+            estimator_ok=ready,
+            thrust=float(c["thrust"]) / self._u1_max,
+            vel_sp_enu=c["vel_sp"].copy(),
+            att_sp_enu=tuple(c["att_sp"].tolist()),
+            link_errors=self.link.errors,
+        )
 
     # -- what the LLP says ----------------------------------------------------------------
 
@@ -188,7 +205,7 @@ class BridgeBackend:
             self.fixes.seen(gps[1])
             self.estimator.take_fix(gps[1])
         imu = self.link.latest(ImuCalcData)
-        dt = None                                       # no new sample
+        dt = None  # no new sample
         if imu is not None and imu[0] != self.estimator.imu_time:
             nominal = 1.0 / self.schedule.rate
             dt = min(max(self.estimator.take_imu(*imu), 0.5 * nominal), 3.0 * nominal)
@@ -216,8 +233,10 @@ class BridgeBackend:
                 self._neutral_until = now + NEUTRAL_AFTER
             elif now - self._gesture_start > GESTURE_MAX:
                 what = "start" if self._want_motors else "stop"
-                self.problem = (f"the motors did not {what} within {GESTURE_MAX:g} s of the "
-                                "stick gesture: is the serial switch on?")
+                self.problem = (
+                    f"the motors did not {what} within {GESTURE_MAX:g} s of the "
+                    "stick gesture: is the serial switch on?"
+                )
                 log.warning("%s", self.problem)
                 if self._want_motors:
                     self._armed_wanted = False
@@ -225,8 +244,9 @@ class BridgeBackend:
                 self._want_motors = None
                 self._neutral_until = now + NEUTRAL_AFTER
             else:
-                return CtrlInput.make(0, 0, gesture_yaw(self.gesture, self._want_motors), 0,
-                                      CTRL_YAW | CTRL_THRUST)
+                return CtrlInput.make(
+                    0, 0, gesture_yaw(self.gesture, self._want_motors), 0, CTRL_YAW | CTRL_THRUST
+                )
         if now < self._neutral_until:
             return CtrlInput.make(0, 0, 0, 0, CTRL_YAW | CTRL_THRUST)
         return None
@@ -242,13 +262,13 @@ class BridgeBackend:
         c["armed"] = 1.0 if motors else 0.0
         if lost:
             self._want_motors = None
-            return CtrlInput.make(0, 0, 0, 0, 0)       # hands off: the R/C has it
+            return CtrlInput.make(0, 0, 0, 0, 0)  # hands off: the R/C has it
         gesture = self._gesture_command()
         if gesture is not None:
             return gesture
         if not motors:
             self._stopping = False
-        elif self._stopping:                            # killed, the motors still turn
+        elif self._stopping:  # killed, the motors still turn
             if self.clock() - self._gesture_start > GESTURE_RETRY:
                 self._start_gesture(False)
             return CtrlInput.make(0, 0, 0, 0, CTRL_YAW | CTRL_THRUST)
@@ -258,11 +278,18 @@ class BridgeBackend:
             return CtrlInput.make(0, 0, 0, 0, 0)
         if dt is None:
             if motors and self.last_command.ctrl == CTRL_ALL:
-                return self.last_command    # no new sample: the loops wait for one
+                return self.last_command  # no new sample: the loops wait for one
             dt = 0.0
         else:
-            cascade_update(c, self.setpoint[0], e, self._cg[0], self._vp[0],
-                           self.params.environment.gravity, dt)
+            cascade_update(
+                c,
+                self.setpoint[0],
+                e,
+                self._cg[0],
+                self._vp[0],
+                self.params.environment.gravity,
+                dt,
+            )
         if not motors:
             return CtrlInput.make(0, 0, 0, 0, 0)
         roll, pitch, yaw_sp = (float(v) for v in c["att_sp"])

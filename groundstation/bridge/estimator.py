@@ -32,8 +32,12 @@ class BridgeEstimator:
     """World ENU, body FLU, SI; `take_imu` and `take_fix` with each new IMU_CALCDATA and
     GPS_DATA (the caller knows which are new)."""
 
-    def __init__(self, axes: units.Axes, gains: EstimatorGains,
-                 origin: tuple[float, float, float] | None = None) -> None:
+    def __init__(
+        self,
+        axes: units.Axes,
+        gains: EstimatorGains,
+        origin: tuple[float, float, float] | None = None,
+    ) -> None:
         self.axes = axes
         self.gains = gains
         self.origin = origin
@@ -84,14 +88,12 @@ class BridgeEstimator:
         if fix_3d and self.origin is None:
             self.origin = (lat, lon, alt)
         if self.origin is None:
-            self.gps = GpsReport(np.zeros(3), np.zeros(3), 0, p.num_sv, 99.0,
-                                 self.gps.samples + 1)
+            self.gps = GpsReport(np.zeros(3), np.zeros(3), 0, p.num_sv, 99.0, self.gps.samples + 1)
             return
         pos = geodetic_to_local(lat, lon, alt, self.origin)
         vel = np.array([p.speed_x * 1e-3, p.speed_y * 1e-3, self.vel[2]])
         hdop = max(0.5, p.horizontal_accuracy * 1e-3)
-        self.gps = GpsReport(pos, vel, 3 if fix_3d else 0, p.num_sv, hdop,
-                             self.gps.samples + 1)
+        self.gps = GpsReport(pos, vel, 3 if fix_3d else 0, p.num_sv, hdop, self.gps.samples + 1)
         if fix_3d and not self.initialized:
             self.pos[:2] = pos[:2]
             self.vel[:2] = vel[:2]

@@ -45,16 +45,25 @@ def parse_serial_spec(spec: str, baud: int | None = None) -> tuple[str, int]:
             url, rate = head, int(tail)
     rate = rate or 57600
     if rate not in BAUDS:
-        raise BridgeError(f"serial {spec}: baud {rate} is not one the LLP speaks "
-                          f"({', '.join(map(str, BAUDS))})")
+        raise BridgeError(
+            f"serial {spec}: baud {rate} is not one the LLP speaks ({', '.join(map(str, BAUDS))})"
+        )
     return url, rate
 
 
 def open_serial(url: str, baud: int) -> serial.SerialBase:
     """Open the LLP's port, 8N1, non-blocking reads with a short timeout."""
     try:
-        return serial.serial_for_url(url, baudrate=baud, bytesize=8, parity="N", stopbits=1,
-                                     timeout=0.01, write_timeout=0.5, exclusive=True)
+        return serial.serial_for_url(
+            url,
+            baudrate=baud,
+            bytesize=8,
+            parity="N",
+            stopbits=1,
+            timeout=0.01,
+            write_timeout=0.5,
+            exclusive=True,
+        )
     except (serial.SerialException, ValueError, OSError) as exc:
         text = str(exc)
         if "Inappropriate ioctl" in text or "Errno 25" in text:
@@ -91,8 +100,9 @@ class SerialCounters:
 class LlpLink:
     """The latest packets from the LLP, read by a thread; commands written by the caller."""
 
-    def __init__(self, port: serial.SerialBase,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self, port: serial.SerialBase, clock: Callable[[], float] = time.monotonic
+    ) -> None:
         self.port = port
         self.clock = clock
         self.parser = VehicleStreamParser()
@@ -104,7 +114,7 @@ class LlpLink:
         self._crc_run = 0
         self._crc_seen = 0
         self.lost = True
-        self.imu_fresh = threading.Event()     # set when an IMU_CALCDATA arrives
+        self.imu_fresh = threading.Event()  # set when an IMU_CALCDATA arrives
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._read, name="llp reader", daemon=True)
         self._thread.start()
@@ -118,7 +128,7 @@ class LlpLink:
             except (serial.SerialException, OSError, TypeError, AttributeError):
                 if self._stop.is_set():
                     return
-                time.sleep(0.05)     # a vanished USB adapter: the health check reports it
+                time.sleep(0.05)  # a vanished USB adapter: the health check reports it
                 continue
             if chunk:
                 self.receive(chunk)
@@ -163,12 +173,17 @@ class LlpLink:
                 if not self.lost:
                     self.lost = True
                     self.counters.losses += 1
-                    log.warning("LLP link lost: %s", f"no frames for {LOST_AFTER:.1f} s"
-                                if silent else f"{self._crc_run} bad CRCs in a row")
+                    log.warning(
+                        "LLP link lost: %s",
+                        f"no frames for {LOST_AFTER:.1f} s"
+                        if silent
+                        else f"{self._crc_run} bad CRCs in a row",
+                    )
                 if garbled:
                     self._crc_run = 0
-            elif self.lost and self._good_since is not None \
-                    and now - self._good_since >= FOUND_AFTER:
+            elif (
+                self.lost and self._good_since is not None and now - self._good_since >= FOUND_AFTER
+            ):
                 self.lost = False
                 log.info("LLP link up")
         return self.lost
@@ -177,10 +192,12 @@ class LlpLink:
         """Every counter, in one line (for the log and the operator)."""
         with self._lock:
             n, p = self.counters, self.parser.counters
-            return (f"{n.frames} frames, {n.acks} acks in; {n.commands} commands, {n.polls} "
-                    f"polls out; {p.crc_errors} CRC errors, {p.length_errors} length errors, "
-                    f"{p.garbage_bytes} bytes skipped, {n.write_errors} write errors, "
-                    f"{n.losses} losses")
+            return (
+                f"{n.frames} frames, {n.acks} acks in; {n.commands} commands, {n.polls} "
+                f"polls out; {p.crc_errors} CRC errors, {p.length_errors} length errors, "
+                f"{p.garbage_bytes} bytes skipped, {n.write_errors} write errors, "
+                f"{n.losses} losses"
+            )
 
     @property
     def errors(self) -> int:

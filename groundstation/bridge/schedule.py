@@ -31,7 +31,7 @@ RATES = (50, 40, 25, 20, 10)
 LOAD_LIMIT = 0.85
 ACK_BYTES = 5
 GPS_HZ = 5.0
-GPS_POLLS_PER_FIX = 1.25   # locked: one per fix, and a drift probe every fifth
+GPS_POLLS_PER_FIX = 1.25  # locked: one per fix, and a drift probe every fifth
 STATUS_HZ = 2.0
 STATUS_FAST_HZ = 10.0
 
@@ -45,9 +45,11 @@ def downlink_load(rate: float, baud: int, status_hz: float = STATUS_HZ) -> float
     """Fraction of the vehicle-to-host bandwidth used at a cycle rate in flight (the
     motor gesture's 10 Hz status adds 4 % at 57600 baud for a second or two, on the
     ground)."""
-    per_s = (rate * (frame_bytes(ImuCalcData) + ACK_BYTES)
-             + GPS_POLLS_PER_FIX * GPS_HZ * frame_bytes(GpsData)
-             + status_hz * frame_bytes(LLStatus))
+    per_s = (
+        rate * (frame_bytes(ImuCalcData) + ACK_BYTES)
+        + GPS_POLLS_PER_FIX * GPS_HZ * frame_bytes(GpsData)
+        + status_hz * frame_bytes(LLStatus)
+    )
     return per_s / (baud / 10.0)
 
 
@@ -62,9 +64,11 @@ class PollSchedule:
         if not self.rate:
             fitting = [r for r in RATES if downlink_load(r, self.baud) <= LOAD_LIMIT]
             if not fitting:
-                raise ValueError(f"{self.baud} baud is too slow for the bridge: even "
-                                 f"{RATES[-1]} Hz polling needs "
-                                 f"{downlink_load(RATES[-1], self.baud):.0%} of it")
+                raise ValueError(
+                    f"{self.baud} baud is too slow for the bridge: even "
+                    f"{RATES[-1]} Hz polling needs "
+                    f"{downlink_load(RATES[-1], self.baud):.0%} of it"
+                )
             self.rate = float(fitting[0])
         self._status_every = max(1, round(self.rate / STATUS_HZ))
         self._status_fast_every = max(1, round(self.rate / STATUS_FAST_HZ))
@@ -105,9 +109,9 @@ class FixTracker:
         self.period = period
         self.next_due = -math.inf
         self.locked = False
-        self._asked: deque[float] = deque(maxlen=8)   # GPS polls not yet answered
+        self._asked: deque[float] = deque(maxlen=8)  # GPS polls not yet answered
         self._last: tuple[int, ...] | None = None
-        self._last_poll = -math.inf        # the poll answered before the latest one
+        self._last_poll = -math.inf  # the poll answered before the latest one
         self._last_new = -math.inf
         self._fixes = 0
 
@@ -116,33 +120,33 @@ class FixTracker:
         if now + 1e-9 < self.next_due:
             return False
         self._asked.append(now)
-        self.next_due = now + self.period    # until a reply says otherwise
+        self.next_due = now + self.period  # until a reply says otherwise
         return True
 
     def seen(self, packet: GpsData) -> None:
         """A GPS_DATA reply arrived."""
-        fix = (packet.latitude, packet.longitude, packet.height, packet.speed_x,
-               packet.speed_y)
+        fix = (packet.latitude, packet.longitude, packet.height, packet.speed_x, packet.speed_y)
         polled = self._asked.popleft() if self._asked else self._last_poll + self.cycle
         c, period = self.cycle, self.period
         if fix != self._last:
             # the change was caught between two close polls, or at the first poll of a
             # locked phase (which is as good: the last fix was bracketed a period ago)
-            bracketed = (polled - self._last_poll <= self.BRACKET * c
-                         or (self.locked and polled - self._last_new <= period + c))
+            bracketed = polled - self._last_poll <= self.BRACKET * c or (
+                self.locked and polled - self._last_new <= period + c
+            )
             self._last, self._last_new = fix, polled
             self._fixes += 1
             self.locked = bracketed
             if not bracketed:
-                ahead = 2.5 * c          # find the phase: start asking before it is due
+                ahead = 2.5 * c  # find the phase: start asking before it is due
             elif self._fixes % self.PROBE_EVERY == 0:
-                ahead = 1.5 * c          # a check that the phase has not drifted earlier
+                ahead = 1.5 * c  # a check that the phase has not drifted earlier
             else:
                 ahead = 0.5 * c
             self.next_due = polled + period - ahead
         elif polled - self._last_new < 1.5 * period:
-            self.next_due = polled + c - 1e-6      # not yet: ask again next cycle
+            self.next_due = polled + c - 1e-6  # not yet: ask again next cycle
         else:
-            self.locked = False                    # the receiver repeats itself
+            self.locked = False  # the receiver repeats itself
             self.next_due = polled + period
         self._last_poll = polled

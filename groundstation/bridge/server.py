@@ -66,8 +66,9 @@ class BridgeServer:
         self.config = config
         self.schedule = PollSchedule(config.baud)
         self.link = LlpLink(open_serial(config.serial_url, config.baud))
-        self.backend = BridgeBackend(self.link, self.schedule, config.params, config.axes,
-                                     config.gesture, config.home)
+        self.backend = BridgeBackend(
+            self.link, self.schedule, config.params, config.axes, config.gesture, config.home
+        )
         self.endpoint: Px4Endpoint | None = None
         self._stop = threading.Event()
         self._links: list[Link] = []
@@ -102,10 +103,15 @@ class BridgeServer:
             if origin is not None and self.backend.estimator.initialized:
                 return origin
             if time.monotonic() > end:
-                heard = "no telemetry at all" if self.link.counters.frames == 0 \
+                heard = (
+                    "no telemetry at all"
+                    if self.link.counters.frames == 0
                     else "telemetry but no 3D GPS fix"
-                raise BridgeError(f"serial {self.config.serial_url}: {heard} within "
-                                  f"{timeout:g} s (baud {self.config.baud}?)")
+                )
+                raise BridgeError(
+                    f"serial {self.config.serial_url}: {heard} within "
+                    f"{timeout:g} s (baud {self.config.baud}?)"
+                )
             time.sleep(period)
         raise BridgeError("stopped before the vehicle had a GPS fix")
 
@@ -114,13 +120,23 @@ class BridgeServer:
         try:
             origin = self.wait_for_origin()
             tlog = TlogWriter(self.config.tlog) if self.config.tlog else None
-            onboard = {i for i, url in enumerate(self.config.links)
-                       if parse_link(url).port == ONBOARD_PORT}
-            self.endpoint = Px4Endpoint(self.backend, self._links, sysid=self.config.sysid,
-                                        origin=origin, onboard=onboard, tlog=tlog,
-                                        now=self.backend.time)
-            log.info("bridge up: origin %.7f, %.7f, %.1f m; %g Hz serial cycle",
-                     *origin, self.schedule.rate)
+            onboard = {
+                i for i, url in enumerate(self.config.links) if parse_link(url).port == ONBOARD_PORT
+            }
+            self.endpoint = Px4Endpoint(
+                self.backend,
+                self._links,
+                sysid=self.config.sysid,
+                origin=origin,
+                onboard=onboard,
+                tlog=tlog,
+                now=self.backend.time,
+            )
+            log.info(
+                "bridge up: origin %.7f, %.7f, %.1f m; %g Hz serial cycle",
+                *origin,
+                self.schedule.rate,
+            )
             self._loop()
         finally:
             self.close()
@@ -141,7 +157,7 @@ class BridgeServer:
                 reported = self.backend.problem
                 ep.statustext(4, reported)
             due += period
-            if time.monotonic() - due > 0.5:       # far behind (suspended): start afresh
+            if time.monotonic() - due > 0.5:  # far behind (suspended): start afresh
                 due = time.monotonic()
             self._serve_until(due)
 

@@ -37,25 +37,31 @@ class Checks:
 
     SECTION = "checks"
 
-    tracking_error: float | None = param(None, "m", "largest horizontal distance from the "
-                                         "reference", gt=0, max=100)
-    steady_error: float | None = param(None, "m", "final error, averaged over `settle`",
-                                       gt=0, max=100)
+    tracking_error: float | None = param(
+        None, "m", "largest horizontal distance from the reference", gt=0, max=100
+    )
+    steady_error: float | None = param(
+        None, "m", "final error, averaged over `settle`", gt=0, max=100
+    )
     overshoot: float | None = param(None, "%", "excursion past the target", gt=0, max=1000)
-    delay: float | None = param(None, "s", "lag of the response behind the reference",
-                                gt=0, max=600)
+    delay: float | None = param(
+        None, "s", "lag of the response behind the reference", gt=0, max=600
+    )
     settle: float = param(5.0, "s", "averaging window of the steady error", gt=0, max=600)
-    skip: float = param(0.0, "s", "seconds at the segment's start not held to the tracking "
-                        "error", min=0, max=600)
+    skip: float = param(
+        0.0, "s", "seconds at the segment's start not held to the tracking error", min=0, max=600
+    )
 
     def __post_init__(self) -> None:
         validate(self)
 
     def limits(self) -> dict[str, float]:
         """The checks asked for: name -> limit."""
-        return {name: getattr(self, name) for name in
-                ("tracking_error", "steady_error", "overshoot", "delay")
-                if getattr(self, name) is not None}
+        return {
+            name: getattr(self, name)
+            for name in ("tracking_error", "steady_error", "overshoot", "delay")
+            if getattr(self, name) is not None
+        }
 
 
 @dataclass(frozen=True)
@@ -92,8 +98,9 @@ def _crossing(t: np.ndarray, progress: np.ndarray, level: float) -> float:
     return float(t[above[0]]) if len(above) else math.nan
 
 
-def segment_metrics(t: np.ndarray, pos: np.ndarray, path: Path, index: int,
-                    checks: Checks) -> dict[str, float]:
+def segment_metrics(
+    t: np.ndarray, pos: np.ndarray, path: Path, index: int, checks: Checks
+) -> dict[str, float]:
     """Every metric of segment `index` from samples (t [s from the path's start], pos (n, 3)
     world ENU). A metric with no sample to measure it is NaN."""
     t = np.asarray(t, float)
@@ -104,8 +111,11 @@ def segment_metrics(t: np.ndarray, pos: np.ndarray, path: Path, index: int,
     last = index == len(path.segments) - 1
     inside = (t >= start) & ((t <= end) if last else (t < end))
     out: dict[str, float] = {}
-    ref = np.array([traj.sample(x - start).pos for x in t[inside]]) if inside.any() \
+    ref = (
+        np.array([traj.sample(x - start).pos for x in t[inside]])
+        if inside.any()
         else np.zeros((0, 3))
+    )
     tracked = inside & (t >= start + checks.skip)
     if tracked.any():
         err = np.linalg.norm(pos[tracked, :2] - ref[tracked[inside], :2], axis=1)
@@ -114,8 +124,9 @@ def segment_metrics(t: np.ndarray, pos: np.ndarray, path: Path, index: int,
         out["tracking_error"] = math.nan
     final = traj.sample(traj.duration).pos
     tail = inside & (t >= end - checks.settle)
-    out["steady_error"] = float(np.linalg.norm(pos[tail].mean(axis=0) - final)) \
-        if tail.any() else math.nan
+    out["steady_error"] = (
+        float(np.linalg.norm(pos[tail].mean(axis=0) - final)) if tail.any() else math.nan
+    )
     move = _move_of(traj)
     if move is not None and inside.any():
         a, b = move
@@ -124,15 +135,15 @@ def segment_metrics(t: np.ndarray, pos: np.ndarray, path: Path, index: int,
         progress = (pos[inside] - a) @ d / length
         ref_progress = (ref - a) @ d / length
         out["overshoot"] = max(0.0, float(progress.max()) - 1.0) * 100.0
-        out["delay"] = _crossing(t[inside], progress, 0.9) - \
-            _crossing(t[inside], ref_progress, 0.9)
+        out["delay"] = _crossing(t[inside], progress, 0.9) - _crossing(t[inside], ref_progress, 0.9)
     else:
         out["overshoot"] = out["delay"] = math.nan
     return out
 
 
-def evaluate(t: np.ndarray, pos: np.ndarray, path: Path,
-             segments: list[tuple[str, Checks]]) -> list[CheckResult]:
+def evaluate(
+    t: np.ndarray, pos: np.ndarray, path: Path, segments: list[tuple[str, Checks]]
+) -> list[CheckResult]:
     """Every check of every segment (`segments` pairs each segment's name with its checks)."""
     results = []
     for index, (name, checks) in enumerate(segments):

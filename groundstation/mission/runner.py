@@ -48,9 +48,12 @@ LEAD_IN = 1.0
 PREFLIGHT_TIMEOUT = 30.0
 TELEMETRY = (M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, M.MAVLINK_MSG_ID_ATTITUDE)
 """Streamed at the mission's telemetry rate (the paper logged at 50 Hz)."""
-STATUS = ((M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 5.0), (M.MAVLINK_MSG_ID_SYS_STATUS, 2.0),
-          (M.MAVLINK_MSG_ID_HOME_POSITION, 1.0),
-          (M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, 10.0))
+STATUS = (
+    (M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 5.0),
+    (M.MAVLINK_MSG_ID_SYS_STATUS, 2.0),
+    (M.MAVLINK_MSG_ID_HOME_POSITION, 1.0),
+    (M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, 10.0),
+)
 
 
 class Phase(Enum):
@@ -68,9 +71,9 @@ class Phase(Enum):
 class Outcome(Enum):
     """How a flight ended."""
 
-    COMPLETED = "completed"      # flown and landed; the checks say if it passed
-    ABORTED = "aborted"          # stopped early (operator or a safety limit), landed
-    FAILED = "failed"            # link or vehicle failure
+    COMPLETED = "completed"  # flown and landed; the checks say if it passed
+    ABORTED = "aborted"  # stopped early (operator or a safety limit), landed
+    FAILED = "failed"  # link or vehicle failure
 
 
 @dataclass
@@ -80,7 +83,7 @@ class FlightResult:
     outcome: Outcome = Outcome.FAILED
     reason: str = ""
     checks: list[CheckResult] = field(default_factory=list)
-    times: np.ndarray = field(default_factory=lambda: np.zeros(0))   # s from the path's start
+    times: np.ndarray = field(default_factory=lambda: np.zeros(0))  # s from the path's start
     positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     references: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     stream: StreamStats | None = None
@@ -103,8 +106,9 @@ class Abort(Exception):
 class MissionRunner:
     """Flies one mission over a link, on a clock."""
 
-    def __init__(self, mission: Mission, link: VehicleLink, clock: object,
-                 progress: Progress | None = None) -> None:
+    def __init__(
+        self, mission: Mission, link: VehicleLink, clock: object, progress: Progress | None = None
+    ) -> None:
         self.mission = mission
         self.link = link
         self.clock = clock
@@ -144,8 +148,9 @@ class MissionRunner:
         else:
             self.clock.sleep_until(self.clock.now() + TICK)
 
-    def _wait(self, condition: Callable[[], bool], timeout: float, what: str,
-              abortable: bool = False) -> None:
+    def _wait(
+        self, condition: Callable[[], bool], timeout: float, what: str, abortable: bool = False
+    ) -> None:
         end = self.clock.now() + timeout
         while not condition():
             if abortable and self._abort_reason:
@@ -177,8 +182,7 @@ class MissionRunner:
             result.outcome, result.reason = Outcome.FAILED, str(exc)
             log.error("flight failed: %s", exc)
             self.streamer.set_source(None)
-            if self.phase in (Phase.OFFBOARD, Phase.FLYING) \
-                    and self.link.state != LinkState.LOST:
+            if self.phase in (Phase.OFFBOARD, Phase.FLYING) and self.link.state != LinkState.LOST:
                 self._abort_landing(result)
         finally:
             self.streamer.stop()
@@ -197,23 +201,37 @@ class MissionRunner:
             link.set_rate(msg_id, hz)
         link.request(M.MAVLINK_MSG_ID_HOME_POSITION)
         if tel.armed:
-            raise CommandError("pre-flight", M.MAV_RESULT_DENIED,
-                               "the vehicle is armed already: land and disarm it first")
+            raise CommandError(
+                "pre-flight",
+                M.MAV_RESULT_DENIED,
+                "the vehicle is armed already: land and disarm it first",
+            )
 
         def ready() -> bool:
-            return (tel.gps_fix >= 3 and tel.prearm_ok and tel.home_enu is not None
-                    and tel.battery_remaining >= self.mission.safety.min_battery)
+            return (
+                tel.gps_fix >= 3
+                and tel.prearm_ok
+                and tel.home_enu is not None
+                and tel.battery_remaining >= self.mission.safety.min_battery
+            )
 
         try:
             self._wait(ready, PREFLIGHT_TIMEOUT, "pre-flight readiness")
         except TimeoutError:
-            problems = [p for p, bad in (
-                (f"GPS fix {tel.gps_fix} (need 3D)", tel.gps_fix < 3),
-                ("the vehicle's pre-arm checks fail", not tel.prearm_ok),
-                ("no home position", tel.home_enu is None),
-                (f"battery {tel.battery_remaining:.0%} (need "
-                 f"{self.mission.safety.min_battery:.0%})",
-                 not tel.battery_remaining >= self.mission.safety.min_battery)) if bad]
+            problems = [
+                p
+                for p, bad in (
+                    (f"GPS fix {tel.gps_fix} (need 3D)", tel.gps_fix < 3),
+                    ("the vehicle's pre-arm checks fail", not tel.prearm_ok),
+                    ("no home position", tel.home_enu is None),
+                    (
+                        f"battery {tel.battery_remaining:.0%} (need "
+                        f"{self.mission.safety.min_battery:.0%})",
+                        not tel.battery_remaining >= self.mission.safety.min_battery,
+                    ),
+                )
+                if bad
+            ]
             raise TimeoutError("pre-flight checks failed: " + "; ".join(problems)) from None
         link.set_param("MIS_TAKEOFF_ALT", float(self.mission.height))
 
@@ -224,9 +242,16 @@ class MissionRunner:
         self._home = tel.pos_enu.copy()
         self.link.takeoff()
         climb_time = self.mission.height / 0.5 + 15.0
-        self._wait(lambda: tel.mode == Px4Mode.LOITER and tel.landed != "on ground"
-                   and abs(tel.pos_enu[2] - self._home[2] - self.mission.height) < 0.3,
-                   climb_time, "take-off to the mission height", abortable=True)
+        self._wait(
+            lambda: (
+                tel.mode == Px4Mode.LOITER
+                and tel.landed != "on ground"
+                and abs(tel.pos_enu[2] - self._home[2] - self.mission.height) < 0.3
+            ),
+            climb_time,
+            "take-off to the mission height",
+            abortable=True,
+        )
 
     def _reference(self, t: float) -> Setpoint:
         """The setpoint at clock time t: the path is relative to home (where it armed)."""
@@ -240,7 +265,7 @@ class MissionRunner:
         self.streamer.set_source(self._reference)
         if not self.clock.lockstep:
             self.streamer.start()
-        for _ in range(5):            # a few setpoints out first: PX4's proof of life
+        for _ in range(5):  # a few setpoints out first: PX4's proof of life
             self._tick()
         self.link.set_mode(Px4Mode.OFFBOARD)
         self._wait(lambda: tel.mode == Px4Mode.OFFBOARD, 3.0, "OFFBOARD in the heartbeat")
@@ -257,15 +282,19 @@ class MissionRunner:
                 raise LinkLost("link lost during the segments")
             if tel.mode != Px4Mode.OFFBOARD:
                 why = tel.texts[-1].text if tel.texts else "no reason given"
-                raise Abort(f"the vehicle left offboard ({tel.mode.label if tel.mode else '?'}"
-                            f": {why})")
+                raise Abort(
+                    f"the vehicle left offboard ({tel.mode.label if tel.mode else '?'}: {why})"
+                )
             offset = tel.pos_enu - self._home
             if math.hypot(offset[0], offset[1]) > safety.geofence_radius:
-                raise Abort(f"geofence: {math.hypot(offset[0], offset[1]):.1f} m from home "
-                            f"(limit {safety.geofence_radius:g} m)")
+                raise Abort(
+                    f"geofence: {math.hypot(offset[0], offset[1]):.1f} m from home "
+                    f"(limit {safety.geofence_radius:g} m)"
+                )
             if offset[2] > safety.geofence_height:
-                raise Abort(f"geofence: {offset[2]:.1f} m above home "
-                            f"(limit {safety.geofence_height:g} m)")
+                raise Abort(
+                    f"geofence: {offset[2]:.1f} m above home (limit {safety.geofence_height:g} m)"
+                )
             speed = math.hypot(tel.vel_enu[0], tel.vel_enu[1])
             if speed > safety.max_speed:
                 raise Abort(f"speed {speed:.1f} m/s over the limit ({safety.max_speed:g} m/s)")
@@ -273,20 +302,24 @@ class MissionRunner:
             i = self.mission.path.segment_at(max(0.0, t_path))
             ref = self._reference(self.clock.now())
             err = float(np.linalg.norm(tel.pos_enu[:2] - ref.pos[:2]))
-            self.progress(Phase.FLYING, self.mission.segments[i].name, t_path,
-                          self.mission.duration, err)
+            self.progress(
+                Phase.FLYING, self.mission.segments[i].name, t_path, self.mission.duration, err
+            )
             self._tick()
 
     def _land(self, phase: Phase) -> None:
         self._set_phase(phase)
         tel = self.link.telemetry
         try:
-            self.link.set_mode(Px4Mode.LOITER)     # leave offboard before the stream stops
+            self.link.set_mode(Px4Mode.LOITER)  # leave offboard before the stream stops
         finally:
             self.streamer.set_source(None)
         self.link.land()
-        self._wait(lambda: tel.landed == "on ground" and not tel.armed,
-                   self.mission.height / 0.3 + 20.0, "landing and disarm")
+        self._wait(
+            lambda: tel.landed == "on ground" and not tel.armed,
+            self.mission.height / 0.3 + 20.0,
+            "landing and disarm",
+        )
 
     def _abort_landing(self, result: FlightResult) -> None:
         """Hold `abort_hold` seconds, then land; a failure here is added to the reason."""
@@ -295,8 +328,11 @@ class MissionRunner:
             self.link.set_mode(Px4Mode.LOITER)
             self.streamer.set_source(None)
             hold_until = self.clock.now() + self.mission.safety.abort_hold
-            self._wait(lambda: self.clock.now() >= hold_until,
-                       self.mission.safety.abort_hold + 1.0, "the abort hold")
+            self._wait(
+                lambda: self.clock.now() >= hold_until,
+                self.mission.safety.abort_hold + 1.0,
+                "the abort hold",
+            )
             self._land(Phase.LANDING)
         except (LinkLost, TimeoutError, CommandError) as exc:
             result.reason += f"; then {exc}"
@@ -312,8 +348,15 @@ class MissionRunner:
         pos = np.array([s.pos for s in samples]) - self._home
         keep = (t >= -LEAD_IN) & (t <= self.mission.duration + 1.0)
         result.times, result.positions = t[keep], pos[keep]
-        result.references = np.array([self.mission.path.sample(x).pos for x in result.times]) \
-            if keep.any() else np.zeros((0, 3))
+        result.references = (
+            np.array([self.mission.path.sample(x).pos for x in result.times])
+            if keep.any()
+            else np.zeros((0, 3))
+        )
         if result.outcome == Outcome.COMPLETED:
-            result.checks = evaluate(result.times, result.positions, self.mission.path,
-                                     [(s.name, s.checks) for s in self.mission.segments])
+            result.checks = evaluate(
+                result.times,
+                result.positions,
+                self.mission.path,
+                [(s.name, s.checks) for s in self.mission.segments],
+            )

@@ -86,14 +86,36 @@ SEGMENT_KEYS = {
     "hover": ("duration", "yaw_deg"),
     "goto": ("to", "speed", "accel", "hold", "yaw_deg"),
     "altitude_step": ("height", "duration", "yaw_deg"),
-    "rectangle": ("length", "width", "speed", "laps", "corners", "corner_radius", "direction",
-                  "heading_deg", "accel", "yaw_deg"),
-    "circle": ("radius", "speed", "period", "laps", "direction", "start_angle_deg", "accel",
-               "yaw_deg"),
+    "rectangle": (
+        "length",
+        "width",
+        "speed",
+        "laps",
+        "corners",
+        "corner_radius",
+        "direction",
+        "heading_deg",
+        "accel",
+        "yaw_deg",
+    ),
+    "circle": (
+        "radius",
+        "speed",
+        "period",
+        "laps",
+        "direction",
+        "start_angle_deg",
+        "accel",
+        "yaw_deg",
+    ),
 }
-REQUIRED = {"hover": ("duration",), "goto": ("to", "speed"),
-            "altitude_step": ("height", "duration"), "rectangle": ("length", "width", "speed"),
-            "circle": ("radius",)}
+REQUIRED = {
+    "hover": ("duration",),
+    "goto": ("to", "speed"),
+    "altitude_step": ("height", "duration"),
+    "rectangle": ("length", "width", "speed"),
+    "circle": ("radius",),
+}
 COMMON_KEYS = ("type", "name", "checks")
 
 
@@ -191,24 +213,35 @@ def parse_mission(text: str, source: str = "<mission>") -> Mission:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         line = re.search(r"line (\d+)", str(exc))
-        raise _fail(source, int(line.group(1)) if line else 0, "not valid TOML",
-                    str(exc)) from None
+        raise _fail(source, int(line.group(1)) if line else 0, "not valid TOML", str(exc)) from None
     lines = _Lines(text)
     for key in data:
         if key not in TOP_KEYS:
             table = key if isinstance(data[key], dict) else None
-            raise _fail(source, lines.find(table, None if table else key), "mission",
-                        _unknown(key, TOP_KEYS))
+            raise _fail(
+                source,
+                lines.find(table, None if table else key),
+                "mission",
+                _unknown(key, TOP_KEYS),
+            )
     name = data.get("name", FilePath(source).stem)
     description = data.get("description", "")
     for key, value in (("name", name), ("description", description)):
         if not isinstance(value, str):
             raise _fail(source, lines.find(None, key), key, "must be text")
     height = data.get("height", 3.0)
-    if isinstance(height, bool) or not isinstance(height, int | float) \
-            or not math.isfinite(height) or not 0.5 <= height <= 100:
-        raise _fail(source, lines.find(None, "height"), "height",
-                    f"must be a take-off height of 0.5 to 100 m, not {height!r}")
+    if (
+        isinstance(height, bool)
+        or not isinstance(height, int | float)
+        or not math.isfinite(height)
+        or not 0.5 <= height <= 100
+    ):
+        raise _fail(
+            source,
+            lines.find(None, "height"),
+            "height",
+            f"must be a take-off height of 0.5 to 100 m, not {height!r}",
+        )
     tables = {}
     for cls in (VehicleSettings, LinkSettings, Safety):
         raw = data.get(cls.SECTION, {})
@@ -222,8 +255,12 @@ def parse_mission(text: str, source: str = "<mission>") -> Mission:
             line = lines.find(cls.SECTION, key.group(1) if key else None)
             raise MissionError(f"{source}:{line}: {msg}") from None
     if tables["safety"].geofence_height < height:
-        raise _fail(source, lines.find("safety", "geofence_height"), "safety.geofence_height",
-                    f"{tables['safety'].geofence_height:g} m is below the take-off height")
+        raise _fail(
+            source,
+            lines.find("safety", "geofence_height"),
+            "safety.geofence_height",
+            f"{tables['safety'].geofence_height:g} m is below the take-off height",
+        )
     raw_segments = data.get("segment")
     if not isinstance(raw_segments, list) or not raw_segments:
         raise _fail(source, 0, "segment", "a mission needs at least one [[segment]]")
@@ -238,12 +275,22 @@ def parse_mission(text: str, source: str = "<mission>") -> Mission:
     except TrajectoryError as exc:
         raise _fail(source, 0, "segments", str(exc)) from None
     _check_fence(path, tables["safety"], source)
-    return Mission(source, name, description, float(height), tables["vehicle"], tables["link"],
-                   tables["safety"], tuple(segments), path)
+    return Mission(
+        source,
+        name,
+        description,
+        float(height),
+        tables["vehicle"],
+        tables["link"],
+        tables["safety"],
+        tuple(segments),
+        path,
+    )
 
 
-def _segment(raw: Any, i: int, start: tuple[float, float, float], source: str,
-             lines: _Lines) -> SegmentSpec:
+def _segment(
+    raw: Any, i: int, start: tuple[float, float, float], source: str, lines: _Lines
+) -> SegmentSpec:
     where = f"segment {i + 1}"
     line = lines.find("segment", None, i)
     if not isinstance(raw, dict):
@@ -252,8 +299,12 @@ def _segment(raw: Any, i: int, start: tuple[float, float, float], source: str,
     if kind not in SEGMENT_KEYS:
         near = difflib.get_close_matches(str(kind), list(SEGMENT_KEYS), n=1)
         hint = f" (did you mean '{near[0]}'?)" if near else ""
-        raise _fail(source, lines.find("segment", "type", i), f"{where}: type",
-                    f"{kind!r} is not one of {', '.join(SEGMENT_KEYS)}{hint}")
+        raise _fail(
+            source,
+            lines.find("segment", "type", i),
+            f"{where}: type",
+            f"{kind!r} is not one of {', '.join(SEGMENT_KEYS)}{hint}",
+        )
     where = f"segment {i + 1} ({kind})"
     allowed = SEGMENT_KEYS[kind] + COMMON_KEYS
     for key in raw:
@@ -270,20 +321,27 @@ def _segment(raw: Any, i: int, start: tuple[float, float, float], source: str,
     args = {k: v for k, v in raw.items() if k not in COMMON_KEYS}
     yaw_deg = args.pop("yaw_deg", 0.0)
     if isinstance(yaw_deg, bool) or not isinstance(yaw_deg, int | float):
-        raise _fail(source, lines.find("segment", "yaw_deg", i), where,
-                    f"yaw_deg must be a number, not {yaw_deg!r}")
+        raise _fail(
+            source,
+            lines.find("segment", "yaw_deg", i),
+            where,
+            f"yaw_deg must be a number, not {yaw_deg!r}",
+        )
     try:
         trajectory = _build(kind, args, start, math.radians(yaw_deg))
     except TrajectoryError as exc:
         key = exc.field if exc.field in raw else ("to" if exc.field == "end" else exc.field)
-        raise _fail(source, lines.find("segment", key, i), f"{where}: {key}",
-                    exc.reason) from None
+        raise _fail(source, lines.find("segment", key, i), f"{where}: {key}", exc.reason) from None
     except TypeError as exc:
         raise _fail(source, line, where, f"bad value ({exc})") from None
     checks_raw = raw.get("checks", {})
     if not isinstance(checks_raw, dict):
-        raise _fail(source, lines.find("segment", "checks", i), where,
-                    "checks must be a table ([segment.checks])")
+        raise _fail(
+            source,
+            lines.find("segment", "checks", i),
+            where,
+            "checks must be a table ([segment.checks])",
+        )
     try:
         checks = from_table(Checks, checks_raw, f"{where}: [checks]")
     except ParamError as exc:
@@ -292,39 +350,65 @@ def _segment(raw: Any, i: int, start: tuple[float, float, float], source: str,
         raise MissionError(f"{source}:{line}: {exc}") from None
     for check in MOVE_CHECKS:
         if getattr(checks, check) is not None and kind not in ("goto", "altitude_step"):
-            raise _fail(source, lines.find("segment.checks", check, i), f"{where}: checks",
-                        f"{check} needs a move to a target (goto or altitude_step)")
+            raise _fail(
+                source,
+                lines.find("segment.checks", check, i),
+                f"{where}: checks",
+                f"{check} needs a move to a target (goto or altitude_step)",
+            )
     if checks.steady_error is not None and checks.settle > trajectory.duration:
-        raise _fail(source, lines.find("segment.checks", "settle", i), f"{where}: checks",
-                    f"settle ({checks.settle:g} s) is longer than the segment "
-                    f"({trajectory.duration:.1f} s)")
+        raise _fail(
+            source,
+            lines.find("segment.checks", "settle", i),
+            f"{where}: checks",
+            f"settle ({checks.settle:g} s) is longer than the segment "
+            f"({trajectory.duration:.1f} s)",
+        )
     return SegmentSpec(i, kind, name, trajectory, checks, line)
 
 
-def _build(kind: str, args: dict, start: tuple[float, float, float],
-           yaw: float) -> Trajectory:
+def _build(kind: str, args: dict, start: tuple[float, float, float], yaw: float) -> Trajectory:
     for key, value in args.items():
-        if isinstance(value, bool) or (key not in ("to", "corners", "direction")
-                                       and not isinstance(value, int | float)):
+        if isinstance(value, bool) or (
+            key not in ("to", "corners", "direction") and not isinstance(value, int | float)
+        ):
             raise TrajectoryError(key, f"must be a number, not {value!r}")
     if kind == "hover":
         return Hover(start, args["duration"], yaw)
     if kind == "goto":
-        return GoTo(start, args["to"], args["speed"], args.get("accel", 1.0),
-                    args.get("hold", 0.0), yaw)
+        return GoTo(
+            start, args["to"], args["speed"], args.get("accel", 1.0), args.get("hold", 0.0), yaw
+        )
     if kind == "altitude_step":
         return AltitudeStep(start, args["height"], args["duration"], yaw)
     if kind == "rectangle":
         laps = args.get("laps", 1)
         if isinstance(laps, float) and laps.is_integer():
             laps = int(laps)
-        return Rectangle(start, args["length"], args["width"], args["speed"], laps,
-                         args.get("corners", "stop"), args.get("corner_radius", 0.5),
-                         args.get("direction", "ccw"), args.get("heading_deg", 0.0),
-                         args.get("accel", 1.0), yaw)
-    return Circle(start, args["radius"], args.get("laps", 1.0), args.get("speed"),
-                  args.get("period"), args.get("direction", "ccw"),
-                  args.get("start_angle_deg", 0.0), args.get("accel", 1.0), yaw)
+        return Rectangle(
+            start,
+            args["length"],
+            args["width"],
+            args["speed"],
+            laps,
+            args.get("corners", "stop"),
+            args.get("corner_radius", 0.5),
+            args.get("direction", "ccw"),
+            args.get("heading_deg", 0.0),
+            args.get("accel", 1.0),
+            yaw,
+        )
+    return Circle(
+        start,
+        args["radius"],
+        args.get("laps", 1.0),
+        args.get("speed"),
+        args.get("period"),
+        args.get("direction", "ccw"),
+        args.get("start_angle_deg", 0.0),
+        args.get("accel", 1.0),
+        yaw,
+    )
 
 
 def _check_fence(path: Path, safety: Safety, source: str) -> None:
@@ -335,11 +419,23 @@ def _check_fence(path: Path, safety: Safety, source: str) -> None:
         sp = path.sample(t)
         seg = path.segments[path.segment_at(t)][0]
         if math.hypot(sp.pos[0], sp.pos[1]) > safety.geofence_radius:
-            raise _fail(source, 0, f"segment {seg}", f"leaves the geofence radius "
-                        f"({safety.geofence_radius:g} m) at t = {t:.1f} s")
+            raise _fail(
+                source,
+                0,
+                f"segment {seg}",
+                f"leaves the geofence radius ({safety.geofence_radius:g} m) at t = {t:.1f} s",
+            )
         if sp.pos[2] > safety.geofence_height:
-            raise _fail(source, 0, f"segment {seg}", f"climbs above the geofence height "
-                        f"({safety.geofence_height:g} m)")
+            raise _fail(
+                source,
+                0,
+                f"segment {seg}",
+                f"climbs above the geofence height ({safety.geofence_height:g} m)",
+            )
         if math.hypot(sp.vel[0], sp.vel[1]) > safety.max_speed:
-            raise _fail(source, 0, f"segment {seg}", f"asks for more than max_speed "
-                        f"({safety.max_speed:g} m/s)")
+            raise _fail(
+                source,
+                0,
+                f"segment {seg}",
+                f"asks for more than max_speed ({safety.max_speed:g} m/s)",
+            )

@@ -20,10 +20,15 @@ class VehicleSettings:
 
     SECTION = "vehicle"
 
-    seed: int = param(1, "1", "seed of the simulated vehicle's random streams", min=0,
-                      max=2**31 - 1)
-    model: str = param("full", "", "the full model or the identified one (eqs. 12, 14)",
-                       choices=("full", "reduced"))
+    seed: int = param(
+        1, "1", "seed of the simulated vehicle's random streams", min=0, max=2**31 - 1
+    )
+    model: str = param(
+        "full",
+        "",
+        "the full model or the identified one (eqs. 12, 14)",
+        choices=("full", "reduced"),
+    )
     wind: bool = param(True, "", "wind and gusts on")
     gps_noise: bool = param(True, "", "GPS noise and wander on")
 
@@ -37,10 +42,12 @@ class LinkSettings:
 
     SECTION = "link"
 
-    setpoint_rate: float = param(50.0, "Hz", "setpoint stream rate (the paper: 50 Hz)", min=1,
-                                 max=200)
-    telemetry_rate: float = param(50.0, "Hz", "position and attitude telemetry asked for",
-                                  min=1, max=200)
+    setpoint_rate: float = param(
+        50.0, "Hz", "setpoint stream rate (the paper: 50 Hz)", min=1, max=200
+    )
+    telemetry_rate: float = param(
+        50.0, "Hz", "position and attitude telemetry asked for", min=1, max=200
+    )
 
     def __post_init__(self) -> None:
         validate(self)
@@ -54,11 +61,9 @@ class Safety:
 
     geofence_radius: float = param(50.0, "m", "horizontal distance from home", gt=0, max=10000)
     geofence_height: float = param(15.0, "m", "height above home", gt=0, max=1000)
-    max_speed: float = param(4.0, "m/s", "horizontal speed (reported) that aborts", gt=0,
-                             max=30)
+    max_speed: float = param(4.0, "m/s", "horizontal speed (reported) that aborts", gt=0, max=30)
     min_battery: float = param(0.3, "1", "charge needed to start", min=0, max=1)
-    abort_hold: float = param(3.0, "s", "hold this long after an abort, then land", min=0,
-                              max=120)
+    abort_hold: float = param(3.0, "s", "hold this long after an abort, then land", min=0, max=120)
 
     def __post_init__(self) -> None:
         validate(self)

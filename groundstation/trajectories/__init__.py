@@ -6,5 +6,16 @@ from groundstation.trajectories.path import Path
 from groundstation.trajectories.rectangle import Rectangle
 from groundstation.trajectories.simple import AltitudeStep, GoTo, Hover, Landing, Takeoff
 
-__all__ = ["AltitudeStep", "Circle", "GoTo", "Hover", "Landing", "Path", "Rectangle",
-           "Setpoint", "Takeoff", "Trajectory", "TrajectoryError"]
+__all__ = [
+    "AltitudeStep",
+    "Circle",
+    "GoTo",
+    "Hover",
+    "Landing",
+    "Path",
+    "Rectangle",
+    "Setpoint",
+    "Takeoff",
+    "Trajectory",
+    "TrajectoryError",
+]

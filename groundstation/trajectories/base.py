@@ -71,8 +71,12 @@ def vec3(value: Sequence[float], field: str) -> np.ndarray:
 
 def positive(value: float, field: str, unit: str) -> float:
     """A finite number > 0, or TrajectoryError."""
-    if not isinstance(value, int | float) or isinstance(value, bool) \
-            or not math.isfinite(value) or value <= 0:
+    if (
+        not isinstance(value, int | float)
+        or isinstance(value, bool)
+        or not math.isfinite(value)
+        or value <= 0
+    ):
         raise TrajectoryError(field, f"must be a positive number of {unit}, not {value!r}")
     return float(value)
 
@@ -87,8 +91,7 @@ def finite(value: float, field: str) -> float:
 def one_of(value: object, field: str, options: tuple[str, ...]) -> str:
     """One of `options`, or TrajectoryError."""
     if value not in options:
-        raise TrajectoryError(field, f"must be {' or '.join(map(repr, options))}, "
-                                     f"not {value!r}")
+        raise TrajectoryError(field, f"must be {' or '.join(map(repr, options))}, not {value!r}")
     return str(value)
 
 

@@ -34,7 +34,7 @@ class Field:
     label: str
     default: str
     unit: str = ""
-    kind: str = "float"                 # "float", "int" or "choice"
+    kind: str = "float"  # "float", "int" or "choice"
     options: tuple[str, ...] = ()
 
     def parse(self, text: str) -> float | int | str:
@@ -71,8 +71,7 @@ class Choice:
         """The form's initial text values."""
         return {f.name: f.default for f in self.fields}
 
-    def build(self, values: Mapping[str, str], start: tuple[float, float, float]
-              ) -> Trajectory:
+    def build(self, values: Mapping[str, str], start: tuple[float, float, float]) -> Trajectory:
         """The trajectory from the form's text `values`, starting at `start`."""
         typed = {f.name: f.parse(values.get(f.name, f.default)) for f in self.fields}
         return self.make(typed, start)
@@ -90,42 +89,90 @@ def _goto(v: Mapping, start: tuple[float, float, float]) -> Trajectory:
 
 
 def _rectangle(v: Mapping, start: tuple[float, float, float]) -> Trajectory:
-    return Rectangle(start, v["length"], v["width"], v["speed"], laps=v["laps"],
-                     corners=v["corners"], corner_radius=v["corner_radius"],
-                     direction=v["direction"], heading_deg=v["heading"])
+    return Rectangle(
+        start,
+        v["length"],
+        v["width"],
+        v["speed"],
+        laps=v["laps"],
+        corners=v["corners"],
+        corner_radius=v["corner_radius"],
+        direction=v["direction"],
+        heading_deg=v["heading"],
+    )
 
 
 def _circle(v: Mapping, start: tuple[float, float, float]) -> Trajectory:
-    return Circle(start, v["radius"], laps=v["laps"], period=v["period"],
-                  direction=v["direction"], start_angle_deg=v["start_angle"])
+    return Circle(
+        start,
+        v["radius"],
+        laps=v["laps"],
+        period=v["period"],
+        direction=v["direction"],
+        start_angle_deg=v["start_angle"],
+    )
 
 
 SPEED = Field("speed", "speed", "0.5", "m/s")
 DIRECTION = Field("direction", "direction", "ccw", kind="choice", options=("ccw", "cw"))
 
 CATALOG: tuple[Choice, ...] = (
-    Choice("hover", "hover", "hold where the vehicle is",
-           (Field("duration", "duration", "30", "s"),),
-           lambda v, s: Hover(s, v["duration"])),
-    Choice("goto", "go-to", "a straight ramp to a point (the paper's position ramps)",
-           (Field("x", "x (east)", "2", "m"), Field("y", "y (north)", "0", "m"),
-            Field("height", "height", "3", "m"), SPEED, Field("hold", "hold at end", "5", "s")),
-           _goto),
-    Choice("step", "altitude step", "the height reference steps at once (the paper's Fig. 9)",
-           (Field("height", "new height", "4", "m"), Field("duration", "hold", "20", "s")),
-           lambda v, s: AltitudeStep(s, _height(v["height"]), v["duration"])),
-    Choice("rectangle", "rectangle", "laps of a rectangle from here (the paper's Fig. 12)",
-           (Field("length", "length", "7", "m"), Field("width", "width", "5", "m"), SPEED,
+    Choice(
+        "hover",
+        "hover",
+        "hold where the vehicle is",
+        (Field("duration", "duration", "30", "s"),),
+        lambda v, s: Hover(s, v["duration"]),
+    ),
+    Choice(
+        "goto",
+        "go-to",
+        "a straight ramp to a point (the paper's position ramps)",
+        (
+            Field("x", "x (east)", "2", "m"),
+            Field("y", "y (north)", "0", "m"),
+            Field("height", "height", "3", "m"),
+            SPEED,
+            Field("hold", "hold at end", "5", "s"),
+        ),
+        _goto,
+    ),
+    Choice(
+        "step",
+        "altitude step",
+        "the height reference steps at once (the paper's Fig. 9)",
+        (Field("height", "new height", "4", "m"), Field("duration", "hold", "20", "s")),
+        lambda v, s: AltitudeStep(s, _height(v["height"]), v["duration"]),
+    ),
+    Choice(
+        "rectangle",
+        "rectangle",
+        "laps of a rectangle from here (the paper's Fig. 12)",
+        (
+            Field("length", "length", "7", "m"),
+            Field("width", "width", "5", "m"),
+            SPEED,
             Field("laps", "laps", "1", kind="int"),
             Field("corners", "corners", "round", kind="choice", options=("round", "stop")),
-            Field("corner_radius", "corner radius", "1", "m"), DIRECTION,
-            Field("heading", "heading", "0", "deg")),
-           _rectangle),
-    Choice("circle", "circle", "laps of a circle through here (the paper's Fig. 13)",
-           (Field("radius", "radius", "3", "m"), Field("period", "period", "28", "s"),
-            Field("laps", "laps", "1"), DIRECTION,
-            Field("start_angle", "start angle", "0", "deg")),
-           _circle),
+            Field("corner_radius", "corner radius", "1", "m"),
+            DIRECTION,
+            Field("heading", "heading", "0", "deg"),
+        ),
+        _rectangle,
+    ),
+    Choice(
+        "circle",
+        "circle",
+        "laps of a circle through here (the paper's Fig. 13)",
+        (
+            Field("radius", "radius", "3", "m"),
+            Field("period", "period", "28", "s"),
+            Field("laps", "laps", "1"),
+            DIRECTION,
+            Field("start_angle", "start angle", "0", "deg"),
+        ),
+        _circle,
+    ),
 )
 
 
@@ -134,8 +181,9 @@ def choice_of(key: str) -> Choice:
     for choice in CATALOG:
         if choice.key == key:
             return choice
-    raise TrajectoryError("type", f"no trajectory {key!r} (known: "
-                          f"{', '.join(c.key for c in CATALOG)})")
+    raise TrajectoryError(
+        "type", f"no trajectory {key!r} (known: {', '.join(c.key for c in CATALOG)})"
+    )
 
 
 def sample_path(traj: Trajectory, points: int = 400) -> np.ndarray:
@@ -149,11 +197,11 @@ def check_fence(path: np.ndarray, radius: float, height: float) -> None:
     below the minimum height."""
     far = float(np.max(np.hypot(path[:, 0], path[:, 1])))
     if far > radius:
-        raise TrajectoryError("path", f"reaches {far:.1f} m from home, outside the "
-                              f"{radius:g} m geofence")
+        raise TrajectoryError(
+            "path", f"reaches {far:.1f} m from home, outside the {radius:g} m geofence"
+        )
     top, low = float(np.max(path[:, 2])), float(np.min(path[:, 2]))
     if top > height:
-        raise TrajectoryError("path", f"climbs to {top:.1f} m, above the {height:g} m "
-                              "geofence")
+        raise TrajectoryError("path", f"climbs to {top:.1f} m, above the {height:g} m geofence")
     if low < MIN_HEIGHT - 1e-9:
         raise TrajectoryError("path", f"goes down to {low:.1f} m, below {MIN_HEIGHT:g} m")

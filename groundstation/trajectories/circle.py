@@ -50,18 +50,29 @@ class Circle:
         positive(self.laps, "laps", "laps")
         if (self.speed is None) == (self.period is None):
             raise TrajectoryError("speed", "give either speed or period, not both or neither")
-        speed = positive(self.speed, "speed", "m/s") if self.speed is not None else \
-            2 * math.pi * r / positive(self.period, "period", "seconds")
+        speed = (
+            positive(self.speed, "speed", "m/s")
+            if self.speed is not None
+            else 2 * math.pi * r / positive(self.period, "period", "seconds")
+        )
         one_of(self.direction, "direction", ("ccw", "cw"))
         positive(self.accel, "accel", "m/s^2")
         if speed * speed / r > 0.5 * 9.81:
-            raise TrajectoryError("speed", f"{speed:.2f} m/s on a {r:g} m circle needs "
-                                  f"{speed * speed / r:.1f} m/s^2, more than the vehicle's")
+            raise TrajectoryError(
+                "speed",
+                f"{speed:.2f} m/s on a {r:g} m circle needs "
+                f"{speed * speed / r:.1f} m/s^2, more than the vehicle's",
+            )
         a0 = math.radians(finite(self.start_angle_deg, "start_angle_deg"))
         centre = (p[0] - r * math.cos(a0), p[1] - r * math.sin(a0))
         sweep = 2 * math.pi * self.laps * (1.0 if self.direction == "ccw" else -1.0)
-        object.__setattr__(self, "_curve", Curve([Arc(centre, r, a0, sweep)], float(p[2]),
-                                                 speed, self.accel, finite(self.yaw, "yaw")))
+        object.__setattr__(
+            self,
+            "_curve",
+            Curve(
+                [Arc(centre, r, a0, sweep)], float(p[2]), speed, self.accel, finite(self.yaw, "yaw")
+            ),
+        )
 
     @property
     def centre(self) -> np.ndarray:

@@ -62,15 +62,19 @@ class Arc:
         ang = self.start + turn * s / self.radius
         c, sn = math.cos(ang), math.sin(ang)
         cx, cy = self.centre
-        return (cx + self.radius * c, cy + self.radius * sn), (-turn * sn, turn * c), \
-            turn / self.radius
+        return (
+            (cx + self.radius * c, cy + self.radius * sn),
+            (-turn * sn, turn * c),
+            turn / self.radius,
+        )
 
 
 class Curve:
     """Pieces flown one after the other at `speed`, starting and ending at rest."""
 
-    def __init__(self, pieces: list[Line | Arc], height: float, speed: float,
-                 accel: float, yaw: float) -> None:
+    def __init__(
+        self, pieces: list[Line | Arc], height: float, speed: float, accel: float, yaw: float
+    ) -> None:
         self.pieces = [p for p in pieces if p.length > 1e-12]
         self.height = height
         self.yaw = yaw
@@ -91,7 +95,10 @@ class Curve:
         start = self.ends[i - 1] if i > 0 else 0.0
         piece = self.pieces[i]
         (px, py), (tx, ty), curvature = piece.at(min(s - start, piece.length))
-        centripetal = v * v * curvature          # along the normal (-ty, tx)
-        return Setpoint(np.array([px, py, self.height]), np.array([tx * v, ty * v, 0.0]),
-                        np.array([tx * a - ty * centripetal, ty * a + tx * centripetal, 0.0]),
-                        self.yaw)
+        centripetal = v * v * curvature  # along the normal (-ty, tx)
+        return Setpoint(
+            np.array([px, py, self.height]),
+            np.array([tx * v, ty * v, 0.0]),
+            np.array([tx * a - ty * centripetal, ty * a + tx * centripetal, 0.0]),
+            self.yaw,
+        )

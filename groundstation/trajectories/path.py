@@ -17,7 +17,7 @@ from groundstation.trajectories.simple import AltitudeStep
 
 __all__ = ["Path"]
 
-JOIN_TOLERANCE = 1e-6   # [m], [m/s]
+JOIN_TOLERANCE = 1e-6  # [m], [m/s]
 
 
 @dataclass(frozen=True)
@@ -36,11 +36,13 @@ class Path:
             if isinstance(seg, AltitudeStep):
                 gap[2] = 0.0
             if np.linalg.norm(gap) > JOIN_TOLERANCE:
-                raise TrajectoryError(name, f"starts at {np.round(start.pos, 3).tolist()} but "
-                                      f"{prev_name} ends at {np.round(end.pos, 3).tolist()}")
+                raise TrajectoryError(
+                    name,
+                    f"starts at {np.round(start.pos, 3).tolist()} but "
+                    f"{prev_name} ends at {np.round(end.pos, 3).tolist()}",
+                )
             if np.linalg.norm(end.vel - start.vel) > JOIN_TOLERANCE:
-                raise TrajectoryError(name, f"starts at a different speed than {prev_name} "
-                                      "ends")
+                raise TrajectoryError(name, f"starts at a different speed than {prev_name} ends")
         ends = np.cumsum([seg.duration for _, seg in self.segments])
         object.__setattr__(self, "_ends", ends)
 

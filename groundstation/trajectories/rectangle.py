@@ -56,8 +56,7 @@ class Rectangle:
         speed = positive(self.speed, "speed", "m/s")
         accel = positive(self.accel, "accel", "m/s^2")
         if not isinstance(self.laps, int) or isinstance(self.laps, bool) or self.laps < 1:
-            raise TrajectoryError("laps", f"must be a whole number of laps >= 1, "
-                                  f"not {self.laps!r}")
+            raise TrajectoryError("laps", f"must be a whole number of laps >= 1, not {self.laps!r}")
         one_of(self.direction, "direction", ("ccw", "cw"))
         h = math.radians(finite(self.heading_deg, "heading_deg"))
         yaw = finite(self.yaw, "yaw")
@@ -76,11 +75,15 @@ class Rectangle:
                     parts.append(LineMove([a[0], a[1], p[2]], [b[0], b[1], p[2]], speed, accel))
         else:
             if 2 * r > min(length, width):
-                raise TrajectoryError("corner_radius", f"{r:g} m does not fit a "
-                                      f"{length:g} x {width:g} m rectangle")
+                raise TrajectoryError(
+                    "corner_radius", f"{r:g} m does not fit a {length:g} x {width:g} m rectangle"
+                )
             if speed * speed / r > 0.5 * 9.81:
-                raise TrajectoryError("speed", f"{speed:g} m/s round a {r:g} m corner needs "
-                                      f"{speed * speed / r:.1f} m/s^2, more than the vehicle's")
+                raise TrajectoryError(
+                    "speed",
+                    f"{speed:g} m/s round a {r:g} m corner needs "
+                    f"{speed * speed / r:.1f} m/s^2, more than the vehicle's",
+                )
             dirs = [u, v, -u, -v]
             pieces: list[Line | Arc] = []
             for _ in range(self.laps):

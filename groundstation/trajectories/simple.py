@@ -89,7 +89,7 @@ class GoTo:
 class AltitudeStep:
     """The height reference steps to `height` at `position`'s x-y, held `duration` s."""
 
-    position: Sequence[float]     # x, y and the height before the step
+    position: Sequence[float]  # x, y and the height before the step
     height: float
     duration: float
     yaw: float = 0.0

@@ -74,8 +74,14 @@ class HummingbirdApp(App[None]):
         Binding("ctrl+q", "quit", "Quit", show=False, priority=True),
     ]
 
-    def __init__(self, operator: Operator, *, missions_dir: Path = Path("missions"),
-                 autoconnect: bool = True, refresh: float = REFRESH) -> None:
+    def __init__(
+        self,
+        operator: Operator,
+        *,
+        missions_dir: Path = Path("missions"),
+        autoconnect: bool = True,
+        refresh: float = REFRESH,
+    ) -> None:
         super().__init__()
         self.operator = operator
         self.missions_dir = missions_dir
@@ -93,8 +99,11 @@ class HummingbirdApp(App[None]):
         self.action_line = Label("", id="action")
         self.telemetry = TelemetryPanel(id="telemetry")
         self.recent = EventLog(max_lines=50, id="recent")
-        self.plots = (TrackPlot(id="plot-track"), HeightPlot(id="plot-height"),
-                      ErrorPlot(id="plot-error"))
+        self.plots = (
+            TrackPlot(id="plot-track"),
+            HeightPlot(id="plot-height"),
+            ErrorPlot(id="plot-error"),
+        )
         self.form = TrajectoryForm(self.operator.plan_choice, id="form")
         self.preview = TrackPlot(id="plot-preview")
         self.missions = MissionPanel(self.missions_dir, id="missions")
@@ -160,9 +169,11 @@ class HummingbirdApp(App[None]):
         lost = st.connected and st.link is not None and st.link.state.value == "lost"
         self.banner.display = lost
         if lost:
-            self.banner.update(f"LINK LOST: no heartbeat for {st.link.heartbeat_age:.1f} s. "
-                               "Reconnecting on its own; the vehicle's failsafe holds, then "
-                               "lands.")
+            self.banner.update(
+                f"LINK LOST: no heartbeat for {st.link.heartbeat_age:.1f} s. "
+                "Reconnecting on its own; the vehicle's failsafe holds, then "
+                "lands."
+            )
 
     def on_trajectory_form_changed(self, event: TrajectoryForm.Changed) -> None:
         self.preview.preview = event.plan.path if event.plan is not None else None
@@ -181,6 +192,7 @@ class HummingbirdApp(App[None]):
 
     def act(self, what: str, fn: Callable[..., str], *args: object) -> None:
         """Run an operator action in a worker thread; say how it ended."""
+
         def work() -> None:
             try:
                 result = fn(*args)
@@ -188,6 +200,7 @@ class HummingbirdApp(App[None]):
                 self.call_from_thread(self.say, f"{what}: {exc}", True)
             else:
                 self.call_from_thread(self.say, result)
+
         self.run_worker(work, name=what, group="actions", thread=True)
 
     def action_connect(self) -> None:
@@ -215,11 +228,11 @@ class HummingbirdApp(App[None]):
             return
         plan = self.form.validate()
         if plan is None:
-            self.say(f"start: the trajectory form is not valid: {self.form.error} (tab 2)",
-                     True)
+            self.say(f"start: the trajectory form is not valid: {self.form.error} (tab 2)", True)
             return
-        self.act(f"start {plan.choice.title}", self.operator.start_choice, plan.choice.key,
-                 plan.values)
+        self.act(
+            f"start {plan.choice.title}", self.operator.start_choice, plan.choice.key, plan.values
+        )
 
     def action_hold(self) -> None:
         """Hold where the vehicle is."""
@@ -243,15 +256,24 @@ class HummingbirdApp(App[None]):
                 self.act("kill", self.operator.kill)
             else:
                 self.say("kill cancelled")
-        self.push_screen(ConfirmScreen("KILL the motors now?", "The vehicle falls wherever "
-                                       "it is. k or y: kill.", also_yes="k", danger=True),
-                         answered)
+
+        self.push_screen(
+            ConfirmScreen(
+                "KILL the motors now?",
+                "The vehicle falls wherever it is. k or y: kill.",
+                also_yes="k",
+                danger=True,
+            ),
+            answered,
+        )
 
     def action_param(self) -> None:
         """Set a vehicle parameter."""
+
         def answered(answer: tuple[str, float] | None) -> None:
             if answer is not None:
                 self.act(f"set {answer[0]}", self.operator.set_param, *answer)
+
         self.push_screen(ParamScreen(self.operator.get_parameters()), answered)
 
     def action_fly_mission(self) -> None:
@@ -296,9 +318,15 @@ class HummingbirdApp(App[None]):
                 self.exit()
             else:
                 self.say("quit cancelled")
-        self.push_screen(ConfirmScreen("The vehicle is ARMED. Quit anyway?",
-                                       "Setpoints stop: the vehicle's failsafe holds, then "
-                                       "lands.", danger=True), answered)
+
+        self.push_screen(
+            ConfirmScreen(
+                "The vehicle is ARMED. Quit anyway?",
+                "Setpoints stop: the vehicle's failsafe holds, then lands.",
+                danger=True,
+            ),
+            answered,
+        )
 
     def get_system_commands(self, screen: Screen) -> Iterable[SystemCommand]:
         """The command palette offers every console action."""
@@ -308,5 +336,8 @@ class HummingbirdApp(App[None]):
             if b.action in seen or b.action.startswith("tab"):
                 continue
             seen.add(b.action)
-            yield SystemCommand(b.description, f"key {b.key_display or b.key}",
-                                lambda a=b.action: self.run_action(a))
+            yield SystemCommand(
+                b.description,
+                f"key {b.key_display or b.key}",
+                lambda a=b.action: self.run_action(a),
+            )

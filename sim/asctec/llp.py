@@ -61,8 +61,8 @@ __all__ = ["EmulatedLlp", "LlpConfig", "gesture_yaw"]
 
 Gesture = Literal["sdk", "toggle-negative", "toggle-positive"]
 GESTURES: tuple[str, ...] = ("sdk", "toggle-negative", "toggle-positive")
-GESTURE_YAW = 2000     # |yaw| counts that make the gesture (full stick is 2047)
-GESTURE_THRUST = 100   # thrust counts below which the thrust stick is "at minimum"
+GESTURE_YAW = 2000  # |yaw| counts that make the gesture (full stick is 2047)
+GESTURE_THRUST = 100  # thrust counts below which the thrust stick is "at minimum"
 ACC_FILTER_TAU = 0.02
 """Time constant [s] of the low pass on the accelerations IMU_CALCDATA reports (the LLP
 filters at 1 kHz; a host polling at 40 Hz must not see single noisy samples)."""
@@ -97,8 +97,7 @@ class LlpConfig:
         if self.axes not in units.AXES:
             raise ValueError(f"axes must be one of {', '.join(units.AXES)}, not {self.axes!r}")
         if self.gesture not in GESTURES:
-            raise ValueError(f"gesture must be one of {', '.join(GESTURES)}, "
-                             f"not {self.gesture!r}")
+            raise ValueError(f"gesture must be one of {', '.join(GESTURES)}, not {self.gesture!r}")
         if self.flight_mode not in ("acc", "gps"):
             raise ValueError(f"flight_mode must be acc or gps, not {self.flight_mode!r}")
         if not (self.gesture_hold >= 0 and self.command_timeout > 0):
@@ -108,24 +107,25 @@ class LlpConfig:
 class EmulatedLlp:
     """A stock Hummingbird LLP in front of a simulated vehicle (time in 1 ms steps)."""
 
-    def __init__(self, backend: SimBackend, home: tuple[float, float, float],
-                 config: LlpConfig | None = None) -> None:
+    def __init__(
+        self, backend: SimBackend, home: tuple[float, float, float], config: LlpConfig | None = None
+    ) -> None:
         self.backend = backend
         self.home = home
         self.config = config or LlpConfig()
-        self.cmd = CtrlInput()                 # the latest accepted CTRL_INPUT
+        self.cmd = CtrlInput()  # the latest accepted CTRL_INPUT
         self.cmd_time = -math.inf
         self.commands = 0
-        self.ignored = 0                       # commands while the serial switch was off
+        self.ignored = 0  # commands while the serial switch was off
         self._gesture_since: float | None = None
         self._gesture_done = False
         self._yaw_target = 0.0
         self._motors_since = 0.0
         self.waypoint: Waypoint | None = None
-        self._goto: np.ndarray | None = None   # ENU target of a waypoint flight
+        self._goto: np.ndarray | None = None  # ENU target of a waypoint flight
         self._landing = False
         self._home_enu = np.zeros(3)
-        self._accel = np.array([0.0, 0.0, units.G])   # low-passed specific force, FLU
+        self._accel = np.array([0.0, 0.0, units.G])  # low-passed specific force, FLU
 
     # -- time ---------------------------------------------------------------------------
 
@@ -162,14 +162,18 @@ class EmulatedLlp:
     def poll(self, mask: int) -> bytes:
         """One frame per requested packet, in request-bit order."""
         state = self.backend.state()
-        return b"".join(encode_packet(self._packet(cls, state)) for cls in PACKETS
-                        if mask & cls.REQUEST)
+        return b"".join(
+            encode_packet(self._packet(cls, state)) for cls in PACKETS if mask & cls.REQUEST
+        )
 
     @property
     def serial_active(self) -> bool:
         """The serial interface has the axes: switch on, ctrl bits set, commands recent."""
-        return (self.config.serial_switch and self.cmd.ctrl != 0
-                and self.time - self.cmd_time <= self.config.command_timeout)
+        return (
+            self.config.serial_switch
+            and self.cmd.ctrl != 0
+            and self.time - self.cmd_time <= self.config.command_timeout
+        )
 
     def flight_mode_bits(self) -> int:
         """LL_STATUS.flightMode."""
@@ -185,8 +189,9 @@ class EmulatedLlp:
     def _gesture_direction(self) -> int:
         """+1 for a full-positive-yaw, -1 full-negative, 0 no gesture, on the serial sticks."""
         c = self.cmd
-        if not self.serial_active or (c.ctrl & (CTRL_YAW | CTRL_THRUST)) != (CTRL_YAW |
-                                                                             CTRL_THRUST):
+        if not self.serial_active or (c.ctrl & (CTRL_YAW | CTRL_THRUST)) != (
+            CTRL_YAW | CTRL_THRUST
+        ):
             return 0
         if c.thrust >= GESTURE_THRUST or abs(c.yaw) < GESTURE_YAW:
             return 0
@@ -199,7 +204,7 @@ class EmulatedLlp:
             self._gesture_done = False
             return
         if self._gesture_done:
-            return       # the stick must go back to neutral before the next toggle
+            return  # the stick must go back to neutral before the next toggle
         if self._gesture_since is None:
             self._gesture_since = self.time
         if self.time - self._gesture_since < self.config.gesture_hold:
@@ -221,17 +226,18 @@ class EmulatedLlp:
         v = self.backend.vehicle
         if not v.armed:
             return empty_setpoint()
-        est = v.estimate            # the LLP's own estimate (a full snapshot costs more)
+        est = v.estimate  # the LLP's own estimate (a full snapshot costs more)
         yaw = float(est["euler"][2])
         if self._goto is not None or self._landing:
             return self._navigate(est["pos"])
         if not self.serial_active:
             self._yaw_target = yaw
-            return local_setpoint(vel=(0.0, 0.0, 0.0))      # the R/C pilot holds
+            return local_setpoint(vel=(0.0, 0.0, 0.0))  # the R/C pilot holds
         c, axes = self.cmd, self.config.axes
         if c.ctrl & CTRL_YAW and abs(c.yaw) < GESTURE_YAW:
-            self._yaw_target = wrap_pi(self._yaw_target
-                                       + units.yaw_rate_from_stick(c.yaw, axes) * dt)
+            self._yaw_target = wrap_pi(
+                self._yaw_target + units.yaw_rate_from_stick(c.yaw, axes) * dt
+            )
         pitch_stick = c.pitch if c.ctrl & CTRL_PITCH else 0
         roll_stick = c.roll if c.ctrl & CTRL_ROLL else 0
         if self.config.flight_mode == "gps":
@@ -256,7 +262,7 @@ class EmulatedLlp:
 
     def _waypoint_command(self, command: Command) -> None:
         if not self.config.serial_switch or self.config.flight_mode != "gps":
-            self.ignored += 1      # waypoints need the GPS + height mode (§1.8.2)
+            self.ignored += 1  # waypoints need the GPS + height mode (§1.8.2)
             return
         state = self.backend.state()
         if command.kind == "ws":
@@ -288,18 +294,30 @@ class EmulatedLlp:
         if cls is LLStatus:
             v = self.backend.vehicle
             up = int(self.time - self._motors_since) if v.armed else 0
-            return LLStatus(battery_voltage_1=round(s.battery.voltage * 1000), cpu_load=1000,
-                            compass_enabled=1, flying=int(v.armed and not v.landed),
-                            motors_on=int(v.armed), flight_mode=self.flight_mode_bits(),
-                            up_time=min(up, 32767))
+            return LLStatus(
+                battery_voltage_1=round(s.battery.voltage * 1000),
+                cpu_load=1000,
+                compass_enabled=1,
+                flying=int(v.armed and not v.landed),
+                motors_on=int(v.armed),
+                flight_mode=self.flight_mode_bits(),
+                up_time=min(up, 32767),
+            )
         if cls is ImuCalcData:
             return self._imu_calc(s)
         if cls is ImuRawData:
             sens = self.backend.vehicle.sensors[0]
             gx, gy, gz = units.rates_to_llp(sens["gyro"], axes)
             ax, ay, az = units.specific_force_to_llp(sens["accel"], axes)
-            return ImuRawData(pressure=round(s.baro_height * 1000), gyro_x=_i16(gy),
-                              gyro_y=_i16(gx), gyro_z=_i16(gz), acc_x=ax, acc_y=ay, acc_z=az)
+            return ImuRawData(
+                pressure=round(s.baro_height * 1000),
+                gyro_x=_i16(gy),
+                gyro_y=_i16(gx),
+                gyro_z=_i16(gz),
+                acc_x=ax,
+                acc_y=ay,
+                acc_z=az,
+            )
         if cls is RcData:
             switch = 4095 if self.config.serial_switch else 0
             mode = 0 if self.config.flight_mode == "acc" else 4095
@@ -308,17 +326,25 @@ class EmulatedLlp:
         if cls is ControllerOutput:
             c = self.backend.vehicle.controller
             u = np.clip(np.asarray(c["u"]), -1.0, 1.0)
-            return ControllerOutput(nick=round(100 + 100 * u[1]), roll=round(100 + 100 * u[0]),
-                                    yaw=round(100 + 100 * u[2]),
-                                    thrust=round(200 * min(1.0, s.thrust)))
+            return ControllerOutput(
+                nick=round(100 + 100 * u[1]),
+                roll=round(100 + 100 * u[0]),
+                yaw=round(100 + 100 * u[2]),
+                thrust=round(200 * min(1.0, s.thrust)),
+            )
         if cls is CurrentWay:
             return self._current_way(s)
         gps = self._gps(s)
         if cls is GpsData:
             return gps
         lat, lon, _ = local_to_geodetic(s.pos_enu, self.home)
-        return GpsDataAdvanced(*astuple(gps), round(lat * 1e7), round(lon * 1e7),
-                               round(s.vel_enu[0] * 1000), round(s.vel_enu[1] * 1000))
+        return GpsDataAdvanced(
+            *astuple(gps),
+            round(lat * 1e7),
+            round(lon * 1e7),
+            round(s.vel_enu[0] * 1000),
+            round(s.vel_enu[1] * 1000),
+        )
 
     def _imu_calc(self, s: VehicleState) -> ImuCalcData:
         axes = self.config.axes
@@ -327,12 +353,25 @@ class EmulatedLlp:
         accel = self._accel
         ax, ay, az = units.specific_force_to_llp(accel, axes)
         return ImuCalcData(
-            angle_nick=nick, angle_roll=roll, angle_yaw=yaw, angvel_nick=wn, angvel_roll=wr,
-            angvel_yaw=wy, acc_x_calib=ax, acc_y_calib=ay, acc_z_calib=az, acc_x=ax,
-            acc_y=ay, acc_z=az, acc_absolute_value=round(np.linalg.norm(accel) * units.ACC),
-            mag_heading=yaw, height=round(s.pos_enu[2] * 1000),
-            dheight=round(s.vel_enu[2] * 1000), dheight_reference=round(s.vel_enu[2] * 1000),
-            height_reference=round(s.baro_height * 1000))
+            angle_nick=nick,
+            angle_roll=roll,
+            angle_yaw=yaw,
+            angvel_nick=wn,
+            angvel_roll=wr,
+            angvel_yaw=wy,
+            acc_x_calib=ax,
+            acc_y_calib=ay,
+            acc_z_calib=az,
+            acc_x=ax,
+            acc_y=ay,
+            acc_z=az,
+            acc_absolute_value=round(np.linalg.norm(accel) * units.ACC),
+            mag_heading=yaw,
+            height=round(s.pos_enu[2] * 1000),
+            dheight=round(s.vel_enu[2] * 1000),
+            dheight_reference=round(s.vel_enu[2] * 1000),
+            height_reference=round(s.baro_height * 1000),
+        )
 
     def _gps(self, s: VehicleState) -> GpsData:
         g = s.gps
@@ -341,11 +380,19 @@ class EmulatedLlp:
         course = math.atan2(g.vel_enu[1], g.vel_enu[0])
         heading = units.attitude_to_llp(0.0, 0.0, course, "ned")[2]
         fix = g.fix_type >= 3
-        return GpsData(latitude=round(lat * 1e7), longitude=round(lon * 1e7),
-                       height=round(alt * 1000), speed_x=round(g.vel_enu[0] * 1000),
-                       speed_y=round(g.vel_enu[1] * 1000), heading=heading,
-                       horizontal_accuracy=round(g.hdop * 1000), vertical_accuracy=3000,
-                       speed_accuracy=300, num_sv=g.satellites, status=0x03 if fix else 0)
+        return GpsData(
+            latitude=round(lat * 1e7),
+            longitude=round(lon * 1e7),
+            height=round(alt * 1000),
+            speed_x=round(g.vel_enu[0] * 1000),
+            speed_y=round(g.vel_enu[1] * 1000),
+            heading=heading,
+            horizontal_accuracy=round(g.hdop * 1000),
+            vertical_accuracy=3000,
+            speed_accuracy=300,
+            num_sv=g.satellites,
+            status=0x03 if fix else 0,
+        )
 
     def _current_way(self, s: VehicleState) -> CurrentWay:
         if self._goto is None:
@@ -353,9 +400,12 @@ class EmulatedLlp:
         d = float(np.linalg.norm(self._goto - s.pos_enu))
         wp = self.waypoint
         reached = wp is not None and d * 1000 <= wp.pos_acc
-        return CurrentWay(properties=wp.properties if wp else 0, nr_of_wp=1,
-                          navigation_status=(0x01 if reached else 0) | (0x04 if d < 20 else 0),
-                          distance_to_wp=min(65535, round(d * 10)))
+        return CurrentWay(
+            properties=wp.properties if wp else 0,
+            nr_of_wp=1,
+            navigation_status=(0x01 if reached else 0) | (0x04 if d < 20 else 0),
+            distance_to_wp=min(65535, round(d * 10)),
+        )
 
 
 def _i16(v: int) -> int:

@@ -14,12 +14,35 @@ from dataclasses import astuple, dataclass, replace
 from typing import ClassVar
 
 __all__ = [
-    "ACK_DESCRIPTOR", "CTRL_ALL", "CTRL_PITCH", "CTRL_ROLL", "CTRL_THRUST",
-    "CTRL_YAW", "FM_ACC", "FM_EMERGENCY", "FM_HEIGHT", "FM_POS", "FM_SERIAL_ACTIVE",
-    "FM_SERIAL_ENABLED", "PACKETS", "WP_ABSCOORDS", "WP_AUTOMATICGOTO", "WP_HEIGHTENABLED",
-    "WP_YAWENABLED", "ControllerOutput", "CtrlInput", "CurrentWay", "GpsData",
-    "GpsDataAdvanced", "ImuCalcData", "ImuRawData", "LLStatus", "Packet", "RcData",
-    "Waypoint", "by_descriptor",
+    "ACK_DESCRIPTOR",
+    "CTRL_ALL",
+    "CTRL_PITCH",
+    "CTRL_ROLL",
+    "CTRL_THRUST",
+    "CTRL_YAW",
+    "FM_ACC",
+    "FM_EMERGENCY",
+    "FM_HEIGHT",
+    "FM_POS",
+    "FM_SERIAL_ACTIVE",
+    "FM_SERIAL_ENABLED",
+    "PACKETS",
+    "WP_ABSCOORDS",
+    "WP_AUTOMATICGOTO",
+    "WP_HEIGHTENABLED",
+    "WP_YAWENABLED",
+    "ControllerOutput",
+    "CtrlInput",
+    "CurrentWay",
+    "GpsData",
+    "GpsDataAdvanced",
+    "ImuCalcData",
+    "ImuRawData",
+    "LLStatus",
+    "Packet",
+    "RcData",
+    "Waypoint",
+    "by_descriptor",
 ]
 
 # LL_STATUS.flightMode bits (§1.6)
@@ -78,16 +101,16 @@ class LLStatus(Packet):
     LAYOUT: ClassVar[str] = "<hhhhbbbbhh"
     DESCRIPTOR: ClassVar[int] = 0x02
     REQUEST: ClassVar[int] = 0x0001
-    battery_voltage_1: int = 0     # [mV]
+    battery_voltage_1: int = 0  # [mV]
     battery_voltage_2: int = 0
     status: int = 0
-    cpu_load: int = 0              # controller cycles per second (~1000)
+    cpu_load: int = 0  # controller cycles per second (~1000)
     compass_enabled: int = 0
     chksum_error: int = 0
     flying: int = 0
     motors_on: int = 0
-    flight_mode: int = 0           # FM_* bits
-    up_time: int = 0               # time the motors are turning [s]
+    flight_mode: int = 0  # FM_* bits
+    up_time: int = 0  # time the motors are turning [s]
 
 
 @dataclass(frozen=True)
@@ -272,8 +295,7 @@ class CtrlInput(Packet):
     @property
     def valid(self) -> bool:
         """The checksum matches."""
-        return self.chksum == self.checksum(self.pitch, self.roll, self.yaw, self.thrust,
-                                            self.ctrl)
+        return self.chksum == self.checksum(self.pitch, self.roll, self.yaw, self.thrust, self.ctrl)
 
 
 @dataclass(frozen=True)
@@ -296,8 +318,18 @@ class Waypoint(Packet):
     height: int = 0
 
     def _sum(self) -> int:
-        return _i16(0xAAAA + self.yaw + self.height + self.time + self.x + self.y
-                    + self.max_speed + self.pos_acc + self.properties + self.wp_number)
+        return _i16(
+            0xAAAA
+            + self.yaw
+            + self.height
+            + self.time
+            + self.x
+            + self.y
+            + self.max_speed
+            + self.pos_acc
+            + self.properties
+            + self.wp_number
+        )
 
     def with_checksum(self) -> Waypoint:
         """The same waypoint with its checksum filled in."""
@@ -309,8 +341,16 @@ class Waypoint(Packet):
         return self.chksum == self._sum()
 
 
-PACKETS: tuple[type[Packet], ...] = (LLStatus, ImuRawData, ImuCalcData, RcData,
-                                     ControllerOutput, GpsData, CurrentWay, GpsDataAdvanced)
+PACKETS: tuple[type[Packet], ...] = (
+    LLStatus,
+    ImuRawData,
+    ImuCalcData,
+    RcData,
+    ControllerOutput,
+    GpsData,
+    CurrentWay,
+    GpsDataAdvanced,
+)
 """Every packet a poll can ask for, in the order the emulated LLP answers (request bits
 ascending, the protocol notes' table order)."""
 
@@ -320,4 +360,3 @@ _BY_DESCRIPTOR = {p.DESCRIPTOR: p for p in PACKETS}
 def by_descriptor(descriptor: int) -> type[Packet] | None:
     """The packet class of a descriptor, or None for one this codec does not know."""
     return _BY_DESCRIPTOR.get(descriptor)
-

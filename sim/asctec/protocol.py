@@ -16,9 +16,22 @@ from typing import ClassVar
 from sim.asctec.packets import CtrlInput, Packet, Waypoint, by_descriptor
 
 __all__ = [
-    "START", "STOP", "Ack", "Command", "Frame", "HostStreamParser", "ParserCounters",
-    "VehicleStreamParser", "crc16", "encode_ack", "encode_ctrl_input", "encode_frame",
-    "encode_packet", "encode_poll", "encode_waypoint", "encode_waypoint_command",
+    "START",
+    "STOP",
+    "Ack",
+    "Command",
+    "Frame",
+    "HostStreamParser",
+    "ParserCounters",
+    "VehicleStreamParser",
+    "crc16",
+    "encode_ack",
+    "encode_ctrl_input",
+    "encode_frame",
+    "encode_packet",
+    "encode_poll",
+    "encode_waypoint",
+    "encode_waypoint_command",
 ]
 
 START = b">*>"
@@ -53,8 +66,13 @@ def crc16(data: bytes, crc: int = 0x00FF) -> int:
 
 def encode_frame(descriptor: int, data: bytes) -> bytes:
     """A vehicle-to-host frame around `data`."""
-    return (START + struct.pack("<HB", len(data), descriptor) + data
-            + struct.pack("<H", crc16(data)) + STOP)
+    return (
+        START
+        + struct.pack("<HB", len(data), descriptor)
+        + data
+        + struct.pack("<H", crc16(data))
+        + STOP
+    )
 
 
 def encode_packet(packet: Packet) -> bytes:
@@ -169,9 +187,9 @@ class VehicleStreamParser:
                 continue
             if len(buf) < n + 11:
                 return out
-            data = bytes(buf[6:6 + n])
+            data = bytes(buf[6 : 6 + n])
             crc = buf[6 + n] | buf[7 + n] << 8
-            if buf[8 + n:11 + n] != STOP:
+            if buf[8 + n : 11 + n] != STOP:
                 c.length_errors += 1
                 c.garbage_bytes += 1
                 del buf[:1]
@@ -186,13 +204,16 @@ class VehicleStreamParser:
             packet = cls.unpack(data) if cls is not None and len(data) >= cls.size() else None
             out.append(Frame(descriptor, data, packet))
             c.messages += 1
-            del buf[:n + 11]
+            del buf[: n + 11]
 
 
 def _next_start(buf: bytearray) -> tuple[int, str]:
     """The first frame start (`>*>`) or acknowledge start (`>a`) in buf, or (-1, "")."""
-    found = [(i, kind) for i, kind in ((buf.find(START), "frame"), (buf.find(ACK_START), "ack"))
-             if i >= 0]
+    found = [
+        (i, kind)
+        for i, kind in ((buf.find(START), "frame"), (buf.find(ACK_START), "ack"))
+        if i >= 0
+    ]
     return min(found) if found else (-1, "")
 
 
@@ -202,7 +223,7 @@ def _skip_to(buf: bytearray, i: int, c: ParserCounters) -> bool:
     if i < 0:
         keep = _partial_start_len(buf)
         c.garbage_bytes += len(buf) - keep
-        del buf[:len(buf) - keep]
+        del buf[: len(buf) - keep]
         return False
     c.garbage_bytes += i
     del buf[:i]
@@ -246,8 +267,9 @@ class HostStreamParser:
                 if len(buf) < 5:
                     return out
                 kind = letter + chr(buf[4])
-                if (letter == "d" and buf[4] != ord("i")) or \
-                        (letter == "w" and buf[4] not in WAYPOINT_COMMANDS):
+                if (letter == "d" and buf[4] != ord("i")) or (
+                    letter == "w" and buf[4] not in WAYPOINT_COMMANDS
+                ):
                     c.garbage_bytes += 1
                     del buf[:1]
                     continue
@@ -259,7 +281,7 @@ class HostStreamParser:
             n = self._PAYLOAD.get(kind, 0)
             if len(buf) < head + n:
                 return out
-            payload = bytes(buf[head:head + n])
+            payload = bytes(buf[head : head + n])
             if kind == "p":
                 cmd = Command("p", payload[0] | payload[1] << 8)
             elif kind in ("di", "ws"):
@@ -274,4 +296,4 @@ class HostStreamParser:
                 cmd = Command(kind)
             out.append(cmd)
             c.messages += 1
-            del buf[:head + n]
+            del buf[: head + n]

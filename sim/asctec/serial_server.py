@@ -62,7 +62,7 @@ class LlpSerialServer:
         self._inbox = bytearray()
         self._outbox = bytearray()
         self.bytes_in = self.bytes_out = 0
-        self._fd: int | None = None          # the pty master, or the TCP client
+        self._fd: int | None = None  # the pty master, or the TCP client
         self._client: socket.socket | None = None
         self._listen: socket.socket | None = None
         self._slave: int | None = None
@@ -110,12 +110,12 @@ class LlpSerialServer:
         try:
             while not self._stop.is_set():
                 due = pacer.wall_due(self.llp.time + TICK_MS * 1e-3)
-                while True:      # bytes move as they arrive; the vehicle steps when due
+                while True:  # bytes move as they arrive; the vehicle steps when due
                     remaining = due - time.monotonic()
                     self._io(max(0.0, remaining), rx, tx)
                     if remaining <= 0:
                         break
-                if time.monotonic() - due > 0.2:   # we were stopped (a debugger, a VM)
+                if time.monotonic() - due > 0.2:  # we were stopped (a debugger, a VM)
                     pacer.restart(self.llp.time)
                 self.llp.advance(TICK_MS)
         finally:
@@ -151,12 +151,15 @@ class LlpSerialServer:
         n = tx.take(len(self._outbox))
         if n:
             try:
-                sent = (os.write(fd, self._outbox[:n]) if self._client is None
-                        else self._client.send(self._outbox[:n]))
+                sent = (
+                    os.write(fd, self._outbox[:n])
+                    if self._client is None
+                    else self._client.send(self._outbox[:n])
+                )
             except (BlockingIOError, InterruptedError):
                 sent = 0
             except OSError:
-                sent = len(self._outbox)      # nobody on the line: the bytes are lost
+                sent = len(self._outbox)  # nobody on the line: the bytes are lost
             self.bytes_out += sent
             del self._outbox[:sent]
 

@@ -42,16 +42,16 @@ __all__ = [
 
 Axes = Literal["ned", "ccny"]
 AXES: tuple[str, ...] = ("ned", "ccny")
-ANGLE = 1000.0                    # counts per degree
-RATE = 64.8                       # counts per deg/s
-G = 9.81                          # the LLP's g [m/s^2] (acc_*_calib: 10000 = 1 g)
-ACC = 10000.0 / G                 # counts per m/s^2
+ANGLE = 1000.0  # counts per degree
+RATE = 64.8  # counts per deg/s
+G = 9.81  # the LLP's g [m/s^2] (acc_*_calib: 10000 = 1 g)
+ACC = 10000.0 / G  # counts per m/s^2
 STICK_MAX = 2047
 THRUST_MAX = 4095
-K_STICK = 25.0                    # mdeg of tilt per pitch/roll count
-K_STICK_YAW = 120.0               # mdeg/s of yaw rate per yaw count
-GPS_SPEED_FULL = 3.0              # [m/s] of a full pitch/roll stick in GPS mode
-CLIMB_FULL = 2.0                  # [m/s] of a full thrust stick from its centre (GPS mode)
+K_STICK = 25.0  # mdeg of tilt per pitch/roll count
+K_STICK_YAW = 120.0  # mdeg/s of yaw rate per yaw count
+GPS_SPEED_FULL = 3.0  # [m/s] of a full pitch/roll stick in GPS mode
+CLIMB_FULL = 2.0  # [m/s] of a full thrust stick from its centre (GPS mode)
 
 
 def _check(axes: str) -> None:
@@ -74,8 +74,7 @@ def attitude_to_llp(roll: float, pitch: float, yaw: float, axes: Axes) -> tuple[
     return round(nick * ANGLE), round(rl * ANGLE), round(yw * ANGLE) % 360000
 
 
-def attitude_from_llp(nick: int, roll: int, yaw: int, axes: Axes
-                      ) -> tuple[float, float, float]:
+def attitude_from_llp(nick: int, roll: int, yaw: int, axes: Axes) -> tuple[float, float, float]:
     """ENU/FLU (roll, pitch, yaw) [rad, yaw in ±pi] of LLP angle counts."""
     _check(axes)
     n, r, y = nick / ANGLE, roll / ANGLE, yaw / ANGLE
@@ -131,8 +130,7 @@ def sticks_from_tilt(roll: float, pitch: float, axes: Axes) -> tuple[int, int]:
 
 def tilt_from_sticks(pitch_stick: int, roll_stick: int, axes: Axes) -> tuple[float, float]:
     """The ENU/FLU (roll, pitch) [rad] that stick counts ask for."""
-    r, p, _ = attitude_from_llp(round(pitch_stick * K_STICK), round(roll_stick * K_STICK), 0,
-                                axes)
+    r, p, _ = attitude_from_llp(round(pitch_stick * K_STICK), round(roll_stick * K_STICK), 0, axes)
     return r, p
 
 

@@ -23,9 +23,19 @@ from sim.jit import kernel
 
 
 @kernel
-def altitude_smc(z_r: float, zd_r: float, zdd_r: float, z: float, zd: float, roll: float,
-                 pitch: float, mass: float, g: float, cg: np.void,
-                 use_height: bool) -> tuple[float, float]:
+def altitude_smc(
+    z_r: float,
+    zd_r: float,
+    zdd_r: float,
+    z: float,
+    zd: float,
+    roll: float,
+    pitch: float,
+    mass: float,
+    g: float,
+    cg: np.void,
+    use_height: bool,
+) -> tuple[float, float]:
     """(U1 [N], s1 [m/s]) for reference (z_r, z_r_dot, z_r_ddot) and estimate (z, z_dot)."""
     e2 = zd_r - zd
     lead = 0.0

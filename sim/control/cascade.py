@@ -28,19 +28,19 @@ from sim.setpoint import KIND_ATTITUDE, KIND_LOCAL, KIND_NONE, KIND_RATES
 
 CTRL_DTYPE = np.dtype(
     [
-        ("armed", "f8"),           # input: motors enabled
-        ("landed", "f8"),          # land detector: 1 on the ground
+        ("armed", "f8"),  # input: motors enabled
+        ("landed", "f8"),  # land detector: 1 on the ground
         ("land_timer", "f8"),
-        ("contact", "f8"),         # land detector: ground contact suspected (not yet landed)
+        ("contact", "f8"),  # land detector: ground contact suspected (not yet landed)
         ("pid_pos", "f8", (2, PID_STATE_SIZE)),
         ("pid_vel", "f8", (2, PID_STATE_SIZE)),
-        ("yaw_hold", "f8"),        # heading held when the setpoint gives none [rad]
-        ("vel_sp", "f8", (3,)),    # speed setpoint in use [m/s] (NaN: not speed-controlled)
-        ("att_sp", "f8", (3,)),    # roll, pitch, yaw setpoint in use [rad]
-        ("rate_sp", "f8", (3,)),   # body-rate setpoint in use [rad/s]
-        ("u", "f8", (3,)),         # output: rate commands (roll, pitch, yaw)
-        ("thrust", "f8"),          # output: U1 [N]
-        ("s1", "f8"),              # sliding variable of eq. 17 [m/s]
+        ("yaw_hold", "f8"),  # heading held when the setpoint gives none [rad]
+        ("vel_sp", "f8", (3,)),  # speed setpoint in use [m/s] (NaN: not speed-controlled)
+        ("att_sp", "f8", (3,)),  # roll, pitch, yaw setpoint in use [rad]
+        ("rate_sp", "f8", (3,)),  # body-rate setpoint in use [rad/s]
+        ("u", "f8", (3,)),  # output: rate commands (roll, pitch, yaw)
+        ("thrust", "f8"),  # output: U1 [N]
+        ("s1", "f8"),  # sliding variable of eq. 17 [m/s]
     ],
     align=True,
 )
@@ -108,8 +108,9 @@ def _land_detector(c: np.void, e: np.void, hover: float, dt: float) -> None:
 
 
 @kernel
-def _local(c: np.void, sp: np.void, e: np.void, cg: np.void, mass: float, g: float,
-           dt: float) -> None:
+def _local(
+    c: np.void, sp: np.void, e: np.void, cg: np.void, mass: float, g: float, dt: float
+) -> None:
     """Position / velocity / acceleration control, per axis by what the setpoint sets."""
     tilt = np.zeros(2)
     vel_sp = np.zeros(2)
@@ -136,7 +137,7 @@ def _local(c: np.void, sp: np.void, e: np.void, cg: np.void, mass: float, g: flo
             tilt[i] = ff
         c.vel_sp[i] = vel_sp[i]
     tx, ty = limit_norm2(tilt[0], tilt[1], math.tan(math.radians(cg.tilt_max_deg)))
-    if c.contact != 0.0:     # touching down: stay level, forget the horizontal integrals
+    if c.contact != 0.0:  # touching down: stay level, forget the horizontal integrals
         tx = ty = 0.0
         for i in range(2):
             pid_reset(c.pid_pos[i])
@@ -148,24 +149,39 @@ def _local(c: np.void, sp: np.void, e: np.void, cg: np.void, mass: float, g: flo
     zr = sp.pos[2] if local else np.nan
     zd_r = sp.vel[2] if (local and math.isfinite(sp.vel[2])) else 0.0
     zdd_r = sp.acc[2] if (local and math.isfinite(sp.acc[2])) else 0.0
-    if local and not math.isfinite(zr) and not math.isfinite(sp.vel[2]) \
-            and math.isfinite(sp.acc[2]):
+    if (
+        local
+        and not math.isfinite(zr)
+        and not math.isfinite(sp.vel[2])
+        and math.isfinite(sp.acc[2])
+    ):
         tilt_c = max(math.cos(e.euler[0]) * math.cos(e.euler[1]), 0.5)
         c.thrust = mass * (clamp(zdd_r, -g, cg.acc_z_max) + g) / tilt_c
         c.s1 = 0.0
         c.vel_sp[2] = np.nan
     else:
-        u1, s1 = altitude_smc(zr if math.isfinite(zr) else 0.0, zd_r, zdd_r, e.pos[2],
-                              e.vel[2], e.euler[0], e.euler[1], mass, g, cg,
-                              math.isfinite(zr))
+        u1, s1 = altitude_smc(
+            zr if math.isfinite(zr) else 0.0,
+            zd_r,
+            zdd_r,
+            e.pos[2],
+            e.vel[2],
+            e.euler[0],
+            e.euler[1],
+            mass,
+            g,
+            cg,
+            math.isfinite(zr),
+        )
         c.thrust = u1
         c.s1 = s1
         c.vel_sp[2] = zd_r
 
 
 @kernel
-def cascade_update(c: np.void, sp: np.void, e: np.void, cg: np.void, vp: np.void, g: float,
-                   dt: float) -> None:
+def cascade_update(
+    c: np.void, sp: np.void, e: np.void, cg: np.void, vp: np.void, g: float, dt: float
+) -> None:
     """One 1 kHz step of the whole cascade; writes `c.u` and `c.thrust`."""
     mass = vp.mass + vp.payload_mass
     hover = mass * g

@@ -47,7 +47,7 @@ def tilt_to_attitude(tilt_x: float, tilt_y: float, yaw: float) -> tuple[float, f
     and roll = s(psi) tx - c(psi) ty. `tilt_*` are tangents (horizontal over vertical thrust).
     """
     c, s = math.cos(yaw), math.sin(yaw)
-    bx = c * tilt_x + s * tilt_y     # thrust direction in the heading frame
+    bx = c * tilt_x + s * tilt_y  # thrust direction in the heading frame
     by = -s * tilt_x + c * tilt_y
     n = math.sqrt(bx * bx + by * by + 1.0)
     pitch = math.atan2(bx, 1.0)

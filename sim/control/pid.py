@@ -35,8 +35,19 @@ def pid_reset(st: np.ndarray) -> None:
 
 
 @kernel
-def pid_update(st: np.ndarray, kp: float, ti: float, td: float, n: float, i_max: float,
-               out_max: float, ref: float, meas: float, ref_rate: float, dt: float) -> float:
+def pid_update(
+    st: np.ndarray,
+    kp: float,
+    ti: float,
+    td: float,
+    n: float,
+    i_max: float,
+    out_max: float,
+    ref: float,
+    meas: float,
+    ref_rate: float,
+    dt: float,
+) -> float:
     """One step for reference `ref`, measurement `meas` and the reference's rate `ref_rate`
     (NaN: differentiate the error); the output is limited to [-out_max, out_max]."""
     error = ref - meas
@@ -71,21 +82,48 @@ def pid_update(st: np.ndarray, kp: float, ti: float, td: float, n: float, i_max:
 class PID:
     """A stand-alone PID in PX4's library shape: set_gains, update, reset, status."""
 
-    def __init__(self, kp: float, ti: float, td: float, *, n: float = 10.0,
-                 i_max: float = np.inf, out_max: float = np.inf) -> None:
+    def __init__(
+        self,
+        kp: float,
+        ti: float,
+        td: float,
+        *,
+        n: float = 10.0,
+        i_max: float = np.inf,
+        out_max: float = np.inf,
+    ) -> None:
         self._state = np.zeros(PID_STATE_SIZE)
         self.set_gains(kp, ti, td, n=n, i_max=i_max, out_max=out_max)
 
-    def set_gains(self, kp: float, ti: float, td: float, *, n: float = 10.0,
-                  i_max: float = np.inf, out_max: float = np.inf) -> None:
+    def set_gains(
+        self,
+        kp: float,
+        ti: float,
+        td: float,
+        *,
+        n: float = 10.0,
+        i_max: float = np.inf,
+        out_max: float = np.inf,
+    ) -> None:
         """Gains K, Ti [s], Td [s], derivative filter N, integral and output limits."""
         self.kp, self.ti, self.td, self.n = float(kp), float(ti), float(td), float(n)
         self.i_max, self.out_max = float(i_max), float(out_max)
 
     def update(self, ref: float, meas: float, dt: float, ref_rate: float = math.nan) -> float:
         """The output for reference `ref` and measurement `meas` after `dt` seconds."""
-        return pid_update(self._state, self.kp, self.ti, self.td, self.n, self.i_max,
-                          self.out_max, float(ref), float(meas), float(ref_rate), float(dt))
+        return pid_update(
+            self._state,
+            self.kp,
+            self.ti,
+            self.td,
+            self.n,
+            self.i_max,
+            self.out_max,
+            float(ref),
+            float(meas),
+            float(ref_rate),
+            float(dt),
+        )
 
     def reset(self) -> None:
         """Clear the integral and derivative state."""

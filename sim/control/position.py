@@ -14,9 +14,21 @@ from sim.jit import kernel
 
 
 @kernel
-def position_axis(st: np.ndarray, pos_sp: float, pos: float, vel_ref: float, cg: np.void,
-                  dt: float) -> float:
+def position_axis(
+    st: np.ndarray, pos_sp: float, pos: float, vel_ref: float, cg: np.void, dt: float
+) -> float:
     """Speed setpoint [m/s] along one world axis for a position setpoint and estimate [m];
     `vel_ref` is the setpoint's rate [m/s] (0 if unknown)."""
-    return pid_update(st, cg.pos_p, cg.pos_ti, cg.pos_td, cg.d_filter_n, cg.pos_i_max,
-                      cg.vel_xy_max, pos_sp, pos, vel_ref, dt)
+    return pid_update(
+        st,
+        cg.pos_p,
+        cg.pos_ti,
+        cg.pos_td,
+        cg.d_filter_n,
+        cg.pos_i_max,
+        cg.vel_xy_max,
+        pos_sp,
+        pos,
+        vel_ref,
+        dt,
+    )

@@ -18,6 +18,16 @@ from sim.jit import kernel
 @kernel
 def speed_axis(st: np.ndarray, vel_sp: float, vel: float, cg: np.void, dt: float) -> float:
     """Tilt [rad] towards one world axis for a speed setpoint and estimate [m/s] on it."""
-    return pid_update(st, cg.vel_p, cg.vel_ti, cg.vel_td, cg.d_filter_n,
-                      math.tan(math.radians(cg.vel_i_max_deg)),
-                      math.tan(math.radians(cg.tilt_max_deg)), vel_sp, vel, math.nan, dt)
+    return pid_update(
+        st,
+        cg.vel_p,
+        cg.vel_ti,
+        cg.vel_td,
+        cg.d_filter_n,
+        math.tan(math.radians(cg.vel_i_max_deg)),
+        math.tan(math.radians(cg.tilt_max_deg)),
+        vel_sp,
+        vel,
+        math.nan,
+        dt,
+    )

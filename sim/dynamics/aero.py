@@ -21,8 +21,15 @@ from sim.jit import kernel
 
 
 @kernel
-def drag_force_W(vx: float, vy: float, vz: float, R_WB: np.ndarray, rotor_speed_sum: float,
-                 vp: np.void, air_density: float) -> tuple[float, float, float]:
+def drag_force_W(
+    vx: float,
+    vy: float,
+    vz: float,
+    R_WB: np.ndarray,
+    rotor_speed_sum: float,
+    vp: np.void,
+    air_density: float,
+) -> tuple[float, float, float]:
     """Total drag force in the world frame [N] for airspeed (vx, vy, vz) (vehicle minus wind,
     world frame)."""
     speed = math.sqrt(vx * vx + vy * vy + vz * vz)
@@ -45,8 +52,9 @@ def drag_force_W(vx: float, vy: float, vz: float, R_WB: np.ndarray, rotor_speed_
 
 
 @kernel
-def wind_step(gust_W: np.ndarray, env: np.void, noise: np.ndarray, dt: float,
-              wind_W: np.ndarray) -> None:
+def wind_step(
+    gust_W: np.ndarray, env: np.void, noise: np.ndarray, dt: float, wind_W: np.ndarray
+) -> None:
     """Advance the gusts by `dt` (exact Gauss-Markov update) and write the wind into `wind_W`.
 
     `noise` holds three standard normal draws. Vertical gusts are half the horizontal ones.

@@ -45,8 +45,15 @@ def _level_keep_yaw(x: np.ndarray) -> None:
 
 
 @kernel
-def _rk4(x: np.ndarray, rotor_cmd: np.ndarray, wind_W: np.ndarray, vp: np.void, env: np.void,
-         h: float, work: np.ndarray) -> None:
+def _rk4(
+    x: np.ndarray,
+    rotor_cmd: np.ndarray,
+    wind_W: np.ndarray,
+    vp: np.void,
+    env: np.void,
+    h: float,
+    work: np.ndarray,
+) -> None:
     k1, k2, k3, k4, xt = work[0], work[1], work[2], work[3], work[4]
     R = work[5, :9].reshape((3, 3))
     derivative(x, rotor_cmd, wind_W, vp, env, k1, R)
@@ -61,7 +68,7 @@ def _rk4(x: np.ndarray, rotor_cmd: np.ndarray, wind_W: np.ndarray, vp: np.void, 
     derivative(xt, rotor_cmd, wind_W, vp, env, k4, R)
     for i in range(N_ODE):
         x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    quat_normalize(x[QUAT:QUAT + 4])
+    quat_normalize(x[QUAT : QUAT + 4])
 
 
 @kernel
@@ -88,15 +95,23 @@ def make_work() -> np.ndarray:
 
 
 @kernel
-def step_physics(x: np.ndarray, rotor_cmd: np.ndarray, wind_W: np.ndarray, vp: np.void,
-                 env: np.void, dt: float, substeps: int, work: np.ndarray) -> None:
+def step_physics(
+    x: np.ndarray,
+    rotor_cmd: np.ndarray,
+    wind_W: np.ndarray,
+    vp: np.void,
+    env: np.void,
+    dt: float,
+    substeps: int,
+    work: np.ndarray,
+) -> None:
     """Advance the full model by one control step `dt` with `rotor_cmd` held (ZOH)."""
     h = dt / substeps
     v0x, v0y, v0z = x[VEL], x[VEL + 1], x[VEL + 2]
     m = vp.mass + vp.payload_mass
     for _ in range(substeps):
         if x[ON_GROUND] > 0.5:
-            U1 = rotor_wrench(x[ROTOR:ROTOR + 4], vp)[0]
+            U1 = rotor_wrench(x[ROTOR : ROTOR + 4], vp)[0]
             if m * env.gravity >= U1:
                 _rotors_exact(x, rotor_cmd, vp, h)
                 _hold_on_ground(x)

@@ -18,8 +18,9 @@ from sim.jit import kernel
 
 
 @kernel
-def mix(U1: float, tau_x: float, tau_y: float, tau_z: float, vp: np.void,
-        rotor_cmd: np.ndarray) -> None:
+def mix(
+    U1: float, tau_x: float, tau_y: float, tau_z: float, vp: np.void, rotor_cmd: np.ndarray
+) -> None:
     """Write rotor speed commands [rad/s] for thrust `U1` and body torques into `rotor_cmd`."""
     f_min = vp.k_thrust * vp.rotor_speed_idle**2
     f_max = vp.k_thrust * vp.rotor_speed_max**2

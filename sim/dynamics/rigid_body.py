@@ -31,22 +31,42 @@ N_ODE = 17
 """Entries integrated by the ODE solver; the rest are contact and bookkeeping."""
 ON_GROUND, ACC, IMPACT = 17, 18, 21
 NX = 22
-STATE_LAYOUT = {"pos_W": (POS, 3), "vel_W": (VEL, 3), "q_WB": (QUAT, 4), "omega_B": (OMEGA, 3),
-                "rotor_speed": (ROTOR, 4), "on_ground": (ON_GROUND, 1), "acc_W": (ACC, 3),
-                "impact_speed": (IMPACT, 1)}
+STATE_LAYOUT = {
+    "pos_W": (POS, 3),
+    "vel_W": (VEL, 3),
+    "q_WB": (QUAT, 4),
+    "omega_B": (OMEGA, 3),
+    "rotor_speed": (ROTOR, 4),
+    "on_ground": (ON_GROUND, 1),
+    "acc_W": (ACC, 3),
+    "impact_speed": (IMPACT, 1),
+}
 
 
 @kernel
-def derivative(x: np.ndarray, rotor_cmd: np.ndarray, wind_W: np.ndarray, vp: np.void,
-               env: np.void, dx: np.ndarray, R: np.ndarray) -> None:
+def derivative(
+    x: np.ndarray,
+    rotor_cmd: np.ndarray,
+    wind_W: np.ndarray,
+    vp: np.void,
+    env: np.void,
+    dx: np.ndarray,
+    R: np.ndarray,
+) -> None:
     """Write dx/dt of the first `N_ODE` entries of `x` into `dx` (R: 3x3 scratch)."""
-    rot_from_quat_into(x[QUAT:QUAT + 4], R)
+    rot_from_quat_into(x[QUAT : QUAT + 4], R)
     w1, w2, w3, w4 = x[ROTOR], x[ROTOR + 1], x[ROTOR + 2], x[ROTOR + 3]
-    U1, U2, U3, U4 = rotor_wrench(x[ROTOR:ROTOR + 4], vp)
+    U1, U2, U3, U4 = rotor_wrench(x[ROTOR : ROTOR + 4], vp)
     m = vp.mass + vp.payload_mass
-    dfx, dfy, dfz = drag_force_W(x[VEL] - wind_W[0], x[VEL + 1] - wind_W[1],
-                                 x[VEL + 2] - wind_W[2], R, w1 + w2 + w3 + w4, vp,
-                                 env.air_density)
+    dfx, dfy, dfz = drag_force_W(
+        x[VEL] - wind_W[0],
+        x[VEL + 1] - wind_W[1],
+        x[VEL + 2] - wind_W[2],
+        R,
+        w1 + w2 + w3 + w4,
+        vp,
+        env.air_density,
+    )
     dx[POS] = x[VEL]
     dx[POS + 1] = x[VEL + 1]
     dx[POS + 2] = x[VEL + 2]

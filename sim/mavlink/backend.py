@@ -28,32 +28,32 @@ class GpsReport:
 
     pos_enu: np.ndarray
     vel_enu: np.ndarray
-    fix_type: int            # MAVLink GPS_FIX_TYPE: 3 = 3D
+    fix_type: int  # MAVLink GPS_FIX_TYPE: 3 = 3D
     satellites: int
     hdop: float
-    samples: int             # fixes so far (changes with every new fix)
+    samples: int  # fixes so far (changes with every new fix)
 
 
 @dataclass(slots=True)
 class VehicleState:
     """One snapshot of a vehicle as its own estimator sees it (world ENU, body FLU, SI)."""
 
-    time: float              # [s] since the vehicle booted
+    time: float  # [s] since the vehicle booted
     pos_enu: np.ndarray
     vel_enu: np.ndarray
     q_enu_flu: np.ndarray
     euler_enu: tuple[float, float, float]
     omega_flu: np.ndarray
-    baro_height: float       # barometric height above the take-off point [m]
+    baro_height: float  # barometric height above the take-off point [m]
     gps: GpsReport
     battery: BatteryState
     armed: bool
     landed: bool
     estimator_ok: bool
-    thrust: float            # collective thrust, fraction of the maximum
-    vel_sp_enu: np.ndarray   # speed setpoint the controllers use (NaN where unused)
+    thrust: float  # collective thrust, fraction of the maximum
+    vel_sp_enu: np.ndarray  # speed setpoint the controllers use (NaN where unused)
     att_sp_enu: tuple[float, float, float]
-    link_errors: int = 0     # errors on the link to the vehicle itself (the bridge's serial)
+    link_errors: int = 0  # errors on the link to the vehicle itself (the bridge's serial)
 
 
 class VehicleBackend(Protocol):
@@ -100,7 +100,7 @@ class SimBackend:
             return
         v = self.vehicle
         v.step(steps)
-        w = v.x[ROTOR:ROTOR + 4]
+        w = v.x[ROTOR : ROTOR + 4]
         thrusts = self.params.vehicle.k_thrust * w * w
         self.battery.step(steps * DT, thrusts, self.params.environment.air_density)
 
@@ -112,23 +112,39 @@ class SimBackend:
         c = v.ctrl[0].copy()
         s = v.sensors[0]
         sens = self.params.sensors
-        if v.model == "reduced":   # no sensors: the identified model's outputs are measured
-            gps = GpsReport(e["pos"], e["vel"], 3, sens.gps_satellites, sens.gps_hdop,
-                            v.step_index // 200)
+        if v.model == "reduced":  # no sensors: the identified model's outputs are measured
+            gps = GpsReport(
+                e["pos"], e["vel"], 3, sens.gps_satellites, sens.gps_hdop, v.step_index // 200
+            )
         else:
             seq = int(s["gps_seq"])
-            gps = GpsReport(s["gps_pos"].copy(), s["gps_vel"].copy(), 3 if seq > 0 else 0,
-                            sens.gps_satellites, sens.gps_hdop, seq)
+            gps = GpsReport(
+                s["gps_pos"].copy(),
+                s["gps_vel"].copy(),
+                3 if seq > 0 else 0,
+                sens.gps_satellites,
+                sens.gps_hdop,
+                seq,
+            )
         pos = e["pos"]
         r, p, y = e["euler"]
         return VehicleState(
-            time=v.time, pos_enu=pos, vel_enu=e["vel"], q_enu_flu=e["q"],
-            euler_enu=(float(r), float(p), float(y)), omega_flu=e["omega"],
-            baro_height=float(s["baro_height"]), gps=gps, battery=self.battery.state(),
-            armed=bool(c["armed"]), landed=bool(c["landed"]),
+            time=v.time,
+            pos_enu=pos,
+            vel_enu=e["vel"],
+            q_enu_flu=e["q"],
+            euler_enu=(float(r), float(p), float(y)),
+            omega_flu=e["omega"],
+            baro_height=float(s["baro_height"]),
+            gps=gps,
+            battery=self.battery.state(),
+            armed=bool(c["armed"]),
+            landed=bool(c["landed"]),
             estimator_ok=bool(e["initialized"]) and math.isfinite(pos[0] + pos[1] + pos[2]),
-            thrust=float(c["thrust"]) / self._thrust_max, vel_sp_enu=c["vel_sp"],
-            att_sp_enu=tuple(c["att_sp"].tolist()))
+            thrust=float(c["thrust"]) / self._thrust_max,
+            vel_sp_enu=c["vel_sp"],
+            att_sp_enu=tuple(c["att_sp"].tolist()),
+        )
 
     def arm(self) -> None:
         """Start the motors."""

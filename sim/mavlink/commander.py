@@ -68,7 +68,7 @@ class Event:
 
     severity: Severity
     text: str
-    kind: str = "text"      # "text", or the navigator's "reached" / "current"
+    kind: str = "text"  # "text", or the navigator's "reached" / "current"
     seq: int = -1
 
 
@@ -95,9 +95,9 @@ class Commander:
     _armed_at: float = 0.0
     _landed_since: float | None = None
     _flown: bool = False
-    _battery_level: int = 0         # 0 ok, 1 warned, 2 critical, 3 emergency
+    _battery_level: int = 0  # 0 ok, 1 warned, 2 critical, 3 emergency
     _fenced: bool = False
-    _takeoff_height: float = 2.5    # above home, for a take-off started on arming
+    _takeoff_height: float = 2.5  # above home, for a take-off started on arming
 
     def __post_init__(self) -> None:
         self.nav = Navigator(self.params, self.origin)
@@ -155,8 +155,11 @@ class Commander:
             problem = self.preflight_problem(st)
             if problem is None and not st.landed:
                 problem = "not landed"
-            if problem is None and self.mode == Px4Mode.OFFBOARD \
-                    and not self.offboard_fresh(st.time):
+            if (
+                problem is None
+                and self.mode == Px4Mode.OFFBOARD
+                and not self.offboard_fresh(st.time)
+            ):
                 problem = "no offboard setpoints"
             if problem is None and self.mode == Px4Mode.MISSION and not self.nav.mission:
                 problem = "no mission"
@@ -188,8 +191,10 @@ class Commander:
         self.armed = False
         self.nav.clear()
         text = "Disarmed" + (f": {why}" if why else "")
-        self._say(Severity.CRITICAL if force and not st.landed else Severity.INFO,
-                  text if not (force and not st.landed) else "Killed in flight: motors off")
+        self._say(
+            Severity.CRITICAL if force and not st.landed else Severity.INFO,
+            text if not (force and not st.landed) else "Killed in flight: motors off",
+        )
         return _accept()
 
     def takeoff(self, st: VehicleState, alt_amsl: float = math.nan) -> Outcome:
@@ -240,7 +245,7 @@ class Commander:
         if mode == Px4Mode.RTL:
             return self.rtl(st)
         self._leave_failsafe()
-        self._enter(mode)       # POSCTL, LOITER: hold here
+        self._enter(mode)  # POSCTL, LOITER: hold here
         self.nav.hold(st)
         return _accept()
 
@@ -261,16 +266,25 @@ class Commander:
         self.nav.rtl(st, self.home_enu)
         return _accept()
 
-    def reposition(self, st: VehicleState, lat: float, lon: float, alt_amsl: float,
-                   yaw_enu: float = math.nan, speed: float = math.nan) -> Outcome:
+    def reposition(
+        self,
+        st: VehicleState,
+        lat: float,
+        lon: float,
+        alt_amsl: float,
+        yaw_enu: float = math.nan,
+        speed: float = math.nan,
+    ) -> Outcome:
         """Fly to a geodetic point and hold there (DO_REPOSITION); NaN keeps a coordinate."""
         if not self.armed or st.landed:
             return self._refuse(REJECTED, "Reposition denied: not flying")
-        here_lla = (math.isfinite(lat) and math.isfinite(lon))
-        target = geodetic_to_local(lat if here_lla else self.origin[0],
-                                   lon if here_lla else self.origin[1],
-                                   alt_amsl if math.isfinite(alt_amsl) else self.origin[2],
-                                   self.origin)
+        here_lla = math.isfinite(lat) and math.isfinite(lon)
+        target = geodetic_to_local(
+            lat if here_lla else self.origin[0],
+            lon if here_lla else self.origin[1],
+            alt_amsl if math.isfinite(alt_amsl) else self.origin[2],
+            self.origin,
+        )
         if not here_lla:
             target[0] = target[1] = math.nan
         if not math.isfinite(alt_amsl):
@@ -332,8 +346,15 @@ class Commander:
     def _watch_battery(self, st: VehicleState) -> None:
         p = self.params
         charge = st.battery.remaining
-        level = 3 if charge < p.battery_emergency else 2 if charge < p.battery_critical \
-            else 1 if charge < p.battery_warn else 0
+        level = (
+            3
+            if charge < p.battery_emergency
+            else 2
+            if charge < p.battery_critical
+            else 1
+            if charge < p.battery_warn
+            else 0
+        )
         if level <= self._battery_level:
             return
         self._battery_level = level
@@ -352,8 +373,9 @@ class Commander:
     def _watch_fence(self, st: VehicleState) -> None:
         p = self.params
         offset = st.pos_enu - self.home_enu
-        out = (p.geofence_radius > 0 and math.hypot(offset[0], offset[1]) > p.geofence_radius) \
-            or (p.geofence_height > 0 and offset[2] > p.geofence_height)
+        out = (p.geofence_radius > 0 and math.hypot(offset[0], offset[1]) > p.geofence_radius) or (
+            p.geofence_height > 0 and offset[2] > p.geofence_height
+        )
         if out and not self._fenced and self.mode not in (Px4Mode.RTL, Px4Mode.LAND):
             self._fenced = True
             self._say(Severity.CRITICAL, "Geofence breached: returning")
@@ -371,11 +393,17 @@ class Commander:
             self._landed_since = st.time
             if self._flown:
                 self._say(Severity.INFO, "Landing detected")
-        if self._flown and p.disarm_after_land > 0 \
-                and st.time - self._landed_since >= p.disarm_after_land:
+        if (
+            self._flown
+            and p.disarm_after_land > 0
+            and st.time - self._landed_since >= p.disarm_after_land
+        ):
             self.disarm(st, why="landed")
-        elif not self._flown and p.disarm_preflight > 0 \
-                and st.time - self._armed_at >= p.disarm_preflight:
+        elif (
+            not self._flown
+            and p.disarm_preflight > 0
+            and st.time - self._armed_at >= p.disarm_preflight
+        ):
             self.disarm(st, why=f"no take-off within {p.disarm_preflight:g} s")
 
     def update(self, st: VehicleState) -> tuple[bool, np.ndarray]:
@@ -386,8 +414,11 @@ class Commander:
                 self._watch_fence(st)
             if self.mode == Px4Mode.OFFBOARD and not self.offboard_fresh(st.time):
                 self._fail(st, "offboard setpoints lost")
-            if self.failsafe and not self._failsafe_acted \
-                    and st.time - self._failsafe_since >= self.params.failsafe_hold_time:
+            if (
+                self.failsafe
+                and not self._failsafe_acted
+                and st.time - self._failsafe_since >= self.params.failsafe_hold_time
+            ):
                 self._failsafe_action(st)
             self._watch_landing(st)
         if self.armed and self.mode == Px4Mode.OFFBOARD and self._offboard_sp is not None:
@@ -403,8 +434,9 @@ class Commander:
                 if self.mode == Px4Mode.MISSION:
                     self._enter(Px4Mode.LOITER)
             elif ev.kind == "skipped":
-                self._say(Severity.WARNING, f"Mission item {ev.seq}: command not supported, "
-                          "skipped")
+                self._say(
+                    Severity.WARNING, f"Mission item {ev.seq}: command not supported, skipped"
+                )
             elif ev.kind in ("reached", "current"):
                 self.events.append(Event(Severity.INFO, "", ev.kind, ev.seq))
         self.nav.events.clear()

@@ -42,10 +42,10 @@ log = logging.getLogger("hummingbird.vehicle")
 M = mavlink
 FORCE_MAGIC = 21196
 """PX4's param2 of MAV_CMD_COMPONENT_ARM_DISARM that forces (arms without checks, kills)."""
-MAX_POSITION = 10_000.0     # [m]: farther is absurd for this vehicle
-MAX_SPEED = 50.0            # [m/s]
-MAX_ACCEL = 50.0            # [m/s^2]
-UNSUPPORTED_REQUESTS = {300, 395, 397, 435}   # PROTOCOL_VERSION, COMPONENT_*, AVAILABLE_MODES
+MAX_POSITION = 10_000.0  # [m]: farther is absurd for this vehicle
+MAX_SPEED = 50.0  # [m/s]
+MAX_ACCEL = 50.0  # [m/s^2]
+UNSUPPORTED_REQUESTS = {300, 395, 397, 435}  # PROTOCOL_VERSION, COMPONENT_*, AVAILABLE_MODES
 
 
 @dataclass(frozen=True)
@@ -79,10 +79,17 @@ Handler = Callable[[CommandArgs, Link], Outcome | None]
 class Px4Endpoint:
     """One vehicle's MAVLink side: links, protocols, commander, telemetry."""
 
-    def __init__(self, backend: VehicleBackend, links: list[Link], *, sysid: int = 1,
-                 origin: tuple[float, float, float] = (31.0252, 121.4337, 5.0),
-                 onboard: set[int] | None = None, tlog: TlogWriter | None = None,
-                 now: float = 0.0) -> None:
+    def __init__(
+        self,
+        backend: VehicleBackend,
+        links: list[Link],
+        *,
+        sysid: int = 1,
+        origin: tuple[float, float, float] = (31.0252, 121.4337, 5.0),
+        onboard: set[int] | None = None,
+        tlog: TlogWriter | None = None,
+        now: float = 0.0,
+    ) -> None:
         self.backend = backend
         self.links = list(links)
         self.sysid = sysid
@@ -93,10 +100,13 @@ class Px4Endpoint:
         self.table = ParameterTable(backend.params, {"SYS_AUTOSTART": 4001, "MAV_SYS_ID": sysid})
         self.mission = MissionTransfer(self.commander.set_mission)
         self.counters = LinkCounters()
-        self.telemetry = TelemetryBuilder(sysid, origin, self.commander, self.counters,
-                                          battery_cells=backend.params.battery.cells)
-        self.schedules = {id(link): StreamSchedule(i in (onboard or set()), now)
-                          for i, link in enumerate(self.links)}
+        self.telemetry = TelemetryBuilder(
+            sysid, origin, self.commander, self.counters, battery_cells=backend.params.battery.cells
+        )
+        self.schedules = {
+            id(link): StreamSchedule(i in (onboard or set()), now)
+            for i, link in enumerate(self.links)
+        }
         self.extra_commands: dict[int, Handler] = {}
         self._pending_one_shots: list[tuple[int, Link]] = []
         self.scheduled_setpoints = False
@@ -122,7 +132,8 @@ class Px4Endpoint:
             M.MAV_CMD_DO_CHANGE_SPEED: self._cmd_change_speed,
             M.MAV_CMD_DO_FLIGHTTERMINATION: self._cmd_terminate,
             M.MAV_CMD_DO_SET_MISSION_CURRENT: lambda a, ln: self.commander.set_mission_current(
-                int(a.p(1)), self.state),
+                int(a.p(1)), self.state
+            ),
             M.MAV_CMD_MISSION_START: self._cmd_mission_start,
         }
 
@@ -135,7 +146,7 @@ class Px4Endpoint:
     def send(self, msg: object, link: Link | None = None) -> None:
         """Pack once and queue on `link`, or on every link (sent by `flush()`)."""
         packet = msg.pack(self.encoder)
-        for ln in (self.links if link is None else (link,)):
+        for ln in self.links if link is None else (link,):
             ln.queue(packet)
         self._log_packet(packet, SENT)
 
@@ -151,9 +162,9 @@ class Px4Endpoint:
             self.send(M.MAVLink_statustext_message(severity, data, 0, 0))
             return
         chunk_id = (hash(text) & 0xFFFE) + 1
-        chunks = [data[i:i + 50] for i in range(0, len(data), 50)]
+        chunks = [data[i : i + 50] for i in range(0, len(data), 50)]
         if len(chunks[-1]) == 50:
-            chunks.append(b"")      # a shorter last chunk tells the reader the text is whole
+            chunks.append(b"")  # a shorter last chunk tells the reader the text is whole
         for seq, chunk in enumerate(chunks):
             self.send(M.MAVLink_statustext_message(severity, chunk, chunk_id, seq))
 
@@ -192,11 +203,17 @@ class Px4Endpoint:
     def handle(self, msg: object, link: Link) -> None:
         """Act on one received message."""
         if msg.get_srcSystem() == self.sysid and msg.get_srcComponent() == 1:
-            return   # our own packet echoed back
+            return  # our own packet echoed back
         self.counters.received += 1
         kind = msg.get_type()
-        if kind in ("HEARTBEAT", "SYSTEM_TIME", "REQUEST_DATA_STREAM", "MISSION_ACK",
-                    "RADIO_STATUS", "FILE_TRANSFER_PROTOCOL"):
+        if kind in (
+            "HEARTBEAT",
+            "SYSTEM_TIME",
+            "REQUEST_DATA_STREAM",
+            "MISSION_ACK",
+            "RADIO_STATUS",
+            "FILE_TRANSFER_PROTOCOL",
+        ):
             return
         if not self._for_me(msg):
             return
@@ -213,7 +230,8 @@ class Px4Endpoint:
             "TIMESYNC": self._on_timesync,
             "PING": self._on_ping,
             "MISSION_SET_CURRENT": lambda m, ln: self.commander.set_mission_current(
-                m.seq, self.state),
+                m.seq, self.state
+            ),
         }.get(kind)
         if handler is not None:
             handler(msg, link)
@@ -225,21 +243,40 @@ class Px4Endpoint:
     def _on_command(self, msg: object, link: Link) -> None:
         is_int = msg.get_type() == "COMMAND_INT"
         if is_int:
-            params = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x),
-                      float(msg.y), msg.z)
+            params = (
+                msg.param1,
+                msg.param2,
+                msg.param3,
+                msg.param4,
+                float(msg.x),
+                float(msg.y),
+                msg.z,
+            )
             frame = msg.frame
         else:
-            params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5,
-                      msg.param6, msg.param7)
+            params = (
+                msg.param1,
+                msg.param2,
+                msg.param3,
+                msg.param4,
+                msg.param5,
+                msg.param6,
+                msg.param7,
+            )
             frame = M.MAV_FRAME_GLOBAL
-        args = CommandArgs(msg.command, params, is_int, frame,
-                           (msg.get_srcSystem(), msg.get_srcComponent()))
+        args = CommandArgs(
+            msg.command, params, is_int, frame, (msg.get_srcSystem(), msg.get_srcComponent())
+        )
         handler = self._commands.get(msg.command) or self.extra_commands.get(msg.command)
         outcome = Outcome(M.MAV_RESULT_UNSUPPORTED) if handler is None else handler(args, link)
         if outcome is None:
-            return   # the handler answers later
-        self.send(M.MAVLink_command_ack_message(msg.command, outcome.result, 0, 0,
-                                                args.src[0], args.src[1]), link)
+            return  # the handler answers later
+        self.send(
+            M.MAVLink_command_ack_message(
+                msg.command, outcome.result, 0, 0, args.src[0], args.src[1]
+            ),
+            link,
+        )
         self._send_requested()
         self._announce()
 
@@ -248,7 +285,7 @@ class Px4Endpoint:
         if a.p(1) >= 0.5:
             return self.commander.arm(self.state, force)
         if force:
-            self.backend.disarm()   # a kill acts even on motors the commander did not start
+            self.backend.disarm()  # a kill acts even on motors the commander did not start
         return self.commander.disarm(self.state, force)
 
     def _cmd_takeoff(self, a: CommandArgs, link: Link) -> Outcome:
@@ -297,8 +334,11 @@ class Px4Endpoint:
     def _cmd_reposition(self, a: CommandArgs, link: Link) -> Outcome:
         lat, lon = a.latlon()
         alt = a.p(7)
-        if a.is_int and a.frame in (M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                                    M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) and math.isfinite(alt):
+        if (
+            a.is_int
+            and a.frame in (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+            and math.isfinite(alt)
+        ):
             alt += self.commander.home_alt_amsl
         yaw = yaw_ned_to_enu(a.p(4)) if math.isfinite(a.p(4)) else math.nan
         return self.commander.reposition(self.state, lat, lon, alt, yaw, a.p(1))
@@ -348,9 +388,11 @@ class Px4Endpoint:
         self._apply_setpoint(msg, link)
 
     def _apply_setpoint(self, msg: object, link: Link) -> None:
-        {"SET_POSITION_TARGET_LOCAL_NED": self._on_local_target,
-         "SET_POSITION_TARGET_GLOBAL_INT": self._on_global_target,
-         "SET_ATTITUDE_TARGET": self._on_attitude_target}[msg.get_type()](msg, link)
+        {
+            "SET_POSITION_TARGET_LOCAL_NED": self._on_local_target,
+            "SET_POSITION_TARGET_GLOBAL_INT": self._on_global_target,
+            "SET_ATTITUDE_TARGET": self._on_attitude_target,
+        }[msg.get_type()](msg, link)
 
     def next_scheduled_ms(self) -> int | None:
         """When the next stamped setpoint takes effect [ms of vehicle time], if any."""
@@ -373,8 +415,12 @@ class Px4Endpoint:
     def decode_local_target(self, msg: object) -> np.ndarray | str:
         """SET_POSITION_TARGET_LOCAL_NED as a world-ENU setpoint, or why it is refused."""
         frame = msg.coordinate_frame
-        if frame not in (M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_LOCAL_OFFSET_NED,
-                         M.MAV_FRAME_BODY_NED, M.MAV_FRAME_BODY_OFFSET_NED):
+        if frame not in (
+            M.MAV_FRAME_LOCAL_NED,
+            M.MAV_FRAME_LOCAL_OFFSET_NED,
+            M.MAV_FRAME_BODY_NED,
+            M.MAV_FRAME_BODY_OFFSET_NED,
+        ):
             return f"coordinate frame {frame} unsupported"
         vectors = self._masked_vectors(msg, (msg.x, msg.y, msg.z))
         if isinstance(vectors, str):
@@ -382,24 +428,27 @@ class Px4Endpoint:
         pos, vel, acc = vectors
         st = self.state
         if frame in (M.MAV_FRAME_BODY_NED, M.MAV_FRAME_BODY_OFFSET_NED):
-            heading = math.pi / 2 - st.euler_enu[2]       # yaw in NED
+            heading = math.pi / 2 - st.euler_enu[2]  # yaw in NED
             c, s = math.cos(heading), math.sin(heading)
-            pos, vel, acc = ([c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]]
-                             for v in (pos, vel, acc))
+            pos, vel, acc = (
+                [c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]] for v in (pos, vel, acc)
+            )
         pos_enu = ned_to_enu(pos)
-        if frame != M.MAV_FRAME_LOCAL_NED:    # offsets from where the vehicle is
-            pos_enu = pos_enu + st.pos_enu     # (NaN stays NaN: not set)
-        return local_setpoint(pos_enu, ned_to_enu(vel), ned_to_enu(acc),
-                              *self._yaw_fields(msg))
+        if frame != M.MAV_FRAME_LOCAL_NED:  # offsets from where the vehicle is
+            pos_enu = pos_enu + st.pos_enu  # (NaN stays NaN: not set)
+        return local_setpoint(pos_enu, ned_to_enu(vel), ned_to_enu(acc), *self._yaw_fields(msg))
 
     @staticmethod
-    def _masked_vectors(msg: object, xyz: tuple[float, float, float]
-                        ) -> tuple[list[float], list[float], list[float]] | str:
+    def _masked_vectors(
+        msg: object, xyz: tuple[float, float, float]
+    ) -> tuple[list[float], list[float], list[float]] | str:
         """(pos, vel, acc) NED with ignored fields NaN, or why the message is refused."""
         mask = msg.type_mask
-        groups = ((xyz, (1, 2, 4), MAX_POSITION),
-                  ((msg.vx, msg.vy, msg.vz), (8, 16, 32), MAX_SPEED),
-                  ((msg.afx, msg.afy, msg.afz), (64, 128, 256), MAX_ACCEL))
+        groups = (
+            (xyz, (1, 2, 4), MAX_POSITION),
+            ((msg.vx, msg.vy, msg.vz), (8, 16, 32), MAX_SPEED),
+            ((msg.afx, msg.afy, msg.afz), (64, 128, 256), MAX_ACCEL),
+        )
         out = []
         used = False
         for values, bits, limit in groups:
@@ -433,16 +482,19 @@ class Px4Endpoint:
 
     def _on_global_target(self, msg: object, link: Link) -> None:
         frame = msg.coordinate_frame
-        if frame not in (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                         M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT):
+        if frame not in (
+            M.MAV_FRAME_GLOBAL_INT,
+            M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
+        ):
             self._bad_setpoint("SET_POSITION_TARGET_GLOBAL_INT", f"frame {frame} unsupported")
             return
         lat, lon = msg.lat_int * 1e-7, msg.lon_int * 1e-7
-        alt = msg.alt + (0.0 if frame == M.MAV_FRAME_GLOBAL_INT
-                         else self.commander.home_alt_amsl)
+        alt = msg.alt + (0.0 if frame == M.MAV_FRAME_GLOBAL_INT else self.commander.home_alt_amsl)
         vectors = self._masked_vectors(msg, (0.0, 0.0, 0.0))
-        if isinstance(vectors, str) or not (abs(lat) <= 90 and abs(lon) <= 180
-                                            and math.isfinite(alt)):
+        if isinstance(vectors, str) or not (
+            abs(lat) <= 90 and abs(lon) <= 180 and math.isfinite(alt)
+        ):
             why = vectors if isinstance(vectors, str) else "has invalid coordinates"
             self._bad_setpoint("SET_POSITION_TARGET_GLOBAL_INT", why)
             return
@@ -501,7 +553,7 @@ class Px4Endpoint:
             self.counters.refused += 1
             self.statustext(M.MAV_SEVERITY_WARNING, f"Parameter {why}")
             if index is not None:
-                self.send(self.table.message(index))   # the old value, as PX4 echoes it
+                self.send(self.table.message(index))  # the old value, as PX4 echoes it
             return
         self.backend.update_params(new)
         self.table.params = new
@@ -517,8 +569,12 @@ class Px4Endpoint:
 
     def _on_ping(self, msg: object, link: Link) -> None:
         if msg.target_system == 0:
-            self.send(M.MAVLink_ping_message(msg.time_usec, msg.seq, msg.get_srcSystem(),
-                                             msg.get_srcComponent()), link)
+            self.send(
+                M.MAVLink_ping_message(
+                    msg.time_usec, msg.seq, msg.get_srcSystem(), msg.get_srcComponent()
+                ),
+                link,
+            )
 
     # -- the tick -----------------------------------------------------------------------
 
@@ -546,9 +602,9 @@ class Px4Endpoint:
         if self._scheduled:
             self.apply_due_setpoints()
         armed, sp = self.commander.update(st)
-        if armed and not st.armed:          # wanted on, not turning (yet): ask (again)
+        if armed and not st.armed:  # wanted on, not turning (yet): ask (again)
             why = self.backend.take_refusal()
-            if why:        # a real vehicle's motors did not start: say so, and disarm
+            if why:  # a real vehicle's motors did not start: say so, and disarm
                 self.commander.disarm(st, force=True, why=why)
                 armed = False
             else:
@@ -581,8 +637,13 @@ class Px4Endpoint:
 
     def fastest_interval_ms(self) -> int:
         """The shortest stream interval of any link [ms]."""
-        return int(min((min(s.interval.values(), default=1.0) for s in self.schedules.values()),
-                       default=1.0) * 1000)
+        return int(
+            min(
+                (min(s.interval.values(), default=1.0) for s in self.schedules.values()),
+                default=1.0,
+            )
+            * 1000
+        )
 
     def close(self) -> None:
         """Close links and log."""
@@ -596,4 +657,3 @@ def _param_name(raw: object) -> str:
     if isinstance(raw, bytes):
         raw = raw.decode("ascii", "replace")
     return str(raw).split("\0", 1)[0]
-

@@ -36,9 +36,9 @@ class LinkError(ValueError):
 class LinkSpec:
     """A parsed connection string."""
 
-    kind: str       # udpin, udpout, tcp, tcpin, serial
-    address: str    # host or device
-    port: int       # port or baud rate
+    kind: str  # udpin, udpout, tcp, tcpin, serial
+    address: str  # host or device
+    port: int  # port or baud rate
 
     @property
     def url(self) -> str:
@@ -62,11 +62,13 @@ def parse_link(text: str) -> LinkSpec:
         return LinkSpec(kind, host, port)
     if s.startswith(("udpin:", "udpout:", "udp:", "tcp:", "tcpin:")):
         raise LinkError(f"{text!r}: expected KIND:HOST:PORT, e.g. udpin:0.0.0.0:14550")
-    body = s[len("serial:"):] if s.startswith("serial:") else s
+    body = s[len("serial:") :] if s.startswith("serial:") else s
     device, sep, baud = body.rpartition(":") if ":" in body else body.rpartition(",")
     if not sep or not baud.isdigit() or not device:
-        raise LinkError(f"{text!r}: not a link; expected udpin:/udpout:/tcp:/tcpin:HOST:PORT "
-                        "or DEVICE:BAUD (e.g. /dev/ttyUSB0:57600)")
+        raise LinkError(
+            f"{text!r}: not a link; expected udpin:/udpout:/tcp:/tcpin:HOST:PORT "
+            "or DEVICE:BAUD (e.g. /dev/ttyUSB0:57600)"
+        )
     if int(baud) not in (9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600):
         raise LinkError(f"{text!r}: unusual baud rate {baud}")
     return LinkSpec("serial", device, int(baud))
@@ -82,12 +84,16 @@ class Link:
         try:
             if self.spec.kind == "serial":
                 self.conn = mavutil.mavlink_connection(
-                    self.spec.address, baud=self.spec.port, source_system=source_system,
-                    source_component=source_component, autoreconnect=True)
+                    self.spec.address,
+                    baud=self.spec.port,
+                    source_system=source_system,
+                    source_component=source_component,
+                    autoreconnect=True,
+                )
             else:
                 self.conn = mavutil.mavlink_connection(
-                    self.spec.url, source_system=source_system,
-                    source_component=source_component)
+                    self.spec.url, source_system=source_system, source_component=source_component
+                )
         except (OSError, ValueError) as exc:
             raise LinkError(f"cannot open {self.spec.url}: {exc}") from None
         except Exception as exc:  # pyserial's SerialException and friends
@@ -121,10 +127,9 @@ class Link:
         ConnectionError (the owner reconnects)."""
         out = []
         had_client = self.spec.kind != "tcpin" or getattr(self.conn, "port", None) is not None
-        if self.spec.kind in ("tcp", "tcpin") and not select.select([self.fileno()], [], [],
-                                                                      0)[0]:
-            return out    # nothing waiting (pymavlink cannot tell that from end of file)
-        for attempt in range(64):   # bounded: a flood cannot hold the caller
+        if self.spec.kind in ("tcp", "tcpin") and not select.select([self.fileno()], [], [], 0)[0]:
+            return out  # nothing waiting (pymavlink cannot tell that from end of file)
+        for attempt in range(64):  # bounded: a flood cannot hold the caller
             try:
                 data = self.conn.recv(READ_CHUNK)
             except OSError:

@@ -69,8 +69,19 @@ class MissionItem:
             x, y = round(msg.x * 1e7), round(msg.y * 1e7)
         else:
             x, y = msg.x, msg.y
-        return cls(msg.seq, msg.frame, msg.command, msg.param1, msg.param2, msg.param3,
-                   msg.param4, int(x), int(y), float(msg.z), msg.autocontinue)
+        return cls(
+            msg.seq,
+            msg.frame,
+            msg.command,
+            msg.param1,
+            msg.param2,
+            msg.param3,
+            msg.param4,
+            int(x),
+            int(y),
+            float(msg.z),
+            msg.autocontinue,
+        )
 
     def problem(self) -> str | None:
         """Why this item cannot be flown, or None (MAVLink's MAV_MISSION_RESULT reasons).
@@ -91,8 +102,9 @@ class MissionItem:
         return None
 
 
-def item_target_enu(item: MissionItem, origin: tuple[float, float, float],
-                    home_alt_amsl: float) -> np.ndarray:
+def item_target_enu(
+    item: MissionItem, origin: tuple[float, float, float], home_alt_amsl: float
+) -> np.ndarray:
     """The local ENU position a navigation item flies to (lat/lon 0/0 or NaN: none, NaN)."""
     alt = item.z + home_alt_amsl if item.frame in RELATIVE_FRAMES else item.z
     if item.x == 0 and item.y == 0:
@@ -130,8 +142,11 @@ class MissionTransfer:
 
     def _request(self, seq: int, now: float) -> None:
         self._asked_seq, self._asked_at = seq, now
-        self._send(mavlink.MAVLink_mission_request_int_message(
-            self._peer[0], self._peer[1], seq, mavlink.MAV_MISSION_TYPE_MISSION))
+        self._send(
+            mavlink.MAVLink_mission_request_int_message(
+                self._peer[0], self._peer[1], seq, mavlink.MAV_MISSION_TYPE_MISSION
+            )
+        )
 
     def handle(self, msg: object, send: Send, now: float) -> None:
         """Process one mission-protocol message from the peer (src system/component)."""
@@ -163,18 +178,21 @@ class MissionTransfer:
                 self._on_new_plan([])
             self._ack(send, peer, mavlink.MAV_MISSION_ACCEPTED, mission_type)
 
-    def _receive_item(self, item: MissionItem, send: Send, peer: tuple[int, int],
-                      now: float) -> None:
+    def _receive_item(
+        self, item: MissionItem, send: Send, peer: tuple[int, int], now: float
+    ) -> None:
         if self._upload is None or peer != self._peer:
             return  # not uploading, or someone else: ignore as PX4 does
         if item.seq != self._asked_seq:
             return  # a duplicate or an item we did not ask for yet
         problem = item.problem()
         if problem is not None:
-            codes = {"unsupported command": mavlink.MAV_MISSION_UNSUPPORTED,
-                     "unsupported frame": mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
-                     "invalid altitude": mavlink.MAV_MISSION_INVALID_PARAM7,
-                     "invalid coordinates": mavlink.MAV_MISSION_INVALID_PARAM5_X}
+            codes = {
+                "unsupported command": mavlink.MAV_MISSION_UNSUPPORTED,
+                "unsupported frame": mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
+                "invalid altitude": mavlink.MAV_MISSION_INVALID_PARAM7,
+                "invalid coordinates": mavlink.MAV_MISSION_INVALID_PARAM5_X,
+            }
             self._upload = None
             self._ack(send, peer, codes[problem])
             return
@@ -191,20 +209,53 @@ class MissionTransfer:
         self._on_new_plan(items)
         self._ack(send, peer, mavlink.MAV_MISSION_ACCEPTED)
 
-    def _send_item(self, seq: int, as_int: bool, send: Send, peer: tuple[int, int],
-                   mission_type: int) -> None:
+    def _send_item(
+        self, seq: int, as_int: bool, send: Send, peer: tuple[int, int], mission_type: int
+    ) -> None:
         if mission_type != mavlink.MAV_MISSION_TYPE_MISSION or not 0 <= seq < len(self.items):
             self._ack(send, peer, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)
             return
         it = self.items[seq]
         if as_int:
-            send(mavlink.MAVLink_mission_item_int_message(
-                peer[0], peer[1], it.seq, it.frame, it.command, 0, it.autocontinue, it.param1,
-                it.param2, it.param3, it.param4, it.x, it.y, it.z, mission_type))
+            send(
+                mavlink.MAVLink_mission_item_int_message(
+                    peer[0],
+                    peer[1],
+                    it.seq,
+                    it.frame,
+                    it.command,
+                    0,
+                    it.autocontinue,
+                    it.param1,
+                    it.param2,
+                    it.param3,
+                    it.param4,
+                    it.x,
+                    it.y,
+                    it.z,
+                    mission_type,
+                )
+            )
         else:
-            send(mavlink.MAVLink_mission_item_message(
-                peer[0], peer[1], it.seq, it.frame, it.command, 0, it.autocontinue, it.param1,
-                it.param2, it.param3, it.param4, it.x * 1e-7, it.y * 1e-7, it.z, mission_type))
+            send(
+                mavlink.MAVLink_mission_item_message(
+                    peer[0],
+                    peer[1],
+                    it.seq,
+                    it.frame,
+                    it.command,
+                    0,
+                    it.autocontinue,
+                    it.param1,
+                    it.param2,
+                    it.param3,
+                    it.param4,
+                    it.x * 1e-7,
+                    it.y * 1e-7,
+                    it.z,
+                    mission_type,
+                )
+            )
 
     def tick(self, now: float) -> None:
         """Re-request a late item; give up (MISSION_ACK error) after `RETRIES`."""

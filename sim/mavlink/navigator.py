@@ -56,7 +56,7 @@ class _Task:
 class _Hold(_Task):
     pos: np.ndarray
     yaw: float
-    until: float = math.inf   # vehicle time at which the hold ends
+    until: float = math.inf  # vehicle time at which the hold ends
 
     def setpoint(self, st: VehicleState) -> np.ndarray:
         return local_setpoint(pos=self.pos, vel=(0.0, 0.0, 0.0), yaw=self.yaw)
@@ -93,8 +93,9 @@ class _Descend(_Task):
     kind: str = "descend"
 
     def setpoint(self, st: VehicleState) -> np.ndarray:
-        return local_setpoint(pos=(self.xy[0], self.xy[1], math.nan),
-                              vel=(0.0, 0.0, -self.speed), yaw=self.yaw)
+        return local_setpoint(
+            pos=(self.xy[0], self.xy[1], math.nan), vel=(0.0, 0.0, -self.speed), yaw=self.yaw
+        )
 
     def finished(self, st: VehicleState) -> bool:
         return st.landed
@@ -133,16 +134,16 @@ class Navigator:
     """Task queue of the current auto mode, and the mission being flown."""
 
     params: CommanderParams
-    origin: tuple[float, float, float]          # lat, lon, alt AMSL of the local origin
+    origin: tuple[float, float, float]  # lat, lon, alt AMSL of the local origin
     tasks: deque = field(default_factory=deque)
     mission: list[MissionItem] = field(default_factory=list)
     mission_seq: int = 0
     in_mission: bool = False
     mission_state: int = mavlink.MISSION_STATE_NO_MISSION
-    speed: float | None = None                  # DO_CHANGE_SPEED override [m/s]
+    speed: float | None = None  # DO_CHANGE_SPEED override [m/s]
     home: np.ndarray = field(default_factory=lambda: np.zeros(3))
     events: list[NavEvent] = field(default_factory=list)
-    _last: np.ndarray | None = None             # last setpoint given
+    _last: np.ndarray | None = None  # last setpoint given
 
     # -- building blocks ----------------------------------------------------------------
 
@@ -151,16 +152,23 @@ class Navigator:
         """Speed of moves [m/s]: the mission's DO_CHANGE_SPEED, else MPC_XY_CRUISE."""
         return self.speed if self.speed else self.params.cruise_speed
 
-    def line(self, st: VehicleState, start: np.ndarray, end: np.ndarray, speed: float,
-             yaw: float, radius: float) -> _Move:
+    def line(
+        self,
+        st: VehicleState,
+        start: np.ndarray,
+        end: np.ndarray,
+        speed: float,
+        yaw: float,
+        radius: float,
+    ) -> _Move:
         """A move from `start` to `end` beginning now."""
         return _Move(LineMove(start, end, speed, self.params.auto_accel), st.time, yaw, radius)
 
-    def _queue_climb(self, st: VehicleState, start: np.ndarray, height: float,
-                     yaw: float) -> np.ndarray:
+    def _queue_climb(
+        self, st: VehicleState, start: np.ndarray, height: float, yaw: float
+    ) -> np.ndarray:
         end = np.array([start[0], start[1], height])
-        self.tasks.append(self.line(st, start, end, self.params.takeoff_speed, yaw,
-                                    CLIMB_RADIUS))
+        self.tasks.append(self.line(st, start, end, self.params.takeoff_speed, yaw, CLIMB_RADIUS))
         self.tasks[-1].kind = "climb"
         return end
 
@@ -173,8 +181,9 @@ class Navigator:
             self.mission_state = mavlink.MISSION_STATE_PAUSED
         self.in_mission = False
 
-    def hold(self, st: VehicleState, pos: np.ndarray | None = None,
-             yaw: float | None = None) -> None:
+    def hold(
+        self, st: VehicleState, pos: np.ndarray | None = None, yaw: float | None = None
+    ) -> None:
         """Hold at `pos` (default: where the vehicle is) and heading `yaw` (default: current)."""
         self.clear()
         p = st.pos_enu.copy() if pos is None else np.asarray(pos, dtype=float)
@@ -187,22 +196,27 @@ class Navigator:
         end = self._queue_climb(st, st.pos_enu.copy(), height, yaw)
         self.tasks.append(_Hold(end, yaw))
 
-    def goto(self, st: VehicleState, target: np.ndarray, yaw: float | None = None,
-             speed: float | None = None) -> None:
+    def goto(
+        self,
+        st: VehicleState,
+        target: np.ndarray,
+        yaw: float | None = None,
+        speed: float | None = None,
+    ) -> None:
         """Fly a straight line to `target` (NaN components: keep), then hold there."""
         self.clear()
         start = st.pos_enu.copy()
         end = np.where(np.isfinite(target), target, start)
         y = st.euler_enu[2] if yaw is None or not math.isfinite(yaw) else yaw
-        self.tasks.append(self.line(st, start, end, speed or self.cruise, y,
-                                    self.params.acceptance_radius))
+        self.tasks.append(
+            self.line(st, start, end, speed or self.cruise, y, self.params.acceptance_radius)
+        )
         self.tasks.append(_Hold(end, y))
 
     def land(self, st: VehicleState) -> None:
         """Descend where the vehicle is until it lands."""
         self.clear()
-        self.tasks.append(_Descend(st.pos_enu[:2].copy(), st.euler_enu[2],
-                                   self.params.land_speed))
+        self.tasks.append(_Descend(st.pos_enu[:2].copy(), st.euler_enu[2], self.params.land_speed))
 
     def rtl(self, st: VehicleState, home: np.ndarray) -> None:
         """Climb to the return height (if lower), fly home, land."""
@@ -226,8 +240,9 @@ class Navigator:
         """A new plan (the current item goes back to 0)."""
         self.mission = list(items)
         self.mission_seq = 0
-        self.mission_state = (mavlink.MISSION_STATE_NOT_STARTED if items
-                              else mavlink.MISSION_STATE_NO_MISSION)
+        self.mission_state = (
+            mavlink.MISSION_STATE_NOT_STARTED if items else mavlink.MISSION_STATE_NO_MISSION
+        )
         if self.in_mission:
             self.tasks.clear()
             self.in_mission = False
@@ -253,7 +268,7 @@ class Navigator:
         while self.mission_seq < len(self.mission):
             item = self.mission[self.mission_seq]
             self.events.append(NavEvent("current", self.mission_seq))
-            if item.command not in NAV_COMMANDS:     # acts at once (or is skipped), no path
+            if item.command not in NAV_COMMANDS:  # acts at once (or is skipped), no path
                 if item.command == mavlink.MAV_CMD_DO_CHANGE_SPEED and item.param2 > 0:
                     self.speed = float(item.param2)
                 elif item.command != mavlink.MAV_CMD_DO_CHANGE_SPEED:
@@ -282,10 +297,9 @@ class Navigator:
         if item.command == mavlink.MAV_CMD_NAV_WAYPOINT and math.isfinite(item.param4):
             yaw = yaw_ned_to_enu(math.radians(item.param4))
         if item.command == mavlink.MAV_CMD_NAV_TAKEOFF:
-            self._queue_climb(st, here, max(end[2], home[2] + self.params.takeoff_altitude),
-                              yaw)
+            self._queue_climb(st, here, max(end[2], home[2] + self.params.takeoff_altitude), yaw)
             return
-        if st.landed:   # a waypoint from the ground: take off to its height first
+        if st.landed:  # a waypoint from the ground: take off to its height first
             here = self._queue_climb(st, here, max(end[2], home[2] + 1.0), yaw)
         if item.command == mavlink.MAV_CMD_NAV_LAND:
             over = np.array([end[0], end[1], here[2]])
@@ -293,13 +307,18 @@ class Navigator:
                 self.tasks.append(_Pending("waypoint", here, over, yaw))
             self.tasks.append(_Descend(over[:2], yaw, self.params.land_speed))
             return
-        radius = item.param2 if (item.command == mavlink.MAV_CMD_NAV_WAYPOINT
-                                 and item.param2 > 0) else self.params.acceptance_radius
+        radius = (
+            item.param2
+            if (item.command == mavlink.MAV_CMD_NAV_WAYPOINT and item.param2 > 0)
+            else self.params.acceptance_radius
+        )
         self.tasks.append(_Pending("waypoint", here, end, yaw, radius))
         if item.command == mavlink.MAV_CMD_NAV_LOITER_UNLIM:
             self.tasks.append(_Hold(end, yaw))
-        elif item.command in (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME) \
-                and item.param1 > 0:
+        elif (
+            item.command in (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME)
+            and item.param1 > 0
+        ):
             self.tasks.append(_TimedHold(end, yaw, float(item.param1)))
 
     # -- stepping -----------------------------------------------------------------------
@@ -317,7 +336,7 @@ class Navigator:
                 if self._last is None or not self.tasks:
                     self.tasks.append(_Hold(st.pos_enu.copy(), st.euler_enu[2]))
             task = self.tasks[0]
-            if isinstance(task, _Pending | _TimedHold):   # planned from here and now
+            if isinstance(task, _Pending | _TimedHold):  # planned from here and now
                 self.tasks[0] = task.start(self, st)
                 task = self.tasks[0]
             if task.finished(st) and len(self.tasks) + int(self.in_mission) > 1:

@@ -24,9 +24,14 @@ __all__ = ["ParamEntry", "ParameterTable", "decode_value", "encode_value"]
 
 REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 INT32 = mavlink.MAV_PARAM_TYPE_INT32
-INT_TYPES = {mavlink.MAV_PARAM_TYPE_UINT8, mavlink.MAV_PARAM_TYPE_INT8,
-             mavlink.MAV_PARAM_TYPE_UINT16, mavlink.MAV_PARAM_TYPE_INT16,
-             mavlink.MAV_PARAM_TYPE_UINT32, INT32}
+INT_TYPES = {
+    mavlink.MAV_PARAM_TYPE_UINT8,
+    mavlink.MAV_PARAM_TYPE_INT8,
+    mavlink.MAV_PARAM_TYPE_UINT16,
+    mavlink.MAV_PARAM_TYPE_INT16,
+    mavlink.MAV_PARAM_TYPE_UINT32,
+    INT32,
+}
 
 
 def encode_value(value: float | int, param_type: int) -> float:
@@ -48,7 +53,7 @@ class ParamEntry:
     """One MAVLink parameter: its name, where it lives, and its type."""
 
     name: str
-    section: str | None      # SimParams section; None for a read-only identity parameter
+    section: str | None  # SimParams section; None for a read-only identity parameter
     field: str
     param_type: int
     spec: ParamSpec | None
@@ -95,8 +100,9 @@ class ParameterTable:
         """PARAM_VALUE for the parameter at `index`."""
         e = self.entries[index]
         name = e.name.encode("ascii")
-        return mavlink.MAVLink_param_value_message(name, encode_value(self.value(e), e.param_type),
-                                                   e.param_type, len(self.entries), index)
+        return mavlink.MAVLink_param_value_message(
+            name, encode_value(self.value(e), e.param_type), e.param_type, len(self.entries), index
+        )
 
     def set(self, name: str, raw: float, param_type: int) -> tuple[SimParams | None, str]:
         """Check a PARAM_SET: (new parameter set, "") or (None, why refused)."""

@@ -92,11 +92,17 @@ class VehicleServer:
             for ln in links:
                 ln.close()
             raise
-        onboard = {i for i, url in enumerate(config.links)
-                   if parse_link(url).port == ONBOARD_PORT}
+        onboard = {i for i, url in enumerate(config.links) if parse_link(url).port == ONBOARD_PORT}
         tlog = TlogWriter(config.tlog) if config.tlog else None
-        self.endpoint = Px4Endpoint(self.backend, links, sysid=config.sysid, origin=config.home,
-                                    onboard=onboard, tlog=tlog, now=self.vehicle.time)
+        self.endpoint = Px4Endpoint(
+            self.backend,
+            links,
+            sysid=config.sysid,
+            origin=config.home,
+            onboard=onboard,
+            tlog=tlog,
+            now=self.vehicle.time,
+        )
         if config.lockstep:
             self.endpoint.extra_commands[LOCKSTEP_COMMAND] = self._on_grant
             self.endpoint.scheduled_setpoints = True
@@ -163,7 +169,7 @@ class VehicleServer:
     def _on_grant(self, args: CommandArgs, link: object) -> Outcome | None:
         target_ms = int(args.params[4]) if args.is_int else int(args.p(1))
         self._grant = (max(target_ms, self.vehicle.step_index), args.src, link)
-        return None   # acknowledged when reached (at once if it is already there)
+        return None  # acknowledged when reached (at once if it is already there)
 
     def _lockstep_loop(self) -> None:
         last_beat = -math.inf
@@ -187,10 +193,18 @@ class VehicleServer:
                 if stamped is not None and stamped > k:
                     end = min(end, stamped)
                 self._advance_tick(min(end, target_ms) - k, flush=False)
-            self.endpoint.send(mavlink.MAVLink_command_ack_message(
-                LOCKSTEP_COMMAND, mavlink.MAV_RESULT_ACCEPTED, 0, self.vehicle.step_index,
-                src[0], src[1]), link)
-            self.endpoint.flush()   # the span's telemetry (full datagrams went already)
+            self.endpoint.send(
+                mavlink.MAVLink_command_ack_message(
+                    LOCKSTEP_COMMAND,
+                    mavlink.MAV_RESULT_ACCEPTED,
+                    0,
+                    self.vehicle.step_index,
+                    src[0],
+                    src[1],
+                ),
+                link,
+            )
+            self.endpoint.flush()  # the span's telemetry (full datagrams went already)
 
 
 class InProcessVehicle:

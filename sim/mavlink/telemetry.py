@@ -54,33 +54,45 @@ ONE_SHOT = {M.MAVLINK_MSG_ID_AUTOPILOT_VERSION}
 PX4_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255
 """AUTOPILOT_VERSION.flight_sw_version: the PX4 release whose MAVLink behaviour this follows
 (1.15.0, official); QGroundControl warns below 1.4.1."""
-CAPABILITIES = (M.MAV_PROTOCOL_CAPABILITY_MISSION_INT | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-                | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
-                | M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
-                | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-                | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
-                | M.MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION
-                | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
+CAPABILITIES = (
+    M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+    | M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+    | M.MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION
+    | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+)
 """What this vehicle really does (no fence or rally plans, no FTP, no terrain)."""
 
-SENSORS = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-           | M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-           | M.MAV_SYS_STATUS_SENSOR_GPS | M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
-           | M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
-           | M.MAV_SYS_STATUS_SENSOR_YAW_POSITION | M.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
-           | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-           | M.MAV_SYS_STATUS_AHRS | M.MAV_SYS_STATUS_SENSOR_BATTERY)
-ALWAYS_HEALTHY = SENSORS & ~(M.MAV_SYS_STATUS_SENSOR_GPS | M.MAV_SYS_STATUS_AHRS
-                             | M.MAV_SYS_STATUS_SENSOR_BATTERY)
+SENSORS = (
+    M.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | M.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    | M.MAV_SYS_STATUS_SENSOR_GPS
+    | M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+    | M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | M.MAV_SYS_STATUS_SENSOR_YAW_POSITION
+    | M.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+    | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+    | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    | M.MAV_SYS_STATUS_AHRS
+    | M.MAV_SYS_STATUS_SENSOR_BATTERY
+)
+ALWAYS_HEALTHY = SENSORS & ~(
+    M.MAV_SYS_STATUS_SENSOR_GPS | M.MAV_SYS_STATUS_AHRS | M.MAV_SYS_STATUS_SENSOR_BATTERY
+)
 
 
 @dataclass
 class LinkCounters:
     """What went wrong on the links, reported in SYS_STATUS."""
 
-    bad_packets: int = 0        # garbage, bad CRC, truncated, unknown ids
-    refused: int = 0            # setpoints and commands refused as invalid (NaN, absurd)
-    other_system: int = 0       # messages addressed to another system
+    bad_packets: int = 0  # garbage, bad CRC, truncated, unknown ids
+    refused: int = 0  # setpoints and commands refused as invalid (NaN, absurd)
+    other_system: int = 0  # messages addressed to another system
     received: int = 0
 
 
@@ -136,7 +148,7 @@ class TelemetryBuilder:
     origin: tuple[float, float, float]
     commander: Commander
     counters: LinkCounters
-    epoch: float = 0.0          # wall time [s since 1970] at the vehicle's boot
+    epoch: float = 0.0  # wall time [s since 1970] at the vehicle's boot
     battery_cells: int = 3
     setpoint: np.ndarray | None = None
     """The setpoint record being flown (the endpoint sets it every tick)."""
@@ -191,10 +203,19 @@ class TelemetryBuilder:
         if c.mode in (Px4Mode.POSCTL,):
             base |= M.MAV_MODE_FLAG_STABILIZE_ENABLED | M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
         elif c.mode == Px4Mode.OFFBOARD or c.mode.value[0] == 4:
-            base |= (M.MAV_MODE_FLAG_AUTO_ENABLED | M.MAV_MODE_FLAG_GUIDED_ENABLED
-                     | M.MAV_MODE_FLAG_STABILIZE_ENABLED)
-        return M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4, base,
-                                           c.mode.custom_mode, c.system_status(), 3)
+            base |= (
+                M.MAV_MODE_FLAG_AUTO_ENABLED
+                | M.MAV_MODE_FLAG_GUIDED_ENABLED
+                | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+            )
+        return M.MAVLink_heartbeat_message(
+            M.MAV_TYPE_QUADROTOR,
+            M.MAV_AUTOPILOT_PX4,
+            base,
+            c.mode.custom_mode,
+            c.system_status(),
+            3,
+        )
 
     def sensor_health(self, st: VehicleState) -> int:
         """SYS_STATUS health bits, with the pre-arm bit when arming would pass its checks."""
@@ -216,10 +237,20 @@ class TelemetryBuilder:
         drop = int(10000 * n.bad_packets / max(1, n.received + n.bad_packets))
         present = SENSORS | M.MAV_SYS_STATUS_PREARM_CHECK
         return M.MAVLink_sys_status_message(
-            present, present, self.sensor_health(st), 100, int(b.voltage * 1000),
-            int(b.current * 100), int(round(b.remaining * 100)), min(drop, 10000),
-            min(n.bad_packets, 65535), min(n.refused, 65535), min(n.other_system, 65535),
-            min(st.link_errors, 65535), 0)
+            present,
+            present,
+            self.sensor_health(st),
+            100,
+            int(b.voltage * 1000),
+            int(b.current * 100),
+            int(round(b.remaining * 100)),
+            min(drop, 10000),
+            min(n.bad_packets, 65535),
+            min(n.refused, 65535),
+            min(n.other_system, 65535),
+            min(st.link_errors, 65535),
+            0,
+        )
 
     def system_time(self, st: VehicleState) -> object:
         """SYSTEM_TIME: wall time of boot plus the vehicle's time."""
@@ -232,9 +263,17 @@ class TelemetryBuilder:
         speed = math.hypot(g.vel_enu[0], g.vel_enu[1])
         cog = (math.degrees(yaw_enu_to_ned(math.atan2(g.vel_enu[1], g.vel_enu[0]))) + 360) % 360
         return M.MAVLink_gps_raw_int_message(
-            int(st.time * 1e6), g.fix_type, round(lat * 1e7), round(lon * 1e7),
-            round(alt * 1000), int(g.hdop * 100), int(g.hdop * 150), int(speed * 100),
-            int(cog * 100) if speed > 0.2 else 65535, g.satellites)
+            int(st.time * 1e6),
+            g.fix_type,
+            round(lat * 1e7),
+            round(lon * 1e7),
+            round(alt * 1000),
+            int(g.hdop * 100),
+            int(g.hdop * 150),
+            int(speed * 100),
+            int(cog * 100) if speed > 0.2 else 65535,
+            g.satellites,
+        )
 
     def attitude(self, st: VehicleState) -> object:
         """ATTITUDE (NED/FRD)."""
@@ -246,14 +285,16 @@ class TelemetryBuilder:
         """ATTITUDE_QUATERNION (FRD in NED)."""
         q = quat_enu_flu_to_ned_frd(st.q_enu_flu)
         w = rates_flu_to_frd(st.omega_flu)
-        return M.MAVLink_attitude_quaternion_message(self._ms(st), q[0], q[1], q[2], q[3],
-                                                     w[0], w[1], w[2], (0, 0, 0, 0))
+        return M.MAVLink_attitude_quaternion_message(
+            self._ms(st), q[0], q[1], q[2], q[3], w[0], w[1], w[2], (0, 0, 0, 0)
+        )
 
     def local_position_ned(self, st: VehicleState) -> object:
         """LOCAL_POSITION_NED of the estimate."""
         p, v = enu_to_ned(st.pos_enu), enu_to_ned(st.vel_enu)
-        return M.MAVLink_local_position_ned_message(self._ms(st), p[0], p[1], p[2],
-                                                    v[0], v[1], v[2])
+        return M.MAVLink_local_position_ned_message(
+            self._ms(st), p[0], p[1], p[2], v[0], v[1], v[2]
+        )
 
     def global_position_int(self, st: VehicleState) -> object:
         """GLOBAL_POSITION_INT from the estimate and the local origin."""
@@ -262,22 +303,36 @@ class TelemetryBuilder:
         rel = st.pos_enu[2] - self.commander.home_enu[2]
         hdg = (math.degrees(yaw_enu_to_ned(st.euler_enu[2])) + 360.0) % 360.0
         return M.MAVLink_global_position_int_message(
-            self._ms(st), round(lat * 1e7), round(lon * 1e7), round(alt * 1000),
-            round(rel * 1000), int(v[0] * 100), int(v[1] * 100), int(v[2] * 100),
-            int(hdg * 100) % 36000)
+            self._ms(st),
+            round(lat * 1e7),
+            round(lon * 1e7),
+            round(alt * 1000),
+            round(rel * 1000),
+            int(v[0] * 100),
+            int(v[1] * 100),
+            int(v[2] * 100),
+            int(hdg * 100) % 36000,
+        )
 
     def mission_current(self, st: VehicleState) -> object:
         """MISSION_CURRENT: the item flown (or next) and the plan's size."""
         nav = self.commander.nav
-        return M.MAVLink_mission_current_message(nav.mission_seq, len(nav.mission),
-                                                 nav.mission_state, 0)
+        return M.MAVLink_mission_current_message(
+            nav.mission_seq, len(nav.mission), nav.mission_state, 0
+        )
 
     def vfr_hud(self, st: VehicleState) -> object:
         """VFR_HUD: speeds, heading, throttle, altitude, climb."""
         ground = math.hypot(st.vel_enu[0], st.vel_enu[1])
         hdg = int((math.degrees(yaw_enu_to_ned(st.euler_enu[2])) + 360.0) % 360.0)
-        return M.MAVLink_vfr_hud_message(ground, ground, hdg, int(round(st.thrust * 100)),
-                                         self.origin[2] + st.pos_enu[2], st.vel_enu[2])
+        return M.MAVLink_vfr_hud_message(
+            ground,
+            ground,
+            hdg,
+            int(round(st.thrust * 100)),
+            self.origin[2] + st.pos_enu[2],
+            st.vel_enu[2],
+        )
 
     def position_target_local_ned(self, st: VehicleState) -> object:
         """POSITION_TARGET_LOCAL_NED: the setpoint in use (unset fields NaN and masked)."""
@@ -294,14 +349,16 @@ class TelemetryBuilder:
         mask |= 1024 if not math.isfinite(yaw) else 0
         mask |= 2048
         return M.MAVLink_position_target_local_ned_message(
-            self._ms(st), M.MAV_FRAME_LOCAL_NED, mask, *pos, *vel, *acc, yaw, math.nan)
+            self._ms(st), M.MAV_FRAME_LOCAL_NED, mask, *pos, *vel, *acc, yaw, math.nan
+        )
 
     def altitude(self, st: VehicleState) -> object:
         """ALTITUDE: AMSL, local, relative to home."""
         amsl = self.origin[2] + st.pos_enu[2]
         rel = st.pos_enu[2] - self.commander.home_enu[2]
-        return M.MAVLink_altitude_message(int(st.time * 1e6), amsl, amsl, st.pos_enu[2], rel,
-                                          math.nan, max(0.0, rel))
+        return M.MAVLink_altitude_message(
+            int(st.time * 1e6), amsl, amsl, st.pos_enu[2], rel, math.nan, max(0.0, rel)
+        )
 
     def battery_status(self, st: VehicleState) -> object:
         """BATTERY_STATUS of the flight pack (cell voltages as the pack's average)."""
@@ -310,9 +367,17 @@ class TelemetryBuilder:
         volts = [int(b.voltage / cells * 1000)] * cells + [65535] * (10 - cells)
         remaining_s = int(b.remaining * 1200) if b.current > 1.0 else 0
         return M.MAVLink_battery_status_message(
-            0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 32767, volts,
-            int(b.current * 100), int(b.consumed_mah), -1, int(round(b.remaining * 100)),
-            remaining_s)
+            0,
+            M.MAV_BATTERY_FUNCTION_ALL,
+            M.MAV_BATTERY_TYPE_LIPO,
+            32767,
+            volts,
+            int(b.current * 100),
+            int(b.consumed_mah),
+            -1,
+            int(round(b.remaining * 100)),
+            remaining_s,
+        )
 
     def home_position(self, st: VehicleState) -> object:
         """HOME_POSITION: where the vehicle was armed (or booted)."""
@@ -320,17 +385,38 @@ class TelemetryBuilder:
         lat, lon, alt = self._lla(home)
         h = enu_to_ned(home)
         return M.MAVLink_home_position_message(
-            round(lat * 1e7), round(lon * 1e7), round(alt * 1000), h[0], h[1], h[2],
-            (1.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, int(st.time * 1e6))
+            round(lat * 1e7),
+            round(lon * 1e7),
+            round(alt * 1000),
+            h[0],
+            h[1],
+            h[2],
+            (1.0, 0.0, 0.0, 0.0),
+            0.0,
+            0.0,
+            0.0,
+            int(st.time * 1e6),
+        )
 
     def extended_sys_state(self, st: VehicleState) -> object:
         """EXTENDED_SYS_STATE: multicopter, and the landed state."""
-        return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_MC,
-                                                    self.commander.landed_state(st))
+        return M.MAVLink_extended_sys_state_message(
+            M.MAV_VTOL_STATE_MC, self.commander.landed_state(st)
+        )
 
     def autopilot_version(self, st: VehicleState) -> object:
         """AUTOPILOT_VERSION with honest capability bits."""
         custom = list(b"hbgcs\0\0\0")
         return M.MAVLink_autopilot_version_message(
-            CAPABILITIES, PX4_VERSION, 0, 0, 0, custom, [0] * 8, [0] * 8, 0, 0,
-            0x4842_0000_0000 | self.sysid)
+            CAPABILITIES,
+            PX4_VERSION,
+            0,
+            0,
+            0,
+            custom,
+            [0] * 8,
+            [0] * 8,
+            0,
+            0,
+            0x4842_0000_0000 | self.sysid,
+        )

@@ -30,8 +30,9 @@ class TlogWriter:
         self._lock = threading.Lock()
         self.records = 0
         self._closed = threading.Event()
-        self._flusher = threading.Thread(target=self._flush_loop, name=f"tlog {self.path.name}",
-                                         daemon=True)
+        self._flusher = threading.Thread(
+            target=self._flush_loop, name=f"tlog {self.path.name}", daemon=True
+        )
         self._flusher.start()
 
     def _flush_loop(self) -> None:

@@ -11,8 +11,9 @@ from sim.sensors.delay import history_at
 
 
 @kernel
-def baro_sample(s: np.void, sp: np.void, dt_sample: float, lag_steps: int,
-                noise: np.ndarray) -> None:
+def baro_sample(
+    s: np.void, sp: np.void, dt_sample: float, lag_steps: int, noise: np.ndarray
+) -> None:
     """Take one barometer sample; `noise` holds two standard normal draws."""
     on = sp.baro_noise
     a = math.exp(-dt_sample / sp.baro_drift_tau)

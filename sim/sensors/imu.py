@@ -16,7 +16,7 @@ from sim.rotation import rot_from_quat
 @kernel
 def imu_sample(s: np.void, x: np.ndarray, sp: np.void, env: np.void, noise: np.ndarray) -> None:
     """Write gyro and accelerometer readings; `noise` holds six standard normal draws."""
-    R = rot_from_quat(x[QUAT:QUAT + 4])
+    R = rot_from_quat(x[QUAT : QUAT + 4])
     on = sp.imu_noise
     ax, ay, az = x[ACC], x[ACC + 1], x[ACC + 2] + env.gravity
     for i in range(3):

@@ -22,7 +22,7 @@ def field_W(env: np.void) -> tuple[float, float, float]:
 @kernel
 def mag_sample(s: np.void, x: np.ndarray, sp: np.void, env: np.void, noise: np.ndarray) -> None:
     """Take one magnetometer sample; `noise` holds three standard normal draws."""
-    R = rot_from_quat(x[QUAT:QUAT + 4])
+    R = rot_from_quat(x[QUAT : QUAT + 4])
     mx, my, mz = field_W(env)
     on = sp.mag_noise
     for i in range(3):

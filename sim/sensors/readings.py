@@ -14,17 +14,17 @@ HIST_LEN = 2048
 
 SENSOR_DTYPE = np.dtype(
     [
-        ("gyro", "f8", (3,)),        # body rates measured [rad/s]
-        ("accel", "f8", (3,)),       # specific force measured, body [m/s^2]
+        ("gyro", "f8", (3,)),  # body rates measured [rad/s]
+        ("accel", "f8", (3,)),  # specific force measured, body [m/s^2]
         ("gyro_bias", "f8", (3,)),
         ("accel_bias", "f8", (3,)),
-        ("baro_height", "f8"),       # height above the take-off point [m]
+        ("baro_height", "f8"),  # height above the take-off point [m]
         ("baro_drift", "f8"),
         ("baro_seq", "f8"),
-        ("mag", "f8", (3,)),         # unit field vector, body
+        ("mag", "f8", (3,)),  # unit field vector, body
         ("mag_seq", "f8"),
-        ("gps_pos", "f8", (3,)),     # world ENU [m]
-        ("gps_vel", "f8", (3,)),     # world ENU [m/s]
+        ("gps_pos", "f8", (3,)),  # world ENU [m]
+        ("gps_vel", "f8", (3,)),  # world ENU [m/s]
         ("gps_drift", "f8", (2,)),
         ("gps_seq", "f8"),
         ("hist", "f8", (HIST_LEN, 6)),  # true pos_W, vel_W per step

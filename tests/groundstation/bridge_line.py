@@ -51,8 +51,9 @@ class _IdlePort:
 class ModelledLine:
     """An emulated LLP and a bridge backend on a line of `baud`, stepped 1 ms at a time."""
 
-    def __init__(self, baud: int = 57600, seed: int = 4, params: SimParams | None = None,
-                 **config: object) -> None:
+    def __init__(
+        self, baud: int = 57600, seed: int = 4, params: SimParams | None = None, **config: object
+    ) -> None:
         self.now = 0.0
         self.vehicle = SimVehicle(params, seed=seed)
         self.llp = EmulatedLlp(SimBackend(self.vehicle), HOME, LlpConfig(**config))
@@ -62,15 +63,17 @@ class ModelledLine:
         self._budget = [0.0, 0.0]
         self.per_ms = baud / 10.0 / 1000.0
         self.link = LlpLink(_IdlePort(self), clock=lambda: self.now)
-        self.backend = BridgeBackend(self.link, PollSchedule(baud), params or SimParams(),
-                                     clock=lambda: self.now)
+        self.backend = BridgeBackend(
+            self.link, PollSchedule(baud), params or SimParams(), clock=lambda: self.now
+        )
         self._period_ms = round(1000.0 / self.backend.schedule.rate)
         self._ms = 0
         self._commanded = True
 
     def _move(self) -> None:
-        for i, (queue, deliver) in enumerate(((self.uplink, self._to_llp),
-                                              (self.downlink, self.link.receive))):
+        for i, (queue, deliver) in enumerate(
+            ((self.uplink, self._to_llp), (self.downlink, self.link.receive))
+        ):
             self._budget[i] = min(self._budget[i] + self.per_ms, 16.0) if queue else 0.0
             n = min(len(queue), int(self._budget[i]))
             if n:
@@ -89,8 +92,9 @@ class ModelledLine:
         if phase == 0:
             self.backend.poll()
             self._commanded = False
-        elif not self._commanded and (self.link.imu_fresh.is_set()
-                                      or phase >= CONTROL_BY * self._period_ms):
+        elif not self._commanded and (
+            self.link.imu_fresh.is_set() or phase >= CONTROL_BY * self._period_ms
+        ):
             self.backend.control()
             self._commanded = True
         self._move()
@@ -98,8 +102,12 @@ class ModelledLine:
         self._ms += 1
         self.now = self._ms * 1e-3
 
-    def run(self, seconds: float, until: Callable[[], bool] | None = None,
-            each: Callable[[float], None] | None = None) -> bool:
+    def run(
+        self,
+        seconds: float,
+        until: Callable[[], bool] | None = None,
+        each: Callable[[float], None] | None = None,
+    ) -> bool:
         """Step for `seconds` of virtual time, or until `until()`; `each(t)` every cycle."""
         for _ in range(round(seconds * 1000)):
             if self._ms % self._period_ms == 0:

@@ -56,6 +56,7 @@ def free_udp_port() -> int:
 
 # -- the port and the schedule ------------------------------------------------------------
 
+
 def test_serial_specs():
     assert parse_serial_spec("/dev/ttyUSB0:115200") == ("/dev/ttyUSB0", 115200)
     assert parse_serial_spec("/dev/ttyUSB0") == ("/dev/ttyUSB0", 57600)
@@ -85,14 +86,22 @@ def test_port_errors_name_the_port_and_the_reason(tmp_path):
 
 
 def test_the_command_line_says_what_is_wrong_in_one_line(tmp_path):
-    done = subprocess.run([sys.executable, "-m", "groundstation", "bridge", "--serial",
-                           "/nonexistent/tty"], check=False, capture_output=True,
-                          text=True, timeout=60)
+    done = subprocess.run(
+        [sys.executable, "-m", "groundstation", "bridge", "--serial", "/nonexistent/tty"],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert done.returncode == 3
     assert done.stderr.strip().count("\n") == 0 and "no such device" in done.stderr
-    done = subprocess.run([sys.executable, "-m", "groundstation", "bridge", "--serial",
-                           "/dev/ttyUSB9:1234"], check=False, capture_output=True,
-                          text=True, timeout=60)
+    done = subprocess.run(
+        [sys.executable, "-m", "groundstation", "bridge", "--serial", "/dev/ttyUSB9:1234"],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert done.returncode == 2 and "baud 1234" in done.stderr and "Traceback" not in done.stderr
 
 
@@ -101,8 +110,8 @@ def test_the_schedule_fits_the_baud():
     assert slow.rate == 40 and slow.load <= LOAD_LIMIT
     assert fast.rate == 50 and fast.load < 0.6
     masks = [slow.mask(k, gps=False) for k in range(40)]
-    assert all(m & 0x0004 for m in masks)                 # IMU_CALCDATA every cycle
-    assert sum(bool(m & 0x0001) for m in masks) == 2       # LL_STATUS at 2 Hz
+    assert all(m & 0x0004 for m in masks)  # IMU_CALCDATA every cycle
+    assert sum(bool(m & 0x0001) for m in masks) == 2  # LL_STATUS at 2 Hz
     assert sum(bool(slow.mask(k, False, status_fast=True) & 1) for k in range(40)) == 10
     assert slow.mask(3, gps=True) & 0x0080
     with pytest.raises(ValueError, match="too slow"):
@@ -120,10 +129,10 @@ def test_the_fix_tracker_locks_onto_the_receivers_phase(phase_ms):
     cycle, tracker = 0.025, FixTracker(0.025)
     polls, lags = 0, []
     answered: list[tuple[float, int]] = []
-    for k in range(400):                            # 10 s of cycles
+    for k in range(400):  # 10 s of cycles
         now = k * cycle
-        n = int((now - phase_ms * 1e-3 + 1e-9) // 0.2)   # the receiver's fix number now
-        for t, m in answered:                        # replies come a cycle later
+        n = int((now - phase_ms * 1e-3 + 1e-9) // 0.2)  # the receiver's fix number now
+        for t, m in answered:  # replies come a cycle later
             tracker.seen(fix(m))
             if now > 2.0 and m != getattr(tracker, "_lag_n", None):
                 tracker._lag_n = m
@@ -133,14 +142,13 @@ def test_the_fix_tracker_locks_onto_the_receivers_phase(phase_ms):
             polls += now > 2.0
             answered.append((now, n))
     assert tracker.locked
-    assert max(lags) < cycle + 1e-9, lags            # read within a cycle of the fix
-    assert polls / 40 < 1.3                          # 40 fixes in the last 8 s
+    assert max(lags) < cycle + 1e-9, lags  # read within a cycle of the fix
+    assert polls / 40 < 1.3  # 40 fixes in the last 8 s
 
 
 def test_a_receiver_that_repeats_itself_is_polled_once_per_period():
     tracker = FixTracker(0.025)
-    polls = sum(tracker.wanted(k * 0.025) and (tracker.seen(fix(0)) or True)
-                for k in range(400))
+    polls = sum(tracker.wanted(k * 0.025) and (tracker.seen(fix(0)) or True) for k in range(400))
     assert polls <= 60 and not tracker.locked
 
 
@@ -157,8 +165,14 @@ def test_a_lap_of_the_rectangle_on_the_modelled_line():
         b.set_setpoint(local_setpoint(pos=home + np.array([0, 0, 3])))
         assert line.run(15, lambda: abs(b.state().pos_enu[2] - home[2] - 3) < 0.1)
         line.run(3)
-        lap = Rectangle(start=home + np.array([0, 0, 3]), length=7, width=5, speed=0.5,
-                        corners="round", corner_radius=1.0)
+        lap = Rectangle(
+            start=home + np.array([0, 0, 3]),
+            length=7,
+            width=5,
+            speed=0.5,
+            corners="round",
+            corner_radius=1.0,
+        )
         t0, errors = line.now, []
 
         def follow(t: float) -> None:
@@ -196,7 +210,7 @@ def test_a_run_of_bad_crcs_loses_the_link_and_good_frames_find_it_again():
     link = LlpLink(_QuietPort(), clock=lambda: now[0])
     good = encode_packet(LLStatus(motors_on=1))
     try:
-        for k in range(50):                           # 1.25 s of good frames
+        for k in range(50):  # 1.25 s of good frames
             now[0] = k * 0.025
             link.receive(good)
             link.check_health()
@@ -205,11 +219,11 @@ def test_a_run_of_bad_crcs_loses_the_link_and_good_frames_find_it_again():
         bad[8] ^= 0xFF
         for _ in range(5):
             link.receive(bytes(bad))
-        assert link.check_health() and link.errors == 6   # 5 CRC errors and the loss
+        assert link.check_health() and link.errors == 6  # 5 CRC errors and the loss
         for k in range(20):
             now[0] = 1.3 + k * 0.025
             link.receive(good)
-        assert link.check_health()                    # not yet: 1 s of good frames first
+        assert link.check_health()  # not yet: 1 s of good frames first
         for k in range(30):
             now[0] = 1.8 + k * 0.025
             link.receive(good)
@@ -219,6 +233,7 @@ def test_a_run_of_bad_crcs_loses_the_link_and_good_frames_find_it_again():
 
 
 # -- the bridge against the emulator on a pty ----------------------------------------------
+
 
 class Bench:
     """An emulated LLP on a pty in a thread, and a bridge backend cycling on it."""
@@ -231,8 +246,9 @@ class Bench:
         self.thread = threading.Thread(target=self.server.run, daemon=True)
         self.thread.start()
         self.link = LlpLink(open_serial(self.server.address, 57600))
-        self.backend = BridgeBackend(self.link, PollSchedule(57600), SimParams(),
-                                     gesture=config.get("gesture", "sdk"))
+        self.backend = BridgeBackend(
+            self.link, PollSchedule(57600), SimParams(), gesture=config.get("gesture", "sdk")
+        )
         self.commands = []
 
     def run(self, seconds: float, until=None) -> bool:
@@ -280,13 +296,15 @@ def test_arming_by_the_gesture_and_flying_a_setpoint(bench):
     assert gestures and all(c.thrust == 0 and c.ctrl == 0x0C for c in gestures)
     b.set_setpoint(local_setpoint(pos=(0.0, 0.0, 2.0), yaw=math.radians(170)))
     bench.commands.clear()
-    assert bench.run(12, lambda: abs(bench.vehicle.truth().pos_W[2] - 2.0) < 0.3
-                     and abs(b.state().vel_enu[2]) < 0.2), "no climb to 2 m"
+    assert bench.run(
+        12,
+        lambda: abs(bench.vehicle.truth().pos_W[2] - 2.0) < 0.3 and abs(b.state().vel_enu[2]) < 0.2,
+    ), "no climb to 2 m"
     # the heading step asks for a fast turn: the yaw stick stays clear of the gesture
     assert max(abs(c.yaw) for c in bench.commands) <= YAW_LIMIT
-    neutral = [c for c in bench.commands if c.ctrl == 0x0C]       # after the gesture
+    neutral = [c for c in bench.commands if c.ctrl == 0x0C]  # after the gesture
     assert neutral and all(c.yaw == 0 and c.thrust == 0 for c in neutral)
-    assert all(c.ctrl == 0x0F for c in bench.commands[len(neutral):])
+    assert all(c.ctrl == 0x0F for c in bench.commands[len(neutral) :])
     state = b.state()
     assert state.link_errors == 0 and 11.0 < state.battery.voltage < 12.7
     b.disarm()
@@ -296,12 +314,12 @@ def test_arming_by_the_gesture_and_flying_a_setpoint(bench):
 def test_a_lost_serial_link_lets_go(bench):
     b = bench.backend
     assert bench.run(5, lambda: b.state().estimator_ok)
-    bench.server.stop()                                     # the cable is pulled
+    bench.server.stop()  # the cable is pulled
     bench.thread.join(2)
     assert bench.run(2, lambda: b.link.lost), "the loss was not noticed"
     state = b.state()
     assert not state.estimator_ok and state.link_errors >= 1
-    assert bench.commands[-1].ctrl == 0                   # the R/C has the vehicle
+    assert bench.commands[-1].ctrl == 0  # the R/C has the vehicle
 
 
 def test_a_gesture_that_does_nothing_is_reported():
@@ -315,7 +333,7 @@ def test_a_gesture_that_does_nothing_is_reported():
         assert "did not start" in (b.problem or "")
         assert "did not start" in b.take_refusal() and b.take_refusal() is None
         bench.commands.clear()
-        bench.run(2.0)                               # given up: no more gestures
+        bench.run(2.0)  # given up: no more gestures
         assert not any(abs(c.yaw) == 2047 for c in bench.commands)
     finally:
         bench.close()
@@ -328,28 +346,33 @@ def test_a_kill_in_the_air_cuts_the_thrust_at_once(bench):
     b.disarm()
     assert bench.run(3, lambda: not bench.vehicle.armed), "the motors did not stop"
     assert all(c.thrust == 0 and not c.ctrl & 0x03 for c in bench.commands)
-    assert bench.vehicle.truth().pos_W[2] < 1.6           # falling
+    assert bench.vehicle.truth().pos_W[2] < 1.6  # falling
 
 
 def test_a_bridge_restarted_in_flight_keeps_its_hands_off(bench):
     bench.climb(1.8)
     bench.backend = fresh = BridgeBackend(bench.link, PollSchedule(57600), SimParams())
-    endpoint = Px4Endpoint(fresh, [], origin=HOME)     # its commander boots disarmed
+    endpoint = Px4Endpoint(fresh, [], origin=HOME)  # its commander boots disarmed
     bench.commands.clear()
     bench.run(3, lambda: endpoint.tick() and False)
-    assert fresh.state().armed                              # it sees the motors turning
-    assert all(c.ctrl == 0 for c in bench.commands)         # and does not command them
-    assert bench.vehicle.armed and bench.vehicle.truth().pos_W[2] > 1.0   # the R/C holds
-    endpoint.commander.terminate()                          # a kill still works
+    assert fresh.state().armed  # it sees the motors turning
+    assert all(c.ctrl == 0 for c in bench.commands)  # and does not command them
+    assert bench.vehicle.armed and bench.vehicle.truth().pos_W[2] > 1.0  # the R/C holds
+    endpoint.commander.terminate()  # a kill still works
     fresh.disarm()
     assert bench.run(3, lambda: not bench.vehicle.armed)
 
 
 # -- the bridge as a program ---------------------------------------------------------------
 
+
 def start(args: list[str], first_line: bool = True) -> tuple[subprocess.Popen, str]:
-    proc = subprocess.Popen([sys.executable, "-m", "groundstation", *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "groundstation", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     line = proc.stdout.readline() if first_line else ""
     return proc, line
 
@@ -373,8 +396,9 @@ def bridged():
     assert "LLP emulator on /dev/" in line, line
     pty = line.split(" on ")[1].split()[0]
     port = free_udp_port()
-    bridge, line = start(["bridge", "--serial", f"{pty}:57600", "--mavlink",
-                          f"udpin:127.0.0.1:{port}"])
+    bridge, line = start(
+        ["bridge", "--serial", f"{pty}:57600", "--mavlink", f"udpin:127.0.0.1:{port}"]
+    )
     assert "Hummingbird bridge" in line, line
     yield port, bridge
     stop(bridge)
@@ -383,25 +407,39 @@ def bridged():
 
 def test_a_rectangle_through_the_bridge(bridged, tmp_path):
     port, _ = bridged
-    done = subprocess.run([sys.executable, "-m", "groundstation", "fly",
-                           str(ROOT / "tests/data/bridge_rectangle.toml"), "--connect",
-                           f"udpout:127.0.0.1:{port}", "--log-dir", str(tmp_path)],
-                          check=False, capture_output=True, text=True, timeout=240)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "groundstation",
+            "fly",
+            str(ROOT / "tests/data/bridge_rectangle.toml"),
+            "--connect",
+            f"udpout:127.0.0.1:{port}",
+            "--log-dir",
+            str(tmp_path),
+        ],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
     print(done.stdout)
     assert done.returncode == 0, done.stdout + done.stderr
     summary = json.loads(next(tmp_path.glob("*/summary.json")).read_text())
     check = summary["checks"][0]
     assert check["check"] == "tracking_error" and check["passed"]
     print(f"bridge rectangle: tracking error {check['value']:.2f} m (paper: 0.5 m)")
-    assert summary["parameters"]["HB_VEL_P"] == pytest.approx(0.24)   # the same table
+    assert summary["parameters"]["HB_VEL_P"] == pytest.approx(0.24)  # the same table
 
 
 def test_mavsdk_sees_the_bridge_as_the_simulated_vehicle():
     llp, line = start(["sim", "--asctec-serial", "pty", "--seed", "3"])
     pty = line.split(" on ")[1].split()[0]
     port = free_udp_port()
-    bridge, _ = start(["bridge", "--serial", f"{pty}:57600", "--mavlink",
-                       f"udpout:127.0.0.1:{port}"])
+    bridge, _ = start(
+        ["bridge", "--serial", f"{pty}:57600", "--mavlink", f"udpout:127.0.0.1:{port}"]
+    )
 
     async def scenario():
         mavsdk, system = await connect(port)

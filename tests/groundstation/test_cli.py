@@ -23,8 +23,13 @@ def test_version(capsys):
 
 
 def test_unknown_subcommand_is_a_usage_error():
-    done = subprocess.run([sys.executable, "-m", "groundstation", "no-such-command"],
-                          check=False, capture_output=True, text=True, timeout=60)
+    done = subprocess.run(
+        [sys.executable, "-m", "groundstation", "no-such-command"],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert done.returncode == 2
     assert "Traceback" not in done.stderr
 

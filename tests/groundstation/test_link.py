@@ -23,14 +23,15 @@ class FakeVehicle:
 
     def __init__(self, kind: str = "udpin"):
         if kind == "udpin":
-            self.conn = mavutil.mavlink_connection("udpin:127.0.0.1:0", source_system=1,
-                                                   source_component=1)
+            self.conn = mavutil.mavlink_connection(
+                "udpin:127.0.0.1:0", source_system=1, source_component=1
+            )
             self.url = f"udpout:127.0.0.1:{self.conn.port.getsockname()[1]}"
         self.beating = True
         self.beat_period = 0.1
-        self.drop_commands = 0      # ignore this many COMMAND_LONGs before answering
+        self.drop_commands = 0  # ignore this many COMMAND_LONGs before answering
         self.answer = M.MAV_RESULT_ACCEPTED
-        self.seq_jumps = 0          # skip this many sequence numbers once
+        self.seq_jumps = 0  # skip this many sequence numbers once
         self.gcs_heartbeats = []
         self.commands = []
         self._stop = threading.Event()
@@ -46,9 +47,13 @@ class FakeVehicle:
                 if self.seq_jumps:
                     self.conn.mav.seq = (self.conn.mav.seq + self.seq_jumps) % 256
                     self.seq_jumps = 0
-                self.conn.mav.heartbeat_send(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4,
-                                             M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                                             Px4Mode.POSCTL.custom_mode, M.MAV_STATE_STANDBY)
+                self.conn.mav.heartbeat_send(
+                    M.MAV_TYPE_QUADROTOR,
+                    M.MAV_AUTOPILOT_PX4,
+                    M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                    Px4Mode.POSCTL.custom_mode,
+                    M.MAV_STATE_STANDBY,
+                )
             m = self.conn.recv_match(blocking=True, timeout=0.01)
             if m is None:
                 continue
@@ -61,10 +66,12 @@ class FakeVehicle:
                     self.drop_commands -= 1
                     continue
                 if self.answer != M.MAV_RESULT_ACCEPTED:
-                    self.conn.mav.statustext_send(M.MAV_SEVERITY_CRITICAL,
-                                                  b"Arming denied: testing")
-                self.conn.mav.command_ack_send(m.command, self.answer, 0, 0,
-                                               m.get_srcSystem(), m.get_srcComponent())
+                    self.conn.mav.statustext_send(
+                        M.MAV_SEVERITY_CRITICAL, b"Arming denied: testing"
+                    )
+                self.conn.mav.command_ack_send(
+                    m.command, self.answer, 0, 0, m.get_srcSystem(), m.get_srcComponent()
+                )
             elif kind == "TIMESYNC" and m.tc1 == 0:
                 self.conn.mav.timesync_send(123, m.ts1)
 
@@ -90,7 +97,7 @@ def test_discovery_and_the_ground_station_heartbeat(fake):
     assert link.state == LinkState.CONNECTED
     time.sleep(2.2)
     beats = [m for _, m in v.gcs_heartbeats]
-    assert 2 <= len(beats) <= 4                                 # 1 Hz
+    assert 2 <= len(beats) <= 4  # 1 Hz
     assert all(m.type == M.MAV_TYPE_GCS and m.get_srcSystem() == 255 for m in beats)
 
 
@@ -107,7 +114,7 @@ def test_no_answer_is_a_clear_error(fake):
     with pytest.raises(CommandError, match="arm: no answer") as info:
         link.arm()
     assert info.value.result is None
-    assert len(v.commands) == 4                                  # the first and 3 retries
+    assert len(v.commands) == 4  # the first and 3 retries
 
 
 def test_a_refusal_carries_the_vehicles_reason(fake):
@@ -154,13 +161,16 @@ def test_kill_goes_out_without_waiting(fake):
     assert len(kills) == 3 and all(m.param1 == 0 and m.param2 == 21196 for m in kills)
 
 
-@pytest.mark.parametrize("url,words", [
-    ("udpin:0.0.0.0:99999", "out of range"),
-    ("udpout::14550", "missing host"),
-    ("banana", "not a link"),
-    ("/dev/no-such-serial:57600", "no such serial device"),
-    ("tcp:127.0.0.1:1", "cannot open"),
-])
+@pytest.mark.parametrize(
+    "url,words",
+    [
+        ("udpin:0.0.0.0:99999", "out of range"),
+        ("udpout::14550", "missing host"),
+        ("banana", "not a link"),
+        ("/dev/no-such-serial:57600", "no such serial device"),
+        ("tcp:127.0.0.1:1", "cannot open"),
+    ],
+)
 def test_bad_urls_are_one_line_errors(url, words):
     with pytest.raises(LinkError) as info:
         VehicleLink(url)
@@ -177,8 +187,9 @@ def test_tcp_link_reconnects_after_the_vehicle_restarts():
     port = free_tcp_port()
 
     def serve(seconds: float):
-        conn = mavutil.mavlink_connection(f"tcpin:127.0.0.1:{port}", source_system=1,
-                                          source_component=1)
+        conn = mavutil.mavlink_connection(
+            f"tcpin:127.0.0.1:{port}", source_system=1, source_component=1
+        )
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             conn.mav.heartbeat_send(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4, 1, 0, 3)

@@ -40,7 +40,7 @@ BAD_FILES = {
 def test_shipped_missions_are_valid(path):
     m = load_mission(path)
     assert m.segments and m.duration > 0
-    assert m.height == 3.0            # the paper flew everything at 3 m
+    assert m.height == 3.0  # the paper flew everything at 3 m
 
 
 def test_bad_files_are_all_covered():
@@ -61,9 +61,20 @@ def test_bad_file_gives_one_line_with_file_line_and_key(name):
 
 
 def test_check_command_exits_2_without_traceback():
-    done = subprocess.run([sys.executable, "-m", "groundstation", "check",
-                           str(BAD / "unknown_key.toml"), str(ROOT / "missions" / "smoke.toml")],
-                          check=False, capture_output=True, text=True, timeout=60)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "groundstation",
+            "check",
+            str(BAD / "unknown_key.toml"),
+            str(ROOT / "missions" / "smoke.toml"),
+        ],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert done.returncode == 2
     assert "Traceback" not in done.stderr
     assert "unknown key 'speeed'" in done.stderr

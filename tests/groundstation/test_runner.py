@@ -54,7 +54,7 @@ def test_an_operator_abort_holds_then_lands():
         tel = session.link.telemetry
         assert result.outcome == Outcome.ABORTED and result.reason == "stop now"
         assert tel.landed == "on ground" and not tel.armed
-        assert result.checks == []            # an aborted flight is not checked
+        assert result.checks == []  # an aborted flight is not checked
         assert not result.passed
     finally:
         session.close()
@@ -68,10 +68,14 @@ def test_the_vehicle_leaving_offboard_aborts_the_flight():
 
         def progress(phase, segment, t, total, err):
             if phase == Phase.FLYING and t > 5.0 and not sent:
-                sent.append(1)     # someone else (another ground station) takes over
-                session.link.send(mavlink.MAVLink_set_mode_message(
-                    1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | 128,
-                    Px4Mode.LOITER.custom_mode))
+                sent.append(1)  # someone else (another ground station) takes over
+                session.link.send(
+                    mavlink.MAVLink_set_mode_message(
+                        1,
+                        mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | 128,
+                        Px4Mode.LOITER.custom_mode,
+                    )
+                )
 
         runner = MissionRunner(mission, session.link, session.clock, progress)
         result = runner.run()
@@ -83,8 +87,10 @@ def test_the_vehicle_leaving_offboard_aborts_the_flight():
 
 
 def test_a_vehicle_that_fails_its_preflight_checks_is_not_flown():
-    params = SimParams(battery=BatteryParams(initial_charge=0.2),
-                       commander=CommanderParams(battery_critical=0.1, battery_warn=0.15))
+    params = SimParams(
+        battery=BatteryParams(initial_charge=0.2),
+        commander=CommanderParams(battery_critical=0.1, battery_warn=0.15),
+    )
     mission, session = runner_for(LONG, params=params)
     try:
         result = MissionRunner(mission, session.link, session.clock).run()
@@ -102,8 +108,9 @@ def write(tmp_path, text):
 
 
 def test_fly_exit_status_0_and_its_log(tmp_path, capsys):
-    status = main(["fly", str(ROOT / "missions" / "smoke.toml"), "--speed", "max",
-                   "--log-dir", str(tmp_path)])
+    status = main(
+        ["fly", str(ROOT / "missions" / "smoke.toml"), "--speed", "max", "--log-dir", str(tmp_path)]
+    )
     out = capsys.readouterr().out
     assert status == 0, out
     assert "4 of 4 checks passed" in out
@@ -118,13 +125,21 @@ def test_fly_exit_status_0_and_its_log(tmp_path, capsys):
     kinds = set()
     while (m := log.recv_match()) is not None:
         kinds.add(m.get_type())
-    assert {"HEARTBEAT", "LOCAL_POSITION_NED", "SET_POSITION_TARGET_LOCAL_NED",
-            "COMMAND_ACK"} <= kinds      # both directions
+    assert {
+        "HEARTBEAT",
+        "LOCAL_POSITION_NED",
+        "SET_POSITION_TARGET_LOCAL_NED",
+        "COMMAND_ACK",
+    } <= kinds  # both directions
 
 
 def test_fly_exit_status_1_when_a_check_fails(tmp_path, capsys):
-    path = write(tmp_path, LONG.replace("laps = 3", "laps = 1").replace(
-        "tracking_error = 0.5", "tracking_error = 0.01"))
+    path = write(
+        tmp_path,
+        LONG.replace("laps = 3", "laps = 1").replace(
+            "tracking_error = 0.5", "tracking_error = 0.01"
+        ),
+    )
     assert main(["fly", str(path), "--speed", "max", "--log-dir", str(tmp_path / "logs")]) == 1
     assert "FAIL" in capsys.readouterr().out
 
@@ -137,17 +152,37 @@ def test_fly_exit_status_2_on_a_bad_mission(tmp_path, capsys):
 
 def test_fly_exit_status_3_without_a_vehicle(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr("groundstation.session.CONNECT_TIMEOUT", 1.5)
-    status = main(["fly", str(ROOT / "missions" / "smoke.toml"), "--connect",
-                   "udpin:127.0.0.1:14999", "--log-dir", str(tmp_path)])
+    status = main(
+        [
+            "fly",
+            str(ROOT / "missions" / "smoke.toml"),
+            "--connect",
+            "udpin:127.0.0.1:14999",
+            "--log-dir",
+            str(tmp_path),
+        ]
+    )
     assert status == 3
     assert "no vehicle heartbeat" in capsys.readouterr().err
 
 
 def test_a_killed_flight_keeps_its_log_up_to_the_last_second(tmp_path):
-    proc = subprocess.Popen([sys.executable, "-m", "groundstation", "fly",
-                             str(ROOT / "missions" / "circle.toml"), "--speed", "2",
-                             "--log-dir", str(tmp_path)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "groundstation",
+            "fly",
+            str(ROOT / "missions" / "circle.toml"),
+            "--speed",
+            "2",
+            "--log-dir",
+            str(tmp_path),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         deadline = time.monotonic() + 60
         tlog = None
@@ -173,10 +208,22 @@ def test_a_killed_flight_keeps_its_log_up_to_the_last_second(tmp_path):
 
 
 def test_ctrl_c_aborts_safely(tmp_path):
-    proc = subprocess.Popen([sys.executable, "-m", "groundstation", "fly",
-                             str(ROOT / "missions" / "circle.toml"), "--speed", "4",
-                             "--log-dir", str(tmp_path)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "groundstation",
+            "fly",
+            str(ROOT / "missions" / "circle.toml"),
+            "--speed",
+            "4",
+            "--log-dir",
+            str(tmp_path),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     out = ""
     try:
         deadline = time.monotonic() + 90

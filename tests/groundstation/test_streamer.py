@@ -28,7 +28,7 @@ class FakeClock:
 
     def __init__(self):
         self.t = 0.0
-        self.stalls = {}          # tick index -> seconds the thread oversleeps there
+        self.stalls = {}  # tick index -> seconds the thread oversleeps there
         self.calls = 0
 
     def now(self):
@@ -56,7 +56,7 @@ def test_ten_minutes_at_50_hz_is_30000_setpoints_without_drift():
     s.set_source(lambda t: Hover((0, 0, 3), 1.0).sample(t))
     run_ticks(s, 30000)
     assert s.sent == 30000
-    assert clock.now() == pytest.approx(599.98, abs=1e-6)   # deadline of the last tick
+    assert clock.now() == pytest.approx(599.98, abs=1e-6)  # deadline of the last tick
     assert s.stats().drift == 0.0
 
 
@@ -64,13 +64,13 @@ def test_late_ticks_are_recorded_and_missed_ones_skipped_not_bunched():
     link, clock = FakeLink(), FakeClock()
     s = SetpointStreamer(link, clock, 50.0)
     s.set_source(lambda t: Hover((0, 0, 3), 1.0).sample(t))
-    clock.stalls = {10: 0.005, 20: 0.065}      # 5 ms late once; 65 ms (3 periods) once
+    clock.stalls = {10: 0.005, 20: 0.065}  # 5 ms late once; 65 ms (3 periods) once
     run_ticks(s, 100)
     assert s.late >= 2
     assert s.skipped == 3
     stamps = [m.time_boot_ms for m in link.sent]
     gaps = [b - a for a, b in itertools.pairwise(stamps)]
-    assert min(gaps) >= 20            # never two setpoints for one deadline
+    assert min(gaps) >= 20  # never two setpoints for one deadline
     assert stamps == sorted(set(stamps))
 
 
@@ -95,7 +95,7 @@ def test_setpoint_message_is_ned_with_feed_forward():
     assert m.coordinate_frame == 1 and m.type_mask == 0x0800
     assert ned_to_enu((m.x, m.y, m.z)) == pytest.approx(sp.pos)
     assert ned_to_enu((m.vx, m.vy, m.vz)) == pytest.approx(sp.vel)
-    assert m.yaw == pytest.approx(math.pi / 2)       # facing east: heading 90 deg
+    assert m.yaw == pytest.approx(math.pi / 2)  # facing east: heading 90 deg
     assert m.time_boot_ms == 1234
 
 

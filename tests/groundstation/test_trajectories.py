@@ -35,8 +35,9 @@ EXAMPLES = {
 
 def test_every_trajectory_class_has_an_example():
     # a new trajectory in the package must be added here, and so gets all tests below
-    names = {n for n in traj.__all__ if n not in ("Setpoint", "Trajectory", "TrajectoryError",
-                                                   "Path")}
+    names = {
+        n for n in traj.__all__ if n not in ("Setpoint", "Trajectory", "TrajectoryError", "Path")
+    }
     assert names == set(EXAMPLES)
 
 
@@ -51,7 +52,7 @@ def test_contract(name):
         for v in (sp.pos, sp.vel, sp.acc):
             assert v.shape == (3,) and np.all(np.isfinite(v))
     end = t.sample(t.duration)
-    np.testing.assert_allclose(end.vel, 0.0, atol=1e-9)       # every segment ends at rest
+    np.testing.assert_allclose(end.vel, 0.0, atol=1e-9)  # every segment ends at rest
     assert t.sample(t.duration + 5.0).pos.tolist() == end.pos.tolist()
 
 
@@ -69,12 +70,17 @@ def finite_difference_error(t, dt=1e-4):
 def test_feed_forward_is_the_derivative_of_the_motion(name):
     wv, wa = finite_difference_error(EXAMPLES[name]())
     assert wv < 1e-3
-    assert wa < 5e-2 or name == "Rectangle"   # stop corners switch acceleration sharply
+    assert wa < 5e-2 or name == "Rectangle"  # stop corners switch acceleration sharply
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.floats(0.3, 4.0), st.floats(0.3, 3.0), st.floats(-20, 20), st.floats(-20, 20),
-       st.floats(1, 10))
+@given(
+    st.floats(0.3, 4.0),
+    st.floats(0.3, 3.0),
+    st.floats(-20, 20),
+    st.floats(-20, 20),
+    st.floats(1, 10),
+)
 def test_goto_is_continuous_and_within_its_speed(speed, accel, x, y, z):
     g = GoTo((0.0, 0.0, 3.0), (x, y, z), speed, accel=accel)
     ts = np.linspace(0.0, g.duration, 300)
@@ -86,11 +92,17 @@ def test_goto_is_continuous_and_within_its_speed(speed, accel, x, y, z):
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.floats(1.0, 10.0), st.floats(0.2, 1.5), st.integers(1, 3),
-       st.sampled_from(["ccw", "cw"]), st.floats(-180, 180))
+@given(
+    st.floats(1.0, 10.0),
+    st.floats(0.2, 1.5),
+    st.integers(1, 3),
+    st.sampled_from(["ccw", "cw"]),
+    st.floats(-180, 180),
+)
 def test_circle_stays_on_its_circle_within_its_speed(radius, speed, laps, direction, angle):
-    c = Circle((1.0, -2.0, 3.0), radius, laps=laps, speed=speed, direction=direction,
-               start_angle_deg=angle)
+    c = Circle(
+        (1.0, -2.0, 3.0), radius, laps=laps, speed=speed, direction=direction, start_angle_deg=angle
+    )
     for t in np.linspace(0, c.duration, 200):
         sp = c.sample(t)
         assert abs(np.linalg.norm(sp.pos[:2] - c.centre) - radius) < 1e-9
@@ -99,12 +111,26 @@ def test_circle_stays_on_its_circle_within_its_speed(radius, speed, laps, direct
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.floats(2.0, 20.0), st.floats(2.0, 20.0), st.floats(0.2, 2.0),
-       st.sampled_from(["stop", "round"]), st.floats(-180, 180), st.integers(1, 3))
+@given(
+    st.floats(2.0, 20.0),
+    st.floats(2.0, 20.0),
+    st.floats(0.2, 2.0),
+    st.sampled_from(["stop", "round"]),
+    st.floats(-180, 180),
+    st.integers(1, 3),
+)
 def test_rectangle_closes_and_keeps_its_speed(length, width, speed, corners, heading, laps):
-    assume(corners == "stop" or speed * speed / 0.5 <= 0.5 * 9.81)   # else refused (below)
-    r = Rectangle((0.0, 0.0, 3.0), length, width, speed, laps=laps, corners=corners,
-                  corner_radius=0.5, heading_deg=heading)
+    assume(corners == "stop" or speed * speed / 0.5 <= 0.5 * 9.81)  # else refused (below)
+    r = Rectangle(
+        (0.0, 0.0, 3.0),
+        length,
+        width,
+        speed,
+        laps=laps,
+        corners=corners,
+        corner_radius=0.5,
+        heading_deg=heading,
+    )
     ts = np.linspace(0, r.duration, 500)
     pos = np.array([r.sample(t).pos for t in ts])
     assert np.linalg.norm([r.sample(t).vel for t in ts], axis=1).max() <= speed + 1e-9
@@ -131,24 +157,30 @@ def test_a_path_joins_segments_and_refuses_gaps():
         Path((("hover", hover), ("ramp", GoTo((1, 0, 3), (10, 0, 3), 1.0))))
 
 
-@pytest.mark.parametrize("make,field", [
-    (lambda: GoTo((0, 0, 3), (1, 0, 3), -1.0), "speed"),
-    (lambda: GoTo((0, 0, 3), (1, 0, 3), 1.0, accel=0), "accel"),
-    (lambda: GoTo((0, 0, 3), (0, 0, 3), 1.0), "end"),
-    (lambda: GoTo((0, 0, 3), (1, 0, math.nan), 1.0), "end"),
-    (lambda: Hover((0, 0), 5.0), "position"),
-    (lambda: Hover((0, 0, 3), 0.0), "duration"),
-    (lambda: Circle((0, 0, 3), 3.0, speed=1.0, period=10.0), "speed"),
-    (lambda: Circle((0, 0, 3), 1.0, speed=5.0), "speed"),
-    (lambda: Circle((0, 0, 3), 3.0, speed=1.0, direction="left"), "direction"),
-    (lambda: Rectangle((0, 0, 3), 6, 4, 0.5, laps=0), "laps"),
-    (lambda: Rectangle((0, 0, 3), 6, 4, 0.5, corners="round", corner_radius=3), "corner_radius"),
-    (lambda: Rectangle((0, 0, 3), 6, 4, 0.5, corners="square"), "corners"),
-    (lambda: AltitudeStep((0, 0, 3), 3.0, 5.0), "height"),
-    (lambda: AltitudeStep((0, 0, 3), 0.1, 5.0), "height"),
-    (lambda: Takeoff((0, 0, 0), (1, 0, 3), 0.5), "end"),
-    (lambda: Landing((0, 0, 3), (0, 0, 1), 0.5), "end"),
-])
+@pytest.mark.parametrize(
+    "make,field",
+    [
+        (lambda: GoTo((0, 0, 3), (1, 0, 3), -1.0), "speed"),
+        (lambda: GoTo((0, 0, 3), (1, 0, 3), 1.0, accel=0), "accel"),
+        (lambda: GoTo((0, 0, 3), (0, 0, 3), 1.0), "end"),
+        (lambda: GoTo((0, 0, 3), (1, 0, math.nan), 1.0), "end"),
+        (lambda: Hover((0, 0), 5.0), "position"),
+        (lambda: Hover((0, 0, 3), 0.0), "duration"),
+        (lambda: Circle((0, 0, 3), 3.0, speed=1.0, period=10.0), "speed"),
+        (lambda: Circle((0, 0, 3), 1.0, speed=5.0), "speed"),
+        (lambda: Circle((0, 0, 3), 3.0, speed=1.0, direction="left"), "direction"),
+        (lambda: Rectangle((0, 0, 3), 6, 4, 0.5, laps=0), "laps"),
+        (
+            lambda: Rectangle((0, 0, 3), 6, 4, 0.5, corners="round", corner_radius=3),
+            "corner_radius",
+        ),
+        (lambda: Rectangle((0, 0, 3), 6, 4, 0.5, corners="square"), "corners"),
+        (lambda: AltitudeStep((0, 0, 3), 3.0, 5.0), "height"),
+        (lambda: AltitudeStep((0, 0, 3), 0.1, 5.0), "height"),
+        (lambda: Takeoff((0, 0, 0), (1, 0, 3), 0.5), "end"),
+        (lambda: Landing((0, 0, 3), (0, 0, 1), 0.5), "end"),
+    ],
+)
 def test_impossible_parameters_are_refused_with_the_field(make, field):
     with pytest.raises(TrajectoryError) as info:
         make()

@@ -42,8 +42,8 @@ def hover_speed(vp, env) -> float:
 def state(pos=(0.0, 0.0, 3.0), euler=(0.0, 0.0, 0.0), rotor=0.0, on_ground=False) -> np.ndarray:
     """A full-model state vector."""
     x = np.zeros(NX)
-    x[POS:POS + 3] = pos
-    x[QUAT:QUAT + 4] = quat_from_euler(*euler)
-    x[ROTOR:ROTOR + 4] = rotor
+    x[POS : POS + 3] = pos
+    x[QUAT : QUAT + 4] = quat_from_euler(*euler)
+    x[ROTOR : ROTOR + 4] = rotor
     x[ON_GROUND] = 1.0 if on_ground else 0.0
     return x

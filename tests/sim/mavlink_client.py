@@ -19,13 +19,11 @@ class Client:
     """Talks to one vehicle; in lockstep, `run(seconds)` advances the vehicle's time."""
 
     def __init__(self, url: str, target: int = 1, sysid: int = 255, compid: int = 190) -> None:
-        self.conn = mavutil.mavlink_connection(url, source_system=sysid,
-                                               source_component=compid)
+        self.conn = mavutil.mavlink_connection(url, source_system=sysid, source_component=compid)
         self.target = target
         self.received: list = []
         self.t_ms = 0
-        self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID,
-                                     0, 0, 0)
+        self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
         self.heartbeat = self.wait("HEARTBEAT")
 
     def close(self) -> None:
@@ -44,8 +42,12 @@ class Client:
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             m = self._recv(end - time.monotonic())
-            if m is not None and m.get_type() == kind and m.get_srcSystem() == self.target \
-                    and (cond is None or cond(m)):
+            if (
+                m is not None
+                and m.get_type() == kind
+                and m.get_srcSystem() == self.target
+                and (cond is None or cond(m))
+            ):
                 return m
         raise AssertionError(f"no {kind} within {timeout} s")
 
@@ -60,34 +62,54 @@ class Client:
         """Grant the vehicle `seconds` of time; returns the messages it sent meanwhile."""
         start = len(self.received)
         self.t_ms += round(seconds * 1000)
-        self.conn.mav.command_int_send(self.target, 1, 0, LOCKSTEP_COMMAND, 0, 0, 0, 0, 0, 0,
-                                       self.t_ms, 0, 0)
-        self.wait("COMMAND_ACK", lambda m: m.command == LOCKSTEP_COMMAND
-                  and m.result_param2 >= self.t_ms, timeout=60.0)
+        self.conn.mav.command_int_send(
+            self.target, 1, 0, LOCKSTEP_COMMAND, 0, 0, 0, 0, 0, 0, self.t_ms, 0, 0
+        )
+        self.wait(
+            "COMMAND_ACK",
+            lambda m: m.command == LOCKSTEP_COMMAND and m.result_param2 >= self.t_ms,
+            timeout=60.0,
+        )
         return self.received[start:]
 
-    def command(self, command: int, *params: float, use_int: bool = False,
-                x: int = 0, y: int = 0, z: float = 0.0, frame: int = 0):
+    def command(
+        self,
+        command: int,
+        *params: float,
+        use_int: bool = False,
+        x: int = 0,
+        y: int = 0,
+        z: float = 0.0,
+        frame: int = 0,
+    ):
         """COMMAND_LONG (or COMMAND_INT); returns its COMMAND_ACK."""
         p = list(params) + [math.nan] * (7 - len(params))
         if use_int:
-            self.conn.mav.command_int_send(self.target, 1, frame, command, 0, 0, *p[:4],
-                                           x, y, z)
+            self.conn.mav.command_int_send(self.target, 1, frame, command, 0, 0, *p[:4], x, y, z)
         else:
             self.conn.mav.command_long_send(self.target, 1, command, 0, *p)
         return self.wait("COMMAND_ACK", lambda m: m.command == command)
 
     def set_mode(self, main: int, sub: int = 0):
         """DO_SET_MODE the way MAVSDK sends it for PX4."""
-        return self.command(mavlink.MAV_CMD_DO_SET_MODE,
-                            mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub)
+        return self.command(
+            mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub
+        )
 
-    def position_target(self, x: float, y: float, z: float, yaw: float = 0.0,
-                        vel=(0.0, 0.0, 0.0), mask: int = 0b0000_1001_1100_0000,
-                        frame: int = mavlink.MAV_FRAME_LOCAL_NED) -> None:
+    def position_target(
+        self,
+        x: float,
+        y: float,
+        z: float,
+        yaw: float = 0.0,
+        vel=(0.0, 0.0, 0.0),
+        mask: int = 0b0000_1001_1100_0000,
+        frame: int = mavlink.MAV_FRAME_LOCAL_NED,
+    ) -> None:
         """SET_POSITION_TARGET_LOCAL_NED (default mask: position + velocity + yaw)."""
-        self.conn.mav.set_position_target_local_ned_send(0, self.target, 1, frame, mask, x, y, z,
-                                                         *vel, 0, 0, 0, yaw, 0)
+        self.conn.mav.set_position_target_local_ned_send(
+            0, self.target, 1, frame, mask, x, y, z, *vel, 0, 0, 0, yaw, 0
+        )
 
     def last(self, kind: str):
         """The latest message of `kind` received from the target."""

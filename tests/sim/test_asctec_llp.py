@@ -40,7 +40,7 @@ from sim.mavlink.backend import SimBackend
 from sim.vehicle import SimVehicle
 
 HOME = (31.0252, 121.4337, 5.0)
-HOVER = 0.31   # collective thrust (fraction) that about holds the Hummingbird
+HOVER = 0.31  # collective thrust (fraction) that about holds the Hummingbird
 
 
 class Client:
@@ -57,8 +57,9 @@ class Client:
         return self.reader.feed(out)
 
     def poll(self, mask: int) -> dict[type, object]:
-        return {type(f.packet): f.packet for f in self.send(encode_poll(mask))
-                if isinstance(f, Frame)}
+        return {
+            type(f.packet): f.packet for f in self.send(encode_poll(mask)) if isinstance(f, Frame)
+        }
 
     def fly(self, seconds: float, cmd: CtrlInput | None, every_ms: int = 20) -> None:
         """Send `cmd` every `every_ms` (None: nothing) for `seconds`."""
@@ -73,7 +74,7 @@ class Client:
 
     def take_off(self) -> None:
         self.start_motors()
-        for _ in range(200):    # a crude height hold from the client's side, to 2 m
+        for _ in range(200):  # a crude height hold from the client's side, to 2 m
             z, vz = self.vehicle.truth().pos_W[2], self.vehicle.truth().vel_W[2]
             thrust = HOVER + 0.3 * (2.0 - z) - 0.3 * vz
             self.fly(0.02, CtrlInput.make(0, 0, 0, round(thrust * 4095), 0x0F))
@@ -96,8 +97,8 @@ def test_telemetry_at_rest_in_both_axis_conventions():
         c = Client(axes=axes)
         c.llp.advance(500)
         imu = c.poll(ImuCalcData.REQUEST)[ImuCalcData]
-        assert abs(imu.angle_roll) < 2000 and abs(imu.angle_nick) < 2000   # level, mdeg
-        assert z_sign * imu.acc_z_calib == pytest.approx(10000, rel=0.05)   # 1 g
+        assert abs(imu.angle_roll) < 2000 and abs(imu.angle_nick) < 2000  # level, mdeg
+        assert z_sign * imu.acc_z_calib == pytest.approx(10000, rel=0.05)  # 1 g
         assert abs(imu.height) < 300
     ned = Client(axes="ned")
     ned.llp.advance(200)
@@ -111,17 +112,19 @@ def test_ctrl_input_is_acknowledged_and_a_bad_checksum_is_not():
     assert c.host.counters.crc_errors == 1
 
 
-@pytest.mark.parametrize("gesture, start_yaw, stop_yaw", [
-    ("sdk", -2047, 2047), ("toggle-negative", -2047, -2047), ("toggle-positive", 2047, 2047)])
+@pytest.mark.parametrize(
+    "gesture, start_yaw, stop_yaw",
+    [("sdk", -2047, 2047), ("toggle-negative", -2047, -2047), ("toggle-positive", 2047, 2047)],
+)
 def test_the_motor_gesture(gesture, start_yaw, stop_yaw):
     c = Client(gesture=gesture)
     c.fly(0.1, CtrlInput.make(0, 0, start_yaw, 0, 0x0C))
-    assert not c.vehicle.armed            # held too briefly
+    assert not c.vehicle.armed  # held too briefly
     c.fly(0.4, CtrlInput.make(0, 0, start_yaw, 0, 0x0C))
     assert c.vehicle.armed
     assert c.poll(LLStatus.REQUEST)[LLStatus].motors_on == 1
     c.fly(1.0, CtrlInput.make(0, 0, start_yaw, 0, 0x0C))
-    assert c.vehicle.armed                # held on: no second toggle without neutral first
+    assert c.vehicle.armed  # held on: no second toggle without neutral first
     c.fly(0.1, CtrlInput.make(0, 0, 0, 0, 0x0C))
     c.fly(0.5, CtrlInput.make(0, 0, stop_yaw, 0, 0x0C))
     assert not c.vehicle.armed
@@ -162,9 +165,9 @@ def test_thrust_climbs_and_tilt_sticks_tilt_the_right_way():
 def test_the_yaw_stick_is_a_rate():
     c = Client()
     c.take_off()
-    stick = units.yaw_rate_to_stick(math.radians(45), "ned")   # 45 deg/s counter-clockwise
+    stick = units.yaw_rate_to_stick(math.radians(45), "ned")  # 45 deg/s counter-clockwise
     cmd = CtrlInput.make(0, 0, stick, round(HOVER * 4095), 0x0F)
-    c.fly(2.0, cmd)                                            # the heading loop catches up
+    c.fly(2.0, cmd)  # the heading loop catches up
     yaw0 = c.vehicle.truth().euler[2]
     c.fly(1.0, cmd)
     turned = math.degrees(c.vehicle.truth().euler[2] - yaw0)
@@ -174,12 +177,12 @@ def test_the_yaw_stick_is_a_rate():
 def test_when_commands_stop_the_rc_pilot_holds():
     c = Client()
     c.take_off()
-    c.fly(0.2, CtrlInput.make(0, 0, 0, round(0.27 * 4095), 0x0F))   # sinking slowly
+    c.fly(0.2, CtrlInput.make(0, 0, 0, round(0.27 * 4095), 0x0F))  # sinking slowly
     assert c.poll(LLStatus.REQUEST)[LLStatus].flight_mode & FM_SERIAL_ACTIVE
     z = c.vehicle.truth().pos_W[2]
-    c.fly(3.0, None)                                   # silence
+    c.fly(3.0, None)  # silence
     assert not c.poll(LLStatus.REQUEST)[LLStatus].flight_mode & FM_SERIAL_ACTIVE
-    assert c.vehicle.armed and c.vehicle.truth().pos_W[2] > z - 1.0   # held, not dropped
+    assert c.vehicle.armed and c.vehicle.truth().pos_W[2] > z - 1.0  # held, not dropped
     assert abs(c.vehicle.truth().vel_W[2]) < 0.3
 
 
@@ -192,11 +195,14 @@ def test_waypoints_fly_in_gps_mode_only():
     gps = Client(flight_mode="gps")
     gps.take_off()
     start = gps.vehicle.truth().pos_W.copy()
-    gps.send(encode_waypoint_command("l"))             # launch: home is here
-    gps.send(encode_waypoint(Waypoint(properties=0x02, x=3000, y=-2000, height=2500,
-                                      pos_acc=500).with_checksum()))
+    gps.send(encode_waypoint_command("l"))  # launch: home is here
+    gps.send(
+        encode_waypoint(
+            Waypoint(properties=0x02, x=3000, y=-2000, height=2500, pos_acc=500).with_checksum()
+        )
+    )
     gps.fly(1.0, None)
-    assert np.linalg.norm(gps.vehicle.truth().pos_W - start) < 0.6   # stored, no goto yet
+    assert np.linalg.norm(gps.vehicle.truth().pos_W - start) < 0.6  # stored, no goto yet
     gps.send(encode_waypoint_command("g"))
     gps.fly(8.0, None)
     here = gps.vehicle.truth().pos_W
@@ -205,11 +211,11 @@ def test_waypoints_fly_in_gps_mode_only():
     assert here[2] == pytest.approx(2.5, abs=0.4)
     way = gps.poll(CurrentWay.REQUEST)[CurrentWay]
     assert way.navigation_status & 0x01 and way.distance_to_wp < 10
-    gps.send(encode_waypoint_command("h"))             # come home, at this height
+    gps.send(encode_waypoint_command("h"))  # come home, at this height
     gps.fly(8.0, None)
     back = gps.vehicle.truth().pos_W
     assert np.hypot(*(back[:2] - start[:2])) < 0.5 and back[2] == pytest.approx(2.5, abs=0.4)
-    gps.send(encode_waypoint_command("e"))             # end flight: land here
+    gps.send(encode_waypoint_command("e"))  # end flight: land here
     gps.fly(10.0, None)
     assert gps.vehicle.truth().pos_W[2] < 0.2 and not gps.vehicle.armed
 
@@ -225,7 +231,7 @@ def test_on_a_pty_the_line_is_paced_at_the_baud():
     try:
         frames = []
         t0 = time.monotonic()
-        while time.monotonic() - t0 < 2.0:                     # ask for far more than fits
+        while time.monotonic() - t0 < 2.0:  # ask for far more than fits
             port.write(encode_poll(0x03BF))
             frames += reader.feed(port.read(4096))
         elapsed = time.monotonic() - t0
@@ -237,4 +243,4 @@ def test_on_a_pty_the_line_is_paced_at_the_baud():
     assert frames and all(isinstance(f, Frame) for f in frames)
     assert reader.counters.errors == 0
     rate = received / elapsed
-    assert 0.8 * 5760 < rate < 1.05 * 5760, rate      # 57600 baud 8N1: 5760 bytes a second
+    assert 0.8 * 5760 < rate < 1.05 * 5760, rate  # 57600 baud 8N1: 5760 bytes a second

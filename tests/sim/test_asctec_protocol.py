@@ -36,9 +36,10 @@ def hexbytes(s: str) -> bytes:
 
 # -- the worked examples of docs/asctec-serial-protocol.md §1.3-1.4 -----------------------
 
+
 def test_crc_check_value():
     assert crc16(b"123456789") == 0x9DB8
-    assert crc16(b"123456789", 0xFFFF) == 0x6F91     # CRC-16/MCRF4XX: the same algorithm
+    assert crc16(b"123456789", 0xFFFF) == 0x6F91  # CRC-16/MCRF4XX: the same algorithm
 
 
 def test_ll_status_frame():
@@ -46,39 +47,57 @@ def test_ll_status_frame():
     assert status.pack() == hexbytes("7c 2e 00 00 00 00 e8 03 01 00 01 01 21 00 78 00")
     assert crc16(status.pack()) == 0xD958
     assert encode_packet(status) == hexbytes(
-        "3e 2a 3e 10 00 02 7c 2e 00 00 00 00 e8 03 01 00 01 01 21 00 78 00 58 d9 3c 23 3c")
+        "3e 2a 3e 10 00 02 7c 2e 00 00 00 00 e8 03 01 00 01 01 21 00 78 00 58 d9 3c 23 3c"
+    )
 
 
 def test_poll_frame_carries_all_sixteen_bits():
     assert encode_poll(0x0005) == hexbytes("3e 2a 3e 70 05 00")
-    assert encode_poll(0x0305) == hexbytes("3e 2a 3e 70 05 03")   # not CCNY's truncated mask
+    assert encode_poll(0x0305) == hexbytes("3e 2a 3e 70 05 03")  # not CCNY's truncated mask
 
 
 def test_ctrl_input_frames():
     toggle = CtrlInput.make(0, 0, -2047, 0, 0x0C)
     assert toggle.chksum & 0xFFFF == 0xA2B7
     assert encode_ctrl_input(toggle) == hexbytes(
-        "3e 2a 3e 64 69 00 00 00 00 01 f8 00 00 0c 00 b7 a2")
+        "3e 2a 3e 64 69 00 00 00 00 01 f8 00 00 0c 00 b7 a2"
+    )
     cmd = CtrlInput.make(100, -200, 0, 2000, 0x0F)
-    assert encode_ctrl_input(cmd) == hexbytes(
-        "3e 2a 3e 64 69 64 00 38 ff 00 00 d0 07 0f 00 25 b2")
+    assert encode_ctrl_input(cmd) == hexbytes("3e 2a 3e 64 69 64 00 38 ff 00 00 d0 07 0f 00 25 b2")
     assert cmd.valid and not CtrlInput(100, -200, 0, 2000, 0x0F, 0).valid
 
 
 def test_waypoint_frame():
-    wp = Waypoint(wp_number=1, properties=0x17, max_speed=100, time=400, pos_acc=3000,
-                  x=113647430, y=480950480, yaw=90000, height=10000).with_checksum()
+    wp = Waypoint(
+        wp_number=1,
+        properties=0x17,
+        max_speed=100,
+        time=400,
+        pos_acc=3000,
+        x=113647430,
+        y=480950480,
+        yaw=90000,
+        height=10000,
+    ).with_checksum()
     assert wp.chksum & 0xFFFF == 0x1724 and wp.valid
     assert encode_waypoint(wp) == hexbytes(
         "3e 2a 3e 77 73 01 00 00 00 17 64 90 01 b8 0b 24 17 46 1f c6 06 d0 b8 aa 1c 90 5f"
-        " 01 00 10 27 00 00")
+        " 01 00 10 27 00 00"
+    )
 
 
 def test_struct_sizes_are_the_llps():
     sizes = {p.__name__: p.size() for p in PACKETS}
-    assert sizes == {"LLStatus": 16, "ImuRawData": 28, "ImuCalcData": 92, "RcData": 34,
-                     "ControllerOutput": 16, "GpsData": 44, "CurrentWay": 12,
-                     "GpsDataAdvanced": 60}
+    assert sizes == {
+        "LLStatus": 16,
+        "ImuRawData": 28,
+        "ImuCalcData": 92,
+        "RcData": 34,
+        "ControllerOutput": 16,
+        "GpsData": 44,
+        "CurrentWay": 12,
+        "GpsDataAdvanced": 60,
+    }
     assert CtrlInput.size() == 12 and Waypoint.size() == 28
 
 
@@ -92,8 +111,14 @@ def test_imu_calcdata_offsets():
 
 # -- round trips --------------------------------------------------------------------------
 
-_RANGES = {"b": (-128, 127), "B": (0, 255), "h": (-32768, 32767), "H": (0, 65535),
-           "i": (-2**31, 2**31 - 1), "I": (0, 2**32 - 1)}
+_RANGES = {
+    "b": (-128, 127),
+    "B": (0, 255),
+    "h": (-32768, 32767),
+    "H": (0, 65535),
+    "i": (-(2**31), 2**31 - 1),
+    "I": (0, 2**32 - 1),
+}
 
 
 def packet_strategy(cls: type[Packet]) -> st.SearchStrategy[Packet]:
@@ -117,11 +142,22 @@ def test_every_packet_round_trips_through_a_frame(packet):
 def test_commands_round_trip(ctrl, wp, mask):
     ctrl = CtrlInput.make(ctrl.pitch, ctrl.roll, ctrl.yaw, ctrl.thrust, ctrl.ctrl)
     wp = wp.with_checksum()
-    stream = (encode_poll(mask) + encode_ctrl_input(ctrl) + encode_waypoint(wp)
-              + b"".join(encode_waypoint_command(x) for x in "gleh"))
+    stream = (
+        encode_poll(mask)
+        + encode_ctrl_input(ctrl)
+        + encode_waypoint(wp)
+        + b"".join(encode_waypoint_command(x) for x in "gleh")
+    )
     got = HostStreamParser().feed(stream)
-    assert got == [Command("p", mask), Command("di", ctrl), Command("ws", wp), Command("wg"),
-                   Command("wl"), Command("we"), Command("wh")]
+    assert got == [
+        Command("p", mask),
+        Command("di", ctrl),
+        Command("ws", wp),
+        Command("wg"),
+        Command("wl"),
+        Command("we"),
+        Command("wh"),
+    ]
 
 
 def test_out_of_range_field_is_a_clear_error():
@@ -131,26 +167,39 @@ def test_out_of_range_field_is_a_clear_error():
 
 def test_rc_data_reads_its_padded_length_and_the_unpadded_one():
     rc = RcData(out4=4000, lock=1)
-    assert RcData.unpack(rc.pack()[:33] + b"\0\0\0") == rc   # 36 bytes (old APCS padding)
+    assert RcData.unpack(rc.pack()[:33] + b"\0\0\0") == rc  # 36 bytes (old APCS padding)
     frames = VehicleStreamParser().feed(encode_frame(RcData.DESCRIPTOR, rc.pack()[:33]))
-    assert frames[0].packet is None and frames[0].data == rc.pack()[:33]   # too short: raw
+    assert frames[0].packet is None and frames[0].data == rc.pack()[:33]  # too short: raw
 
 
 # -- resynchronisation --------------------------------------------------------------------
+
 
 def test_garbage_split_frames_and_bad_crcs():
     good = [LLStatus(flying=1), ImuCalcData(height=1500), LLStatus(up_time=7)]
     wire = [encode_packet(p) for p in good]
     corrupt = bytearray(wire[1])
     corrupt[20] ^= 0xFF
-    stream = (b"\x00>*>garbage>" + wire[0] + bytes(corrupt) + b">*" + wire[1] + encode_ack(0x17)
-              + b"noise" + wire[2])
+    stream = (
+        b"\x00>*>garbage>"
+        + wire[0]
+        + bytes(corrupt)
+        + b">*"
+        + wire[1]
+        + encode_ack(0x17)
+        + b"noise"
+        + wire[2]
+    )
     parser = VehicleStreamParser()
     out = []
-    for i in range(0, len(stream), 7):         # arrives in pieces
-        out += parser.feed(stream[i:i + 7])
-    assert [m.packet if isinstance(m, Frame) else m for m in out] == \
-        [good[0], good[1], Ack(0x17), good[2]]
+    for i in range(0, len(stream), 7):  # arrives in pieces
+        out += parser.feed(stream[i : i + 7])
+    assert [m.packet if isinstance(m, Frame) else m for m in out] == [
+        good[0],
+        good[1],
+        Ack(0x17),
+        good[2],
+    ]
     assert parser.counters.crc_errors == 1
     assert parser.counters.garbage_bytes > 0
 
@@ -178,17 +227,20 @@ def test_host_parser_drops_bad_checksums_and_unknown_letters():
 def test_vehicle_parser_never_raises_and_finds_every_frame(noise, packets, rnd):
     # garbage, then good frames, each preceded by garbage without a start string in it
     clean_noise = noise.replace(b">", b"")
-    stream = noise + b"".join(clean_noise[:rnd.randrange(0, 20)] + encode_packet(p)
-                              for p in packets) + bytes(300)   # flushes a false start
+    stream = (
+        noise
+        + b"".join(clean_noise[: rnd.randrange(0, 20)] + encode_packet(p) for p in packets)
+        + bytes(300)
+    )  # flushes a false start
     parser = VehicleStreamParser()
     out = []
     i = 0
     while i < len(stream):
         n = rnd.randrange(1, 64)
-        out += parser.feed(stream[i:i + n])
+        out += parser.feed(stream[i : i + n])
         i += n
     frames = [m.packet for m in out if isinstance(m, Frame)]
-    assert frames[len(frames) - len(packets):] == packets
+    assert frames[len(frames) - len(packets) :] == packets
 
 
 @FUZZ
@@ -196,5 +248,5 @@ def test_vehicle_parser_never_raises_and_finds_every_frame(noise, packets, rnd):
 def test_host_parser_never_raises(noise):
     parser = HostStreamParser()
     for i in range(0, len(noise), 13):
-        for cmd in parser.feed(noise[i:i + 13]):
+        for cmd in parser.feed(noise[i : i + 13]):
             assert cmd.kind in ("p", "di", "ws", "wg", "wl", "we", "wh")

@@ -24,14 +24,26 @@ TABLE_I_GAIN = (13.05, 32.30)
 def attitude_steps(params: SimParams, seed: int, amplitude: float = 0.1):
     """Pitch steps at a held 3 m (acceleration setpoints: tilt = a / g), 50 Hz log."""
     v = SimVehicle(params, seed=seed, position=(0, 0, 3.0), airborne=True)
-    plan = [(0.0, 3), (amplitude, 6), (0.0, 6), (-amplitude, 6), (0.0, 6),
-            (0.5 * amplitude, 6), (-0.5 * amplitude, 6), (0.0, 6)]
+    plan = [
+        (0.0, 3),
+        (amplitude, 6),
+        (0.0, 6),
+        (-amplitude, 6),
+        (0.0, 6),
+        (0.5 * amplitude, 6),
+        (-0.5 * amplitude, 6),
+        (0.0, 6),
+    ]
     ends = np.cumsum([d for _, d in plan])
 
     def sp(t: float) -> np.ndarray:
         a = plan[min(int(np.searchsorted(ends, t, side="right")), len(plan) - 1)][0]
-        return local_setpoint(pos=(np.nan, np.nan, 3.0), vel=(np.nan, np.nan, 0.0),
-                              acc=(9.81 * np.tan(a), 0.0, 0.0), yaw=0.0)
+        return local_setpoint(
+            pos=(np.nan, np.nan, 3.0),
+            vel=(np.nan, np.nan, 0.0),
+            acc=(9.81 * np.tan(a), 0.0, 0.0),
+            yaw=0.0,
+        )
 
     return fly(v, sp, float(ends[-1]), rate=50.0)
 
@@ -81,8 +93,9 @@ def test_rate_subsystem_fits_inside_table_i():
             t.append(v.time)
             rate_sp.append(v.controller["rate_sp"][0])
             rate.append(v.estimate["omega"][0])
-    fit = fit_rate_subsystem(np.array(t), np.array(rate_sp), np.array(rate),
-                             v.params.controller.rate_p)
+    fit = fit_rate_subsystem(
+        np.array(t), np.array(rate_sp), np.array(rate), v.params.controller.rate_p
+    )
     assert TABLE_I_GAIN[0] <= fit.gain <= TABLE_I_GAIN[1]
-    assert fit.tau < 0.002          # Table I: 0.001 s in every experiment
+    assert fit.tau < 0.002  # Table I: 0.001 s in every experiment
     assert fit.fit_percent > 90.0

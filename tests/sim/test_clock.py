@@ -25,7 +25,7 @@ def test_real_time_waits_for_the_wall_clock():
     p = Pacer(1.0, clock=wall.clock, sleep=wall.sleep)
     p.restart(0.0)
     for k in range(1, 101):
-        wall.now += 0.004            # the step itself costs 4 ms of a 20 ms period
+        wall.now += 0.004  # the step itself costs 4 ms of a 20 ms period
         p.wait_until(0.02 * k)
     assert wall.now == pytest.approx(100.0 + 2.0)
     assert all(s == pytest.approx(0.016) for s in wall.slept)
@@ -35,10 +35,10 @@ def test_speed_n_runs_n_times_faster_and_never_drifts():
     wall = FakeWall()
     p = Pacer(10.0, clock=wall.clock, sleep=wall.sleep)
     p.restart(0.0)
-    wall.now += 0.5                   # a long stall: late by 0.5 - 0.002 s
+    wall.now += 0.5  # a long stall: late by 0.5 - 0.002 s
     late = p.wait_until(0.02)
     assert late == pytest.approx(0.498)
-    p.wait_until(10.0)                # the schedule is absolute: no catch-up drift
+    p.wait_until(10.0)  # the schedule is absolute: no catch-up drift
     assert wall.now == pytest.approx(100.0 + 1.0)
 
 
@@ -50,8 +50,9 @@ def test_fast_mode_never_sleeps():
     assert wall.slept == []
 
 
-@pytest.mark.parametrize("text,value", [("1", 1.0), ("25", 25.0), ("0.5", 0.5),
-                                        ("max", math.inf), ("MAX", math.inf)])
+@pytest.mark.parametrize(
+    "text,value", [("1", 1.0), ("25", 25.0), ("0.5", 0.5), ("max", math.inf), ("MAX", math.inf)]
+)
 def test_parse_speed(text, value):
     assert parse_speed(text) == value
 

@@ -22,8 +22,9 @@ def smooth_step(t: float, duration: float) -> tuple[float, float]:
         return 0.0, 0.0
     if t >= duration:
         return 1.0, 0.0
-    return 0.5 * (1 - math.cos(math.pi * t / duration)), \
-        0.5 * math.pi / duration * math.sin(math.pi * t / duration)
+    return 0.5 * (1 - math.cos(math.pi * t / duration)), 0.5 * math.pi / duration * math.sin(
+        math.pi * t / duration
+    )
 
 
 def takeoff_then(v: SimVehicle, height: float = 3.0) -> None:
@@ -49,8 +50,9 @@ def test_take_off_hover_and_ramp(no_wind: SimParams):
 
     def ramp(t: float) -> np.ndarray:
         x = min(10.0, max(0.0, t - t0))
-        return local_setpoint(pos=(x, 0, 3.0), vel=(1.0 if t0 <= t < t0 + 10 else 0.0, 0, 0),
-                              yaw=0.0)
+        return local_setpoint(
+            pos=(x, 0, 3.0), vel=(1.0 if t0 <= t < t0 + 10 else 0.0, 0, 0), yaw=0.0
+        )
 
     r = fly(v, ramp, 45.0)
     # THEN the hover holds 3 m, and the ramp overshoots < 15 % with a steady error < 0.1 m
@@ -103,9 +105,11 @@ def circle(radius: float, speed: float, height: float, spin_up: float = 5.0):
 
     def sp(t: float) -> np.ndarray:
         a, da = angle(t)
-        return local_setpoint(pos=(radius * math.cos(a) - radius, radius * math.sin(a), height),
-                              vel=(-radius * da * math.sin(a), radius * da * math.cos(a), 0.0),
-                              yaw=0.0)
+        return local_setpoint(
+            pos=(radius * math.cos(a) - radius, radius * math.sin(a), height),
+            vel=(-radius * da * math.sin(a), radius * da * math.cos(a), 0.0),
+            yaw=0.0,
+        )
 
     return sp
 
@@ -113,16 +117,19 @@ def circle(radius: float, speed: float, height: float, spin_up: float = 5.0):
 def horizontal_error(r, sp_fn, t0: float) -> tuple[np.ndarray, np.ndarray]:
     """Distance from the reference in use (est, true) for every sample."""
     ref = np.array([sp_fn(t - 0.02 - t0)[0]["pos"] for t in r.t])
-    return (np.linalg.norm(r.est_pos[:, :2] - ref[:, :2], axis=1),
-            np.linalg.norm(r.true_pos[:, :2] - ref[:, :2], axis=1))
+    return (
+        np.linalg.norm(r.est_pos[:, :2] - ref[:, :2], axis=1),
+        np.linalg.norm(r.true_pos[:, :2] - ref[:, :2], axis=1),
+    )
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("shape", ["rectangle", "circle"])
 def test_140_s_rectangle_and_circle_within_half_a_metre_in_wind(shape: str):
     # GIVEN the default vehicle: wind with gusts, GPS noise and wander, noisy IMU and baro
-    v = SimVehicle(SimParams(), seed=21 if shape == "rectangle" else 22, position=(0, 0, 3.0),
-                   airborne=True)
+    v = SimVehicle(
+        SimParams(), seed=21 if shape == "rectangle" else 22, position=(0, 0, 3.0), airborne=True
+    )
     sp_fn = rectangle(4.0, 6.0, 3.0, 17.5) if shape == "rectangle" else circle(3.0, 0.65, 3.0)
     fly(v, lambda t: sp_fn(0.0), 10.0)
     t0 = v.time
@@ -184,8 +191,9 @@ def test_landing_in_wind_touches_down_once_and_is_detected(seed: int):
     v = SimVehicle(SimParams(), seed=seed, position=(0, 0, 3.0), airborne=True)
     fly(v, lambda t: local_setpoint(pos=(0, 0, 3.0), yaw=0.0), 10.0)
     # WHEN it descends at 0.5 m/s holding x-y, as AUTO.LAND does
-    r = fly(v, lambda t: local_setpoint(pos=(0.0, 0.0, math.nan), vel=(0.0, 0.0, -0.5),
-                                        yaw=0.0), 15.0)
+    r = fly(
+        v, lambda t: local_setpoint(pos=(0.0, 0.0, math.nan), vel=(0.0, 0.0, -0.5), yaw=0.0), 15.0
+    )
     # THEN the land detector fires soon after touchdown and the vehicle stays put
     touchdown = r.t[np.argmax(r.true_pos[:, 2] <= 0.0)]
     landed_at = r.t[np.argmax(r.landed)]

@@ -34,6 +34,7 @@ def step_info(t, y, final):
 
 # --- PID mechanics (PX4 style: all-zero case first) -------------------------------------
 
+
 def test_pid_all_zero_case():
     pid = PID(1.0, 1.0, 0.5)
     assert pid.update(0.0, 0.0, DT) == 0.0
@@ -76,8 +77,8 @@ def test_pid_integral_contribution_is_limited():
 
 
 def test_pid_derivative_of_measurement_ignores_a_reference_step():
-    kick = PID(1.0, 1e9, 1.0)          # differentiates the error
-    smooth = PID(1.0, 1e9, 1.0)        # given the reference's rate (0): D on measurement
+    kick = PID(1.0, 1e9, 1.0)  # differentiates the error
+    smooth = PID(1.0, 1e9, 1.0)  # given the reference's rate (0): D on measurement
     kick.update(0.0, 0.0, DT)
     smooth.update(0.0, 0.0, DT, ref_rate=0.0)
     assert kick.update(1.0, 0.0, DT) > 10.0
@@ -87,11 +88,12 @@ def test_pid_derivative_of_measurement_ignores_a_reference_step():
 def test_pid_derivative_is_filtered():
     pid = PID(1.0, 1e9, 0.5, n=10.0)
     pid.update(0.0, 0.0, DT)
-    first = pid.update(1.0, 0.0, DT)   # unfiltered would be 1 + 0.5 / 1e-3 = 501
+    first = pid.update(1.0, 0.0, DT)  # unfiltered would be 1 + 0.5 / 1e-3 = 501
     assert 1.0 < first < 30.0
 
 
 # --- rate and attitude loops on C(s) = 19 / (0.001 s + 1) with integrators ---------------
+
 
 def rate_loop_response(rate_sp: float, seconds: float, tau: float = 0.001, k_a: float = 19.0):
     """Closed rate loop on the identified C(s); returns (t, rate)."""
@@ -144,6 +146,7 @@ def test_attitude_loop_step_is_first_order_at_12_rad_s():
 
 # --- speed and position loops on the identified model (eqs. 12 and 14) -------------------
 
+
 def reduced_vehicle(controller: ControllerGains | None = None) -> SimVehicle:
     p = SimParams() if controller is None else SimParams(controller=controller)
     return SimVehicle(p, model="reduced", position=(0, 0, 3.0), airborne=True)
@@ -151,8 +154,11 @@ def reduced_vehicle(controller: ControllerGains | None = None) -> SimVehicle:
 
 def test_speed_loop_step_on_the_identified_model():
     v = reduced_vehicle()
-    r = fly(v, lambda t: local_setpoint(pos=(np.nan, np.nan, 3.0), vel=(1.0, np.nan, 0.0),
-                                        yaw=0.0), 20.0)
+    r = fly(
+        v,
+        lambda t: local_setpoint(pos=(np.nan, np.nan, 3.0), vel=(1.0, np.nan, 0.0), yaw=0.0),
+        20.0,
+    )
     over, settle = step_info(r.t, r.est_vel[:, 0], 1.0)
     # Z-N tuning aims at quarter-amplitude decay, so a speed *step* overshoots a lot (61 %
     # here, docs/controllers.md); the position loop never asks for steps. Fig. 8: ~1 s delay.
@@ -167,8 +173,7 @@ def ramp(t: float, ff: bool) -> np.ndarray:
     """The 10 m ramp at 1 m/s of Fig. 7, starting at t = 2 s."""
     x = min(10.0, max(0.0, t - 2.0))
     vx = 1.0 if 2.0 <= t < 12.0 else 0.0
-    return local_setpoint(pos=(x, 0.0, 3.0), vel=(vx if ff else np.nan, np.nan, np.nan),
-                          yaw=0.0)
+    return local_setpoint(pos=(x, 0.0, 3.0), vel=(vx if ff else np.nan, np.nan, np.nan), yaw=0.0)
 
 
 def test_position_ramp_on_the_identified_model_matches_the_model_notes():
@@ -198,9 +203,13 @@ def test_critical_gain_of_the_speed_loop_is_near_the_papers():
     def oscillation(kp: float) -> tuple[float, float]:
         cg = dataclasses.replace(ControllerGains(), vel_p=kp, vel_ti=1e4, vel_td=0.0)
         v = reduced_vehicle(cg)
-        r = fly(v, lambda t: local_setpoint(pos=(np.nan, np.nan, 3.0),
-                                            vel=(0.2 if t < 1.0 else 0.0, np.nan, 0.0),
-                                            yaw=0.0), 60.0)
+        r = fly(
+            v,
+            lambda t: local_setpoint(
+                pos=(np.nan, np.nan, 3.0), vel=(0.2 if t < 1.0 else 0.0, np.nan, 0.0), yaw=0.0
+            ),
+            60.0,
+        )
         y = r.est_vel[:, 0]
         tail = r.after(30.0)
         early = r.after(5.0, 30.0)
@@ -221,6 +230,7 @@ def test_critical_gain_of_the_speed_loop_is_near_the_papers():
 
 
 # --- the altitude sliding mode on a point mass --------------------------------------------
+
 
 def smc_step(cg: ControllerGains, target: float, seconds: float = 15.0):
     rec = to_record(cg)[0]

@@ -27,9 +27,9 @@ angle = st.floats(-3.1, 3.1)
 
 
 def test_axes_swap_as_documented():
-    np.testing.assert_array_equal(enu_to_ned([1.0, 2.0, 3.0]), [2.0, 1.0, -3.0])   # east 1
-    assert yaw_enu_to_ned(0.0) == math.pi / 2           # facing east = heading 90 deg
-    assert abs(yaw_enu_to_ned(math.pi / 2)) < 1e-15     # facing north = heading 0
+    np.testing.assert_array_equal(enu_to_ned([1.0, 2.0, 3.0]), [2.0, 1.0, -3.0])  # east 1
+    assert yaw_enu_to_ned(0.0) == math.pi / 2  # facing east = heading 90 deg
+    assert abs(yaw_enu_to_ned(math.pi / 2)) < 1e-15  # facing north = heading 0
     np.testing.assert_array_equal(rates_flu_to_frd([0.1, 0.2, 0.3]), [0.1, -0.2, -0.3])
 
 
@@ -50,14 +50,15 @@ def test_attitudes_round_trip_and_agree_with_euler(r, p, y):
     # the quaternion route and the Euler route give the same NED attitude
     r2, p2, y2 = euler_from_quat(q_ned)
     e = euler_enu_to_ned(r, p, y)
-    np.testing.assert_allclose(rot_from_quat(quat_from_euler(r2, p2, y2)),
-                               rot_from_quat(quat_from_euler(*e)), atol=1e-9)
+    np.testing.assert_allclose(
+        rot_from_quat(quat_from_euler(r2, p2, y2)), rot_from_quat(quat_from_euler(*e)), atol=1e-9
+    )
     np.testing.assert_allclose(euler_ned_to_enu(*e), (r, p, y), atol=1e-12)
 
 
 def test_a_body_vector_maps_consistently():
     # a forward-pointing body axis, yawed to face north, points north in NED
-    q = quat_from_euler(0.0, 0.0, math.pi / 2)          # ENU: facing north
+    q = quat_from_euler(0.0, 0.0, math.pi / 2)  # ENU: facing north
     fwd_ned = rot_from_quat(quat_enu_flu_to_ned_frd(q)) @ np.array([1.0, 0.0, 0.0])
     np.testing.assert_allclose(fwd_ned, [1.0, 0.0, 0.0], atol=1e-12)
     down_ned = rot_from_quat(quat_enu_flu_to_ned_frd(q)) @ np.array([0.0, 0.0, 1.0])

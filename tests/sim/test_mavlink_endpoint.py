@@ -18,15 +18,19 @@ from tests.sim.conftest import NO_WIND
 from tests.sim.mavlink_client import Client
 
 M = mavlink
-ACCEPTED, REJECTED, DENIED, UNSUPPORTED = (M.MAV_RESULT_ACCEPTED,
-                                           M.MAV_RESULT_TEMPORARILY_REJECTED,
-                                           M.MAV_RESULT_DENIED, M.MAV_RESULT_UNSUPPORTED)
+ACCEPTED, REJECTED, DENIED, UNSUPPORTED = (
+    M.MAV_RESULT_ACCEPTED,
+    M.MAV_RESULT_TEMPORARILY_REJECTED,
+    M.MAV_RESULT_DENIED,
+    M.MAV_RESULT_UNSUPPORTED,
+)
 NAN7 = [math.nan] * 7
 
 
 def start(params: SimParams | None = None, sysid: int = 1, seed: int = 1):
-    cfg = ServerConfig(speed=math.inf, sysid=sysid, seed=seed,
-                       params=params or SimParams(environment=NO_WIND))
+    cfg = ServerConfig(
+        speed=math.inf, sysid=sysid, seed=seed, params=params or SimParams(environment=NO_WIND)
+    )
     vehicle = InProcessVehicle(cfg).start()
     return vehicle, Client(vehicle.url, target=sysid)
 
@@ -34,7 +38,7 @@ def start(params: SimParams | None = None, sysid: int = 1, seed: int = 1):
 @pytest.fixture
 def sim():
     vehicle, client = start()
-    client.run(2.0)          # let the estimator settle and the GPS get its first fixes
+    client.run(2.0)  # let the estimator settle and the GPS get its first fixes
     yield vehicle, client
     client.close()
     vehicle.stop()
@@ -54,6 +58,7 @@ def take_off(c: Client, height: float = 3.0) -> None:
 
 # -- heartbeat and identity -----------------------------------------------------------------
 
+
 def test_heartbeat_is_a_px4_quadrotor_from_component_1(sim):
     _, c = sim
     hb = c.last("HEARTBEAT")
@@ -71,7 +76,7 @@ def test_heartbeat_tracks_arming_and_mode(sim):
     hb = c.last("HEARTBEAT")
     assert hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
     assert hb.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-    assert mode_of(hb) == Px4Mode.LOITER     # after take-off PX4 holds
+    assert mode_of(hb) == Px4Mode.LOITER  # after take-off PX4 holds
     assert hb.system_status == M.MAV_STATE_ACTIVE
     ext = c.last("EXTENDED_SYS_STATE")
     assert ext.landed_state == M.MAV_LANDED_STATE_IN_AIR
@@ -79,14 +84,15 @@ def test_heartbeat_tracks_arming_and_mode(sim):
 
 def test_autopilot_version_on_request_and_on_legacy_request(sim):
     _, c = sim
-    assert c.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION).result \
-        == ACCEPTED
+    assert (
+        c.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION).result == ACCEPTED
+    )
     av = c.wait("AUTOPILOT_VERSION")
     assert av.get_srcComponent() == 1
     assert av.flight_sw_version >> 24 == 1 and (av.flight_sw_version >> 16) & 0xFF >= 4
     assert av.capabilities & M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
     assert av.capabilities & M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
-    assert not av.capabilities & M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE   # honest
+    assert not av.capabilities & M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE  # honest
     assert not av.capabilities & M.MAV_PROTOCOL_CAPABILITY_FTP
     assert c.command(M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1).result == ACCEPTED
     c.wait("AUTOPILOT_VERSION")
@@ -105,14 +111,14 @@ def test_health_bits_for_mavsdk(sim):
     need = 0x1 | 0x2 | 0x4 | 0x20 | M.MAV_SYS_STATUS_PREARM_CHECK
     assert s.onboard_control_sensors_present & need == need
     assert s.onboard_control_sensors_health & need == need
-    assert c.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_HOME_POSITION).result \
-        == ACCEPTED
+    assert c.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_HOME_POSITION).result == ACCEPTED
     home = c.wait("HOME_POSITION")
     assert abs(home.latitude * 1e-7 - 31.0252) < 1e-4
     assert c.last("GPS_RAW_INT").fix_type >= 3
 
 
 # -- telemetry rates ------------------------------------------------------------------------
+
 
 def rate(msgs, kind: str) -> float:
     """Messages per second of vehicle time (from time stamps, not arrival)."""
@@ -125,16 +131,38 @@ def rate(msgs, kind: str) -> float:
 def test_default_rates_are_px4_normal_within_10_percent(sim):
     _, c = sim
     msgs = c.run(20.0)
-    for kind, hz in (("ATTITUDE", 15.0), ("ATTITUDE_QUATERNION", 10.0),
-                     ("GLOBAL_POSITION_INT", 5.0), ("LOCAL_POSITION_NED", 1.0),
-                     ("POSITION_TARGET_LOCAL_NED", 1.5), ("SYSTEM_TIME", 1.0)):
+    for kind, hz in (
+        ("ATTITUDE", 15.0),
+        ("ATTITUDE_QUATERNION", 10.0),
+        ("GLOBAL_POSITION_INT", 5.0),
+        ("LOCAL_POSITION_NED", 1.0),
+        ("POSITION_TARGET_LOCAL_NED", 1.5),
+        ("SYSTEM_TIME", 1.0),
+    ):
         assert rate(msgs, kind) == pytest.approx(hz, rel=0.1), kind
-    counts = {k: sum(1 for m in msgs if m.get_type() == k)
-              for k in ("HEARTBEAT", "SYS_STATUS", "EXTENDED_SYS_STATE", "HOME_POSITION",
-                        "BATTERY_STATUS", "GPS_RAW_INT", "ALTITUDE", "VFR_HUD")}
-    expected = {"HEARTBEAT": 20, "SYS_STATUS": 20, "EXTENDED_SYS_STATE": 20,
-                "HOME_POSITION": 10, "BATTERY_STATUS": 10, "GPS_RAW_INT": 20, "ALTITUDE": 20,
-                "VFR_HUD": 80}
+    counts = {
+        k: sum(1 for m in msgs if m.get_type() == k)
+        for k in (
+            "HEARTBEAT",
+            "SYS_STATUS",
+            "EXTENDED_SYS_STATE",
+            "HOME_POSITION",
+            "BATTERY_STATUS",
+            "GPS_RAW_INT",
+            "ALTITUDE",
+            "VFR_HUD",
+        )
+    }
+    expected = {
+        "HEARTBEAT": 20,
+        "SYS_STATUS": 20,
+        "EXTENDED_SYS_STATE": 20,
+        "HOME_POSITION": 10,
+        "BATTERY_STATUS": 10,
+        "GPS_RAW_INT": 20,
+        "ALTITUDE": 20,
+        "VFR_HUD": 80,
+    }
     for k, n in expected.items():
         assert counts[k] == pytest.approx(n, rel=0.1), k
 
@@ -142,24 +170,31 @@ def test_default_rates_are_px4_normal_within_10_percent(sim):
 @pytest.mark.parametrize("hz", [2.0, 20.0, 50.0, 100.0])
 def test_message_interval_sets_the_rate(sim, hz):
     _, c = sim
-    assert c.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
-                     1e6 / hz).result == ACCEPTED
+    assert (
+        c.command(
+            M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 1e6 / hz
+        ).result
+        == ACCEPTED
+    )
     msgs = c.run(10.0)
     assert rate(msgs, "LOCAL_POSITION_NED") == pytest.approx(hz, rel=0.1)
 
 
 def test_message_interval_off_and_back_to_default(sim):
     _, c = sim
-    assert c.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, -1).result \
-        == ACCEPTED
+    assert (
+        c.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, -1).result == ACCEPTED
+    )
     assert rate(c.run(3.0), "ATTITUDE") == 0.0
-    assert c.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, 0).result \
-        == ACCEPTED
+    assert (
+        c.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, 0).result == ACCEPTED
+    )
     assert rate(c.run(5.0), "ATTITUDE") == pytest.approx(15.0, rel=0.1)
     assert c.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, 9999, 1000).result == UNSUPPORTED
 
 
 # -- commands in allowed and refused states -------------------------------------------------
+
 
 def statustexts(c: Client) -> list[str]:
     return [m.text for m in c.received if m.get_type() == "STATUSTEXT"]
@@ -168,7 +203,7 @@ def statustexts(c: Client) -> list[str]:
 def test_arm_and_disarm_on_the_ground(sim):
     _, c = sim
     assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == ACCEPTED
-    assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == ACCEPTED   # again: fine
+    assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == ACCEPTED  # again: fine
     c.run(1.1)
     assert c.last("HEARTBEAT").base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
     assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == ACCEPTED
@@ -185,12 +220,13 @@ def test_disarm_in_flight_is_denied_unless_forced(sim):
     assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196).result == ACCEPTED
     c.run(3.0)
     assert not c.last("HEARTBEAT").base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
-    assert c.last("LOCAL_POSITION_NED").z > -0.5      # it fell: a kill
+    assert c.last("LOCAL_POSITION_NED").z > -0.5  # it fell: a kill
 
 
 def test_arming_checks_refuse_with_a_reason():
-    params = SimParams(environment=NO_WIND, commander=CommanderParams(battery_critical=0.95,
-                                                                      battery_warn=0.96))
+    params = SimParams(
+        environment=NO_WIND, commander=CommanderParams(battery_critical=0.95, battery_warn=0.96)
+    )
     vehicle, c = start(params.replace(battery=params.battery.__class__(initial_charge=0.5)))
     try:
         c.run(2.0)
@@ -234,7 +270,7 @@ def test_land_then_auto_disarm(sim):
 def test_return_to_launch(sim):
     _, c = sim
     take_off(c, 2.5)
-    for _ in range(40):     # fly 6 m north in offboard, then return
+    for _ in range(40):  # fly 6 m north in offboard, then return
         c.position_target(6.0, 0.0, -3.0)
         c.run(0.1)
         if _ == 3:
@@ -250,14 +286,14 @@ def test_return_to_launch(sim):
 
 def test_refused_commands(sim):
     _, c = sim
-    assert c.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH).result == REJECTED   # not armed
-    assert c.set_mode(6).result == REJECTED                            # offboard, no setpoints
+    assert c.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH).result == REJECTED  # not armed
+    assert c.set_mode(6).result == REJECTED  # offboard, no setpoints
     c.run(0.1)
     assert "Switching to Offboard is currently not available" in statustexts(c)
-    assert c.set_mode(1).result == REJECTED                            # manual: no R/C
-    assert c.set_mode(4, 4).result == REJECTED                         # mission: none
-    assert c.command(M.MAV_CMD_DO_SET_MODE, 0, 3, 0).result == DENIED   # no custom-mode flag
-    assert c.set_mode(99).result == DENIED                            # no such mode
+    assert c.set_mode(1).result == REJECTED  # manual: no R/C
+    assert c.set_mode(4, 4).result == REJECTED  # mission: none
+    assert c.command(M.MAV_CMD_DO_SET_MODE, 0, 3, 0).result == DENIED  # no custom-mode flag
+    assert c.set_mode(99).result == DENIED  # no such mode
     assert c.command(M.MAV_CMD_DO_SET_HOME, 1).result == UNSUPPORTED
     assert c.command(12345).result == UNSUPPORTED
 
@@ -271,10 +307,19 @@ def test_commands_come_as_command_int_too(sim):
 def test_reposition_flies_to_a_geodetic_point(sim):
     _, c = sim
     take_off(c, 3.0)
-    lat = 31.0252 + 5.0 / 111_000       # 5 m north of home
-    ack = c.command(M.MAV_CMD_DO_REPOSITION, -1, 1, 0, math.nan, use_int=True,
-                    x=round(lat * 1e7), y=round(121.4337 * 1e7), z=3.0,
-                    frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+    lat = 31.0252 + 5.0 / 111_000  # 5 m north of home
+    ack = c.command(
+        M.MAV_CMD_DO_REPOSITION,
+        -1,
+        1,
+        0,
+        math.nan,
+        use_int=True,
+        x=round(lat * 1e7),
+        y=round(121.4337 * 1e7),
+        z=3.0,
+        frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+    )
     assert ack.result == ACCEPTED
     c.run(12.0)
     lp = c.last("LOCAL_POSITION_NED")
@@ -284,19 +329,20 @@ def test_reposition_flies_to_a_geodetic_point(sim):
 
 # -- offboard -------------------------------------------------------------------------------
 
+
 def test_offboard_flies_position_then_velocity_setpoints(sim):
     _, c = sim
     take_off(c, 3.0)
     c.position_target(0.0, 0.0, -3.0)
     assert c.set_mode(6).result == ACCEPTED
     for corner in ((4, 0), (4, 4), (0, 4), (0, 0)):
-        for _ in range(100):        # 10 s per corner, setpoints at 10 Hz
+        for _ in range(100):  # 10 s per corner, setpoints at 10 Hz
             c.position_target(corner[0], corner[1], -3.0)
             c.run(0.1)
         lp = c.last("LOCAL_POSITION_NED")
         assert math.hypot(lp.x - corner[0], lp.y - corner[1]) < 0.3, corner
     assert mode_of(c.last("HEARTBEAT")) == Px4Mode.OFFBOARD
-    for _ in range(60):             # velocity only: 1 m/s east (mask 0x9C7)
+    for _ in range(60):  # velocity only: 1 m/s east (mask 0x9C7)
         c.position_target(0, 0, 0, vel=(0.0, 1.0, 0.0), mask=0x09C7)
         c.run(0.1)
     lp = c.last("LOCAL_POSITION_NED")
@@ -324,7 +370,7 @@ def test_offboard_loss_holds_then_lands_on_time(sim):
         if _ == 0:
             assert c.set_mode(6).result == ACCEPTED
     t_last = c.t_ms * 1e-3
-    msgs = c.run(8.0)        # no more setpoints
+    msgs = c.run(8.0)  # no more setpoints
     beats = [(m.get_header().seq, m) for m in msgs if m.get_type() == "HEARTBEAT"]
     assert beats
     texts = [m for m in msgs if m.get_type() == "STATUSTEXT"]
@@ -333,8 +379,8 @@ def test_offboard_loss_holds_then_lands_on_time(sim):
     # the failsafe is stamped by the telemetry around it; find its vehicle time
     t_lost = _time_of(msgs, lost)
     t_land = _time_of(msgs, landing)
-    assert t_lost - t_last == pytest.approx(1.0, abs=0.2)           # COM_OF_LOSS_T
-    assert t_land - t_lost == pytest.approx(5.0, abs=0.2)           # COM_FAIL_ACT_T
+    assert t_lost - t_last == pytest.approx(1.0, abs=0.2)  # COM_OF_LOSS_T
+    assert t_land - t_lost == pytest.approx(5.0, abs=0.2)  # COM_FAIL_ACT_T
     c.run(10.0)
     assert c.last("EXTENDED_SYS_STATE").landed_state == M.MAV_LANDED_STATE_ON_GROUND
 
@@ -362,8 +408,9 @@ def test_offboard_setpoints_in_body_frame(sim):
         if _ == 0:
             assert c.set_mode(6).result == ACCEPTED
     here = c.last("LOCAL_POSITION_NED")
-    c.position_target(2.0, 0.0, 0.0, yaw=math.pi / 2, mask=0x09F8,
-                      frame=M.MAV_FRAME_BODY_OFFSET_NED)
+    c.position_target(
+        2.0, 0.0, 0.0, yaw=math.pi / 2, mask=0x09F8, frame=M.MAV_FRAME_BODY_OFFSET_NED
+    )
     c.run(0.1)
     target = c.last("POSITION_TARGET_LOCAL_NED")
     assert target.y == pytest.approx(here.y + 2.0, abs=0.1)
@@ -386,6 +433,7 @@ def test_attitude_target_keeps_offboard_alive(sim):
 
 # -- parameters -----------------------------------------------------------------------------
 
+
 def test_parameter_list_is_complete_and_indexed(sim):
     _, c = sim
     c.conn.mav.param_request_list_send(1, 0)
@@ -396,17 +444,34 @@ def test_parameter_list_is_complete_and_indexed(sim):
         seen[m.param_index] = m
     assert sorted(seen) == list(range(first.param_count))
     names = {m.param_id for m in seen.values()}
-    for name in ("COM_OF_LOSS_T", "COM_OBL_RC_ACT", "MIS_TAKEOFF_ALT", "RTL_RETURN_ALT",
-                 "SYS_AUTOSTART", "HB_RATE_P", "HB_ATT_P", "HB_VEL_P", "HB_VEL_TI",
-                 "HB_VEL_TD", "HB_POS_P", "HB_POS_TI", "HB_POS_TD", "HB_ALT_C1", "HB_ALT_K1",
-                 "HB_ALT_EPS", "HB_ALT_PHI", "MPC_TILTMAX_AIR", "COM_FAIL_ACT_T"):
+    for name in (
+        "COM_OF_LOSS_T",
+        "COM_OBL_RC_ACT",
+        "MIS_TAKEOFF_ALT",
+        "RTL_RETURN_ALT",
+        "SYS_AUTOSTART",
+        "HB_RATE_P",
+        "HB_ATT_P",
+        "HB_VEL_P",
+        "HB_VEL_TI",
+        "HB_VEL_TD",
+        "HB_POS_P",
+        "HB_POS_TI",
+        "HB_POS_TD",
+        "HB_ALT_C1",
+        "HB_ALT_K1",
+        "HB_ALT_EPS",
+        "HB_ALT_PHI",
+        "MPC_TILTMAX_AIR",
+        "COM_FAIL_ACT_T",
+    ):
         assert name in names, name
     values = {m.param_id: m for m in seen.values()}
     assert values["HB_VEL_P"].param_value == pytest.approx(0.24)
     assert values["COM_OF_LOSS_T"].param_value == pytest.approx(1.0)
     rc = values["COM_OBL_RC_ACT"]
     assert rc.param_type == M.MAV_PARAM_TYPE_INT32
-    assert decode_value(rc.param_value, rc.param_type) == 4     # bytewise, not 4.0
+    assert decode_value(rc.param_value, rc.param_type) == 4  # bytewise, not 4.0
 
 
 def test_parameter_read_by_name_and_by_index(sim):
@@ -429,16 +494,17 @@ def test_parameter_set_takes_effect_and_out_of_range_is_refused(sim):
     assert vehicle.server.vehicle.params.controller.pos_p == 0.5
     c.conn.mav.param_set_send(1, 1, b"MPC_TILTMAX_AIR", 80.0, M.MAV_PARAM_TYPE_REAL32)
     m = c.wait("PARAM_VALUE", lambda m: m.param_id == "MPC_TILTMAX_AIR")
-    assert m.param_value == pytest.approx(35.0)                  # the old value, echoed
+    assert m.param_value == pytest.approx(35.0)  # the old value, echoed
     c.run(0.1)
     assert any("MPC_TILTMAX_AIR" in t for t in statustexts(c))
-    c.conn.mav.param_set_send(1, 1, b"COM_OBL_RC_ACT", encode_value(5, M.MAV_PARAM_TYPE_INT32),
-                              M.MAV_PARAM_TYPE_INT32)
+    c.conn.mav.param_set_send(
+        1, 1, b"COM_OBL_RC_ACT", encode_value(5, M.MAV_PARAM_TYPE_INT32), M.MAV_PARAM_TYPE_INT32
+    )
     m = c.wait("PARAM_VALUE", lambda m: m.param_id == "COM_OBL_RC_ACT")
     assert decode_value(m.param_value, m.param_type) == 5
     c.conn.mav.param_set_send(1, 1, b"SYS_AUTOSTART", encode_value(1, 6), 6)
     m = c.wait("PARAM_VALUE", lambda m: m.param_id == "SYS_AUTOSTART")
-    assert decode_value(m.param_value, m.param_type) == 4001     # read-only
+    assert decode_value(m.param_value, m.param_type) == 4001  # read-only
 
 
 def test_int_parameters_travel_bytewise():
@@ -449,15 +515,32 @@ def test_int_parameters_travel_bytewise():
 
 # -- missions -------------------------------------------------------------------------------
 
+
 def square_mission(c: Client, side_m: float = 4.0, alt: float = 3.0) -> list:
     lat0, lon0 = 31.0252, 121.4337
     dlat = side_m / 110_850
     dlon = side_m / (111_320 * math.cos(math.radians(lat0)))
     pts = [(lat0 + dlat, lon0), (lat0 + dlat, lon0 + dlon), (lat0, lon0 + dlon), (lat0, lon0)]
-    items = [M.MAVLink_mission_item_int_message(
-        1, 1, i, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_WAYPOINT, 0, 1,
-        0, 0, 0, math.nan, round(lat * 1e7), round(lon * 1e7), alt, 0)
-        for i, (lat, lon) in enumerate(pts)]
+    items = [
+        M.MAVLink_mission_item_int_message(
+            1,
+            1,
+            i,
+            M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            M.MAV_CMD_NAV_WAYPOINT,
+            0,
+            1,
+            0,
+            0,
+            0,
+            math.nan,
+            round(lat * 1e7),
+            round(lon * 1e7),
+            alt,
+            0,
+        )
+        for i, (lat, lon) in enumerate(pts)
+    ]
     return items
 
 
@@ -469,7 +552,7 @@ def upload(c: Client, items: list, drop_first_request_of: int | None = None) -> 
         m = again or c.wait("MISSION_REQUEST_INT", timeout=10)
         again = None
         if m.seq == drop_first_request_of and not dropped:
-            dropped = True     # the item got lost: after its timeout the vehicle asks again
+            dropped = True  # the item got lost: after its timeout the vehicle asks again
             again = next(x for x in c.run(1.5) if x.get_type() == "MISSION_REQUEST_INT")
             assert again.seq == m.seq
             continue
@@ -490,7 +573,7 @@ def test_mission_upload_download_clear(sim):
         got = c.wait("MISSION_ITEM_INT")
         assert (got.seq, got.x, got.y, got.z) == (i, items[i].x, items[i].y, items[i].z)
     c.conn.mav.mission_ack_send(1, 1, 0, 0)
-    c.conn.mav.mission_request_list_send(1, 1, 1)             # geofence: none
+    c.conn.mav.mission_request_list_send(1, 1, 1)  # geofence: none
     assert c.wait("MISSION_COUNT").count == 0
     c.conn.mav.mission_clear_all_send(1, 1, 0)
     assert c.wait("MISSION_ACK").type == M.MAV_MISSION_ACCEPTED
@@ -509,9 +592,9 @@ def test_a_lost_mission_item_is_asked_for_again(sim):
 def test_a_bad_mission_item_is_refused(sim):
     _, c = sim
     items = square_mission(c)
-    bad = M.MAVLink_mission_item_int_message(1, 1, 1, M.MAV_FRAME_LOCAL_NED,
-                                             M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0, 0, 0,
-                                             3.0, 0)
+    bad = M.MAVLink_mission_item_int_message(
+        1, 1, 1, M.MAV_FRAME_LOCAL_NED, M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0, 0, 0, 3.0, 0
+    )
     c.conn.mav.mission_count_send(1, 1, 2, 0)
     assert c.wait("MISSION_REQUEST_INT").seq == 0
     c.conn.mav.send(items[0])
@@ -532,7 +615,7 @@ def test_fly_a_four_waypoint_mission(sim):
     assert {0, 1, 2, 3} <= currents
     lp = c.last("LOCAL_POSITION_NED")
     assert math.hypot(lp.x, lp.y) < 0.6 and -lp.z == pytest.approx(3.0, abs=0.3)
-    assert mode_of(c.last("HEARTBEAT")) == Px4Mode.LOITER   # holds at the end
+    assert mode_of(c.last("HEARTBEAT")) == Px4Mode.LOITER  # holds at the end
 
 
 def test_mission_set_current(sim):
@@ -546,6 +629,7 @@ def test_mission_set_current(sim):
 
 # -- bad input ------------------------------------------------------------------------------
 
+
 def raw_socket_to(url: str) -> tuple[socket.socket, tuple[str, int]]:
     _, host, port = url.split(":")
     return socket.socket(socket.AF_INET, socket.SOCK_DGRAM), (host, int(port))
@@ -554,27 +638,36 @@ def raw_socket_to(url: str) -> tuple[socket.socket, tuple[str, int]]:
 def test_bad_input_is_dropped_counted_and_harmless(sim):
     vehicle, c = sim
     sock, addr = raw_socket_to(vehicle.url)
-    good = M.MAVLink_command_long_message(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, 148,
-                                          0, 0, 0, 0, 0, 0).pack(M.MAVLink(None, 255, 190))
+    good = M.MAVLink_command_long_message(
+        1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0
+    ).pack(M.MAVLink(None, 255, 190))
     bad_crc = bytearray(good)
     bad_crc[-1] ^= 0xFF
     unknown = bytearray(good)
-    unknown[7:10] = (60000).to_bytes(3, "little")     # a message id nobody defines
-    for junk in (b"\x00" * 40, bytes(range(256)), bytes(bad_crc), good[:9],
-                 bytes(unknown), b"\xfd" * 300):
+    unknown[7:10] = (60000).to_bytes(3, "little")  # a message id nobody defines
+    for junk in (
+        b"\x00" * 40,
+        bytes(range(256)),
+        bytes(bad_crc),
+        good[:9],
+        bytes(unknown),
+        b"\xfd" * 300,
+    ):
         sock.sendto(junk, addr)
-    other = M.MAVLink_command_long_message(7, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1,
-                                           0, 0, 0, 0, 0, 0)
-    c.conn.mav.send(other)                               # for system 7, not us
+    other = M.MAVLink_command_long_message(
+        7, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0
+    )
+    c.conn.mav.send(other)  # for system 7, not us
     c.position_target(math.nan, 0.0, -3.0, mask=0x09F8)  # NaN in a used field
-    c.position_target(1e9, 0.0, -3.0, mask=0x09F8)       # absurdly far
-    c.conn.mav.set_position_target_local_ned_send(0, 1, 1, M.MAV_FRAME_LOCAL_NED, 0x0DFF,
-                                                  0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)  # all ignored
+    c.position_target(1e9, 0.0, -3.0, mask=0x09F8)  # absurdly far
+    c.conn.mav.set_position_target_local_ned_send(
+        0, 1, 1, M.MAV_FRAME_LOCAL_NED, 0x0DFF, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0
+    )  # all ignored
     c.run(1.5)
     s = c.last("SYS_STATUS")
-    assert s.errors_comm >= 4                 # the garbage
-    assert s.errors_count1 >= 3               # the refused setpoints
-    assert s.errors_count2 >= 1               # the message for another system
+    assert s.errors_comm >= 4  # the garbage
+    assert s.errors_count1 >= 3  # the refused setpoints
+    assert s.errors_count2 >= 1  # the message for another system
     assert not c.last("HEARTBEAT").base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
     # and it still answers right away
     assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == ACCEPTED
@@ -588,7 +681,7 @@ def test_nan_params_from_mavsdk_do_not_poison_anything(sim):
     c.run(6.0)
     lp = c.last("LOCAL_POSITION_NED")
     assert all(math.isfinite(v) for v in (lp.x, lp.y, lp.z))
-    assert -lp.z == pytest.approx(2.5, abs=0.3)              # MIS_TAKEOFF_ALT
+    assert -lp.z == pytest.approx(2.5, abs=0.3)  # MIS_TAKEOFF_ALT
     assert c.command(M.MAV_CMD_DO_SET_MODE, 129, 4, 3, *[math.nan] * 4).result == ACCEPTED
 
 
@@ -596,8 +689,7 @@ def test_set_mode_message_carries_the_packed_word(sim):
     # QGroundControl: SET_MODE #11 with main << 16 | sub << 24, no ACK; watch the heartbeat
     _, c = sim
     take_off(c, 2.5)
-    c.conn.mav.set_mode_send(1, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | 128,
-                             Px4Mode.LAND.custom_mode)
+    c.conn.mav.set_mode_send(1, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | 128, Px4Mode.LAND.custom_mode)
     c.run(1.2)
     assert mode_of(c.last("HEARTBEAT")) == Px4Mode.LAND
 
@@ -613,6 +705,7 @@ def test_timesync_and_ping_are_answered(sim):
 
 
 # -- two vehicles ---------------------------------------------------------------------------
+
 
 def test_two_vehicles_side_by_side():
     a, ca = start(sysid=1)

@@ -34,9 +34,23 @@ def free_udp_port() -> int:
 @pytest.fixture
 def vehicle_port():
     port = free_udp_port()
-    proc = subprocess.Popen([sys.executable, "-m", "groundstation", "sim", "--speed",
-                             str(SPEED), "--seed", "7", "--mavlink", f"udpout:127.0.0.1:{port}"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "groundstation",
+            "sim",
+            "--speed",
+            str(SPEED),
+            "--seed",
+            "7",
+            "--mavlink",
+            f"udpout:127.0.0.1:{port}",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     yield port
     proc.terminate()
     try:
@@ -66,9 +80,11 @@ async def until(check, timeout_s: float, what: str, poll: float = 0.1):
 
 
 async def _describe(tel) -> str:
-    pv = (await tel.position_velocity_ned())
-    return (f"mode {await tel.flight_mode()}, landed {await tel.landed_state()}, "
-            f"armed {await tel.armed()}, position {pv.position}, velocity {pv.velocity}")
+    pv = await tel.position_velocity_ned()
+    return (
+        f"mode {await tel.flight_mode()}, landed {await tel.landed_state()}, "
+        f"armed {await tel.armed()}, position {pv.position}, velocity {pv.velocity}"
+    )
 
 
 def run(coro):
@@ -78,7 +94,7 @@ def run(coro):
 async def connect(port: int):
     mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
     await mavsdk.add_any_connection(f"udpin://0.0.0.0:{port}")
-    system = await mavsdk.first_autopilot(timeout_s=90.0)   # first run compiles the sim
+    system = await mavsdk.first_autopilot(timeout_s=90.0)  # first run compiles the sim
     assert system is not None, "no autopilot discovered"
     return mavsdk, system
 
@@ -107,9 +123,14 @@ def test_discovery_identity_and_health(vehicle_port):
 
 async def _healthy(tel):
     h = await tel.health()
-    ok = (h.is_gyrometer_calibration_ok and h.is_accelerometer_calibration_ok
-          and h.is_magnetometer_calibration_ok and h.is_local_position_ok
-          and h.is_global_position_ok and h.is_home_position_ok)
+    ok = (
+        h.is_gyrometer_calibration_ok
+        and h.is_accelerometer_calibration_ok
+        and h.is_magnetometer_calibration_ok
+        and h.is_local_position_ok
+        and h.is_global_position_ok
+        and h.is_home_position_ok
+    )
     return h if ok else None
 
 
@@ -122,10 +143,19 @@ def square_plan(side: float, alt: float) -> MissionPlan:
     dlat = side / 110_850
     dlon = side / (111_320 * math.cos(math.radians(HOME[0])))
     corners = [(dlat, 0), (dlat, dlon), (0, dlon), (0, 0)]
-    return MissionPlan([MissionItem(latitude_deg=HOME[0] + a, longitude_deg=HOME[1] + b,
-                                    relative_altitude_m=alt, speed_m_s=1.5,
-                                    is_fly_through=False, acceptance_radius_m=0.5)
-                        for a, b in corners])
+    return MissionPlan(
+        [
+            MissionItem(
+                latitude_deg=HOME[0] + a,
+                longitude_deg=HOME[1] + b,
+                relative_altitude_m=alt,
+                speed_m_s=1.5,
+                is_fly_through=False,
+                acceptance_radius_m=0.5,
+            )
+            for a, b in corners
+        ]
+    )
 
 
 def test_a_whole_flight(vehicle_port):
@@ -159,8 +189,9 @@ def test_a_whole_flight(vehicle_port):
             await until(lambda: _mode(tel, FlightMode.OFFBOARD), 5, "offboard")
             for north, east in ((4, 0), (4, 4), (0, 4), (0, 0)):
                 await off.set_position_ned(PositionNedYaw(north, east, -3.0, 0.0))
-                await until(lambda n=north, e=east: _near(tel, n, e, 0.3), 30,
-                            f"corner {north},{east}")
+                await until(
+                    lambda n=north, e=east: _near(tel, n, e, 0.3), 30, f"corner {north},{east}"
+                )
             # velocity setpoints
             await off.set_velocity_ned(VelocityNedYaw(1.0, 0.0, 0.0, 0.0))
             await until(lambda: _moving_north(tel, 1.0, 0.15), 20, "1 m/s north")

@@ -88,8 +88,10 @@ def test_missing_file_and_directory(tmp_path):
         SimParams.load(tmp_path)
 
 
-@pytest.mark.parametrize("field,value", [("mass", 0.0), ("mass", math.inf),
-                                         ("motor_tau", -1e-3), ("rotor_speed_idle", 900.0)])
+@pytest.mark.parametrize(
+    "field,value",
+    [("mass", 0.0), ("mass", math.inf), ("motor_tau", -1e-3), ("rotor_speed_idle", 900.0)],
+)
 def test_out_of_range_values_are_refused_in_code(field, value):
     with pytest.raises(ParamError, match=field):
         dataclasses.replace(VehicleParams(), **{field: value})

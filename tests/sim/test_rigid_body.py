@@ -62,13 +62,14 @@ def test_pure_yaw_torque_yaws_without_tilting():
     w = hover_speed(vp, env)
     d = 40.0
     # rotors 1 and 3 faster, 2 and 4 slower, same total thrust: U2 = U3 = 0, U4 > 0
-    cmd = np.array([w + d, math.sqrt(2 * w * w - (w + d) ** 2), w + d,
-                    math.sqrt(2 * w * w - (w + d) ** 2)])
+    cmd = np.array(
+        [w + d, math.sqrt(2 * w * w - (w + d) ** 2), w + d, math.sqrt(2 * w * w - (w + d) ** 2)]
+    )
     _, U2, U3, U4 = rotor_wrench(cmd, vp)
     assert U2 == 0.0 and U3 == 0.0 and U4 > 0
     x = state(rotor=cmd)
     run(x, cmd, vp, env, 2.0)
-    roll, pitch, _ = euler_from_quat(x[QUAT:QUAT + 4])
+    roll, pitch, _ = euler_from_quat(x[QUAT : QUAT + 4])
     assert abs(roll) < 1e-12 and abs(pitch) < 1e-12
     assert x[OMEGA + 2] == pytest.approx(U4 / vp.izz * 2.0, rel=1e-9)
 
@@ -76,11 +77,11 @@ def test_pure_yaw_torque_yaws_without_tilting():
 def test_torque_free_spin_keeps_angular_momentum():
     vp, env = physics(drag_coefficient=0.0, rotor_inertia=0.0)
     x = state(pos=(0, 0, 100.0))
-    x[OMEGA:OMEGA + 3] = (1.0, -2.0, 3.0)
+    x[OMEGA : OMEGA + 3] = (1.0, -2.0, 3.0)
     inertia = np.diag([vp.ixx, vp.iyy, vp.izz])
 
     def world_momentum():
-        return rot_from_quat(x[QUAT:QUAT + 4]) @ inertia @ x[OMEGA:OMEGA + 3]
+        return rot_from_quat(x[QUAT : QUAT + 4]) @ inertia @ x[OMEGA : OMEGA + 3]
 
     h0 = world_momentum()
     run(x, np.zeros(4), vp, env, 2.0)
@@ -93,9 +94,9 @@ def test_drag_area_follows_eq_9():
     q = 0.5 * vp.drag_coefficient * rho * v * v
     level = rot_from_euler(0, 0, 0)
     fx = drag_force_W(v, 0.0, 0.0, level, 0.0, vp, rho)[0]
-    assert fx == pytest.approx(-q * vp.area_side)          # side view
+    assert fx == pytest.approx(-q * vp.area_side)  # side view
     fz = drag_force_W(0.0, 0.0, v, level, 0.0, vp, rho)[2]
-    assert fz == pytest.approx(-q * vp.area_top)           # top view
+    assert fz == pytest.approx(-q * vp.area_top)  # top view
     a = 0.3
     fx = drag_force_W(v, 0.0, 0.0, rot_from_euler(0, a, 0), 0.0, vp, rho)[0]
     assert fx == pytest.approx(-q * (vp.area_top * math.sin(a) + vp.area_side * math.cos(a)))
@@ -118,9 +119,13 @@ def test_steady_speed_at_fixed_height_is_eq_10():
     x = state(euler=(0, alpha, 0), rotor=w)
     run(x, np.full(4, w), vp, env, 60.0)
     sa, ca = math.sin(alpha), math.cos(alpha)
-    v_eq10 = math.sqrt(2 * m * env.gravity * sa /
-                       (ca * env.air_density * vp.drag_coefficient *
-                        (vp.area_top * sa + vp.area_side * ca)))
+    v_eq10 = math.sqrt(
+        2
+        * m
+        * env.gravity
+        * sa
+        / (ca * env.air_density * vp.drag_coefficient * (vp.area_top * sa + vp.area_side * ca))
+    )
     assert x[VEL] == pytest.approx(v_eq10, rel=1e-3)
     assert abs(x[VEL + 2]) < 1e-6
 
@@ -134,7 +139,7 @@ def test_resting_on_the_ground_neither_sinks_nor_moves():
     idle = np.full(4, vp.rotor_speed_idle)
     run(x, idle, vp, env, 5.0)
     np.testing.assert_array_equal(x[:ROTOR], x0[:ROTOR])
-    np.testing.assert_allclose(x[ROTOR:ROTOR + 4], idle)
+    np.testing.assert_allclose(x[ROTOR : ROTOR + 4], idle)
 
 
 def test_touchdown_without_bounce():
@@ -150,7 +155,7 @@ def test_touchdown_without_bounce():
             assert x[POS + 2] == 0.0 and x[VEL + 2] == 0.0
     assert landed_at is not None
     assert x[IMPACT] == pytest.approx(math.sqrt(2 * env.gravity * 0.5), rel=2e-3)
-    roll, pitch, yaw = euler_from_quat(x[QUAT:QUAT + 4])
+    roll, pitch, yaw = euler_from_quat(x[QUAT : QUAT + 4])
     assert (roll, pitch) == (0.0, 0.0) and yaw == pytest.approx(0.4)
 
 
@@ -177,9 +182,9 @@ def test_mixer_keeps_attitude_over_thrust_when_saturated():
     vp, _ = physics()
     cmd = np.zeros(4)
     f_max = 4 * vp.k_thrust * vp.rotor_speed_max**2
-    mix(f_max, 0.2, 0.0, 0.01, vp, cmd)          # full thrust and a large roll torque
+    mix(f_max, 0.2, 0.0, 0.01, vp, cmd)  # full thrust and a large roll torque
     U1, U2, _, _ = rotor_wrench(cmd, vp)
-    assert pytest.approx(0.2) == U2               # roll torque kept
-    assert f_max > U1                             # thrust gave way
+    assert pytest.approx(0.2) == U2  # roll torque kept
+    assert f_max > U1  # thrust gave way
     assert cmd.max() <= vp.rotor_speed_max + 1e-9
     assert cmd.min() >= vp.rotor_speed_idle - 1e-9

@@ -31,8 +31,9 @@ def test_rotation_is_orthonormal_with_det_plus_one(r, p, y):
 @settings(max_examples=200, deadline=None)
 @given(angle, pitch, angle)
 def test_quaternion_and_euler_give_the_same_rotation(r, p, y):
-    np.testing.assert_allclose(rot_from_quat(quat_from_euler(r, p, y)), rot_from_euler(r, p, y),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        rot_from_quat(quat_from_euler(r, p, y)), rot_from_euler(r, p, y), atol=1e-12
+    )
     r2, p2, y2 = euler_from_quat(quat_from_euler(r, p, y))
     np.testing.assert_allclose([wrap_pi(r2 - r), p2 - p, wrap_pi(y2 - y)], 0, atol=1e-9)
 
@@ -51,9 +52,11 @@ def test_thrust_direction_matches_eq_4():
     # eq. 4: x_ddot, y_ddot, z_ddot are U1/m times the third column of R
     for r, p, y in [(0.01, 0.02, 0.3), (-0.03, 0.01, -2.0), (0.2, -0.1, 0.7)]:
         col = rot_from_euler(r, p, y)[:, 2]
-        eq4 = [math.sin(y) * math.sin(r) + math.cos(y) * math.sin(p) * math.cos(r),
-               math.sin(y) * math.sin(p) * math.cos(r) - math.cos(y) * math.sin(r),
-               math.cos(r) * math.cos(p)]
+        eq4 = [
+            math.sin(y) * math.sin(r) + math.cos(y) * math.sin(p) * math.cos(r),
+            math.sin(y) * math.sin(p) * math.cos(r) - math.cos(y) * math.sin(r),
+            math.cos(r) * math.cos(p),
+        ]
         np.testing.assert_allclose(col, eq4, atol=1e-15)
 
 
@@ -67,5 +70,6 @@ def test_quaternion_product_and_conjugate():
     q = quat_from_euler(0.1, 0.2, 0.3)
     np.testing.assert_allclose(quat_mul(q, quat_conj(q)), [1, 0, 0, 0], atol=1e-15)
     a, b = quat_from_euler(0.1, 0, 0), quat_from_euler(0, 0.2, 0)
-    np.testing.assert_allclose(rot_from_quat(quat_mul(a, b)), rot_from_quat(a) @ rot_from_quat(b),
-                               atol=1e-14)
+    np.testing.assert_allclose(
+        rot_from_quat(quat_mul(a, b)), rot_from_quat(a) @ rot_from_quat(b), atol=1e-14
+    )

@@ -81,7 +81,7 @@ def test_each_stream_is_independent_of_the_others_off_switch():
     imu_off = base.replace(sensors=dataclasses.replace(base.sensors, imu_noise=False))
 
     def gps_noise(params):
-        v = SimVehicle(params, seed=9)   # resting: truth is the origin, GPS shows its noise
+        v = SimVehicle(params, seed=9)  # resting: truth is the origin, GPS shows its noise
         fixes = []
         for _ in range(20):
             v.step(200)
@@ -114,10 +114,10 @@ def test_estimator_converges_to_the_truth_in_hover():
 
 def test_estimator_recovers_from_a_wrong_attitude():
     p = SimParams(sensors=NO_NOISE, environment=NO_WIND)
-    v = SimVehicle(p)                 # resting, disarmed
+    v = SimVehicle(p)  # resting, disarmed
     v.step(1)
-    v.est[0]["q"] = (np.cos(0.1), np.sin(0.1), 0.0, 0.0)   # 0.2 rad of roll error
+    v.est[0]["q"] = (np.cos(0.1), np.sin(0.1), 0.0, 0.0)  # 0.2 rad of roll error
     v.step(10000)
     assert abs(v.estimate["euler"][0]) < 0.05
-    v.step(50000)   # the bias integral settles with the tilt (critically damped, ~7 s)
+    v.step(50000)  # the bias integral settles with the tilt (critically damped, ~7 s)
     np.testing.assert_allclose(v.estimate["euler"], 0.0, atol=2e-3)

@@ -23,9 +23,11 @@ MISSIONS = sorted((Path(__file__).resolve().parents[2] / "missions").glob("*.tom
 
 def fly(path: Path, model: str = "full", seed: int | None = None):
     mission = load_mission(path)
-    sim = ServerConfig(seed=mission.vehicle.seed if seed is None else seed, model=model,
-                       params=sim_params(SimParams(), mission.vehicle.wind,
-                                         mission.vehicle.gps_noise))
+    sim = ServerConfig(
+        seed=mission.vehicle.seed if seed is None else seed,
+        model=model,
+        params=sim_params(SimParams(), mission.vehicle.wind, mission.vehicle.gps_noise),
+    )
     session = open_session(None, math.inf, sim=sim)
     try:
         return mission, MissionRunner(mission, session.link, session.clock).run()
@@ -34,8 +36,14 @@ def fly(path: Path, model: str = "full", seed: int | None = None):
 
 
 def describe(result) -> str:
-    return "; ".join(f"{c.segment} {c.check} {c.value:.3f}/{c.limit:g}" for c in result.checks
-                     if not c.passed) or result.reason
+    return (
+        "; ".join(
+            f"{c.segment} {c.check} {c.value:.3f}/{c.limit:g}"
+            for c in result.checks
+            if not c.passed
+        )
+        or result.reason
+    )
 
 
 @pytest.mark.parametrize("path", MISSIONS, ids=[p.stem for p in MISSIONS])
@@ -44,7 +52,7 @@ def test_mission_passes_on_the_full_model(path):
     assert result.outcome == Outcome.COMPLETED, result.reason
     assert result.checks or not any(s.checks.limits() for s in mission.segments)
     assert result.passed, describe(result)
-    assert mission.vehicle.wind and mission.vehicle.gps_noise     # flown in the weather
+    assert mission.vehicle.wind and mission.vehicle.gps_noise  # flown in the weather
 
 
 @pytest.mark.parametrize("path", MISSIONS, ids=[p.stem for p in MISSIONS])
@@ -70,9 +78,10 @@ def test_fast_mode_gives_the_result_of_a_paced_flight():
     # wind and noise the segments would meet other gusts), only timing can differ.
     smoke = next(p for p in MISSIONS if p.stem == "smoke")
     mission = load_mission(smoke)
-    quiet = SimParams(environment=EnvironmentParams(wind=False),
-                      sensors=SensorParams(imu_noise=False, baro_noise=False, mag_noise=False,
-                                           gps_noise=False))
+    quiet = SimParams(
+        environment=EnvironmentParams(wind=False),
+        sensors=SensorParams(imu_noise=False, baro_noise=False, mag_noise=False, gps_noise=False),
+    )
     results = []
     for speed in (math.inf, 4.0):
         session = open_session(None, speed, sim=ServerConfig(seed=5, params=quiet))

@@ -18,8 +18,10 @@ def brief_idle_waits(monkeypatch):
     """Pilot.press waits for the process to go idle (at most 1 s, twice per key); with the
     simulated vehicle in lockstep the process is never idle, so each key would cost 2 s.
     A short sleep lets the app handle the key just as well."""
+
     async def brief(min_sleep: float = 0.0, max_sleep: float = 1.0) -> None:
         await asyncio.sleep(0.02)
+
     monkeypatch.setattr("textual.app.wait_for_idle", brief)
 
 
@@ -56,8 +58,10 @@ class Relay:
         self.cut = threading.Event()
         self._stop = threading.Event()
         self._gcs: tuple[str, int] | None = None
-        self._threads = [threading.Thread(target=self._up, daemon=True),
-                         threading.Thread(target=self._down, daemon=True)]
+        self._threads = [
+            threading.Thread(target=self._up, daemon=True),
+            threading.Thread(target=self._down, daemon=True),
+        ]
         for t in self._threads:
             t.start()
 

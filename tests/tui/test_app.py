@@ -51,8 +51,16 @@ async def connected(pilot, op):
 
 async def airborne(pilot, op):
     await pilot.press("t")
-    await wait_for(pilot, lambda: tel(op).landed == "in air" and tel(op).mode == Px4Mode.LOITER
-                   and tel(op).pos_enu[2] > 2.5, 60, "the take-off")
+    await wait_for(
+        pilot,
+        lambda: (
+            tel(op).landed == "in air"
+            and tel(op).mode == Px4Mode.LOITER
+            and tel(op).pos_enu[2] > 2.5
+        ),
+        60,
+        "the take-off",
+    )
 
 
 async def test_fly_a_rectangle_from_the_keyboard(fast):
@@ -67,11 +75,19 @@ async def test_fly_a_rectangle_from_the_keyboard(fast):
         assert "COM_DISARM_PRFLT is 10 now" in str(app.screen.query_one("#param-hint").render())
         # one key at a time: the focus moves to the value field before "0" is typed
         await pilot.press("enter")
-        await wait_for(pilot, lambda: app.focused is not None and app.focused.id == "param-value",
-                       10, "the value field")
+        await wait_for(
+            pilot,
+            lambda: app.focused is not None and app.focused.id == "param-value",
+            10,
+            "the value field",
+        )
         await pilot.press("0")
-        await wait_for(pilot, lambda: app.screen.query_one("#param-value", Input).value == "0",
-                       10, "the value typed")
+        await wait_for(
+            pilot,
+            lambda: app.screen.query_one("#param-value", Input).value == "0",
+            10,
+            "the value typed",
+        )
         await pilot.press("enter")
         await wait_for(pilot, lambda: "COM_DISARM_PRFLT = 0" in app.last_action, 10, "set")
         assert op.parameters["COM_DISARM_PRFLT"] == 0
@@ -90,18 +106,30 @@ async def test_fly_a_rectangle_from_the_keyboard(fast):
         await pilot.pause()
         assert form.plan is not None and form.plan.choice.key == "rectangle"
         await pilot.press("1", "s")
-        await wait_for(pilot, lambda: op.state().trajectory == "rectangle"
-                       and tel(op).mode == Px4Mode.OFFBOARD, 30, "offboard")
-        await wait_for(pilot, lambda: (p := op.state().progress) is not None and p[0] >= p[1],
-                       120, "the rectangle's end")
+        await wait_for(
+            pilot,
+            lambda: op.state().trajectory == "rectangle" and tel(op).mode == Px4Mode.OFFBOARD,
+            30,
+            "offboard",
+        )
+        await wait_for(
+            pilot,
+            lambda: (p := op.state().progress) is not None and p[0] >= p[1],
+            120,
+            "the rectangle's end",
+        )
         st = op.state()
         flown = st.track[~np.isnan(st.track[:, 4])]
         errors = np.hypot(*(flown[:, 1:3] - flown[:, 4:6]).T)
         xy = flown[:, 1:3] - st.home[:2]
         assert errors.max() < 0.8, errors.max()
-        assert np.ptp(xy[:, 0]) > 3.5 and np.ptp(xy[:, 1]) > 2.5   # it went round
-        await wait_for(pilot, lambda: any("rectangle finished" in m.text for m in op.messages),
-                       5, "the end in the log")
+        assert np.ptp(xy[:, 0]) > 3.5 and np.ptp(xy[:, 1]) > 2.5  # it went round
+        await wait_for(
+            pilot,
+            lambda: any("rectangle finished" in m.text for m in op.messages),
+            5,
+            "the end in the log",
+        )
         await pilot.press("l")
         await wait_for(pilot, lambda: not tel(op).armed, 120, "landing and disarming")
         assert tel(op).pos_enu[2] - st.home[2] < 0.3
@@ -118,15 +146,19 @@ async def test_refused_actions_say_why(fast):
     app, op = fast
     async with app.run_test(size=(100, 30)) as pilot:
         await connected(pilot, op)
-        for key, reason in (("s", "not flying: take off first"), ("l", "not armed"),
-                            ("d", "not armed"), ("x", "no mission is flying"),
-                            ("m", "open one in the mission tab first"),
-                            ("h", "not armed")):
+        for key, reason in (
+            ("s", "not flying: take off first"),
+            ("l", "not armed"),
+            ("d", "not armed"),
+            ("x", "no mission is flying"),
+            ("m", "open one in the mission tab first"),
+            ("h", "not armed"),
+        ):
             await pilot.press(key)
             await wait_for(pilot, lambda r=reason: r in app.last_action, 10, reason)
             assert app.query_one("#action").has_class("-refused")
         refusals = [m.text for m in op.messages if m.kind == "refused"]
-        assert len(refusals) == 6 and "not flying" in refusals[0]   # logged, in order
+        assert len(refusals) == 6 and "not flying" in refusals[0]  # logged, in order
         assert not tel(op).armed
 
 
@@ -277,10 +309,11 @@ async def test_a_mission_from_the_mission_panel(fast):
         assert mission is not None
         await pilot.press("m")
         await wait_for(pilot, lambda: op.mission_running, 10, "the mission's start")
-        await pilot.press("t")      # the console's actions wait while a mission flies
+        await pilot.press("t")  # the console's actions wait while a mission flies
         await wait_for(pilot, lambda: "abort it first" in app.last_action, 10, "refusal")
-        await wait_for(pilot, lambda: op.state().mission_result is not None, 180,
-                       "the mission's end")
+        await wait_for(
+            pilot, lambda: op.state().mission_result is not None, 180, "the mission's end"
+        )
         result = op.state().mission_result
         assert result.outcome.value == "completed" and result.checks
         await pilot.pause(0.3)

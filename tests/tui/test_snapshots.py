@@ -39,28 +39,52 @@ class StillOperator(Operator):
         ref = rect.sample(18.0)
         self._still = OperatorState(
             connected=True,
-            link=LinkStatus(LinkState.CONNECTED, (1, 1), 12000, 3, 0.001, 0.42, 0.3,
-                            "udpout:127.0.0.1:14540"),
+            link=LinkStatus(
+                LinkState.CONNECTED, (1, 1), 12000, 3, 0.001, 0.42, 0.3, "udpout:127.0.0.1:14540"
+            ),
             telemetry=VehicleTelemetry(
-                sysid=1, mode=Px4Mode.OFFBOARD, armed=True,
-                landed_state=mavlink.MAV_LANDED_STATE_IN_AIR, pos_enu=np.array(track[-1][1:4]),
+                sysid=1,
+                mode=Px4Mode.OFFBOARD,
+                armed=True,
+                landed_state=mavlink.MAV_LANDED_STATE_IN_AIR,
+                pos_enu=np.array(track[-1][1:4]),
                 vel_enu=np.array([0.41, 0.28, 0.0]),
                 euler_enu=(math.radians(1.5), math.radians(-2.0), math.radians(0.3)),
-                gps_fix=3, satellites=10, battery_voltage=12.2, battery_remaining=0.81,
-                prearm_ok=True, home_enu=home.copy()),
+                gps_fix=3,
+                satellites=10,
+                battery_voltage=12.2,
+                battery_remaining=0.81,
+                prearm_ok=True,
+                home_enu=home.copy(),
+            ),
             reference=type(ref)(ref.pos + home, ref.vel, ref.acc, ref.yaw),
             stream=StreamStats(2000, 0, 0, 0.00002, 0.0007, 0.0011, 0.0),
-            streaming=True, trajectory="rectangle", paused=False, flight_time=52.0,
-            clock=60.0, mission=None, mission_phase=None, mission_result=None,
+            streaming=True,
+            trajectory="rectangle",
+            paused=False,
+            flight_time=52.0,
+            clock=60.0,
+            mission=None,
+            mission_phase=None,
+            mission_result=None,
             track=np.array(track),
-            lockstep=False, home=home, progress=(18.0, rect.duration),
-            planned=np.array([rect.sample(t).pos + home
-                              for t in np.linspace(0, rect.duration, 200)]))
-        for i, (kind, text, sev) in enumerate((
+            lockstep=False,
+            home=home,
+            progress=(18.0, rect.duration),
+            planned=np.array(
+                [rect.sample(t).pos + home for t in np.linspace(0, rect.duration, 200)]
+            ),
+        )
+        for i, (kind, text, sev) in enumerate(
+            (
                 ("link", "connected to system 1 on udpout:127.0.0.1:14540", 6),
-                ("ack", "take-off to 3 m: accepted", 6), ("vehicle", "Takeoff detected", 6),
+                ("ack", "take-off to 3 m: accepted", 6),
+                ("vehicle", "Takeoff detected", 6),
                 ("refused", "start hover: not flying: take off first (t)", 4),
-                ("ack", "offboard: accepted", 6), ("info", "flying rectangle (27 s)", 6))):
+                ("ack", "offboard: accepted", 6),
+                ("info", "flying rectangle (27 s)", 6),
+            )
+        ):
             self.messages.append(LogLine(NOON + 10 * i, kind, text, sev))
             self.message_count += 1
 
@@ -102,8 +126,9 @@ def test_trajectory_form(snap_compare, size):
         app.redraw()
         await pilot.pause()
 
-    assert snap_compare(still_app(), terminal_size=size, press=["2"],
-                        run_before=rectangle_with_a_bad_radius)
+    assert snap_compare(
+        still_app(), terminal_size=size, press=["2"], run_before=rectangle_with_a_bad_radius
+    )
 
 
 @pytest.mark.parametrize("size", SIZES, ids=lambda s: f"{s[0]}x{s[1]}")

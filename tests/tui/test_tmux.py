@@ -22,8 +22,21 @@ class Terminal:
 
     def __init__(self, command: str, width: int = 100, height: int = 30) -> None:
         self.name = f"hb-{time.monotonic_ns()}"
-        subprocess.run(["tmux", "new-session", "-d", "-s", self.name, "-x", str(width),
-                        "-y", str(height), command], check=True)
+        subprocess.run(
+            [
+                "tmux",
+                "new-session",
+                "-d",
+                "-s",
+                self.name,
+                "-x",
+                str(width),
+                "-y",
+                str(height),
+                command,
+            ],
+            check=True,
+        )
 
     def keys(self, *keys: str) -> None:
         for key in keys:
@@ -32,13 +45,21 @@ class Terminal:
             time.sleep(0.6 if key == "Escape" else 0.15)
 
     def screen(self) -> str:
-        done = subprocess.run(["tmux", "capture-pane", "-p", "-t", self.name],
-                              capture_output=True, text=True, check=False)
+        done = subprocess.run(
+            ["tmux", "capture-pane", "-p", "-t", self.name],
+            capture_output=True,
+            text=True,
+            check=False,
+        )
         return done.stdout
 
     def alive(self) -> bool:
-        return subprocess.run(["tmux", "has-session", "-t", self.name],
-                              capture_output=True, check=False).returncode == 0
+        return (
+            subprocess.run(
+                ["tmux", "has-session", "-t", self.name], capture_output=True, check=False
+            ).returncode
+            == 0
+        )
 
     def wait(self, *texts: str, timeout: float = 60.0) -> str:
         end = time.monotonic() + timeout
@@ -50,15 +71,16 @@ class Terminal:
         pytest.fail(f"the screen never showed {texts}; it shows:\n{self.screen()}")
 
     def close(self) -> None:
-        subprocess.run(["tmux", "kill-session", "-t", self.name], capture_output=True,
-                       check=False)
+        subprocess.run(["tmux", "kill-session", "-t", self.name], capture_output=True, check=False)
 
 
 def test_a_rectangle_flown_through_a_real_terminal(tmp_path):
     logs = tmp_path / "logs"
     root = Path(__file__).resolve().parents[2]
-    term = Terminal(f"cd {root} && {sys.executable} -m groundstation --speed max "
-                    f"--log-dir {logs}; echo EXITED $?; sleep 30")
+    term = Terminal(
+        f"cd {root} && {sys.executable} -m groundstation --speed max "
+        f"--log-dir {logs}; echo EXITED $?; sleep 30"
+    )
     try:
         term.wait("LINK ok", "disarmed", "connected to system 1", timeout=90)
         term.keys("t")

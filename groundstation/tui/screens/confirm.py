@@ -13,11 +13,15 @@ from textual.widgets import Label
 class ConfirmScreen(ModalScreen[bool]):
     """Dismisses with True (confirmed) or False."""
 
-    BINDINGS = [Binding("y", "answer(True)", "Yes"), Binding("n", "answer(False)", "No"),
-                Binding("escape", "answer(False)", "Cancel")]
+    BINDINGS = [
+        Binding("y", "answer(True)", "Yes"),
+        Binding("n", "answer(False)", "No"),
+        Binding("escape", "answer(False)", "Cancel"),
+    ]
 
-    def __init__(self, question: str, detail: str = "", also_yes: str | None = None,
-                 danger: bool = False) -> None:
+    def __init__(
+        self, question: str, detail: str = "", also_yes: str | None = None, danger: bool = False
+    ) -> None:
         super().__init__()
         self.question = question
         self.detail = detail

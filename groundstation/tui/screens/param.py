@@ -36,8 +36,10 @@ class ParamScreen(ModalScreen[tuple[str, float] | None]):
             hint.update(f"{name} is {self.parameters[name]:g} now")
         else:
             close = [p for p in self.parameters if p.startswith(name)][:4] if name else []
-            hint.update(("no such parameter; " if name else "") +
-                        (f"known: {', '.join(close)}…" if close else ""))
+            hint.update(
+                ("no such parameter; " if name else "")
+                + (f"known: {', '.join(close)}…" if close else "")
+            )
 
     def on_input_submitted(self, event: Input.Submitted) -> None:
         if event.input.id == "param-name":
@@ -48,8 +50,7 @@ class ParamScreen(ModalScreen[tuple[str, float] | None]):
         try:
             value = float(text)
         except ValueError:
-            self.query_one("#param-hint", Label).update(f"✗ value must be a number, not "
-                                                        f"{text!r}")
+            self.query_one("#param-hint", Label).update(f"✗ value must be a number, not {text!r}")
             return
         if not name:
             self.query_one("#param-hint", Label).update("✗ which parameter?")

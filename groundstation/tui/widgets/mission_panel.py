@@ -18,13 +18,20 @@ from groundstation.mission.checks import Checks
 from groundstation.mission.runner import FlightResult
 from groundstation.mission.schema import Mission, MissionError, load_mission
 
-LIMITS = (("tracking_error", "track", "m"), ("steady_error", "steady", "m"),
-          ("overshoot", "overshoot", "%"), ("delay", "delay", "s"))
+LIMITS = (
+    ("tracking_error", "track", "m"),
+    ("steady_error", "steady", "m"),
+    ("overshoot", "overshoot", "%"),
+    ("delay", "delay", "s"),
+)
 
 
 def _limits(checks: Checks) -> str:
-    parts = [f"{short} ≤ {getattr(checks, name):g} {unit}" for name, short, unit in LIMITS
-             if getattr(checks, name) is not None]
+    parts = [
+        f"{short} ≤ {getattr(checks, name):g} {unit}"
+        for name, short, unit in LIMITS
+        if getattr(checks, name) is not None
+    ]
     return ", ".join(parts) or "-"
 
 
@@ -32,16 +39,23 @@ def mission_view(mission: Mission, result: FlightResult | None) -> Group:
     """The mission's segments and checks, and the verdicts of its last flight."""
     head = Text()
     head.append(mission.name, style="bold")
-    head.append(f"  {len(mission.segments)} segments, {mission.duration:.0f} s at "
-                f"{mission.height:g} m; geofence {mission.safety.geofence_radius:g} m")
+    head.append(
+        f"  {len(mission.segments)} segments, {mission.duration:.0f} s at "
+        f"{mission.height:g} m; geofence {mission.safety.geofence_radius:g} m"
+    )
     if mission.description:
         head.append(f"\n{mission.description}", style="dim")
     segs = Table(box=None, padding=(0, 1), show_edge=False)
     for col in ("#", "segment", "type", "s", "checks"):
         segs.add_column(col, justify="right" if col in ("#", "s") else "left")
     for seg in mission.segments:
-        segs.add_row(str(seg.index + 1), seg.name, seg.kind,
-                     f"{seg.trajectory.duration:.0f}", _limits(seg.checks))
+        segs.add_row(
+            str(seg.index + 1),
+            seg.name,
+            seg.kind,
+            f"{seg.trajectory.duration:.0f}",
+            _limits(seg.checks),
+        )
     parts = [head, segs]
     if result is not None:
         verdict = Text(f"\nlast flight: {result.outcome.value}", style="bold")
@@ -51,17 +65,24 @@ def mission_view(mission: Mission, result: FlightResult | None) -> Group:
         if result.checks:
             table = Table(box=None, padding=(0, 1), show_edge=False)
             for col in ("segment", "check", "limit", "measured", ""):
-                table.add_column(col, justify="right" if col in ("limit", "measured")
-                                 else "left")
+                table.add_column(col, justify="right" if col in ("limit", "measured") else "left")
             for c in result.checks:
                 value = f"{c.value:.3f}{c.unit}" if math.isfinite(c.value) else "n/a"
-                table.add_row(c.segment, c.check, f"{c.limit:g}{c.unit}", value,
-                              Text("pass", style="green") if c.passed
-                              else Text("FAIL", style="bold red"))
+                table.add_row(
+                    c.segment,
+                    c.check,
+                    f"{c.limit:g}{c.unit}",
+                    value,
+                    Text("pass", style="green") if c.passed else Text("FAIL", style="bold red"),
+                )
             parts.append(table)
             passed = sum(c.passed for c in result.checks)
-            parts.append(Text(f"{passed} of {len(result.checks)} checks passed",
-                              style="bold" if passed == len(result.checks) else "bold red"))
+            parts.append(
+                Text(
+                    f"{passed} of {len(result.checks)} checks passed",
+                    style="bold" if passed == len(result.checks) else "bold red",
+                )
+            )
     return Group(*parts)
 
 
@@ -78,12 +99,16 @@ class MissionPanel(Horizontal):
         files = sorted(self.missions_dir.glob("*.toml")) if self.missions_dir.is_dir() else []
         with Vertical(id="mission-files"):
             yield OptionList(*[Option(f.stem, id=str(f)) for f in files], id="mission-list")
-            yield Input(placeholder="or a mission file's path, Enter", id="mission-path",
-                        compact=True)
+            yield Input(
+                placeholder="or a mission file's path, Enter", id="mission-path", compact=True
+            )
             yield Label("", id="mission-error")
         with VerticalScroll(id="mission-detail"):
-            yield Static("Open a mission: pick one (Enter) or type a path.\n"
-                         "m flies it (from the ground), x aborts it.", id="mission-view")
+            yield Static(
+                "Open a mission: pick one (Enter) or type a path.\n"
+                "m flies it (from the ground), x aborts it.",
+                id="mission-view",
+            )
 
     def open(self, path: str | Path) -> Mission | None:
         """Load a mission file; an invalid one shows its one-line error."""

@@ -53,19 +53,31 @@ class TrackPlot(_Plot):
         """Draw the track."""
         plt = self._start()
         home = st.home
-        path = self.preview if self.preview is not None else (
-            st.planned - home if st.planned is not None else None)
+        path = (
+            self.preview
+            if self.preview is not None
+            else (st.planned - home if st.planned is not None else None)
+        )
         xs, ys = [], []
         if path is not None and len(path):
             path = _decimate(path)
             xs, ys = path[:, 0].tolist(), path[:, 1].tolist()
-            plt.plot(xs, ys, label="preview" if self.preview is not None else "path",
-                     marker="dot", color="gray")
+            plt.plot(
+                xs,
+                ys,
+                label="preview" if self.preview is not None else "path",
+                marker="dot",
+                color="gray",
+            )
         rows = _decimate(st.track)
         refs = rows[~np.isnan(rows[:, 4])]
         if len(refs):
-            plt.plot((refs[:, 4] - home[0]).tolist(), (refs[:, 5] - home[1]).tolist(),
-                     label="reference", marker="braille")
+            plt.plot(
+                (refs[:, 4] - home[0]).tolist(),
+                (refs[:, 5] - home[1]).tolist(),
+                label="reference",
+                marker="braille",
+            )
         if len(rows):
             vx, vy = (rows[:, 1] - home[0]).tolist(), (rows[:, 2] - home[1]).tolist()
             plt.plot(vx, vy, label="vehicle", marker="braille")
@@ -88,8 +100,12 @@ class HeightPlot(_Plot):
             h0 = st.home[2]
             refs = rows[~np.isnan(rows[:, 6])]
             if len(refs):
-                plt.plot(refs[:, 0].tolist(), (refs[:, 6] - h0).tolist(), label="reference",
-                         marker="braille")
+                plt.plot(
+                    refs[:, 0].tolist(),
+                    (refs[:, 6] - h0).tolist(),
+                    label="reference",
+                    marker="braille",
+                )
             heights = (rows[:, 3] - h0).tolist()
             plt.plot(rows[:, 0].tolist(), heights, label="vehicle", marker="braille")
             plt.ylim(*_span(heights + (refs[:, 6] - h0).tolist(), MIN_SPAN / 2))

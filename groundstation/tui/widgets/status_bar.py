@@ -33,18 +33,22 @@ class StatusBar(Static):
             line1.append(f"sys {tel.sysid}  ")
             line1.append(mode_text(tel), style="bold")
             line1.append("  ")
-            line1.append(f" {armed} " if tel.armed else armed,
-                         style="bold reverse" if tel.armed else "")
+            line1.append(
+                f" {armed} " if tel.armed else armed, style="bold reverse" if tel.armed else ""
+            )
             line1.append(f"  {tel.landed}")
         line2 = Text()
         if st.connected:
             line2.append(f" GPS {GPS_FIX.get(tel.gps_fix, '?')} {tel.satellites} sats")
-            line2.append(f"   BAT {num(tel.battery_voltage, '4.1f')} V "
-                         f"{num(tel.battery_remaining * 100, '3.0f')} %")
+            line2.append(
+                f"   BAT {num(tel.battery_voltage, '4.1f')} V "
+                f"{num(tel.battery_remaining * 100, '3.0f')} %"
+            )
             s = st.stream
             if st.streaming and s is not None:
-                line2.append(f"   SP {s.sent} sent, p99 late {s.lateness_p99 * 1e3:4.1f} ms",
-                             style="bold")
+                line2.append(
+                    f"   SP {s.sent} sent, p99 late {s.lateness_p99 * 1e3:4.1f} ms", style="bold"
+                )
             else:
                 line2.append("   SP idle")
             line2.append(f"   T+{clock(st.flight_time)}")
@@ -52,6 +56,5 @@ class StatusBar(Static):
                 phase = st.mission_phase.value if st.mission_phase else ""
                 line2.append(f"   MISSION {st.mission} {phase}", style="bold")
             elif st.trajectory:
-                line2.append(f"   {st.trajectory}{' (paused)' if st.paused else ''}",
-                             style="bold")
+                line2.append(f"   {st.trajectory}{' (paused)' if st.paused else ''}", style="bold")
         self.update(Text("\n").join([line1, line2]))

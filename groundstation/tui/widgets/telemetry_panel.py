@@ -31,8 +31,12 @@ class TelemetryPanel(Static):
             table.add_row(Text(f"{axis} [m]"), num(pos[i]), num(sp[i]), num(pos[i] - sp[i]))
         spv = ref.vel if ref is not None else np.full(3, math.nan)
         for i, axis in enumerate("xyz"):
-            table.add_row(Text(f"v{axis} [m/s]"), num(tel.vel_enu[i]), num(spv[i]),
-                          num(tel.vel_enu[i] - spv[i]))
+            table.add_row(
+                Text(f"v{axis} [m/s]"),
+                num(tel.vel_enu[i]),
+                num(spv[i]),
+                num(tel.vel_enu[i] - spv[i]),
+            )
         for name, value in zip(("roll", "pitch", "yaw"), tel.euler_enu, strict=True):
             table.add_row(Text(f"{name} [deg]"), num(math.degrees(value), "6.1f"), "", "")
         horizontal = math.hypot(pos[0] - sp[0], pos[1] - sp[1])

@@ -47,10 +47,15 @@ class TrajectoryForm(Vertical):
         self.error: str = ""
 
     def compose(self) -> ComposeResult:
-        yield Select([(c.title, c.key) for c in CATALOG], value=self.choice.key,
-                     allow_blank=False, id="traj-kind", compact=True)
+        yield Select(
+            [(c.title, c.key) for c in CATALOG],
+            value=self.choice.key,
+            allow_blank=False,
+            id="traj-kind",
+            compact=True,
+        )
         fields = VerticalScroll(id="traj-fields")
-        fields.can_focus = False      # Tab goes from field to field, not to the scroller
+        fields.can_focus = False  # Tab goes from field to field, not to the scroller
         with fields:
             for choice in CATALOG:
                 with Vertical(id=f"fields-{choice.key}", classes="field-set"):
@@ -63,13 +68,24 @@ class TrajectoryForm(Vertical):
     def _row(choice: Choice, f: Field) -> Horizontal:
         wid = f"{choice.key}-{f.name}"
         if f.kind == "choice":
-            editor = Select([(o, o) for o in f.options], value=f.default, allow_blank=False,
-                            id=wid, compact=True, classes="traj-value")
+            editor = Select(
+                [(o, o) for o in f.options],
+                value=f.default,
+                allow_blank=False,
+                id=wid,
+                compact=True,
+                classes="traj-value",
+            )
         else:
-            editor = Input(f.default, id=wid, compact=True, classes="traj-value",
-                           select_on_focus=True)
-        return Horizontal(Label(f.label, classes="traj-label"), editor,
-                          Label(f.unit, classes="traj-unit"), classes="traj-row")
+            editor = Input(
+                f.default, id=wid, compact=True, classes="traj-value", select_on_focus=True
+            )
+        return Horizontal(
+            Label(f.label, classes="traj-label"),
+            editor,
+            Label(f.unit, classes="traj-unit"),
+            classes="traj-row",
+        )
 
     def on_mount(self) -> None:
         self._show(self.choice)
@@ -111,8 +127,10 @@ class TrajectoryForm(Vertical):
             status.update(f"✗ {self.error}")
         else:
             length = float(np.sum(np.linalg.norm(np.diff(self.plan.path, axis=0), axis=1)))
-            status.update(f"✓ {self.choice.title}: {self.plan.duration:.0f} s, "
-                          f"{length:.1f} m of path. s flies it")
+            status.update(
+                f"✓ {self.choice.title}: {self.plan.duration:.0f} s, "
+                f"{length:.1f} m of path. s flies it"
+            )
         self.post_message(self.Changed(self.plan))
         return self.plan
 
