@@ -25,14 +25,14 @@ import time
 import numpy as np
 
 from bench.jitter import free_port
+from common.asctec.protocol import Command
+from common.mavlink.px4 import Px4Mode
 from groundstation.link import VehicleLink
 from groundstation.streamer import setpoint_message
 from groundstation.trajectories.base import Setpoint
 from sim.asctec.llp import EmulatedLlp
-from sim.asctec.protocol import Command
 from sim.asctec.serial_server import LlpSerialServer
 from sim.mavlink.backend import SimBackend
-from sim.mavlink.dialect import Px4Mode
 from sim.mavlink.server import SHANGHAI
 from sim.vehicle import SimVehicle
 

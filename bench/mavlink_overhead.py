@@ -21,8 +21,9 @@ import time
 
 import numpy as np
 
-from sim.mavlink.dialect import mavlink, mavutil
-from sim.mavlink.server import LOCKSTEP_COMMAND, InProcessVehicle, ServerConfig
+from common.mavlink.dialect import mavlink, mavutil
+from common.mavlink.px4 import LOCKSTEP_COMMAND
+from sim.mavlink.server import InProcessVehicle, ServerConfig
 from sim.setpoint import local_setpoint
 from sim.vehicle import SimVehicle
 

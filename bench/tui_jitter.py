@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from bench.jitter import cpu_seconds, free_port, report, start_hog, start_vehicle
+from common.mavlink.px4 import Px4Mode
 from groundstation.operator_host import RemoteOperator
 from groundstation.tui.app import HummingbirdApp
-from sim.mavlink.dialect import Px4Mode
 
 
 async def until(condition: object, timeout: float, what: str) -> None:

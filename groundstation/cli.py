@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import signal
 import sys
 from collections.abc import Sequence
@@ -35,9 +36,20 @@ def _home(text: str) -> tuple[float, float, float]:
     return lat, lon, alt
 
 
-def _speed(text: str) -> float:
-    from sim.clock import parse_speed
+def parse_speed(text: str) -> float:
+    """'1', '10', '0.5' or 'max' (as fast as possible, returned as inf) -> speed factor."""
+    if text.strip().lower() == "max":
+        return math.inf
+    try:
+        speed = float(text)
+    except ValueError:
+        raise ValueError(f"speed must be a number or 'max', not {text!r}") from None
+    if not math.isfinite(speed) or speed <= 0:
+        raise ValueError(f"speed must be positive, not {text!r}")
+    return speed
 
+
+def _speed(text: str) -> float:
     try:
         return parse_speed(text)
     except ValueError as exc:
@@ -291,9 +303,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def run_sim(args: argparse.Namespace) -> int:
     """`groundstation sim`: serve a simulated vehicle until Ctrl-C or SIGTERM."""
-    from sim.mavlink.links import LinkError
+    from common.mavlink.links import LinkError
+    from common.param_schema import ParamError
     from sim.mavlink.server import DEFAULT_LINKS, SHANGHAI, ServerConfig, VehicleServer
-    from sim.param_schema import ParamError
     from sim.params import SimParams
 
     try:
@@ -378,11 +390,11 @@ def _serve_llp(args: argparse.Namespace, params: object) -> int:
 
 def run_bridge(args: argparse.Namespace) -> int:
     """`groundstation bridge`: a real Hummingbird on MAVLink until Ctrl-C or SIGTERM."""
+    from common.mavlink.links import LinkError
+    from common.param_schema import ParamError
     from groundstation.bridge.llp_link import BridgeError, parse_serial_spec
     from groundstation.bridge.server import BridgeConfig, BridgeServer
-    from sim.mavlink.links import LinkError
     from sim.mavlink.server import DEFAULT_LINKS
-    from sim.param_schema import ParamError
     from sim.params import SimParams
 
     try:
@@ -515,9 +527,9 @@ def run_fly(args: argparse.Namespace) -> int:
 
 def run_tui(args: argparse.Namespace) -> int:
     """No subcommand: the terminal UI until the operator quits."""
+    from common.mavlink.links import LinkError, parse_link
     from groundstation.operator_host import RemoteOperator
     from groundstation.tui.app import HummingbirdApp
-    from sim.mavlink.links import LinkError, parse_link
     from sim.mavlink.server import ServerConfig
 
     if args.connect is not None:

@@ -14,9 +14,9 @@ from __future__ import annotations
 import math
 import time
 
+from common.mavlink.dialect import mavlink
+from common.mavlink.px4 import LOCKSTEP_COMMAND
 from groundstation.link import LinkLost, VehicleLink
-from sim.mavlink.dialect import mavlink
-from sim.mavlink.server import LOCKSTEP_COMMAND
 
 __all__ = ["LockstepClock", "WallClock"]
 

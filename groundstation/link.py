@@ -27,11 +27,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 
+from common.mavlink.dialect import mavlink
+from common.mavlink.links import Link, LinkError, parse_link
+from common.mavlink.param_codec import INT_TYPES, decode_value, encode_value
+from common.mavlink.px4 import FORCE_MAGIC, Px4Mode
+from common.mavlink.tlog import RECEIVED, SENT, TlogWriter
 from groundstation.telemetry import VehicleTelemetry
-from sim.mavlink.dialect import Px4Mode, mavlink
-from sim.mavlink.links import Link, LinkError, parse_link
-from sim.mavlink.parameters import INT_TYPES, decode_value, encode_value
-from sim.mavlink.tlog import RECEIVED, SENT, TlogWriter
 
 __all__ = ["CommandError", "LinkError", "LinkLost", "LinkState", "LinkStatus", "VehicleLink"]
 
@@ -383,7 +384,9 @@ class VehicleLink:
 
     def arm(self, force: bool = False) -> None:
         """Arm (force: without the vehicle's checks)."""
-        self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, 21196 if force else math.nan, what="arm")
+        self.command(
+            M.MAV_CMD_COMPONENT_ARM_DISARM, 1, FORCE_MAGIC if force else math.nan, what="arm"
+        )
 
     def disarm(self) -> None:
         """Disarm (refused in the air)."""
@@ -395,7 +398,7 @@ class VehicleLink:
         for _ in range(3):
             self.send(
                 M.MAVLink_command_long_message(
-                    sysid, compid, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 21196, 0, 0, 0, 0, 0
+                    sysid, compid, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, FORCE_MAGIC, 0, 0, 0, 0, 0
                 )
             )
 

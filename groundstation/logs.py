@@ -5,7 +5,7 @@
     <log-dir>/<YYYYmmdd-HHMMSS>-<mission>/summary.json    mission, settings, vehicle
                                                           parameters, check results
 
-The tlog is flushed at least every half second (`sim.mavlink.tlog`), so a killed process
+The tlog is flushed at least every half second (`common.mavlink.tlog`), so a killed process
 loses at most that; the summary is written when the flight starts ("status": "flying") and
 replaced atomically when it ends, so it is never half written.
 """
@@ -21,7 +21,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from sim.mavlink.tlog import TlogWriter
+from common.mavlink.tlog import TlogWriter
 
 __all__ = ["FlightLog"]
 

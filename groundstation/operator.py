@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from common.mavlink.px4 import Px4Mode
 from groundstation.link import CommandError, LinkLost, LinkState, LinkStatus
 from groundstation.logs import FlightLog
 from groundstation.mission.runner import FlightResult, MissionRunner, Phase
@@ -33,7 +34,6 @@ from groundstation.streamer import SetpointStreamer, StreamStats
 from groundstation.telemetry import StatusText, VehicleTelemetry
 from groundstation.trajectories import Setpoint, Trajectory, TrajectoryError
 from groundstation.trajectories.catalog import check_fence, choice_of, sample_path
-from sim.mavlink.dialect import Px4Mode
 from sim.mavlink.server import ServerConfig
 
 __all__ = ["LogLine", "Operator", "OperatorState", "Refused"]

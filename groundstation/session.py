@@ -13,10 +13,10 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+from common.mavlink.tlog import TlogWriter
 from groundstation.clock import LockstepClock, WallClock
 from groundstation.link import LinkLost, VehicleLink
 from sim.mavlink.server import InProcessVehicle, ServerConfig
-from sim.mavlink.tlog import TlogWriter
 from sim.params import SimParams
 
 __all__ = ["Session", "open_session", "sim_params"]

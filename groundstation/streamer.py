@@ -26,9 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from common.frames import enu_to_ned, yaw_enu_to_ned
+from common.mavlink.dialect import mavlink
 from groundstation.trajectories.base import Setpoint
-from sim.frames import enu_to_ned, yaw_enu_to_ned
-from sim.mavlink.dialect import mavlink
 
 __all__ = ["SetpointStreamer", "StreamStats", "setpoint_message"]
 

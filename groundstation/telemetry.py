@@ -4,7 +4,7 @@
 velocity, attitude, GPS, battery, home, the setpoint the vehicle uses) and is updated by the
 link's reader thread, one message at a time. Frames change here, at the one boundary on
 the ground station's side: LOCAL_POSITION_NED, ATTITUDE and friends arrive NED/FRD and are
-kept as world ENU / body FLU (`sim.frames`), like the trajectories they are compared with.
+kept as world ENU / body FLU (`common.frames`), like the trajectories they are compared with.
 Readers on other threads take `snapshot()`, a consistent copy.
 """
 
@@ -18,8 +18,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim.frames import euler_ned_to_enu, local_to_geodetic, ned_to_enu
-from sim.mavlink.dialect import Px4Mode, mavlink
+from common.frames import euler_ned_to_enu, local_to_geodetic, ned_to_enu
+from common.mavlink.dialect import mavlink
+from common.mavlink.px4 import Px4Mode
 
 __all__ = ["Position", "StatusText", "VehicleTelemetry"]
 

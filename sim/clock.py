@@ -12,20 +12,7 @@ import math
 import time
 from collections.abc import Callable
 
-__all__ = ["Pacer", "parse_speed"]
-
-
-def parse_speed(text: str) -> float:
-    """'1', '10', '0.5' or 'max' (as fast as possible, returned as inf) -> speed factor."""
-    if text.strip().lower() == "max":
-        return math.inf
-    try:
-        speed = float(text)
-    except ValueError:
-        raise ValueError(f"speed must be a number or 'max', not {text!r}") from None
-    if not math.isfinite(speed) or speed <= 0:
-        raise ValueError(f"speed must be positive, not {text!r}")
-    return speed
+__all__ = ["Pacer"]
 
 
 class Pacer:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from sim.param_schema import param, validate
+from common.param_schema import param, validate
 
 __all__ = ["CommanderParams", "ControllerGains", "EstimatorGains"]
 

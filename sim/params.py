@@ -27,8 +27,8 @@ from typing import Any
 
 import tomli_w
 
+from common.param_schema import ParamError, from_table, param, read_toml, to_table, validate
 from sim.gains import CommanderParams, ControllerGains, EstimatorGains
-from sim.param_schema import ParamError, from_table, param, read_toml, to_table, validate
 
 __all__ = ["BatteryParams", "EnvironmentParams", "SensorParams", "SimParams", "VehicleParams"]
 

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from common.param_schema import param, validate
 from sim.jit import kernel
-from sim.param_schema import param, validate
 from sim.rotation import quat_from_euler
 
 __all__ = ["DELAY_LEN", "NR", "ReducedParams", "reduced_step"]

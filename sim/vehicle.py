@@ -16,12 +16,12 @@ from typing import Literal
 
 import numpy as np
 
+from common.param_schema import to_record
 from sim.control.cascade import CTRL_DTYPE, thrust_max
 from sim.dynamics.integrate import make_work
 from sim.dynamics.rigid_body import NX, OMEGA, ON_GROUND, POS, QUAT, ROTOR, VEL
 from sim.estimator import EST_DTYPE
 from sim.noise import NoiseStream
-from sim.param_schema import to_record
 from sim.params import SimParams
 from sim.reduced import DELAY_LEN, NR, R_ATT, R_GROUND, R_POS, ReducedParams
 from sim.rotation import euler_from_quat, quat_from_euler

@@ -28,12 +28,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from groundstation.bridge.estimator import BridgeEstimator
-from groundstation.bridge.llp_link import LlpLink
-from groundstation.bridge.schedule import FixTracker, PollSchedule
-from sim.asctec import units
-from sim.asctec.llp import Gesture, gesture_yaw
-from sim.asctec.packets import (
+from common.asctec import units
+from common.asctec.gesture import Gesture, gesture_yaw
+from common.asctec.packets import (
     CTRL_ALL,
     CTRL_THRUST,
     CTRL_YAW,
@@ -42,12 +39,15 @@ from sim.asctec.packets import (
     ImuCalcData,
     LLStatus,
 )
-from sim.asctec.protocol import encode_ctrl_input, encode_poll
+from common.asctec.protocol import encode_ctrl_input, encode_poll
+from common.param_schema import to_record
+from groundstation.bridge.estimator import BridgeEstimator
+from groundstation.bridge.llp_link import LlpLink
+from groundstation.bridge.schedule import FixTracker, PollSchedule
 from sim.battery import BatteryState, charge_from_voltage
 from sim.control.cascade import CTRL_DTYPE, cascade_update, thrust_max
 from sim.estimator import EST_DTYPE
 from sim.mavlink.backend import VehicleState
-from sim.param_schema import to_record
 from sim.params import SimParams
 from sim.rotation import wrap_pi
 from sim.setpoint import KIND_RATES, SETPOINT_DTYPE, empty_setpoint

@@ -14,9 +14,9 @@ import math
 
 import numpy as np
 
-from sim.asctec import units
-from sim.asctec.packets import GpsData, ImuCalcData
-from sim.frames import geodetic_to_local
+from common.asctec import units
+from common.asctec.packets import GpsData, ImuCalcData
+from common.frames import geodetic_to_local
 from sim.gains import EstimatorGains
 from sim.mavlink.backend import GpsReport
 from sim.rotation import quat_from_euler, rot_from_quat

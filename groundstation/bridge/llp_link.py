@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import serial
 
-from sim.asctec.packets import ImuCalcData, Packet
-from sim.asctec.protocol import Ack, Frame, VehicleStreamParser
+from common.asctec.packets import ImuCalcData, Packet
+from common.asctec.protocol import Ack, Frame, VehicleStreamParser
 
 __all__ = ["BridgeError", "LlpLink", "SerialCounters", "open_serial", "parse_serial_spec"]
 

@@ -23,7 +23,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
-from sim.asctec.packets import GpsData, ImuCalcData, LLStatus, Packet
+from common.asctec.packets import GpsData, ImuCalcData, LLStatus, Packet
 
 __all__ = ["LOAD_LIMIT", "FixTracker", "PollSchedule", "frame_bytes"]
 

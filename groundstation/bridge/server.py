@@ -16,15 +16,15 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from common.asctec import units
+from common.asctec.gesture import Gesture
+from common.mavlink.links import Link, LinkError, parse_link
+from common.mavlink.tlog import TlogWriter
 from groundstation.bridge.backend import BridgeBackend
 from groundstation.bridge.llp_link import BridgeError, LlpLink, open_serial
 from groundstation.bridge.schedule import PollSchedule
-from sim.asctec import units
-from sim.asctec.llp import Gesture
 from sim.mavlink.endpoint import Px4Endpoint
-from sim.mavlink.links import Link, LinkError, parse_link
 from sim.mavlink.server import DEFAULT_LINKS, ONBOARD_PORT
-from sim.mavlink.tlog import TlogWriter
 from sim.params import SimParams
 
 __all__ = ["BridgeConfig", "BridgeServer"]

@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from common.param_schema import param, validate
 from groundstation.trajectories import AltitudeStep, GoTo, Path
-from sim.param_schema import param, validate
 
 __all__ = ["CheckResult", "Checks", "evaluate", "segment_metrics"]
 

@@ -26,13 +26,14 @@ from enum import Enum
 
 import numpy as np
 
+from common.mavlink.dialect import mavlink
+from common.mavlink.px4 import Px4Mode
 from groundstation.link import CommandError, LinkLost, LinkState, VehicleLink
 from groundstation.mission.checks import CheckResult, evaluate
 from groundstation.mission.schema import Mission
 from groundstation.streamer import SetpointStreamer, StreamStats
 from groundstation.telemetry import Position
 from groundstation.trajectories import Setpoint
-from sim.mavlink.dialect import Px4Mode, mavlink
 
 __all__ = ["FlightResult", "MissionRunner", "Outcome", "Phase"]
 

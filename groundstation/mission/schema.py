@@ -65,6 +65,7 @@ from dataclasses import dataclass, field
 from pathlib import Path as FilePath
 from typing import Any
 
+from common.param_schema import ParamError, from_table
 from groundstation.mission.checks import MOVE_CHECKS, Checks
 from groundstation.mission.settings import LinkSettings, Safety, VehicleSettings
 from groundstation.trajectories import (
@@ -77,7 +78,6 @@ from groundstation.trajectories import (
     Trajectory,
     TrajectoryError,
 )
-from sim.param_schema import ParamError, from_table
 
 __all__ = ["Mission", "MissionError", "SegmentSpec", "load_mission", "parse_mission"]
 

@@ -1,6 +1,6 @@
 """The tables of a mission file other than its segments: vehicle, link and safety settings.
 
-Declared like the vehicle's parameters (`sim.param_schema`): every key typed, documented
+Declared like the vehicle's parameters (`common.param_schema`): every key typed, documented
 and bounded, unknown keys refused with a suggestion.
 """
 
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from sim.param_schema import param, validate
+from common.param_schema import param, validate
 
 __all__ = ["LinkSettings", "Safety", "VehicleSettings"]
 

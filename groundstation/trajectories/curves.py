@@ -2,7 +2,7 @@
 profile that starts and ends at rest (rectangles with round corners, circles).
 
 A `Curve` is a list of pieces in the x-y plane at a fixed height; its arc length s runs
-from 0 to `length`. `s(t)` follows a trapezoidal profile (`sim.motion.LineMove` in one
+from 0 to `length`. `s(t)` follows a trapezoidal profile (`common.motion.LineMove` in one
 dimension): position and velocity are continuous everywhere; the acceleration is the
 profile's along the curve plus v^2 / r towards the centre on arcs.
 """
@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from common.motion import LineMove, trapezoid
 from groundstation.trajectories.base import Setpoint
-from sim.motion import LineMove, trapezoid
 
 __all__ = ["Arc", "Curve", "Line"]
 

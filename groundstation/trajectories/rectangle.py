@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from common.motion import LineMove
 from groundstation.trajectories.base import (
     Setpoint,
     TrajectoryError,
@@ -26,7 +27,6 @@ from groundstation.trajectories.base import (
 )
 from groundstation.trajectories.curves import Arc, Curve, Line
 from groundstation.trajectories.simple import DEFAULT_ACCEL
-from sim.motion import LineMove
 
 __all__ = ["Rectangle"]
 

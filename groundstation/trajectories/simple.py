@@ -1,7 +1,7 @@
 """Hover, go-to (the paper's ramps, Fig. 7), altitude step (Fig. 6), take-off and landing.
 
 Go-to, take-off and landing are straight lines with a trapezoidal speed profile
-(`sim.motion.LineMove`, shared with the vehicle's auto modes): position and velocity are
+(`common.motion.LineMove`, shared with the vehicle's auto modes): position and velocity are
 continuous, the acceleration is limited. The altitude step is the paper's: the height
 reference jumps at the segment's start (the only discontinuity a trajectory may have).
 """
@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from common.motion import LineMove
 from groundstation.trajectories.base import (
     Setpoint,
     TrajectoryError,
@@ -22,7 +23,6 @@ from groundstation.trajectories.base import (
     positive,
     vec3,
 )
-from sim.motion import LineMove
 
 __all__ = ["AltitudeStep", "GoTo", "Hover", "Landing", "Takeoff"]
 

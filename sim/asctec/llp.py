@@ -1,7 +1,7 @@
 """The emulated AscTec low-level processor: the simulated Hummingbird behind the stock LLP's
 serial protocol.
 
-`EmulatedLlp` takes parsed host commands (`sim.asctec.protocol.Command`) and returns the
+`EmulatedLlp` takes parsed host commands (`common.asctec.protocol.Command`) and returns the
 bytes the LLP answers; `advance(ms)` runs the vehicle at 1 kHz with the LLP's own loops (the
 paper's attitude P and rate P on the full model): in acc mode the sticks of CTRL_INPUT are
 tilt, yaw rate and collective thrust; position, speed and altitude are the host's job, as
@@ -23,8 +23,9 @@ from typing import Literal
 
 import numpy as np
 
-from sim.asctec import units
-from sim.asctec.packets import (
+from common.asctec import units
+from common.asctec.gesture import GESTURE_THRUST, GESTURE_YAW, GESTURES, Gesture, gesture_yaw
+from common.asctec.packets import (
     ACK_DESCRIPTOR,
     CTRL_PITCH,
     CTRL_ROLL,
@@ -51,28 +52,17 @@ from sim.asctec.packets import (
     RcData,
     Waypoint,
 )
-from sim.asctec.protocol import Command, encode_ack, encode_packet
-from sim.frames import geodetic_to_local, local_to_geodetic
+from common.asctec.protocol import Command, encode_ack, encode_packet
+from common.frames import geodetic_to_local, local_to_geodetic
 from sim.mavlink.backend import SimBackend, VehicleState
 from sim.rotation import quat_from_euler, wrap_pi
 from sim.setpoint import attitude_setpoint, empty_setpoint, local_setpoint
 
-__all__ = ["EmulatedLlp", "LlpConfig", "gesture_yaw"]
+__all__ = ["EmulatedLlp", "LlpConfig"]
 
-Gesture = Literal["sdk", "toggle-negative", "toggle-positive"]
-GESTURES: tuple[str, ...] = ("sdk", "toggle-negative", "toggle-positive")
-GESTURE_YAW = 2000  # |yaw| counts that make the gesture (full stick is 2047)
-GESTURE_THRUST = 100  # thrust counts below which the thrust stick is "at minimum"
 ACC_FILTER_TAU = 0.02
 """Time constant [s] of the low pass on the accelerations IMU_CALCDATA reports (the LLP
 filters at 1 kHz; a host polling at 40 Hz must not see single noisy samples)."""
-
-
-def gesture_yaw(gesture: Gesture, start: bool) -> int:
-    """The yaw stick of the motor start (or stop) gesture in a convention."""
-    if gesture == "sdk":
-        return -units.STICK_MAX if start else units.STICK_MAX
-    return -units.STICK_MAX if gesture == "toggle-negative" else units.STICK_MAX
 
 
 @dataclass

@@ -19,8 +19,8 @@ import threading
 import time
 import tty
 
+from common.asctec.protocol import HostStreamParser
 from sim.asctec.llp import EmulatedLlp
-from sim.asctec.protocol import HostStreamParser
 from sim.clock import Pacer
 
 __all__ = ["LlpSerialServer"]

@@ -20,10 +20,11 @@ from enum import IntEnum
 
 import numpy as np
 
-from sim.frames import geodetic_to_local
+from common.frames import geodetic_to_local
+from common.mavlink.dialect import mavlink
+from common.mavlink.px4 import Px4Mode
 from sim.gains import CommanderParams
 from sim.mavlink.backend import VehicleState
-from sim.mavlink.dialect import Px4Mode, mavlink
 from sim.mavlink.mission import MissionItem
 from sim.mavlink.navigator import Navigator
 from sim.setpoint import SETPOINT_DTYPE

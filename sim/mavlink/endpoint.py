@@ -19,29 +19,28 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.frames import (
+from common.frames import (
     geodetic_to_local,
     ned_to_enu,
     quat_ned_frd_to_enu_flu,
     rates_frd_to_flu,
     yaw_ned_to_enu,
 )
+from common.mavlink.dialect import mavlink
+from common.mavlink.links import Link
+from common.mavlink.px4 import FORCE_MAGIC, Px4Mode
+from common.mavlink.tlog import RECEIVED, SENT, TlogWriter
 from sim.mavlink.backend import VehicleBackend, VehicleState
 from sim.mavlink.commander import Commander, Event, Outcome, Severity
-from sim.mavlink.dialect import Px4Mode, mavlink
-from sim.mavlink.links import Link
 from sim.mavlink.mission import MissionTransfer
 from sim.mavlink.parameters import ParameterTable
 from sim.mavlink.telemetry import LinkCounters, StreamSchedule, TelemetryBuilder
-from sim.mavlink.tlog import RECEIVED, SENT, TlogWriter
 from sim.setpoint import attitude_setpoint, local_setpoint, rates_setpoint
 
 __all__ = ["CommandArgs", "Px4Endpoint"]
 
 log = logging.getLogger("hummingbird.vehicle")
 M = mavlink
-FORCE_MAGIC = 21196
-"""PX4's param2 of MAV_CMD_COMPONENT_ARM_DISARM that forces (arms without checks, kills)."""
 MAX_POSITION = 10_000.0  # [m]: farther is absurd for this vehicle
 MAX_SPEED = 50.0  # [m/s]
 MAX_ACCEL = 50.0  # [m/s^2]

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.frames import geodetic_to_local
-from sim.mavlink.dialect import mavlink
+from common.frames import geodetic_to_local
+from common.mavlink.dialect import mavlink
 
 __all__ = ["MissionItem", "MissionTransfer", "item_target_enu"]
 

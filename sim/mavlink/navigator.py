@@ -2,7 +2,7 @@
 and missions, as a queue of small tasks that each produce setpoints for the onboard loops.
 
 A task is a hold (at a point, for a time or forever), a move (a straight line with a
-trapezoidal speed profile, `sim.motion.LineMove`, giving position, velocity and acceleration
+trapezoidal speed profile, `common.motion.LineMove`, giving position, velocity and acceleration
 feed-forward) or a descent (hold x-y, sink at the landing speed until landed). A mode is a
 sequence of tasks; a mission item expands into a few. World ENU inside, like the vehicle.
 Driven by `sim.mavlink.commander` once per endpoint tick.
@@ -16,12 +16,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim.frames import yaw_ned_to_enu
+from common.frames import yaw_ned_to_enu
+from common.mavlink.dialect import mavlink
+from common.motion import LineMove
 from sim.gains import CommanderParams
 from sim.mavlink.backend import VehicleState
-from sim.mavlink.dialect import mavlink
 from sim.mavlink.mission import NAV_COMMANDS, MissionItem, item_target_enu
-from sim.motion import LineMove
 from sim.setpoint import local_setpoint
 
 __all__ = ["NavEvent", "Navigator"]

@@ -12,40 +12,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import struct
 from dataclasses import dataclass
 from typing import get_type_hints
 
-from sim.mavlink.dialect import mavlink
-from sim.param_schema import ParamError, ParamSpec, specs
+from common.mavlink.dialect import mavlink
+from common.mavlink.param_codec import INT32, INT_TYPES, REAL32, decode_value, encode_value
+from common.param_schema import ParamError, ParamSpec, specs
 from sim.params import SimParams
 
-__all__ = ["ParamEntry", "ParameterTable", "decode_value", "encode_value"]
-
-REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
-INT32 = mavlink.MAV_PARAM_TYPE_INT32
-INT_TYPES = {
-    mavlink.MAV_PARAM_TYPE_UINT8,
-    mavlink.MAV_PARAM_TYPE_INT8,
-    mavlink.MAV_PARAM_TYPE_UINT16,
-    mavlink.MAV_PARAM_TYPE_INT16,
-    mavlink.MAV_PARAM_TYPE_UINT32,
-    INT32,
-}
-
-
-def encode_value(value: float | int, param_type: int) -> float:
-    """The float carried in PARAM_VALUE.param_value (integers bytewise)."""
-    if param_type == REAL32:
-        return float(value)
-    return struct.unpack("<f", struct.pack("<i", int(value)))[0]
-
-
-def decode_value(raw: float, param_type: int) -> float | int:
-    """The value a PARAM_SET or PARAM_VALUE carries."""
-    if param_type == REAL32:
-        return float(raw)
-    return struct.unpack("<i", struct.pack("<f", raw))[0]
+__all__ = ["ParamEntry", "ParameterTable"]
 
 
 @dataclass(frozen=True)

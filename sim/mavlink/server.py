@@ -25,23 +25,21 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from common.mavlink.dialect import mavlink
+from common.mavlink.links import Link, LinkError, parse_link
+from common.mavlink.px4 import LOCKSTEP_COMMAND
+from common.mavlink.tlog import TlogWriter
 from sim.clock import Pacer
 from sim.mavlink.backend import SimBackend
 from sim.mavlink.commander import Outcome
-from sim.mavlink.dialect import mavlink
 from sim.mavlink.endpoint import CommandArgs, Px4Endpoint
-from sim.mavlink.links import Link, LinkError, parse_link
-from sim.mavlink.tlog import TlogWriter
 from sim.params import SimParams
 from sim.vehicle import SimVehicle
 
-__all__ = ["LOCKSTEP_COMMAND", "InProcessVehicle", "ServerConfig", "VehicleServer"]
+__all__ = ["InProcessVehicle", "ServerConfig", "VehicleServer"]
 
 log = logging.getLogger("hummingbird.vehicle")
 
-LOCKSTEP_COMMAND = mavlink.MAV_CMD_USER_1
-"""COMMAND_INT with x = a vehicle time [ms since boot]: run until then, then acknowledge with
-result_param2 = the time reached. Only a vehicle in lockstep (`--speed max`) accepts it."""
 TICK_STEPS = 4
 """Control steps (ms) between two endpoint ticks in real time: commands take effect within."""
 LOCKSTEP_TICK_STEPS = 20

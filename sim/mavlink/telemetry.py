@@ -2,7 +2,7 @@
 per-link schedule of their rates (SET_MESSAGE_INTERVAL, REQUEST_MESSAGE).
 
 Frames change here and nowhere else on the way out: the state is world ENU / body FLU
-(`sim.frames`), MAVLink is local NED / body FRD. Default rates follow PX4's "normal" mode for
+(`common.frames`), MAVLink is local NED / body FRD. Default rates follow PX4's "normal" mode for
 ground-station links and its "onboard" mode for the offboard-API link (14540).
 """
 
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.frames import (
+from common.frames import (
     enu_to_ned,
     euler_enu_to_ned,
     local_to_geodetic,
@@ -23,9 +23,10 @@ from sim.frames import (
     rates_flu_to_frd,
     yaw_enu_to_ned,
 )
+from common.mavlink.dialect import mavlink
+from common.mavlink.px4 import Px4Mode
 from sim.mavlink.backend import VehicleState
 from sim.mavlink.commander import Commander
-from sim.mavlink.dialect import Px4Mode, mavlink
 
 __all__ = ["DEFAULT_RATES", "StreamSchedule", "TelemetryBuilder"]
 

@@ -14,12 +14,12 @@ from collections.abc import Callable
 
 import numpy as np
 
+from common.asctec.protocol import HostStreamParser
 from groundstation.bridge.backend import BridgeBackend
 from groundstation.bridge.llp_link import LlpLink
 from groundstation.bridge.schedule import PollSchedule
 from groundstation.bridge.server import CONTROL_BY
 from sim.asctec.llp import EmulatedLlp, LlpConfig
-from sim.asctec.protocol import HostStreamParser
 from sim.mavlink.backend import SimBackend
 from sim.params import SimParams
 from sim.vehicle import SimVehicle

@@ -18,14 +18,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from common.asctec.packets import GpsData, LLStatus
+from common.asctec.protocol import encode_packet
 from groundstation.bridge.backend import YAW_LIMIT, BridgeBackend
 from groundstation.bridge.llp_link import BridgeError, LlpLink, open_serial, parse_serial_spec
 from groundstation.bridge.schedule import LOAD_LIMIT, FixTracker, PollSchedule
 from groundstation.bridge.server import CONTROL_BY
 from groundstation.trajectories.rectangle import Rectangle
 from sim.asctec.llp import EmulatedLlp, LlpConfig
-from sim.asctec.packets import GpsData, LLStatus
-from sim.asctec.protocol import encode_packet
 from sim.asctec.serial_server import LlpSerialServer
 from sim.mavlink.backend import SimBackend
 from sim.mavlink.endpoint import Px4Endpoint

@@ -1,11 +1,12 @@
 """The command line: help lists the subcommands that exist; errors are one line."""
 
+import math
 import subprocess
 import sys
 
 import pytest
 
-from groundstation.cli import build_parser, main
+from groundstation.cli import build_parser, main, parse_speed
 
 
 def test_help_lists_only_built_subcommands(capsys):
@@ -36,3 +37,16 @@ def test_unknown_subcommand_is_a_usage_error():
 
 def test_parser_builds():
     assert build_parser().prog == "groundstation"
+
+
+@pytest.mark.parametrize(
+    "text,value", [("1", 1.0), ("25", 25.0), ("0.5", 0.5), ("max", math.inf), ("MAX", math.inf)]
+)
+def test_parse_speed(text, value):
+    assert parse_speed(text) == value
+
+
+@pytest.mark.parametrize("text", ["0", "-2", "fast", "nan", "inf"])
+def test_parse_speed_refuses_nonsense(text):
+    with pytest.raises(ValueError, match="speed"):
+        parse_speed(text)

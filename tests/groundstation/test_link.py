@@ -10,9 +10,10 @@ import time
 
 import pytest
 
+from common.mavlink.dialect import mavlink, mavutil
+from common.mavlink.px4 import Px4Mode
 from groundstation.clock import LockstepClock
 from groundstation.link import CommandError, LinkError, LinkState, VehicleLink
-from sim.mavlink.dialect import Px4Mode, mavlink, mavutil
 from sim.mavlink.server import InProcessVehicle, ServerConfig
 
 M = mavlink

@@ -12,12 +12,13 @@ from pathlib import Path
 
 import pytest
 
+from common.mavlink.dialect import mavlink, mavutil
+from common.mavlink.px4 import Px4Mode
 from groundstation.cli import main
 from groundstation.mission.runner import MissionRunner, Outcome, Phase
 from groundstation.mission.schema import parse_mission
 from groundstation.session import open_session
 from sim.gains import CommanderParams
-from sim.mavlink.dialect import Px4Mode, mavlink, mavutil
 from sim.mavlink.server import ServerConfig
 from sim.params import BatteryParams, SimParams
 

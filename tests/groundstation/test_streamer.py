@@ -7,9 +7,9 @@ import threading
 
 import pytest
 
+from common.frames import ned_to_enu
 from groundstation.streamer import SetpointStreamer, setpoint_message
 from groundstation.trajectories import GoTo, Hover
-from sim.frames import ned_to_enu
 
 
 class FakeLink:

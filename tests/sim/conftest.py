@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
+from common.param_schema import to_record
 from sim.dynamics.rigid_body import NX, ON_GROUND, POS, QUAT, ROTOR
-from sim.param_schema import to_record
 from sim.params import EnvironmentParams, SensorParams, SimParams
 from sim.rotation import quat_from_euler
 

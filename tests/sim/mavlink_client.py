@@ -9,8 +9,8 @@ from __future__ import annotations
 import math
 import time
 
-from sim.mavlink.dialect import mavlink, mavutil
-from sim.mavlink.server import LOCKSTEP_COMMAND
+from common.mavlink.dialect import mavlink, mavutil
+from common.mavlink.px4 import LOCKSTEP_COMMAND
 
 WAIT = 5.0  # wall seconds for any single answer (the vehicle answers in microseconds)
 

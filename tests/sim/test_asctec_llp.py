@@ -12,9 +12,8 @@ import numpy as np
 import pytest
 import serial
 
-from sim.asctec import units
-from sim.asctec.llp import EmulatedLlp, LlpConfig
-from sim.asctec.packets import (
+from common.asctec import units
+from common.asctec.packets import (
     FM_SERIAL_ACTIVE,
     FM_SERIAL_ENABLED,
     PACKETS,
@@ -25,7 +24,7 @@ from sim.asctec.packets import (
     RcData,
     Waypoint,
 )
-from sim.asctec.protocol import (
+from common.asctec.protocol import (
     Ack,
     Frame,
     HostStreamParser,
@@ -35,6 +34,7 @@ from sim.asctec.protocol import (
     encode_waypoint,
     encode_waypoint_command,
 )
+from sim.asctec.llp import EmulatedLlp, LlpConfig
 from sim.asctec.serial_server import LlpSerialServer
 from sim.mavlink.backend import SimBackend
 from sim.vehicle import SimVehicle

@@ -10,8 +10,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sim.asctec.packets import PACKETS, CtrlInput, ImuCalcData, LLStatus, Packet, RcData, Waypoint
-from sim.asctec.protocol import (
+from common.asctec.packets import (
+    PACKETS,
+    CtrlInput,
+    ImuCalcData,
+    LLStatus,
+    Packet,
+    RcData,
+    Waypoint,
+)
+from common.asctec.protocol import (
     Ack,
     Command,
     Frame,

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from sim.clock import Pacer, parse_speed
+from sim.clock import Pacer
 
 
 class FakeWall:
@@ -48,16 +48,3 @@ def test_fast_mode_never_sleeps():
     for k in range(100):
         assert p.wait_until(k) == 0.0
     assert wall.slept == []
-
-
-@pytest.mark.parametrize(
-    "text,value", [("1", 1.0), ("25", 25.0), ("0.5", 0.5), ("max", math.inf), ("MAX", math.inf)]
-)
-def test_parse_speed(text, value):
-    assert parse_speed(text) == value
-
-
-@pytest.mark.parametrize("text", ["0", "-2", "fast", "nan", "inf"])
-def test_parse_speed_refuses_nonsense(text):
-    with pytest.raises(ValueError, match="speed"):
-        parse_speed(text)

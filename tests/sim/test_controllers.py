@@ -9,13 +9,13 @@ import math
 import numpy as np
 import pytest
 
+from common.param_schema import to_record
 from sim.control.altitude_smc import altitude_smc
 from sim.control.attitude import attitude_control
 from sim.control.pid import PID
 from sim.control.rate import rate_control
 from sim.gains import ControllerGains
 from sim.offline import fly
-from sim.param_schema import to_record
 from sim.params import SimParams
 from sim.setpoint import local_setpoint
 from sim.vehicle import SimVehicle

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sim.frames import (
+from common.frames import (
     enu_to_ned,
     euler_enu_to_ned,
     euler_ned_to_enu,

@@ -9,9 +9,10 @@ import struct
 
 import pytest
 
+from common.mavlink.dialect import mavlink
+from common.mavlink.param_codec import decode_value, encode_value
+from common.mavlink.px4 import Px4Mode
 from sim.gains import CommanderParams
-from sim.mavlink.dialect import Px4Mode, mavlink
-from sim.mavlink.parameters import decode_value, encode_value
 from sim.mavlink.server import InProcessVehicle, ServerConfig
 from sim.params import SimParams
 from tests.sim.conftest import NO_WIND

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
+from common.param_schema import ParamError, specs, to_record
 from sim.gains import ControllerGains
-from sim.param_schema import ParamError, specs, to_record
 from sim.params import SimParams, VehicleParams
 
 BAD = Path(__file__).parent.parent / "data" / "params"

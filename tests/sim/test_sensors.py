@@ -5,8 +5,8 @@ import dataclasses
 import numpy as np
 import pytest
 
+from common.param_schema import to_record
 from sim.noise import NoiseStream
-from sim.param_schema import to_record
 from sim.params import SimParams
 from sim.rotation import rot_from_quat
 from sim.sensors.mag import field_W

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from textual.widgets import Input, Select
 
+from common.mavlink.px4 import Px4Mode
 from groundstation.operator import Operator
 from groundstation.tui.app import HummingbirdApp
 from groundstation.tui.screens.confirm import ConfirmScreen
@@ -20,7 +21,6 @@ from groundstation.tui.screens.help import HelpScreen
 from groundstation.tui.screens.param import ParamScreen
 from groundstation.tui.widgets.status_bar import StatusBar
 from groundstation.tui.widgets.trajectory_form import TrajectoryForm
-from sim.mavlink.dialect import Px4Mode
 from sim.mavlink.server import InProcessVehicle, ServerConfig
 from tests.tui.conftest import Relay, plain, wait_for
 

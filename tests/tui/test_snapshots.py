@@ -12,13 +12,14 @@ import time
 import numpy as np
 import pytest
 
+from common.mavlink.dialect import mavlink
+from common.mavlink.px4 import Px4Mode
 from groundstation.link import LinkState, LinkStatus
 from groundstation.operator import LogLine, Operator, OperatorState
 from groundstation.streamer import StreamStats
 from groundstation.telemetry import VehicleTelemetry
 from groundstation.trajectories import Rectangle
 from groundstation.tui.app import HummingbirdApp
-from sim.mavlink.dialect import Px4Mode, mavlink
 
 SIZES = [(80, 24), (120, 40)]
 NOON = time.mktime((2026, 12, 13, 12, 0, 0, 0, 0, -1))

@@ -1,26 +1,28 @@
-"""pymavlink, set up once for MAVLink 2 and the common dialect, and PX4's flight modes.
+"""What a PX4 vehicle and its clients agree on beyond the MAVLink messages: the flight modes
+and their encoding, the force-arm magic, the offboard-loss actions, and this project's
+lockstep grant (docs/px4-compat.md has the sources).
 
-Import `mavlink` and `mavutil` from here, never from pymavlink directly: pymavlink picks the
-protocol version from the MAVLINK20 environment variable when `mavutil` is first imported.
 PX4 packs its flight mode into HEARTBEAT.custom_mode as main_mode << 16 | sub_mode << 24
 (`px4_custom_mode.h`); DO_SET_MODE carries main and sub as separate params 2 and 3.
 """
 
 from __future__ import annotations
 
-import os
-from enum import Enum
+from enum import Enum, IntEnum
 
-os.environ.setdefault("MAVLINK20", "1")
+from common.mavlink.dialect import mavlink
 
-from pymavlink import mavutil  # the environment must be set first
-
-mavutil.set_dialect("common")
-mavlink = mavutil.mavlink
-
-__all__ = ["Px4Mode", "mavlink", "mavutil"]
+__all__ = ["FORCE_MAGIC", "LOCKSTEP_COMMAND", "PX4_AUTO", "OffboardLossAction", "Px4Mode"]
 
 PX4_AUTO = 4
+"""PX4's main mode of the AUTO sub-modes (take-off, hold, mission, return, land)."""
+FORCE_MAGIC = 21196
+"""PX4's param2 of MAV_CMD_COMPONENT_ARM_DISARM that forces: arms without the checks, or
+disarms in the air (a kill)."""
+LOCKSTEP_COMMAND = mavlink.MAV_CMD_USER_1
+"""This project's lockstep grant: COMMAND_INT with x = a vehicle time [ms since boot]: run
+until then, then acknowledge with result_param2 = the time reached. Only a vehicle in
+lockstep (`--speed max`) accepts it."""
 
 
 class Px4Mode(Enum):
@@ -46,9 +48,14 @@ class Px4Mode(Enum):
         return (main << 16) | (sub << 24)
 
     @property
+    def is_auto(self) -> bool:
+        """One of the AUTO modes (main mode 4)."""
+        return self.value[0] == PX4_AUTO
+
+    @property
     def label(self) -> str:
         """The name PX4's ground stations show (e.g. 'AUTO.LOITER', 'OFFBOARD')."""
-        return f"AUTO.{self.name}" if self.value[0] == PX4_AUTO else self.name
+        return f"AUTO.{self.name}" if self.is_auto else self.name
 
     @classmethod
     def from_main_sub(cls, main: int, sub: int) -> Px4Mode | None:
@@ -67,3 +74,16 @@ class Px4Mode(Enum):
     def from_custom_mode(cls, custom_mode: int) -> Px4Mode | None:
         """The mode of a packed custom_mode word (SET_MODE #11, HEARTBEAT)."""
         return cls.from_main_sub((custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF)
+
+
+class OffboardLossAction(IntEnum):
+    """COM_OBL_RC_ACT: what PX4 does once the offboard-loss hold (COM_FAIL_ACT_T) is over."""
+
+    POSITION = 0
+    ALTITUDE = 1
+    STABILIZED = 2
+    RETURN = 3
+    LAND = 4
+    HOLD = 5
+    TERMINATE = 6
+    DISARM = 7

@@ -4,7 +4,7 @@ Each packet is a frozen dataclass whose fields are the C struct's, in order, lit
 with the natural ARM alignment made explicit (`x` pad bytes), so `pack()` gives exactly the
 bytes the LLP sends and `unpack()` reads them back. Layouts, units and sizes are those of
 docs/asctec-serial-protocol.md §1.6 and §1.8 (the manual's appendix, the CCNY copy).
-Used by the frame codec (`sim.asctec.protocol`), the emulated LLP and the bridge.
+Used by the frame codec (`common.asctec.protocol`), the emulated LLP and the bridge.
 """
 
 from __future__ import annotations

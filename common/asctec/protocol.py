@@ -13,7 +13,7 @@ import struct
 from dataclasses import dataclass
 from typing import ClassVar
 
-from sim.asctec.packets import CtrlInput, Packet, Waypoint, by_descriptor
+from common.asctec.packets import CtrlInput, Packet, Waypoint, by_descriptor
 
 __all__ = [
     "START",

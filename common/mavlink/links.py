@@ -17,7 +17,7 @@ import re
 import select
 from dataclasses import dataclass
 
-from sim.mavlink.dialect import mavlink, mavutil
+from common.mavlink.dialect import mavlink, mavutil
 
 __all__ = ["Link", "LinkError", "LinkSpec", "parse_link"]
 

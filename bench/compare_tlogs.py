@@ -1,0 +1,147 @@
+"""Do two versions of the code fly the same missions the same way? Flies each shipped
+mission in fast mode (lockstep, a fixed seed) with the code of a git revision and with the
+working tree, and compares the two tlogs message by message.
+
+    python -m bench.compare_tlogs [--base REV] [--models full reduced] [MISSION ...]
+
+What may differ between two runs of the same code is left out of the comparison, and only
+that: the wall-clock start (times are compared from the first lockstep grant's answer on),
+the ground station's own heartbeats (sent every second of wall time, so their number
+depends on the machine's speed), SYSTEM_TIME's Unix time, the sequence numbers that the
+heartbeats shift, and the interleaving of the two directions (each is written by its own
+thread): each direction is compared as its own sequence. Everything else must be equal:
+every message, field by field, and its vehicle time. Exit status 0 if every mission is the
+same on both.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from common.mavlink.px4 import LOCKSTEP_COMMAND
+from common.mavlink.tlog import SENT, TlogReader
+
+ROOT = Path(__file__).resolve().parents[1]
+MISSIONS = ("smoke", "altitude_steps", "ramps", "rectangle", "circle")
+
+Entry = tuple[int, int, int, str, tuple]
+
+
+def normalised(tlog: Path) -> dict[int, list[Entry]]:
+    """Each direction's messages from the first lockstep answer on: (microseconds since
+    it, source system, component, type, fields)."""
+    out: dict[int, list[Entry]] = {0: [], SENT: []}
+    t0 = None
+    for rec in TlogReader(tlog):
+        msg, kind = rec.msg, rec.msg.get_type()
+        if t0 is None:
+            if kind == "COMMAND_ACK" and msg.command == LOCKSTEP_COMMAND:
+                t0 = rec.time
+            continue
+        if rec.direction == SENT and kind == "HEARTBEAT":
+            continue
+        fields = msg.to_dict()
+        if kind == "SYSTEM_TIME":
+            fields.pop("time_unix_usec")
+        out[rec.direction].append(
+            (
+                round((rec.time - t0) * 1e6),
+                msg.get_srcSystem(),
+                msg.get_srcComponent(),
+                kind,
+                tuple(sorted((k, repr(v)) for k, v in fields.items())),
+            )
+        )
+    return out
+
+
+def fly(code: Path, mission: Path, model: str, log_dir: Path) -> Path:
+    """Fly `mission` with the code under `code`; returns its tlog."""
+    env = dict(os.environ, PYTHONPATH=str(code), PYTHONHASHSEED="0")
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "groundstation",
+            "fly",
+            str(mission),
+            "--speed",
+            "max",
+            "--model",
+            model,
+            "--log-dir",
+            str(log_dir),
+        ],
+        check=False,
+        env=env,
+        cwd=code,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    tlogs = list(log_dir.glob("*/flight.tlog"))
+    if len(tlogs) != 1:
+        raise SystemExit(
+            f"{mission} with the code in {code}: no flight log "
+            f"(exit {done.returncode}): {done.stderr.strip()[-500:]}"
+        )
+    return tlogs[0]
+
+
+def compare(a: Path, b: Path) -> str:
+    """'' if the two tlogs are the same, else where they first differ."""
+    na, nb = normalised(a), normalised(b)
+    for direction, name in ((0, "received"), (SENT, "sent")):
+        x, y = na[direction], nb[direction]
+        for i, (p, q) in enumerate(zip(x, y, strict=False)):
+            if p != q:
+                return f"{name} message {i} differs: {p[:4]} / {q[:4]}"
+        if len(x) != len(y):
+            return f"{name}: {len(x)} messages / {len(y)}"
+    return ""
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("missions", nargs="*", default=list(MISSIONS))
+    parser.add_argument("--base", default="HEAD", help="the revision to compare with")
+    parser.add_argument("--models", nargs="+", default=["full", "reduced"])
+    args = parser.parse_args()
+    differ = 0
+    with tempfile.TemporaryDirectory() as tmp:
+        base = Path(tmp) / "base"
+        subprocess.run(
+            ["git", "-C", str(ROOT), "worktree", "add", "--detach", str(base), args.base],
+            check=True,
+            capture_output=True,
+        )
+        try:
+            for name in args.missions:
+                for model in args.models:
+                    mission = Path("missions") / f"{name}.toml"
+                    old = fly(base, mission, model, Path(tmp) / f"old-{name}-{model}")
+                    new = fly(ROOT, mission, model, Path(tmp) / f"new-{name}-{model}")
+                    counts = {d: len(v) for d, v in normalised(new).items()}
+                    why = compare(old, new)
+                    differ += bool(why)
+                    print(
+                        f"{name:15} {model:8} {counts[0]:6} received, {counts[SENT]:5} sent: "
+                        + (f"DIFFERENT: {why}" if why else "identical"),
+                        flush=True,
+                    )
+        finally:
+            subprocess.run(
+                ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(base)],
+                check=False,
+                capture_output=True,
+            )
+    return 1 if differ else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,84 @@
+"""pymavlink, set up once for MAVLink 2 and the common dialect, and the MAVLink enums this
+project reads and writes as Python enums.
+
+Import `mavlink` and `mavutil` from here, never from pymavlink directly: pymavlink picks the
+protocol version from the MAVLINK20 environment variable when `mavutil` is first imported.
+"""
+
+from __future__ import annotations
+
+import os
+from enum import IntEnum, IntFlag
+
+os.environ.setdefault("MAVLINK20", "1")
+
+from pymavlink import mavutil  # the environment must be set first
+
+mavutil.set_dialect("common")
+mavlink = mavutil.mavlink
+
+__all__ = ["AttitudeMask", "LandedState", "PositionMask", "Severity", "mavlink", "mavutil"]
+
+
+class Severity(IntEnum):
+    """MAV_SEVERITY of a STATUSTEXT (0 the most severe)."""
+
+    EMERGENCY = 0
+    ALERT = 1
+    CRITICAL = 2
+    ERROR = 3
+    WARNING = 4
+    NOTICE = 5
+    INFO = 6
+    DEBUG = 7
+
+
+class LandedState(IntEnum):
+    """MAV_LANDED_STATE of EXTENDED_SYS_STATE."""
+
+    UNDEFINED = 0
+    ON_GROUND = 1
+    IN_AIR = 2
+    TAKEOFF = 3
+    LANDING = 4
+
+    @property
+    def label(self) -> str:
+        """How the operator reads it: 'on ground', 'in air', 'taking off', 'landing'."""
+        return _LANDED_LABELS[self]
+
+
+_LANDED_LABELS = {
+    LandedState.UNDEFINED: "unknown",
+    LandedState.ON_GROUND: "on ground",
+    LandedState.IN_AIR: "in air",
+    LandedState.TAKEOFF: "taking off",
+    LandedState.LANDING: "landing",
+}
+
+
+class PositionMask(IntFlag):
+    """POSITION_TARGET_TYPEMASK of SET_POSITION_TARGET_*: a set bit means "ignore"."""
+
+    X = 1
+    Y = 2
+    Z = 4
+    VX = 8
+    VY = 16
+    VZ = 32
+    AX = 64
+    AY = 128
+    AZ = 256
+    FORCE = 512
+    YAW = 1024
+    YAW_RATE = 2048
+
+
+class AttitudeMask(IntFlag):
+    """ATTITUDE_TARGET_TYPEMASK of SET_ATTITUDE_TARGET: a set bit means "ignore"."""
+
+    ROLL_RATE = 1
+    PITCH_RATE = 2
+    YAW_RATE = 4
+    THRUST = 64
+    ATTITUDE = 128
