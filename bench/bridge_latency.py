@@ -28,12 +28,13 @@ from bench.jitter import free_port
 from common.asctec.protocol import Command
 from common.mavlink.px4 import Px4Mode
 from groundstation.link import VehicleLink
+from groundstation.param_client import ParameterClient
 from groundstation.streamer import setpoint_message
 from groundstation.trajectories.base import Setpoint
 from sim.asctec.llp import EmulatedLlp
 from sim.asctec.serial_server import LlpSerialServer
-from sim.mavlink.backend import SimBackend
 from sim.mavlink.server import SHANGHAI
+from sim.sim_backend import SimBackend
 from sim.vehicle import SimVehicle
 
 FLIP = 0.5  # seconds between heading flips
@@ -101,7 +102,7 @@ def measure(baud: int, seconds: float) -> dict[str, float]:
                 send(0.0)
                 time.sleep(1 / RATE)
 
-        link.set_param("COM_DISARM_PRFLT", 0.0)  # stay armed on the ground
+        ParameterClient(link).set("COM_DISARM_PRFLT", 0.0)  # stay armed on the ground
         hold(0.5)  # PX4's rule: setpoints before offboard
         link.set_mode(Px4Mode.OFFBOARD)
         link.arm()

@@ -5,7 +5,8 @@ working tree, and compares the two tlogs message by message.
     python -m bench.compare_tlogs [--base REV] [--models full reduced] [MISSION ...]
 
 What may differ between two runs of the same code is left out of the comparison, and only
-that: the wall-clock start (times are compared from the first lockstep grant's answer on),
+that: the wall-clock start (times are compared from the first lockstep grant's answer on,
+and what was logged before it, stamped with the wall clock, is left out),
 the ground station's own heartbeats (sent every second of wall time, so their number
 depends on the machine's speed), SYSTEM_TIME's Unix time, the sequence numbers that the
 heartbeats shift, and the interleaving of the two directions (each is written by its own
@@ -30,18 +31,24 @@ ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = ("smoke", "altitude_steps", "ramps", "rectangle", "circle")
 
 Entry = tuple[int, int, int, str, tuple]
+"""(ms, source system, source component, type, fields) of one record."""
 
 
 def normalised(tlog: Path) -> dict[int, list[Entry]]:
-    """Each direction's messages from the first lockstep answer on: (microseconds since
-    it, source system, component, type, fields)."""
+    """Each direction's messages from the first lockstep answer on: (milliseconds since it,
+    source system, component, type, fields). In lockstep every record is stamped with the
+    vehicle's time, whole milliseconds after the clock's Unix start; the microseconds of
+    that start (and the record format's two low bits, the direction) blur the rest."""
     out: dict[int, list[Entry]] = {0: [], SENT: []}
-    t0 = None
-    for rec in TlogReader(tlog):
+    records = list(TlogReader(tlog))
+    t0 = next(
+        r.time
+        for r in records
+        if r.msg.get_type() == "COMMAND_ACK" and r.msg.command == LOCKSTEP_COMMAND
+    )
+    for rec in records:
         msg, kind = rec.msg, rec.msg.get_type()
-        if t0 is None:
-            if kind == "COMMAND_ACK" and msg.command == LOCKSTEP_COMMAND:
-                t0 = rec.time
+        if rec.time < t0:
             continue
         if rec.direction == SENT and kind == "HEARTBEAT":
             continue
@@ -50,7 +57,7 @@ def normalised(tlog: Path) -> dict[int, list[Entry]]:
             fields.pop("time_unix_usec")
         out[rec.direction].append(
             (
-                round((rec.time - t0) * 1e6),
+                round((rec.time - t0) * 1e3),  # lockstep stamps are whole ms
                 msg.get_srcSystem(),
                 msg.get_srcComponent(),
                 kind,

@@ -29,7 +29,7 @@ def main() -> None:
         start = time.perf_counter()
         session = open_session(None, math.inf, sim=ServerConfig(seed=mission.vehicle.seed))
         connected = time.perf_counter()
-        result = MissionRunner(mission, session.link, session.clock).run()
+        result = MissionRunner(mission, session).run()
         flown = time.perf_counter()
         session.close()
         print(

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.jitter import cpu_seconds, free_port, report, start_hog, start_vehicle
+from common.mavlink.dialect import LandedState
 from common.mavlink.px4 import Px4Mode
 from groundstation.operator_host import RemoteOperator
 from groundstation.tui.app import HummingbirdApp
@@ -37,12 +38,14 @@ async def fly(
     app: HummingbirdApp, op: RemoteOperator, seconds: float, hog: bool, operator_pid: int
 ) -> None:
     def tel() -> object:
-        return op.state().telemetry
+        return op.api.state().telemetry
 
-    await until(lambda: op.state().connected, 60, "the connection")
+    await until(lambda: op.api.state().connected, 60, "the connection")
     await app.run_action("takeoff")
     await until(
-        lambda: tel().mode == Px4Mode.LOITER and tel().landed == "in air", 60, "the take-off"
+        lambda: tel().mode == Px4Mode.LOITER and tel().landed == LandedState.IN_AIR,
+        60,
+        "the take-off",
     )
     app.query_one("#traj-kind").value = "circle"
     await asyncio.sleep(0.2)
@@ -58,15 +61,15 @@ async def fly(
 
     app.redraw = counted
     app.set_interval(app.refresh_period, counted)  # the measured timer (the app's own
-    sent0 = op.state().stream.sent  # 10 Hz one keeps running too)
-    skipped0 = op.state().stream.skipped
+    sent0 = op.api.state().stream.sent  # 10 Hz one keeps running too)
+    skipped0 = op.api.state().stream.skipped
     cpu0 = cpu_seconds(), cpu_seconds(operator_pid)
     wall0 = time.monotonic()
     await asyncio.sleep(seconds)
     wall = time.monotonic() - wall0
     cpu = cpu_seconds() - cpu0[0], cpu_seconds(operator_pid) - cpu0[1]
-    stream = op.state().stream
-    lateness = np.asarray(op.stream_lateness(stream.sent - sent0))
+    stream = op.api.state().stream
+    lateness = np.asarray(op.api.stream_lateness(stream.sent - sent0))
     report(
         lateness,
         50.0,
@@ -95,7 +98,7 @@ def main() -> None:
     hog = None if args.no_hog else start_hog()
     logs = Path(tempfile.mkdtemp(prefix="tui-jitter-"))
     op = RemoteOperator(f"udpout:127.0.0.1:{port}", log_dir=logs)
-    app = HummingbirdApp(op)
+    app = HummingbirdApp(op.api)
 
     async def run() -> None:
         async with app.run_test(headless=True, size=(width, height)):

@@ -14,10 +14,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TypeAlias
 
 import numpy as np
 
 __all__ = [
+    "Vector",
+    "body_to_local_ned",
     "enu_to_ned",
     "euler_enu_to_ned",
     "euler_ned_to_enu",
@@ -30,7 +33,11 @@ __all__ = [
     "rates_frd_to_flu",
     "yaw_enu_to_ned",
     "yaw_ned_to_enu",
+    "yaw_rate_ned_to_enu",
 ]
+
+Vector: TypeAlias = Sequence[float] | np.ndarray
+"""A vector of three (a quaternion: four) numbers: a tuple, a list or a numpy array."""
 
 _SQRT_HALF = math.sqrt(0.5)
 # q_NE: rotation taking ENU coordinates to NED (a half turn about the (1, 1, 0)/sqrt2 axis)
@@ -42,12 +49,12 @@ WGS84_A = 6378137.0
 WGS84_E2 = 6.69437999014e-3
 
 
-def enu_to_ned(v_enu: Sequence[float]) -> np.ndarray:
+def enu_to_ned(v_enu: Vector) -> np.ndarray:
     """A world vector (position, velocity, acceleration) from ENU to NED."""
     return np.array([v_enu[1], v_enu[0], -v_enu[2]], dtype=float)
 
 
-def ned_to_enu(v_ned: Sequence[float]) -> np.ndarray:
+def ned_to_enu(v_ned: Vector) -> np.ndarray:
     """A world vector from NED to ENU (the same swap, its own inverse)."""
     return np.array([v_ned[1], v_ned[0], -v_ned[2]], dtype=float)
 
@@ -62,12 +69,24 @@ def yaw_ned_to_enu(yaw_ned: float) -> float:
     return (math.pi / 2 - yaw_ned + math.pi) % (2 * math.pi) - math.pi
 
 
-def rates_flu_to_frd(w_flu: Sequence[float]) -> np.ndarray:
+def yaw_rate_ned_to_enu(rate_ned: float) -> float:
+    """Yaw rate from clockwise (NED, about z down) to counter-clockwise (ENU, about z up)."""
+    return -rate_ned
+
+
+def body_to_local_ned(v_body: Vector, yaw_ned: float) -> list[float]:
+    """A vector in the heading-aligned body frame (MAV_FRAME_BODY_NED: x forward, y right,
+    z down, level) to local NED, for a vehicle heading `yaw_ned` (NaN components stay NaN)."""
+    c, s = math.cos(yaw_ned), math.sin(yaw_ned)
+    return [c * v_body[0] - s * v_body[1], s * v_body[0] + c * v_body[1], v_body[2]]
+
+
+def rates_flu_to_frd(w_flu: Vector) -> np.ndarray:
     """Body rates (or any body vector) from FLU to FRD."""
     return np.array([w_flu[0], -w_flu[1], -w_flu[2]], dtype=float)
 
 
-def rates_frd_to_flu(w_frd: Sequence[float]) -> np.ndarray:
+def rates_frd_to_flu(w_frd: Vector) -> np.ndarray:
     """Body rates (or any body vector) from FRD to FLU."""
     return np.array([w_frd[0], -w_frd[1], -w_frd[2]], dtype=float)
 
@@ -88,13 +107,13 @@ def _canonical(q: np.ndarray) -> np.ndarray:
     return -q if q[0] < 0 else q
 
 
-def quat_enu_flu_to_ned_frd(q_enu_flu: Sequence[float]) -> np.ndarray:
+def quat_enu_flu_to_ned_frd(q_enu_flu: Vector) -> np.ndarray:
     """Attitude (w, x, y, z) of body FLU in world ENU -> body FRD in world NED."""
     q = np.asarray(q_enu_flu, dtype=float)
     return _canonical(_qmul(_qmul(_Q_NED_ENU, q), _Q_FLU_FRD))
 
 
-def quat_ned_frd_to_enu_flu(q_ned_frd: Sequence[float]) -> np.ndarray:
+def quat_ned_frd_to_enu_flu(q_ned_frd: Vector) -> np.ndarray:
     """Attitude (w, x, y, z) of body FRD in world NED -> body FLU in world ENU."""
     q = np.asarray(q_ned_frd, dtype=float)
     conj = np.array([1.0, -1.0, -1.0, -1.0])
@@ -120,7 +139,7 @@ def _radii(lat_rad: float) -> tuple[float, float]:
 
 
 def local_to_geodetic(
-    pos_enu: Sequence[float], origin: tuple[float, float, float]
+    pos_enu: Vector, origin: tuple[float, float, float]
 ) -> tuple[float, float, float]:
     """(lat deg, lon deg, alt m AMSL) of a local ENU position; `origin` likewise for (0,0,0)."""
     lat0, lon0, alt0 = origin

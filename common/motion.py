@@ -10,10 +10,11 @@ function of the time since the move began. Frame-agnostic (the callers use world
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from common.frames import Vector
 
 __all__ = ["LineMove", "MoveSample", "trapezoid"]
 
@@ -53,11 +54,13 @@ class MoveSample:
 class LineMove:
     """A rest-to-rest straight line from `start` to `end` [m] at up to `speed` [m/s]."""
 
-    start: Sequence[float]
-    end: Sequence[float]
+    start: Vector
+    end: Vector
     speed: float
     accel: float = 1.0
-    _geometry: tuple = field(init=False, repr=False, compare=False)
+    _geometry: tuple[np.ndarray, np.ndarray, float, float, float, float] = field(
+        init=False, repr=False, compare=False
+    )
 
     def __post_init__(self) -> None:
         if not (self.speed > 0 and math.isfinite(self.speed)):

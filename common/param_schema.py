@@ -28,6 +28,7 @@ __all__ = [
     "ParamSpec",
     "from_table",
     "param",
+    "read_text",
     "read_toml",
     "record_dtype",
     "specs",
@@ -221,17 +222,23 @@ def to_record(obj: Any) -> np.recarray:
     return rec.view(np.recarray)
 
 
-def read_toml(path: str | Path) -> dict[str, Any]:
-    """Parse a TOML file, turning every failure into a one-line `ParamError` naming the file."""
+def read_text(path: str | Path, what: str) -> str:
+    """The text of a file; a one-line `ParamError` naming the file (a `what`, e.g. "parameter
+    file") when it cannot be read."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        return path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ParamError(f"{path}: no such file") from None
     except IsADirectoryError:
-        raise ParamError(f"{path}: is a directory, not a parameter file") from None
+        raise ParamError(f"{path}: is a directory, not a {what}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ParamError(f"{path}: cannot read: {exc}") from None
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """Parse a TOML file, turning every failure into a one-line `ParamError` naming the file."""
+    text = read_text(path, "parameter file")
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -16,24 +16,18 @@ import sys
 from collections.abc import Sequence
 from importlib.metadata import version
 from pathlib import Path
+from typing import TYPE_CHECKING, cast
+
+if TYPE_CHECKING:
+    from groundstation.mission.schema import Mission
+    from sim.mavlink.server import ServerConfig
+    from sim.vehicle import Model
 
 EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_LINK = 0, 1, 2, 3
 
 
 class UsageError(Exception):
     """Bad input from the user: one line, exit status 2."""
-
-
-def _home(text: str) -> tuple[float, float, float]:
-    try:
-        lat, lon, alt = (float(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected LAT,LON,ALT in degrees and metres, e.g. 31.0252,121.4337,5, not {text!r}"
-        ) from None
-    if not (-90 <= lat <= 90 and -180 <= lon <= 180 and -500 <= alt <= 9000):
-        raise argparse.ArgumentTypeError(f"home {text!r} is out of range")
-    return lat, lon, alt
 
 
 def parse_speed(text: str) -> float:
@@ -49,43 +43,17 @@ def parse_speed(text: str) -> float:
     return speed
 
 
-def _speed(text: str) -> float:
+def speed_argument(text: str) -> float:
     try:
         return parse_speed(text)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def _sysid(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"system id must be a whole number, not {text!r}"
-        ) from None
-    if not 1 <= n <= 254:
-        raise argparse.ArgumentTypeError(f"system id {n} is out of range 1-254")
-    return n
-
-
-def _firmware_options(group: argparse._ActionsContainer, prefix: str) -> None:
-    """What differs between LLP firmwares: the axes and the motor gesture."""
-    group.add_argument(
-        f"{prefix}axes",
-        choices=("ned", "ccny"),
-        default="ned",
-        help="the LLP firmware's axes: ned (2012 on) or ccny (older)",
-    )
-    group.add_argument(
-        f"{prefix}gesture",
-        choices=("sdk", "toggle-negative", "toggle-positive"),
-        default="sdk",
-        help="the motor start/stop stick gesture's yaw sign",
-    )
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand that exists."""
+    from groundstation.vehicle_commands import add_vehicle_parsers
+
     parser = argparse.ArgumentParser(
         prog="groundstation",
         description="Ground station, Hummingbird bridge and simulator for the AscTec "
@@ -108,7 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ui.add_argument(
         "--speed",
-        type=_speed,
+        type=speed_argument,
         default=1.0,
         metavar="1|N|max",
         help="the simulated vehicle's pace: real time, N times, or max (lockstep)",
@@ -133,119 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    sim = sub.add_parser(
-        "sim",
-        help="a simulated Hummingbird on MAVLink, as a PX4 vehicle",
-        description="A simulated AscTec Hummingbird (the paper's full model and its onboard "
-        "loops at 1 kHz) behind a PX4-compatible MAVLink endpoint, for this "
-        "ground station, MAVSDK, MAVProxy or QGroundControl. By default it sends "
-        "to udpout:127.0.0.1:14540 (offboard APIs) and udpout:127.0.0.1:14550 "
-        "(ground stations), like PX4 SITL.",
-    )
-    sim.add_argument(
-        "--mavlink",
-        metavar="URL",
-        action="append",
-        help="udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT "
-        "or DEVICE:BAUD; repeat for several (default: PX4 SITL's two)",
-    )
-    sim.add_argument(
-        "--speed",
-        type=_speed,
-        default=1.0,
-        metavar="1|N|max",
-        help="real time (1), N times real time, or max: lockstep with a ground "
-        "station in fast mode (time stands still until it is granted)",
-    )
-    sim.add_argument("--params", type=Path, metavar="FILE", help="parameter file (TOML)")
-    sim.add_argument("--seed", type=int, default=0, help="seed of every random stream")
-    sim.add_argument("--sysid", type=_sysid, default=1, help="MAVLink system id (1-254)")
-    sim.add_argument(
-        "--home",
-        type=_home,
-        metavar="LAT,LON,ALT",
-        help="where the local origin is (default: Shanghai, the paper's)",
-    )
-    sim.add_argument(
-        "--model",
-        choices=("full", "reduced"),
-        default="full",
-        help="the full model, or the identified one (eqs. 12 and 14)",
-    )
-    sim.add_argument(
-        "--tlog", type=Path, metavar="FILE", help="log every message sent and received (tlog)"
-    )
-    sim.add_argument("-v", "--verbose", action="store_true", help="log what the vehicle does")
-    llp = sim.add_argument_group(
-        "emulated Hummingbird",
-        "--asctec-serial serves the vehicle as a stock AscTec LLP "
-        "(its serial protocol, in real time) instead of on MAVLink, for the bridge",
-    )
-    llp.add_argument(
-        "--asctec-serial",
-        metavar="pty|tcp:HOST:PORT",
-        help="a pseudo-terminal (its path is printed) or a TCP port",
-    )
-    llp.add_argument(
-        "--asctec-baud",
-        type=int,
-        default=57600,
-        metavar="BAUD",
-        help="the serial line's pace (default 57600, 8N1)",
-    )
-    _firmware_options(llp, "--asctec-")
-    llp.add_argument(
-        "--rc-serial-switch",
-        choices=("on", "off"),
-        default="on",
-        help="the R/C's serial-interface switch (off: commands are ignored)",
-    )
-    llp.add_argument(
-        "--rc-mode", choices=("acc", "gps"), default="acc", help="the R/C's flight-mode switch"
-    )
-    sim.set_defaults(run=run_sim)
-
-    bridge = sub.add_parser(
-        "bridge",
-        help="a real Hummingbird on MAVLink, through its LLP serial port",
-        description="The Hummingbird bridge: speaks the AscTec LLP serial protocol to the "
-        "vehicle (LL Serial 0) and serves the same PX4-compatible MAVLink endpoint "
-        "as the simulated vehicle, running the paper's position, speed and "
-        "altitude loops on the bridge. The safety pilot's R/C keeps the serial "
-        "switch: when the serial link is lost the bridge lets go.",
-    )
-    bridge.add_argument(
-        "--serial",
-        required=True,
-        metavar="DEV[:BAUD]",
-        help="/dev/ttyUSB0:57600, or socket://HOST:PORT (an emulator)",
-    )
-    bridge.add_argument(
-        "--baud", type=int, metavar="BAUD", help="baud rate when DEV has none (default 57600)"
-    )
-    bridge.add_argument(
-        "--mavlink",
-        metavar="URL",
-        action="append",
-        help="as for sim (default: udpout to 14540 and 14550)",
-    )
-    bridge.add_argument("--sysid", type=_sysid, default=1, help="MAVLink system id (1-254)")
-    _firmware_options(bridge, "--")
-    bridge.add_argument(
-        "--params",
-        type=Path,
-        metavar="FILE",
-        help="parameter file (TOML): gains, limits, commander settings",
-    )
-    bridge.add_argument(
-        "--home",
-        type=_home,
-        metavar="LAT,LON,ALT",
-        help="the local origin (default: the vehicle's first GPS fix)",
-    )
-    bridge.add_argument("--tlog", type=Path, metavar="FILE", help="log MAVLink (tlog)")
-    bridge.add_argument("-v", "--verbose", action="store_true", help="log what the bridge does")
-    bridge.set_defaults(run=run_bridge)
+    add_vehicle_parsers(sub)
 
     fly = sub.add_parser(
         "fly",
@@ -266,7 +122,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     fly.add_argument(
         "--speed",
-        type=_speed,
+        type=speed_argument,
         default=1.0,
         metavar="1|N|max",
         help="real time, N times real time, or max (lockstep with the simulated "
@@ -301,140 +157,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def run_sim(args: argparse.Namespace) -> int:
-    """`groundstation sim`: serve a simulated vehicle until Ctrl-C or SIGTERM."""
-    from common.mavlink.links import LinkError
-    from common.param_schema import ParamError
-    from sim.mavlink.server import DEFAULT_LINKS, SHANGHAI, ServerConfig, VehicleServer
-    from sim.params import SimParams
-
-    try:
-        params = SimParams.load(args.params) if args.params else SimParams()
-    except ParamError as exc:
-        raise UsageError(str(exc)) from None
-    if args.asctec_serial:
-        return _serve_llp(args, params)
-    config = ServerConfig(
-        links=args.mavlink or list(DEFAULT_LINKS),
-        speed=args.speed,
-        sysid=args.sysid,
-        seed=args.seed,
-        home=args.home or SHANGHAI,
-        params=params,
-        model=args.model,
-        tlog=args.tlog,
-    )
-    try:
-        server = VehicleServer(config)
-    except LinkError as exc:
-        print(f"groundstation sim: {exc}", file=sys.stderr)
-        return EXIT_LINK
-
-    _until_signal(server.stop)
-    pace = "lockstep (--speed max)" if config.lockstep else f"{config.speed:g}x real time"
-    print(
-        f"Hummingbird sim, system {config.sysid}, {config.model} model, {pace}, on "
-        + ", ".join(config.links),
-        flush=True,
-    )
-    server.run()
-    print("stopped", flush=True)
-    return EXIT_OK
-
-
-def _until_signal(stop: object) -> None:
-    """Ctrl-C and SIGTERM call `stop()`."""
-    signal.signal(signal.SIGINT, lambda *a: stop())
-    signal.signal(signal.SIGTERM, lambda *a: stop())
-
-
-def _serve_llp(args: argparse.Namespace, params: object) -> int:
-    """`groundstation sim --asctec-serial`: the emulated LLP on a pty or a TCP port."""
-    from sim.asctec.llp import EmulatedLlp, LlpConfig
-    from sim.asctec.serial_server import LlpSerialServer
-    from sim.mavlink.backend import SimBackend
-    from sim.mavlink.server import SHANGHAI
-    from sim.vehicle import SimVehicle
-
-    if args.speed != 1.0:
-        raise UsageError("--asctec-serial runs in real time only (the serial line is paced)")
-    if args.mavlink:
-        raise UsageError(
-            "--asctec-serial serves the vehicle on serial instead of MAVLink: "
-            "drop --mavlink (the bridge gives it MAVLink)"
-        )
-    config = LlpConfig(
-        axes=args.asctec_axes,
-        gesture=args.asctec_gesture,
-        serial_switch=args.rc_serial_switch == "on",
-        flight_mode=args.rc_mode,
-    )
-    vehicle = SimVehicle(params, seed=args.seed, model=args.model)
-    vehicle.warm_up()
-    llp = EmulatedLlp(SimBackend(vehicle), args.home or SHANGHAI, config)
-    try:
-        server = LlpSerialServer(llp, args.asctec_serial, args.asctec_baud)
-    except ValueError as exc:
-        raise UsageError(f"--asctec-serial: {exc}") from None
-    _until_signal(server.stop)
-    print(
-        f"Hummingbird LLP emulator on {server.address} at {args.asctec_baud} baud "
-        f"({config.axes} axes, serial switch {args.rc_serial_switch}, {config.flight_mode} "
-        "mode)",
-        flush=True,
-    )
-    server.run()
-    print("stopped", flush=True)
-    return EXIT_OK
-
-
-def run_bridge(args: argparse.Namespace) -> int:
-    """`groundstation bridge`: a real Hummingbird on MAVLink until Ctrl-C or SIGTERM."""
-    from common.mavlink.links import LinkError
-    from common.param_schema import ParamError
-    from groundstation.bridge.llp_link import BridgeError, parse_serial_spec
-    from groundstation.bridge.server import BridgeConfig, BridgeServer
-    from sim.mavlink.server import DEFAULT_LINKS
-    from sim.params import SimParams
-
-    try:
-        params = SimParams.load(args.params) if args.params else SimParams()
-        url, baud = parse_serial_spec(args.serial, args.baud)
-    except (ParamError, BridgeError) as exc:
-        raise UsageError(str(exc)) from None
-    config = BridgeConfig(
-        serial_url=url,
-        baud=baud,
-        links=args.mavlink or list(DEFAULT_LINKS),
-        sysid=args.sysid,
-        axes=args.axes,
-        gesture=args.gesture,
-        params=params,
-        tlog=args.tlog,
-        home=args.home,
-    )
-    try:
-        server = BridgeServer(config)
-    except (BridgeError, LinkError) as exc:
-        print(f"groundstation bridge: {exc}", file=sys.stderr)
-        return EXIT_LINK
-    _until_signal(server.stop)
-    print(
-        f"Hummingbird bridge: {url} at {baud} baud, {server.schedule.rate:g} Hz cycle; "
-        f"MAVLink on {', '.join(config.links)}; waiting for the vehicle's GPS fix",
-        flush=True,
-    )
-    try:
-        server.run()
-    except BridgeError as exc:
-        print(f"groundstation bridge: {exc}", file=sys.stderr)
-        return EXIT_LINK
-    finally:
-        print(f"serial: {server.link.summary()}", flush=True)
-    print("stopped", flush=True)
-    return EXIT_OK
-
-
 def run_check(args: argparse.Namespace) -> int:
     """`groundstation check`: validate mission files."""
     from groundstation.mission.schema import MissionError, load_mission
@@ -457,12 +179,12 @@ def run_check(args: argparse.Namespace) -> int:
 def run_fly(args: argparse.Namespace) -> int:
     """`groundstation fly`: fly one mission; the exit status says how it went."""
     from groundstation.console import ProgressPrinter, summary_table
+    from groundstation.flight.result import Outcome
     from groundstation.link import LinkError, LinkLost
     from groundstation.logs import FlightLog
-    from groundstation.mission.runner import MissionRunner, Outcome
+    from groundstation.mission.runner import MissionRunner
     from groundstation.mission.schema import MissionError, load_mission
-    from groundstation.session import open_session, sim_params
-    from sim.mavlink.server import ServerConfig
+    from groundstation.session import open_session
 
     try:
         mission = load_mission(args.mission)
@@ -473,11 +195,7 @@ def run_fly(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise UsageError(f"--log-dir {args.log_dir}: {exc.strerror or exc}") from None
     seed = mission.vehicle.seed if args.seed is None else args.seed
-    sim = ServerConfig(
-        seed=seed,
-        model=args.model or mission.vehicle.model,
-        params=sim_params(ServerConfig().params, mission.vehicle.wind, mission.vehicle.gps_noise),
-    )
+    model = args.model or mission.vehicle.model
     log.update(
         mission=mission.name,
         mission_file=str(args.mission),
@@ -485,7 +203,7 @@ def run_fly(args: argparse.Namespace) -> int:
         vehicle=args.connect or "in-process simulated vehicle",
         speed=None if args.speed == float("inf") else args.speed,
         seed=seed,
-        model=sim.model,
+        model=model,
     )
     printer = ProgressPrinter()
     print(
@@ -493,14 +211,21 @@ def run_fly(args: argparse.Namespace) -> int:
         f"; log {log.dir}",
         flush=True,
     )
+    sim = _embedded_vehicle(mission, seed, model) if args.connect is None else None
     try:
-        session = open_session(args.connect, args.speed, sim=sim, tlog=log.tlog)
+        session = open_session(
+            args.connect,
+            args.speed,
+            sim=sim,
+            tlog=log.tlog,
+            setpoint_rate=mission.link.setpoint_rate,
+        )
     except (LinkError, LinkLost) as exc:
         log.finish(status="failed", reason=str(exc))
         print(f"groundstation fly: {exc}", file=sys.stderr)
         return EXIT_LINK
-    log.update(parameters=session.link.get_all_params())
-    runner = MissionRunner(mission, session.link, session.clock, progress=printer)
+    log.update(parameters=session.params.get_all())
+    runner = MissionRunner(mission, session, progress=printer)
     previous = signal.signal(signal.SIGINT, lambda *a: runner.abort())
     try:
         result = runner.run()
@@ -514,15 +239,20 @@ def run_fly(args: argparse.Namespace) -> int:
         if result.passed
         else (EXIT_LINK if result.outcome == Outcome.FAILED else EXIT_CHECK_FAILED)
     )
-    log.finish(
-        status=result.outcome.value,
-        reason=result.reason,
-        exit_status=status,
-        checks=[log.record(c) | {"passed": c.passed} for c in result.checks],
-        stream=log.record(result.stream) if result.stream else None,
-        flight_time=result.flight_time,
-    )
+    log.close_with(result, exit_status=status)
     return status
+
+
+def _embedded_vehicle(mission: Mission, seed: int, model: str) -> ServerConfig:
+    """The simulated vehicle a mission flies when no --connect is given (the only path of
+    `fly` that loads the simulator)."""
+    from groundstation.session import sim_params
+    from sim.mavlink.server import ServerConfig
+
+    base = ServerConfig().params
+    params = sim_params(base, mission.vehicle.wind, mission.vehicle.gps_noise)
+    # the mission schema and the argument parser allow "full" and "reduced" only
+    return ServerConfig(seed=seed, model=cast("Model", model), params=params)
 
 
 def run_tui(args: argparse.Namespace) -> int:
@@ -530,7 +260,6 @@ def run_tui(args: argparse.Namespace) -> int:
     from common.mavlink.links import LinkError, parse_link
     from groundstation.operator_host import RemoteOperator
     from groundstation.tui.app import HummingbirdApp
-    from sim.mavlink.server import ServerConfig
 
     if args.connect is not None:
         try:
@@ -554,7 +283,11 @@ def run_tui(args: argparse.Namespace) -> int:
     handler.setFormatter(logging.Formatter("%(asctime)s %(name)s %(levelname)s: %(message)s"))
     root.addHandler(handler)
     root.setLevel(logging.INFO)
-    sim = ServerConfig(seed=args.seed, model=args.model) if args.connect is None else None
+    sim = None
+    if args.connect is None:  # the embedded vehicle: the only path that loads the simulator
+        from sim.mavlink.server import ServerConfig
+
+        sim = ServerConfig(seed=args.seed, model=args.model)
     operator = RemoteOperator(
         args.connect,
         args.speed,
@@ -563,7 +296,7 @@ def run_tui(args: argparse.Namespace) -> int:
         log_file=args.log_dir / "console.log",
     )
     try:
-        HummingbirdApp(operator, missions_dir=args.missions).run()
+        HummingbirdApp(operator.api, missions_dir=args.missions).run()
     finally:
         operator.shutdown()
     return EXIT_OK

@@ -13,15 +13,47 @@ from __future__ import annotations
 
 import math
 import time
+from typing import Protocol
 
-from common.mavlink.dialect import mavlink
+from common.mavlink.dialect import Message, mavlink
 from common.mavlink.px4 import LOCKSTEP_COMMAND
 from groundstation.link import LinkLost, VehicleLink
 
-__all__ = ["LockstepClock", "WallClock"]
+__all__ = ["Clock", "LockstepClock", "WallClock", "session_clock"]
 
 GRANT_TIMEOUT = 30.0
 """Wall seconds a lockstep grant may take before the vehicle counts as lost."""
+
+
+class Clock(Protocol):
+    """A session's flight clock (seconds)."""
+
+    lockstep: bool
+    """Time advances only as the vehicle is granted it."""
+
+    def now(self) -> float:
+        """The flight time now [s]."""
+
+    def sleep_until(self, t: float) -> float:
+        """Wait until flight time `t`; how late it woke [s]."""
+
+    def stamp(self, msg: Message) -> float:
+        """The flight time of a message received now."""
+
+    def unix(self, t: float) -> float:
+        """The Unix time of flight time `t` (for log records)."""
+
+
+def session_clock(link: VehicleLink, speed: float) -> Clock:
+    """The clock of a session on `link` at `speed` (infinite: lockstep with the vehicle),
+    wired into the link, which stamps what it receives with it."""
+    clock: WallClock | LockstepClock = (
+        LockstepClock(link) if math.isinf(speed) else WallClock(speed)
+    )
+    link.clock = clock
+    if isinstance(clock, LockstepClock):
+        clock.sync()
+    return clock
 
 
 class WallClock:
@@ -49,7 +81,7 @@ class WallClock:
             time.sleep(remaining / self.speed)
         return max(0.0, self.now() - t)
 
-    def stamp(self, msg: object) -> float:
+    def stamp(self, msg: Message) -> float:
         """Received messages are stamped on arrival."""
         return self.now()
 
@@ -67,8 +99,10 @@ class LockstepClock:
         self.link = link
         self._unix0 = time.time()
         self._t = 0.0
-        link.clock = self
-        self._t = self._grant(0) / 1000.0  # where the vehicle stands
+
+    def sync(self) -> None:
+        """Take the vehicle's time as the clock's (a grant of nothing: where it stands)."""
+        self._t = self._grant(0) / 1000.0
 
     def now(self) -> float:
         """The vehicle time reached by the last grant [s]."""
@@ -102,7 +136,7 @@ class LockstepClock:
             self._t = self._grant(target) / 1000.0
         return 0.0
 
-    def stamp(self, msg: object) -> float:
+    def stamp(self, msg: Message) -> float:
         """A message's own vehicle time if it has one, else the time reached."""
         ms = getattr(msg, "time_boot_ms", None)
         return ms / 1000.0 if ms is not None else self._t

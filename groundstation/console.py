@@ -12,7 +12,8 @@ import math
 import sys
 from typing import TextIO
 
-from groundstation.mission.runner import FlightResult, Phase
+from groundstation.flight.result import FlightResult
+from groundstation.mission.runner import Phase
 
 __all__ = ["ProgressPrinter", "summary_table"]
 

@@ -5,13 +5,19 @@ reconnection, and typed commands that wait for their acknowledgement.
 `telemetry` (the latest state, world ENU) up to date, answers waiters, and every second of
 wall time sends the ground station's HEARTBEAT, a TIMESYNC (round-trip latency) and checks
 for a lost link (no vehicle heartbeat for `HEARTBEAT_TIMEOUT` s). Serial and TCP links are
-reopened with back-off after an error. Commands (`arm`, `takeoff`, `set_mode`, `set_param`,
+reopened with back-off after an error. Commands (`arm`, `takeoff`, `set_mode`, `set_rate`,
 ...) are blocking calls, safe from any thread: retried when an ACK is lost, and raising
 `CommandError` with the vehicle's own reason (its STATUSTEXT) when refused. Every message
 in and out goes to the tlog when one is given.
 
-Time: `clock` (a `groundstation.clock` clock) stamps what arrives; in lockstep it is the
-vehicle's time, so the same flight gives the same log.
+Time: `clock` (a `groundstation.clock` clock, wired in by the session) stamps what arrives;
+in lockstep it is the vehicle's time, so the same flight gives the same log. `wall` (monotonic
+seconds, injectable so that tests drive it) paces the heartbeat and TIMESYNC and times the
+link's loss; waiting for an answer is a timeout on an event, never a sleep.
+
+Why one module of 460 lines: the connection, its reader thread, its housekeeping and the
+waiters that commands block on are one object's state; the parameter protocol is
+`groundstation.param_client`.
 """
 
 from __future__ import annotations
@@ -26,13 +32,16 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
+from typing import TYPE_CHECKING
 
-from common.mavlink.dialect import mavlink
+from common.mavlink.dialect import Message, Severity, mavlink
 from common.mavlink.links import Link, LinkError, parse_link
-from common.mavlink.param_codec import INT_TYPES, decode_value, encode_value
 from common.mavlink.px4 import FORCE_MAGIC, Px4Mode
 from common.mavlink.tlog import RECEIVED, SENT, TlogWriter
-from groundstation.telemetry import VehicleTelemetry
+from groundstation.telemetry import StatusText, VehicleTelemetry
+
+if TYPE_CHECKING:
+    from groundstation.clock import Clock
 
 __all__ = ["CommandError", "LinkError", "LinkLost", "LinkState", "LinkStatus", "VehicleLink"]
 
@@ -93,7 +102,7 @@ class LinkStatus:
 
 
 class _Waiter:
-    def __init__(self, match: Callable[[object], bool]) -> None:
+    def __init__(self, match: Callable[[Message], bool]) -> None:
         self.match = match
         self.event = threading.Event()
         self.msg = None
@@ -110,20 +119,24 @@ class VehicleLink:
         compid: int = 190,
         tlog: TlogWriter | None = None,
         target_system: int | None = None,
+        wall: Callable[[], float] = time.monotonic,
     ) -> None:
         self.spec = parse_link(url)
+        self._wall = wall
         self._link = Link(self.spec, sysid, compid)
         self.sysid, self.compid = sysid, compid
         self.tlog = tlog
         self.telemetry = VehicleTelemetry()
-        self.clock = None  # set by the owner (groundstation.clock); wall time until then
+        self.clock: Clock | None = None
+        """The flight clock (`groundstation.clock.session_clock`); wall time until set."""
         self._want_target = target_system
         self.target: tuple[int, int] | None = None
         self.state = LinkState.CONNECTING
         self._send_lock = threading.Lock()
         self._waiters: list[_Waiter] = []
         self._waiters_lock = threading.Lock()
-        self._listeners: list[Callable[[object], None]] = []
+        self._listeners: tuple[Callable[[object], None], ...] = ()
+        self._texts = threading.Condition()  # notified on every STATUSTEXT
         self._stop = threading.Event()
         self._connected = threading.Event()
         self._last_heartbeat = -math.inf
@@ -150,7 +163,7 @@ class VehicleLink:
         """Wait (wall time) for the vehicle's first heartbeat; returns (sysid, compid)."""
         if not self._connected.wait(timeout):
             raise LinkLost(f"no vehicle heartbeat on {self.spec.url} within {timeout:g} s")
-        return self.target
+        return self.vehicle_id()
 
     def status(self) -> LinkStatus:
         """Link quality now."""
@@ -163,18 +176,22 @@ class VehicleLink:
             self.lost,
             loss,
             self.rtt_ms,
-            time.monotonic() - self._last_heartbeat,
+            self._wall() - self._last_heartbeat,
             self.spec.url,
         )
 
     def add_listener(self, callback: Callable[[object], None]) -> None:
         """Call `callback(item)` on the reader thread for every new Position, StatusText or
         COMMAND_ACK (keep it short: it holds up the reader)."""
-        self._listeners.append(callback)
+        self._listeners = (*self._listeners, callback)
+
+    def remove_listener(self, callback: Callable[[object], None]) -> None:
+        """Stop calling `callback`."""
+        self._listeners = tuple(cb for cb in self._listeners if cb != callback)
 
     # -- sending ------------------------------------------------------------------------
 
-    def send(self, msg: object) -> None:
+    def send(self, msg: Message) -> None:
         """Send one message (thread-safe); logged."""
         with self._send_lock:
             packet = msg.pack(self._link.conn.mav)
@@ -222,7 +239,7 @@ class VehicleLink:
                 cb(state)
 
     def _housekeeping(self) -> None:
-        now = time.monotonic()
+        now = self._wall()
         if now - self._last_housekeeping < 1.0:
             return
         self._last_housekeeping = now
@@ -233,7 +250,7 @@ class VehicleLink:
         )
         lockstep = self.clock is not None and self.clock.lockstep
         if self.target is not None and not lockstep:
-            self.send(M.MAVLink_timesync_message(0, time.monotonic_ns()))
+            self.send(M.MAVLink_timesync_message(0, round(now * 1e9)))
         if (
             self.state == LinkState.CONNECTED
             and not lockstep
@@ -241,11 +258,11 @@ class VehicleLink:
         ):
             self._set_state(LinkState.LOST)
 
-    def _stamp(self, msg: object) -> float:
+    def _stamp(self, msg: Message) -> float:
         clock = self.clock
-        return clock.stamp(msg) if clock is not None else time.monotonic()
+        return clock.stamp(msg) if clock is not None else self._wall()
 
-    def _handle(self, msg: object) -> None:
+    def _handle(self, msg: Message) -> None:
         stamp = self._stamp(msg)
         if self.tlog is not None:
             clock = self.clock
@@ -253,38 +270,47 @@ class VehicleLink:
                 msg.get_msgbuf(), RECEIVED, clock.unix(stamp) if clock is not None else None
             )
         src = (msg.get_srcSystem(), msg.get_srcComponent())
-        kind = msg.get_type()
-        if self.target is None:
-            if (
-                kind == "HEARTBEAT"
-                and msg.type != M.MAV_TYPE_GCS
-                and msg.autopilot != M.MAV_AUTOPILOT_INVALID
-                and self._want_target in (None, src[0])
-            ):
-                self.target = src
-                self.telemetry.sysid = src[0]
-            else:
-                return
-        if src[0] != self.target[0]:
+        target = self.target or self._discover(msg, src)
+        if target is None or src[0] != target[0]:
             return
         self._count(src, msg.get_seq())
-        if kind == "HEARTBEAT" and src == self.target:
-            self._last_heartbeat = time.monotonic()
+        kind = msg.get_type()
+        if kind == "HEARTBEAT" and src == target:
+            self._last_heartbeat = self._wall()
             if self.state != LinkState.CONNECTED:
                 self._set_state(LinkState.CONNECTED)
             self._connected.set()
         if kind == "TIMESYNC" and msg.tc1 != 0 and msg.ts1 != 0:
-            self.rtt_ms = (time.monotonic_ns() - msg.ts1) * 1e-6
+            self.rtt_ms = (self._wall() * 1e9 - msg.ts1) * 1e-6
         item = self.telemetry.update(msg, stamp)
+        if isinstance(item, StatusText):
+            with self._texts:
+                self._texts.notify_all()
+        self._answer_waiters(msg)
+        if item is not None or kind == "COMMAND_ACK":
+            for cb in self._listeners:
+                cb(item if item is not None else msg)
+
+    def _discover(self, msg: Message, src: tuple[int, int]) -> tuple[int, int] | None:
+        """The vehicle, if `msg` is the first heartbeat of one (not a ground station; the
+        system asked for, if one was)."""
+        if (
+            msg.get_type() == "HEARTBEAT"
+            and msg.type != M.MAV_TYPE_GCS
+            and msg.autopilot != M.MAV_AUTOPILOT_INVALID
+            and self._want_target in (None, src[0])
+        ):
+            self.target = src
+            self.telemetry.sysid = src[0]
+        return self.target
+
+    def _answer_waiters(self, msg: Message) -> None:
         with self._waiters_lock:
             for w in list(self._waiters):
                 if w.match(msg):
                     w.msg = msg
                     w.event.set()
                     self._waiters.remove(w)
-        if item is not None or kind == "COMMAND_ACK":
-            for cb in self._listeners:
-                cb(item if item is not None else msg)
 
     def _count(self, src: tuple[int, int], seq: int) -> None:
         last = self._seq.get(src)
@@ -299,14 +325,14 @@ class VehicleLink:
 
     # -- waiting for answers ------------------------------------------------------------
 
-    def expect(self, match: Callable[[object], bool]) -> _Waiter:
+    def expect(self, match: Callable[[Message], bool]) -> _Waiter:
         """Register interest in a message before sending what provokes it."""
         w = _Waiter(match)
         with self._waiters_lock:
             self._waiters.append(w)
         return w
 
-    def wait(self, waiter: _Waiter, timeout: float) -> object | None:
+    def wait(self, waiter: _Waiter, timeout: float) -> Message | None:
         """The awaited message, or None after `timeout` s of wall time."""
         if not waiter.event.wait(timeout):
             with self._waiters_lock:
@@ -315,25 +341,25 @@ class VehicleLink:
             return None
         return waiter.msg
 
-    def _target(self) -> tuple[int, int]:
+    def vehicle_id(self) -> tuple[int, int]:
+        """(system, component) of the vehicle; LinkLost before one has been heard."""
         if self.target is None:
             raise LinkLost("no vehicle yet")
         return self.target
 
-    def _reason_after(self, since: float) -> str:
+    def reason_since(self, since: float) -> str:
         """The vehicle's STATUSTEXT explaining a refusal (waits briefly for it)."""
-        deadline = time.monotonic() + REASON_WAIT
-        while True:
-            texts = [
+
+        def reasons() -> list[StatusText]:
+            return [
                 t
                 for t in list(self.telemetry.texts)
-                if t.time >= since and t.severity <= M.MAV_SEVERITY_WARNING
+                if t.time >= since and t.severity <= Severity.WARNING
             ]
-            if texts:
-                return texts[-1].text
-            if time.monotonic() >= deadline:
-                return ""
-            time.sleep(0.01)
+
+        with self._texts:
+            found = self._texts.wait_for(reasons, REASON_WAIT)
+        return found[-1].text if found else ""
 
     # -- commands -----------------------------------------------------------------------
 
@@ -349,12 +375,12 @@ class VehicleLink:
         frame: int = M.MAV_FRAME_GLOBAL,
         timeout: float = COMMAND_TIMEOUT,
         retries: int = COMMAND_RETRIES,
-    ) -> object:
+    ) -> Message:
         """Send a command until acknowledged; returns the ACK, raises CommandError."""
-        sysid, compid = self._target()
+        sysid, compid = self.vehicle_id()
         what = what or f"command {command}"
         p = [float(v) for v in params] + [math.nan] * (7 - len(params))
-        since = self._stamp_now()
+        since = self.now()
         for attempt in range(retries + 1):
             waiter = self.expect(lambda m: m.get_type() == "COMMAND_ACK" and m.command == command)
             if use_int:
@@ -374,19 +400,26 @@ class VehicleLink:
                 log.info("%s: no ACK (attempt %d)", what, attempt + 1)
                 continue
             if ack.result != M.MAV_RESULT_ACCEPTED:
-                raise CommandError(what, ack.result, self._reason_after(since))
+                raise CommandError(what, ack.result, self.reason_since(since))
             return ack
         raise CommandError(what, None)
 
-    def _stamp_now(self) -> float:
+    def wall(self) -> float:
+        """The link's wall clock (monotonic seconds)."""
+        return self._wall()
+
+    def now(self) -> float:
+        """The flight clock's time (the wall clock's before the session set one)."""
         clock = self.clock
-        return clock.now() if clock is not None else time.monotonic()
+        return clock.now() if clock is not None else self._wall()
 
     def arm(self, force: bool = False) -> None:
-        """Arm (force: without the vehicle's checks)."""
+        """Arm (force: without the vehicle's checks); the position the vehicle reports as it
+        accepts is this flight's home (`telemetry.armed_at_enu`)."""
         self.command(
             M.MAV_CMD_COMPONENT_ARM_DISARM, 1, FORCE_MAGIC if force else math.nan, what="arm"
         )
+        self.telemetry.mark_armed()
 
     def disarm(self) -> None:
         """Disarm (refused in the air)."""
@@ -432,75 +465,3 @@ class VehicleLink:
     def request(self, msg_id: int) -> None:
         """Ask for one message now (REQUEST_MESSAGE)."""
         self.command(M.MAV_CMD_REQUEST_MESSAGE, msg_id, what=f"message {msg_id}")
-
-    def get_param(self, name: str, timeout: float = COMMAND_TIMEOUT) -> float | int:
-        """A parameter's value (PARAM_REQUEST_READ), retried."""
-        sysid, compid = self._target()
-        for _ in range(COMMAND_RETRIES + 1):
-            waiter = self.expect(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == name)
-            self.send(M.MAVLink_param_request_read_message(sysid, compid, name.encode(), -1))
-            msg = self.wait(waiter, timeout)
-            if msg is not None:
-                return decode_value(msg.param_value, msg.param_type)
-        raise CommandError(f"read {name}", None)
-
-    def get_all_params(self, timeout: float = 5.0) -> dict[str, float | int]:
-        """Every parameter (PARAM_REQUEST_LIST), re-asking by index for any that went
-        missing; waits at most `timeout` s of wall time in all."""
-        sysid, compid = self._target()
-        got: dict[int, object] = {}
-        count = [None]
-
-        def collect(msg: object) -> bool:
-            if msg.get_type() == "PARAM_VALUE":
-                got[msg.param_index] = msg
-                count[0] = msg.param_count
-            return count[0] is not None and len(got) >= count[0]
-
-        waiter = self.expect(collect)
-        self.send(M.MAVLink_param_request_list_message(sysid, compid))
-        deadline = time.monotonic() + timeout
-        if self.wait(waiter, timeout) is None and count[0]:
-            for index in range(count[0]):
-                if index not in got and time.monotonic() < deadline:
-                    w = self.expect(
-                        lambda m, i=index: m.get_type() == "PARAM_VALUE" and m.param_index == i
-                    )
-                    self.send(M.MAVLink_param_request_read_message(sysid, compid, b"", index))
-                    msg = self.wait(w, COMMAND_TIMEOUT)
-                    if msg is not None:
-                        got[index] = msg
-        return {
-            m.param_id: decode_value(m.param_value, m.param_type) for _, m in sorted(got.items())
-        }
-
-    def set_param(self, name: str, value: float | int, integer: bool = False) -> float | int:
-        """Set a parameter; returns the value the vehicle took, raises CommandError if it
-        kept another (out of range, read-only), with its reason."""
-        sysid, compid = self._target()
-        ptype = M.MAV_PARAM_TYPE_INT32 if integer else M.MAV_PARAM_TYPE_REAL32
-        since = self._stamp_now()
-        for _ in range(COMMAND_RETRIES + 1):
-            waiter = self.expect(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == name)
-            self.send(
-                M.MAVLink_param_set_message(
-                    sysid, compid, name.encode(), encode_value(value, ptype), ptype
-                )
-            )
-            msg = self.wait(waiter, COMMAND_TIMEOUT)
-            if msg is None:
-                continue
-            got = decode_value(msg.param_value, msg.param_type)
-            same = (
-                got == value
-                if msg.param_type in INT_TYPES
-                else math.isclose(got, value, rel_tol=1e-6, abs_tol=1e-7)
-            )
-            if not same:
-                raise CommandError(
-                    f"set {name} = {value:g}",
-                    M.MAV_RESULT_DENIED,
-                    self._reason_after(since) or f"it kept {got:g}",
-                )
-            return got
-        raise CommandError(f"set {name}", None)

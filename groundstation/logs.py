@@ -22,6 +22,8 @@ from pathlib import Path
 from typing import Any
 
 from common.mavlink.tlog import TlogWriter
+from groundstation.flight.result import FlightResult
+from groundstation.streamer import StreamStats
 
 __all__ = ["FlightLog"]
 
@@ -67,6 +69,26 @@ class FlightLog:
         """Write the final summary and close the tlog."""
         self.update(ended=time.time(), **fields)
         self.tlog.close()
+
+    def close_with(
+        self,
+        result: FlightResult | None,
+        *,
+        status: str = "ended",
+        stream: StreamStats | None = None,
+        **fields: Any,
+    ) -> None:
+        """The summary of a flight that ended: its result (outcome, reason, every check, the
+        stream's timing, the flight time), or without one (a console flight) `status` and
+        `stream`; then close the tlog."""
+        if result is not None:
+            status, stream = result.outcome.value, result.stream
+            fields.update(
+                reason=result.reason,
+                checks=[self.record(c) | {"passed": c.passed} for c in result.checks],
+                flight_time=result.flight_time,
+            )
+        self.finish(status=status, stream=self.record(stream) if stream else None, **fields)
 
     @staticmethod
     def record(obj: Any) -> dict[str, Any]:

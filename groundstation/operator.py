@@ -1,98 +1,108 @@
 """The operator's console without its screen: connect, arm, take off, fly a trajectory or a
-mission, hold, land, return, kill, set a parameter, with every refusal explained.
+mission, pause, hold, land, return, kill, set a parameter, with every refusal explained.
 
-The terminal UI (`groundstation.tui`) is a thin view over an `Operator`: it calls the
-actions (each raises `Refused` with a reason the operator can read, or returns what it did)
-and draws `state()` ten times a second. The operator keeps flying when nothing draws: its
-driver thread records the track for the plots, watches the geofence, logs the flight, and in
-lockstep (`--speed max`) is the one that advances the vehicle's time (as fast as it can while
-the vehicle is busy, at real time while it waits: `racing`). The safeguards of the
-core stay in force: a trajectory enters offboard the PX4 way (setpoints first), and nothing
-here stops streaming while the vehicle is in offboard (hold and land switch mode first).
+The terminal UI (`groundstation.tui`) is a thin view over an `Operator` (through
+`groundstation.operator_api.OperatorApi`): it calls the actions, each of which returns what
+it did or raises `Refused` with a reason (written to the message log here), and draws
+`state()` ten times a second. The operator keeps flying when nothing draws: its driver
+thread records the track for the plots, watches the geofence, keeps the flight log, and in
+lockstep (`--speed max`) is the one that advances the vehicle's time (as fast as it can
+while the vehicle is busy, at real time while it waits: `racing`). It is built from the
+flight core the mission runner uses (`groundstation.flight`: the session's one streamer,
+the trajectory player, the time driver, the offboard entry, the geofence), so a
+trajectory enters offboard the PX4 way (setpoints first), and nothing here stops streaming
+while the vehicle is in offboard (hold and land switch mode first).
+
+Why one module of 700 lines: the operator is the one object behind the `OperatorApi`, a
+method per action with its refusals, and the driver thread that keeps the flight going
+when nothing draws. Its parts live elsewhere (the message log, the track, the flight core,
+the flight log, the mission runner); what is here is the console's own logic.
 """
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import logging
 import math
 import threading
 import time
-from collections import deque
-from dataclasses import dataclass, field
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING, Concatenate, ParamSpec, TypeVar
 
 import numpy as np
 
+from common.mavlink.dialect import LandedState, Severity
 from common.mavlink.px4 import Px4Mode
-from groundstation.link import CommandError, LinkLost, LinkState, LinkStatus
+from groundstation.clock import Clock
+from groundstation.flight.driver import TimeDriver
+from groundstation.flight.fence import Geofence
+from groundstation.flight.offboard import enter_offboard
+from groundstation.flight.player import TrajectoryPlayer
+from groundstation.flight.result import FlightResult
+from groundstation.link import CommandError, LinkLost, LinkState
 from groundstation.logs import FlightLog
-from groundstation.mission.runner import FlightResult, MissionRunner, Phase
+from groundstation.messages import LogKind, MessageLog
+from groundstation.mission.runner import MissionRunner, Phase
 from groundstation.mission.schema import Mission, MissionError, load_mission
 from groundstation.mission.settings import Safety
+from groundstation.operator_api import OperatorState, Refused
 from groundstation.session import Session, open_session
-from groundstation.streamer import SetpointStreamer, StreamStats
 from groundstation.telemetry import StatusText, VehicleTelemetry
+from groundstation.track import Track
 from groundstation.trajectories import Setpoint, Trajectory, TrajectoryError
-from groundstation.trajectories.catalog import check_fence, choice_of, sample_path
-from sim.mavlink.server import ServerConfig
+from groundstation.trajectories.catalog import check_path, choice_of, sample_path
 
-__all__ = ["LogLine", "Operator", "OperatorState", "Refused"]
+if TYPE_CHECKING:
+    from sim.mavlink.server import ServerConfig
+
+__all__ = ["Operator"]
 
 log = logging.getLogger("hummingbird.operator")
 
-TRACK_KEPT = 3000
-"""Samples kept for the plots (at 20 Hz: two and a half minutes)."""
 TRACK_EVERY = 0.05
 """[s] Sampling of the plotted track."""
-MESSAGES_KEPT = 500
+SETPOINT_RATE = 50.0
+"""[Hz] The console's setpoint stream (a mission streams at its own rate while it flies)."""
 TELEMETRY_RATES = ((32, 20.0), (30, 20.0), (245, 5.0), (1, 2.0), (242, 1.0))
 """(message id, Hz) asked for: LOCAL_POSITION_NED and ATTITUDE for the plots, then
 EXTENDED_SYS_STATE, SYS_STATUS, HOME_POSITION."""
 LOCKSTEP_TICK = 0.1
+"""[s] The console's time driver step in lockstep (a mission steps 0.2 s while it flies)."""
+SETTLE = 0.5
+"""[s] Setpoints streamed before a trajectory asks for offboard (PX4's proof of life)."""
 FLYABLE = (Px4Mode.LOITER, Px4Mode.POSCTL, Px4Mode.OFFBOARD)
 """Modes from which a trajectory may start."""
 RACING_MODES = (Px4Mode.TAKEOFF, Px4Mode.LAND, Px4Mode.RTL)
 """Modes in which fast mode runs as fast as it can (see `Operator.racing`)."""
 
-
-class Refused(Exception):
-    """An action the vehicle's or the console's state does not allow; says why (the UI
-    shows it and writes it to the message log)."""
+P = ParamSpec("P")
+R = TypeVar("R")
 
 
-@dataclass(frozen=True)
-class LogLine:
-    """One line of the message log."""
+def records_refusal(
+    what: str,
+) -> Callable[[Callable[Concatenate[Operator, P], R]], Callable[Concatenate[Operator, P], R]]:
+    """An action whose refusal goes to the message log as "`what`: reason" (once, however
+    deep the actions call each other) before it reaches the caller."""
 
-    wall: float  # time.time()
-    kind: str  # "vehicle", "ack", "refused", "link", "info"
-    text: str
-    severity: int = 6
+    def wrap(
+        action: Callable[Concatenate[Operator, P], R],
+    ) -> Callable[Concatenate[Operator, P], R]:
+        @functools.wraps(action)
+        def act(self: Operator, *args: P.args, **kwargs: P.kwargs) -> R:
+            try:
+                return action(self, *args, **kwargs)
+            except Refused as exc:
+                if not exc.noted:
+                    exc.noted = True
+                    self.note(LogKind.REFUSED, f"{what}: {exc}", Severity.WARNING)
+                raise
 
+        return act
 
-@dataclass
-class OperatorState:
-    """Everything the screen shows, as one consistent snapshot."""
-
-    connected: bool
-    link: LinkStatus | None
-    telemetry: VehicleTelemetry
-    reference: Setpoint | None
-    stream: StreamStats | None
-    streaming: bool
-    trajectory: str | None  # name of the trajectory being flown
-    paused: bool
-    flight_time: float  # [s] since arming (0 when disarmed)
-    clock: float  # the flight clock [s]
-    mission: str | None  # mission running, if any
-    mission_phase: Phase | None
-    mission_result: FlightResult | None
-    track: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))
-    """Rows t, x, y, z, ref x, ref y, ref z (world ENU; NaN reference when none)."""
-    lockstep: bool = False
-    home: np.ndarray = field(default_factory=lambda: np.zeros(3))  # world ENU
-    progress: tuple[float, float] | None = None  # trajectory (elapsed, duration) [s]
-    planned: np.ndarray | None = None  # the trajectory's whole path, world ENU
+    return wrap
 
 
 class Operator:
@@ -111,58 +121,44 @@ class Operator:
         self.sim = sim
         self.log_dir = log_dir
         self.safety = safety or Safety()
+        self.fence = Geofence(self.safety.geofence_radius, self.safety.geofence_height)
         self.session: Session | None = None
-        self.streamer: SetpointStreamer | None = None
-        self.messages: deque[LogLine] = deque(maxlen=MESSAGES_KEPT)
-        self.message_count = 0
+        self.driver: TimeDriver | None = None
+        self.messages = MessageLog()
+        self.track = Track()
         self.takeoff_height = 3.0
         self.parameters: dict[str, float] = {}
-        self._lock = threading.RLock()
-        self._track = np.full((TRACK_KEPT, 7), np.nan)
-        self._track_n = 0  # rows written so far (the buffer is a ring)
-        self._source_traj: Trajectory | None = None
-        self._traj_name: str | None = None
-        self._traj_t0 = 0.0
-        self._paused_at: Setpoint | None = None
-        self._pause_t = 0.0
-        self._home: np.ndarray | None = None
-        self._finished_noted = False
+        self.player: TrajectoryPlayer | None = None
         self._planned: np.ndarray | None = None
+        self._finished_noted = False
+        self._lock = threading.RLock()
         self._advance_lock = threading.Lock()
         self._log_lock = threading.Lock()
+        self._flight_log: FlightLog | None = None
         self._pending_result: FlightResult | None = None
         self._armed_at: float | None = None
-        self._flight_log: FlightLog | None = None
         self._runner: MissionRunner | None = None
         self._mission: Mission | None = None
         self._mission_phase: Phase | None = None
         self._mission_result: FlightResult | None = None
         self._stop = threading.Event()
         self._connecting = False
-        self._driver: threading.Thread | None = None
+        self._driver_thread: threading.Thread | None = None
         self._last_track = -math.inf
         self._fenced = False
 
     # -- messages -----------------------------------------------------------------------
 
-    def note(self, kind: str, text: str, severity: int = 6) -> None:
+    def note(self, kind: LogKind, text: str, severity: int = Severity.INFO) -> None:
         """Add a line to the message log."""
-        with self._lock:
-            self.messages.append(LogLine(time.time(), kind, text, severity))
-            self.message_count += 1
-        log.info("%s: %s", kind, text)
-
-    def messages_since(self, count: int) -> tuple[int, list[LogLine]]:
-        """The lines added after the first `count` (those still kept), and the new count."""
-        with self._lock:
-            new = min(self.message_count - count, len(self.messages))
-            return self.message_count, list(self.messages)[len(self.messages) - new :]
+        self.messages.note(kind, text, severity)
 
     def _on_link_item(self, item: object) -> None:
         if isinstance(item, StatusText):
-            self.note("vehicle", item.text, item.severity)
+            self.note(LogKind.VEHICLE, item.text, item.severity)
         elif isinstance(item, LinkState):
-            self.note("link", f"link {item.value}", 3 if item == LinkState.LOST else 6)
+            lost = item == LinkState.LOST
+            self.note(LogKind.LINK, f"link {item.value}", Severity.ERROR if lost else Severity.INFO)
 
     # -- connection ---------------------------------------------------------------------
 
@@ -171,6 +167,7 @@ class Operator:
         """A session is open."""
         return self.session is not None
 
+    @records_refusal("connect")
     def connect(self) -> str:
         """Open the session (blocking: the UI runs it in a worker); starts the driver.
         `connected` turns true only when the console is ready (rates set, parameters
@@ -185,31 +182,31 @@ class Operator:
             self._connecting = False
 
     def _connect(self) -> str:
-        self.note("link", f"connecting to {self.connect_url or 'the simulated vehicle'}")
+        self.note(LogKind.LINK, f"connecting to {self.connect_url or 'the simulated vehicle'}")
         try:
-            session = open_session(self.connect_url, self.speed, sim=self.sim)
+            session = open_session(
+                self.connect_url, self.speed, sim=self.sim, setpoint_rate=SETPOINT_RATE
+            )
         except (OSError, ValueError, LinkLost) as exc:
             raise Refused(f"cannot connect: {exc}") from None
         link = session.link
         link.add_listener(self._on_link_item)
-        self.streamer = SetpointStreamer(link, session.clock, 50.0)
+        self.driver = TimeDriver(session.clock, session.streamer, LOCKSTEP_TICK)
         for msg_id, hz in TELEMETRY_RATES:
             try:
                 link.set_rate(msg_id, hz)
             except CommandError as exc:
-                self.note("refused", str(exc))
+                self.note(LogKind.REFUSED, str(exc))
         try:
-            self.parameters = link.get_all_params()
+            self.parameters = session.params.get_all()
         except (CommandError, LinkLost) as exc:
-            self.note("info", f"parameters not read: {exc}", 4)
-        if not session.clock.lockstep:
-            self.streamer.start()
+            self.note(LogKind.INFO, f"parameters not read: {exc}", Severity.WARNING)
         self._stop.clear()
         self.session = session
-        self._driver = threading.Thread(target=self._drive, name="operator", daemon=True)
-        self._driver.start()
-        sysid = link.target[0]
-        self.note("link", f"connected to system {sysid} on {link.spec.url}")
+        self._driver_thread = threading.Thread(target=self._drive, name="operator", daemon=True)
+        self._driver_thread.start()
+        sysid = link.wait_connected(0.0)[0]
+        self.note(LogKind.LINK, f"connected to system {sysid} on {link.spec.url}")
         return f"connected to system {sysid}"
 
     def close(self) -> None:
@@ -217,10 +214,13 @@ class Operator:
         self._stop.set()
         if self._runner is not None:
             self._runner.abort("the console is closing")
-        if self._driver is not None and self._driver is not threading.current_thread():
-            self._driver.join(2.0)
-        if self.streamer is not None:
-            self.streamer.stop()
+        if (
+            self._driver_thread is not None
+            and self._driver_thread is not threading.current_thread()
+        ):
+            self._driver_thread.join(2.0)
+        if self.session is not None:
+            self.session.streamer.stop()
         self._finish_flight_log()
         if self.session is not None:
             self.session.close()
@@ -230,8 +230,8 @@ class Operator:
 
     def _drive(self) -> None:
         while not self._stop.is_set():
-            session = self.session
-            if session is None:
+            session, driver = self.session, self.driver
+            if session is None or driver is None:
                 return
             try:
                 if session.clock.lockstep:
@@ -239,20 +239,20 @@ class Operator:
                     with self._advance_lock:
                         running = self._runner is not None
                         if not running:  # a running mission drives the clock itself
-                            self.streamer.advance(session.clock.now() + LOCKSTEP_TICK)
+                            driver.step()
                     if running:
                         time.sleep(0.01)
                     elif not self.racing():
                         time.sleep(max(0.0, LOCKSTEP_TICK - (time.monotonic() - started)))
                 else:
                     time.sleep(TRACK_EVERY)
-                self._watch()
+                self._watch(session)
             except LinkLost as exc:
-                self.note("link", str(exc), 3)
+                self.note(LogKind.LINK, str(exc), Severity.ERROR)
                 time.sleep(0.5)
             except Exception as exc:  # the console must not die with its driver
                 log.exception("operator driver")
-                self.note("info", f"internal error: {exc}", 3)
+                self.note(LogKind.INFO, f"internal error: {exc}", Severity.ERROR)
                 time.sleep(0.5)
 
     def racing(self) -> bool:
@@ -260,23 +260,24 @@ class Operator:
         flying a trajectory or a mission, landing, returning) and runs at real time while it
         waits for the operator (on the ground, holding), so that waiting does not drain the
         battery or trip the vehicle's timeouts in a blink."""
+        session = self.session
         if self._runner is not None:
             return True
-        tel = self.session.link.telemetry if self.session else None
-        if tel is None or not tel.armed:
+        if session is None or not session.link.telemetry.armed:
             return False
-        if tel.mode in RACING_MODES or tel.landed in ("taking off", "landing"):
+        tel = session.link.telemetry
+        if tel.mode in RACING_MODES or tel.landed in (LandedState.TAKEOFF, LandedState.LANDING):
             return True
-        progress = self._progress(self.session.clock.now())
-        return progress is not None and progress[0] < progress[1] and self._paused_at is None
+        player = self.player
+        now = session.clock.now()
+        return player is not None and not player.paused and not player.finished(now)
 
-    def _watch(self) -> None:
-        tel = self.session.link.telemetry
-        now = self.session.clock.now()
+    def _watch(self, session: Session) -> None:
+        tel = session.link.telemetry
+        now = session.clock.now()
         if tel.armed and self._armed_at is None:
             self._armed_at = now
-            self._home = tel.pos_enu.copy() if np.all(np.isfinite(tel.pos_enu)) else None
-            self._start_flight_log()
+            self._start_flight_log(session)
         elif not tel.armed and self._armed_at is not None:
             self._armed_at = None
             if self._runner is None:  # a mission's log ends with its results
@@ -284,89 +285,68 @@ class Operator:
         if now - self._last_track >= TRACK_EVERY and np.all(np.isfinite(tel.pos_enu)):
             self._last_track = now
             ref = self.reference()
-            row = self._track[self._track_n % TRACK_KEPT]
-            row[0], row[1:4] = now, tel.pos_enu
-            row[4:7] = ref.pos if ref is not None else np.nan
-            self._track_n += 1
-        progress = self._progress(now)
-        if progress is not None and progress[0] >= progress[1] and not self._finished_noted:
+            ref_pos = ref.pos if ref is not None else np.full(3, np.nan)
+            self.track.append(np.concatenate(([now], tel.pos_enu, ref_pos)))
+        player = self.player
+        if player is not None and player.finished(now) and not self._finished_noted:
             self._finished_noted = True
-            self.note("info", f"{self._traj_name} finished: holding its end point")
+            self.note(LogKind.INFO, f"{player.name} finished: holding its end point")
         if tel.armed and tel.mode == Px4Mode.OFFBOARD and self._runner is None:
-            offset = tel.pos_enu - self.home()
-            out = (
-                math.hypot(offset[0], offset[1]) > self.safety.geofence_radius
-                or offset[2] > self.safety.geofence_height
-            )
-            if out and not self._fenced:
-                self._fenced = True
-                self.note("refused", "geofence breached: holding", 2)
+            breach = self.fence.breach(tel.pos_enu - self.home())
+            if breach is not None and not self._fenced:
+                self.note(
+                    LogKind.REFUSED, f"geofence breached ({breach}): holding", Severity.CRITICAL
+                )
                 threading.Thread(target=self._safe_hold, daemon=True).start()
-            self._fenced = out
+            self._fenced = breach is not None
 
     def _safe_hold(self) -> None:
-        try:
+        with contextlib.suppress(Refused):  # a refusal is in the message log already
             self.hold()
-        except Refused as exc:
-            self.note("refused", str(exc), 2)
 
-    def _start_flight_log(self) -> None:
+    # -- the flight log -----------------------------------------------------------------
+
+    def _start_flight_log(self, session: Session) -> None:
         with self._log_lock:
-            if self.log_dir is not None and self._flight_log is None:
-                self._open_flight_log()
-
-    def _open_flight_log(self) -> None:
-        try:
-            self._flight_log = FlightLog(
-                self.log_dir, self._mission.name if self._mission else "console"
+            if self.log_dir is None or self._flight_log is not None:
+                return
+            name = self._mission.name if self._mission else "console"
+            try:
+                self._flight_log = FlightLog(self.log_dir, name)
+            except OSError as exc:
+                self.note(LogKind.INFO, f"cannot log this flight: {exc}", Severity.ERROR)
+                return
+            self._flight_log.update(
+                vehicle=self.connect_url or "in-process simulated vehicle",
+                source="terminal UI",
+                speed=None if math.isinf(self.speed) else self.speed,
+                parameters=self.parameters,
+                mission=self._mission.name if self._mission else None,
+                mission_file=self._mission.source if self._mission else None,
             )
-        except OSError as exc:
-            self.note("info", f"cannot log this flight: {exc}", 3)
-            return
-        self._flight_log.update(
-            vehicle=self.connect_url or "in-process simulated vehicle",
-            source="terminal UI",
-            speed=None if math.isinf(self.speed) else self.speed,
-            parameters=self.parameters,
-            mission=self._mission.name if self._mission else None,
-            mission_file=self._mission.source if self._mission else None,
-        )
-        self.session.link.tlog = self._flight_log.tlog
-        self.note("info", f"logging to {self._flight_log.dir}")
+            session.link.tlog = self._flight_log.tlog
+            self.note(LogKind.INFO, f"logging to {self._flight_log.dir}")
 
     def _finish_flight_log(self, result: FlightResult | None = None) -> None:
         with self._log_lock:
-            if self._flight_log is not None:
-                self._close_flight_log(result)
-
-    def _close_flight_log(self, result: FlightResult | None) -> None:
-        self._pending_result = None
-        if self.session is not None:
-            self.session.link.tlog = None
-        stream = self.streamer.stats() if self.streamer else None
-        if result is not None:
-            self._flight_log.finish(
-                status=result.outcome.value,
-                reason=result.reason,
-                checks=[FlightLog.record(c) | {"passed": c.passed} for c in result.checks],
-                stream=FlightLog.record(result.stream) if result.stream else None,
-                flight_time=result.flight_time,
-            )
-        else:
-            self._flight_log.finish(
-                status="disarmed" if self.session else "console closed",
-                stream=FlightLog.record(stream) if stream else None,
-            )
-        self._flight_log = None
+            if self._flight_log is None:
+                return
+            self._pending_result = None
+            if self.session is not None:
+                self.session.link.tlog = None
+            status = "disarmed" if self.session else "console closed"
+            stream = self.session.streamer.stats() if self.session else None
+            self._flight_log.close_with(result, status=status, stream=stream)
+            self._flight_log = None
 
     # -- state --------------------------------------------------------------------------
 
     def home(self) -> np.ndarray:
         """Where this flight's coordinates start (world ENU): where the vehicle armed, or
         the vehicle's home before that."""
-        if self._home is not None:
-            return self._home
         tel = self.session.link.telemetry if self.session else None
+        if tel is not None and tel.armed_at_enu is not None:
+            return tel.armed_at_enu
         if tel is not None and tel.home_enu is not None:
             return tel.home_enu
         return np.zeros(3)
@@ -378,39 +358,27 @@ class Operator:
         if (
             tel is None
             or not tel.armed
-            or tel.landed != "in air"
+            or tel.landed != LandedState.IN_AIR
             or not np.all(np.isfinite(tel.pos_enu))
         ):
             return (0.0, 0.0, self.takeoff_height)
         return tuple((tel.pos_enu - self.home()).tolist())
 
-    def _progress(self, now: float) -> tuple[float, float] | None:
-        with self._lock:
-            if self._source_traj is None:
-                return None
-            end = self._pause_t if self._paused_at is not None else now
-            return max(0.0, end - self._traj_t0), self._source_traj.duration
-
     def stream_lateness(self, last: int) -> np.ndarray:
         """The setpoint stream's last `last` lateness figures [s] (for its benchmark)."""
-        return self.streamer.lateness(last) if self.streamer else np.zeros(0)
-
-    def track(self) -> np.ndarray:
-        """The recorded track, oldest first (a copy)."""
-        n = self._track_n
-        if n <= TRACK_KEPT:
-            return self._track[:n].copy()
-        k = n % TRACK_KEPT
-        return np.concatenate((self._track[k:], self._track[:k]))
+        return self.session.streamer.lateness(last) if self.session else np.zeros(0)
 
     def reference(self) -> Setpoint | None:
         """The setpoint being streamed now (world ENU), if any."""
-        if self.streamer is None or not self.streamer.streaming:
+        streamer = self.session.streamer if self.session else None
+        if streamer is None or not streamer.streaming:
             return None
-        return self.streamer.last_setpoint
+        return streamer.last_setpoint
 
-    def state(self) -> OperatorState:
-        """A snapshot for the screen."""
+    def state(self, track_since: int = 0, messages_since: int = 0) -> OperatorState:
+        """A snapshot for the screen, with the track rows and message lines after the
+        counts given."""
+        message_count, lines = self.messages.since(messages_since)
         session = self.session
         if session is None:
             return OperatorState(
@@ -427,49 +395,56 @@ class Operator:
                 None,
                 None,
                 self._mission_result,
+                messages=lines,
+                message_count=message_count,
                 home=self.home(),
             )
         now = session.clock.now()
+        player = self.player
         return OperatorState(
-            True,
-            session.link.status(),
-            session.link.telemetry.snapshot(),
-            self.reference(),
-            self.streamer.stats() if self.streamer else None,
-            bool(self.streamer and self.streamer.streaming),
-            self._traj_name,
-            self._paused_at is not None,
-            now - self._armed_at if self._armed_at is not None else 0.0,
-            now,
-            self._mission.name if self._runner is not None else None,
-            self._mission_phase,
-            self._mission_result,
-            self.track(),
-            session.clock.lockstep,
-            self.home(),
-            self._progress(now),
-            self._planned,
+            connected=True,
+            link=session.link.status(),
+            telemetry=session.link.telemetry.snapshot(),
+            reference=self.reference(),
+            stream=session.streamer.stats(),
+            streaming=session.streamer.streaming,
+            trajectory=player.name if player else None,
+            paused=bool(player and player.paused),
+            flight_time=now - self._armed_at if self._armed_at is not None else 0.0,
+            clock=now,
+            mission=self._mission.name if self._mission and self._runner else None,
+            mission_phase=self._mission_phase,
+            mission_result=self._mission_result,
+            track=self.track.since(track_since),
+            track_count=self.track.count,
+            messages=lines,
+            message_count=message_count,
+            lockstep=session.clock.lockstep,
+            home=self.home(),
+            progress=player.progress(now) if player else None,
+            planned=self._planned,
         )
 
     # -- actions ------------------------------------------------------------------------
 
-    def _need(self, connected: bool = True) -> tuple[Session, VehicleTelemetry]:
-        if connected and self.session is None:
+    def _need(self) -> tuple[Session, VehicleTelemetry]:
+        if self.session is None:
             raise Refused("not connected (press c)")
         if self._runner is not None:
-            raise Refused(f"mission {self._mission.name} is flying: abort it first (x)")
+            raise Refused(f"mission {self._runner.mission.name} is flying: abort it first (x)")
         return self.session, self.session.link.telemetry
 
-    def _command(self, what: str, fn: object, *args: object) -> str:
+    def _command(self, what: str, fn: Callable[..., None], *args: object) -> str:
         try:
             fn(*args)
         except CommandError as exc:
             raise Refused(str(exc)) from None
         except LinkLost as exc:
             raise Refused(f"{what}: {exc}") from None
-        self.note("ack", f"{what}: accepted")
+        self.note(LogKind.ACK, f"{what}: accepted")
         return f"{what}: accepted"
 
+    @records_refusal("arm")
     def arm(self) -> str:
         """Arm (the vehicle's pre-arm checks apply)."""
         session, tel = self._need()
@@ -477,39 +452,43 @@ class Operator:
             raise Refused("already armed")
         return self._command("arm", session.link.arm)
 
+    @records_refusal("disarm")
     def disarm(self) -> str:
         """Disarm on the ground."""
         session, tel = self._need()
         if not tel.armed:
             raise Refused("not armed")
-        if tel.landed != "on ground":
+        if tel.landed != LandedState.ON_GROUND:
             raise Refused("in the air: land first (l), or kill (k)")
         return self._command("disarm", session.link.disarm)
 
+    @records_refusal("take-off")
     def takeoff(self, height: float | None = None) -> str:
         """Take off to `height` (default `takeoff_height`) above home; arms first."""
         session, tel = self._need()
         height = self.takeoff_height if height is None else height
-        if tel.armed and tel.landed != "on ground":
+        if tel.armed and tel.landed != LandedState.ON_GROUND:
             raise Refused("already flying")
         if not 0.5 <= height <= self.safety.geofence_height:
             raise Refused(
                 f"take-off height {height:g} m is outside 0.5-{self.safety.geofence_height:g} m"
             )
         try:
-            session.link.set_param("MIS_TAKEOFF_ALT", float(height))
+            session.params.set("MIS_TAKEOFF_ALT", float(height))
         except CommandError as exc:
             raise Refused(str(exc)) from None
         if not tel.armed:
             self._command("arm", session.link.arm)
         return self._command(f"take-off to {height:g} m", session.link.takeoff)
 
-    def plan(self, build: object) -> tuple[Trajectory, np.ndarray]:
+    def plan(
+        self, build: Callable[[tuple[float, float, float]], Trajectory]
+    ) -> tuple[Trajectory, np.ndarray]:
         """The trajectory `build(start_point())` makes, with its path (n x 3, relative to
         home) checked against the geofence; TrajectoryError names what is wrong."""
         traj = build(self.start_point())
         path = sample_path(traj)
-        check_fence(path, self.safety.geofence_radius, self.safety.geofence_height)
+        check_path(path, self.fence)
         return traj, path
 
     def plan_choice(self, key: str, values: dict[str, str]) -> tuple[float, np.ndarray]:
@@ -518,16 +497,20 @@ class Operator:
         traj, path = self.plan(lambda start: choice_of(key).build(values, start))
         return traj.duration, path
 
+    @records_refusal("start")
     def start_choice(self, key: str, values: dict[str, str]) -> str:
         """`start_trajectory` for a trajectory of the menu, from its form's values."""
         choice = choice_of(key)
         return self.start_trajectory(choice.title, lambda start: choice.build(values, start))
 
-    def start_trajectory(self, name: str, build: object) -> str:
+    @records_refusal("start")
+    def start_trajectory(
+        self, name: str, build: Callable[[tuple[float, float, float]], Trajectory]
+    ) -> str:
         """Fly a trajectory that `build(start)` makes from where the vehicle is (relative
         to home); enters offboard after streaming its start (PX4's way)."""
         session, tel = self._need()
-        if not tel.armed or tel.landed == "on ground":
+        if not tel.armed or tel.landed == LandedState.ON_GROUND:
             raise Refused("not flying: take off first (t)")
         if tel.mode not in FLYABLE:
             raise Refused(
@@ -537,90 +520,88 @@ class Operator:
             traj, path = self.plan(build)
         except TrajectoryError as exc:
             raise Refused(str(exc)) from None
+        home = self.home()
+        player = TrajectoryPlayer(traj, home, session.clock.now() + SETTLE, name)
         with self._lock:
-            self._planned = path + self.home()
-            self._source_traj = traj
-            self._traj_name = name
-            self._paused_at = None
-            self._traj_t0 = session.clock.now() + 0.5
+            self._planned = path + home
+            self.player = player
             self._finished_noted = False
-            self.streamer.set_source(self._trajectory_setpoint)
-        if tel.mode != Px4Mode.OFFBOARD:
-            self._settle(0.5)
-            self._command("offboard", session.link.set_mode, Px4Mode.OFFBOARD)
-        self.note("info", f"flying {name} ({traj.duration:.0f} s)")
+        try:
+            switched = enter_offboard(
+                session.link,
+                session.streamer,
+                player.reference,
+                lambda: self._settle(session.clock, SETTLE),
+            )
+        except CommandError as exc:
+            raise Refused(str(exc)) from None
+        except LinkLost as exc:
+            raise Refused(f"offboard: {exc}") from None
+        if switched:
+            self.note(LogKind.ACK, "offboard: accepted")
+        self.note(LogKind.INFO, f"flying {name} ({traj.duration:.0f} s)")
         return f"flying {name}"
 
-    def _settle(self, seconds: float) -> None:
-        """Let `seconds` of flight time pass (setpoints go out meanwhile)."""
-        clock = self.session.clock
+    def _settle(self, clock: Clock, seconds: float) -> None:
+        """Let `seconds` of flight time pass (setpoints go out meanwhile; in lockstep the
+        driver thread advances the time)."""
         end = clock.now() + seconds
         while clock.now() < end:
-            if clock.lockstep:
-                time.sleep(0.005)  # the driver advances time
-            else:
-                time.sleep(0.02)
+            time.sleep(0.005 if clock.lockstep else 0.02)
 
-    def _trajectory_setpoint(self, t: float) -> Setpoint:
-        with self._lock:
-            if self._paused_at is not None:
-                return self._paused_at
-            sp = self._source_traj.sample(t - self._traj_t0)
-        return Setpoint(sp.pos + self.home(), sp.vel, sp.acc, sp.yaw, sp.yaw_rate)
-
+    @records_refusal("pause")
     def toggle_pause(self) -> str:
         """Pause the trajectory (hold its current point, still in offboard) or resume it."""
         session, _ = self._need()
         with self._lock:
-            if self._source_traj is None or not self.streamer.streaming:
+            player = self.player
+            if player is None or not session.streamer.streaming:
                 raise Refused("no trajectory is flying")
             now = session.clock.now()
-            if self._paused_at is None:
-                sp = self._trajectory_setpoint(now)
-                self._paused_at = Setpoint(sp.pos, np.zeros(3), np.zeros(3), sp.yaw)
-                self._pause_t = now
-                self.note("info", f"{self._traj_name} paused")
+            if not player.paused:
+                player.pause(now)
+                self.note(LogKind.INFO, f"{player.name} paused")
                 return "paused"
-            self._traj_t0 += now - self._pause_t  # resume where it stopped
-            self._paused_at = None
-            self.note("info", f"{self._traj_name} resumed")
+            player.resume(now)
+            self.note(LogKind.INFO, f"{player.name} resumed")
             return "resumed"
 
-    def _leave_offboard(self, mode: Px4Mode, what: str, fn: object = None) -> str:
-        session, tel = self._need()
+    def _leave_offboard(self, what: str, fn: Callable[[], None]) -> str:
+        _, tel = self._need()
         if not tel.armed:
             raise Refused("not armed")
-        if fn is None:
-            result = self._command(what, session.link.set_mode, mode)
-        else:
-            result = self._command(what, fn)
+        result = self._command(what, fn)
         self._clear_trajectory()  # only after the vehicle left offboard
         return result
 
     def _clear_trajectory(self) -> None:
         with self._lock:
-            if self.streamer is not None:
-                self.streamer.set_source(None)
-            self._source_traj = None
+            if self.session is not None:
+                self.session.streamer.set_source(None)
+            self.player = None
             self._planned = None
-            self._traj_name = None
-            self._paused_at = None
 
+    @records_refusal("hold")
     def hold(self) -> str:
         """Hold where the vehicle is (AUTO.LOITER), then stop streaming."""
-        return self._leave_offboard(Px4Mode.LOITER, "hold")
+        session, _ = self._need()
+        return self._leave_offboard("hold", lambda: session.link.set_mode(Px4Mode.LOITER))
 
+    @records_refusal("land")
     def land(self) -> str:
         """Land where the vehicle is."""
-        _, tel = self._need()
-        if tel.armed and tel.landed == "on ground":
+        session, tel = self._need()
+        if tel.armed and tel.landed == LandedState.ON_GROUND:
             raise Refused("on the ground already")
-        return self._leave_offboard(Px4Mode.LAND, "land", self.session.link.land)
+        return self._leave_offboard("land", session.link.land)
 
+    @records_refusal("return")
     def return_to_launch(self) -> str:
         """Return home and land."""
-        return self._leave_offboard(Px4Mode.RTL, "return", self.session.link.return_to_launch)
+        session, _ = self._need()
+        return self._leave_offboard("return", session.link.return_to_launch)
 
+    @records_refusal("kill")
     def kill(self) -> str:
         """Motors off now, wherever the vehicle is (the UI asks first). Always sent."""
         if self.session is None:
@@ -629,9 +610,10 @@ class Operator:
         if self._runner is not None:
             self._runner.abort("killed by the operator")
         self._clear_trajectory()
-        self.note("refused", "KILL sent: motors off", 1)
+        self.note(LogKind.REFUSED, "KILL sent: motors off", Severity.ALERT)
         return "kill sent"
 
+    @records_refusal("set")
     def set_param(self, name: str, value: float) -> str:
         """Set a vehicle parameter (its range is checked by the vehicle)."""
         session, _ = self._need()
@@ -639,24 +621,27 @@ class Operator:
         if not name:
             raise Refused("which parameter?")
         try:
-            current = session.link.get_param(name)
+            current = session.params.get(name)
         except CommandError:
             raise Refused(f"the vehicle has no parameter {name}") from None
         integer = isinstance(current, int)
         if integer and float(value) != int(value):
             raise Refused(f"{name} takes whole numbers")
         try:
-            got = session.link.set_param(
-                name, int(value) if integer else float(value), integer=integer
-            )
+            got = session.params.set(name, int(value) if integer else float(value), integer=integer)
         except CommandError as exc:
             raise Refused(str(exc)) from None
         self.parameters[name] = got
-        self.note("ack", f"{name} = {got:g}")
+        self.note(LogKind.ACK, f"{name} = {got:g}")
         return f"{name} = {got:g}"
+
+    def get_parameters(self) -> dict[str, float]:
+        """The vehicle's parameters as last read or set."""
+        return dict(self.parameters)
 
     # -- missions -----------------------------------------------------------------------
 
+    @records_refusal("mission")
     def fly_mission_file(self, path: str) -> str:
         """`fly_mission` of a mission file."""
         try:
@@ -665,11 +650,10 @@ class Operator:
             raise Refused(str(exc)) from None
         return self.fly_mission(mission)
 
-    def get_parameters(self) -> dict[str, float]:
-        """The vehicle's parameters as last read or set."""
-        return dict(self.parameters)
-
-    def fly_mission(self, mission: Mission, done: object = None) -> str:
+    @records_refusal("mission")
+    def fly_mission(
+        self, mission: Mission, done: Callable[[FlightResult], None] | None = None
+    ) -> str:
         """Fly a mission in a thread of its own (from the ground: it arms and takes off);
         `done(result)` is called when it ends."""
         session, tel = self._need()
@@ -677,17 +661,18 @@ class Operator:
             raise Refused("a mission starts on the ground, disarmed: land first")
         self._mission = mission
         self._mission_result = None
-        self.streamer.set_source(None)
+        self._clear_trajectory()
 
         def progress(phase: Phase, segment: str, t: float, total: float, err: float) -> None:
             if phase != self._mission_phase:
-                self.note("info", f"mission {mission.name}: {phase.value}")
+                self.note(LogKind.INFO, f"mission {mission.name}: {phase.value}")
             self._mission_phase = phase
 
-        runner = MissionRunner(mission, session.link, session.clock, progress)
+        runner = MissionRunner(mission, session, progress)
 
         def run() -> None:
             result = runner.run()
+            session.streamer.set_rate(SETPOINT_RATE)
             self._mission_result = result
             self._runner = None
             self._pending_result = result
@@ -696,7 +681,7 @@ class Operator:
             self._mission = None
             passed = sum(c.passed for c in result.checks)
             self.note(
-                "info",
+                LogKind.INFO,
                 f"mission {mission.name}: {result.outcome.value}, {passed} of "
                 f"{len(result.checks)} checks passed"
                 + (f" ({result.reason})" if result.reason else ""),
@@ -709,12 +694,13 @@ class Operator:
         threading.Thread(target=run, name=f"mission {mission.name}", daemon=True).start()
         return f"flying mission {mission.name}"
 
+    @records_refusal("abort")
     def abort_mission(self) -> str:
         """Abort the mission being flown (it holds, then lands)."""
         if self._runner is None:
             raise Refused("no mission is flying")
         self._runner.abort()
-        self.note("info", "mission abort asked: holding, then landing")
+        self.note(LogKind.INFO, "mission abort asked: holding, then landing")
         return "aborting"
 
     @property

@@ -21,40 +21,20 @@ import threading
 import time
 from multiprocessing.managers import BaseManager
 from pathlib import Path
+from typing import Any, cast
 
 from groundstation.operator import Operator
+from groundstation.operator_api import API, OperatorApi
 
 __all__ = ["RemoteOperator"]
 
-EXPOSED = (
-    "state",
-    "messages_since",
-    "note",
-    "start_point",
-    "plan_choice",
-    "start_choice",
-    "connect",
-    "arm",
-    "disarm",
-    "takeoff",
-    "toggle_pause",
-    "hold",
-    "land",
-    "return_to_launch",
-    "kill",
-    "set_param",
-    "fly_mission_file",
-    "abort_mission",
-    "get_parameters",
-    "stream_lateness",
-    "close",
-)
-"""What the UI may call."""
+EXPOSED = API
+"""What the UI may call: every member of `OperatorApi`."""
 
 _hosted: list[Operator] = []
 
 
-def _host_operator(*args: object, **kwargs: object) -> Operator:
+def _host_operator(*args: Any, **kwargs: Any) -> Operator:
     op = Operator(*args, **kwargs)
     _hosted.append(op)
     return op
@@ -89,22 +69,21 @@ def _setup(log_file: str | None, parent: int) -> None:
 
 
 class RemoteOperator:
-    """An `Operator` in a child process; its exposed methods are called as if local."""
+    """An `Operator` (made with these arguments) in a child process: `api` calls it as if it
+    were here; only the members of `OperatorApi` are exposed."""
 
-    def __init__(self, *args: object, log_file: Path | None = None, **kwargs: object) -> None:
+    def __init__(self, *args: Any, log_file: Path | None = None, **kwargs: Any) -> None:
         self._host = _Host(ctx=multiprocessing.get_context("spawn"))
         self._host.start(_setup, (str(log_file) if log_file else None, os.getpid()))
-        self._proxy = self._host.Operator(*args, **kwargs)
-        self.pid = self._host._process.pid
-
-    def __getattr__(self, name: str) -> object:
-        if name not in EXPOSED:
-            raise AttributeError(f"the operator's process does not expose {name!r}")
-        return getattr(self._proxy, name)
+        # BaseManager.register made `Operator` at run time; its proxy exposes the API
+        proxy = self._host.Operator(*args, **kwargs)  # type: ignore[attr-defined]
+        self.api = cast(OperatorApi, proxy)
+        self.pid: int = self._host._process.pid  # type: ignore[attr-defined]
+        """The operator's process."""
 
     def shutdown(self) -> None:
         """Close the operator and stop its process."""
         try:
-            self._proxy.close()
+            self.api.close()
         finally:
             self._host.shutdown()

@@ -1,23 +1,29 @@
 """A ground-station session: the vehicle (an in-process simulated one, or any MAVLink vehicle
-at a URL), the link to it, and the clock the flight runs on.
+at a URL), the link to it, the clock the flight runs on, and the one setpoint streamer that
+every flight of the session uses.
 
 With no URL the ground station starts the simulated Hummingbird in a thread of its own,
 behind a loopback UDP port (the same MAVLink path as a real vehicle); `--speed max` runs it
-in lockstep, the ground station's clock being the vehicle's. Shared by `groundstation fly`
-and the terminal UI.
+in lockstep, the ground station's clock being the vehicle's. Only that path imports the
+simulator: a session on a real vehicle loads `common` and the ground station, nothing of
+`sim` (tests/test_import_hygiene.py). Shared by `groundstation fly` and the terminal UI.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from common.mavlink.tlog import TlogWriter
-from groundstation.clock import LockstepClock, WallClock
+from groundstation.clock import Clock, session_clock
 from groundstation.link import LinkLost, VehicleLink
-from sim.mavlink.server import InProcessVehicle, ServerConfig
-from sim.params import SimParams
+from groundstation.param_client import ParameterClient
+from groundstation.streamer import SetpointStreamer
+
+if TYPE_CHECKING:
+    from sim.mavlink.server import InProcessVehicle, ServerConfig
+    from sim.params import SimParams
 
 __all__ = ["Session", "open_session", "sim_params"]
 
@@ -31,11 +37,17 @@ class Session:
     """An open connection to a vehicle."""
 
     link: VehicleLink
-    clock: WallClock | LockstepClock
+    clock: Clock
+    streamer: SetpointStreamer
     vehicle: InProcessVehicle | None
 
+    def __post_init__(self) -> None:
+        self.params = ParameterClient(self.link)
+        """The vehicle's parameters."""
+
     def close(self) -> None:
-        """Close the link and stop the in-process vehicle, if any."""
+        """Stop streaming, close the link and stop the in-process vehicle, if any."""
+        self.streamer.stop()
         self.link.close()
         if self.vehicle is not None:
             self.vehicle.stop()
@@ -54,13 +66,18 @@ def open_session(
     *,
     sim: ServerConfig | None = None,
     tlog: TlogWriter | None = None,
+    setpoint_rate: float = 50.0,
     timeout: float = CONNECT_TIMEOUT,
 ) -> Session:
-    """Connect to `connect` (a URL), or start the in-process simulated vehicle (`sim`).
+    """Connect to `connect` (a URL), or start the in-process simulated vehicle (`sim`); the
+    session's streamer sends at `setpoint_rate` (in real time from its own thread, started
+    now, sending nothing until a flight gives it a source).
 
     Raises LinkError (cannot open) or LinkLost (no heartbeat)."""
     vehicle = None
     if connect is None:
+        from sim.mavlink.server import InProcessVehicle, ServerConfig  # noqa: PLC0415
+
         cfg = sim or ServerConfig()
         cfg.speed = speed
         vehicle = InProcessVehicle(cfg).start()
@@ -68,11 +85,13 @@ def open_session(
     link = VehicleLink(connect, tlog=tlog)
     try:
         link.wait_connected(timeout)
-        clock = LockstepClock(link) if math.isinf(speed) else WallClock(speed)
-        link.clock = clock
+        clock = session_clock(link, speed)
     except LinkLost:
         link.close()
         if vehicle is not None:
             vehicle.stop()
         raise
-    return Session(link, clock, vehicle)
+    streamer = SetpointStreamer(link, clock, setpoint_rate)
+    if not clock.lockstep:
+        streamer.start()
+    return Session(link, clock, streamer, vehicle)

@@ -27,14 +27,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from common.frames import enu_to_ned, yaw_enu_to_ned
-from common.mavlink.dialect import mavlink
+from common.mavlink.dialect import Message, PositionMask, mavlink
+from groundstation.clock import Clock
+from groundstation.link import VehicleLink
 from groundstation.trajectories.base import Setpoint
 
 __all__ = ["SetpointStreamer", "StreamStats", "setpoint_message"]
 
 log = logging.getLogger("hummingbird.streamer")
 
-MASK_POS_VEL_ACC_YAW = 0b0000_1000_0000_0000
+MASK_POS_VEL_ACC_YAW = int(PositionMask.YAW_RATE)
 """type_mask: position, velocity, acceleration and yaw used; yaw rate ignored."""
 LATE = 1e-3
 """A tick more than this late [s] counts as late."""
@@ -46,7 +48,7 @@ Source = Callable[[float], Setpoint]
 """The setpoint at ground-station time t."""
 
 
-def setpoint_message(sp: Setpoint, time_ms: int, target: tuple[int, int]) -> object:
+def setpoint_message(sp: Setpoint, time_ms: int, target: tuple[int, int]) -> Message:
     """SET_POSITION_TARGET_LOCAL_NED for a world-ENU setpoint."""
     p, v, a = enu_to_ned(sp.pos), enu_to_ned(sp.vel), enu_to_ned(sp.acc)
     return mavlink.MAVLink_set_position_target_local_ned_message(
@@ -82,6 +84,11 @@ class StreamStats:
     drift: float  # [s]: last send time - its deadline (0 = on schedule)
 
 
+def _check_rate(rate: float) -> None:
+    if not 1.0 <= rate <= 200.0:
+        raise ValueError(f"setpoint rate {rate:g} Hz is outside 1-200 Hz")
+
+
 def _realtime_priority() -> bool:
     """Raise the calling thread to SCHED_FIFO (a busy machine then still wakes it within
     microseconds: bench/streamer_jitter.py); without the privilege (CAP_SYS_NICE or an
@@ -98,9 +105,8 @@ def _realtime_priority() -> bool:
 class SetpointStreamer:
     """Streams a source's setpoints to the vehicle at `rate` Hz."""
 
-    def __init__(self, link: object, clock: object, rate: float = 50.0) -> None:
-        if not 1.0 <= rate <= 200.0:
-            raise ValueError(f"setpoint rate {rate:g} Hz is outside 1-200 Hz")
+    def __init__(self, link: VehicleLink, clock: Clock, rate: float = 50.0) -> None:
+        _check_rate(rate)
         self.link = link
         self.clock = clock
         self.rate = float(rate)
@@ -127,13 +133,31 @@ class SetpointStreamer:
         with self._lock:
             self._source = source
 
+    def set_rate(self, rate: float) -> None:
+        """Stream at `rate` Hz from the next tick on (the ticks keep their phase there)."""
+        _check_rate(rate)
+        if rate == self.rate:
+            return
+        with self._lock:
+            if self._t0 is not None:
+                self._t0, self._k = self.deadline(self._k), 0
+            self.rate = float(rate)
+            self.period = 1.0 / self.rate
+
+    def reset_stats(self) -> None:
+        """Count from now (a new flight's figures)."""
+        self.sent = self.late = self.skipped = 0
+        self._lateness.clear()
+        self._last_lateness = 0.0
+
     @property
     def streaming(self) -> bool:
         """A source is set."""
         return self._source is not None
 
     def deadline(self, k: int) -> float:
-        """Tick k's deadline."""
+        """Tick k's deadline (the first tick's is set when streaming begins)."""
+        assert self._t0 is not None, "the stream has not begun"
         return self._t0 + k * self.period
 
     def _send(self, t: float) -> None:

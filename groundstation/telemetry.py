@@ -14,24 +14,18 @@ import copy
 import math
 import threading
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from common.frames import euler_ned_to_enu, local_to_geodetic, ned_to_enu
-from common.mavlink.dialect import mavlink
+from common.frames import euler_ned_to_enu, local_to_geodetic, ned_to_enu, rates_frd_to_flu
+from common.mavlink.dialect import LandedState, Message, mavlink
 from common.mavlink.px4 import Px4Mode
 
 __all__ = ["Position", "StatusText", "VehicleTelemetry"]
 
 M = mavlink
-LANDED = {
-    M.MAV_LANDED_STATE_UNDEFINED: "unknown",
-    M.MAV_LANDED_STATE_ON_GROUND: "on ground",
-    M.MAV_LANDED_STATE_IN_AIR: "in air",
-    M.MAV_LANDED_STATE_TAKEOFF: "taking off",
-    M.MAV_LANDED_STATE_LANDING: "landing",
-}
 TEXTS_KEPT = 200
 
 
@@ -61,7 +55,7 @@ class VehicleTelemetry:
     mode: Px4Mode | None = None
     armed: bool = False
     system_status: int = 0
-    landed_state: int = M.MAV_LANDED_STATE_UNDEFINED
+    landed: LandedState = LandedState.UNDEFINED
     pos_enu: np.ndarray = field(default_factory=lambda: np.full(3, math.nan))
     vel_enu: np.ndarray = field(default_factory=lambda: np.full(3, math.nan))
     euler_enu: tuple[float, float, float] = (math.nan, math.nan, math.nan)
@@ -74,6 +68,10 @@ class VehicleTelemetry:
     prearm_ok: bool = False
     home_lla: tuple[float, float, float] | None = None
     home_enu: np.ndarray | None = None
+    armed_at_enu: np.ndarray | None = None
+    """Where the vehicle was when it armed (this flight's home for the ground station: the
+    position it reported as it accepted the arm command, or as its heartbeat first showed it
+    armed); None while disarmed."""
     origin_lla: tuple[float, float, float] | None = None
     mission_current: int = -1
     mission_state: int = 0
@@ -93,12 +91,13 @@ class VehicleTelemetry:
         self.__dict__.update(state)
         self._lock = threading.Lock()
 
-    @property
-    def landed(self) -> str:
-        """'on ground', 'in air', 'taking off', 'landing' or 'unknown'."""
-        return LANDED.get(self.landed_state, "unknown")
+    def mark_armed(self) -> None:
+        """The vehicle accepted an arm command: where it is now is this flight's home."""
+        with self._lock:
+            if np.all(np.isfinite(self.pos_enu)):
+                self.armed_at_enu = self.pos_enu.copy()
 
-    def _join_chunks(self, msg: object) -> str | None:
+    def _join_chunks(self, msg: Message) -> str | None:
         """MAVLink 2 splits long texts into 50-character chunks sharing an id; the whole
         text, once its last (shorter) chunk is in, or None while parts are missing."""
         chunk_id = getattr(msg, "id", 0)
@@ -124,58 +123,90 @@ class VehicleTelemetry:
             out._lock = threading.Lock()
             return out
 
-    def update(self, msg: object, now: float) -> Position | StatusText | None:
+    def update(self, msg: Message, now: float) -> Position | StatusText | None:
         """Take one message from the vehicle; returns a new position or text, if it was one."""
-        kind = msg.get_type()
+        take = _DECODERS.get(msg.get_type())
+        if take is None:
+            return None
         with self._lock:
-            if kind == "HEARTBEAT":
-                self.heartbeat_time = now
-                self.mode = (
-                    Px4Mode.from_custom_mode(msg.custom_mode)
-                    if msg.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-                    else None
-                )
-                self.armed = bool(msg.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
-                self.system_status = msg.system_status
-            elif kind == "LOCAL_POSITION_NED":
-                self.pos_enu = ned_to_enu((msg.x, msg.y, msg.z))
-                self.vel_enu = ned_to_enu((msg.vx, msg.vy, msg.vz))
-                self.position_time = now
-                return Position(now, self.pos_enu.copy(), self.vel_enu.copy())
-            elif kind == "ATTITUDE":
-                self.euler_enu = euler_ned_to_enu(msg.roll, msg.pitch, msg.yaw)
-                self.rates_flu = (msg.rollspeed, -msg.pitchspeed, -msg.yawspeed)
-            elif kind == "POSITION_TARGET_LOCAL_NED":
-                self.target_enu = ned_to_enu((msg.x, msg.y, msg.z))
-            elif kind == "EXTENDED_SYS_STATE":
-                self.landed_state = msg.landed_state
-            elif kind == "GPS_RAW_INT":
-                self.gps_fix = msg.fix_type
-                self.satellites = msg.satellites_visible
-            elif kind == "SYS_STATUS":
-                self.battery_voltage = msg.voltage_battery / 1000.0
-                if msg.battery_remaining >= 0:
-                    self.battery_remaining = msg.battery_remaining / 100.0
-                self.prearm_ok = bool(
-                    msg.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK
-                )
-            elif kind == "BATTERY_STATUS" and msg.battery_remaining >= 0:
-                self.battery_remaining = msg.battery_remaining / 100.0
-            elif kind == "HOME_POSITION":
-                self.home_lla = (msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
-                self.home_enu = ned_to_enu((msg.x, msg.y, msg.z))
-                self.origin_lla = _origin_of(self.home_lla, self.home_enu)
-            elif kind == "MISSION_CURRENT":
-                self.mission_current = msg.seq
-                self.mission_state = getattr(msg, "mission_state", 0)
-            elif kind == "STATUSTEXT":
-                whole = self._join_chunks(msg)
-                if whole is None:
-                    return None
-                text = StatusText(now, msg.severity, whole)
-                self.texts.append(text)
-                return text
-        return None
+            return take(self, msg, now)
+
+    def _on_heartbeat(self, msg: Message, now: float) -> None:
+        self.heartbeat_time = now
+        custom = msg.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        self.mode = Px4Mode.from_custom_mode(msg.custom_mode) if custom else None
+        armed = bool(msg.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+        if not armed:
+            self.armed_at_enu = None
+        elif self.armed_at_enu is None and np.all(np.isfinite(self.pos_enu)):
+            self.armed_at_enu = self.pos_enu.copy()  # armed by someone else
+        self.armed = armed
+        self.system_status = msg.system_status
+
+    def _on_local_position(self, msg: Message, now: float) -> Position:
+        self.pos_enu = ned_to_enu((msg.x, msg.y, msg.z))
+        self.vel_enu = ned_to_enu((msg.vx, msg.vy, msg.vz))
+        self.position_time = now
+        return Position(now, self.pos_enu.copy(), self.vel_enu.copy())
+
+    def _on_attitude(self, msg: Message, now: float) -> None:
+        self.euler_enu = euler_ned_to_enu(msg.roll, msg.pitch, msg.yaw)
+        rates = rates_frd_to_flu((msg.rollspeed, msg.pitchspeed, msg.yawspeed))
+        self.rates_flu = (float(rates[0]), float(rates[1]), float(rates[2]))
+
+    def _on_target(self, msg: Message, now: float) -> None:
+        self.target_enu = ned_to_enu((msg.x, msg.y, msg.z))
+
+    def _on_extended_state(self, msg: Message, now: float) -> None:
+        self.landed = LandedState(msg.landed_state)
+
+    def _on_gps(self, msg: Message, now: float) -> None:
+        self.gps_fix = msg.fix_type
+        self.satellites = msg.satellites_visible
+
+    def _on_sys_status(self, msg: Message, now: float) -> None:
+        self.battery_voltage = msg.voltage_battery / 1000.0
+        if msg.battery_remaining >= 0:
+            self.battery_remaining = msg.battery_remaining / 100.0
+        self.prearm_ok = bool(msg.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK)
+
+    def _on_battery(self, msg: Message, now: float) -> None:
+        if msg.battery_remaining >= 0:
+            self.battery_remaining = msg.battery_remaining / 100.0
+
+    def _on_home(self, msg: Message, now: float) -> None:
+        self.home_lla = (msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
+        self.home_enu = ned_to_enu((msg.x, msg.y, msg.z))
+        self.origin_lla = _origin_of(self.home_lla, self.home_enu)
+
+    def _on_mission_current(self, msg: Message, now: float) -> None:
+        self.mission_current = msg.seq
+        self.mission_state = getattr(msg, "mission_state", 0)
+
+    def _on_statustext(self, msg: Message, now: float) -> StatusText | None:
+        whole = self._join_chunks(msg)
+        if whole is None:
+            return None
+        text = StatusText(now, msg.severity, whole)
+        self.texts.append(text)
+        return text
+
+
+_DECODERS: dict[str, Callable[[VehicleTelemetry, Message, float], Position | StatusText | None]]
+_DECODERS = {
+    "HEARTBEAT": VehicleTelemetry._on_heartbeat,
+    "LOCAL_POSITION_NED": VehicleTelemetry._on_local_position,
+    "ATTITUDE": VehicleTelemetry._on_attitude,
+    "POSITION_TARGET_LOCAL_NED": VehicleTelemetry._on_target,
+    "EXTENDED_SYS_STATE": VehicleTelemetry._on_extended_state,
+    "GPS_RAW_INT": VehicleTelemetry._on_gps,
+    "SYS_STATUS": VehicleTelemetry._on_sys_status,
+    "BATTERY_STATUS": VehicleTelemetry._on_battery,
+    "HOME_POSITION": VehicleTelemetry._on_home,
+    "MISSION_CURRENT": VehicleTelemetry._on_mission_current,
+    "STATUSTEXT": VehicleTelemetry._on_statustext,
+}
+"""What each message updates (others are not kept)."""
 
 
 def _origin_of(

@@ -48,6 +48,7 @@ class Pacer:
         """The wall-clock time at which `sim_time` is due."""
         if self._origin is None:
             self.restart(sim_time)
+        assert self._origin is not None
         wall0, sim0 = self._origin
         return wall0 + (sim_time - sim0) / self.speed
 

@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from sim.jit import kernel
+from sim.jit import Record, kernel
 from sim.rotation import euler_from_quat, quat_from_euler, quat_normalize, rot_from_quat
 from sim.sensors.mag import field_W
 
@@ -41,7 +41,7 @@ EST_DTYPE = np.dtype(
 
 
 @kernel
-def estimator_init(e: np.void, s: np.void, env: np.void) -> None:
+def estimator_init(e: Record, s: Record, env: Record) -> None:
     """Start from the first readings: tilt from gravity, heading from the field, fixes as is."""
     ax, ay, az = s.accel[0], s.accel[1], s.accel[2]
     roll = math.atan2(ay, az)
@@ -69,7 +69,7 @@ def estimator_init(e: np.void, s: np.void, env: np.void) -> None:
 
 
 @kernel
-def _attitude_update(e: np.void, s: np.void, eg: np.void, env: np.void, dt: float) -> None:
+def _attitude_update(e: Record, s: Record, eg: Record, env: Record, dt: float) -> None:
     R = rot_from_quat(e.q)
     ex = ey = ez = 0.0  # direction errors, body frame, each weighted by its gain
     bx = by = bz = 0.0  # the same, unweighted, for the bias integral
@@ -114,7 +114,7 @@ def _attitude_update(e: np.void, s: np.void, eg: np.void, env: np.void, dt: floa
 
 
 @kernel
-def estimator_update(e: np.void, s: np.void, eg: np.void, env: np.void, dt: float) -> None:
+def estimator_update(e: Record, s: Record, eg: Record, env: Record, dt: float) -> None:
     """One estimator step on the current sensor record."""
     if e.initialized == 0.0:
         estimator_init(e, s, env)

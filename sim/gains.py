@@ -6,6 +6,9 @@ Shared by the simulated vehicle (its 1 kHz kernels read these as numpy records),
 endpoint (every field with a `px4_name` is a MAVLink parameter) and the Hummingbird bridge,
 which runs the same outer loops. Values are the paper's where it gives them; the choices for
 what it leaves open are explained field by field and in `docs/calibration.md`.
+
+Why one module of 500 lines: it is data, one declaration per parameter with its unit,
+bounds and source (the parameter files' and the MAVLink parameters' one source of truth).
 """
 
 from __future__ import annotations

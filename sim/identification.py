@@ -100,6 +100,7 @@ def fit_fopdt(
             )
             if best is None or r.cost < best.cost:
                 best = r
+    assert best is not None  # three starts were tried
     k, tau, delay = best.x
     y_hat = y + best.fun
     return FopdtFit(
@@ -157,6 +158,7 @@ def fit_rate_subsystem(
             r = least_squares(residual, [gain0, tau0], bounds=([0.1, 1e-4], [1e4, 0.5]))
             if best is None or r.cost < best.cost:
                 best = r
+    assert best is not None  # nine starts were tried
     gain, tau = best.x
     return RateFit(
         float(gain),

@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import os
 from pathlib import Path
+from typing import Any, TypeAlias
 
 import numba
 
@@ -31,14 +32,14 @@ def _cache_dir() -> str:
 
 
 if "NUMBA_CACHE_DIR" not in os.environ:
-    numba.config.CACHE_DIR = _cache_dir()
-
-
-def cache_is_warm() -> bool:
-    """Compiled kernels are on disk already (else the first run compiles for a while)."""
-    path = Path(numba.config.CACHE_DIR)
-    return path.is_dir() and any(path.rglob("*.nbc"))
+    # numba's config module makes its settings at run time: the type checker cannot see them
+    numba.config.CACHE_DIR = _cache_dir()  # type: ignore[attr-defined]
 
 
 kernel = numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
 """Decorator for a compiled kernel: deterministic IEEE arithmetic, no GIL, disk cache."""
+
+Record: TypeAlias = Any
+"""One element of a numpy structured array (a parameter set, the estimate, the controller's
+state) that a kernel reads and writes by field name (`c.vel_sp`): numba types the fields,
+the type checker cannot."""

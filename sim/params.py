@@ -1,6 +1,6 @@
 """The AscTec Hummingbird's physical, sensor and environment parameters, and the parameter file.
 
-Defaults come from `model-notes.md` (RotorPy's `hummingbird_params`, RotorS' `hummingbird.xacro`,
+Defaults come from `docs/model.md` (RotorPy's `hummingbird_params`, RotorS' `hummingbird.xacro`,
 the paper's Table I); the parameters the paper leaves open (drag, sensor latency) are calibrated
 so that the simulated vehicle identifies like the paper's (Tables I and II), see
 `docs/calibration.md`. A parameter file is TOML with one table per section:

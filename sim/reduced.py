@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from common.param_schema import param, validate
-from sim.jit import kernel
+from sim.jit import Record, kernel
 from sim.rotation import quat_from_euler
 
 __all__ = ["DELAY_LEN", "NR", "ReducedParams", "reduced_step"]
@@ -55,11 +55,11 @@ def reduced_step(
     u: np.ndarray,
     U1: float,
     armed: bool,
-    rp: np.void,
+    rp: Record,
     mass: float,
     g: float,
     dt: float,
-    e: np.void,
+    e: Record,
 ) -> None:
     """Advance the reduced model by `dt` and write its outputs into the estimate record `e`."""
     a = math.exp(-dt / rp.rate_tau)

@@ -9,9 +9,10 @@ Filled by the MAVLink endpoint's offboard and auto modes and by tests; read by
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import numpy as np
+
+from common.frames import Vector
+from sim.jit import Record
 
 KIND_NONE, KIND_LOCAL, KIND_ATTITUDE, KIND_RATES = 0.0, 1.0, 2.0, 3.0
 """Setpoint kinds: none (hold still), local position/velocity/acceleration, attitude + thrust,
@@ -35,7 +36,7 @@ SETPOINT_DTYPE = np.dtype(
 _NAN3 = (np.nan, np.nan, np.nan)
 
 
-def _vec(v: Sequence[float] | None) -> tuple[float, float, float]:
+def _vec(v: Vector | None) -> tuple[float, float, float]:
     if v is None:
         return _NAN3
     if len(v) != 3:
@@ -44,7 +45,7 @@ def _vec(v: Sequence[float] | None) -> tuple[float, float, float]:
 
 
 _EMPTY = np.zeros(1, SETPOINT_DTYPE)
-for _name in SETPOINT_DTYPE.names:
+for _name in SETPOINT_DTYPE.names or ():
     _EMPTY[0][_name] = np.nan
 _EMPTY[0]["kind"] = KIND_NONE
 
@@ -55,9 +56,9 @@ def empty_setpoint() -> np.ndarray:
 
 
 def local_setpoint(
-    pos: Sequence[float] | None = None,
-    vel: Sequence[float] | None = None,
-    acc: Sequence[float] | None = None,
+    pos: Vector | None = None,
+    vel: Vector | None = None,
+    acc: Vector | None = None,
     yaw: float | None = None,
     yaw_rate: float | None = None,
 ) -> np.ndarray:
@@ -77,7 +78,7 @@ def local_setpoint(
     return sp
 
 
-def attitude_setpoint(q_WB: Sequence[float], thrust: float) -> np.ndarray:
+def attitude_setpoint(q_WB: Vector, thrust: float) -> np.ndarray:
     """Attitude (quaternion) and collective thrust (0..1) setpoint."""
     sp = empty_setpoint()
     sp[0]["kind"] = KIND_ATTITUDE
@@ -86,10 +87,17 @@ def attitude_setpoint(q_WB: Sequence[float], thrust: float) -> np.ndarray:
     return sp
 
 
-def rates_setpoint(rates_B: Sequence[float], thrust: float) -> np.ndarray:
+def rates_setpoint(rates_B: Vector, thrust: float) -> np.ndarray:
     """Body rates and collective thrust (0..1) setpoint."""
     sp = empty_setpoint()
     sp[0]["kind"] = KIND_RATES
     sp[0]["rates"] = _vec(rates_B)
     sp[0]["thrust"] = float(thrust)
     return sp
+
+
+def as_setpoint(sp: np.ndarray) -> Record:
+    """The record of a one-element setpoint array; TypeError if `sp` is not one."""
+    if not isinstance(sp, np.ndarray) or sp.dtype != SETPOINT_DTYPE:
+        raise TypeError("expected a sim.setpoint record")
+    return sp.reshape(-1)[0]

@@ -23,7 +23,7 @@ from sim.dynamics.aero import wind_step
 from sim.dynamics.integrate import step_physics
 from sim.dynamics.motors import mix
 from sim.estimator import estimator_update
-from sim.jit import kernel
+from sim.jit import Record, kernel
 from sim.reduced import reduced_step
 from sim.sensors.baro import baro_sample
 from sim.sensors.delay import history_push
@@ -42,9 +42,9 @@ def period_steps(rate_hz: float, dt: float) -> int:
 def sample_sensors(
     k: int,
     x: np.ndarray,
-    s: np.void,
-    snp: np.void,
-    env: np.void,
+    s: Record,
+    snp: Record,
+    env: Record,
     dt: float,
     n_imu: np.ndarray,
     n_baro: np.ndarray,

@@ -21,13 +21,14 @@ from sim.control.cascade import CTRL_DTYPE, thrust_max
 from sim.dynamics.integrate import make_work
 from sim.dynamics.rigid_body import NX, OMEGA, ON_GROUND, POS, QUAT, ROTOR, VEL
 from sim.estimator import EST_DTYPE
+from sim.jit import Record
 from sim.noise import NoiseStream
 from sim.params import SimParams
 from sim.reduced import DELAY_LEN, NR, R_ATT, R_GROUND, R_POS, ReducedParams
 from sim.rotation import euler_from_quat, quat_from_euler
 from sim.sensors.delay import history_fill
 from sim.sensors.readings import SENSOR_DTYPE
-from sim.setpoint import SETPOINT_DTYPE, empty_setpoint
+from sim.setpoint import as_setpoint, empty_setpoint
 from sim.step import run_steps
 
 __all__ = ["DT", "SimVehicle", "TrueState"]
@@ -191,9 +192,7 @@ class SimVehicle:
 
     def set_setpoint(self, sp: np.ndarray) -> None:
         """Use setpoint `sp` (a `sim.setpoint` record array) from the next step on."""
-        if sp.dtype != SETPOINT_DTYPE:
-            raise TypeError("expected a sim.setpoint record")
-        self.setpoint[0] = sp.reshape(-1)[0]
+        self.setpoint[0] = as_setpoint(sp)
 
     # -- stepping -----------------------------------------------------------------------
 
@@ -243,19 +242,15 @@ class SimVehicle:
         """Compile (first run) or load the kernels now rather than at the first step."""
         self._run(0)
 
-    def run_until(self, t: float) -> None:
-        """Step until simulated time `t` [s] (to the millisecond)."""
-        self.step(int(round(t / DT)) - self.step_index)
-
     # -- what the vehicle believes, and the truth ---------------------------------------
 
     @property
-    def estimate(self) -> np.void:
+    def estimate(self) -> Record:
         """The onboard estimate record (pos, vel, q, euler, omega, ...), world ENU."""
         return self.est[0]
 
     @property
-    def controller(self) -> np.void:
+    def controller(self) -> Record:
         """The cascade's record (setpoints in use, outputs, land detector)."""
         return self.ctrl[0]
 
@@ -268,7 +263,7 @@ class SimVehicle:
                 e["pos"].copy(),
                 e["vel"].copy(),
                 e["q"].copy(),
-                tuple(float(v) for v in e["euler"]),
+                (float(e["euler"][0]), float(e["euler"][1]), float(e["euler"][2])),
                 e["omega"].copy(),
                 np.zeros(4),
                 bool(self.rstate[R_GROUND]),
@@ -280,7 +275,7 @@ class SimVehicle:
             x[POS : POS + 3].copy(),
             x[VEL : VEL + 3].copy(),
             q,
-            tuple(float(v) for v in euler_from_quat(q)),
+            euler_from_quat(q),
             x[OMEGA : OMEGA + 3].copy(),
             x[ROTOR : ROTOR + 4].copy(),
             bool(x[ON_GROUND]),

@@ -1,49 +1,82 @@
-"""The dependency arrow: `sim` never imports `groundstation`; the headless core never
-imports `textual`. Each module is imported in a fresh interpreter and sys.modules checked."""
+"""The packages' import rules (docs/architecture.md), proven at run time: each module is
+imported in a fresh interpreter and sys.modules checked for what it must not load.
+
+- `common` (the layer both sides share) loads neither side, nor numba, nor Textual;
+- `sim` (the vehicle side) never loads the ground station or Textual;
+- no `groundstation` module loads the simulator or numba: flying a real vehicle (`fly
+  --connect`, the terminal UI with --connect) never does; only the embedded vehicle's path
+  does, when it runs (`open_session` without a URL, the `sim` and `bridge` subcommands);
+- the ground station's core (all but `groundstation.tui`) never loads Textual.
+"""
 
 import pkgutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
+import common
 import groundstation
 import sim
 
+ROOT = Path(__file__).resolve().parents[1]
+FORBIDDEN = {
+    "common": ("sim", "groundstation", "numba", "textual"),
+    "sim": ("groundstation", "textual"),
+    "groundstation": ("sim", "numba"),
+}
+CORE_FORBIDDEN = ("textual", "textual_plotext")
 
-def sim_modules():
-    return sorted(m.name for m in pkgutil.walk_packages(sim.__path__, "sim."))
+
+def modules(package: object) -> list[str]:
+    return sorted(m.name for m in pkgutil.walk_packages(package.__path__, package.__name__ + "."))
 
 
-@pytest.mark.parametrize("module", sim_modules())
-def test_sim_does_not_import_groundstation_or_textual(module):
-    code = (
-        f"import sys, {module}; "
-        "bad = [m for m in sys.modules if m.split('.')[0] in ('groundstation', 'textual')]; "
-        "print(bad); sys.exit(1 if bad else 0)"
+def forbidden(module: str) -> tuple[str, ...]:
+    rules = FORBIDDEN[module.split(".", maxsplit=1)[0]]
+    if module.startswith("groundstation.") and not module.startswith("groundstation.tui"):
+        rules += CORE_FORBIDDEN
+    return rules
+
+
+def loaded(code: str, banned: tuple[str, ...]) -> tuple[int, str]:
+    """Run `code`, then list the loaded modules whose top level is in `banned`."""
+    check = (
+        f"{code}\nimport sys\nbad = sorted(m for m in sys.modules "
+        f"if m.split('.')[0] in {banned!r})\nprint(bad)\nsys.exit(1 if bad else 0)"
     )
     done = subprocess.run(
-        [sys.executable, "-c", code], check=False, capture_output=True, text=True, timeout=120
+        [sys.executable, "-c", check], check=False, capture_output=True, text=True, timeout=120
     )
-    assert done.returncode == 0, done.stdout + done.stderr
+    return done.returncode, done.stdout + done.stderr
 
 
-def core_modules():
-    return sorted(
-        m.name
-        for m in pkgutil.walk_packages(groundstation.__path__, "groundstation.")
-        if not m.name.startswith("groundstation.tui")
-    )
+@pytest.mark.parametrize("module", modules(common) + modules(sim) + modules(groundstation))
+def test_a_module_loads_nothing_its_package_may_not(module):
+    status, out = loaded(f"import {module}", forbidden(module))
+    assert status == 0, out
 
 
-@pytest.mark.parametrize("module", core_modules())
-def test_the_ground_station_core_does_not_import_textual(module):
+def test_fly_connect_loads_no_simulator():
+    """`groundstation fly MISSION --connect URL` to a vehicle that is not there: the whole
+    path up to the link, and the failure, without `sim` or numba."""
     code = (
-        f"import sys, {module}; "
-        "bad = [m for m in sys.modules if m.split('.')[0] in ('textual', 'textual_plotext')]; "
-        "print(bad); sys.exit(1 if bad else 0)"
+        "import groundstation.session as s\ns.CONNECT_TIMEOUT = 0.3\n"
+        "from groundstation.cli import main\n"
+        f"status = main(['fly', {str(ROOT / 'missions/smoke.toml')!r}, '--connect', "
+        "'udpin:127.0.0.1:14998', '--log-dir', __import__('tempfile').mkdtemp()])\n"
+        "assert status == 3, status"
     )
-    done = subprocess.run(
-        [sys.executable, "-c", code], check=False, capture_output=True, text=True, timeout=120
+    status, out = loaded(code, ("sim", "numba"))
+    assert status == 0, out
+
+
+def test_the_embedded_vehicle_is_the_simulator():
+    """The one path that does load it (a guard that the test above can fail)."""
+    code = (
+        "import math\nfrom groundstation.session import open_session\n"
+        "s = open_session(None, math.inf)\ns.close()"
     )
-    assert done.returncode == 0, done.stdout + done.stderr
+    status, out = loaded(code, ("sim",))
+    assert status == 1 and "sim.vehicle" in out, out

@@ -1,6 +1,6 @@
 """The motor start/stop stick gesture of the AscTec LLP, in the three conventions the
-sources describe (docs/asctec-protocol.md §5): thrust stick at its minimum and the yaw stick
-at full deflection, held. The emulated LLP recognises it; the bridge sends it.
+sources describe (docs/asctec-protocol.md §1.8.1, §7.4): thrust stick at its minimum and the
+yaw stick at full deflection, held. The emulated LLP recognises it; the bridge sends it.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 Each packet is a frozen dataclass whose fields are the C struct's, in order, little-endian
 with the natural ARM alignment made explicit (`x` pad bytes), so `pack()` gives exactly the
 bytes the LLP sends and `unpack()` reads them back. Layouts, units and sizes are those of
-docs/asctec-serial-protocol.md §1.6 and §1.8 (the manual's appendix, the CCNY copy).
+docs/asctec-protocol.md §1.6 and §1.8 (the manual's appendix, the CCNY copy).
 Used by the frame codec (`common.asctec.protocol`), the emulated LLP and the bridge.
 """
 
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import struct
 from dataclasses import astuple, dataclass, replace
-from typing import ClassVar
+from typing import ClassVar, Self
 
 __all__ = [
     "ACK_DESCRIPTOR",
@@ -80,7 +80,7 @@ class Packet:
             raise ValueError(f"{type(self).__name__}: {exc}") from None
 
     @classmethod
-    def unpack(cls, data: bytes) -> Packet:
+    def unpack(cls, data: bytes) -> Self:
         """Read the struct from `data` (longer data is allowed: trailing padding)."""
         n = cls.size()
         if len(data) < n:
@@ -352,7 +352,7 @@ PACKETS: tuple[type[Packet], ...] = (
     GpsDataAdvanced,
 )
 """Every packet a poll can ask for, in the order the emulated LLP answers (request bits
-ascending, the protocol notes' table order)."""
+ascending, the table order of docs/asctec-protocol.md §1.5)."""
 
 _BY_DESCRIPTOR = {p.DESCRIPTOR: p for p in PACKETS}
 

@@ -3,7 +3,7 @@ parsers that resynchronise after garbage and never raise.
 
 Vehicle to host: `>*>` len(uint16 LE) descriptor data crc16(data) `<#<`, and acknowledges
 `>a` X `a<`. Host to vehicle: `>*>p` mask, `>*>di` CTRL_INPUT, `>*>ws` WAYPOINT, and the
-payload-less `>*>wg`, `wl`, `we`, `wh` (docs/asctec-serial-protocol.md §1.2-1.8).
+payload-less `>*>wg`, `wl`, `we`, `wh` (docs/asctec-protocol.md §1.2-1.8).
 `VehicleStreamParser` is the bridge's reader, `HostStreamParser` the emulated LLP's.
 """
 
@@ -130,7 +130,7 @@ class Command:
     (value: Waypoint), or "wg", "wl", "we", "wh" (value None)."""
 
     kind: str
-    value: object = None
+    value: int | CtrlInput | Waypoint | None = None
 
 
 @dataclass

@@ -1,6 +1,6 @@
 """LLP counts and axes against the model's SI units, world ENU and body FLU.
 
-Scales (docs/asctec-serial-protocol.md §1.6-1.8): angles 1/1000 deg, rates 1/64.8 deg/s,
+Scales (docs/asctec-protocol.md §1.6-1.8): angles 1/1000 deg, rates 1/64.8 deg/s,
 accelerations 1/10000 g, heights mm; sticks: ±2047 = ±51.2° tilt (K_stick 25 mdeg per
 count), yaw ±2047 = ±245.6 deg/s (K_stick_yaw 120 mdeg/s per count), thrust 0..4095.
 
@@ -98,7 +98,8 @@ def rates_to_llp(omega_flu: np.ndarray, axes: Axes) -> tuple[int, int, int]:
 def rates_from_llp(nick: int, roll: int, yaw: int, axes: Axes) -> np.ndarray:
     """Body rates [rad/s, FLU] of LLP rate counts."""
     _check(axes)
-    return np.radians(np.array([roll, nick, yaw], dtype=float) / RATE) * _flip(axes)
+    rates: np.ndarray = np.radians(np.array([roll, nick, yaw], dtype=float) / RATE) * _flip(axes)
+    return rates
 
 
 def _acc_flip(axes: Axes) -> np.ndarray:
@@ -109,13 +110,15 @@ def specific_force_to_llp(f_flu: np.ndarray, axes: Axes) -> tuple[int, int, int]
     """acc_x/y/z_calib counts of the accelerometers' specific force [m/s^2, FLU]."""
     _check(axes)
     a = np.asarray(f_flu, dtype=float) * _acc_flip(axes) * ACC
-    return tuple(int(max(-32768, min(32767, round(v)))) for v in a)  # type: ignore[return-value]
+    x, y, z = (int(max(-32768, min(32767, round(v)))) for v in a)
+    return x, y, z
 
 
 def specific_force_from_llp(ax: int, ay: int, az: int, axes: Axes) -> np.ndarray:
     """Specific force [m/s^2, FLU] of acc_*_calib counts."""
     _check(axes)
-    return np.array([ax, ay, az], dtype=float) / ACC * _acc_flip(axes)
+    force: np.ndarray = np.array([ax, ay, az], dtype=float) / ACC * _acc_flip(axes)
+    return force
 
 
 def _stick(v: float, limit: int = STICK_MAX) -> int:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 from enum import IntEnum, IntFlag
+from typing import Any, TypeAlias
 
 os.environ.setdefault("MAVLINK20", "1")
 
@@ -17,7 +18,20 @@ from pymavlink import mavutil  # the environment must be set first
 mavutil.set_dialect("common")
 mavlink = mavutil.mavlink
 
-__all__ = ["AttitudeMask", "LandedState", "PositionMask", "Severity", "mavlink", "mavutil"]
+__all__ = [
+    "AttitudeMask",
+    "LandedState",
+    "Message",
+    "PositionMask",
+    "Severity",
+    "mavlink",
+    "mavutil",
+]
+
+Message: TypeAlias = Any
+"""A decoded MAVLink message. pymavlink declares the fields on each message's own class;
+code here reads them by name once `get_type()` has said which message it is, so to the type
+checker a message is dynamic."""
 
 
 class Severity(IntEnum):

@@ -17,7 +17,7 @@ import re
 import select
 from dataclasses import dataclass
 
-from common.mavlink.dialect import mavlink, mavutil
+from common.mavlink.dialect import Message, mavlink, mavutil
 
 __all__ = ["Link", "LinkError", "LinkSpec", "parse_link"]
 
@@ -112,20 +112,20 @@ class Link:
         """File descriptor to wait on (select)."""
         port = getattr(self.conn, "port", None)
         if port is not None and hasattr(port, "fileno"):
-            return port.fileno()
-        return self.conn.fd
+            return int(port.fileno())
+        return int(self.conn.fd)
 
     def local_port(self) -> int:
         """The UDP or TCP port this end is bound to (e.g. after asking for port 0)."""
-        return self.conn.port.getsockname()[1]
+        return int(self.conn.port.getsockname()[1])
 
-    def read(self) -> list:
+    def read(self) -> list[Message]:
         """Every complete message waiting; garbage is counted in `bad_packets`, not returned.
 
         On a stream, a readable socket without data means the peer hung up: a TCP server
         link drops its client and waits for the next one; a TCP client link raises
         ConnectionError (the owner reconnects)."""
-        out = []
+        out: list[Message] = []
         had_client = self.spec.kind != "tcpin" or getattr(self.conn, "port", None) is not None
         if self.spec.kind in ("tcp", "tcpin") and not select.select([self.fileno()], [], [], 0)[0]:
             return out  # nothing waiting (pymavlink cannot tell that from end of file)

@@ -31,11 +31,13 @@ def encode_value(value: float, param_type: int) -> float:
     """The float carried in PARAM_VALUE.param_value or PARAM_SET.param_value."""
     if param_type == REAL32:
         return float(value)
-    return struct.unpack("<f", struct.pack("<i", int(value)))[0]
+    (raw,) = struct.unpack("<f", struct.pack("<i", int(value)))
+    return float(raw)
 
 
 def decode_value(raw: float, param_type: int) -> float | int:
     """The value a PARAM_SET or PARAM_VALUE carries."""
     if param_type == REAL32:
         return float(raw)
-    return struct.unpack("<i", struct.pack("<f", raw))[0]
+    (value,) = struct.unpack("<i", struct.pack("<f", raw))
+    return int(value)

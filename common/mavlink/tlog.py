@@ -2,9 +2,10 @@
 
 A tlog is a sequence of records: an 8-byte big-endian count of microseconds since the Unix
 epoch, then one raw MAVLink packet. Both directions go in, as MAVProxy does; the low two bits
-of the timestamp say which (0 received, 3 sent). A background thread flushes the file every
-`FLUSH_INTERVAL` seconds of wall time, and close flushes, so a killed process loses at most
-that much. `TlogReader` reads any tlog back (this project's, MAVProxy's, QGroundControl's),
+of the timestamp say which (0 received, 3 sent). The file is flushed whenever a record comes
+`FLUSH_INTERVAL` seconds (of the writer's monotonic clock) after the last flush, by a
+background thread in quiet spells, and on close, so a killed process loses at most that
+much. `TlogReader` reads any tlog back (this project's, MAVProxy's, QGroundControl's),
 record by record; a record cut short by a killed writer ends the log, damaged bytes are
 skipped and counted.
 """
@@ -14,7 +15,7 @@ from __future__ import annotations
 import struct
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,13 +28,16 @@ FLUSH_INTERVAL = 0.5
 
 
 class TlogWriter:
-    """Appends timestamped raw MAVLink packets to a file; thread-safe."""
+    """Appends timestamped raw MAVLink packets to a file; thread-safe. `wall` (monotonic
+    seconds) times the flushes; tests inject their own."""
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, wall: Callable[[], float] = time.monotonic) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = open(self.path, "ab")  # noqa: SIM115 - held open for the flight
         self._lock = threading.Lock()
+        self._wall = wall
+        self._flushed_at = wall()
         self.records = 0
         self._closed = threading.Event()
         self._flusher = threading.Thread(
@@ -42,8 +46,9 @@ class TlogWriter:
         self._flusher.start()
 
     def _flush_loop(self) -> None:
-        while not self._closed.wait(FLUSH_INTERVAL):
-            self.flush()
+        while not self._closed.wait(FLUSH_INTERVAL / 2):
+            if self._wall() - self._flushed_at >= FLUSH_INTERVAL:
+                self.flush()
 
     def write(self, packet: bytes, direction: int, unix_time: float | None = None) -> None:
         """Log one packet (`direction` RECEIVED or SENT) at `unix_time` (default: now)."""
@@ -54,12 +59,18 @@ class TlogWriter:
                 return
             self._file.write(record)
             self.records += 1
+            if self._wall() - self._flushed_at >= FLUSH_INTERVAL:
+                self._flush()
+
+    def _flush(self) -> None:
+        self._file.flush()
+        self._flushed_at = self._wall()
 
     def flush(self) -> None:
         """Push buffered records to the file."""
         with self._lock:
             if not self._file.closed:
-                self._file.flush()
+                self._flush()
 
     def close(self) -> None:
         """Flush and close (idempotent)."""

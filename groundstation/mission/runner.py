@@ -10,9 +10,11 @@ offboard) goes to ABORTING: hold for `abort_hold` seconds, then land. A lost lin
 flight where it stands: the vehicle's own failsafe (offboard loss: hold, then land) is all
 that is left.
 
-The runner advances in ticks of `TICK` seconds of its clock: in real time it sleeps while
-the streamer's thread sends; in lockstep each tick sends the tick's setpoints and grants the
-vehicle the tick (`SetpointStreamer.advance`).
+The runner is the flight core composed for a mission (`groundstation.flight`): the
+session's streamer plays the mission's path (`TrajectoryPlayer`), a `TimeDriver` lets its
+ticks pass (in real time it sleeps while the streamer's thread sends; in lockstep each tick
+sends the tick's setpoints and grants the vehicle the tick), offboard is entered the PX4
+way (`enter_offboard`) and the mission's `Geofence` is watched.
 """
 
 from __future__ import annotations
@@ -21,21 +23,24 @@ import logging
 import math
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from enum import Enum
 
 import numpy as np
 
-from common.mavlink.dialect import mavlink
+from common.mavlink.dialect import LandedState, mavlink
 from common.mavlink.px4 import Px4Mode
-from groundstation.link import CommandError, LinkLost, LinkState, VehicleLink
-from groundstation.mission.checks import CheckResult, evaluate
+from groundstation.flight.driver import TimeDriver
+from groundstation.flight.fence import Geofence
+from groundstation.flight.offboard import enter_offboard
+from groundstation.flight.player import TrajectoryPlayer
+from groundstation.flight.result import FlightResult, Outcome
+from groundstation.link import CommandError, LinkLost, LinkState
+from groundstation.mission.checks import evaluate
 from groundstation.mission.schema import Mission
-from groundstation.streamer import SetpointStreamer, StreamStats
+from groundstation.session import Session
 from groundstation.telemetry import Position
-from groundstation.trajectories import Setpoint
 
-__all__ = ["FlightResult", "MissionRunner", "Outcome", "Phase"]
+__all__ = ["MissionRunner", "Phase"]
 
 log = logging.getLogger("hummingbird.mission")
 M = mavlink
@@ -46,6 +51,9 @@ LOCKSTEP_TICK = 0.2
 setpoints for it stamped ahead (a round trip per grant is the cost of fast mode)."""
 LEAD_IN = 1.0
 """[s] Setpoints at the path's start streamed before the path begins (offboard entry)."""
+LEAD_TICKS = 5
+"""Ticks of setpoints at the path's start before the switch to offboard (PX4's proof of
+life)."""
 PREFLIGHT_TIMEOUT = 30.0
 TELEMETRY = (M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, M.MAVLINK_MSG_ID_ATTITUDE)
 """Streamed at the mission's telemetry rate (the paper logged at 50 Hz)."""
@@ -69,33 +77,6 @@ class Phase(Enum):
     DONE = "done"
 
 
-class Outcome(Enum):
-    """How a flight ended."""
-
-    COMPLETED = "completed"  # flown and landed; the checks say if it passed
-    ABORTED = "aborted"  # stopped early (operator or a safety limit), landed
-    FAILED = "failed"  # link or vehicle failure
-
-
-@dataclass
-class FlightResult:
-    """What a flight did."""
-
-    outcome: Outcome = Outcome.FAILED
-    reason: str = ""
-    checks: list[CheckResult] = field(default_factory=list)
-    times: np.ndarray = field(default_factory=lambda: np.zeros(0))  # s from the path's start
-    positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
-    references: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
-    stream: StreamStats | None = None
-    flight_time: float = 0.0
-
-    @property
-    def passed(self) -> bool:
-        """Completed, and every check within its limit."""
-        return self.outcome == Outcome.COMPLETED and all(c.passed for c in self.checks)
-
-
 Progress = Callable[[Phase, str, float, float, float], None]
 """progress(phase, segment name, time into the path, path duration, tracking error now)."""
 
@@ -105,23 +86,27 @@ class Abort(Exception):
 
 
 class MissionRunner:
-    """Flies one mission over a link, on a clock."""
+    """Flies one mission in a session (its link, clock and streamer)."""
 
     def __init__(
-        self, mission: Mission, link: VehicleLink, clock: object, progress: Progress | None = None
+        self, mission: Mission, session: Session, progress: Progress | None = None
     ) -> None:
         self.mission = mission
-        self.link = link
-        self.clock = clock
+        self.link = session.link
+        self.clock = session.clock
+        self.streamer = session.streamer
+        self.params = session.params
+        self.driver = TimeDriver(
+            self.clock, self.streamer, LOCKSTEP_TICK if self.clock.lockstep else TICK
+        )
         self.progress = progress or (lambda *a: None)
-        self.streamer = SetpointStreamer(link, clock, mission.link.setpoint_rate)
+        self.fence = Geofence(mission.safety.geofence_radius, mission.safety.geofence_height)
         self.phase = Phase.PREFLIGHT
+        self.player: TrajectoryPlayer | None = None
         self._abort_reason: str | None = None
         self._samples: list[Position] = []
         self._samples_lock = threading.Lock()
-        self._path_t0 = math.nan
         self._home = np.zeros(3)
-        link.add_listener(self._on_item)
 
     # -- control ------------------------------------------------------------------------
 
@@ -143,12 +128,6 @@ class MissionRunner:
 
     # -- time ---------------------------------------------------------------------------
 
-    def _tick(self) -> None:
-        if self.clock.lockstep:
-            self.streamer.advance(self.clock.now() + LOCKSTEP_TICK)
-        else:
-            self.clock.sleep_until(self.clock.now() + TICK)
-
     def _wait(
         self, condition: Callable[[], bool], timeout: float, what: str, abortable: bool = False
     ) -> None:
@@ -160,7 +139,7 @@ class MissionRunner:
                 raise LinkLost(f"link lost while waiting for {what}")
             if self.clock.now() >= end:
                 raise TimeoutError(f"no {what} within {timeout:g} s")
-            self._tick()
+            self.driver.step()
 
     # -- the flight ---------------------------------------------------------------------
 
@@ -168,11 +147,13 @@ class MissionRunner:
         """Fly the mission; never raises for flight problems (they are the result)."""
         result = FlightResult()
         t_start = self.clock.now()
+        self.streamer.set_rate(self.mission.link.setpoint_rate)
+        self.streamer.reset_stats()
+        self.link.add_listener(self._on_item)
         try:
             self._preflight()
             self._takeoff()
-            self._enter_offboard()
-            self._fly_segments()
+            self._fly_segments(self._enter_offboard())
             self._land(Phase.LANDING)
             result.outcome = Outcome.COMPLETED
         except Abort as exc:
@@ -186,7 +167,8 @@ class MissionRunner:
             if self.phase in (Phase.OFFBOARD, Phase.FLYING) and self.link.state != LinkState.LOST:
                 self._abort_landing(result)
         finally:
-            self.streamer.stop()
+            self.streamer.set_source(None)
+            self.link.remove_listener(self._on_item)
         self._set_phase(Phase.DONE)
         result.flight_time = self.clock.now() - t_start
         result.stream = self.streamer.stats()
@@ -234,19 +216,21 @@ class MissionRunner:
                 if bad
             ]
             raise TimeoutError("pre-flight checks failed: " + "; ".join(problems)) from None
-        link.set_param("MIS_TAKEOFF_ALT", float(self.mission.height))
+        self.params.set("MIS_TAKEOFF_ALT", float(self.mission.height))
 
     def _takeoff(self) -> None:
         self._set_phase(Phase.TAKEOFF)
         tel = self.link.telemetry
         self.link.arm()
-        self._home = tel.pos_enu.copy()
+        if tel.armed_at_enu is None:
+            raise CommandError("take-off", None, "the vehicle reports no position")
+        self._home = tel.armed_at_enu.copy()
         self.link.takeoff()
         climb_time = self.mission.height / 0.5 + 15.0
         self._wait(
             lambda: (
                 tel.mode == Px4Mode.LOITER
-                and tel.landed != "on ground"
+                and tel.landed != LandedState.ON_GROUND
                 and abs(tel.pos_enu[2] - self._home[2] - self.mission.height) < 0.3
             ),
             climb_time,
@@ -254,28 +238,28 @@ class MissionRunner:
             abortable=True,
         )
 
-    def _reference(self, t: float) -> Setpoint:
-        """The setpoint at clock time t: the path is relative to home (where it armed)."""
-        sp = self.mission.path.sample(t - self._path_t0)
-        return Setpoint(sp.pos + self._home, sp.vel, sp.acc, sp.yaw, sp.yaw_rate)
-
-    def _enter_offboard(self) -> None:
+    def _enter_offboard(self) -> TrajectoryPlayer:
         self._set_phase(Phase.OFFBOARD)
         tel = self.link.telemetry
-        self._path_t0 = self.clock.now() + LEAD_IN
-        self.streamer.set_source(self._reference)
-        if not self.clock.lockstep:
-            self.streamer.start()
-        for _ in range(5):  # a few setpoints out first: PX4's proof of life
-            self._tick()
-        self.link.set_mode(Px4Mode.OFFBOARD)
-        self._wait(lambda: tel.mode == Px4Mode.OFFBOARD, 3.0, "OFFBOARD in the heartbeat")
+        # the path is relative to home (where the vehicle armed), and begins after a lead-in
+        player = TrajectoryPlayer(
+            self.mission.path, self._home, self.clock.now() + LEAD_IN, self.mission.name
+        )
+        self.player = player
 
-    def _fly_segments(self) -> None:
+        def settle() -> None:
+            for _ in range(LEAD_TICKS):
+                self.driver.step()
+
+        enter_offboard(self.link, self.streamer, player.reference, settle)
+        self._wait(lambda: tel.mode == Px4Mode.OFFBOARD, 3.0, "OFFBOARD in the heartbeat")
+        return player
+
+    def _fly_segments(self, player: TrajectoryPlayer) -> None:
         self._set_phase(Phase.FLYING)
         tel = self.link.telemetry
         safety = self.mission.safety
-        end = self._path_t0 + self.mission.duration
+        end = player.t0 + self.mission.duration
         while self.clock.now() < end:
             if self._abort_reason:
                 raise Abort(self._abort_reason)
@@ -286,27 +270,20 @@ class MissionRunner:
                 raise Abort(
                     f"the vehicle left offboard ({tel.mode.label if tel.mode else '?'}: {why})"
                 )
-            offset = tel.pos_enu - self._home
-            if math.hypot(offset[0], offset[1]) > safety.geofence_radius:
-                raise Abort(
-                    f"geofence: {math.hypot(offset[0], offset[1]):.1f} m from home "
-                    f"(limit {safety.geofence_radius:g} m)"
-                )
-            if offset[2] > safety.geofence_height:
-                raise Abort(
-                    f"geofence: {offset[2]:.1f} m above home (limit {safety.geofence_height:g} m)"
-                )
+            breach = self.fence.breach(tel.pos_enu - self._home)
+            if breach is not None:
+                raise Abort(f"geofence: {breach}")
             speed = math.hypot(tel.vel_enu[0], tel.vel_enu[1])
             if speed > safety.max_speed:
                 raise Abort(f"speed {speed:.1f} m/s over the limit ({safety.max_speed:g} m/s)")
-            t_path = self.clock.now() - self._path_t0
+            t_path = player.path_time(self.clock.now())
             i = self.mission.path.segment_at(max(0.0, t_path))
-            ref = self._reference(self.clock.now())
+            ref = player.reference(self.clock.now())
             err = float(np.linalg.norm(tel.pos_enu[:2] - ref.pos[:2]))
             self.progress(
                 Phase.FLYING, self.mission.segments[i].name, t_path, self.mission.duration, err
             )
-            self._tick()
+            self.driver.step()
 
     def _land(self, phase: Phase) -> None:
         self._set_phase(phase)
@@ -317,7 +294,7 @@ class MissionRunner:
             self.streamer.set_source(None)
         self.link.land()
         self._wait(
-            lambda: tel.landed == "on ground" and not tel.armed,
+            lambda: tel.landed == LandedState.ON_GROUND and not tel.armed,
             self.mission.height / 0.3 + 20.0,
             "landing and disarm",
         )
@@ -343,9 +320,9 @@ class MissionRunner:
     def _collect(self, result: FlightResult) -> None:
         with self._samples_lock:
             samples = list(self._samples)
-        if not samples or math.isnan(self._path_t0):
+        if not samples or self.player is None:
             return
-        t = np.array([s.time for s in samples]) - self._path_t0
+        t = np.array([s.time for s in samples]) - self.player.t0
         pos = np.array([s.pos for s in samples]) - self._home
         keep = (t >= -LEAD_IN) & (t <= self.mission.duration + 1.0)
         result.times, result.positions = t[keep], pos[keep]

@@ -53,6 +53,9 @@ and on every segment [name checks].
 names the file, the line and the key (e.g. "missions/x.toml:14: segment 2 (rectangle):
 speed: must be a positive number of m/s, not -1"). Unknown keys are refused with the
 nearest known one suggested. Used by `groundstation check` and `fly`, and the UI.
+
+Why one module of 460 lines: the format's documentation (above) and its strict reader,
+with an error for every way a file can be wrong, belong together.
 """
 
 from __future__ import annotations
@@ -65,7 +68,8 @@ from dataclasses import dataclass, field
 from pathlib import Path as FilePath
 from typing import Any
 
-from common.param_schema import ParamError, from_table
+from common.param_schema import ParamError, from_table, read_text
+from groundstation.flight.fence import Geofence
 from groundstation.mission.checks import MOVE_CHECKS, Checks
 from groundstation.mission.settings import LinkSettings, Safety, VehicleSettings
 from groundstation.trajectories import (
@@ -195,15 +199,10 @@ def _unknown(key: str, known: tuple[str, ...] | list[str]) -> str:
 
 def load_mission(path: str | FilePath) -> Mission:
     """Read and validate a mission file."""
-    path = FilePath(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise MissionError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise MissionError(f"{path}: is a directory, not a mission file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MissionError(f"{path}: cannot read: {exc}") from None
+        text = read_text(path, "mission file")
+    except ParamError as exc:
+        raise MissionError(str(exc)) from None
     return parse_mission(text, str(path))
 
 
@@ -215,52 +214,8 @@ def parse_mission(text: str, source: str = "<mission>") -> Mission:
         line = re.search(r"line (\d+)", str(exc))
         raise _fail(source, int(line.group(1)) if line else 0, "not valid TOML", str(exc)) from None
     lines = _Lines(text)
-    for key in data:
-        if key not in TOP_KEYS:
-            table = key if isinstance(data[key], dict) else None
-            raise _fail(
-                source,
-                lines.find(table, None if table else key),
-                "mission",
-                _unknown(key, TOP_KEYS),
-            )
-    name = data.get("name", FilePath(source).stem)
-    description = data.get("description", "")
-    for key, value in (("name", name), ("description", description)):
-        if not isinstance(value, str):
-            raise _fail(source, lines.find(None, key), key, "must be text")
-    height = data.get("height", 3.0)
-    if (
-        isinstance(height, bool)
-        or not isinstance(height, int | float)
-        or not math.isfinite(height)
-        or not 0.5 <= height <= 100
-    ):
-        raise _fail(
-            source,
-            lines.find(None, "height"),
-            "height",
-            f"must be a take-off height of 0.5 to 100 m, not {height!r}",
-        )
-    tables = {}
-    for cls in (VehicleSettings, LinkSettings, Safety):
-        raw = data.get(cls.SECTION, {})
-        if not isinstance(raw, dict):
-            raise _fail(source, lines.find(None, cls.SECTION), cls.SECTION, "must be a table")
-        try:
-            tables[cls.SECTION] = from_table(cls, raw, f"[{cls.SECTION}]")
-        except ParamError as exc:
-            msg = str(exc)
-            key = re.search(r"(?:key '|\.)(\w+)", msg)
-            line = lines.find(cls.SECTION, key.group(1) if key else None)
-            raise MissionError(f"{source}:{line}: {msg}") from None
-    if tables["safety"].geofence_height < height:
-        raise _fail(
-            source,
-            lines.find("safety", "geofence_height"),
-            "safety.geofence_height",
-            f"{tables['safety'].geofence_height:g} m is below the take-off height",
-        )
+    name, description, height = _header(data, source, lines)
+    tables = _tables(data, height, source, lines)
     raw_segments = data.get("segment")
     if not isinstance(raw_segments, list) or not raw_segments:
         raise _fail(source, 0, "segment", "a mission needs at least one [[segment]]")
@@ -288,33 +243,68 @@ def parse_mission(text: str, source: str = "<mission>") -> Mission:
     )
 
 
+def _header(data: dict[str, Any], source: str, lines: _Lines) -> tuple[str, str, float]:
+    """The top-level keys: no unknown ones; name, description and take-off height."""
+    for key, value in data.items():
+        if key not in TOP_KEYS:
+            table = key if isinstance(value, dict) else None
+            raise _fail(
+                source,
+                lines.find(table, None if table else key),
+                "mission",
+                _unknown(key, TOP_KEYS),
+            )
+    name = data.get("name", FilePath(source).stem)
+    description = data.get("description", "")
+    for key, value in (("name", name), ("description", description)):
+        if not isinstance(value, str):
+            raise _fail(source, lines.find(None, key), key, "must be text")
+    height = data.get("height", 3.0)
+    if (
+        isinstance(height, bool)
+        or not isinstance(height, int | float)
+        or not math.isfinite(height)
+        or not 0.5 <= height <= 100
+    ):
+        raise _fail(
+            source,
+            lines.find(None, "height"),
+            "height",
+            f"must be a take-off height of 0.5 to 100 m, not {height!r}",
+        )
+    return name, description, float(height)
+
+
+def _tables(data: dict[str, Any], height: float, source: str, lines: _Lines) -> dict[str, Any]:
+    """The [vehicle], [link] and [safety] tables, by name."""
+    tables = {}
+    for cls in (VehicleSettings, LinkSettings, Safety):
+        raw = data.get(cls.SECTION, {})
+        if not isinstance(raw, dict):
+            raise _fail(source, lines.find(None, cls.SECTION), cls.SECTION, "must be a table")
+        try:
+            tables[cls.SECTION] = from_table(cls, raw, f"[{cls.SECTION}]")
+        except ParamError as exc:
+            text = str(exc)
+            found = re.search(r"(?:key '|\.)(\w+)", text)
+            at = lines.find(cls.SECTION, found.group(1) if found else None)
+            raise MissionError(f"{source}:{at}: {text}") from None
+    if tables["safety"].geofence_height < height:
+        raise _fail(
+            source,
+            lines.find("safety", "geofence_height"),
+            "safety.geofence_height",
+            f"{tables['safety'].geofence_height:g} m is below the take-off height",
+        )
+    return tables
+
+
 def _segment(
     raw: Any, i: int, start: tuple[float, float, float], source: str, lines: _Lines
 ) -> SegmentSpec:
-    where = f"segment {i + 1}"
     line = lines.find("segment", None, i)
-    if not isinstance(raw, dict):
-        raise _fail(source, line, where, "must be a table ([[segment]])")
-    kind = raw.get("type")
-    if kind not in SEGMENT_KEYS:
-        near = difflib.get_close_matches(str(kind), list(SEGMENT_KEYS), n=1)
-        hint = f" (did you mean '{near[0]}'?)" if near else ""
-        raise _fail(
-            source,
-            lines.find("segment", "type", i),
-            f"{where}: type",
-            f"{kind!r} is not one of {', '.join(SEGMENT_KEYS)}{hint}",
-        )
+    kind = _kind_of(raw, i, source, lines)
     where = f"segment {i + 1} ({kind})"
-    allowed = SEGMENT_KEYS[kind] + COMMON_KEYS
-    for key in raw:
-        if key not in allowed:
-            raise _fail(source, lines.find("segment", key, i), where, _unknown(key, allowed))
-    for key in REQUIRED[kind]:
-        if key not in raw:
-            raise _fail(source, line, where, f"missing '{key}'")
-    if kind == "circle" and ("speed" in raw) == ("period" in raw):
-        raise _fail(source, line, where, "give either 'speed' or 'period'")
     name = raw.get("name", f"{i + 1}:{kind}")
     if not isinstance(name, str):
         raise _fail(source, lines.find("segment", "name", i), where, "name must be text")
@@ -334,6 +324,44 @@ def _segment(
         raise _fail(source, lines.find("segment", key, i), f"{where}: {key}", exc.reason) from None
     except TypeError as exc:
         raise _fail(source, line, where, f"bad value ({exc})") from None
+    checks = _checks_of(raw, kind, trajectory, i, source, lines)
+    return SegmentSpec(i, kind, name, trajectory, checks, line)
+
+
+def _kind_of(raw: Any, i: int, source: str, lines: _Lines) -> str:
+    """A segment's type, once its keys are known, complete and consistent."""
+    where = f"segment {i + 1}"
+    line = lines.find("segment", None, i)
+    if not isinstance(raw, dict):
+        raise _fail(source, line, where, "must be a table ([[segment]])")
+    kind = raw.get("type")
+    if not isinstance(kind, str) or kind not in SEGMENT_KEYS:
+        near = difflib.get_close_matches(str(kind), list(SEGMENT_KEYS), n=1)
+        hint = f" (did you mean '{near[0]}'?)" if near else ""
+        raise _fail(
+            source,
+            lines.find("segment", "type", i),
+            f"{where}: type",
+            f"{kind!r} is not one of {', '.join(SEGMENT_KEYS)}{hint}",
+        )
+    where = f"segment {i + 1} ({kind})"
+    allowed = SEGMENT_KEYS[kind] + COMMON_KEYS
+    for key in raw:
+        if key not in allowed:
+            raise _fail(source, lines.find("segment", key, i), where, _unknown(key, allowed))
+    for key in REQUIRED[kind]:
+        if key not in raw:
+            raise _fail(source, line, where, f"missing '{key}'")
+    if kind == "circle" and ("speed" in raw) == ("period" in raw):
+        raise _fail(source, line, where, "give either 'speed' or 'period'")
+    return kind
+
+
+def _checks_of(
+    raw: dict[str, Any], kind: str, trajectory: Trajectory, i: int, source: str, lines: _Lines
+) -> Checks:
+    """A segment's [segment.checks], each of them possible on this kind of segment."""
+    where = f"segment {i + 1} ({kind})"
     checks_raw = raw.get("checks", {})
     if not isinstance(checks_raw, dict):
         raise _fail(
@@ -343,7 +371,7 @@ def _segment(
             "checks must be a table ([segment.checks])",
         )
     try:
-        checks = from_table(Checks, checks_raw, f"{where}: [checks]")
+        checks: Checks = from_table(Checks, checks_raw, f"{where}: [checks]")
     except ParamError as exc:
         key = re.search(r"(?:key '|\.)(\w+)", str(exc))
         line = lines.find("segment.checks", key.group(1) if key else None, i)
@@ -364,7 +392,7 @@ def _segment(
             f"settle ({checks.settle:g} s) is longer than the segment "
             f"({trajectory.duration:.1f} s)",
         )
-    return SegmentSpec(i, kind, name, trajectory, checks, line)
+    return checks
 
 
 def _build(kind: str, args: dict, start: tuple[float, float, float], yaw: float) -> Trajectory:
@@ -413,24 +441,16 @@ def _build(kind: str, args: dict, start: tuple[float, float, float], yaw: float)
 
 def _check_fence(path: Path, safety: Safety, source: str) -> None:
     """Refuse a mission whose own path leaves its geofence or exceeds its speed limit."""
+    fence = Geofence(safety.geofence_radius, safety.geofence_height)
     n = max(100, int(path.duration * 10))
     for k in range(n + 1):
         t = path.duration * k / n
         sp = path.sample(t)
         seg = path.segments[path.segment_at(t)][0]
-        if math.hypot(sp.pos[0], sp.pos[1]) > safety.geofence_radius:
+        breach = fence.breach(sp.pos)
+        if breach is not None:
             raise _fail(
-                source,
-                0,
-                f"segment {seg}",
-                f"leaves the geofence radius ({safety.geofence_radius:g} m) at t = {t:.1f} s",
-            )
-        if sp.pos[2] > safety.geofence_height:
-            raise _fail(
-                source,
-                0,
-                f"segment {seg}",
-                f"climbs above the geofence height ({safety.geofence_height:g} m)",
+                source, 0, f"segment {seg}", f"leaves the geofence at t = {t:.1f} s: {breach}"
             )
         if math.hypot(sp.vel[0], sp.vel[1]) > safety.max_speed:
             raise _fail(

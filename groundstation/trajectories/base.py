@@ -11,11 +11,12 @@ runner chains them (`path.Path`), tests check them with hypothesis.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+
+from common.frames import Vector
 
 __all__ = ["Setpoint", "Trajectory", "TrajectoryError", "vec3"]
 
@@ -56,7 +57,7 @@ class Trajectory(Protocol):
         """The setpoint `t` seconds after the trajectory begins."""
 
 
-def vec3(value: Sequence[float], field: str) -> np.ndarray:
+def vec3(value: Vector, field: str) -> np.ndarray:
     """A finite 3-vector, or TrajectoryError naming `field`."""
     try:
         v = np.asarray(value, dtype=float)
@@ -95,6 +96,6 @@ def one_of(value: object, field: str, options: tuple[str, ...]) -> str:
     return str(value)
 
 
-def at_rest(pos: np.ndarray, yaw: float) -> Setpoint:
+def at_rest(pos: Vector, yaw: float) -> Setpoint:
     """A setpoint holding `pos` at heading `yaw`."""
     return Setpoint(np.array(pos, dtype=float), np.zeros(3), np.zeros(3), yaw)

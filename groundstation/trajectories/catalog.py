@@ -4,7 +4,7 @@ and ranges) and how each is built from where the vehicle is.
 A `Choice` is one menu entry; `Choice.build(values, start)` turns the form's text values
 into a `Trajectory` starting at `start` (x, y, height from home), or raises
 `TrajectoryError` naming the field that is wrong and why, so the form can show the reason
-next to it. `check_fence` refuses a path that would leave the geofence before it is flown.
+next to it. `check_path` refuses a path that would leave the geofence before it is flown.
 """
 
 from __future__ import annotations
@@ -12,15 +12,17 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from groundstation.flight.fence import Geofence
 from groundstation.trajectories.base import Trajectory, TrajectoryError
 from groundstation.trajectories.circle import Circle
 from groundstation.trajectories.rectangle import Rectangle
 from groundstation.trajectories.simple import AltitudeStep, GoTo, Hover
 
-__all__ = ["CATALOG", "Choice", "Field", "check_fence", "choice_of", "sample_path"]
+__all__ = ["CATALOG", "Choice", "Field", "check_path", "choice_of", "sample_path"]
 
 MIN_HEIGHT = 0.5
 """[m] No trajectory from the console goes lower (landing is its own action)."""
@@ -54,7 +56,8 @@ class Field:
         return value
 
 
-Builder = Callable[[Mapping[str, float | int | str], tuple[float, float, float]], Trajectory]
+Builder = Callable[[Mapping[str, Any], tuple[float, float, float]], Trajectory]
+"""Makes a trajectory from the form's values (each typed as its `Field` says) and a start."""
 
 
 @dataclass(frozen=True)
@@ -66,10 +69,6 @@ class Choice:
     description: str
     fields: tuple[Field, ...]
     make: Builder
-
-    def defaults(self) -> dict[str, str]:
-        """The form's initial text values."""
-        return {f.name: f.default for f in self.fields}
 
     def build(self, values: Mapping[str, str], start: tuple[float, float, float]) -> Trajectory:
         """The trajectory from the form's text `values`, starting at `start`."""
@@ -140,14 +139,14 @@ CATALOG: tuple[Choice, ...] = (
     Choice(
         "step",
         "altitude step",
-        "the height reference steps at once (the paper's Fig. 9)",
+        "the height reference steps at once (the paper's Fig. 6)",
         (Field("height", "new height", "4", "m"), Field("duration", "hold", "20", "s")),
         lambda v, s: AltitudeStep(s, _height(v["height"]), v["duration"]),
     ),
     Choice(
         "rectangle",
         "rectangle",
-        "laps of a rectangle from here (the paper's Fig. 12)",
+        "laps of a rectangle from here (the paper's Fig. 10)",
         (
             Field("length", "length", "7", "m"),
             Field("width", "width", "5", "m"),
@@ -163,7 +162,7 @@ CATALOG: tuple[Choice, ...] = (
     Choice(
         "circle",
         "circle",
-        "laps of a circle through here (the paper's Fig. 13)",
+        "laps of a circle through here (the paper's Fig. 11)",
         (
             Field("radius", "radius", "3", "m"),
             Field("period", "period", "28", "s"),
@@ -192,16 +191,12 @@ def sample_path(traj: Trajectory, points: int = 400) -> np.ndarray:
     return np.array([traj.sample(float(t)).pos for t in ts])
 
 
-def check_fence(path: np.ndarray, radius: float, height: float) -> None:
+def check_path(path: np.ndarray, fence: Geofence) -> None:
     """TrajectoryError if a point of `path` (relative to home) leaves the geofence or goes
     below the minimum height."""
-    far = float(np.max(np.hypot(path[:, 0], path[:, 1])))
-    if far > radius:
-        raise TrajectoryError(
-            "path", f"reaches {far:.1f} m from home, outside the {radius:g} m geofence"
-        )
-    top, low = float(np.max(path[:, 2])), float(np.min(path[:, 2]))
-    if top > height:
-        raise TrajectoryError("path", f"climbs to {top:.1f} m, above the {height:g} m geofence")
+    breach = fence.first_breach(path)
+    if breach is not None:
+        raise TrajectoryError("path", f"leaves the geofence: {breach[1]}")
+    low = float(np.min(path[:, 2]))
     if low < MIN_HEIGHT - 1e-9:
         raise TrajectoryError("path", f"goes down to {low:.1f} m, below {MIN_HEIGHT:g} m")

@@ -9,11 +9,11 @@ per `period`), speeding up from rest and slowing down to rest at the start point
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from common.frames import Vector
 from groundstation.trajectories.base import (
     Setpoint,
     TrajectoryError,
@@ -32,7 +32,7 @@ __all__ = ["Circle"]
 class Circle:
     """`laps` circles of `radius` through `start` at `speed` [m/s] (or `period` [s])."""
 
-    start: Sequence[float]
+    start: Vector
     radius: float
     laps: float = 1.0
     speed: float | None = None
@@ -50,11 +50,11 @@ class Circle:
         positive(self.laps, "laps", "laps")
         if (self.speed is None) == (self.period is None):
             raise TrajectoryError("speed", "give either speed or period, not both or neither")
-        speed = (
-            positive(self.speed, "speed", "m/s")
-            if self.speed is not None
-            else 2 * math.pi * r / positive(self.period, "period", "seconds")
-        )
+        if self.speed is not None:
+            speed = positive(self.speed, "speed", "m/s")
+        else:
+            assert self.period is not None  # one of the two, checked above
+            speed = 2 * math.pi * r / positive(self.period, "period", "seconds")
         one_of(self.direction, "direction", ("ccw", "cw"))
         positive(self.accel, "accel", "m/s^2")
         if speed * speed / r > 0.5 * 9.81:
@@ -77,7 +77,9 @@ class Circle:
     @property
     def centre(self) -> np.ndarray:
         """Centre of the circle (x, y)."""
-        return np.array(self._curve.pieces[0].centre)
+        arc = self._curve.pieces[0]
+        assert isinstance(arc, Arc)  # a circle is one arc
+        return np.array(arc.centre)
 
     @property
     def duration(self) -> float:

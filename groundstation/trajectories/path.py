@@ -8,7 +8,7 @@ segment. `sample(t)` gives the setpoint and the index of the segment flown at t.
 from __future__ import annotations
 
 import bisect
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -25,6 +25,7 @@ class Path:
     """Named segments in order."""
 
     segments: tuple[tuple[str, Trajectory], ...]
+    _ends: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not self.segments:

@@ -11,11 +11,11 @@ vehicle starts on the first side, just after it).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from common.frames import Vector
 from common.motion import LineMove
 from groundstation.trajectories.base import (
     Setpoint,
@@ -35,7 +35,7 @@ __all__ = ["Rectangle"]
 class Rectangle:
     """`laps` times around a rectangle from `start`."""
 
-    start: Sequence[float]
+    start: Vector
     length: float
     width: float
     speed: float
@@ -68,7 +68,7 @@ class Rectangle:
         c0 = p[:2] - (r * u if self.corners == "round" else 0.0)
         corners = [c0, c0 + length * u, c0 + length * u + width * v, c0 + width * v]
         if self.corners == "stop":
-            parts = []
+            parts: list[LineMove | Curve] = []
             for _ in range(self.laps):
                 for i in range(4):
                     a, b = corners[i], corners[(i + 1) % 4]

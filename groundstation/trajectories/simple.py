@@ -9,11 +9,11 @@ reference jumps at the segment's start (the only discontinuity a trajectory may 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from common.frames import Vector
 from common.motion import LineMove
 from groundstation.trajectories.base import (
     Setpoint,
@@ -34,7 +34,7 @@ DEFAULT_ACCEL = 1.0
 class Hover:
     """Hold `position` for `duration` seconds."""
 
-    position: Sequence[float]
+    position: Vector
     duration: float
     yaw: float = 0.0
 
@@ -53,8 +53,8 @@ class GoTo:
     """A straight line from `start` to `end` at up to `speed`, rest to rest, then `hold`
     seconds at the end (the paper's position ramps)."""
 
-    start: Sequence[float]
-    end: Sequence[float]
+    start: Vector
+    end: Vector
     speed: float
     accel: float = DEFAULT_ACCEL
     hold: float = 0.0
@@ -89,7 +89,7 @@ class GoTo:
 class AltitudeStep:
     """The height reference steps to `height` at `position`'s x-y, held `duration` s."""
 
-    position: Sequence[float]  # x, y and the height before the step
+    position: Vector  # x, y and the height before the step
     height: float
     duration: float
     yaw: float = 0.0

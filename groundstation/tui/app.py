@@ -5,9 +5,11 @@ its preview), Mission (open, fly, verdicts), Messages (the log). The status bar,
 lost-link banner, the last action's result and the footer's keys are always visible.
 
 Every action runs in a worker thread (a command may wait for its ack) and ends in the
-action line: done, or refused with the reason. The screen redraws from `Operator.state()`
-ten times a second; the setpoints are not the screen's business (their thread streams on
-its own, see `groundstation.streamer`).
+action line: done, or refused with the reason (which the operator has logged already). The
+screen redraws ten times a second from one `OperatorApi.state()` snapshot, which brings
+only the track rows and message lines it has not seen (it keeps its own copy of the track);
+the setpoints are not the screen's business (their thread streams on its own, in the
+operator's process: `groundstation.operator_host`).
 """
 
 from __future__ import annotations
@@ -22,7 +24,11 @@ from textual.events import Resize
 from textual.screen import Screen
 from textual.widgets import Footer, Label, Static, TabbedContent, TabPane
 
-from groundstation.operator import Operator, OperatorState, Refused
+from common.mavlink.dialect import Severity
+from groundstation.link import LinkState
+from groundstation.messages import LogKind
+from groundstation.operator_api import OperatorApi, OperatorState, Refused
+from groundstation.track import Track
 from groundstation.tui.screens.confirm import ConfirmScreen
 from groundstation.tui.screens.help import HelpScreen
 from groundstation.tui.screens.param import ParamScreen
@@ -76,7 +82,7 @@ class HummingbirdApp(App[None]):
 
     def __init__(
         self,
-        operator: Operator,
+        operator: OperatorApi,
         *,
         missions_dir: Path = Path("missions"),
         autoconnect: bool = True,
@@ -89,6 +95,10 @@ class HummingbirdApp(App[None]):
         self.refresh_period = refresh
         self.last_action = ""
         self._plot = 0
+        self.track = Track()
+        """The screen's copy of the operator's track."""
+        self._message_count = 0
+        self.last_state: OperatorState | None = None
 
     # -- layout -------------------------------------------------------------------------
 
@@ -146,9 +156,21 @@ class HummingbirdApp(App[None]):
 
     # -- drawing ------------------------------------------------------------------------
 
+    def fetch(self) -> OperatorState:
+        """The operator's state now: one snapshot, its new track rows added to the screen's
+        copy and its new message lines to the logs."""
+        st = self.operator.state(self.track.count, self._message_count)
+        self.last_state = st
+        self.track.extend(st.track, st.track_count)
+        self._message_count = st.message_count
+        self.recent.add(st.messages)
+        self.message_log.add(st.messages)
+        return st
+
     def redraw(self) -> None:
-        """Draw the operator's state (10 Hz); hidden plots are not drawn."""
-        st = self.operator.state()
+        """Draw the operator's state (10 Hz): one snapshot; hidden plots are not drawn."""
+        st = self.fetch()
+        track = self.track.rows()
         self.status_bar.show(st)
         self._banner(st)
         self.telemetry.show(st)
@@ -157,18 +179,15 @@ class HummingbirdApp(App[None]):
             narrow = self.has_class("-narrow")
             for i, plot in enumerate(self.plots):
                 if not narrow or i == self._plot:
-                    plot.show(st)
-            if not self.has_class("-short"):
-                self.recent.pull(self.operator)
+                    plot.show(st, track)
         elif tab == "trajectory":
-            self.preview.show(st)
-        self.message_log.pull(self.operator)
+            self.preview.show(st, track)
         self.missions.show_result(st.mission_result)
 
     def _banner(self, st: OperatorState) -> None:
-        lost = st.connected and st.link is not None and st.link.state.value == "lost"
+        lost = st.connected and st.link is not None and st.link.state == LinkState.LOST
         self.banner.display = lost
-        if lost:
+        if lost and st.link is not None:
             self.banner.update(
                 f"LINK LOST: no heartbeat for {st.link.heartbeat_age:.1f} s. "
                 "Reconnecting on its own; the vehicle's failsafe holds, then "
@@ -177,17 +196,20 @@ class HummingbirdApp(App[None]):
 
     def on_trajectory_form_changed(self, event: TrajectoryForm.Changed) -> None:
         self.preview.preview = event.plan.path if event.plan is not None else None
-        self.preview.show(self.operator.state())
+        if self.last_state is not None:
+            self.preview.show(self.last_state, self.track.rows())
 
     # -- actions ------------------------------------------------------------------------
 
-    def say(self, text: str, refused: bool = False) -> None:
-        """Show an action's result in the action line (a refusal stands out)."""
+    def say(self, text: str, refused: bool = False, log: bool = False) -> None:
+        """Show an action's result in the action line (a refusal stands out); `log`: a
+        refusal of the screen's own, for the message log too (the operator logs its own)."""
         self.last_action = text
         self.action_line.update(f"✗ {text}" if refused else f"✓ {text}")
         self.action_line.set_class(refused, "-refused")
         if refused:
-            self.operator.note("refused", text, 4)
+            if log:
+                self.operator.note(LogKind.REFUSED, text, Severity.WARNING)
             self.notify(text, title="refused", severity="error", timeout=6)
 
     def act(self, what: str, fn: Callable[..., str], *args: object) -> None:
@@ -222,13 +244,15 @@ class HummingbirdApp(App[None]):
 
     def action_start_pause(self) -> None:
         """Pause or resume the trajectory flying, or start the one in the form."""
-        st = self.operator.state()
+        st = self.fetch()
         if st.trajectory is not None and st.streaming:
             self.act("pause", self.operator.toggle_pause)
             return
         plan = self.form.validate()
         if plan is None:
-            self.say(f"start: the trajectory form is not valid: {self.form.error} (tab 2)", True)
+            self.say(
+                f"start: the trajectory form is not valid: {self.form.error} (tab 2)", True, True
+            )
             return
         self.act(
             f"start {plan.choice.title}", self.operator.start_choice, plan.choice.key, plan.values
@@ -280,7 +304,7 @@ class HummingbirdApp(App[None]):
         """Fly the mission opened in the mission panel."""
         mission = self.missions.mission
         if mission is None:
-            self.say("fly mission: open one in the mission tab first (3)", True)
+            self.say("fly mission: open one in the mission tab first (3)", True, True)
             return
         self.act(f"mission {mission.name}", self.operator.fly_mission_file, mission.source)
 
@@ -304,12 +328,11 @@ class HummingbirdApp(App[None]):
     def action_help(self) -> None:
         """The help screen."""
         if not isinstance(self.screen, HelpScreen):
-            self.push_screen(HelpScreen(list(self.BINDINGS)))
+            self.push_screen(HelpScreen(self.bindings()))
 
     async def action_quit(self) -> None:
         """Quit, asking first while the vehicle is armed."""
-        st = self.operator.state()
-        if not st.telemetry.armed:
+        if not self.fetch().telemetry.armed:
             self.exit()
             return
 
@@ -328,11 +351,15 @@ class HummingbirdApp(App[None]):
             answered,
         )
 
+    def bindings(self) -> list[Binding]:
+        """The app's key bindings (all declared as `Binding`)."""
+        return [b for b in self.BINDINGS if isinstance(b, Binding)]
+
     def get_system_commands(self, screen: Screen) -> Iterable[SystemCommand]:
         """The command palette offers every console action."""
         yield from super().get_system_commands(screen)
         seen = {"quit", "help"}
-        for b in self.BINDINGS:
+        for b in self.bindings():
             if b.action in seen or b.action.startswith("tab"):
                 continue
             seen.add(b.action)

@@ -13,12 +13,16 @@ the `>a..a<` acknowledge, what happens when CTRL_INPUT stops (the axes go back t
 after `command_timeout`), the gesture's yaw sign, how long it must be held. The simulated
 R/C pilot holds position with the sticks centred whenever the serial interface is not in
 command (switch off, ctrl bits clear, commands stopped).
+
+Why one module of 400 lines: it is one emulated firmware, and its parts (the command
+handling, the gesture, the stick-to-setpoint mapping, the packets it reports) share the
+LLP's state; the codec it speaks is `common.asctec`.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import astuple, dataclass
+from dataclasses import asdict, dataclass
 from typing import Literal
 
 import numpy as np
@@ -54,9 +58,10 @@ from common.asctec.packets import (
 )
 from common.asctec.protocol import Command, encode_ack, encode_packet
 from common.frames import geodetic_to_local, local_to_geodetic
-from sim.mavlink.backend import SimBackend, VehicleState
+from sim.mavlink.vehicle_backend import VehicleState
 from sim.rotation import quat_from_euler, wrap_pi
 from sim.setpoint import attitude_setpoint, empty_setpoint, local_setpoint
+from sim.sim_backend import SimBackend
 
 __all__ = ["EmulatedLlp", "LlpConfig"]
 
@@ -136,9 +141,9 @@ class EmulatedLlp:
 
     def handle(self, command: Command) -> bytes:
         """The LLP's answer to one host command (poll replies, acknowledges)."""
-        if command.kind == "p":
-            return self.poll(int(command.value))
-        if command.kind == "di":
+        if isinstance(command.value, int):  # "p": the poll mask
+            return self.poll(command.value)
+        if isinstance(command.value, CtrlInput):  # "di"
             self.commands += 1
             if self.config.serial_switch:
                 self.cmd = command.value
@@ -248,17 +253,17 @@ class EmulatedLlp:
                 self._landing = False
                 return empty_setpoint()
             return local_setpoint(pos=(p[0], p[1], math.nan), vel=(math.nan, math.nan, -0.5))
-        return local_setpoint(pos=tuple(self._goto))
+        return local_setpoint(pos=self._goto)
 
     def _waypoint_command(self, command: Command) -> None:
         if not self.config.serial_switch or self.config.flight_mode != "gps":
             self.ignored += 1  # waypoints need the GPS + height mode (§1.8.2)
             return
         state = self.backend.state()
-        if command.kind == "ws":
+        if isinstance(command.value, Waypoint):  # "ws"
             self.waypoint = command.value
-            if self.waypoint.properties & WP_AUTOMATICGOTO:
-                self._goto = self._waypoint_enu(self.waypoint, state)
+            if command.value.properties & WP_AUTOMATICGOTO:
+                self._goto = self._waypoint_enu(command.value, state)
         elif command.kind == "wg" and self.waypoint is not None:
             self._goto = self._waypoint_enu(self.waypoint, state)
         elif command.kind == "wl":
@@ -329,11 +334,11 @@ class EmulatedLlp:
             return gps
         lat, lon, _ = local_to_geodetic(s.pos_enu, self.home)
         return GpsDataAdvanced(
-            *astuple(gps),
-            round(lat * 1e7),
-            round(lon * 1e7),
-            round(s.vel_enu[0] * 1000),
-            round(s.vel_enu[1] * 1000),
+            **asdict(gps),
+            latitude_best_estimate=round(lat * 1e7),
+            longitude_best_estimate=round(lon * 1e7),
+            speed_x_best_estimate=round(s.vel_enu[0] * 1000),
+            speed_y_best_estimate=round(s.vel_enu[1] * 1000),
         )
 
     def _imu_calc(self, s: VehicleState) -> ImuCalcData:

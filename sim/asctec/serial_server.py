@@ -2,7 +2,7 @@
 
 The loop runs the vehicle in real time in 1 ms ticks and moves bytes no faster than the UART
 would: 8N1 carries baud/10 bytes per second each way, so at 57600 baud a poll reply waits
-its turn behind the previous one and the bandwidth budget of the protocol notes (§1.9) is
+its turn behind the previous one and the bandwidth budget of docs/asctec-protocol.md §1.9 is
 real for the bridge in front of it. Pseudo-terminal: the path to open is `address`
 (pyserial opens it at any baud; the pacing is here). TCP: one client at a time
 (`socket://HOST:PORT` in pyserial).

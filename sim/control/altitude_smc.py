@@ -16,10 +16,8 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from sim.control.control_math import clamp, sat, sign
-from sim.jit import kernel
+from sim.jit import Record, kernel
 
 
 @kernel
@@ -33,7 +31,7 @@ def altitude_smc(
     pitch: float,
     mass: float,
     g: float,
-    cg: np.void,
+    cg: Record,
     use_height: bool,
 ) -> tuple[float, float]:
     """(U1 [N], s1 [m/s]) for reference (z_r, z_r_dot, z_r_ddot) and estimate (z, z_dot)."""

@@ -12,12 +12,12 @@ import math
 import numpy as np
 
 from sim.control.control_math import clamp
-from sim.jit import kernel
+from sim.jit import Record, kernel
 from sim.rotation import wrap_pi
 
 
 @kernel
-def attitude_control(att_sp: np.ndarray, att: np.ndarray, cg: np.void, rate_sp: np.ndarray) -> None:
+def attitude_control(att_sp: np.ndarray, att: np.ndarray, cg: Record, rate_sp: np.ndarray) -> None:
     """Write body-rate setpoints for Euler setpoint `att_sp` and estimate `att` (roll, pitch,
     yaw) [rad]."""
     droll = cg.att_p * (att_sp[0] - att[0])

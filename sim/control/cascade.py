@@ -22,7 +22,7 @@ from sim.control.pid import PID_STATE_SIZE, pid_reset
 from sim.control.position import position_axis
 from sim.control.rate import rate_control
 from sim.control.speed import speed_axis
-from sim.jit import kernel
+from sim.jit import Record, kernel
 from sim.rotation import euler_from_quat, wrap_pi
 from sim.setpoint import KIND_ATTITUDE, KIND_LOCAL, KIND_NONE, KIND_RATES
 
@@ -53,13 +53,13 @@ LAND_TIME = 0.5
 
 
 @kernel
-def thrust_max(vp: np.void) -> float:
+def thrust_max(vp: Record) -> float:
     """The largest collective thrust U1 [N] the rotors can give."""
     return 4.0 * vp.k_thrust * vp.rotor_speed_max**2
 
 
 @kernel
-def cascade_reset(c: np.void, yaw: float) -> None:
+def cascade_reset(c: Record, yaw: float) -> None:
     """Clear every integrator and hold heading `yaw` (on arming, landing, mode changes)."""
     for i in range(2):
         pid_reset(c.pid_pos[i])
@@ -70,7 +70,7 @@ def cascade_reset(c: np.void, yaw: float) -> None:
 
 
 @kernel
-def _wants_up(sp: np.void, e: np.void, hover: float, u1_max: float) -> bool:
+def _wants_up(sp: Record, e: Record, hover: float, u1_max: float) -> bool:
     if sp.kind == KIND_LOCAL:
         if math.isfinite(sp.pos[2]):
             return sp.pos[2] - e.pos[2] > TAKEOFF_MARGIN
@@ -83,7 +83,7 @@ def _wants_up(sp: np.void, e: np.void, hover: float, u1_max: float) -> bool:
 
 
 @kernel
-def _land_detector(c: np.void, e: np.void, hover: float, dt: float) -> None:
+def _land_detector(c: Record, e: Record, hover: float, dt: float) -> None:
     """Ground contact: no vertical motion near the ground while the thrust is below what
     holds the vehicle up (or while a descent is asked for and does not happen). After
     `LAND_TIME` of contact the vehicle is landed. During contact the horizontal loops stand
@@ -108,9 +108,7 @@ def _land_detector(c: np.void, e: np.void, hover: float, dt: float) -> None:
 
 
 @kernel
-def _local(
-    c: np.void, sp: np.void, e: np.void, cg: np.void, mass: float, g: float, dt: float
-) -> None:
+def _local(c: Record, sp: Record, e: Record, cg: Record, mass: float, g: float, dt: float) -> None:
     """Position / velocity / acceleration control, per axis by what the setpoint sets."""
     tilt = np.zeros(2)
     vel_sp = np.zeros(2)
@@ -180,7 +178,7 @@ def _local(
 
 @kernel
 def cascade_update(
-    c: np.void, sp: np.void, e: np.void, cg: np.void, vp: np.void, g: float, dt: float
+    c: Record, sp: Record, e: Record, cg: Record, vp: Record, g: float, dt: float
 ) -> None:
     """One 1 kHz step of the whole cascade; writes `c.u` and `c.thrust`."""
     mass = vp.mass + vp.payload_mass

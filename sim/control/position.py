@@ -10,12 +10,12 @@ from __future__ import annotations
 import numpy as np
 
 from sim.control.pid import pid_update
-from sim.jit import kernel
+from sim.jit import Record, kernel
 
 
 @kernel
 def position_axis(
-    st: np.ndarray, pos_sp: float, pos: float, vel_ref: float, cg: np.void, dt: float
+    st: np.ndarray, pos_sp: float, pos: float, vel_ref: float, cg: Record, dt: float
 ) -> float:
     """Speed setpoint [m/s] along one world axis for a position setpoint and estimate [m];
     `vel_ref` is the setpoint's rate [m/s] (0 if unknown)."""

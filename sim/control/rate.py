@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.jit import kernel
+from sim.jit import Record, kernel
 
 
 @kernel
-def rate_control(rate_sp: np.ndarray, rate: np.ndarray, cg: np.void, u: np.ndarray) -> None:
+def rate_control(rate_sp: np.ndarray, rate: np.ndarray, cg: Record, u: np.ndarray) -> None:
     """Write the rate commands (roll, pitch, yaw) for setpoint `rate_sp` and measured `rate`."""
     u[0] = cg.rate_p * (rate_sp[0] - rate[0])
     u[1] = cg.rate_p * (rate_sp[1] - rate[1])

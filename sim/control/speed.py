@@ -12,11 +12,11 @@ import math
 import numpy as np
 
 from sim.control.pid import pid_update
-from sim.jit import kernel
+from sim.jit import Record, kernel
 
 
 @kernel
-def speed_axis(st: np.ndarray, vel_sp: float, vel: float, cg: np.void, dt: float) -> float:
+def speed_axis(st: np.ndarray, vel_sp: float, vel: float, cg: Record, dt: float) -> float:
     """Tilt [rad] towards one world axis for a speed setpoint and estimate [m/s] on it."""
     return pid_update(
         st,

@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from sim.jit import kernel
+from sim.jit import Record, kernel
 
 
 @kernel
@@ -27,7 +27,7 @@ def drag_force_W(
     vz: float,
     R_WB: np.ndarray,
     rotor_speed_sum: float,
-    vp: np.void,
+    vp: Record,
     air_density: float,
 ) -> tuple[float, float, float]:
     """Total drag force in the world frame [N] for airspeed (vx, vy, vz) (vehicle minus wind,
@@ -53,7 +53,7 @@ def drag_force_W(
 
 @kernel
 def wind_step(
-    gust_W: np.ndarray, env: np.void, noise: np.ndarray, dt: float, wind_W: np.ndarray
+    gust_W: np.ndarray, env: Record, noise: np.ndarray, dt: float, wind_W: np.ndarray
 ) -> None:
     """Advance the gusts by `dt` (exact Gauss-Markov update) and write the wind into `wind_W`.
 

@@ -30,7 +30,7 @@ from sim.dynamics.rigid_body import (
     VEL,
     derivative,
 )
-from sim.jit import kernel
+from sim.jit import Record, kernel
 from sim.rotation import quat_normalize
 
 
@@ -49,8 +49,8 @@ def _rk4(
     x: np.ndarray,
     rotor_cmd: np.ndarray,
     wind_W: np.ndarray,
-    vp: np.void,
-    env: np.void,
+    vp: Record,
+    env: Record,
     h: float,
     work: np.ndarray,
 ) -> None:
@@ -72,7 +72,7 @@ def _rk4(
 
 
 @kernel
-def _rotors_exact(x: np.ndarray, rotor_cmd: np.ndarray, vp: np.void, h: float) -> None:
+def _rotors_exact(x: np.ndarray, rotor_cmd: np.ndarray, vp: Record, h: float) -> None:
     """Exact first-order motor update over `h` (used while resting)."""
     a = math.exp(-h / vp.motor_tau)
     for i in range(4):
@@ -99,8 +99,8 @@ def step_physics(
     x: np.ndarray,
     rotor_cmd: np.ndarray,
     wind_W: np.ndarray,
-    vp: np.void,
-    env: np.void,
+    vp: Record,
+    env: Record,
     dt: float,
     substeps: int,
     work: np.ndarray,

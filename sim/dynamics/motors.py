@@ -14,12 +14,12 @@ import math
 
 import numpy as np
 
-from sim.jit import kernel
+from sim.jit import Record, kernel
 
 
 @kernel
 def mix(
-    U1: float, tau_x: float, tau_y: float, tau_z: float, vp: np.void, rotor_cmd: np.ndarray
+    U1: float, tau_x: float, tau_y: float, tau_z: float, vp: Record, rotor_cmd: np.ndarray
 ) -> None:
     """Write rotor speed commands [rad/s] for thrust `U1` and body torques into `rotor_cmd`."""
     f_min = vp.k_thrust * vp.rotor_speed_idle**2
@@ -61,7 +61,7 @@ def mix(
 
 
 @kernel
-def rotor_wrench(w: np.ndarray, vp: np.void) -> tuple[float, float, float, float]:
+def rotor_wrench(w: np.ndarray, vp: Record) -> tuple[float, float, float, float]:
     """(U1, U2, U3, U4) of eq. 2 for rotor speeds `w` [rad/s]."""
     s1, s2, s3, s4 = w[0] * w[0], w[1] * w[1], w[2] * w[2], w[3] * w[3]
     U1 = vp.k_thrust * (s1 + s2 + s3 + s4)

@@ -23,7 +23,7 @@ import numpy as np
 
 from sim.dynamics.aero import drag_force_W
 from sim.dynamics.motors import rotor_wrench
-from sim.jit import kernel
+from sim.jit import Record, kernel
 from sim.rotation import rot_from_quat_into
 
 POS, VEL, QUAT, OMEGA, ROTOR = 0, 3, 6, 10, 13
@@ -48,8 +48,8 @@ def derivative(
     x: np.ndarray,
     rotor_cmd: np.ndarray,
     wind_W: np.ndarray,
-    vp: np.void,
-    env: np.void,
+    vp: Record,
+    env: Record,
     dx: np.ndarray,
     R: np.ndarray,
 ) -> None:

@@ -3,51 +3,55 @@ the vehicle flies, offboard or from the navigator.
 
 Every request (arm, a mode, take-off, land, ...) returns an `Outcome`: a MAVLink result and,
 when refused, the reason, which the endpoint sends as COMMAND_ACK and STATUSTEXT. `update`
-runs once per endpoint tick on the vehicle's state: it watches the offboard setpoints' age
-(COM_OF_LOSS_T), the battery, the geofence and the landing, and returns whether the motors
-should run and the setpoint to fly. No MAVLink encoding here; time is the vehicle's clock.
+runs once per endpoint tick on the vehicle's state: its watchers (`sim.mavlink.failsafes`:
+the offboard setpoints' age, COM_OF_LOSS_T, the battery, the geofence and the landing) say
+what happened, the commander acts, and it returns whether the motors should run and the
+setpoint to fly. No MAVLink encoding here; time is the vehicle's clock.
 
 Failsafe on offboard loss: hold (AUTO.LOITER) for COM_FAIL_ACT_T, then COM_OBL_RC_ACT
 (default: land). PX4's default action is position mode, which needs R/C; this vehicle has
 none, so holding is the closest and the landing follows (docs/px4-compat.md).
+
+Why one module of 400 lines: PX4's mode and arming rules are one state machine, a
+method per request with its refusals; the watchers are `sim.mavlink.failsafes`, the tasks
+of the auto modes `sim.mavlink.navigator`.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from enum import IntEnum
+from enum import Enum
 
 import numpy as np
 
 from common.frames import geodetic_to_local
-from common.mavlink.dialect import mavlink
+from common.mavlink.dialect import LandedState, Severity, mavlink
 from common.mavlink.px4 import Px4Mode
 from sim.gains import CommanderParams
-from sim.mavlink.backend import VehicleState
+from sim.mavlink.failsafes import (
+    Alarm,
+    BatteryLevel,
+    BatteryWatch,
+    Failsafe,
+    FailsafeTimer,
+    FenceWatch,
+    LandingWatch,
+    Response,
+    offboard_loss_alarm,
+)
 from sim.mavlink.mission import MissionItem
-from sim.mavlink.navigator import Navigator
-from sim.setpoint import SETPOINT_DTYPE
+from sim.mavlink.navigator import NavEventKind, Navigator, TaskKind
+from sim.mavlink.vehicle_backend import VehicleState
+from sim.setpoint import as_setpoint
 
-__all__ = ["Commander", "Event", "Outcome", "Severity"]
+__all__ = ["Commander", "Event", "EventKind", "Outcome"]
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
 DENIED = mavlink.MAV_RESULT_DENIED
 
 NO_RC_MODES = {Px4Mode.MANUAL, Px4Mode.ALTCTL, Px4Mode.STABILIZED, Px4Mode.ACRO}
-
-
-class Severity(IntEnum):
-    """MAV_SEVERITY."""
-
-    EMERGENCY = 0
-    ALERT = 1
-    CRITICAL = 2
-    ERROR = 3
-    WARNING = 4
-    NOTICE = 5
-    INFO = 6
 
 
 @dataclass(frozen=True)
@@ -63,14 +67,26 @@ class Outcome:
         return self.result == ACCEPTED
 
 
+class EventKind(Enum):
+    """How the endpoint announces an event."""
+
+    TEXT = "text"  # a STATUSTEXT
+    REACHED = "reached"  # MISSION_ITEM_REACHED of item `seq`
+    CURRENT = "current"  # MISSION_CURRENT
+
+
 @dataclass(frozen=True)
 class Event:
     """A state change or refusal to announce (STATUSTEXT), or a mission report."""
 
     severity: Severity
     text: str
-    kind: str = "text"  # "text", or the navigator's "reached" / "current"
+    kind: EventKind = EventKind.TEXT
     seq: int = -1
+
+
+REPORTED = {NavEventKind.REACHED: EventKind.REACHED, NavEventKind.CURRENT: EventKind.CURRENT}
+"""Navigator events the endpoint turns into mission messages."""
 
 
 def _accept() -> Outcome:
@@ -86,18 +102,14 @@ class Commander:
     mode: Px4Mode = Px4Mode.POSCTL
     armed: bool = False
     home_enu: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    failsafe: str | None = None
     events: list[Event] = field(default_factory=list)
     nav: Navigator = field(init=False)
+    failsafe: FailsafeTimer = field(default_factory=FailsafeTimer)
+    battery: BatteryWatch = field(default_factory=BatteryWatch)
+    fence: FenceWatch = field(default_factory=FenceWatch)
+    landing: LandingWatch = field(default_factory=LandingWatch)
     _offboard_sp: np.ndarray | None = None
     _offboard_time: float = -math.inf
-    _failsafe_since: float = 0.0
-    _failsafe_acted: bool = False
-    _armed_at: float = 0.0
-    _landed_since: float | None = None
-    _flown: bool = False
-    _battery_level: int = 0  # 0 ok, 1 warned, 2 critical, 3 emergency
-    _fenced: bool = False
     _takeoff_height: float = 2.5  # above home, for a take-off started on arming
 
     def __post_init__(self) -> None:
@@ -133,8 +145,7 @@ class Commander:
 
     def offboard_input(self, sp: np.ndarray, now: float) -> None:
         """A valid offboard setpoint (world ENU) arrived: proof of life in every mode."""
-        if sp.dtype != SETPOINT_DTYPE:
-            raise TypeError("expected a sim.setpoint record")
+        as_setpoint(sp)
         self._offboard_sp = sp.copy()
         self._offboard_time = now
 
@@ -169,9 +180,7 @@ class Commander:
             if problem:
                 return self._refuse(REJECTED, f"Arming denied: {problem}")
         self.armed = True
-        self._armed_at = st.time
-        self._flown = False
-        self._landed_since = None
+        self.landing.armed(st.time)
         self.home_enu = st.pos_enu.copy()
         self.nav.home = self.home_enu
         self._say(Severity.INFO, "Armed" + (" (forced)" if force else ""))
@@ -319,145 +328,84 @@ class Commander:
     # -- the tick -----------------------------------------------------------------------
 
     def _leave_failsafe(self) -> None:
-        self.failsafe = None
+        self.failsafe.clear()
 
-    def _fail(self, st: VehicleState, why: str) -> None:
-        self.failsafe = why
-        self._failsafe_since = st.time
-        self._failsafe_acted = False
+    def _fail(self, st: VehicleState, why: Failsafe) -> None:
+        self.failsafe.start(why, st.time)
         self._enter(Px4Mode.LOITER)
         self.nav.hold(st)
-        self._say(Severity.CRITICAL, f"Failsafe: {why}, holding")
+        self._say(Severity.CRITICAL, f"Failsafe: {why.value}, holding")
 
-    def _failsafe_action(self, st: VehicleState) -> None:
-        self._failsafe_acted = True
-        action = self.params.offboard_loss_action
-        if action == 3:
-            self._say(Severity.CRITICAL, "Failsafe: returning")
+    def _act(self, alarm: Alarm | None, st: VehicleState) -> None:
+        """Announce a watcher's alarm and make its response."""
+        if alarm is None:
+            return
+        self._say(alarm.severity, alarm.text)
+        if alarm.response == Response.RETURN:
             self.rtl(st)
-        elif action == 4:
-            self._say(Severity.CRITICAL, "Failsafe: landing")
+        elif alarm.response == Response.LAND:
             self.land(st)
-        elif action in (6, 7):
-            self._say(Severity.EMERGENCY, "Failsafe: motors off")
+        elif alarm.response == Response.MOTORS_OFF:
             self.disarm(st, force=True, why="failsafe")
             self._leave_failsafe()
-        # 0, 1, 2, 5: keep holding (without R/C, position, altitude and stabilized hold)
 
-    def _watch_battery(self, st: VehicleState) -> None:
+    def _watch(self, st: VehicleState) -> None:
+        """The watchers, in PX4's order: battery, geofence, offboard loss, landing."""
         p = self.params
-        charge = st.battery.remaining
-        level = (
-            3
-            if charge < p.battery_emergency
-            else 2
-            if charge < p.battery_critical
-            else 1
-            if charge < p.battery_warn
-            else 0
-        )
-        if level <= self._battery_level:
-            return
-        self._battery_level = level
         flying = self.armed and not st.landed
-        if level == 1:
-            self._say(Severity.WARNING, f"Low battery: {charge:.0%} remaining")
-        elif level == 2:
-            self._say(Severity.CRITICAL, f"Critical battery: {charge:.0%}, returning")
-            if flying and self.mode not in (Px4Mode.RTL, Px4Mode.LAND):
-                self.rtl(st)
-        else:
-            self._say(Severity.EMERGENCY, f"Battery emergency: {charge:.0%}, landing")
-            if flying and self.mode != Px4Mode.LAND:
-                self.land(st)
-
-    def _watch_fence(self, st: VehicleState) -> None:
-        p = self.params
-        offset = st.pos_enu - self.home_enu
-        out = (p.geofence_radius > 0 and math.hypot(offset[0], offset[1]) > p.geofence_radius) or (
-            p.geofence_height > 0 and offset[2] > p.geofence_height
-        )
-        if out and not self._fenced and self.mode not in (Px4Mode.RTL, Px4Mode.LAND):
-            self._fenced = True
-            self._say(Severity.CRITICAL, "Geofence breached: returning")
-            self.rtl(st)
-        elif not out:
-            self._fenced = False
-
-    def _watch_landing(self, st: VehicleState) -> None:
-        p = self.params
+        self._act(self.battery.update(st.battery.remaining, p, flying, self.mode), st)
         if not st.landed:
-            self._flown = True
-            self._landed_since = None
-            return
-        if self._landed_since is None:
-            self._landed_since = st.time
-            if self._flown:
-                self._say(Severity.INFO, "Landing detected")
-        if (
-            self._flown
-            and p.disarm_after_land > 0
-            and st.time - self._landed_since >= p.disarm_after_land
-        ):
-            self.disarm(st, why="landed")
-        elif (
-            not self._flown
-            and p.disarm_preflight > 0
-            and st.time - self._armed_at >= p.disarm_preflight
-        ):
-            self.disarm(st, why=f"no take-off within {p.disarm_preflight:g} s")
+            self._act(self.fence.update(st.pos_enu - self.home_enu, p, self.mode), st)
+        if self.mode == Px4Mode.OFFBOARD and not self.offboard_fresh(st.time):
+            self._fail(st, Failsafe.OFFBOARD_LOSS)
+        if self.failsafe.action_due(st.time, p.failsafe_hold_time):
+            self._act(offboard_loss_alarm(p.offboard_loss_action), st)
+        touched_down, disarm = self.landing.update(st, p)
+        if touched_down:
+            self._say(Severity.INFO, "Landing detected")
+        if disarm is not None:
+            self.disarm(st, why=disarm)
 
     def update(self, st: VehicleState) -> tuple[bool, np.ndarray]:
         """Once per tick: watch the failsafes and return (motors on, setpoint to fly)."""
         if self.armed:
-            self._watch_battery(st)
-            if not st.landed:
-                self._watch_fence(st)
-            if self.mode == Px4Mode.OFFBOARD and not self.offboard_fresh(st.time):
-                self._fail(st, "offboard setpoints lost")
-            if (
-                self.failsafe
-                and not self._failsafe_acted
-                and st.time - self._failsafe_since >= self.params.failsafe_hold_time
-            ):
-                self._failsafe_action(st)
-            self._watch_landing(st)
+            self._watch(st)
         if self.armed and self.mode == Px4Mode.OFFBOARD and self._offboard_sp is not None:
             sp = self._offboard_sp
         else:
             sp = self.nav.update(st)
         for ev in self.nav.events:
-            if ev.kind == "takeoff_done" and self.mode == Px4Mode.TAKEOFF:
+            if ev.kind == NavEventKind.TAKEOFF_DONE and self.mode == Px4Mode.TAKEOFF:
                 self._say(Severity.INFO, "Takeoff complete")
                 self._enter(Px4Mode.LOITER)
-            elif ev.kind == "mission_done":
+            elif ev.kind == NavEventKind.MISSION_DONE:
                 self._say(Severity.INFO, "Mission finished")
                 if self.mode == Px4Mode.MISSION:
                     self._enter(Px4Mode.LOITER)
-            elif ev.kind == "skipped":
+            elif ev.kind == NavEventKind.SKIPPED:
                 self._say(
                     Severity.WARNING, f"Mission item {ev.seq}: command not supported, skipped"
                 )
-            elif ev.kind in ("reached", "current"):
-                self.events.append(Event(Severity.INFO, "", ev.kind, ev.seq))
+            elif ev.kind in REPORTED:
+                self.events.append(Event(Severity.INFO, "", REPORTED[ev.kind], ev.seq))
         self.nav.events.clear()
         return self.armed, sp
 
-    def landed_state(self, st: VehicleState) -> int:
+    def landed_state(self, st: VehicleState) -> LandedState:
         """MAV_LANDED_STATE for EXTENDED_SYS_STATE."""
         phase = self.nav.phase
-        if self.armed and phase == "climb":
-            return mavlink.MAV_LANDED_STATE_TAKEOFF
+        if self.armed and phase == TaskKind.CLIMB:
+            return LandedState.TAKEOFF
         if not self.armed or st.landed:
-            return mavlink.MAV_LANDED_STATE_ON_GROUND
-        if phase == "descend":
-            return mavlink.MAV_LANDED_STATE_LANDING
-        return mavlink.MAV_LANDED_STATE_IN_AIR
+            return LandedState.ON_GROUND
+        if phase == TaskKind.DESCEND:
+            return LandedState.LANDING
+        return LandedState.IN_AIR
 
     def system_status(self) -> int:
         """MAV_STATE for HEARTBEAT: standby, active, or critical in a failsafe."""
         if not self.armed:
             return mavlink.MAV_STATE_STANDBY
-        if self.failsafe or self._battery_level >= 2:
+        if self.failsafe.active is not None or self.battery.level >= BatteryLevel.CRITICAL:
             return mavlink.MAV_STATE_CRITICAL
         return mavlink.MAV_STATE_ACTIVE

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from common.frames import geodetic_to_local
-from common.mavlink.dialect import mavlink
+from common.mavlink.dialect import Message, mavlink
 
 __all__ = ["MissionItem", "MissionTransfer", "item_target_enu"]
 
@@ -63,7 +63,7 @@ class MissionItem:
     autocontinue: int = 1
 
     @classmethod
-    def from_msg(cls, msg: object) -> MissionItem:
+    def from_msg(cls, msg: Message) -> MissionItem:
         """From MISSION_ITEM_INT, or legacy MISSION_ITEM (float degrees)."""
         if msg.get_type() == "MISSION_ITEM":
             x, y = round(msg.x * 1e7), round(msg.y * 1e7)
@@ -113,8 +113,12 @@ def item_target_enu(
     return geodetic_to_local(item.x * 1e-7, item.y * 1e-7, alt, origin)
 
 
-Send = Callable[[object], None]
+Send = Callable[[Message], None]
 """Sends a MAVLink message back on the link the protocol runs on."""
+
+
+def _unsent(msg: Message) -> None:
+    """Where requests would go with no upload under way (none are sent then)."""
 
 
 class MissionTransfer:
@@ -125,7 +129,7 @@ class MissionTransfer:
         self._on_new_plan = on_new_plan
         self._upload: list[MissionItem | None] | None = None
         self._peer: tuple[int, int] = (0, 0)
-        self._send: Send | None = None
+        self._send: Send = _unsent  # the uploading peer's, while an upload runs
         self._asked_seq = -1
         self._asked_at = 0.0
         self._tries = 0
@@ -148,7 +152,7 @@ class MissionTransfer:
             )
         )
 
-    def handle(self, msg: object, send: Send, now: float) -> None:
+    def handle(self, msg: Message, send: Send, now: float) -> None:
         """Process one mission-protocol message from the peer (src system/component)."""
         kind = msg.get_type()
         peer = (msg.get_srcSystem(), msg.get_srcComponent())
@@ -201,7 +205,7 @@ class MissionTransfer:
         if item.seq + 1 < len(self._upload):
             self._request(item.seq + 1, now)
         else:
-            self._finish(list(self._upload), send, peer)
+            self._finish([it for it in self._upload if it is not None], send, peer)
 
     def _finish(self, items: list[MissionItem], send: Send, peer: tuple[int, int]) -> None:
         self._upload = None
@@ -216,46 +220,31 @@ class MissionTransfer:
             self._ack(send, peer, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)
             return
         it = self.items[seq]
+        x: float
+        y: float
         if as_int:
-            send(
-                mavlink.MAVLink_mission_item_int_message(
-                    peer[0],
-                    peer[1],
-                    it.seq,
-                    it.frame,
-                    it.command,
-                    0,
-                    it.autocontinue,
-                    it.param1,
-                    it.param2,
-                    it.param3,
-                    it.param4,
-                    it.x,
-                    it.y,
-                    it.z,
-                    mission_type,
-                )
+            make, x, y = mavlink.MAVLink_mission_item_int_message, it.x, it.y
+        else:  # legacy MISSION_ITEM: degrees as floats
+            make, x, y = mavlink.MAVLink_mission_item_message, it.x * 1e-7, it.y * 1e-7
+        send(
+            make(
+                peer[0],
+                peer[1],
+                it.seq,
+                it.frame,
+                it.command,
+                0,
+                it.autocontinue,
+                it.param1,
+                it.param2,
+                it.param3,
+                it.param4,
+                x,
+                y,
+                it.z,
+                mission_type,
             )
-        else:
-            send(
-                mavlink.MAVLink_mission_item_message(
-                    peer[0],
-                    peer[1],
-                    it.seq,
-                    it.frame,
-                    it.command,
-                    0,
-                    it.autocontinue,
-                    it.param1,
-                    it.param2,
-                    it.param3,
-                    it.param4,
-                    it.x * 1e-7,
-                    it.y * 1e-7,
-                    it.z,
-                    mission_type,
-                )
-            )
+        )
 
     def tick(self, now: float) -> None:
         """Re-request a late item; give up (MISSION_ACK error) after `RETRIES`."""

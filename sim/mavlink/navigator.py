@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field
+from enum import Enum
 
 import numpy as np
 
@@ -20,11 +21,11 @@ from common.frames import yaw_ned_to_enu
 from common.mavlink.dialect import mavlink
 from common.motion import LineMove
 from sim.gains import CommanderParams
-from sim.mavlink.backend import VehicleState
 from sim.mavlink.mission import NAV_COMMANDS, MissionItem, item_target_enu
+from sim.mavlink.vehicle_backend import VehicleState
 from sim.setpoint import local_setpoint
 
-__all__ = ["NavEvent", "Navigator"]
+__all__ = ["NavEvent", "NavEventKind", "Navigator", "TaskKind"]
 
 SETTLE_TIMEOUT = 5.0
 """A move counts as done this long after its profile ends, even if not within its radius."""
@@ -32,18 +33,35 @@ CLIMB_RADIUS = 0.3
 """A climb is done within this distance of its height [m]."""
 
 
+class NavEventKind(Enum):
+    """What the navigator reports."""
+
+    REACHED = "reached"  # a mission item (`seq`)
+    CURRENT = "current"  # the item now flown (`seq`)
+    SKIPPED = "skipped"  # an item without a path that this vehicle does not do (`seq`)
+    MISSION_DONE = "mission done"
+    TAKEOFF_DONE = "take-off done"
+
+
+class TaskKind(Enum):
+    """What the vehicle is doing in the current task (the landed state follows from it)."""
+
+    HOLD = "hold"
+    MOVE = "move"
+    CLIMB = "climb"
+    DESCEND = "descend"
+
+
 @dataclass(frozen=True)
 class NavEvent:
-    """Something the navigator reports: 'reached' (a mission item, `seq`), 'current' (the item
-    now flown), 'skipped' (an item without a path that this vehicle does not do),
-    'mission_done', 'takeoff_done'."""
+    """Something the navigator reports, with the mission item it is about."""
 
-    kind: str
+    kind: NavEventKind
     seq: int = -1
 
 
 class _Task:
-    kind = "hold"
+    kind = TaskKind.HOLD
 
     def setpoint(self, st: VehicleState) -> np.ndarray:
         raise NotImplementedError
@@ -71,7 +89,7 @@ class _Move(_Task):
     t0: float
     yaw: float
     radius: float
-    kind: str = "move"
+    kind: TaskKind = TaskKind.MOVE
 
     def setpoint(self, st: VehicleState) -> np.ndarray:
         s = self.move.sample(st.time - self.t0)
@@ -81,7 +99,7 @@ class _Move(_Task):
         elapsed = st.time - self.t0 - self.move.duration
         if elapsed < 0:
             return False
-        near = np.linalg.norm(st.pos_enu - np.asarray(self.move.end)) <= self.radius
+        near = float(np.linalg.norm(st.pos_enu - np.asarray(self.move.end))) <= self.radius
         return near or elapsed > SETTLE_TIMEOUT
 
 
@@ -90,7 +108,7 @@ class _Descend(_Task):
     xy: np.ndarray
     yaw: float
     speed: float
-    kind: str = "descend"
+    kind: TaskKind = TaskKind.DESCEND
 
     def setpoint(self, st: VehicleState) -> np.ndarray:
         return local_setpoint(
@@ -110,7 +128,7 @@ class _Pending(_Task):
     end: np.ndarray
     yaw: float
     radius: float | None = None
-    kind: str = "move"
+    kind: TaskKind = TaskKind.MOVE
 
     def start(self, nav: Navigator, st: VehicleState) -> _Move:
         radius = self.radius or nav.params.acceptance_radius
@@ -169,7 +187,7 @@ class Navigator:
     ) -> np.ndarray:
         end = np.array([start[0], start[1], height])
         self.tasks.append(self.line(st, start, end, self.params.takeoff_speed, yaw, CLIMB_RADIUS))
-        self.tasks[-1].kind = "climb"
+        self.tasks[-1].kind = TaskKind.CLIMB
         return end
 
     # -- modes --------------------------------------------------------------------------
@@ -267,13 +285,13 @@ class Navigator:
         """Turn the current mission item into tasks (DO items act at once and are skipped)."""
         while self.mission_seq < len(self.mission):
             item = self.mission[self.mission_seq]
-            self.events.append(NavEvent("current", self.mission_seq))
+            self.events.append(NavEvent(NavEventKind.CURRENT, self.mission_seq))
             if item.command not in NAV_COMMANDS:  # acts at once (or is skipped), no path
                 if item.command == mavlink.MAV_CMD_DO_CHANGE_SPEED and item.param2 > 0:
                     self.speed = float(item.param2)
                 elif item.command != mavlink.MAV_CMD_DO_CHANGE_SPEED:
-                    self.events.append(NavEvent("skipped", self.mission_seq))
-                self.events.append(NavEvent("reached", self.mission_seq))
+                    self.events.append(NavEvent(NavEventKind.SKIPPED, self.mission_seq))
+                self.events.append(NavEvent(NavEventKind.REACHED, self.mission_seq))
                 self.mission_seq += 1
                 continue
             self._queue_item(st, item)
@@ -281,7 +299,7 @@ class Navigator:
         self.in_mission = False
         self.mission_seq = len(self.mission) - 1
         self.mission_state = mavlink.MISSION_STATE_COMPLETE
-        self.events.append(NavEvent("mission_done"))
+        self.events.append(NavEvent(NavEventKind.MISSION_DONE))
         if not st.landed:
             self.tasks.append(_Hold(st.pos_enu.copy(), st.euler_enu[2]))
 
@@ -328,7 +346,7 @@ class Navigator:
         while True:
             if not self.tasks:
                 if self.in_mission:
-                    self.events.append(NavEvent("reached", self.mission_seq))
+                    self.events.append(NavEvent(NavEventKind.REACHED, self.mission_seq))
                     self.mission_seq += 1
                     self._expand(st)
                     if self.tasks:
@@ -341,13 +359,13 @@ class Navigator:
                 task = self.tasks[0]
             if task.finished(st) and len(self.tasks) + int(self.in_mission) > 1:
                 finished = self.tasks.popleft()
-                if finished.kind == "climb" and not self.in_mission:
-                    self.events.append(NavEvent("takeoff_done"))
+                if finished.kind == TaskKind.CLIMB and not self.in_mission:
+                    self.events.append(NavEvent(NavEventKind.TAKEOFF_DONE))
                 continue
             self._last = task.setpoint(st)
             return self._last
 
     @property
-    def phase(self) -> str:
-        """The kind of task being flown: 'hold', 'move', 'climb' or 'descend'."""
-        return self.tasks[0].kind if self.tasks else "hold"
+    def phase(self) -> TaskKind:
+        """The kind of task being flown."""
+        return self.tasks[0].kind if self.tasks else TaskKind.HOLD

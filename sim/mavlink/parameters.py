@@ -6,21 +6,30 @@ plus a few PX4 identity parameters clients look for (SYS_AUTOSTART, MAV_SYS_ID).
 REAL32; integers and booleans are INT32 sent bytewise in the float field, as PX4 does
 (MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE). The list is sorted by name; that order is
 the parameter index. A set out of range is refused and the old value echoed.
+`ParameterProtocol` answers PARAM_REQUEST_LIST, PARAM_REQUEST_READ and PARAM_SET for the
+endpoint.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 from dataclasses import dataclass
-from typing import get_type_hints
+from typing import TYPE_CHECKING, get_type_hints
 
-from common.mavlink.dialect import mavlink
+from common.mavlink.dialect import Message, mavlink
 from common.mavlink.param_codec import INT32, INT_TYPES, REAL32, decode_value, encode_value
 from common.param_schema import ParamError, ParamSpec, specs
 from sim.params import SimParams
 
-__all__ = ["ParamEntry", "ParameterTable"]
+if TYPE_CHECKING:
+    from common.mavlink.links import Link
+    from sim.mavlink.endpoint import Px4Endpoint
+
+log = logging.getLogger("hummingbird.vehicle")
+
+__all__ = ["ParamEntry", "ParameterProtocol", "ParameterTable"]
 
 
 @dataclass(frozen=True)
@@ -71,7 +80,7 @@ class ParameterTable:
         v = getattr(getattr(self.params, entry.section), entry.field)
         return int(v) if entry.param_type == INT32 else float(v)
 
-    def message(self, index: int) -> object:
+    def message(self, index: int) -> Message:
         """PARAM_VALUE for the parameter at `index`."""
         e = self.entries[index]
         name = e.name.encode("ascii")
@@ -107,3 +116,55 @@ class ParameterTable:
             bounds = e.spec.bounds_text() if e.spec else ""
             return None, f"{name} = {value:g} refused: must be {bounds}" if bounds else str(exc)
         return dataclasses.replace(self.params, **{e.section: new_section}), ""
+
+
+class ParameterProtocol:
+    """The vehicle's side of the MAVLink parameter protocol, over the endpoint's table."""
+
+    def __init__(self, endpoint: Px4Endpoint, table: ParameterTable) -> None:
+        self.ep = endpoint
+        self.table = table
+
+    def handle(self, msg: Message, link: Link) -> None:
+        """PARAM_REQUEST_LIST, PARAM_REQUEST_READ or PARAM_SET."""
+        kind = msg.get_type()
+        if kind == "PARAM_REQUEST_LIST":
+            for i in range(len(self.table)):
+                self.ep.send(self.table.message(i), link)
+        elif kind == "PARAM_REQUEST_READ":
+            self._read(msg, link)
+        else:
+            self._set(msg)
+
+    def _read(self, msg: Message, link: Link) -> None:
+        if msg.param_index >= 0:
+            index = msg.param_index if msg.param_index < len(self.table) else None
+        else:
+            index = self.table.index(param_name(msg.param_id))
+        if index is None:
+            self.ep.complain(f"PARAM_REQUEST_READ: no parameter {param_name(msg.param_id)!r}")
+            return
+        self.ep.send(self.table.message(index), link)
+
+    def _set(self, msg: Message) -> None:
+        name = param_name(msg.param_id)
+        index = self.table.index(name)
+        new, why = self.table.set(name, msg.param_value, msg.param_type)
+        if new is None:
+            self.ep.counters.refused += 1
+            self.ep.statustext(mavlink.MAV_SEVERITY_WARNING, f"Parameter {why}")
+            if index is not None:
+                self.ep.send(self.table.message(index))  # the old value, as PX4 echoes it
+            return
+        assert index is not None  # a set was taken: the name exists
+        self.ep.apply_params(new)
+        self.table.params = new
+        self.ep.send(self.table.message(index))
+        log.info("parameter %s set to %s", name, self.table.value(self.table.entries[index]))
+
+
+def param_name(raw: object) -> str:
+    """A param_id as text (pymavlink gives bytes or str, NUL-padded)."""
+    if isinstance(raw, bytes):
+        raw = raw.decode("ascii", "replace")
+    return str(raw).split("\0", 1)[0]

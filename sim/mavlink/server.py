@@ -19,24 +19,24 @@ from __future__ import annotations
 
 import logging
 import math
-import select
 import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from common.mavlink.dialect import mavlink
-from common.mavlink.links import Link, LinkError, parse_link
+from common.mavlink.links import Link
 from common.mavlink.px4 import LOCKSTEP_COMMAND
-from common.mavlink.tlog import TlogWriter
 from sim.clock import Pacer
-from sim.mavlink.backend import SimBackend
 from sim.mavlink.commander import Outcome
-from sim.mavlink.endpoint import CommandArgs, Px4Endpoint
+from sim.mavlink.commands import CommandArgs
+from sim.mavlink.host import DEFAULT_LINKS, EndpointHost
+from sim.mavlink.lockstep import Grant
 from sim.params import SimParams
-from sim.vehicle import SimVehicle
+from sim.sim_backend import SimBackend
+from sim.vehicle import Model, SimVehicle
 
-__all__ = ["InProcessVehicle", "ServerConfig", "VehicleServer"]
+__all__ = ["SHANGHAI", "InProcessVehicle", "ServerConfig", "VehicleServer"]
 
 log = logging.getLogger("hummingbird.vehicle")
 
@@ -46,11 +46,10 @@ LOCKSTEP_TICK_STEPS = 20
 """Span between two endpoint ticks in lockstep (the commander's 50 Hz), shorter only for a
 stream faster than that or a stamped setpoint; a message due within a tick goes at its end
 (rates stay exact on average)."""
-DEFAULT_LINKS = ("udpout:127.0.0.1:14540", "udpout:127.0.0.1:14550")
-ONBOARD_PORT = 14540
-"""Links to this port stream at PX4's onboard rates (it is the offboard-API port)."""
 SHANGHAI = (31.0252, 121.4337, 5.0)
 """Default home (latitude, longitude, altitude AMSL): Shanghai Jiao Tong University."""
+WAIT = 0.05
+"""[s] Longest wait on the links before looking at the clock (and `stop()`) again."""
 
 
 @dataclass
@@ -63,7 +62,7 @@ class ServerConfig:
     seed: int = 0
     home: tuple[float, float, float] = SHANGHAI
     params: SimParams = field(default_factory=SimParams)
-    model: str = "full"
+    model: Model = "full"
     tlog: Path | None = None
 
     @property
@@ -76,48 +75,32 @@ class VehicleServer:
     """A simulated Hummingbird behind its PX4-compatible endpoint, and the loop running it."""
 
     def __init__(self, config: ServerConfig) -> None:
-        if not 1 <= config.sysid <= 254:
-            raise ValueError(f"system id {config.sysid} is out of range 1-254")
         self.config = config
-        self.vehicle = SimVehicle(config.params, seed=config.seed, model=config.model)
-        self.vehicle.warm_up()
-        self.backend = SimBackend(self.vehicle)
-        links: list[Link] = []
+        self.host = EndpointHost(config.links, config.sysid, config.tlog)
         try:
-            for url in config.links:
-                links.append(Link(url, config.sysid, 1))
-        except LinkError:
-            for ln in links:
-                ln.close()
+            self.vehicle = SimVehicle(config.params, seed=config.seed, model=config.model)
+            self.vehicle.warm_up()
+        except BaseException:
+            self.host.close()
             raise
-        onboard = {i for i, url in enumerate(config.links) if parse_link(url).port == ONBOARD_PORT}
-        tlog = TlogWriter(config.tlog) if config.tlog else None
-        self.endpoint = Px4Endpoint(
-            self.backend,
-            links,
-            sysid=config.sysid,
-            origin=config.home,
-            onboard=onboard,
-            tlog=tlog,
-            now=self.vehicle.time,
-        )
+        self.backend = SimBackend(self.vehicle)
+        self.endpoint = self.host.serve(self.backend, config.home, self.vehicle.time)
         if config.lockstep:
-            self.endpoint.extra_commands[LOCKSTEP_COMMAND] = self._on_grant
-            self.endpoint.scheduled_setpoints = True
-        self._grant: tuple[int, tuple[int, int], Link] | None = None
+            self.endpoint.commands.extra[LOCKSTEP_COMMAND] = self._on_grant
+            self.endpoint.serve_stamped()
+        self._grant: Grant | None = None
         self._granted_once = False
-        self._stop = threading.Event()
 
     # -- control ------------------------------------------------------------------------
 
     def stop(self) -> None:
         """Ask the loop to end (it does within 50 ms of wall time)."""
-        self._stop.set()
+        self.host.stop()
 
     @property
     def stopping(self) -> bool:
         """stop() was called."""
-        return self._stop.is_set()
+        return self.host.stopping
 
     def run(self) -> None:
         """Serve until `stop()`; closes links and the log on the way out."""
@@ -128,20 +111,7 @@ class VehicleServer:
             else:
                 self._paced_loop()
         finally:
-            self.endpoint.close()
-
-    # -- waiting on the links -----------------------------------------------------------
-
-    def _wait_for_input(self, timeout: float) -> None:
-        fds = [ln.fileno() for ln in self.endpoint.links]
-        try:
-            ready, _, _ = select.select(fds, [], [], max(0.0, timeout))
-        except (OSError, ValueError):
-            time.sleep(max(0.0, timeout))
-            ready = fds
-        if ready:
-            self.endpoint.refresh()
-            self.endpoint.poll()
+            self.host.close()
 
     # -- the two loops ------------------------------------------------------------------
 
@@ -152,57 +122,56 @@ class VehicleServer:
     def _paced_loop(self) -> None:
         pacer = Pacer(self.config.speed)
         pacer.restart(self.vehicle.time)
-        while not self._stop.is_set():
+        while not self.stopping:
             due = pacer.wall_due(self.vehicle.time + TICK_STEPS * 1e-3)
-            while not self._stop.is_set():
+            while not self.stopping:
                 remaining = due - time.monotonic()
                 if remaining <= 0:
                     break
-                self._wait_for_input(min(remaining, 0.05))
-            if self._stop.is_set():
+                self.host.wait(min(remaining, WAIT))
+            if self.stopping:
                 return
             self._advance_tick()
             self.endpoint.poll()
 
-    def _on_grant(self, args: CommandArgs, link: object) -> Outcome | None:
+    def _on_grant(self, args: CommandArgs, link: Link) -> Outcome | None:
         target_ms = int(args.params[4]) if args.is_int else int(args.p(1))
-        self._grant = (max(target_ms, self.vehicle.step_index), args.src, link)
+        self._grant = Grant(max(target_ms, self.vehicle.step_index), args.src, link)
         return None  # acknowledged when reached (at once if it is already there)
 
     def _lockstep_loop(self) -> None:
         last_beat = -math.inf
         log.info("lockstep: waiting for a ground station to grant time (--speed max)")
-        while not self._stop.is_set():
+        ep = self.endpoint
+        stamped = ep.stamped
+        assert stamped is not None  # lockstep serves stamped setpoints
+        while not self.stopping:
             if self._grant is None:
                 if not self._granted_once and time.monotonic() - last_beat >= 1.0:
                     last_beat = time.monotonic()
-                    self.endpoint.send(self.endpoint.telemetry.heartbeat(self.endpoint.state))
-                    self.endpoint.flush()
-                self._wait_for_input(0.05)
+                    ep.send(ep.telemetry.heartbeat(ep.state))
+                    ep.flush()
+                self.host.wait(WAIT)
                 continue
             self._granted_once = True
-            target_ms, src, link = self._grant
-            self._grant = None
-            while self.vehicle.step_index < target_ms and not self._stop.is_set():
+            grant, self._grant = self._grant, None
+            while self.vehicle.step_index < grant.target_ms and not self.stopping:
                 k = self.vehicle.step_index
-                tick = min(LOCKSTEP_TICK_STEPS, max(1, self.endpoint.fastest_interval_ms()))
+                tick = min(LOCKSTEP_TICK_STEPS, max(1, ep.fastest_interval_ms()))
                 end = (k // tick + 1) * tick
-                stamped = self.endpoint.next_scheduled_ms()
-                if stamped is not None and stamped > k:
-                    end = min(end, stamped)
-                self._advance_tick(min(end, target_ms) - k, flush=False)
-            self.endpoint.send(
-                mavlink.MAVLink_command_ack_message(
-                    LOCKSTEP_COMMAND,
-                    mavlink.MAV_RESULT_ACCEPTED,
-                    0,
-                    self.vehicle.step_index,
-                    src[0],
-                    src[1],
-                ),
-                link,
+                due = stamped.next_ms()
+                if due is not None and due > k:
+                    end = min(end, due)
+                self._advance_tick(min(end, grant.target_ms) - k, flush=False)
+            ack = mavlink.MAVLink_command_ack_message(
+                LOCKSTEP_COMMAND,
+                mavlink.MAV_RESULT_ACCEPTED,
+                0,
+                self.vehicle.step_index,
+                *grant.src,
             )
-            self.endpoint.flush()  # the span's telemetry (full datagrams went already)
+            ep.send(ack, grant.link)
+            ep.flush()  # the span's telemetry (full datagrams went already)
 
 
 class InProcessVehicle:
@@ -214,7 +183,7 @@ class InProcessVehicle:
         cfg = config or ServerConfig()
         cfg.links = ["udpin:127.0.0.1:0"]
         self.server = VehicleServer(cfg)
-        port = self.server.endpoint.links[0].local_port()
+        port = self.server.host.links[0].local_port()
         self.url = f"udpout:127.0.0.1:{port}"
         self._thread = threading.Thread(target=self.server.run, name="sim vehicle", daemon=True)
 

@@ -4,6 +4,9 @@ per-link schedule of their rates (SET_MESSAGE_INTERVAL, REQUEST_MESSAGE).
 Frames change here and nowhere else on the way out: the state is world ENU / body FLU
 (`common.frames`), MAVLink is local NED / body FRD. Default rates follow PX4's "normal" mode for
 ground-station links and its "onboard" mode for the offboard-API link (14540).
+
+Why one module of 400 lines: one short builder per message a PX4 quadrotor streams, and
+the schedule that says when each is due; splitting them would scatter the one frame change.
 """
 
 from __future__ import annotations
@@ -11,7 +14,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -23,10 +26,11 @@ from common.frames import (
     rates_flu_to_frd,
     yaw_enu_to_ned,
 )
-from common.mavlink.dialect import mavlink
+from common.mavlink.dialect import Message, PositionMask, mavlink
 from common.mavlink.px4 import Px4Mode
-from sim.mavlink.backend import VehicleState
 from sim.mavlink.commander import Commander
+from sim.mavlink.vehicle_backend import VehicleState
+from sim.setpoint import empty_setpoint
 
 __all__ = ["DEFAULT_RATES", "StreamSchedule", "TelemetryBuilder"]
 
@@ -136,10 +140,6 @@ class StreamSchedule:
                 self.next_due[msg_id] = t + n * step
         return out
 
-    def earliest(self) -> float:
-        """When the next message is due (inf if none)."""
-        return min(self.next_due.values(), default=math.inf)
-
 
 @dataclass
 class TelemetryBuilder:
@@ -151,13 +151,13 @@ class TelemetryBuilder:
     counters: LinkCounters
     epoch: float = 0.0  # wall time [s since 1970] at the vehicle's boot
     battery_cells: int = 3
-    setpoint: np.ndarray | None = None
+    setpoint: np.ndarray = field(default_factory=empty_setpoint)
     """The setpoint record being flown (the endpoint sets it every tick)."""
 
     def __post_init__(self) -> None:
         if not self.epoch:
             self.epoch = time.time()
-        self._builders: dict[int, Callable[[VehicleState], object]] = {
+        self._builders: dict[int, Callable[[VehicleState], Message]] = {
             M.MAVLINK_MSG_ID_HEARTBEAT: self.heartbeat,
             M.MAVLINK_MSG_ID_SYS_STATUS: self.sys_status,
             M.MAVLINK_MSG_ID_SYSTEM_TIME: self.system_time,
@@ -180,7 +180,7 @@ class TelemetryBuilder:
         """This message can be streamed or requested."""
         return msg_id in self._builders
 
-    def build(self, msg_id: int, st: VehicleState) -> object:
+    def build(self, msg_id: int, st: VehicleState) -> Message:
         """The message `msg_id` for state `st`."""
         return self._builders[msg_id](st)
 
@@ -195,7 +195,7 @@ class TelemetryBuilder:
 
     # -- messages -----------------------------------------------------------------------
 
-    def heartbeat(self, st: VehicleState) -> object:
+    def heartbeat(self, st: VehicleState) -> Message:
         """HEARTBEAT as a PX4 quadrotor: custom-mode flag always, armed flag when armed."""
         c = self.commander
         base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
@@ -203,7 +203,7 @@ class TelemetryBuilder:
             base |= M.MAV_MODE_FLAG_SAFETY_ARMED
         if c.mode in (Px4Mode.POSCTL,):
             base |= M.MAV_MODE_FLAG_STABILIZE_ENABLED | M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
-        elif c.mode == Px4Mode.OFFBOARD or c.mode.value[0] == 4:
+        elif c.mode == Px4Mode.OFFBOARD or c.mode.is_auto:
             base |= (
                 M.MAV_MODE_FLAG_AUTO_ENABLED
                 | M.MAV_MODE_FLAG_GUIDED_ENABLED
@@ -231,7 +231,7 @@ class TelemetryBuilder:
             health |= M.MAV_SYS_STATUS_PREARM_CHECK
         return health
 
-    def sys_status(self, st: VehicleState) -> object:
+    def sys_status(self, st: VehicleState) -> Message:
         """SYS_STATUS: sensors, battery, and the link error counters."""
         b = st.battery
         n = self.counters
@@ -253,11 +253,11 @@ class TelemetryBuilder:
             0,
         )
 
-    def system_time(self, st: VehicleState) -> object:
+    def system_time(self, st: VehicleState) -> Message:
         """SYSTEM_TIME: wall time of boot plus the vehicle's time."""
         return M.MAVLink_system_time_message(int((self.epoch + st.time) * 1e6), self._ms(st))
 
-    def gps_raw_int(self, st: VehicleState) -> object:
+    def gps_raw_int(self, st: VehicleState) -> Message:
         """GPS_RAW_INT of the receiver's latest fix."""
         g = st.gps
         lat, lon, alt = self._lla(g.pos_enu)
@@ -276,13 +276,13 @@ class TelemetryBuilder:
             g.satellites,
         )
 
-    def attitude(self, st: VehicleState) -> object:
+    def attitude(self, st: VehicleState) -> Message:
         """ATTITUDE (NED/FRD)."""
         roll, pitch, yaw = euler_enu_to_ned(*st.euler_enu)
         w = rates_flu_to_frd(st.omega_flu)
         return M.MAVLink_attitude_message(self._ms(st), roll, pitch, yaw, w[0], w[1], w[2])
 
-    def attitude_quaternion(self, st: VehicleState) -> object:
+    def attitude_quaternion(self, st: VehicleState) -> Message:
         """ATTITUDE_QUATERNION (FRD in NED)."""
         q = quat_enu_flu_to_ned_frd(st.q_enu_flu)
         w = rates_flu_to_frd(st.omega_flu)
@@ -290,14 +290,14 @@ class TelemetryBuilder:
             self._ms(st), q[0], q[1], q[2], q[3], w[0], w[1], w[2], (0, 0, 0, 0)
         )
 
-    def local_position_ned(self, st: VehicleState) -> object:
+    def local_position_ned(self, st: VehicleState) -> Message:
         """LOCAL_POSITION_NED of the estimate."""
         p, v = enu_to_ned(st.pos_enu), enu_to_ned(st.vel_enu)
         return M.MAVLink_local_position_ned_message(
             self._ms(st), p[0], p[1], p[2], v[0], v[1], v[2]
         )
 
-    def global_position_int(self, st: VehicleState) -> object:
+    def global_position_int(self, st: VehicleState) -> Message:
         """GLOBAL_POSITION_INT from the estimate and the local origin."""
         lat, lon, alt = self._lla(st.pos_enu)
         v = enu_to_ned(st.vel_enu)
@@ -315,14 +315,14 @@ class TelemetryBuilder:
             int(hdg * 100) % 36000,
         )
 
-    def mission_current(self, st: VehicleState) -> object:
+    def mission_current(self, st: VehicleState) -> Message:
         """MISSION_CURRENT: the item flown (or next) and the plan's size."""
         nav = self.commander.nav
         return M.MAVLink_mission_current_message(
             nav.mission_seq, len(nav.mission), nav.mission_state, 0
         )
 
-    def vfr_hud(self, st: VehicleState) -> object:
+    def vfr_hud(self, st: VehicleState) -> Message:
         """VFR_HUD: speeds, heading, throttle, altitude, climb."""
         ground = math.hypot(st.vel_enu[0], st.vel_enu[1])
         hdg = int((math.degrees(yaw_enu_to_ned(st.euler_enu[2])) + 360.0) % 360.0)
@@ -335,25 +335,30 @@ class TelemetryBuilder:
             st.vel_enu[2],
         )
 
-    def position_target_local_ned(self, st: VehicleState) -> object:
+    def position_target_local_ned(self, st: VehicleState) -> Message:
         """POSITION_TARGET_LOCAL_NED: the setpoint in use (unset fields NaN and masked)."""
         sp = self.setpoint[0]
         mask = 0
         pos = enu_to_ned(sp["pos"])
         vel = enu_to_ned(sp["vel"])
         acc = enu_to_ned(sp["acc"])
-        for i, bits in enumerate(((1, 8, 64), (2, 16, 128), (4, 32, 256))):
+        axes = (
+            (PositionMask.X, PositionMask.VX, PositionMask.AX),
+            (PositionMask.Y, PositionMask.VY, PositionMask.AY),
+            (PositionMask.Z, PositionMask.VZ, PositionMask.AZ),
+        )
+        for i, bits in enumerate(axes):
             mask |= bits[0] if not math.isfinite(pos[i]) else 0
             mask |= bits[1] if not math.isfinite(vel[i]) else 0
             mask |= bits[2] if not math.isfinite(acc[i]) else 0
         yaw = yaw_enu_to_ned(sp["yaw"]) if math.isfinite(sp["yaw"]) else math.nan
-        mask |= 1024 if not math.isfinite(yaw) else 0
-        mask |= 2048
+        mask |= PositionMask.YAW if not math.isfinite(yaw) else 0
+        mask |= PositionMask.YAW_RATE
         return M.MAVLink_position_target_local_ned_message(
-            self._ms(st), M.MAV_FRAME_LOCAL_NED, mask, *pos, *vel, *acc, yaw, math.nan
+            self._ms(st), M.MAV_FRAME_LOCAL_NED, int(mask), *pos, *vel, *acc, yaw, math.nan
         )
 
-    def altitude(self, st: VehicleState) -> object:
+    def altitude(self, st: VehicleState) -> Message:
         """ALTITUDE: AMSL, local, relative to home."""
         amsl = self.origin[2] + st.pos_enu[2]
         rel = st.pos_enu[2] - self.commander.home_enu[2]
@@ -361,7 +366,7 @@ class TelemetryBuilder:
             int(st.time * 1e6), amsl, amsl, st.pos_enu[2], rel, math.nan, max(0.0, rel)
         )
 
-    def battery_status(self, st: VehicleState) -> object:
+    def battery_status(self, st: VehicleState) -> Message:
         """BATTERY_STATUS of the flight pack (cell voltages as the pack's average)."""
         b = st.battery
         cells = self.battery_cells
@@ -380,7 +385,7 @@ class TelemetryBuilder:
             remaining_s,
         )
 
-    def home_position(self, st: VehicleState) -> object:
+    def home_position(self, st: VehicleState) -> Message:
         """HOME_POSITION: where the vehicle was armed (or booted)."""
         home = self.commander.home_enu
         lat, lon, alt = self._lla(home)
@@ -399,13 +404,13 @@ class TelemetryBuilder:
             int(st.time * 1e6),
         )
 
-    def extended_sys_state(self, st: VehicleState) -> object:
+    def extended_sys_state(self, st: VehicleState) -> Message:
         """EXTENDED_SYS_STATE: multicopter, and the landed state."""
         return M.MAVLink_extended_sys_state_message(
             M.MAV_VTOL_STATE_MC, self.commander.landed_state(st)
         )
 
-    def autopilot_version(self, st: VehicleState) -> object:
+    def autopilot_version(self, st: VehicleState) -> Message:
         """AUTOPILOT_VERSION with honest capability bits."""
         custom = list(b"hbgcs\0\0\0")
         return M.MAVLink_autopilot_version_message(

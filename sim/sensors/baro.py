@@ -6,14 +6,12 @@ import math
 
 import numpy as np
 
-from sim.jit import kernel
+from sim.jit import Record, kernel
 from sim.sensors.delay import history_at
 
 
 @kernel
-def baro_sample(
-    s: np.void, sp: np.void, dt_sample: float, lag_steps: int, noise: np.ndarray
-) -> None:
+def baro_sample(s: Record, sp: Record, dt_sample: float, lag_steps: int, noise: np.ndarray) -> None:
     """Take one barometer sample; `noise` holds two standard normal draws."""
     on = sp.baro_noise
     a = math.exp(-dt_sample / sp.baro_drift_tau)

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 
 from sim.dynamics.rigid_body import POS, VEL
-from sim.jit import kernel
+from sim.jit import Record, kernel
 from sim.sensors.readings import HIST_LEN
 
 
 @kernel
-def history_push(s: np.void, x: np.ndarray) -> None:
+def history_push(s: Record, x: np.ndarray) -> None:
     """Record the current true position and velocity."""
     i = (s.hist_idx + 1) % HIST_LEN
     for j in range(3):
@@ -20,7 +20,7 @@ def history_push(s: np.void, x: np.ndarray) -> None:
 
 
 @kernel
-def history_fill(s: np.void, x: np.ndarray) -> None:
+def history_fill(s: Record, x: np.ndarray) -> None:
     """Fill the whole history with the current state (the vehicle has been here forever)."""
     for i in range(HIST_LEN):
         for j in range(3):
@@ -30,7 +30,7 @@ def history_fill(s: np.void, x: np.ndarray) -> None:
 
 
 @kernel
-def history_at(s: np.void, lag_steps: int, col: int) -> float:
+def history_at(s: Record, lag_steps: int, col: int) -> float:
     """The value of column `col` (0-2 position, 3-5 velocity) `lag_steps` steps ago."""
     lag = min(max(lag_steps, 0), HIST_LEN - 1)
     return s.hist[(s.hist_idx - lag) % HIST_LEN, col]

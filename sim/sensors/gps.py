@@ -10,14 +10,12 @@ import math
 
 import numpy as np
 
-from sim.jit import kernel
+from sim.jit import Record, kernel
 from sim.sensors.delay import history_at
 
 
 @kernel
-def gps_sample(
-    s: np.void, sp: np.void, dt_sample: float, lag_steps: int, noise: np.ndarray
-) -> None:
+def gps_sample(s: Record, sp: Record, dt_sample: float, lag_steps: int, noise: np.ndarray) -> None:
     """Take one fix; `noise` holds eight standard normal draws (pos 3, vel 3, drift 2)."""
     on = sp.gps_noise
     a = math.exp(-dt_sample / sp.gps_drift_tau)

@@ -9,12 +9,12 @@ from __future__ import annotations
 import numpy as np
 
 from sim.dynamics.rigid_body import ACC, OMEGA, QUAT
-from sim.jit import kernel
+from sim.jit import Record, kernel
 from sim.rotation import rot_from_quat
 
 
 @kernel
-def imu_sample(s: np.void, x: np.ndarray, sp: np.void, env: np.void, noise: np.ndarray) -> None:
+def imu_sample(s: Record, x: np.ndarray, sp: Record, env: Record, noise: np.ndarray) -> None:
     """Write gyro and accelerometer readings; `noise` holds six standard normal draws."""
     R = rot_from_quat(x[QUAT : QUAT + 4])
     on = sp.imu_noise

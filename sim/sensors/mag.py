@@ -7,12 +7,12 @@ import math
 import numpy as np
 
 from sim.dynamics.rigid_body import QUAT
-from sim.jit import kernel
+from sim.jit import Record, kernel
 from sim.rotation import rot_from_quat
 
 
 @kernel
-def field_W(env: np.void) -> tuple[float, float, float]:
+def field_W(env: Record) -> tuple[float, float, float]:
     """Unit field vector in the world ENU frame from inclination and declination."""
     inc = math.radians(env.mag_inclination_deg)
     dec = math.radians(env.mag_declination_deg)
@@ -20,7 +20,7 @@ def field_W(env: np.void) -> tuple[float, float, float]:
 
 
 @kernel
-def mag_sample(s: np.void, x: np.ndarray, sp: np.void, env: np.void, noise: np.ndarray) -> None:
+def mag_sample(s: Record, x: np.ndarray, sp: Record, env: Record, noise: np.ndarray) -> None:
     """Take one magnetometer sample; `noise` holds three standard normal draws."""
     R = rot_from_quat(x[QUAT : QUAT + 4])
     mx, my, mz = field_W(env)

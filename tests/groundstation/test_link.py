@@ -1,7 +1,9 @@
 """The ground station's link: discovery, its heartbeat, commands with retries and reasons,
 link loss and recovery, packet loss and latency, reconnection, bad URLs. Against a scripted
 fake vehicle (raw pymavlink) where the behaviour must be controlled, and against the
-simulated vehicle where the real answers matter."""
+simulated vehicle where the real answers matter. The link's wall clock is the test's
+(`FakeWall`): what the link does on time (its heartbeat, TIMESYNC, declaring the link lost)
+happens when the test moves the clock, and the tests wait for messages, never for time."""
 
 import math
 import socket
@@ -12,28 +14,55 @@ import pytest
 
 from common.mavlink.dialect import mavlink, mavutil
 from common.mavlink.px4 import Px4Mode
-from groundstation.clock import LockstepClock
-from groundstation.link import CommandError, LinkError, LinkState, VehicleLink
+from groundstation.clock import session_clock
+from groundstation.link import HEARTBEAT_TIMEOUT, CommandError, LinkError, LinkState, VehicleLink
+from groundstation.param_client import ParameterClient
 from sim.mavlink.server import InProcessVehicle, ServerConfig
 
 M = mavlink
+PATIENCE = 5.0
+"""[s of real time] The longest a message may take on loopback before a test fails."""
+
+
+class FakeWall:
+    """Monotonic seconds that move only when the test says."""
+
+    def __init__(self) -> None:
+        self.t = 1000.0
+
+    def __call__(self) -> float:
+        return self.t
+
+    def advance(self, seconds: float) -> None:
+        self.t += seconds
+
+
+def eventually(condition, what: str, patience: float = PATIENCE) -> None:
+    """Wait (real time) for something the link or the vehicle does on a message."""
+    end = time.monotonic() + patience
+    while not condition():
+        if time.monotonic() > end:
+            raise AssertionError(f"{what}: not within {patience:g} s")
+        time.sleep(0.005)
 
 
 class FakeVehicle:
     """A PX4-looking vehicle on a UDP port whose behaviour the test scripts."""
 
-    def __init__(self, kind: str = "udpin"):
-        if kind == "udpin":
-            self.conn = mavutil.mavlink_connection(
-                "udpin:127.0.0.1:0", source_system=1, source_component=1
-            )
-            self.url = f"udpout:127.0.0.1:{self.conn.port.getsockname()[1]}"
+    def __init__(self):
+        self.conn = mavutil.mavlink_connection(
+            "udpin:127.0.0.1:0", source_system=1, source_component=1
+        )
+        self.url = f"udpout:127.0.0.1:{self.conn.port.getsockname()[1]}"
         self.beating = True
         self.beat_period = 0.1
         self.drop_commands = 0  # ignore this many COMMAND_LONGs before answering
         self.answer = M.MAV_RESULT_ACCEPTED
         self.seq_jumps = 0  # skip this many sequence numbers once
+        self.answer_timesync = threading.Event()  # reply to a TIMESYNC only when set
+        self.answer_timesync.set()
         self.gcs_heartbeats = []
+        self.timesyncs = []
         self.commands = []
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
@@ -60,7 +89,7 @@ class FakeVehicle:
                 continue
             kind = m.get_type()
             if kind == "HEARTBEAT":
-                self.gcs_heartbeats.append((time.monotonic(), m))
+                self.gcs_heartbeats.append(m)
             elif kind == "COMMAND_LONG":
                 self.commands.append(m)
                 if self.drop_commands > 0:
@@ -74,10 +103,13 @@ class FakeVehicle:
                     m.command, self.answer, 0, 0, m.get_srcSystem(), m.get_srcComponent()
                 )
             elif kind == "TIMESYNC" and m.tc1 == 0:
+                self.timesyncs.append(m)
+                self.answer_timesync.wait(PATIENCE)
                 self.conn.mav.timesync_send(123, m.ts1)
 
     def close(self):
         self._stop.set()
+        self.answer_timesync.set()
         self._thread.join(1.0)
         self.conn.close()
 
@@ -85,32 +117,37 @@ class FakeVehicle:
 @pytest.fixture
 def fake():
     v = FakeVehicle()
-    link = VehicleLink(v.url)
-    link.wait_connected(5.0)
-    yield v, link
+    wall = FakeWall()
+    link = VehicleLink(v.url, wall=wall)
+    link.wait_connected(PATIENCE)
+    yield v, link, wall
     link.close()
     v.close()
 
 
-def test_discovery_and_the_ground_station_heartbeat(fake):
-    v, link = fake
+def test_discovery_and_the_ground_station_heartbeat_once_a_second(fake):
+    v, link, wall = fake
     assert link.target == (1, 1)
     assert link.state == LinkState.CONNECTED
-    time.sleep(2.2)
-    beats = [m for _, m in v.gcs_heartbeats]
-    assert 2 <= len(beats) <= 4  # 1 Hz
-    assert all(m.type == M.MAV_TYPE_GCS and m.get_srcSystem() == 255 for m in beats)
+    eventually(lambda: len(v.gcs_heartbeats) == 1, "the first heartbeat")
+    wall.advance(0.6)
+    time.sleep(0.2)  # the reader looks at the clock every 50 ms at the latest
+    assert len(v.gcs_heartbeats) == 1  # not due yet
+    for n in (2, 3):
+        wall.advance(0.4 if n == 2 else 1.0)
+        eventually(lambda n=n: len(v.gcs_heartbeats) == n, f"heartbeat {n}")
+    assert all(m.type == M.MAV_TYPE_GCS and m.get_srcSystem() == 255 for m in v.gcs_heartbeats)
 
 
 def test_a_lost_ack_is_retried(fake):
-    v, link = fake
+    v, link, _ = fake
     v.drop_commands = 2
     link.arm()
     assert [m.confirmation for m in v.commands] == [0, 1, 2]
 
 
 def test_no_answer_is_a_clear_error(fake):
-    v, link = fake
+    v, link, _ = fake
     v.drop_commands = 100
     with pytest.raises(CommandError, match="arm: no answer") as info:
         link.arm()
@@ -119,7 +156,7 @@ def test_no_answer_is_a_clear_error(fake):
 
 
 def test_a_refusal_carries_the_vehicles_reason(fake):
-    v, link = fake
+    v, link, _ = fake
     v.answer = M.MAV_RESULT_TEMPORARILY_REJECTED
     with pytest.raises(CommandError) as info:
         link.arm()
@@ -129,37 +166,46 @@ def test_a_refusal_carries_the_vehicles_reason(fake):
 
 
 def test_link_loss_shows_and_recovers(fake):
-    v, link = fake
+    v, link, wall = fake
     v.beating = False
-    deadline = time.monotonic() + 6.0
-    while link.state != LinkState.LOST and time.monotonic() < deadline:
-        time.sleep(0.1)
-    assert link.state == LinkState.LOST
+    time.sleep(0.2)  # the last heartbeat in flight is in
+    wall.advance(HEARTBEAT_TIMEOUT - 0.1)
+    time.sleep(0.2)
+    assert link.state == LinkState.CONNECTED  # not yet
+    wall.advance(1.0)  # the link looks once a second
+    eventually(lambda: link.state == LinkState.LOST, "the link lost")
+    assert link.status().heartbeat_age > HEARTBEAT_TIMEOUT
     v.beating = True
-    deadline = time.monotonic() + 3.0
-    while link.state != LinkState.CONNECTED and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert link.state == LinkState.CONNECTED
+    eventually(lambda: link.state == LinkState.CONNECTED, "the link back")
 
 
-def test_packet_loss_from_sequence_numbers_and_latency(fake):
-    v, link = fake
-    time.sleep(0.3)
-    before = link.lost
+def test_packet_loss_from_sequence_numbers(fake):
+    v, link, _ = fake
+    eventually(lambda: link.received >= 3, "a few heartbeats")
+    before, received = link.lost, link.received
     v.seq_jumps = 5
-    time.sleep(0.5)
+    eventually(lambda: link.received >= received + 2, "heartbeats after the gap")
     assert link.lost - before == 5
-    assert 0 < link.status().loss < 0.5
-    time.sleep(1.5)
-    assert 0 < link.status().rtt_ms < 50
+    assert link.status().loss == pytest.approx(link.lost / (link.received + link.lost))
+
+
+def test_round_trip_latency_from_timesync(fake):
+    v, link, wall = fake
+    v.answer_timesync.clear()
+    wall.advance(1.0)  # the next housekeeping sends a TIMESYNC
+    eventually(lambda: v.timesyncs, "a TIMESYNC")
+    wall.advance(0.025)  # the vehicle takes 25 ms to answer
+    v.answer_timesync.set()
+    eventually(lambda: not math.isnan(link.rtt_ms), "the answer")
+    assert link.rtt_ms == pytest.approx(25.0, abs=1e-3)
 
 
 def test_kill_goes_out_without_waiting(fake):
-    v, link = fake
+    v, link, _ = fake
     link.kill()
-    time.sleep(0.3)
-    kills = [m for m in v.commands if m.command == M.MAV_CMD_COMPONENT_ARM_DISARM]
-    assert len(kills) == 3 and all(m.param1 == 0 and m.param2 == 21196 for m in kills)
+    kills = lambda: [m for m in v.commands if m.command == M.MAV_CMD_COMPONENT_ARM_DISARM]  # noqa: E731
+    eventually(lambda: len(kills()) == 3, "three kills")
+    assert all(m.param1 == 0 and m.param2 == 21196 for m in kills())
 
 
 @pytest.mark.parametrize(
@@ -223,15 +269,16 @@ def test_against_the_simulated_vehicle():
         link = VehicleLink(vehicle.url)
         try:
             link.wait_connected(30)
-            clock = LockstepClock(link)
+            clock = session_clock(link, math.inf)
+            params = ParameterClient(link)
             clock.sleep_until(2.0)
-            assert link.get_param("HB_VEL_P") == pytest.approx(0.24)
-            assert link.set_param("HB_POS_P", 0.6) == pytest.approx(0.6)
+            assert params.get("HB_VEL_P") == pytest.approx(0.24)
+            assert params.set("HB_POS_P", 0.6) == pytest.approx(0.6)
             with pytest.raises(CommandError, match=r"must be > 0 and <= 51\.2"):
-                link.set_param("MPC_TILTMAX_AIR", 80.0)
+                params.set("MPC_TILTMAX_AIR", 80.0)
             with pytest.raises(CommandError, match="Offboard is currently not available"):
                 link.set_mode(Px4Mode.OFFBOARD)
-            assert link.get_param("COM_OBL_RC_ACT") == 4
+            assert params.get("COM_OBL_RC_ACT") == 4
             link.arm()
             clock.sleep_until(3.2)
             assert link.telemetry.armed

@@ -12,10 +12,12 @@ from pathlib import Path
 
 import pytest
 
-from common.mavlink.dialect import mavlink, mavutil
+from common.mavlink.dialect import LandedState, mavlink, mavutil
 from common.mavlink.px4 import Px4Mode
+from common.mavlink.tlog import TlogReader
 from groundstation.cli import main
-from groundstation.mission.runner import MissionRunner, Outcome, Phase
+from groundstation.flight.result import Outcome
+from groundstation.mission.runner import MissionRunner, Phase
 from groundstation.mission.schema import parse_mission
 from groundstation.session import open_session
 from sim.gains import CommanderParams
@@ -50,11 +52,11 @@ def test_an_operator_abort_holds_then_lands():
             if phase == Phase.FLYING and t > 10.0:
                 runner.abort("stop now")
 
-        runner = MissionRunner(mission, session.link, session.clock, progress)
+        runner = MissionRunner(mission, session, progress)
         result = runner.run()
         tel = session.link.telemetry
         assert result.outcome == Outcome.ABORTED and result.reason == "stop now"
-        assert tel.landed == "on ground" and not tel.armed
+        assert tel.landed == LandedState.ON_GROUND and not tel.armed
         assert result.checks == []  # an aborted flight is not checked
         assert not result.passed
     finally:
@@ -78,11 +80,11 @@ def test_the_vehicle_leaving_offboard_aborts_the_flight():
                     )
                 )
 
-        runner = MissionRunner(mission, session.link, session.clock, progress)
+        runner = MissionRunner(mission, session, progress)
         result = runner.run()
         assert result.outcome == Outcome.ABORTED
         assert "left offboard" in result.reason and "AUTO.LOITER" in result.reason
-        assert session.link.telemetry.landed == "on ground"
+        assert session.link.telemetry.landed == LandedState.ON_GROUND
     finally:
         session.close()
 
@@ -94,7 +96,7 @@ def test_a_vehicle_that_fails_its_preflight_checks_is_not_flown():
     )
     mission, session = runner_for(LONG, params=params)
     try:
-        result = MissionRunner(mission, session.link, session.clock).run()
+        result = MissionRunner(mission, session).run()
         assert result.outcome == Outcome.FAILED
         assert "battery 20% (need 30%)" in result.reason
         assert not session.link.telemetry.armed
@@ -167,8 +169,10 @@ def test_fly_exit_status_3_without_a_vehicle(tmp_path, capsys, monkeypatch):
     assert "no vehicle heartbeat" in capsys.readouterr().err
 
 
-def test_a_killed_flight_keeps_its_log_up_to_the_last_second(tmp_path):
-    proc = subprocess.Popen(
+def fly_circle(speed: float, log_dir: Path) -> subprocess.Popen:
+    """`groundstation fly missions/circle.toml` at `speed` times real time, in the
+    background."""
+    return subprocess.Popen(
         [
             sys.executable,
             "-m",
@@ -176,14 +180,20 @@ def test_a_killed_flight_keeps_its_log_up_to_the_last_second(tmp_path):
             "fly",
             str(ROOT / "missions" / "circle.toml"),
             "--speed",
-            "2",
+            str(speed),
             "--log-dir",
-            str(tmp_path),
+            str(log_dir),
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
+
+
+def test_a_killed_flight_keeps_its_log(tmp_path):
+    """SIGKILL in flight: the tlog reads to its last whole record and the summary says the
+    flight never ended (how much a kill may lose is `tests/common/test_tlog.py`'s)."""
+    proc = fly_circle(2, tmp_path)
     try:
         deadline = time.monotonic() + 60
         tlog = None
@@ -194,37 +204,20 @@ def test_a_killed_flight_keeps_its_log_up_to_the_last_second(tmp_path):
                 break
             time.sleep(0.2)
         assert tlog is not None, "the flight did not start logging"
-        time.sleep(2.0)
-        killed_at = time.time()
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(5)
     finally:
         if proc.poll() is None:
             proc.kill()
-    log = mavutil.mavlink_connection(str(tlog))
-    last = None
-    while (m := log.recv_match()) is not None:
-        last = m._timestamp
-    assert last is not None and killed_at - last < 1.0
+    reader = TlogReader(tlog)
+    records = list(reader)
+    assert len(records) > 500 and reader.bad_packets == 0 and reader.skipped_bytes == 0
+    summary = json.loads((tlog.parent / "summary.json").read_text())
+    assert summary["status"] == "flying"
 
 
 def test_ctrl_c_aborts_safely(tmp_path):
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "groundstation",
-            "fly",
-            str(ROOT / "missions" / "circle.toml"),
-            "--speed",
-            "4",
-            "--log-dir",
-            str(tmp_path),
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    proc = fly_circle(4, tmp_path)
     out = ""
     try:
         deadline = time.monotonic() + 90

@@ -36,7 +36,7 @@ from common.asctec.protocol import (
 )
 from sim.asctec.llp import EmulatedLlp, LlpConfig
 from sim.asctec.serial_server import LlpSerialServer
-from sim.mavlink.backend import SimBackend
+from sim.sim_backend import SimBackend
 from sim.vehicle import SimVehicle
 
 HOME = (31.0252, 121.4337, 5.0)

@@ -1,6 +1,6 @@
 """The simulated vehicle on MAVLink, seen by a raw pymavlink client in lockstep: heartbeat,
 telemetry rates, commands and their acks, offboard and its failsafe, the parameter and
-mission protocols, bad input, and the pitfalls of px4-mavlink-conformance.md, one test each.
+mission protocols, bad input, and the pitfalls of docs/px4-mavlink.md (§9), one test each.
 """
 
 import math

@@ -12,7 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from groundstation.mission.runner import MissionRunner, Outcome
+from groundstation.flight.result import Outcome
+from groundstation.mission.runner import MissionRunner
 from groundstation.mission.schema import load_mission
 from groundstation.session import open_session, sim_params
 from sim.mavlink.server import ServerConfig
@@ -30,7 +31,7 @@ def fly(path: Path, model: str = "full", seed: int | None = None):
     )
     session = open_session(None, math.inf, sim=sim)
     try:
-        return mission, MissionRunner(mission, session.link, session.clock).run()
+        return mission, MissionRunner(mission, session).run()
     finally:
         session.close()
 
@@ -86,7 +87,7 @@ def test_fast_mode_gives_the_result_of_a_paced_flight():
     for speed in (math.inf, 4.0):
         session = open_session(None, speed, sim=ServerConfig(seed=5, params=quiet))
         try:
-            results.append(MissionRunner(mission, session.link, session.clock).run())
+            results.append(MissionRunner(mission, session).run())
         finally:
             session.close()
     fast, paced = results

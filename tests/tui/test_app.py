@@ -13,7 +13,9 @@ import numpy as np
 import pytest
 from textual.widgets import Input, Select
 
+from common.mavlink.dialect import LandedState
 from common.mavlink.px4 import Px4Mode
+from groundstation.messages import LogKind
 from groundstation.operator import Operator
 from groundstation.tui.app import HummingbirdApp
 from groundstation.tui.screens.confirm import ConfirmScreen
@@ -54,7 +56,7 @@ async def airborne(pilot, op):
     await wait_for(
         pilot,
         lambda: (
-            tel(op).landed == "in air"
+            tel(op).landed == LandedState.IN_AIR
             and tel(op).mode == Px4Mode.LOITER
             and tel(op).pos_enu[2] > 2.5
         ),
@@ -126,7 +128,7 @@ async def test_fly_a_rectangle_from_the_keyboard(fast):
         assert np.ptp(xy[:, 0]) > 3.5 and np.ptp(xy[:, 1]) > 2.5  # it went round
         await wait_for(
             pilot,
-            lambda: any("rectangle finished" in m.text for m in op.messages),
+            lambda: any("rectangle finished" in m.text for m in op.messages.since(0)[1]),
             5,
             "the end in the log",
         )
@@ -157,7 +159,7 @@ async def test_refused_actions_say_why(fast):
             await pilot.press(key)
             await wait_for(pilot, lambda r=reason: r in app.last_action, 10, reason)
             assert app.query_one("#action").has_class("-refused")
-        refusals = [m.text for m in op.messages if m.kind == "refused"]
+        refusals = [m.text for m in op.messages.since(0)[1] if m.kind == LogKind.REFUSED]
         assert len(refusals) == 6 and "not flying" in refusals[0]  # logged, in order
         assert not tel(op).armed
 
@@ -342,7 +344,7 @@ async def test_a_lost_link_shows_at_once_and_recovers(tmp_path):
             relay.cut.clear()
             await wait_for(pilot, lambda: not banner.display, 10, "the recovery")
             assert not app.query_one(StatusBar).has_class("lost")
-            assert any("link lost" in m.text for m in op.messages)
+            assert any("link lost" in m.text for m in op.messages.since(0)[1])
     finally:
         op.close()
         relay.close()

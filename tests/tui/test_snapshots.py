@@ -6,16 +6,19 @@ the layout with `pytest tests/tui/test_snapshots.py --snapshot-update` and look 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
 import numpy as np
 import pytest
 
-from common.mavlink.dialect import mavlink
+from common.mavlink.dialect import LandedState
 from common.mavlink.px4 import Px4Mode
 from groundstation.link import LinkState, LinkStatus
-from groundstation.operator import LogLine, Operator, OperatorState
+from groundstation.messages import LogKind, LogLine
+from groundstation.operator import Operator
+from groundstation.operator_api import OperatorState
 from groundstation.streamer import StreamStats
 from groundstation.telemetry import VehicleTelemetry
 from groundstation.trajectories import Rectangle
@@ -47,7 +50,7 @@ class StillOperator(Operator):
                 sysid=1,
                 mode=Px4Mode.OFFBOARD,
                 armed=True,
-                landed_state=mavlink.MAV_LANDED_STATE_IN_AIR,
+                landed=LandedState.IN_AIR,
                 pos_enu=np.array(track[-1][1:4]),
                 vel_enu=np.array([0.41, 0.28, 0.0]),
                 euler_enu=(math.radians(1.5), math.radians(-2.0), math.radians(0.3)),
@@ -68,7 +71,7 @@ class StillOperator(Operator):
             mission=None,
             mission_phase=None,
             mission_result=None,
-            track=np.array(track),
+            track_count=len(track),
             lockstep=False,
             home=home,
             progress=(18.0, rect.duration),
@@ -76,25 +79,32 @@ class StillOperator(Operator):
                 [rect.sample(t).pos + home for t in np.linspace(0, rect.duration, 200)]
             ),
         )
-        for i, (kind, text, sev) in enumerate(
-            (
-                ("link", "connected to system 1 on udpout:127.0.0.1:14540", 6),
-                ("ack", "take-off to 3 m: accepted", 6),
-                ("vehicle", "Takeoff detected", 6),
-                ("refused", "start hover: not flying: take off first (t)", 4),
-                ("ack", "offboard: accepted", 6),
-                ("info", "flying rectangle (27 s)", 6),
+        self._track = np.array(track)
+        self._lines = [
+            LogLine(NOON + 10 * i, kind, text, sev)
+            for i, (kind, text, sev) in enumerate(
+                (
+                    (LogKind.LINK, "connected to system 1 on udpout:127.0.0.1:14540", 6),
+                    (LogKind.ACK, "take-off to 3 m: accepted", 6),
+                    (LogKind.VEHICLE, "Takeoff detected", 6),
+                    (LogKind.REFUSED, "start hover: not flying: take off first (t)", 4),
+                    (LogKind.ACK, "offboard: accepted", 6),
+                    (LogKind.INFO, "flying rectangle (27 s)", 6),
+                )
             )
-        ):
-            self.messages.append(LogLine(NOON + 10 * i, kind, text, sev))
-            self.message_count += 1
+        ]
 
     @property
     def connected(self) -> bool:
         return True
 
-    def state(self) -> OperatorState:
-        return self._still
+    def state(self, track_since: int = 0, messages_since: int = 0) -> OperatorState:
+        return dataclasses.replace(
+            self._still,
+            track=self._track[track_since:],
+            messages=self._lines[messages_since:],
+            message_count=len(self._lines),
+        )
 
 
 @pytest.fixture(autouse=True)

@@ -8,29 +8,33 @@ import time
 from rich.text import Text
 from textual.widgets import RichLog
 
-from groundstation.operator import LogLine, Operator
+from groundstation.messages import LogKind, LogLine
 
-KIND_MARK = {"vehicle": "VEH", "ack": "ACK", "refused": "NO!", "link": "LNK", "info": "   "}
+KIND_MARK = {
+    LogKind.VEHICLE: "VEH",
+    LogKind.ACK: "ACK",
+    LogKind.REFUSED: "NO!",
+    LogKind.LINK: "LNK",
+    LogKind.INFO: "   ",
+}
 
 
 def line_text(line: LogLine) -> Text:
     """One log line: time, kind, text; errors bold red, warnings yellow."""
     style = "bold red" if line.severity <= 3 else "yellow" if line.severity == 4 else ""
     text = Text(time.strftime("%H:%M:%S ", time.localtime(line.wall)), style="dim")
-    text.append(f"{KIND_MARK.get(line.kind, line.kind[:3].upper())} ", style="bold")
+    text.append(f"{KIND_MARK[line.kind]} ", style="bold")
     text.append(line.text, style=style)
     return text
 
 
 class EventLog(RichLog):
-    """Appends the operator's new messages at each refresh."""
+    """The operator's messages, the new ones appended at each refresh."""
 
     def __init__(self, *, max_lines: int = 1000, id: str | None = None) -> None:
         super().__init__(max_lines=max_lines, wrap=True, min_width=20, id=id)
-        self._seen = 0
 
-    def pull(self, operator: Operator) -> None:
-        """Write the lines added since the last pull."""
-        self._seen, lines = operator.messages_since(self._seen)
+    def add(self, lines: list[LogLine]) -> None:
+        """Write new lines."""
         for line in lines:
             self.write(line_text(line))

@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from rich.console import Group
+from rich.console import Group, RenderableType
 from rich.table import Table
 from rich.text import Text
 from textual.app import ComposeResult
@@ -14,8 +14,8 @@ from textual.containers import Horizontal, Vertical, VerticalScroll
 from textual.widgets import Input, Label, OptionList, Static
 from textual.widgets.option_list import Option
 
+from groundstation.flight.result import FlightResult
 from groundstation.mission.checks import Checks
-from groundstation.mission.runner import FlightResult
 from groundstation.mission.schema import Mission, MissionError, load_mission
 
 LIMITS = (
@@ -56,7 +56,7 @@ def mission_view(mission: Mission, result: FlightResult | None) -> Group:
             f"{seg.trajectory.duration:.0f}",
             _limits(seg.checks),
         )
-    parts = [head, segs]
+    parts: list[RenderableType] = [head, segs]
     if result is not None:
         verdict = Text(f"\nlast flight: {result.outcome.value}", style="bold")
         if result.reason:
@@ -139,7 +139,8 @@ class MissionPanel(Horizontal):
 
     def on_option_list_option_selected(self, event: OptionList.OptionSelected) -> None:
         event.stop()
-        self.open(event.option.id)
+        if event.option.id is not None:
+            self.open(event.option.id)
 
     def on_input_submitted(self, event: Input.Submitted) -> None:
         event.stop()

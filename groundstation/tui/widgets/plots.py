@@ -1,13 +1,16 @@
 """Live plots: the x-y track against the reference path, height against time, and the
-tracking error against time (textual-plotext). They redraw from the operator's bounded
-track at the screen's refresh (10 Hz), decimated so a long flight costs the same."""
+tracking error against time (textual-plotext). They redraw from the screen's copy of the
+operator's bounded track (`groundstation.track`) at the screen's refresh (10 Hz), decimated
+so a long flight costs the same."""
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 from textual_plotext import PlotextPlot
 
-from groundstation.operator import OperatorState
+from groundstation.operator_api import OperatorState
 
 POINTS = 300
 """At most this many points per line."""
@@ -35,7 +38,11 @@ class _Plot(PlotextPlot):
         super().on_mount()
         self.plt.title(self.title)
 
-    def _start(self) -> object:
+    def show(self, st: OperatorState, track: np.ndarray) -> None:
+        """Draw a state and the screen's copy of the track."""
+        raise NotImplementedError
+
+    def _start(self) -> Any:
         plt = self.plt
         plt.clear_data()
         plt.title(self.title)
@@ -49,8 +56,8 @@ class TrackPlot(_Plot):
     title = "track x-y [m]"
     preview: np.ndarray | None = None
 
-    def show(self, st: OperatorState) -> None:
-        """Draw the track."""
+    def show(self, st: OperatorState, track: np.ndarray) -> None:
+        """Draw the track (rows of `groundstation.track`)."""
         plt = self._start()
         home = st.home
         path = (
@@ -69,7 +76,7 @@ class TrackPlot(_Plot):
                 marker="dot",
                 color="gray",
             )
-        rows = _decimate(st.track)
+        rows = _decimate(track)
         refs = rows[~np.isnan(rows[:, 4])]
         if len(refs):
             plt.plot(
@@ -92,10 +99,10 @@ class HeightPlot(_Plot):
 
     title = "height [m] / time [s]"
 
-    def show(self, st: OperatorState) -> None:
+    def show(self, st: OperatorState, track: np.ndarray) -> None:
         """Draw the height."""
         plt = self._start()
-        rows = _decimate(st.track)
+        rows = _decimate(track)
         if len(rows):
             h0 = st.home[2]
             refs = rows[~np.isnan(rows[:, 6])]
@@ -117,10 +124,10 @@ class ErrorPlot(_Plot):
 
     title = "tracking error [m] / time [s]"
 
-    def show(self, st: OperatorState) -> None:
+    def show(self, st: OperatorState, track: np.ndarray) -> None:
         """Draw the error."""
         plt = self._start()
-        rows = _decimate(st.track)
+        rows = _decimate(track)
         rows = rows[~np.isnan(rows[:, 4])]
         if len(rows):
             error = np.hypot(rows[:, 1] - rows[:, 4], rows[:, 2] - rows[:, 5])

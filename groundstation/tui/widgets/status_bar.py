@@ -7,7 +7,7 @@ from rich.text import Text
 from textual.widgets import Static
 
 from groundstation.link import LinkState
-from groundstation.operator import OperatorState
+from groundstation.operator_api import OperatorState
 from groundstation.tui.format import GPS_FIX, clock, mode_text, num
 
 
@@ -19,7 +19,7 @@ class StatusBar(Static):
         tel = st.telemetry
         line1 = Text()
         lost = not st.connected or st.link is None or st.link.state != LinkState.CONNECTED
-        if not st.connected:
+        if not st.connected or st.link is None:
             line1.append(" LINK  not connected ", style="bold reverse")
         elif lost:
             line1.append(f" LINK LOST {st.link.heartbeat_age:4.1f} s ", style="bold reverse")
@@ -36,7 +36,7 @@ class StatusBar(Static):
             line1.append(
                 f" {armed} " if tel.armed else armed, style="bold reverse" if tel.armed else ""
             )
-            line1.append(f"  {tel.landed}")
+            line1.append(f"  {tel.landed.label}")
         line2 = Text()
         if st.connected:
             line2.append(f" GPS {GPS_FIX.get(tel.gps_fix, '?')} {tel.satellites} sats")

@@ -5,6 +5,7 @@ form can be flown (the app's `s`)."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,6 +28,10 @@ class Plan:
     path: np.ndarray
 
 
+Planner = Callable[[str, dict[str, str]], tuple[float, np.ndarray]]
+"""(trajectory key, the form's values) -> (duration, path), or TrajectoryError."""
+
+
 class TrajectoryForm(Vertical):
     """One set of fields per trajectory; the chosen one is shown."""
 
@@ -37,7 +42,7 @@ class TrajectoryForm(Vertical):
             super().__init__()
             self.plan = plan
 
-    def __init__(self, planner: object, *, id: str | None = None) -> None:
+    def __init__(self, planner: Planner, *, id: str | None = None) -> None:
         """`planner(key, values)` returns (duration, path) or raises TrajectoryError (the
         operator's `plan_choice`, which knows where the vehicle is and the geofence)."""
         super().__init__(id=id)
@@ -45,6 +50,7 @@ class TrajectoryForm(Vertical):
         self.choice = CATALOG[0]
         self.plan: Plan | None = None
         self.error: str = ""
+        self._editors: dict[tuple[str, str], Select[str] | Input] = {}
 
     def compose(self) -> ComposeResult:
         yield Select(
@@ -64,9 +70,9 @@ class TrajectoryForm(Vertical):
                         yield self._row(choice, f)
         yield Label("", id="traj-status")
 
-    @staticmethod
-    def _row(choice: Choice, f: Field) -> Horizontal:
+    def _row(self, choice: Choice, f: Field) -> Horizontal:
         wid = f"{choice.key}-{f.name}"
+        editor: Select[str] | Input
         if f.kind == "choice":
             editor = Select(
                 [(o, o) for o in f.options],
@@ -80,6 +86,7 @@ class TrajectoryForm(Vertical):
             editor = Input(
                 f.default, id=wid, compact=True, classes="traj-value", select_on_focus=True
             )
+        self._editors[choice.key, f.name] = editor
         return Horizontal(
             Label(f.label, classes="traj-label"),
             editor,
@@ -100,13 +107,12 @@ class TrajectoryForm(Vertical):
         """The chosen trajectory's fields as typed."""
         out = {}
         for f in self.choice.fields:
-            widget = self.query_one(f"#{self.choice.key}-{f.name}")
-            out[f.name] = str(widget.value)
+            out[f.name] = str(self._editors[self.choice.key, f.name].value)
         return out
 
     def set_value(self, name: str, text: str) -> None:
         """Type `text` into a field of the chosen trajectory (validates)."""
-        self.query_one(f"#{self.choice.key}-{name}").value = text
+        self._editors[self.choice.key, name].value = text
 
     def validate(self) -> Plan | None:
         """Check the form; mark the bad field and say why, or show the plan's summary."""

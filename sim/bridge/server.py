@@ -10,21 +10,19 @@ parameters, modes and failsafes, with the backend in place of the simulator.
 from __future__ import annotations
 
 import logging
-import select
-import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from common.asctec import units
 from common.asctec.gesture import Gesture
-from common.mavlink.links import Link, LinkError, parse_link
-from common.mavlink.tlog import TlogWriter
-from groundstation.bridge.backend import BridgeBackend
-from groundstation.bridge.llp_link import BridgeError, LlpLink, open_serial
-from groundstation.bridge.schedule import PollSchedule
+from common.mavlink.dialect import Severity
+from sim.bridge.backend import BridgeBackend
+from sim.bridge.llp_link import BridgeError, LlpLink, open_serial
+from sim.bridge.schedule import PollSchedule
 from sim.mavlink.endpoint import Px4Endpoint
-from sim.mavlink.server import DEFAULT_LINKS, ONBOARD_PORT
+from sim.mavlink.host import DEFAULT_LINKS, EndpointHost
 from sim.params import SimParams
 
 __all__ = ["BridgeConfig", "BridgeServer"]
@@ -65,39 +63,36 @@ class BridgeServer:
             raise BridgeError(f"system id {config.sysid} is out of range 1-254")
         self.config = config
         self.schedule = PollSchedule(config.baud)
-        self.link = LlpLink(open_serial(config.serial_url, config.baud))
+        self.host = EndpointHost(config.links, config.sysid, config.tlog)
+        try:
+            self.link = LlpLink(open_serial(config.serial_url, config.baud))
+        except BridgeError:
+            self.host.close()
+            raise
         self.backend = BridgeBackend(
             self.link, self.schedule, config.params, config.axes, config.gesture, config.home
         )
-        self.endpoint: Px4Endpoint | None = None
-        self._stop = threading.Event()
-        self._links: list[Link] = []
-        try:
-            for url in config.links:
-                self._links.append(Link(url, config.sysid, 1))
-        except LinkError:
-            self.close()
-            raise
+
+    @property
+    def endpoint(self) -> Px4Endpoint | None:
+        """The MAVLink endpoint, once the vehicle's origin is known."""
+        return self.host.endpoint
 
     def stop(self) -> None:
         """Ask the loop to end."""
-        self._stop.set()
+        self.host.stop()
 
     def close(self) -> None:
         """Stop the serial reader and close every link."""
         self.link.close()
         log.info("serial: %s", self.link.summary())
-        if self.endpoint is not None:
-            self.endpoint.close()
-        else:
-            for ln in self._links:
-                ln.close()
+        self.host.close()
 
     def wait_for_origin(self, timeout: float = FIRST_FIX_WAIT) -> tuple[float, float, float]:
         """Cycle (motors untouched) until the vehicle has a 3D fix; its place is the origin."""
         end = time.monotonic() + timeout
         period = 1.0 / self.schedule.rate
-        while not self._stop.is_set():
+        while not self.host.stopping:
             self.backend.cycle()
             origin = self.backend.estimator.origin
             if origin is not None and self.backend.estimator.initialized:
@@ -119,19 +114,7 @@ class BridgeServer:
         """Serve until `stop()`; closes everything on the way out."""
         try:
             origin = self.wait_for_origin()
-            tlog = TlogWriter(self.config.tlog) if self.config.tlog else None
-            onboard = {
-                i for i, url in enumerate(self.config.links) if parse_link(url).port == ONBOARD_PORT
-            }
-            self.endpoint = Px4Endpoint(
-                self.backend,
-                self._links,
-                sysid=self.config.sysid,
-                origin=origin,
-                onboard=onboard,
-                tlog=tlog,
-                now=self.backend.time,
-            )
+            self.host.serve(self.backend, origin, self.backend.time)
             log.info(
                 "bridge up: origin %.7f, %.7f, %.1f m; %g Hz serial cycle",
                 *origin,
@@ -142,39 +125,29 @@ class BridgeServer:
             self.close()
 
     def _loop(self) -> None:
-        ep = self.endpoint
+        ep = self.host.endpoint
         assert ep is not None
         period = 1.0 / self.schedule.rate
         due = time.monotonic()
         reported = None
         fresh = self.link.imu_fresh
-        while not self._stop.is_set():
+        while not self.host.stopping:
             self.backend.poll()
             self._serve_until(due + CONTROL_BY * period, fresh.is_set)
             self.backend.control()
             ep.tick()
             if self.backend.problem and self.backend.problem != reported:
                 reported = self.backend.problem
-                ep.statustext(4, reported)
+                ep.statustext(Severity.WARNING, reported)
             due += period
             if time.monotonic() - due > 0.5:  # far behind (suspended): start afresh
                 due = time.monotonic()
             self._serve_until(due)
 
-    def _serve_until(self, deadline: float, done: object = None) -> None:
+    def _serve_until(self, deadline: float, done: Callable[[], bool] | None = None) -> None:
         """Take MAVLink messages as they come until `deadline` or `done()`."""
-        ep = self.endpoint
-        fds = [ln.fileno() for ln in ep.links]
-        while not self._stop.is_set() and not (done is not None and done()):
+        while not self.host.stopping and not (done is not None and done()):
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 return
-            step = min(remaining, WAKE) if done is not None else remaining
-            try:
-                ready, _, _ = select.select(fds, [], [], step)
-            except (OSError, ValueError):
-                time.sleep(step)
-                ready = []
-            if ready:
-                ep.refresh()
-                ep.poll()
+            self.host.wait(min(remaining, WAKE) if done is not None else remaining)

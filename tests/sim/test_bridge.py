@@ -20,19 +20,19 @@ import pytest
 
 from common.asctec.packets import GpsData, LLStatus
 from common.asctec.protocol import encode_packet
-from groundstation.bridge.backend import YAW_LIMIT, BridgeBackend
-from groundstation.bridge.llp_link import BridgeError, LlpLink, open_serial, parse_serial_spec
-from groundstation.bridge.schedule import LOAD_LIMIT, FixTracker, PollSchedule
-from groundstation.bridge.server import CONTROL_BY
 from groundstation.trajectories.rectangle import Rectangle
 from sim.asctec.llp import EmulatedLlp, LlpConfig
 from sim.asctec.serial_server import LlpSerialServer
-from sim.mavlink.backend import SimBackend
+from sim.bridge.backend import YAW_LIMIT, BridgeBackend
+from sim.bridge.llp_link import BridgeError, LlpLink, open_serial, parse_serial_spec
+from sim.bridge.schedule import LOAD_LIMIT, FixTracker, PollSchedule
+from sim.bridge.server import CONTROL_BY
 from sim.mavlink.endpoint import Px4Endpoint
 from sim.params import SimParams
 from sim.setpoint import local_setpoint
+from sim.sim_backend import SimBackend
 from sim.vehicle import SimVehicle
-from tests.groundstation.bridge_line import ModelledLine
+from tests.sim.bridge_line import ModelledLine
 from tests.sim.test_mavsdk_conformance import (
     FlightMode,
     TelemetryAsync,

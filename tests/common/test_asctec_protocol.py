@@ -42,7 +42,7 @@ def hexbytes(s: str) -> bytes:
     return bytes.fromhex(s.replace(" ", ""))
 
 
-# -- the worked examples of docs/asctec-serial-protocol.md §1.3-1.4 -----------------------
+# -- the worked examples of docs/asctec-protocol.md §1.3-1.4 -----------------------
 
 
 def test_crc_check_value():

@@ -15,13 +15,13 @@ from collections.abc import Callable
 import numpy as np
 
 from common.asctec.protocol import HostStreamParser
-from groundstation.bridge.backend import BridgeBackend
-from groundstation.bridge.llp_link import LlpLink
-from groundstation.bridge.schedule import PollSchedule
-from groundstation.bridge.server import CONTROL_BY
 from sim.asctec.llp import EmulatedLlp, LlpConfig
-from sim.mavlink.backend import SimBackend
+from sim.bridge.backend import BridgeBackend
+from sim.bridge.llp_link import LlpLink
+from sim.bridge.schedule import PollSchedule
+from sim.bridge.server import CONTROL_BY
 from sim.params import SimParams
+from sim.sim_backend import SimBackend
 from sim.vehicle import SimVehicle
 
 HOME = (31.0252, 121.4337, 5.0)

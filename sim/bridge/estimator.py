@@ -18,7 +18,7 @@ from common.asctec import units
 from common.asctec.packets import GpsData, ImuCalcData
 from common.frames import geodetic_to_local
 from sim.gains import EstimatorGains
-from sim.mavlink.backend import GpsReport
+from sim.mavlink.vehicle_backend import GpsReport
 from sim.rotation import quat_from_euler, rot_from_quat
 
 __all__ = ["BridgeEstimator"]

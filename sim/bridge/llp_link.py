@@ -16,6 +16,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeVar, cast
 
 import serial
 
@@ -25,6 +26,8 @@ from common.asctec.protocol import Ack, Frame, VehicleStreamParser
 __all__ = ["BridgeError", "LlpLink", "SerialCounters", "open_serial", "parse_serial_spec"]
 
 log = logging.getLogger("hummingbird.bridge")
+
+P = TypeVar("P", bound=Packet)
 
 LOST_AFTER = 0.5
 CRC_RUN = 5
@@ -157,10 +160,11 @@ class LlpLink:
                 elif isinstance(m, Ack):
                     self.counters.acks += 1
 
-    def latest(self, cls: type[Packet]) -> tuple[float, Packet] | None:
+    def latest(self, cls: type[P]) -> tuple[float, P] | None:
         """(arrival time, packet) of the newest packet of a kind, or None."""
         with self._lock:
-            return self._latest.get(cls)
+            got = self._latest.get(cls)
+        return (got[0], cast(P, got[1])) if got is not None else None  # keyed by its class
 
     def check_health(self) -> bool:
         """Update and return `lost` (True: the vehicle is not heard or not understood)."""
@@ -226,8 +230,10 @@ class LlpLink:
     def close(self) -> None:
         """Stop reading and close the port."""
         self._stop.set()
-        with contextlib.suppress(Exception):
-            self.port.cancel_read()
+        cancel = getattr(self.port, "cancel_read", None)  # POSIX ports have it, sockets not
+        if cancel is not None:
+            with contextlib.suppress(Exception):
+                cancel()
         self._thread.join(1.0)
         with contextlib.suppress(Exception):
             self.port.close()

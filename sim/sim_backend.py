@@ -1,83 +1,21 @@
-"""What the PX4-compatible endpoint needs from a vehicle, wherever its state comes from.
-
-The endpoint (`sim.mavlink.endpoint`) speaks MAVLink and runs the commander; a backend is the
-vehicle behind it: the simulated Hummingbird (`SimBackend`, here) or the Hummingbird bridge's
-serial link to a real one (`groundstation.bridge`). A backend reports a `VehicleState` in the
-model's frames (world ENU, body FLU, SI) and takes arm/disarm and `sim.setpoint` records.
+"""The simulated Hummingbird as a `VehicleBackend`: the vehicle and its battery, advanced
+only when its owner says so (the vehicle server's loop, or the emulated LLP's), and its
+estimate reported as the endpoint's `VehicleState`.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 
-from sim.battery import Battery, BatteryState
+from sim.battery import Battery
 from sim.dynamics.rigid_body import ROTOR
+from sim.mavlink.vehicle_backend import GpsReport, VehicleState
 from sim.params import SimParams
 from sim.vehicle import DT, SimVehicle
 
-__all__ = ["GpsReport", "SimBackend", "VehicleBackend", "VehicleState"]
-
-
-@dataclass(frozen=True)
-class GpsReport:
-    """The receiver's latest fix (world ENU relative to the local origin)."""
-
-    pos_enu: np.ndarray
-    vel_enu: np.ndarray
-    fix_type: int  # MAVLink GPS_FIX_TYPE: 3 = 3D
-    satellites: int
-    hdop: float
-    samples: int  # fixes so far (changes with every new fix)
-
-
-@dataclass(slots=True)
-class VehicleState:
-    """One snapshot of a vehicle as its own estimator sees it (world ENU, body FLU, SI)."""
-
-    time: float  # [s] since the vehicle booted
-    pos_enu: np.ndarray
-    vel_enu: np.ndarray
-    q_enu_flu: np.ndarray
-    euler_enu: tuple[float, float, float]
-    omega_flu: np.ndarray
-    baro_height: float  # barometric height above the take-off point [m]
-    gps: GpsReport
-    battery: BatteryState
-    armed: bool
-    landed: bool
-    estimator_ok: bool
-    thrust: float  # collective thrust, fraction of the maximum
-    vel_sp_enu: np.ndarray  # speed setpoint the controllers use (NaN where unused)
-    att_sp_enu: tuple[float, float, float]
-    link_errors: int = 0  # errors on the link to the vehicle itself (the bridge's serial)
-
-
-class VehicleBackend(Protocol):
-    """A vehicle the endpoint can fly."""
-
-    params: SimParams
-
-    def state(self) -> VehicleState:
-        """The current state."""
-
-    def arm(self) -> None:
-        """Start the motors."""
-
-    def disarm(self) -> None:
-        """Stop the motors (in the air, a kill)."""
-
-    def set_setpoint(self, sp: np.ndarray) -> None:
-        """Fly to a `sim.setpoint` record from now on."""
-
-    def update_params(self, params: SimParams) -> None:
-        """Take new parameters in flight."""
-
-    def take_refusal(self) -> str | None:
-        """Why the last arm request came to nothing (reported once), or None."""
+__all__ = ["SimBackend"]
 
 
 class SimBackend:

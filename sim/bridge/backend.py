@@ -41,16 +41,16 @@ from common.asctec.packets import (
 )
 from common.asctec.protocol import encode_ctrl_input, encode_poll
 from common.param_schema import to_record
-from groundstation.bridge.estimator import BridgeEstimator
-from groundstation.bridge.llp_link import LlpLink
-from groundstation.bridge.schedule import FixTracker, PollSchedule
 from sim.battery import BatteryState, charge_from_voltage
+from sim.bridge.estimator import BridgeEstimator
+from sim.bridge.llp_link import LlpLink
+from sim.bridge.schedule import FixTracker, PollSchedule
 from sim.control.cascade import CTRL_DTYPE, cascade_update, thrust_max
 from sim.estimator import EST_DTYPE
-from sim.mavlink.backend import VehicleState
+from sim.mavlink.vehicle_backend import VehicleState
 from sim.params import SimParams
 from sim.rotation import wrap_pi
-from sim.setpoint import KIND_RATES, SETPOINT_DTYPE, empty_setpoint
+from sim.setpoint import KIND_RATES, as_setpoint, empty_setpoint
 
 __all__ = ["BridgeBackend"]
 
@@ -143,9 +143,7 @@ class BridgeBackend:
 
     def set_setpoint(self, sp: np.ndarray) -> None:
         """Fly to a `sim.setpoint` record from the next cycle on."""
-        if sp.dtype != SETPOINT_DTYPE:
-            raise TypeError("expected a sim.setpoint record")
-        self.setpoint[0] = sp.reshape(-1)[0]
+        self.setpoint[0] = as_setpoint(sp)
 
     def state(self) -> VehicleState:
         """The vehicle as the bridge sees it."""

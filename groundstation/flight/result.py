@@ -1,0 +1,44 @@
+"""What a flight did: how it ended, its checks, its samples and the stream's timing.
+
+Made by the mission runner, written by the flight log (`groundstation.logs`), printed by
+`groundstation fly` (`groundstation.console`) and shown by the console's mission panel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from groundstation.mission.checks import CheckResult
+from groundstation.streamer import StreamStats
+
+__all__ = ["FlightResult", "Outcome"]
+
+
+class Outcome(Enum):
+    """How a flight ended."""
+
+    COMPLETED = "completed"  # flown and landed; the checks say if it passed
+    ABORTED = "aborted"  # stopped early (operator or a safety limit), landed
+    FAILED = "failed"  # link or vehicle failure
+
+
+@dataclass
+class FlightResult:
+    """What a flight did."""
+
+    outcome: Outcome = Outcome.FAILED
+    reason: str = ""
+    checks: list[CheckResult] = field(default_factory=list)
+    times: np.ndarray = field(default_factory=lambda: np.zeros(0))  # s from the path's start
+    positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    references: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    stream: StreamStats | None = None
+    flight_time: float = 0.0
+
+    @property
+    def passed(self) -> bool:
+        """Completed, and every check within its limit."""
+        return self.outcome == Outcome.COMPLETED and all(c.passed for c in self.checks)

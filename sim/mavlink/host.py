@@ -1,0 +1,97 @@
+"""The MAVLink side of a vehicle process: its links, its tlog and its endpoint, and the
+waiting on them between the vehicle's steps.
+
+Both vehicles use it: the simulator's server (`sim.mavlink.server`: paced or lockstep) and
+the Hummingbird bridge (`sim.bridge.server`: one serial cycle at a time). The host opens the
+links first, so that a bad URL fails before anything else starts, and makes the endpoint
+when the vehicle is ready (the bridge waits for its first GPS fix, which is its origin).
+The loop that advances the vehicle is its owner's; between steps it calls `wait(timeout)`,
+which handles every message the moment it arrives.
+"""
+
+from __future__ import annotations
+
+import select
+import threading
+import time
+from pathlib import Path
+
+from common.mavlink.links import Link, LinkError, parse_link
+from common.mavlink.tlog import TlogWriter
+from sim.mavlink.endpoint import Px4Endpoint
+from sim.mavlink.vehicle_backend import VehicleBackend
+
+__all__ = ["DEFAULT_LINKS", "ONBOARD_PORT", "EndpointHost"]
+
+DEFAULT_LINKS = ("udpout:127.0.0.1:14540", "udpout:127.0.0.1:14550")
+"""Where a vehicle sends when told nothing: PX4 SITL's offboard-API and ground-station ports."""
+ONBOARD_PORT = 14540
+"""Links to this port stream at PX4's onboard rates (it is the offboard-API port)."""
+
+
+class EndpointHost:
+    """The links of one vehicle (opened now), and its endpoint (made by `serve`)."""
+
+    def __init__(self, urls: list[str], sysid: int, tlog: Path | None = None) -> None:
+        if not 1 <= sysid <= 254:
+            raise ValueError(f"system id {sysid} is out of range 1-254")
+        self.sysid = sysid
+        self.tlog_path = tlog
+        self.links: list[Link] = []
+        try:
+            for url in urls:
+                self.links.append(Link(url, sysid, 1))
+        except LinkError:
+            self.close()
+            raise
+        self.onboard = {i for i, url in enumerate(urls) if parse_link(url).port == ONBOARD_PORT}
+        self.endpoint: Px4Endpoint | None = None
+        self._stop = threading.Event()
+
+    def serve(
+        self, backend: VehicleBackend, origin: tuple[float, float, float], now: float
+    ) -> Px4Endpoint:
+        """Put the vehicle on the links: its endpoint, with `origin` (lat, lon, alt AMSL) as
+        the local origin and `now` as the vehicle's time."""
+        tlog = TlogWriter(self.tlog_path) if self.tlog_path else None
+        self.endpoint = Px4Endpoint(
+            backend,
+            self.links,
+            sysid=self.sysid,
+            origin=origin,
+            onboard=self.onboard,
+            tlog=tlog,
+            now=now,
+        )
+        return self.endpoint
+
+    def stop(self) -> None:
+        """Ask the owner's loop to end (`stopping` turns true)."""
+        self._stop.set()
+
+    @property
+    def stopping(self) -> bool:
+        """stop() was called."""
+        return self._stop.is_set()
+
+    def wait(self, timeout: float) -> bool:
+        """Wait up to `timeout` s of wall time for a message on any link; handle what came
+        (a fresh snapshot of the vehicle first). True if something came."""
+        fds = [ln.fileno() for ln in self.links]
+        try:
+            ready, _, _ = select.select(fds, [], [], max(0.0, timeout))
+        except (OSError, ValueError):
+            time.sleep(max(0.0, timeout))
+            ready = fds
+        if ready and self.endpoint is not None:
+            self.endpoint.refresh()
+            self.endpoint.poll()
+        return bool(ready)
+
+    def close(self) -> None:
+        """Close the links and the tlog."""
+        if self.endpoint is not None:
+            self.endpoint.close()
+            return
+        for link in self.links:
+            link.close()

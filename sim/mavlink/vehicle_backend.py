@@ -1,0 +1,79 @@
+"""The seam between the PX4-compatible endpoint and the vehicle behind it: what the
+endpoint needs from a vehicle (`VehicleBackend`) and what a vehicle reports (`VehicleState`).
+
+The endpoint (`sim.mavlink.endpoint`) speaks MAVLink and runs the commander; a backend is the
+vehicle: the simulated Hummingbird (`sim.sim_backend.SimBackend`) or the Hummingbird bridge's
+serial link to a real one (`sim.bridge.backend.BridgeBackend`). A backend reports a
+`VehicleState` in the model's frames (world ENU, body FLU, SI) and takes arm/disarm and
+`sim.setpoint` records.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from sim.battery import BatteryState
+from sim.params import SimParams
+
+__all__ = ["GpsReport", "VehicleBackend", "VehicleState"]
+
+
+@dataclass(frozen=True)
+class GpsReport:
+    """The receiver's latest fix (world ENU relative to the local origin)."""
+
+    pos_enu: np.ndarray
+    vel_enu: np.ndarray
+    fix_type: int  # MAVLink GPS_FIX_TYPE: 3 = 3D
+    satellites: int
+    hdop: float
+    samples: int  # fixes so far (changes with every new fix)
+
+
+@dataclass(slots=True)
+class VehicleState:
+    """One snapshot of a vehicle as its own estimator sees it (world ENU, body FLU, SI)."""
+
+    time: float  # [s] since the vehicle booted
+    pos_enu: np.ndarray
+    vel_enu: np.ndarray
+    q_enu_flu: np.ndarray
+    euler_enu: tuple[float, float, float]
+    omega_flu: np.ndarray
+    baro_height: float  # barometric height above the take-off point [m]
+    gps: GpsReport
+    battery: BatteryState
+    armed: bool
+    landed: bool
+    estimator_ok: bool
+    thrust: float  # collective thrust, fraction of the maximum
+    vel_sp_enu: np.ndarray  # speed setpoint the controllers use (NaN where unused)
+    att_sp_enu: tuple[float, float, float]
+    link_errors: int = 0  # errors on the link to the vehicle itself (the bridge's serial)
+
+
+class VehicleBackend(Protocol):
+    """A vehicle the endpoint can fly."""
+
+    params: SimParams
+
+    def state(self) -> VehicleState:
+        """The current state."""
+
+    def arm(self) -> None:
+        """Start the motors."""
+
+    def disarm(self) -> None:
+        """Stop the motors (in the air, a kill)."""
+
+    def set_setpoint(self, sp: np.ndarray) -> None:
+        """Fly to a `sim.setpoint` record from now on."""
+
+    def update_params(self, params: SimParams) -> None:
+        """Take new parameters in flight."""
+
+    def take_refusal(self) -> str | None:
+        """Why the last arm request came to nothing (reported once), or None."""

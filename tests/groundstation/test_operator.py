@@ -1,0 +1,121 @@
+"""The operator without its screen: the API the UI uses (in this process, and through the
+remote proxy in a process of its own, as `groundstation` runs it), refusals that land in the
+message log once, and a trajectory paused and resumed on the simulated vehicle in lockstep."""
+
+from __future__ import annotations
+
+import inspect
+import math
+import time
+
+import numpy as np
+import pytest
+
+from common.mavlink.dialect import LandedState
+from common.mavlink.px4 import Px4Mode
+from groundstation.messages import LogKind
+from groundstation.operator import Operator
+from groundstation.operator_api import API, OperatorApi, Refused
+from groundstation.operator_host import EXPOSED, RemoteOperator
+from groundstation.trajectories import GoTo
+from sim.mavlink.server import ServerConfig
+
+
+def test_the_operator_and_its_remote_proxy_expose_the_whole_api():
+    assert set(API) == set(EXPOSED)
+    for name in API:
+        ours = inspect.signature(getattr(Operator, name))
+        theirs = inspect.signature(getattr(OperatorApi, name))
+        assert list(ours.parameters) == list(theirs.parameters), name
+
+
+def refusals(op: Operator) -> list[str]:
+    return [m.text for m in op.state().messages if m.kind == LogKind.REFUSED]
+
+
+def test_a_refusal_is_logged_once_by_the_operator():
+    op = Operator(log_dir=None)
+    with pytest.raises(Refused, match="not connected"):
+        op.arm()
+    with pytest.raises(Refused):  # start_trajectory inside start_choice: one line
+        op.start_choice("hover", {"duration": "10"})
+    assert refusals(op) == ["arm: not connected (press c)", "start: not connected (press c)"]
+
+
+def test_the_remote_operator_answers_in_its_own_process(tmp_path):
+    op = RemoteOperator(
+        None, math.inf, sim=ServerConfig(), log_dir=None, log_file=tmp_path / "console.log"
+    )
+    try:
+        assert op.pid is not None
+        st = op.api.state()
+        assert not st.connected and st.message_count == 0
+        with pytest.raises(Refused, match="not connected") as info:
+            op.api.takeoff()
+        assert info.value.noted  # whole, as raised there
+        op.api.note(LogKind.INFO, "from the screen")
+        st = op.api.state(0, 0)
+        assert [m.text for m in st.messages] == [
+            "take-off: not connected (press c)",
+            "from the screen",
+        ]
+        assert op.api.state(0, st.message_count).messages == []  # only what is new
+        with pytest.raises(AttributeError):
+            op.api.session  # type: ignore[attr-defined]  # noqa: B018 - not in the API
+    finally:
+        op.shutdown()
+
+
+def wait(what: str, condition, seconds: float = 60.0) -> None:
+    end = time.monotonic() + seconds
+    while not condition():
+        if time.monotonic() > end:
+            raise AssertionError(f"no {what} within {seconds:g} s")
+        time.sleep(0.01)
+
+
+@pytest.fixture
+def flying():
+    """An operator on the simulated vehicle in lockstep, holding at 3 m after take-off."""
+    op = Operator(speed=math.inf, sim=ServerConfig(seed=3), log_dir=None)
+    op.connect()
+    try:
+        op.set_param("COM_DISARM_PRFLT", 0)
+        op.takeoff(3.0)
+
+        def holding() -> bool:
+            tel = op.state().telemetry
+            return tel.landed == LandedState.IN_AIR and tel.mode == Px4Mode.LOITER
+
+        wait("take-off", holding)
+        yield op
+    finally:
+        op.close()
+
+
+def test_pause_holds_the_point_and_resume_goes_on(flying):
+    op = flying
+    ramps = []
+
+    def build(start):
+        ramps.append(GoTo(start, (6.0, 0.0, 3.0), 0.5, hold=2.0))
+        return ramps[-1]
+
+    op.start_trajectory("ramp", build)
+    wait("the ramp's middle", lambda: (p := op.state().progress) and p[0] > 4.0)
+    assert op.toggle_pause() == "paused"
+    st = op.state()
+    elapsed = st.progress[0]
+    wait("flight time", lambda: op.state().clock > st.clock + 3.0)
+    later = op.state()
+    assert later.paused and later.progress[0] == pytest.approx(elapsed)
+    # the setpoints hold the ramp's point at the pause, at rest
+    assert later.reference.pos == pytest.approx(ramps[0].sample(elapsed).pos + later.home)
+    assert np.linalg.norm(later.reference.vel) == 0.0
+    assert op.toggle_pause() == "resumed"
+    wait("the ramp's end", lambda: (p := op.state().progress) and p[0] >= p[1])
+    end = op.state()
+    assert not end.paused and end.reference.pos[0] - end.home[0] == pytest.approx(6.0)
+    texts = [m.text for m in end.messages]
+    assert "ramp paused" in texts and "ramp resumed" in texts
+    assert op.hold() == "hold: accepted"

@@ -1,0 +1,98 @@
+"""The bridge's estimate from what the LLP reports: attitude and height as the LLP gives them
+(in either firmware's axes), the origin from the first 3D fix, the horizontal complementary
+filter pulled to the fix, and restarts after silence or a lost fix."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from common.asctec import units
+from common.asctec.packets import GpsData, ImuCalcData
+from common.frames import local_to_geodetic
+from sim.bridge.estimator import MAX_GAP, BridgeEstimator
+from sim.gains import EstimatorGains
+
+ORIGIN = (31.0252, 121.4337, 5.0)
+
+
+def imu(roll=0.0, pitch=0.0, yaw=0.0, height=0.0, climb=0.0, axes: units.Axes = "ned"):
+    nick, rl, yw = units.attitude_to_llp(roll, pitch, yaw, axes)
+    ax, ay, az = units.specific_force_to_llp(np.array([0.0, 0.0, units.G]), axes)
+    return ImuCalcData(
+        angle_nick=nick,
+        angle_roll=rl,
+        angle_yaw=yw,
+        acc_x_calib=ax,
+        acc_y_calib=ay,
+        acc_z_calib=az,
+        height=round(height * 1000),
+        dheight=round(climb * 1000),
+        height_reference=round(height * 1000),
+    )
+
+
+def fix(east=0.0, north=0.0, ve=0.0, vn=0.0, status=0x03) -> GpsData:
+    lat, lon, alt = local_to_geodetic((east, north, 0.0), ORIGIN)
+    return GpsData(
+        latitude=round(lat * 1e7),
+        longitude=round(lon * 1e7),
+        height=round(alt * 1e3),
+        speed_x=round(ve * 1e3),
+        speed_y=round(vn * 1e3),
+        horizontal_accuracy=1500,
+        num_sv=9,
+        status=status,
+    )
+
+
+@pytest.mark.parametrize("axes", ["ned", "ccny"])
+def test_attitude_and_height_are_the_llps(axes):
+    est = BridgeEstimator(axes, EstimatorGains())
+    roll, pitch, yaw = math.radians(5), math.radians(-3), math.radians(120)
+    est.take_imu(10.0, imu(0, 0, 0, height=12.0, axes=axes))  # the first height is zero
+    est.take_imu(10.025, imu(roll, pitch, yaw, height=13.5, climb=0.4, axes=axes))
+    assert est.euler == pytest.approx((roll, pitch, yaw), abs=1e-4)
+    assert est.pos[2] == pytest.approx(1.5) and est.vel[2] == pytest.approx(0.4)
+    assert est.heading_ok and est.imu_time == 10.025
+
+
+def test_the_first_3d_fix_is_the_origin_and_a_2d_one_is_not():
+    est = BridgeEstimator("ned", EstimatorGains())
+    est.take_fix(fix(status=0x01))
+    assert est.origin is None and not est.initialized and est.gps.fix_type == 0
+    est.take_fix(fix())
+    assert est.origin == pytest.approx(ORIGIN, abs=1e-6)
+    assert est.initialized and est.gps.fix_type == 3 and est.gps.samples == 2
+    est.take_fix(fix(status=0x00))
+    assert not est.initialized  # a lost fix: no horizontal estimate
+
+
+def test_the_horizontal_estimate_is_pulled_to_the_fix():
+    gains = EstimatorGains()
+    est = BridgeEstimator("ned", gains, origin=ORIGIN)
+    est.take_fix(fix())
+    est.take_imu(0.0, imu())
+    est.take_fix(fix(east=2.0, ve=0.5))  # the vehicle is elsewhere, moving east
+    t = 0.0
+    for _ in range(400):  # 10 s at 40 Hz, level: no acceleration
+        t += 0.025
+        est.take_imu(t, imu())
+    assert est.vel[0] == pytest.approx(0.5, abs=1e-3)
+    # the position follows the fix (2 m) plus what the held velocity adds over the lag
+    assert est.pos[0] == pytest.approx(2.0 + 0.5 / gains.xy_pos_gain, abs=0.02)
+    assert est.pos[1] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_a_long_silence_is_not_integrated():
+    est = BridgeEstimator("ned", EstimatorGains(), origin=ORIGIN)
+    est.take_fix(fix(ve=1.0))
+    est.take_imu(0.0, imu())
+    before = est.pos.copy()
+    dt = est.take_imu(MAX_GAP + 0.1, imu())
+    assert dt == pytest.approx(MAX_GAP + 0.1)
+    assert est.pos == pytest.approx(before)  # nothing integrated over the gap
+    est.take_imu(MAX_GAP + 0.125, imu())
+    assert est.pos[0] > before[0]  # and the next sample goes on
