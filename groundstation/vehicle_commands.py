@@ -14,7 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from groundstation.cli import EXIT_LINK, EXIT_OK, UsageError, speed_argument
+from groundstation.cli import EXIT_CHECK_FAILED, EXIT_LINK, EXIT_OK, UsageError, speed_argument
 
 if TYPE_CHECKING:
     from sim.params import SimParams
@@ -46,19 +46,24 @@ def _sysid(text: str) -> int:
     return n
 
 
-def _firmware_options(group: argparse._ActionsContainer, prefix: str) -> None:
-    """What differs between LLP firmwares: the axes and the motor gesture."""
+def _firmware_options(
+    group: argparse._ActionsContainer, prefix: str, default: str | None = "the default"
+) -> None:
+    """What differs between LLP firmwares: the axes and the motor gesture (`default`
+    None: no default, the bench check's file decides)."""
     group.add_argument(
         f"{prefix}axes",
         choices=("ned", "ccny"),
-        default="ned",
-        help="the LLP firmware's axes: ned (2012 on) or ccny (older)",
+        default="ned" if default else None,
+        help="the LLP firmware's axes: ned (2012 on) or ccny (older)"
+        + ("" if default else "; default: the check file's, else ned"),
     )
     group.add_argument(
         f"{prefix}gesture",
         choices=("sdk", "toggle-negative", "toggle-positive"),
-        default="sdk",
-        help="the motor start/stop stick gesture's yaw sign",
+        default="sdk" if default else None,
+        help="the motor start/stop stick gesture's yaw sign"
+        + ("" if default else "; default: the check file's, else sdk"),
     )
 
 
@@ -161,7 +166,7 @@ def add_vehicle_parsers(sub: argparse._SubParsersAction) -> None:
         help="as for sim (default: udpout to 14540 and 14550)",
     )
     bridge.add_argument("--sysid", type=_sysid, default=1, help="MAVLink system id (1-254)")
-    _firmware_options(bridge, "--")
+    _firmware_options(bridge, "--", default=None)
     bridge.add_argument(
         "--params",
         type=Path,
@@ -176,6 +181,42 @@ def add_vehicle_parsers(sub: argparse._SubParsersAction) -> None:
     )
     bridge.add_argument("--tlog", type=Path, metavar="FILE", help="log MAVLink (tlog)")
     bridge.add_argument("-v", "--verbose", action="store_true", help="log what the bridge does")
+    safety = bridge.add_argument_group(
+        "first flight",
+        "The bridge arms only a vehicle whose props-off bench check passed (docs/bridge.md).",
+    )
+    safety.add_argument(
+        "--check-file",
+        type=Path,
+        metavar="FILE",
+        help="the vehicle's bench check (written by --bench-check, loaded otherwise)",
+    )
+    safety.add_argument(
+        "--bench-check",
+        action="store_true",
+        help="run the guided props-off bench check, write --check-file, and exit",
+    )
+    safety.add_argument(
+        "--yes",
+        action="store_true",
+        help="with --bench-check: nobody at the frame (steps that need hands fail)",
+    )
+    safety.add_argument("--name", help="with --bench-check: the vehicle's name")
+    safety.add_argument(
+        "--no-hover",
+        action="store_true",
+        help="with --bench-check: skip the last step (an R/C hover, props on)",
+    )
+    safety.add_argument(
+        "--allow-takeover",
+        action="store_true",
+        help="a forced arm over motors the R/C started takes over at the current height",
+    )
+    safety.add_argument(
+        "--unchecked",
+        action="store_true",
+        help="DANGER: arm without a bench check of this vehicle (said on every arm)",
+    )
     bridge.set_defaults(run=run_bridge)
 
 
@@ -271,6 +312,7 @@ def run_bridge(args: argparse.Namespace) -> int:
     """`groundstation bridge`: a real Hummingbird on MAVLink until Ctrl-C or SIGTERM."""
     from common.mavlink.links import LinkError
     from common.param_schema import ParamError
+    from sim.bridge.check_file import load_check
     from sim.bridge.llp_link import BridgeError, parse_serial_spec
     from sim.bridge.server import BridgeConfig, BridgeServer
     from sim.mavlink.host import DEFAULT_LINKS
@@ -281,16 +323,43 @@ def run_bridge(args: argparse.Namespace) -> int:
         url, baud = parse_serial_spec(args.serial, args.baud)
     except (ParamError, BridgeError) as exc:
         raise UsageError(str(exc)) from None
+    if args.bench_check:
+        return _run_bench_check(args, url, baud)
+    if args.yes or args.name or args.no_hover:
+        raise UsageError("--yes, --name and --no-hover go with --bench-check")
+    if args.check_file and args.unchecked:
+        raise UsageError("--check-file and --unchecked: one or the other")
+    check = None
+    if args.check_file:
+        try:
+            check = load_check(args.check_file)
+        except ParamError as exc:
+            raise UsageError(str(exc)) from None
+        for name in ("axes", "gesture"):
+            given, checked = getattr(args, name), getattr(check.vehicle, name)
+            if given is not None and given != checked:
+                raise UsageError(
+                    f"--{name} {given}: the bench check found {checked} on this vehicle"
+                )
+    if args.unchecked:
+        print(
+            "groundstation bridge: WARNING: --unchecked: this vehicle's axes, gesture and "
+            "timeouts were never checked on the bench",
+            file=sys.stderr,
+        )
     config = BridgeConfig(
         serial_url=url,
         baud=baud,
         links=args.mavlink or list(DEFAULT_LINKS),
         sysid=args.sysid,
-        axes=args.axes,
-        gesture=args.gesture,
+        axes=args.axes or "ned",
+        gesture=args.gesture or "sdk",
         params=params,
         tlog=args.tlog,
         home=args.home,
+        check=check,
+        unchecked=args.unchecked,
+        allow_takeover=args.allow_takeover,
     )
     try:
         server = BridgeServer(config)
@@ -312,3 +381,43 @@ def run_bridge(args: argparse.Namespace) -> int:
         print(f"serial: {server.link.summary()}", flush=True)
     print("stopped", flush=True)
     return EXIT_OK
+
+
+def _run_bench_check(args: argparse.Namespace, url: str, baud: int) -> int:
+    """`groundstation bridge --bench-check`: the guided procedure, its file, its verdict."""
+    from sim.bridge.bench_check import AbsentPerson, BenchRig, TerminalPerson, run_bench_check
+    from sim.bridge.check_file import save_check
+    from sim.bridge.llp_link import BridgeError, LlpLink, open_serial
+
+    if not args.check_file:
+        raise UsageError("--bench-check needs --check-file FILE: where to write the result")
+    if args.unchecked or args.allow_takeover or args.mavlink or args.tlog:
+        raise UsageError("--bench-check talks to the vehicle only: no MAVLink options")
+    try:
+        link = LlpLink(open_serial(url, baud))
+    except BridgeError as exc:
+        print(f"groundstation bridge: {exc}", file=sys.stderr)
+        return EXIT_LINK
+    rig = BenchRig(link)
+    thread = rig.run_thread()
+    person = AbsentPerson() if args.yes else TerminalPerson()
+    print(f"Bench check of the vehicle on {url} at {baud} baud: props OFF.", flush=True)
+    try:
+        check = run_bench_check(
+            rig,
+            person,
+            name=args.name or url,
+            baud=baud,
+            axes=args.axes or "ned",
+            gesture=args.gesture or "sdk",
+            hover=not args.no_hover,
+        )
+    finally:
+        rig.stop()
+        thread.join(1.0)
+        link.drain()
+        link.close()
+    save_check(check, args.check_file)
+    problem = check.problem()
+    print(f"{args.check_file}: {'passed' if problem is None else problem}", flush=True)
+    return EXIT_OK if problem is None else EXIT_CHECK_FAILED

@@ -382,6 +382,16 @@ class CommanderParams:
         source=PX4 + ", default",
         px4_name="COM_FAIL_ACT_T",
     )
+    position_loss_action: int = param(
+        0,
+        "1",
+        "position estimate lost in flight: 0 level and hold height, then land after "
+        "COM_FAIL_ACT_T; 1 land level; 2 hand over to the R/C pilot (if any, else land)",
+        min=0,
+        max=2,
+        source="PX4 name, 0 and 1 as PX4; 2 this project's, for the bridge's safety pilot",
+        px4_name="COM_POSCTL_NAVL",
+    )
     disarm_after_land: float = param(
         2.0,
         "s",

@@ -96,8 +96,11 @@ class SimBackend:
         """Pass a setpoint to the onboard cascade."""
         self.vehicle.set_setpoint(sp)
 
-    def take_refusal(self) -> str | None:
-        """The simulated motors always start."""
+    def release(self) -> None:
+        """No R/C pilot to hand over to (`rc_ok` is None): the commander never asks."""
+
+    def take_release(self) -> str | None:
+        """The simulated motors always start and the simulator never lets go."""
         return None
 
     def update_params(self, params: SimParams) -> None:

@@ -12,7 +12,14 @@ from enum import Enum, IntEnum
 
 from common.mavlink.dialect import mavlink
 
-__all__ = ["FORCE_MAGIC", "LOCKSTEP_COMMAND", "PX4_AUTO", "OffboardLossAction", "Px4Mode"]
+__all__ = [
+    "FORCE_MAGIC",
+    "LOCKSTEP_COMMAND",
+    "PX4_AUTO",
+    "OffboardLossAction",
+    "PositionLossAction",
+    "Px4Mode",
+]
 
 PX4_AUTO = 4
 """PX4's main mode of the AUTO sub-modes (take-off, hold, mission, return, land)."""
@@ -74,6 +81,15 @@ class Px4Mode(Enum):
     def from_custom_mode(cls, custom_mode: int) -> Px4Mode | None:
         """The mode of a packed custom_mode word (SET_MODE #11, HEARTBEAT)."""
         return cls.from_main_sub((custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF)
+
+
+class PositionLossAction(IntEnum):
+    """COM_POSCTL_NAVL: what the vehicle does when its position estimate is lost in flight
+    (PX4: 0 altitude mode, 1 land; 2, handing over to the R/C pilot, is this project's)."""
+
+    ALTITUDE = 0  # level, hold the height; land after COM_FAIL_ACT_T
+    LAND = 1  # level descent at once
+    RC = 2  # the R/C safety pilot has it at once (where there is one; else: land)
 
 
 class OffboardLossAction(IntEnum):

@@ -6,62 +6,87 @@ Each serial cycle (at the rate `PollSchedule` chose for the baud) the bridge pol
 the same cascade kernel as the simulated vehicle (`sim.control.cascade`: position PID,
 speed PID, altitude sliding mode, land detector) on the setpoint the endpoint gave, and
 sends the result as a CTRL_INPUT: roll and pitch as tilt sticks, the heading hold as a
-yaw-rate stick kept below the motor gesture (|yaw| <= `YAW_LIMIT`), the collective as
-thrust counts. A body-rates setpoint (SET_ATTITUDE_TARGET with rates) is integrated into
-an attitude, since the LLP's sticks are attitude.
+yaw-rate stick kept below the motor gesture, the collective as thrust counts through the
+thrust per count estimated in flight (`sim.bridge.hover`). A body-rates setpoint is
+integrated into an attitude, since the LLP's sticks are attitude.
 
-Arming and disarming are the stick gesture (minimum thrust, full yaw), held until LL_STATUS
-shows the motors changed, at most `GESTURE_MAX` seconds, then a neutral command. A start
-that does nothing is given up (`take_refusal` tells the endpoint, which disarms); a stop
-(a kill) keeps the thrust at zero and repeats the gesture until the motors stop. Motors
-the bridge did not start (a bridge restarted in flight) are left to the R/C. When the
-serial link is lost every command has its ctrl bits clear, so the safety pilot's R/C has
-the vehicle; it is reported as not ready (no estimate) until the link is back.
+Who has the vehicle: the bridge commands only motors it started (`sim.bridge.motor_switch`)
+or took over (a forced arm with `allow_takeover`, ramping from the pilot's throttle); motors
+the R/C started are the pilot's, reported as not landed. It lets go to the R/C (every ctrl
+bit clear; the endpoint is told by `take_release` and disarms without a kill, and a new arm
+is needed) when the serial link is lost, LL_STATUS shows the serial switch off, another
+flight mode or an emergency (`sim.bridge.llp_mode`), IMU frames stop, the motors stop under
+it, or its loop stalls (`hands_off`). Arming needs the LLP in acc mode with the serial
+switch on, and a passed bench check of this vehicle (`sim.bridge.check_file`) unless run
+`unchecked`.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
 from common.asctec import units
-from common.asctec.gesture import Gesture, gesture_yaw
-from common.asctec.packets import (
-    CTRL_ALL,
-    CTRL_THRUST,
-    CTRL_YAW,
-    CtrlInput,
-    GpsData,
-    ImuCalcData,
-    LLStatus,
-)
+from common.asctec.gesture import Gesture
+from common.asctec.packets import CTRL_ALL, CtrlInput, GpsData, ImuCalcData, LLStatus, RcData
 from common.asctec.protocol import encode_ctrl_input, encode_poll
+from common.mavlink.dialect import Severity
 from common.param_schema import to_record
 from sim.battery import BatteryState, charge_from_voltage
+from sim.bridge.check_file import CheckFile
 from sim.bridge.estimator import BridgeEstimator
+from sim.bridge.hover import ThrustRatio
 from sim.bridge.llp_link import LlpLink
+from sim.bridge.llp_mode import EMERGENCY, describe, mode_problem
+from sim.bridge.motor_switch import STATUS_LAG, MotorSwitch
 from sim.bridge.schedule import FixTracker, PollSchedule
-from sim.control.cascade import CTRL_DTYPE, cascade_update, thrust_max
+from sim.control.cascade import CTRL_DTYPE, cascade_reset, cascade_update, thrust_max
+from sim.control.control_math import limit_norm2
 from sim.estimator import EST_DTYPE
 from sim.mavlink.vehicle_backend import VehicleState
 from sim.params import SimParams
 from sim.rotation import wrap_pi
 from sim.setpoint import KIND_RATES, as_setpoint, empty_setpoint
 
-__all__ = ["BridgeBackend"]
+__all__ = ["BridgeBackend", "BridgeSafety"]
 
 log = logging.getLogger("hummingbird.bridge")
 
 YAW_LIMIT = 1700
 """Largest yaw stick in flight: well below the motor start/stop gesture (ETH clamps here)."""
-GESTURE_MAX = 1.5
-GESTURE_RETRY = 2.0
-NEUTRAL_AFTER = 0.2
+YAW_LIMIT_LOW = 1000
+"""Largest yaw stick while the thrust is below `LOW_THRUST` (near the gesture's minimum
+thrust), unless the bench check measured what is safe at zero thrust."""
+LOW_THRUST = 400
+"""Thrust counts below which the yaw stick is held to the low limit."""
 STATUS_STALE = 1.5
+"""LL_STATUS older than this [s] says nothing: the motors count as stopped."""
+IMU_STALE = 0.25
+"""Seconds without IMU_CALCDATA after which the bridge lets go (other frames may still come)."""
+AIRBORNE = 0.3
+"""Height [m] above the ground reference above which the vehicle is in the air: the land
+detector's verdict is not taken there, and the thrust estimate learns."""
+TAKEOVER_RAMP = 1.0
+"""Seconds over which a take-over blends the pilot's throttle into the cascade's."""
+HANDS_OFF = CtrlInput.make(0, 0, 0, 0, 0)
+
+
+@dataclass(frozen=True)
+class BridgeSafety:
+    """What the bridge may do with the vehicle beyond its own start and stop."""
+
+    check: CheckFile | None = None
+    """The vehicle's bench check; None: arming is refused unless `unchecked`."""
+    unchecked: bool = False
+    """Fly without a bench check (loud: the bridge says so on every arm)."""
+    allow_takeover: bool = False
+    """A forced arm over motors the R/C started takes over at the current height."""
 
 
 class BridgeBackend:
@@ -79,12 +104,13 @@ class BridgeBackend:
         gesture: Gesture = "sdk",
         origin: tuple[float, float, float] | None = None,
         clock: Callable[[], float] = time.monotonic,
+        safety: BridgeSafety | None = None,
     ) -> None:
         self.link = link
         self.schedule = schedule
         self.axes = axes
-        self.gesture = gesture
         self.clock = clock
+        self.safety = safety or BridgeSafety()
         self._t0 = clock()
         self.estimator = BridgeEstimator(axes, params.estimator, origin)
         self.ctrl = np.zeros(1, CTRL_DTYPE)
@@ -92,18 +118,29 @@ class BridgeBackend:
         self.est = np.zeros(1, EST_DTYPE)
         self.setpoint = empty_setpoint()
         self.update_params(params)
+        check = self.safety.check.vehicle if self.safety.check else None
+        self.switch = MotorSwitch(gesture, clock, check.status_lag if check else STATUS_LAG)
+        self.yaw_limit_low = min(YAW_LIMIT, check.zero_thrust_yaw - 200) if check else None
+        ratio = 1.0
+        if check and check.hover_thrust:
+            ratio = self._hover_counts() / check.hover_thrust
+        self.thrust_ratio = ThrustRatio(self._hover, ratio)
         self.cycles = 0
         self.last_command = CtrlInput()
-        self._want_motors: bool | None = None  # a gesture under way: motors on or off
         self._armed_wanted = False  # the endpoint wants the motors on
-        self._stopping = False  # disarmed (killed): thrust zero until off
-        self._refusal: str | None = None
-        self._gesture_start = 0.0
-        self._neutral_until = -math.inf
-        self.problem: str | None = None  # the last thing that went wrong, once
+        self._in_command = False  # the bridge flies them (started or taken over)
+        self._ground = 0.0  # height of the ground [m, estimator z]
+        self._takeover: tuple[float, float] | None = None  # (when, pilot's throttle counts)
+        self._release: str | None = None  # why the bridge let go, for the endpoint (once)
+        self._stalled: str | None = None  # set by `hands_off` from another thread
+        self._notices: list[tuple[Severity, str]] = []
+        self._lock = threading.Lock()
+        self._flight_mode: int | None = None
+        self._switch_problem: str | None = None
         self._gps_seen: float | None = None
         self._rates_att = np.zeros(2)  # attitude a body-rates setpoint has reached
         self.fixes = FixTracker(1.0 / schedule.rate)
+        self.last_write = -math.inf  # clock time of the last CTRL_INPUT written
 
     # -- the VehicleBackend protocol -----------------------------------------------------
 
@@ -118,28 +155,61 @@ class BridgeBackend:
         self._cg = to_record(params.controller).view(np.ndarray)
         self._vp = to_record(params.vehicle).view(np.ndarray)
         self._u1_max = float(thrust_max(self._vp[0]))
+        v = params.vehicle
+        self._mass = v.mass + v.payload_mass
+        self._hover = self._mass * params.environment.gravity
+
+    def _hover_counts(self) -> float:
+        """Thrust counts of a hover by the model."""
+        return self._hover / self._u1_max * units.THRUST_MAX
 
     def arm(self) -> None:
-        """Start the motors with the stick gesture (once per request: the endpoint asks
-        again every tick until the motors turn)."""
+        """Start the motors with the stick gesture, or take over motors the R/C started
+        (once per request: the endpoint asks again every tick until the motors turn)."""
         if self._armed_wanted:
             return
-        self._armed_wanted, self._stopping = True, False
-        if not self.motors_on:
-            self._start_gesture(True)
+        why = self.arm_problem()
+        if why is None and self.motors_on and not self.safety.allow_takeover:
+            why = "the R/C pilot has the motors (take-over needs bridge --allow-takeover)"
+        if why is None and self.motors_on and not self.estimator.position_ok(self.clock()):
+            why = "no position estimate to take over with"
+        if why is not None:
+            self._release = why
+            return
+        if self.safety.unchecked:
+            self.notice(Severity.WARNING, "Arming WITHOUT a bench check of this vehicle")
+        self._armed_wanted = True
+        if self.motors_on:
+            self._take_over()
+        else:
+            self.switch.start()
 
     def disarm(self) -> None:
         """Stop the motors: thrust to zero at once, and the stop gesture (in the air, a
         kill). Until LL_STATUS shows them stopped, the thrust stays at zero."""
-        self._armed_wanted = False
-        if not self._stopping and (self.motors_on or self._want_motors):
-            self._stopping = True
-            self._start_gesture(False)
+        self._armed_wanted = self._in_command = False
+        if self.motors_on or self.switch.want:
+            self.switch.stop()
 
-    def take_refusal(self) -> str | None:
-        """Why the last arm request came to nothing (once), or None."""
-        why, self._refusal = self._refusal, None
+    def release(self) -> None:
+        """Hand the vehicle to the R/C pilot: every ctrl bit clear from the next command."""
+        self._armed_wanted = self._in_command = False
+
+    def take_release(self) -> str | None:
+        """Why the bridge let go since last asked (an arm refused or a start that came to
+        nothing, or control handed to the R/C), once; None if it did not."""
+        failed = self.switch.take_failed_start()
+        if failed:
+            self._armed_wanted = False
+            return failed
+        why, self._release = self._release, None
         return why
+
+    def take_notices(self) -> list[tuple[Severity, str]]:
+        """What the operator should hear (STATUSTEXT) since last asked."""
+        with self._lock:
+            out, self._notices = self._notices, []
+        return out
 
     def set_setpoint(self, sp: np.ndarray) -> None:
         """Fly to a `sim.setpoint` record from the next cycle on."""
@@ -148,14 +218,22 @@ class BridgeBackend:
     def state(self) -> VehicleState:
         """The vehicle as the bridge sees it."""
         e, c = self.estimator, self.ctrl[0]
+        now = self.clock()
         status = self.link.latest(LLStatus)
         volts = status[1].battery_voltage_1 * 1e-3 if status else 0.0
         cells = self.params.battery.cells
         battery = BatteryState(
             volts, 0.0, charge_from_voltage(volts / cells) if volts else 0.0, 0.0
         )
-        ready = not self.link.lost and e.initialized and e.heading_ok and e.gps.fix_type >= 3
+        position_ok = e.position_ok(now)
+        ready = not self.link.lost and e.initialized and e.heading_ok and position_ok
         motors = self.motors_on
+        ours = self._in_command or self._armed_wanted
+        rc_ok = (
+            status is not None
+            and now - status[0] < STATUS_STALE
+            and not status[1].flight_mode & EMERGENCY
+        )
         return VehicleState(
             time=self.time,
             pos_enu=e.pos.copy(),
@@ -167,12 +245,16 @@ class BridgeBackend:
             gps=e.gps,
             battery=battery,
             armed=motors,
-            landed=bool(c["landed"]) or not motors,
+            landed=not motors or (ours and bool(c["landed"])),
             estimator_ok=ready,
             thrust=float(c["thrust"]) / self._u1_max,
             vel_sp_enu=c["vel_sp"].copy(),
             att_sp_enu=tuple(c["att_sp"].tolist()),
             link_errors=self.link.errors,
+            position_ok=position_ok,
+            vehicle_problem=self.arm_problem(),
+            rc_ok=rc_ok,
+            pilot=motors and not ours and not self.switch.stopping,
         )
 
     # -- what the LLP says ----------------------------------------------------------------
@@ -183,15 +265,101 @@ class BridgeBackend:
         status = self.link.latest(LLStatus)
         return bool(status and status[1].motors_on and self.clock() - status[0] < STATUS_STALE)
 
+    def arm_problem(self) -> str | None:
+        """Why the bridge may not arm now (None: it may)."""
+        if self.link.lost:
+            return "no serial link to the LLP"
+        status = self.link.latest(LLStatus)
+        if status is None or self.clock() - status[0] >= STATUS_STALE:
+            return "no LL_STATUS from the LLP"
+        problem = mode_problem(status[1].flight_mode)
+        if problem is not None:
+            return problem
+        check = self.safety.check
+        if check is None:
+            if self.safety.unchecked:
+                return None
+            return "no bench check of this vehicle (bridge --check-file, or --unchecked)"
+        return check.problem() or check.mismatch(self.link.ack_code, status[1].flight_mode)
+
+    def notice(self, severity: Severity, text: str) -> None:
+        """Something for the operator (logged, and sent as STATUSTEXT)."""
+        log.log(logging.WARNING if severity <= Severity.WARNING else logging.INFO, "%s", text)
+        with self._lock:
+            self._notices.append((severity, text))
+
+    def _watch_status(self) -> None:
+        """Tell the operator when flightMode changes (the serial switch, the mode, an
+        emergency), and what the motor switch found."""
+        status = self.link.latest(LLStatus)
+        if status is not None:
+            bits = status[1].flight_mode & 0xFFFF & ~0x40  # "active" follows the commands
+            if bits != self._flight_mode:
+                self._flight_mode = bits
+                bad = mode_problem(bits) is not None
+                sev = Severity.WARNING if bad else Severity.INFO
+                self.notice(sev, f"LLP: {describe(bits)}")
+        if self.switch.problem != self._switch_problem:
+            self._switch_problem = self.switch.problem
+            if self.switch.problem:
+                self.notice(Severity.WARNING, self.switch.problem)
+
+    # -- who has the vehicle --------------------------------------------------------------
+
+    def _take_over(self) -> None:
+        """Fly motors the R/C started, from the current height, ramping from the throttle."""
+        rc = self.link.latest(RcData)
+        throttle = float(rc[1].out2) if rc is not None else self._hover_counts() / self.ratio
+        self._takeover = (self.clock(), throttle)
+        self._start_command(ground=0.0, landed=False)
+        self.notice(Severity.CRITICAL, f"Taking over from the R/C at {throttle:.0f} counts")
+
+    def _start_command(self, ground: float, landed: bool) -> None:
+        c = self.ctrl[0]
+        cascade_reset(c, self.estimator.euler[2])
+        c["landed"] = 1.0 if landed else 0.0
+        c["land_timer"] = 0.0
+        self._ground = ground
+        self._in_command = True
+
+    def _let_go(self, why: str) -> None:
+        """Hands off (ctrl bits clear) from this command on; the endpoint hears why."""
+        if self._in_command or self._armed_wanted:
+            log.warning("released to the R/C: %s", why)
+            self._release = why
+        self._armed_wanted = self._in_command = False
+        self._takeover = None
+
+    def hands_off(self, why: str) -> None:
+        """Let go at once, from any thread (the watchdog, the exit path): a command with
+        every ctrl bit clear goes out now, and the next cycle lets go for good."""
+        self._stalled = why
+        self.link.write(encode_ctrl_input(HANDS_OFF), "di")
+
+    @property
+    def commanding(self) -> bool:
+        """The bridge flies the vehicle (motors it started or took over)."""
+        return self._in_command
+
+    @property
+    def ratio(self) -> float:
+        """Thrust per count against the model's (estimated in flight)."""
+        return self.thrust_ratio.value
+
     # -- the cycle ------------------------------------------------------------------------
 
     def poll(self) -> None:
         """The first half of a serial cycle: ask for this cycle's packets."""
         self.link.imu_fresh.clear()
-        gesture = self._want_motors is not None
         gps = self.fixes.wanted(self.clock())
-        self.link.write(encode_poll(self.schedule.mask(self.cycles, gps, gesture)), "p")
+        mask = self.schedule.mask(
+            self.cycles, gps, status_fast=self.switch.want is not None, rc=self._pilot_flies()
+        )
+        self.link.write(encode_poll(mask), "p")
         self.cycles += 1
+
+    def _pilot_flies(self) -> bool:
+        return self.motors_on and not self._in_command
 
     def control(self) -> CtrlInput:
         """The second half, once the IMU reply is in (or the cycle is nearly over):
@@ -201,14 +369,16 @@ class BridgeBackend:
         if gps is not None and gps[0] != self._gps_seen:
             self._gps_seen = gps[0]
             self.fixes.seen(gps[1])
-            self.estimator.take_fix(gps[1])
+            self.estimator.take_fix(gps[1], gps[0])
         imu = self.link.latest(ImuCalcData)
         dt = None  # no new sample
         if imu is not None and imu[0] != self.estimator.imu_time:
             nominal = 1.0 / self.schedule.rate
             dt = min(max(self.estimator.take_imu(*imu), 0.5 * nominal), 3.0 * nominal)
+        self._watch_status()
         cmd = self._command(lost, dt)
         self.link.write(encode_ctrl_input(cmd), "di")
+        self.last_write = self.clock()
         self.last_command = cmd
         return cmd
 
@@ -217,41 +387,23 @@ class BridgeBackend:
         self.poll()
         return self.control()
 
-    def _start_gesture(self, on: bool) -> None:
-        self._want_motors = on
-        self._gesture_start = self.clock()
-        log.info("motors %s: stick gesture", "start" if on else "stop")
-
-    def _gesture_command(self) -> CtrlInput | None:
-        """The gesture, or the neutral command after it, while one is under way."""
-        now = self.clock()
-        if self._want_motors is not None:
-            if self.motors_on == self._want_motors:
-                self._want_motors = None
-                self._neutral_until = now + NEUTRAL_AFTER
-            elif now - self._gesture_start > GESTURE_MAX:
-                what = "start" if self._want_motors else "stop"
-                self.problem = (
-                    f"the motors did not {what} within {GESTURE_MAX:g} s of the "
-                    "stick gesture: is the serial switch on?"
-                )
-                log.warning("%s", self.problem)
-                if self._want_motors:
-                    self._armed_wanted = False
-                    self._refusal = self.problem
-                self._want_motors = None
-                self._neutral_until = now + NEUTRAL_AFTER
-            else:
-                return CtrlInput.make(
-                    0, 0, gesture_yaw(self.gesture, self._want_motors), 0, CTRL_YAW | CTRL_THRUST
-                )
-        if now < self._neutral_until:
-            return CtrlInput.make(0, 0, 0, 0, CTRL_YAW | CTRL_THRUST)
+    def _command_problem(self) -> str | None:
+        """Why the bridge must let go now, while it commands (None: it may go on)."""
+        status = self.link.latest(LLStatus)
+        problem = mode_problem(status[1].flight_mode) if status is not None else None
+        if problem is not None:
+            return problem
+        imu_time = self.estimator.imu_time
+        if imu_time is None or self.clock() - imu_time > IMU_STALE:
+            return f"no IMU_CALCDATA for {IMU_STALE:g} s"
         return None
 
     def _command(self, lost: bool, dt: float | None) -> CtrlInput:
         """The command of this cycle; `dt`: the time since the last IMU sample, None when
         no new one came."""
+        if self._stalled is not None:
+            why, self._stalled = self._stalled, None
+            self._let_go(why)
         c, e = self.ctrl[0], self.est[0]
         est = self.estimator
         e["q"], e["euler"], e["omega"] = est.q, est.euler, est.omega
@@ -259,49 +411,79 @@ class BridgeBackend:
         motors = self.motors_on and not lost
         c["armed"] = 1.0 if motors else 0.0
         if lost:
-            self._want_motors = None
-            return CtrlInput.make(0, 0, 0, 0, 0)  # hands off: the R/C has it
-        gesture = self._gesture_command()
+            self.switch.cancel()
+            self._let_go("serial link to the LLP lost")
+            return HANDS_OFF  # the R/C has it
+        status = self.link.latest(LLStatus)
+        gesture = self.switch.command(motors, status[0] if status else -math.inf)
         if gesture is not None:
             return gesture
         if not motors:
-            self._stopping = False
-        elif self._stopping:  # killed, the motors still turn
-            if self.clock() - self._gesture_start > GESTURE_RETRY:
-                self._start_gesture(False)
-            return CtrlInput.make(0, 0, 0, 0, CTRL_YAW | CTRL_THRUST)
-        elif not self._armed_wanted:
-            # motors on that the bridge did not start (it was restarted in flight, or the
-            # R/C started them): hands off
-            return CtrlInput.make(0, 0, 0, 0, 0)
+            if self._in_command:
+                self._let_go("the motors stopped")
+            return HANDS_OFF
+        if not self._in_command:
+            if not self._armed_wanted:
+                rc = self.link.latest(RcData)  # the pilot's hover teaches the estimate too
+                if rc is not None:
+                    self._learn(rc[1].out2, dt)
+                return HANDS_OFF  # motors the R/C started: the pilot's
+            self._start_command(ground=float(est.pos[2]), landed=True)  # our start worked
+        problem = self._command_problem()
+        if problem is not None:
+            self._let_go(problem)
+            return HANDS_OFF
+        return self._fly(dt)
+
+    def _fly(self, dt: float | None) -> CtrlInput:
+        """The cascade on a new sample (the last command again without one)."""
         if dt is None:
-            if motors and self.last_command.ctrl == CTRL_ALL:
+            if self.last_command.ctrl == CTRL_ALL:
                 return self.last_command  # no new sample: the loops wait for one
-            dt = 0.0
-        else:
-            cascade_update(
-                c,
-                self.setpoint[0],
-                e,
-                self._cg[0],
-                self._vp[0],
-                self.params.environment.gravity,
-                dt,
-            )
-        if not motors:
-            return CtrlInput.make(0, 0, 0, 0, 0)
+            return self._sticks(0.0)
+        c = self.ctrl[0]
+        g = self.params.environment.gravity
+        cascade_update(c, self.setpoint[0], self.est[0], self._cg[0], self._vp[0], g, dt)
+        if c["landed"] and self.estimator.pos[2] - self._ground > AIRBORNE:
+            c["landed"] = 0.0  # never "landed" in the air: keep flying
+        if not c["landed"]:
+            self._learn(self.last_command.thrust, dt)
+        return self._sticks(dt)
+
+    def _learn(self, counts: float, dt: float | None) -> None:
+        """One sample for the thrust-per-count estimate, if the vehicle is in the air with
+        the thrust well above idle: `counts` of thrust were flying it for `dt`."""
+        modelled = counts / units.THRUST_MAX * self._u1_max  # what they give by the model
+        high = self.estimator.pos[2] - self._ground > AIRBORNE
+        if dt and high and modelled > 0.3 * self._hover:
+            given = self._mass * float(self.estimator.specific_force[2])
+            self.thrust_ratio.update(given, modelled, dt)
+
+    def _sticks(self, dt: float) -> CtrlInput:
+        """The cascade's output as a CTRL_INPUT."""
+        c, cg, est = self.ctrl[0], self._cg[0], self.estimator
         roll, pitch, yaw_sp = (float(v) for v in c["att_sp"])
-        yaw_rate = self._cg[0]["yaw_p"] * wrap_pi(yaw_sp - est.euler[2])
+        ymax = math.radians(cg["yaw_rate_max_deg"])
+        yaw_rate = min(ymax, max(-ymax, cg["yaw_p"] * wrap_pi(yaw_sp - est.euler[2])))
         if self.setpoint[0]["kind"] == KIND_RATES:
             # the LLP takes an attitude: body rates are integrated into one (small angles)
-            tilt = math.radians(self._cg[0]["tilt_max_deg"])
-            self._rates_att = np.clip(self._rates_att + c["rate_sp"][:2] * dt, -tilt, tilt)
+            tilt = math.radians(cg["tilt_max_deg"])
+            r, p = self._rates_att + c["rate_sp"][:2] * dt
+            self._rates_att = np.array(limit_norm2(float(r), float(p), tilt))
             roll, pitch = (float(v) for v in self._rates_att)
             yaw_rate = float(c["rate_sp"][2])
         else:
             self._rates_att = np.array([roll, pitch])
+        counts = float(c["thrust"]) / (self.ratio * self._u1_max) * units.THRUST_MAX
+        if self._takeover is not None:
+            since, throttle = self._takeover
+            a = (self.clock() - since) / TAKEOVER_RAMP
+            if a >= 1.0:
+                self._takeover = None
+            else:
+                counts = throttle + a * (counts - throttle)
+        thrust = max(0, min(units.THRUST_MAX, round(counts)))
+        limit = YAW_LIMIT if thrust >= LOW_THRUST else (self.yaw_limit_low or YAW_LIMIT_LOW)
         pitch_stick, roll_stick = units.sticks_from_tilt(roll, pitch, self.axes)
-        yaw_stick = units.yaw_rate_to_stick(yaw_rate, self.axes, YAW_LIMIT)
-        thrust = round(float(c["thrust"]) / self._u1_max * units.THRUST_MAX)
-        thrust = max(0, min(units.THRUST_MAX, thrust))
+        yaw_stick = units.yaw_rate_to_stick(yaw_rate, self.axes, limit)
         return CtrlInput.make(pitch_stick, roll_stick, yaw_stick, thrust, CTRL_ALL)

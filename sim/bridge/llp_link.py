@@ -111,6 +111,8 @@ class LlpLink:
         self.parser = VehicleStreamParser()
         self.counters = SerialCounters()
         self._lock = threading.Lock()
+        self._write_lock = threading.Lock()  # the loop and the watchdog both write
+        self.ack_code: int | None = None  # the byte of the latest acknowledge
         self._latest: dict[type[Packet], tuple[float, Packet]] = {}
         self._last_good = -1e9
         self._good_since: float | None = None
@@ -159,6 +161,7 @@ class LlpLink:
                             self.imu_fresh.set()
                 elif isinstance(m, Ack):
                     self.counters.acks += 1
+                    self.ack_code = m.code
 
     def latest(self, cls: type[P]) -> tuple[float, P] | None:
         """(arrival time, packet) of the newest packet of a kind, or None."""
@@ -214,7 +217,8 @@ class LlpLink:
     def write(self, data: bytes, kind: str) -> bool:
         """Send a command ("di"), a poll ("p") or another; False if the port refused."""
         try:
-            self.port.write(data)
+            with self._write_lock:
+                self.port.write(data)
         except (serial.SerialException, OSError, serial.SerialTimeoutException):
             with self._lock:
                 self.counters.write_errors += 1
@@ -226,6 +230,11 @@ class LlpLink:
             elif kind == "p":
                 self.counters.polls += 1
         return True
+
+    def drain(self) -> None:
+        """Wait until everything written has left the port (before closing it)."""
+        with contextlib.suppress(Exception), self._write_lock:
+            self.port.flush()
 
     def close(self) -> None:
         """Stop reading and close the port."""

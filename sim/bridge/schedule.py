@@ -3,7 +3,8 @@ the replies fit the baud rate.
 
 Each cycle sends a CTRL_INPUT (17 bytes, answered by a 5-byte acknowledge) and one poll (6
 bytes). The replies: IMU_CALCDATA (103 bytes) every cycle, GPS_DATA (55) once per fix of the
-5 Hz receiver, LL_STATUS (27) at 2 Hz, 10 Hz while the motors are being started or stopped.
+5 Hz receiver, LL_STATUS (27) at 2 Hz, 10 Hz while the motors are being started or stopped,
+and RC_DATA (45) with it while the R/C pilot flies (1.6 % of 57600 baud).
 8N1 carries baud/10 bytes a second; the cycle rate is the fastest of `RATES` whose
 vehicle-to-host load stays under `LOAD_LIMIT` (headroom for jitter and a radio's overhead):
 40 Hz at 57600 baud (82 %), 50 Hz at 115200 (51 %) (the ground station's setpoint rate; faster would
@@ -23,7 +24,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
-from common.asctec.packets import GpsData, ImuCalcData, LLStatus, Packet
+from common.asctec.packets import GpsData, ImuCalcData, LLStatus, Packet, RcData
 
 __all__ = ["LOAD_LIMIT", "FixTracker", "PollSchedule", "frame_bytes"]
 
@@ -78,14 +79,15 @@ class PollSchedule:
         """The downlink load of this schedule in flight."""
         return downlink_load(self.rate, self.baud)
 
-    def mask(self, cycle: int, gps: bool, status_fast: bool = False) -> int:
-        """The poll mask of cycle number `cycle`; `gps`: ask for GPS_DATA too."""
+    def mask(self, cycle: int, gps: bool, status_fast: bool = False, rc: bool = False) -> int:
+        """The poll mask of cycle number `cycle`; `gps`: ask for GPS_DATA too; `rc`: RC_DATA
+        with LL_STATUS (while the R/C pilot flies: the throttle a take-over starts from)."""
         m = ImuCalcData.REQUEST
         if gps:
             m |= GpsData.REQUEST
         every = self._status_fast_every if status_fast else self._status_every
         if cycle % every == 0:
-            m |= LLStatus.REQUEST
+            m |= LLStatus.REQUEST | (RcData.REQUEST if rc else 0)
         return m
 
 

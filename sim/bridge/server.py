@@ -5,11 +5,17 @@ backend's cycle and the endpoint's tick; between cycles it waits on the MAVLink 
 setpoint is taken the moment it arrives and flown from the next cycle. The endpoint is the
 simulated vehicle's (`sim.mavlink.endpoint.Px4Endpoint`): the same telemetry, commands,
 parameters, modes and failsafes, with the backend in place of the simulator.
+
+Letting go is never left to chance: a watchdog thread sends a hands-off command (every ctrl
+bit clear) when the loop has not commanded for `WATCHDOG` seconds, the loop lets go when it
+wakes `LAG_LIMIT` late, and every exit (Ctrl-C, SIGTERM, an exception) sends one and drains
+the port before closing it.
 """
 
 from __future__ import annotations
 
 import logging
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -18,7 +24,8 @@ from pathlib import Path
 from common.asctec import units
 from common.asctec.gesture import Gesture
 from common.mavlink.dialect import Severity
-from sim.bridge.backend import BridgeBackend
+from sim.bridge.backend import BridgeBackend, BridgeSafety
+from sim.bridge.check_file import CheckFile
 from sim.bridge.llp_link import BridgeError, LlpLink, open_serial
 from sim.bridge.schedule import PollSchedule
 from sim.mavlink.endpoint import Px4Endpoint
@@ -37,6 +44,10 @@ WAKE = 0.001
 """How often [s] the loop looks for the IMU reply while it waits on MAVLink."""
 FIRST_FIX_WAIT = 30.0
 """Seconds the bridge waits for the vehicle's first GPS fix (its local origin)."""
+WATCHDOG = 0.2
+"""Seconds without a command, while the bridge flies, after which the watchdog lets go."""
+LAG_LIMIT = 0.25
+"""A cycle that starts this late [s] lets go: the bridge has not been flying the vehicle."""
 
 
 @dataclass
@@ -53,6 +64,10 @@ class BridgeConfig:
     tlog: Path | None = None
     home: tuple[float, float, float] | None = None
     """The local origin (lat, lon, alt); None: the vehicle's first GPS fix."""
+    check: CheckFile | None = None
+    """The vehicle's bench check (its axes and gesture win over `axes` and `gesture`)."""
+    unchecked: bool = False
+    allow_takeover: bool = False
 
 
 class BridgeServer:
@@ -69,9 +84,18 @@ class BridgeServer:
         except BridgeError:
             self.host.close()
             raise
+        check = config.check.vehicle if config.check else None
         self.backend = BridgeBackend(
-            self.link, self.schedule, config.params, config.axes, config.gesture, config.home
+            self.link,
+            self.schedule,
+            config.params,
+            check.axes if check else config.axes,  # type: ignore[arg-type]  # validated
+            check.gesture if check else config.gesture,  # type: ignore[arg-type]
+            config.home,
+            safety=BridgeSafety(config.check, config.unchecked, config.allow_takeover),
         )
+        self._watch_stop = threading.Event()
+        self._watchdog = threading.Thread(target=self._watch, name="bridge watchdog", daemon=True)
 
     @property
     def endpoint(self) -> Px4Endpoint | None:
@@ -83,7 +107,10 @@ class BridgeServer:
         self.host.stop()
 
     def close(self) -> None:
-        """Stop the serial reader and close every link."""
+        """Let go, stop the serial reader and close every link."""
+        self._watch_stop.set()
+        self.backend.hands_off("the bridge is stopping")
+        self.link.drain()
         self.link.close()
         log.info("serial: %s", self.link.summary())
         self.host.close()
@@ -120,6 +147,13 @@ class BridgeServer:
                 *origin,
                 self.schedule.rate,
             )
+            if self.backend.motors_on and self.config.home is None:
+                self.backend.notice(
+                    Severity.CRITICAL,
+                    "Origin taken with the motors on (a restart in flight?): home is here, "
+                    "not the take-off point; restart with --home",
+                )
+            self._watchdog.start()
             self._loop()
         finally:
             self.close()
@@ -129,20 +163,29 @@ class BridgeServer:
         assert ep is not None
         period = 1.0 / self.schedule.rate
         due = time.monotonic()
-        reported = None
         fresh = self.link.imu_fresh
         while not self.host.stopping:
+            late = time.monotonic() - due
+            if late > LAG_LIMIT:
+                if self.backend.commanding:
+                    self.backend.hands_off(f"the bridge's loop fell {late:.2f} s behind")
+                due = time.monotonic()  # start afresh
             self.backend.poll()
             self._serve_until(due + CONTROL_BY * period, fresh.is_set)
             self.backend.control()
             ep.tick()
-            if self.backend.problem and self.backend.problem != reported:
-                reported = self.backend.problem
-                ep.statustext(Severity.WARNING, reported)
+            for severity, text in self.backend.take_notices():
+                ep.statustext(severity, text)
             due += period
-            if time.monotonic() - due > 0.5:  # far behind (suspended): start afresh
-                due = time.monotonic()
             self._serve_until(due)
+
+    def _watch(self) -> None:
+        """The watchdog: hands off while the loop, flying the vehicle, has gone quiet."""
+        b = self.backend
+        while not self._watch_stop.wait(WATCHDOG / 4):
+            quiet = b.clock() - b.last_write
+            if b.commanding and quiet > WATCHDOG:
+                b.hands_off(f"the bridge's loop stalled ({quiet:.2f} s without a command)")
 
     def _serve_until(self, deadline: float, done: Callable[[], bool] | None = None) -> None:
         """Take MAVLink messages as they come until `deadline` or `done()`."""

@@ -10,7 +10,10 @@ setpoint to fly. No MAVLink encoding here; time is the vehicle's clock.
 
 Failsafe on offboard loss: hold (AUTO.LOITER) for COM_FAIL_ACT_T, then COM_OBL_RC_ACT
 (default: land). PX4's default action is position mode, which needs R/C; this vehicle has
-none, so holding is the closest and the landing follows (docs/px4-compat.md).
+none, so holding is the closest and the landing follows (docs/px4-compat.md). On losing the
+position estimate in flight (`VehicleState.position_ok`), COM_POSCTL_NAVL: level at the
+current height then land, land level at once, or hand over to the R/C pilot (the bridge's
+`release`); modes that need a position are refused until it is back.
 
 Why one module of 400 lines: PX4's mode and arming rules are one state machine, a
 method per request with its refusals; the watchers are `sim.mavlink.failsafes`, the tasks
@@ -27,7 +30,7 @@ import numpy as np
 
 from common.frames import geodetic_to_local
 from common.mavlink.dialect import LandedState, Severity, mavlink
-from common.mavlink.px4 import Px4Mode
+from common.mavlink.px4 import PositionLossAction, Px4Mode
 from sim.gains import CommanderParams
 from sim.mavlink.failsafes import (
     Alarm,
@@ -38,7 +41,7 @@ from sim.mavlink.failsafes import (
     FenceWatch,
     LandingWatch,
     Response,
-    offboard_loss_alarm,
+    failsafe_alarm,
 )
 from sim.mavlink.mission import MissionItem
 from sim.mavlink.navigator import NavEventKind, Navigator, TaskKind
@@ -52,6 +55,15 @@ REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
 DENIED = mavlink.MAV_RESULT_DENIED
 
 NO_RC_MODES = {Px4Mode.MANUAL, Px4Mode.ALTCTL, Px4Mode.STABILIZED, Px4Mode.ACRO}
+POSITION_MODES = {
+    Px4Mode.POSCTL,
+    Px4Mode.LOITER,
+    Px4Mode.MISSION,
+    Px4Mode.RTL,
+    Px4Mode.TAKEOFF,
+    Px4Mode.OFFBOARD,
+}
+"""Modes that fly to positions or speeds: refused without a position estimate."""
 
 
 @dataclass(frozen=True)
@@ -111,6 +123,9 @@ class Commander:
     _offboard_sp: np.ndarray | None = None
     _offboard_time: float = -math.inf
     _takeoff_height: float = 2.5  # above home, for a take-off started on arming
+    released: bool = False
+    """The last disarm was a hand-over to the R/C pilot, not a motor stop."""
+    _position_lost: bool = False
 
     def __post_init__(self) -> None:
         self.nav = Navigator(self.params, self.origin)
@@ -151,6 +166,8 @@ class Commander:
 
     def preflight_problem(self, st: VehicleState) -> str | None:
         """Why the vehicle may not arm or take off now (None: it may)."""
+        if st.vehicle_problem:
+            return st.vehicle_problem
         if not st.estimator_ok:
             return "estimator not ready"
         if st.gps.fix_type < 3:
@@ -180,6 +197,7 @@ class Commander:
             if problem:
                 return self._refuse(REJECTED, f"Arming denied: {problem}")
         self.armed = True
+        self.released = False
         self.landing.armed(st.time)
         self.home_enu = st.pos_enu.copy()
         self.nav.home = self.home_enu
@@ -199,6 +217,7 @@ class Commander:
         if not force and not st.landed:
             return self._refuse(DENIED, "Disarming denied: not landed")
         self.armed = False
+        self.released = False
         self.nav.clear()
         text = "Disarmed" + (f": {why}" if why else "")
         self._say(
@@ -206,6 +225,20 @@ class Commander:
             text if not (force and not st.landed) else "Killed in flight: motors off",
         )
         return _accept()
+
+    def release(self, st: VehicleState, why: str) -> None:
+        """The vehicle let go (an arm that came to nothing, or control handed to the R/C
+        pilot): disarmed here without stopping any motor; commanding again takes a new arm."""
+        if not self.armed:
+            return
+        self.armed = False
+        self.released = True
+        self.nav.clear()
+        self._leave_failsafe()
+        if st.armed:  # the motors turn: the pilot flies
+            self._say(Severity.CRITICAL, f"Released to the R/C pilot: {why}; arm to take over")
+        else:
+            self._say(Severity.WARNING, f"Disarmed: {why}")
 
     def takeoff(self, st: VehicleState, alt_amsl: float = math.nan) -> Outcome:
         """Take off to `alt_amsl` (NaN or below home + MIS_TAKEOFF_ALT: to that height).
@@ -234,6 +267,8 @@ class Commander:
             return self._refuse(REJECTED, f"Switching to {mode.label} is not available: no R/C")
         if mode == Px4Mode.READY:
             return self._refuse(REJECTED, "Switching to AUTO.READY is not available")
+        if mode in POSITION_MODES and self.armed and not st.position_ok:
+            return self._refuse(REJECTED, f"Switching to {mode.label} denied: no position")
         if mode == Px4Mode.OFFBOARD:
             if not self.offboard_fresh(st.time):
                 return self._refuse(REJECTED, "Switching to Offboard is currently not available")
@@ -271,6 +306,8 @@ class Commander:
         """Return home and land."""
         if not self.armed:
             return self._refuse(REJECTED, "Return denied: not armed")
+        if not st.position_ok:
+            return self._refuse(REJECTED, "Return denied: no position")
         self._leave_failsafe()
         self._enter(Px4Mode.RTL)
         self.nav.rtl(st, self.home_enu)
@@ -288,6 +325,8 @@ class Commander:
         """Fly to a geodetic point and hold there (DO_REPOSITION); NaN keeps a coordinate."""
         if not self.armed or st.landed:
             return self._refuse(REJECTED, "Reposition denied: not flying")
+        if not st.position_ok:
+            return self._refuse(REJECTED, "Reposition denied: no position")
         here_lla = math.isfinite(lat) and math.isfinite(lon)
         target = geodetic_to_local(
             lat if here_lla else self.origin[0],
@@ -333,8 +372,31 @@ class Commander:
     def _fail(self, st: VehicleState, why: Failsafe) -> None:
         self.failsafe.start(why, st.time)
         self._enter(Px4Mode.LOITER)
-        self.nav.hold(st)
-        self._say(Severity.CRITICAL, f"Failsafe: {why.value}, holding")
+        self.nav.hold(st)  # level, without a position
+        level = "" if st.position_ok else " level at this height"
+        self._say(Severity.CRITICAL, f"Failsafe: {why.value}, holding{level}")
+
+    def _watch_position(self, st: VehicleState, flying: bool) -> None:
+        """COM_POSCTL_NAVL when the position estimate goes; a hold again when it is back."""
+        if st.position_ok:
+            if self._position_lost:
+                self._position_lost = False
+                self._say(Severity.INFO, "Position estimate back")
+                if self.failsafe.active == Failsafe.POSITION_LOSS:
+                    self._leave_failsafe()
+                    self.nav.hold(st)
+            return
+        if self._position_lost or not flying:
+            return
+        self._position_lost = True
+        act = PositionLossAction(self.params.position_loss_action)
+        if act == PositionLossAction.RC and st.rc_ok:
+            self.release(st, "position estimate lost")
+        elif act == PositionLossAction.ALTITUDE and self.mode != Px4Mode.LAND:
+            self._fail(st, Failsafe.POSITION_LOSS)
+        else:
+            self._say(Severity.CRITICAL, "Failsafe: position estimate lost, landing level")
+            self.land(st)
 
     def _act(self, alarm: Alarm | None, st: VehicleState) -> None:
         """Announce a watcher's alarm and make its response."""
@@ -356,10 +418,14 @@ class Commander:
         self._act(self.battery.update(st.battery.remaining, p, flying, self.mode), st)
         if not st.landed:
             self._act(self.fence.update(st.pos_enu - self.home_enu, p, self.mode), st)
+        self._watch_position(st, flying)
+        if not self.armed:
+            return  # handed over to the R/C pilot
         if self.mode == Px4Mode.OFFBOARD and not self.offboard_fresh(st.time):
             self._fail(st, Failsafe.OFFBOARD_LOSS)
-        if self.failsafe.action_due(st.time, p.failsafe_hold_time):
-            self._act(offboard_loss_alarm(p.offboard_loss_action), st)
+        why = self.failsafe.active
+        if why is not None and self.failsafe.action_due(st.time, p.failsafe_hold_time):
+            self._act(failsafe_alarm(why, p), st)
         touched_down, disarm = self.landing.update(st, p)
         if touched_down:
             self._say(Severity.INFO, "Landing detected")

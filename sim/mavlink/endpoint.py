@@ -278,17 +278,20 @@ class Px4Endpoint:
             for msg, _ in self.stamped.due(self.now_ms):
                 self._apply_setpoint(msg)
         armed, sp = self.commander.update(st)
-        if armed and not st.armed:  # wanted on, not turning (yet): ask (again)
-            why = self.backend.take_refusal()
-            if why:  # a real vehicle's motors did not start: say so, and disarm
-                self.commander.disarm(st, force=True, why=why)
+        if armed:
+            why = self.backend.take_release()
+            if why:  # a real vehicle did not start, or let go to its R/C pilot
+                self.commander.release(st, why)
                 armed = False
-            else:
-                self.backend.arm()
-        # disarm on the commander's own change only: motors it did not start (a bridge
+            elif not st.armed or not self._commander_armed:
+                self.backend.arm()  # a new arm, or motors not turning (yet): ask (again)
+        # act on the commander's own change only: motors it did not start (a bridge
         # restarted in flight) are not stopped behind the pilot's back
         if self._commander_armed and not armed:
-            self.backend.disarm()
+            if self.commander.released:
+                self.backend.release()
+            else:
+                self.backend.disarm()
         self._commander_armed = armed
         self.backend.set_setpoint(sp)
         self.telemetry.setpoint = sp

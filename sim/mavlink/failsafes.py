@@ -1,5 +1,6 @@
 """The commander's watchers (PX4's failsafe checks): battery thresholds, the geofence, the
-offboard-loss timeline, and the landing detector's auto-disarms.
+failsafe timeline (offboard setpoints or the position estimate lost), and the landing
+detector's auto-disarms.
 
 Each watcher keeps its own state and, given the vehicle's state and the commander's
 parameters, says what happened: an `Alarm` to announce, with the `Response` the commander
@@ -29,6 +30,7 @@ __all__ = [
     "FenceWatch",
     "LandingWatch",
     "Response",
+    "failsafe_alarm",
     "offboard_loss_alarm",
 ]
 
@@ -67,6 +69,7 @@ class Failsafe(Enum):
     """Why the commander holds in a failsafe (AUTO.LOITER, then COM_OBL_RC_ACT)."""
 
     OFFBOARD_LOSS = "offboard setpoints lost"
+    POSITION_LOSS = "position estimate lost"
 
 
 class BatteryWatch:
@@ -167,6 +170,13 @@ def offboard_loss_alarm(action: int) -> Alarm | None:
     if act in (OffboardLossAction.TERMINATE, OffboardLossAction.DISARM):
         return Alarm(Severity.EMERGENCY, "Failsafe: motors off", Response.MOTORS_OFF)
     return None
+
+
+def failsafe_alarm(why: Failsafe, params: CommanderParams) -> Alarm | None:
+    """What a failsafe does once its hold (COM_FAIL_ACT_T) is over."""
+    if why == Failsafe.POSITION_LOSS:
+        return Alarm(Severity.CRITICAL, "Failsafe: still no position, landing", Response.LAND)
+    return offboard_loss_alarm(params.offboard_loss_action)
 
 
 class LandingWatch:

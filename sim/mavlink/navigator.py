@@ -72,12 +72,13 @@ class _Task:
 
 @dataclass
 class _Hold(_Task):
-    pos: np.ndarray
+    pos: np.ndarray  # x, y NaN: level, no horizontal control (no position estimate)
     yaw: float
     until: float = math.inf  # vehicle time at which the hold ends
 
     def setpoint(self, st: VehicleState) -> np.ndarray:
-        return local_setpoint(pos=self.pos, vel=(0.0, 0.0, 0.0), yaw=self.yaw)
+        level = math.nan if math.isnan(self.pos[0]) else 0.0
+        return local_setpoint(pos=self.pos, vel=(level, level, 0.0), yaw=self.yaw)
 
     def finished(self, st: VehicleState) -> bool:
         return st.time >= self.until
@@ -111,8 +112,9 @@ class _Descend(_Task):
     kind: TaskKind = TaskKind.DESCEND
 
     def setpoint(self, st: VehicleState) -> np.ndarray:
+        level = math.nan if math.isnan(self.xy[0]) else 0.0
         return local_setpoint(
-            pos=(self.xy[0], self.xy[1], math.nan), vel=(0.0, 0.0, -self.speed), yaw=self.yaw
+            pos=(self.xy[0], self.xy[1], math.nan), vel=(level, level, -self.speed), yaw=self.yaw
         )
 
     def finished(self, st: VehicleState) -> bool:
@@ -202,9 +204,12 @@ class Navigator:
     def hold(
         self, st: VehicleState, pos: np.ndarray | None = None, yaw: float | None = None
     ) -> None:
-        """Hold at `pos` (default: where the vehicle is) and heading `yaw` (default: current)."""
+        """Hold at `pos` (default: where the vehicle is) and heading `yaw` (default: current);
+        without a position estimate (`st.position_ok` false), level at the current height."""
         self.clear()
         p = st.pos_enu.copy() if pos is None else np.asarray(pos, dtype=float)
+        if not st.position_ok:
+            p[:2] = math.nan
         self.tasks.append(_Hold(p, st.euler_enu[2] if yaw is None else yaw))
 
     def takeoff(self, st: VehicleState, height: float) -> None:
@@ -232,9 +237,10 @@ class Navigator:
         self.tasks.append(_Hold(end, y))
 
     def land(self, st: VehicleState) -> None:
-        """Descend where the vehicle is until it lands."""
+        """Descend where the vehicle is until it lands (level, without a position estimate)."""
         self.clear()
-        self.tasks.append(_Descend(st.pos_enu[:2].copy(), st.euler_enu[2], self.params.land_speed))
+        xy = st.pos_enu[:2].copy() if st.position_ok else np.full(2, math.nan)
+        self.tasks.append(_Descend(xy, st.euler_enu[2], self.params.land_speed))
 
     def rtl(self, st: VehicleState, home: np.ndarray) -> None:
         """Climb to the return height (if lower), fly home, land."""

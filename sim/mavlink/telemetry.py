@@ -87,7 +87,10 @@ SENSORS = (
     | M.MAV_SYS_STATUS_SENSOR_BATTERY
 )
 ALWAYS_HEALTHY = SENSORS & ~(
-    M.MAV_SYS_STATUS_SENSOR_GPS | M.MAV_SYS_STATUS_AHRS | M.MAV_SYS_STATUS_SENSOR_BATTERY
+    M.MAV_SYS_STATUS_SENSOR_GPS
+    | M.MAV_SYS_STATUS_AHRS
+    | M.MAV_SYS_STATUS_SENSOR_BATTERY
+    | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
 )
 
 
@@ -223,6 +226,10 @@ class TelemetryBuilder:
         health = ALWAYS_HEALTHY
         if st.gps.fix_type >= 3:
             health |= M.MAV_SYS_STATUS_SENSOR_GPS
+        if st.position_ok:
+            health |= M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+        if st.rc_ok:
+            health |= M.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
         if st.estimator_ok:
             health |= M.MAV_SYS_STATUS_AHRS
         if st.battery.remaining >= self.commander.params.battery_critical:
@@ -237,6 +244,8 @@ class TelemetryBuilder:
         n = self.counters
         drop = int(10000 * n.bad_packets / max(1, n.received + n.bad_packets))
         present = SENSORS | M.MAV_SYS_STATUS_PREARM_CHECK
+        if st.rc_ok is not None:  # the bridge: the R/C and its serial switch
+            present |= M.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
         return M.MAVLink_sys_status_message(
             present,
             present,

@@ -5,7 +5,9 @@ The endpoint (`sim.mavlink.endpoint`) speaks MAVLink and runs the commander; a b
 vehicle: the simulated Hummingbird (`sim.sim_backend.SimBackend`) or the Hummingbird bridge's
 serial link to a real one (`sim.bridge.backend.BridgeBackend`). A backend reports a
 `VehicleState` in the model's frames (world ENU, body FLU, SI) and takes arm/disarm and
-`sim.setpoint` records.
+`sim.setpoint` records. A vehicle with an R/C safety pilot (the real one) can let go
+(`take_release`): the endpoint then disarms without touching the motors, and a new arm is
+needed before it commands again.
 """
 
 from __future__ import annotations
@@ -53,6 +55,10 @@ class VehicleState:
     vel_sp_enu: np.ndarray  # speed setpoint the controllers use (NaN where unused)
     att_sp_enu: tuple[float, float, float]
     link_errors: int = 0  # errors on the link to the vehicle itself (the bridge's serial)
+    position_ok: bool = True  # the horizontal estimate is fresh and trusted (a good fix)
+    vehicle_problem: str | None = None  # why the vehicle itself may not be armed now
+    rc_ok: bool | None = None  # the R/C link and its safety pilot (None: no R/C at all)
+    pilot: bool = False  # the R/C pilot flies it (motors the endpoint did not start)
 
 
 class VehicleBackend(Protocol):
@@ -75,5 +81,9 @@ class VehicleBackend(Protocol):
     def update_params(self, params: SimParams) -> None:
         """Take new parameters in flight."""
 
-    def take_refusal(self) -> str | None:
-        """Why the last arm request came to nothing (reported once), or None."""
+    def release(self) -> None:
+        """Hand the vehicle to its R/C pilot: hands off, the motors untouched."""
+
+    def take_release(self) -> str | None:
+        """Why the vehicle let go since last asked (an arm that came to nothing, or
+        control handed to the R/C), once; None if it did not."""

@@ -16,7 +16,7 @@ import numpy as np
 
 from common.asctec.protocol import HostStreamParser
 from sim.asctec.llp import EmulatedLlp, LlpConfig
-from sim.bridge.backend import BridgeBackend
+from sim.bridge.backend import BridgeBackend, BridgeSafety
 from sim.bridge.llp_link import LlpLink
 from sim.bridge.schedule import PollSchedule
 from sim.bridge.server import CONTROL_BY
@@ -44,6 +44,9 @@ class _IdlePort:
     def cancel_read(self) -> None:
         pass
 
+    def flush(self) -> None:
+        pass
+
     def close(self) -> None:
         pass
 
@@ -52,8 +55,15 @@ class ModelledLine:
     """An emulated LLP and a bridge backend on a line of `baud`, stepped 1 ms at a time."""
 
     def __init__(
-        self, baud: int = 57600, seed: int = 4, params: SimParams | None = None, **config: object
+        self,
+        baud: int = 57600,
+        seed: int = 4,
+        params: SimParams | None = None,
+        safety: BridgeSafety | None = None,
+        **config: object,
     ) -> None:
+        """`config`: the emulated LLP's `LlpConfig`; `safety`: the bridge's (default: no
+        bench check needed)."""
         self.now = 0.0
         self.vehicle = SimVehicle(params, seed=seed)
         self.llp = EmulatedLlp(SimBackend(self.vehicle), HOME, LlpConfig(**config))
@@ -64,11 +74,22 @@ class ModelledLine:
         self.per_ms = baud / 10.0 / 1000.0
         self.link = LlpLink(_IdlePort(self), clock=lambda: self.now)
         self.backend = BridgeBackend(
-            self.link, PollSchedule(baud), params or SimParams(), clock=lambda: self.now
+            self.link,
+            PollSchedule(baud),
+            params or SimParams(),
+            str(config.get("axes", "ned")),  # type: ignore[arg-type]
+            str(config.get("gesture", "sdk")),  # type: ignore[arg-type]
+            clock=lambda: self.now,
+            safety=safety or BridgeSafety(unchecked=True),
         )
         self._period_ms = round(1000.0 / self.backend.schedule.rate)
         self._ms = 0
         self._commanded = True
+
+    def attach(self, host: object, rate: float) -> None:
+        """Put another host on the line (it has `poll()` and `control()`), cycling at `rate`."""
+        self.backend = host  # type: ignore[assignment]
+        self._period_ms = round(1000.0 / rate)
 
     def _move(self) -> None:
         for i, (queue, deliver) in enumerate(

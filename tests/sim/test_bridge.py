@@ -23,7 +23,7 @@ from common.asctec.protocol import encode_packet
 from groundstation.trajectories.rectangle import Rectangle
 from sim.asctec.llp import EmulatedLlp, LlpConfig
 from sim.asctec.serial_server import LlpSerialServer
-from sim.bridge.backend import YAW_LIMIT, BridgeBackend
+from sim.bridge.backend import YAW_LIMIT, BridgeBackend, BridgeSafety
 from sim.bridge.llp_link import BridgeError, LlpLink, open_serial, parse_serial_spec
 from sim.bridge.schedule import LOAD_LIMIT, FixTracker, PollSchedule
 from sim.bridge.server import CONTROL_BY
@@ -238,7 +238,7 @@ def test_a_run_of_bad_crcs_loses_the_link_and_good_frames_find_it_again():
 class Bench:
     """An emulated LLP on a pty in a thread, and a bridge backend cycling on it."""
 
-    def __init__(self, **config) -> None:
+    def __init__(self, bridge_gesture: str | None = None, **config) -> None:
         self.vehicle = SimVehicle(seed=4)
         self.vehicle.warm_up()
         self.llp = EmulatedLlp(SimBackend(self.vehicle), HOME, LlpConfig(**config))
@@ -247,7 +247,11 @@ class Bench:
         self.thread.start()
         self.link = LlpLink(open_serial(self.server.address, 57600))
         self.backend = BridgeBackend(
-            self.link, PollSchedule(57600), SimParams(), gesture=config.get("gesture", "sdk")
+            self.link,
+            PollSchedule(57600),
+            SimParams(),
+            gesture=bridge_gesture or config.get("gesture", "sdk"),
+            safety=BridgeSafety(unchecked=True),
         )
         self.commands = []
 
@@ -323,17 +327,31 @@ def test_a_lost_serial_link_lets_go(bench):
 
 
 def test_a_gesture_that_does_nothing_is_reported():
-    bench = Bench(serial_switch=False)
+    bench = Bench(bridge_gesture="sdk", gesture="toggle-positive")  # the bridge's is wrong
     try:
         b = bench.backend
         assert bench.run(5, lambda: b.state().estimator_ok)
         b.arm()
         bench.run(2.5)
         assert not bench.vehicle.armed and not b.state().armed
-        assert "did not start" in (b.problem or "")
-        assert "did not start" in b.take_refusal() and b.take_refusal() is None
+        assert "did not start" in (b.switch.problem or "")
+        assert "did not start" in b.take_release() and b.take_release() is None
         bench.commands.clear()
         bench.run(2.0)  # given up: no more gestures
+        assert not any(abs(c.yaw) == 2047 for c in bench.commands)
+    finally:
+        bench.close()
+
+
+def test_the_serial_switch_off_refuses_the_arm_without_a_gesture():
+    bench = Bench(serial_switch=False)
+    try:
+        b = bench.backend
+        assert bench.run(5, lambda: b.state().estimator_ok)
+        assert b.state().vehicle_problem == "R/C serial switch off"
+        b.arm()
+        bench.run(1.0)
+        assert b.take_release() == "R/C serial switch off"
         assert not any(abs(c.yaw) == 2047 for c in bench.commands)
     finally:
         bench.close()
@@ -397,7 +415,14 @@ def bridged():
     pty = line.split(" on ")[1].split()[0]
     port = free_udp_port()
     bridge, line = start(
-        ["bridge", "--serial", f"{pty}:57600", "--mavlink", f"udpin:127.0.0.1:{port}"]
+        [
+            "bridge",
+            "--serial",
+            f"{pty}:57600",
+            "--mavlink",
+            f"udpin:127.0.0.1:{port}",
+            "--unchecked",
+        ]
     )
     assert "Hummingbird bridge" in line, line
     yield port, bridge
@@ -438,7 +463,14 @@ def test_mavsdk_sees_the_bridge_as_the_simulated_vehicle():
     pty = line.split(" on ")[1].split()[0]
     port = free_udp_port()
     bridge, _ = start(
-        ["bridge", "--serial", f"{pty}:57600", "--mavlink", f"udpout:127.0.0.1:{port}"]
+        [
+            "bridge",
+            "--serial",
+            f"{pty}:57600",
+            "--mavlink",
+            f"udpout:127.0.0.1:{port}",
+            "--unchecked",
+        ]
     )
 
     async def scenario():

@@ -1,6 +1,7 @@
 """The bridge's estimate from what the LLP reports: attitude and height as the LLP gives them
 (in either firmware's axes), the origin from the first 3D fix, the horizontal complementary
-filter pulled to the fix, and restarts after silence or a lost fix."""
+filter pulled to the fix, restarts after silence or a lost fix, the gate on fixes that jump,
+and a height kept continuous over a firmware's re-zero."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import pytest
 from common.asctec import units
 from common.asctec.packets import GpsData, ImuCalcData
 from common.frames import local_to_geodetic
-from sim.bridge.estimator import MAX_GAP, BridgeEstimator
+from sim.bridge.estimator import MAX_GAP, POSITION_TIMEOUT, REGATE, BridgeEstimator
 from sim.gains import EstimatorGains
 
 ORIGIN = (31.0252, 121.4337, 5.0)
@@ -52,30 +53,58 @@ def fix(east=0.0, north=0.0, ve=0.0, vn=0.0, status=0x03) -> GpsData:
 def test_attitude_and_height_are_the_llps(axes):
     est = BridgeEstimator(axes, EstimatorGains())
     roll, pitch, yaw = math.radians(5), math.radians(-3), math.radians(120)
-    est.take_imu(10.0, imu(0, 0, 0, height=12.0, axes=axes))  # the first height is zero
-    est.take_imu(10.025, imu(roll, pitch, yaw, height=13.5, climb=0.4, axes=axes))
+    est.take_imu(10.0, imu(0, 0, 0, height=12.0, axes=axes))  # the LLP's zero, not ours
+    est.take_imu(10.025, imu(roll, pitch, yaw, height=12.01, climb=0.4, axes=axes))
     assert est.euler == pytest.approx((roll, pitch, yaw), abs=1e-4)
-    assert est.pos[2] == pytest.approx(1.5) and est.vel[2] == pytest.approx(0.4)
+    assert est.pos[2] == pytest.approx(12.01) and est.vel[2] == pytest.approx(0.4)
     assert est.heading_ok and est.imu_time == 10.025
+
+
+def test_a_height_zeroed_by_the_firmware_stays_continuous():
+    est = BridgeEstimator("ned", EstimatorGains())
+    est.take_imu(0.0, imu(height=0.8))
+    est.take_imu(0.025, imu(height=0.0))  # SDK 3 zeroes the height at motor start
+    assert est.pos[2] == pytest.approx(0.8) and est.baro_height == pytest.approx(0.8)
+    est.take_imu(0.05, imu(height=0.5, climb=20.0))  # a climb that explains the change
+    assert est.pos[2] == pytest.approx(1.3)
 
 
 def test_the_first_3d_fix_is_the_origin_and_a_2d_one_is_not():
     est = BridgeEstimator("ned", EstimatorGains())
-    est.take_fix(fix(status=0x01))
+    est.take_fix(fix(status=0x01), 0.0)
     assert est.origin is None and not est.initialized and est.gps.fix_type == 0
-    est.take_fix(fix())
+    est.take_fix(fix(), 0.2)
     assert est.origin == pytest.approx(ORIGIN, abs=1e-6)
     assert est.initialized and est.gps.fix_type == 3 and est.gps.samples == 2
-    est.take_fix(fix(status=0x00))
-    assert not est.initialized  # a lost fix: no horizontal estimate
+    assert est.position_ok(0.3) and not est.position_ok(0.2 + POSITION_TIMEOUT + 0.1)
+    est.take_fix(fix(status=0x00), 0.4)
+    assert not est.initialized and not est.position_ok(0.4)  # a lost fix: no estimate
+
+
+def test_a_fix_that_jumps_is_rejected_until_it_persists():
+    est = BridgeEstimator("ned", EstimatorGains(), origin=ORIGIN)
+    est.take_fix(fix(), 0.0)
+    est.take_imu(0.0, imu())
+    t = 0.0
+    while t < REGATE - 0.2:
+        t += 0.2
+        est.take_fix(fix(east=15.0), t)  # 15 m off with HDOP 1.5: rejected
+        est.take_imu(t, imu())
+        assert not est.position_ok(t) and est.pos[0] == pytest.approx(0.0, abs=1e-6)
+    assert est.rejected >= 13 and est.resets == 0
+    est.take_fix(fix(east=15.0), REGATE + 0.2)  # it persists: a receiver that really moved
+    assert est.resets == 1 and est.pos[0] == pytest.approx(15.0, abs=1e-3)
+    assert est.position_ok(REGATE + 0.2)
+    est.take_fix(fix(east=15.0, ve=2.5), REGATE + 0.4)  # a speed 2.5 m/s off: rejected
+    assert not est.position_ok(REGATE + 0.4)
 
 
 def test_the_horizontal_estimate_is_pulled_to_the_fix():
     gains = EstimatorGains()
     est = BridgeEstimator("ned", gains, origin=ORIGIN)
-    est.take_fix(fix())
+    est.take_fix(fix(), 0.0)
     est.take_imu(0.0, imu())
-    est.take_fix(fix(east=2.0, ve=0.5))  # the vehicle is elsewhere, moving east
+    est.take_fix(fix(east=2.0, ve=0.5), 0.0)  # the vehicle is elsewhere, moving east
     t = 0.0
     for _ in range(400):  # 10 s at 40 Hz, level: no acceleration
         t += 0.025
@@ -88,7 +117,7 @@ def test_the_horizontal_estimate_is_pulled_to_the_fix():
 
 def test_a_long_silence_is_not_integrated():
     est = BridgeEstimator("ned", EstimatorGains(), origin=ORIGIN)
-    est.take_fix(fix(ve=1.0))
+    est.take_fix(fix(ve=1.0), 0.0)
     est.take_imu(0.0, imu())
     before = est.pos.copy()
     dt = est.take_imu(MAX_GAP + 0.1, imu())

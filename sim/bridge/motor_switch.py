@@ -1,0 +1,130 @@
+"""Starting and stopping the real motors with the stick gesture, and watching what the
+LLP's flags do late or twice.
+
+A start or a stop is the gesture of `common.asctec.gesture` (thrust at minimum, yaw at full
+deflection) held until LL_STATUS shows the motors changed, at most `HOLD_MAX` seconds, then
+neutral sticks for `NEUTRAL_AFTER`. The LLP reports the motors only in LL_STATUS, polled at
+a few hertz, and its flags may lag the motors (the bench check measures by how much:
+`status_lag`). So:
+- a start that shows nothing within `HOLD_MAX` is given up and reported; if the motors
+  start anyway within `LATE_WATCH` seconds, they are stopped (the operator was told they
+  did not start);
+- a stop (a kill) keeps the thrust at zero and is repeated while the motors still turn,
+  but only on a status that arrived more than `status_lag` after the last gesture ended:
+  with a toggling gesture, a repeat on a stale status would start them again.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable
+
+from common.asctec.gesture import Gesture, gesture_yaw
+from common.asctec.packets import CTRL_THRUST, CTRL_YAW, CtrlInput
+
+__all__ = ["HOLD_MAX", "LATE_WATCH", "STATUS_LAG", "MotorSwitch"]
+
+log = logging.getLogger("hummingbird.bridge")
+
+HOLD_MAX = 1.5
+"""Longest a gesture is held [s] (the sources hold it 0.2-1.5 s)."""
+NEUTRAL_AFTER = 0.2
+"""Neutral sticks after a gesture [s], so that the LLP sees the stick come back."""
+LATE_WATCH = 5.0
+"""Seconds after a start given up during which motors that start anyway are stopped."""
+STATUS_LAG = 1.0
+"""How late LL_STATUS may show the motors [s] when no bench check measured it."""
+RETRY_AFTER = 2.0
+"""Shortest time between two stop gestures [s]."""
+ZERO_THRUST = CtrlInput.make(0, 0, 0, 0, CTRL_YAW | CTRL_THRUST)
+
+
+class MotorSwitch:
+    """The gesture under way, if any, and the stop that must be seen through."""
+
+    def __init__(
+        self, gesture: Gesture, clock: Callable[[], float], status_lag: float = STATUS_LAG
+    ) -> None:
+        self.gesture = gesture
+        self.clock = clock
+        self.status_lag = status_lag
+        self.want: bool | None = None
+        """A gesture under way: start (True) or stop (False)."""
+        self.stopping = False
+        """Stop asked for and the motors not yet seen stopped: thrust zero."""
+        self.problem: str | None = None
+        """The last thing that went wrong (the backend reports it)."""
+        self._failed_start: str | None = None
+        self._since = -math.inf
+        self._ended = -math.inf
+        self._neutral_until = -math.inf
+        self._late_until = -math.inf
+
+    def start(self) -> None:
+        """Begin the start gesture."""
+        self.stopping, self._late_until = False, -math.inf
+        self._begin(True)
+
+    def stop(self) -> None:
+        """Begin the stop gesture (once: a second call changes nothing)."""
+        if not self.stopping:
+            self.stopping = True
+            self._late_until = -math.inf
+            self._begin(False)
+
+    def cancel(self) -> None:
+        """Forget the gesture under way (the serial link is lost: nothing reaches the LLP)."""
+        self.want = None
+
+    def take_failed_start(self) -> str | None:
+        """Why the last start came to nothing (once), or None."""
+        why, self._failed_start = self._failed_start, None
+        return why
+
+    def _begin(self, on: bool) -> None:
+        self.want = on
+        self._since = self.clock()
+        log.info("motors %s: stick gesture", "start" if on else "stop")
+
+    def _end(self, now: float) -> None:
+        self.want = None
+        self._ended = now
+        self._neutral_until = now + NEUTRAL_AFTER
+
+    def command(self, motors: bool, status_time: float) -> CtrlInput | None:
+        """This cycle's command while the switch has one (the gesture, neutral after it, or
+        zero thrust until a stop shows), else None. `motors`: LL_STATUS says they turn;
+        `status_time`: when that LL_STATUS arrived."""
+        now = self.clock()
+        if self.want is not None:
+            if motors == self.want:
+                self._end(now)
+            elif now - self._since > HOLD_MAX:
+                what = "start" if self.want else "stop"
+                self.problem = (
+                    f"the motors did not {what} within {HOLD_MAX:g} s of the stick gesture: "
+                    "is the serial switch on?"
+                )
+                log.warning("%s", self.problem)
+                if self.want:
+                    self._failed_start = self.problem
+                    self._late_until = now + LATE_WATCH
+                self._end(now)
+            else:
+                yaw = gesture_yaw(self.gesture, self.want)
+                return CtrlInput.make(0, 0, yaw, 0, CTRL_YAW | CTRL_THRUST)
+        if motors and now < self._late_until:
+            self.problem = "the motors started late, after the start was given up: stopping them"
+            log.warning("%s", self.problem)
+            self.stop()
+            return self.command(motors, status_time)
+        if self.stopping:
+            if not motors:
+                self.stopping = False
+            elif status_time > self._ended + self.status_lag and now - self._since > RETRY_AFTER:
+                self._begin(False)  # a fresh status says they still turn: once more
+                return self.command(motors, status_time)
+        if now < self._neutral_until or self.stopping:
+            return ZERO_THRUST
+        return None
