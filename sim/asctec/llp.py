@@ -109,6 +109,8 @@ class LlpConfig:
     12 % less thrust than the model says)."""
     rezero_height: bool = False
     """The reported height is zeroed when the motors start (as SDK 3's firmware does)."""
+    baro_drift: float = 0.0
+    """Metres the reported height reads above the truth from power-on (until a re-zero)."""
     status_lag: float = 0.0
     """Seconds LL_STATUS's motors_on and flying lag the motors (a slow firmware flag)."""
     rc_link: bool = True
@@ -161,7 +163,7 @@ class EmulatedLlp:
         self._rc_hold: np.ndarray | None = None  # where the pilot holds the vehicle
         self._rc_flown = False  # the pilot's take-off is done
         self._was_active = False
-        self._height_zero = 0.0  # the height reported as zero (rezero_height)
+        self._height_zero = -self.config.baro_drift  # the true height reported as zero
         self.hand = (0.0, 0.0, 0.0)
         """A person's hands on the frame on the ground: roll, pitch, yaw [rad] added to the
         true attitude (tilting it, turning it on the bench)."""

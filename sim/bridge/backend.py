@@ -188,7 +188,7 @@ class BridgeBackend:
         """Stop the motors: thrust to zero at once, and the stop gesture (in the air, a
         kill). Until LL_STATUS shows them stopped, the thrust stays at zero."""
         self._armed_wanted = self._in_command = False
-        if self.motors_on or self.switch.want:
+        if self.motors_on or self.switch.busy:
             self.switch.stop()
 
     def release(self) -> None:
@@ -353,7 +353,7 @@ class BridgeBackend:
         self.link.imu_fresh.clear()
         gps = self.fixes.wanted(self.clock())
         mask = self.schedule.mask(
-            self.cycles, gps, status_fast=self.switch.want is not None, rc=self._pilot_flies()
+            self.cycles, gps, status_fast=self.switch.busy, rc=self._pilot_flies()
         )
         self.link.write(encode_poll(mask), "p")
         self.cycles += 1

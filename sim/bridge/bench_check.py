@@ -169,6 +169,7 @@ class AbsentPerson:
     def do(self, action: Action) -> None:
         """Note the action as not done."""
         self.skipped.append(action)
+        self._say(f"   (nobody at the frame: not done) {action.value}")
 
     def ask(self, question: str) -> bool | None:
         """No answer."""
@@ -460,8 +461,10 @@ def _gesture(c: _Check) -> None:
     )
     if gesture != c.gesture:
         note += f"; detected {gesture}, not {c.gesture} as given"
+    if toggles:  # the bridge holds a gesture until the (lagging) status shows it worked
+        note += ": the bridge's gesture could toggle twice"
     c.gesture = gesture
-    c.result("gesture", True, note)
+    c.result("gesture", not toggles, note)
 
 
 def _start(c: _Check) -> None:
@@ -556,15 +559,13 @@ def _command_stop(c: _Check) -> None:
     rig.command = NEUTRAL
     rig.wait(0.5)
     c.found["command_timeout"] = timeout
-    problems = []
     if timeout is None:
-        problems.append("commands stopped: the LLP flies the last one for ever (3 s seen)")
-    elif timeout > TIMEOUT_LIMIT:
-        problems.append(f"commands stopped: the R/C has it only after {timeout:.2f} s")
-    if idle is not True:
-        problems.append("TX wire pulled: " + ("not answered" if idle is None else "not idle"))
-    note = f"commands stopped: the R/C has it after {timeout:.2f} s" if timeout else ""
-    c.result("command stop", not problems, "; ".join(problems) or note)
+        seen = "commands stopped: the LLP flies the last one for ever (3 s seen)"
+    else:
+        seen = f"commands stopped: the R/C has it after {timeout:.2f} s"
+    wire = {True: "idle", False: "NOT idle", None: "not answered"}[idle]
+    ok = timeout is not None and timeout <= TIMEOUT_LIMIT and idle is True
+    c.result("command stop", ok, f"{seen}; TX wire pulled: {wire}")
 
 
 def _hover(c: _Check) -> None:

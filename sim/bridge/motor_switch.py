@@ -3,12 +3,12 @@ LLP's flags do late or twice.
 
 A start or a stop is the gesture of `common.asctec.gesture` (thrust at minimum, yaw at full
 deflection) held until LL_STATUS shows the motors changed, at most `HOLD_MAX` seconds, then
-neutral sticks for `NEUTRAL_AFTER`. The LLP reports the motors only in LL_STATUS, polled at
-a few hertz, and its flags may lag the motors (the bench check measures by how much:
-`status_lag`). So:
-- a start that shows nothing within `HOLD_MAX` is given up and reported; if the motors
-  start anyway within `LATE_WATCH` seconds, they are stopped (the operator was told they
-  did not start);
+neutral sticks. The LLP reports the motors only in LL_STATUS, polled at a few hertz, and its
+flags may lag the motors (the bench check measures by how much: `status_lag`). So:
+- a gesture that shows nothing within `HOLD_MAX` is judged on a status that arrived
+  `status_lag` after it ended; a start still not shown then is given up and reported, and
+  if the motors start anyway within `LATE_WATCH` seconds, they are stopped (the operator
+  was told they did not start);
 - a stop (a kill) keeps the thrust at zero and is repeated while the motors still turn,
   but only on a status that arrived more than `status_lag` after the last gesture ended:
   with a toggling gesture, a repeat on a stale status would start them again.
@@ -58,24 +58,30 @@ class MotorSwitch:
         self._failed_start: str | None = None
         self._since = -math.inf
         self._ended = -math.inf
+        self._judging: bool | None = None  # a gesture held out, awaiting a late status
         self._neutral_until = -math.inf
         self._late_until = -math.inf
 
     def start(self) -> None:
         """Begin the start gesture."""
-        self.stopping, self._late_until = False, -math.inf
+        self.stopping, self._late_until, self._judging = False, -math.inf, None
         self._begin(True)
 
     def stop(self) -> None:
         """Begin the stop gesture (once: a second call changes nothing)."""
         if not self.stopping:
             self.stopping = True
-            self._late_until = -math.inf
+            self._late_until, self._judging = -math.inf, None
             self._begin(False)
 
     def cancel(self) -> None:
         """Forget the gesture under way (the serial link is lost: nothing reaches the LLP)."""
-        self.want = None
+        self.want = self._judging = None
+
+    @property
+    def busy(self) -> bool:
+        """A gesture is held, or its outcome awaited (LL_STATUS matters more now)."""
+        return self.want is not None or self._judging is not None
 
     def take_failed_start(self) -> str | None:
         """Why the last start came to nothing (once), or None."""
@@ -86,6 +92,19 @@ class MotorSwitch:
         self.want = on
         self._since = self.clock()
         log.info("motors %s: stick gesture", "start" if on else "stop")
+
+    def _give_up(self, start: bool, now: float) -> None:
+        """A gesture that a fresh status says did nothing."""
+        self._judging = None
+        what = "start" if start else "stop"
+        self.problem = (
+            f"the motors did not {what} within {HOLD_MAX:g} s of the stick gesture "
+            f"(+{self.status_lag:g} s for the status): is the serial switch on?"
+        )
+        log.warning("%s", self.problem)
+        if start:
+            self._failed_start = self.problem
+            self._late_until = now + LATE_WATCH
 
     def _end(self, now: float) -> None:
         self.want = None
@@ -101,19 +120,18 @@ class MotorSwitch:
             if motors == self.want:
                 self._end(now)
             elif now - self._since > HOLD_MAX:
-                what = "start" if self.want else "stop"
-                self.problem = (
-                    f"the motors did not {what} within {HOLD_MAX:g} s of the stick gesture: "
-                    "is the serial switch on?"
-                )
-                log.warning("%s", self.problem)
-                if self.want:
-                    self._failed_start = self.problem
-                    self._late_until = now + LATE_WATCH
+                self._judging = self.want  # held long enough: wait for a late status
                 self._end(now)
             else:
                 yaw = gesture_yaw(self.gesture, self.want)
                 return CtrlInput.make(0, 0, yaw, 0, CTRL_YAW | CTRL_THRUST)
+        if self._judging is not None:
+            if motors == self._judging:
+                self._judging = None  # it worked, late
+            elif status_time > self._ended + self.status_lag:
+                self._give_up(self._judging, now)
+            else:
+                return ZERO_THRUST
         if motors and now < self._late_until:
             self.problem = "the motors started late, after the start was given up: stopping them"
             log.warning("%s", self.problem)

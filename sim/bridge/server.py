@@ -20,6 +20,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import cast
 
 from common.asctec import units
 from common.asctec.gesture import Gesture
@@ -32,7 +33,7 @@ from sim.mavlink.endpoint import Px4Endpoint
 from sim.mavlink.host import DEFAULT_LINKS, EndpointHost
 from sim.params import SimParams
 
-__all__ = ["BridgeConfig", "BridgeServer"]
+__all__ = ["BridgeConfig", "BridgeServer", "watchdog_check"]
 
 log = logging.getLogger("hummingbird.bridge")
 
@@ -89,8 +90,8 @@ class BridgeServer:
             self.link,
             self.schedule,
             config.params,
-            check.axes if check else config.axes,  # type: ignore[arg-type]  # validated
-            check.gesture if check else config.gesture,  # type: ignore[arg-type]
+            cast(units.Axes, check.axes) if check else config.axes,  # validated by the file
+            cast(Gesture, check.gesture) if check else config.gesture,
             config.home,
             safety=BridgeSafety(config.check, config.unchecked, config.allow_takeover),
         )
@@ -180,12 +181,8 @@ class BridgeServer:
             self._serve_until(due)
 
     def _watch(self) -> None:
-        """The watchdog: hands off while the loop, flying the vehicle, has gone quiet."""
-        b = self.backend
         while not self._watch_stop.wait(WATCHDOG / 4):
-            quiet = b.clock() - b.last_write
-            if b.commanding and quiet > WATCHDOG:
-                b.hands_off(f"the bridge's loop stalled ({quiet:.2f} s without a command)")
+            watchdog_check(self.backend)
 
     def _serve_until(self, deadline: float, done: Callable[[], bool] | None = None) -> None:
         """Take MAVLink messages as they come until `deadline` or `done()`."""
@@ -194,3 +191,13 @@ class BridgeServer:
             if remaining <= 0:
                 return
             self.host.wait(min(remaining, WAKE) if done is not None else remaining)
+
+
+def watchdog_check(backend: BridgeBackend) -> bool:
+    """The watchdog's look: hands off if the bridge flies the vehicle and its loop has not
+    commanded for `WATCHDOG` seconds (True: it let go)."""
+    quiet = backend.clock() - backend.last_write
+    if backend.commanding and quiet > WATCHDOG:
+        backend.hands_off(f"the bridge's loop stalled ({quiet:.2f} s without a command)")
+        return True
+    return False

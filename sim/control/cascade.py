@@ -205,6 +205,8 @@ def cascade_update(
         c.yaw_hold = wrap_pi(c.yaw_hold + sp.yaw_rate * dt)
     if sp.kind == KIND_ATTITUDE:
         r, p, y = euler_from_quat(sp.q)
+        # the tilt limit as for position and speed: on roll and pitch together
+        r, p = limit_norm2(r, p, math.radians(cg.tilt_max_deg))
         c.yaw_hold = y
         c.att_sp[0], c.att_sp[1], c.att_sp[2] = r, p, y
         c.thrust = clamp(sp.thrust, 0.0, 1.0) * u1_max

@@ -114,7 +114,7 @@ class ModelledLine:
             self.backend.poll()
             self._commanded = False
         elif not self._commanded and (
-            self.link.imu_fresh.is_set() or phase >= CONTROL_BY * self._period_ms
+            self.link.imu_fresh.is_set() or phase >= int(CONTROL_BY * self._period_ms)
         ):
             self.backend.control()
             self._commanded = True

@@ -13,6 +13,7 @@ import pytest
 
 from common.asctec.packets import ACK_DESCRIPTOR
 from common.param_schema import ParamError
+from sim.bridge.backend import BridgeSafety
 from sim.bridge.bench_check import Action, BenchRig, run_bench_check
 from sim.bridge.check_file import CheckFile, load_check, save_check
 from tests.sim.bridge_line import ModelledLine
@@ -132,7 +133,7 @@ def test_each_way_a_vehicle_differs_is_found():
     assert found["gesture"][0] and "detected toggle-positive, not sdk" in found["gesture"][1]
     assert check.vehicle.gesture == "toggle-positive"
     assert not found["command stop"][0] and "for ever" in found["command stop"][1]
-    assert "TX wire pulled: not idle" in found["command stop"][1]
+    assert "TX wire pulled: NOT idle" in found["command stop"][1]
     assert check.vehicle.command_timeout is None
     # 14 % more thrust per count: the pilot's hover takes 1/1.14 of the model's counts
     assert check.vehicle.hover_thrust == pytest.approx(0.31 * 4095 / 1.14, rel=0.05)
@@ -158,3 +159,15 @@ def test_a_bad_check_file_is_named_in_one_line(tmp_path):
     bad.write_text('[vehicle]\n[[step]]\nname = "link"\n')
     with pytest.raises(ParamError, match=r"\[\[step\]\] 1: needs name, passed and note"):
         load_check(bad)
+
+
+def test_a_failed_bench_check_refuses_the_arm():
+    check = bench_check(serial_switch=False)
+    line = ModelledLine(safety=BridgeSafety(check))
+    try:
+        assert line.run(10, lambda: line.backend.estimator.initialized)
+        line.run(1)
+        problem = line.backend.state().vehicle_problem
+        assert problem.startswith("bench check failed at 'switch'")
+    finally:
+        line.close()

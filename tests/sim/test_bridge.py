@@ -24,6 +24,7 @@ from groundstation.trajectories.rectangle import Rectangle
 from sim.asctec.llp import EmulatedLlp, LlpConfig
 from sim.asctec.serial_server import LlpSerialServer
 from sim.bridge.backend import YAW_LIMIT, BridgeBackend, BridgeSafety
+from sim.bridge.check_file import load_check
 from sim.bridge.llp_link import BridgeError, LlpLink, open_serial, parse_serial_spec
 from sim.bridge.schedule import LOAD_LIMIT, FixTracker, PollSchedule
 from sim.bridge.server import CONTROL_BY
@@ -332,7 +333,7 @@ def test_a_gesture_that_does_nothing_is_reported():
         b = bench.backend
         assert bench.run(5, lambda: b.state().estimator_ok)
         b.arm()
-        bench.run(2.5)
+        bench.run(3.5)  # 1.5 s of gesture, then a status 1 s later to judge it on
         assert not bench.vehicle.armed and not b.state().armed
         assert "did not start" in (b.switch.problem or "")
         assert "did not start" in b.take_release() and b.take_release() is None
@@ -499,3 +500,60 @@ def test_mavsdk_sees_the_bridge_as_the_simulated_vehicle():
     assert position.longitude_deg == pytest.approx(HOME[1], abs=1e-4)
     assert abs(position.relative_altitude_m) < 1.0
     assert 11.0 < battery.voltage_v < 12.7
+
+
+def test_the_bench_check_unattended_on_the_command_line(tmp_path):
+    """`--bench-check --yes` with nobody at the frame: what needs no hands is measured, what
+    needs them fails, and the bridge then refuses to arm with that file."""
+    llp, line = start(["sim", "--asctec-serial", "pty", "--seed", "5"])
+    pty = line.split(" on ")[1].split()[0]
+    path = tmp_path / "hb.toml"
+    try:
+        done = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "groundstation",
+                "bridge",
+                "--serial",
+                f"{pty}:57600",
+                "--bench-check",
+                "--yes",
+                "--no-hover",
+                "--check-file",
+                str(path),
+            ],
+            check=False,
+            capture_output=True,
+            text=True,
+            timeout=180,
+        )
+    finally:
+        stop(llp)
+    print(done.stdout)
+    assert done.returncode == 1 and "Traceback" not in done.stderr, done.stderr
+    check = load_check(path)
+    verdicts = {s.name: s.passed for s in check.steps}
+    assert verdicts["link"] and verdicts["gesture"] and verdicts["zero-thrust yaw"]
+    assert not verdicts["axes"] and not verdicts["controller"]  # nobody tilted the frame
+    assert check.vehicle.gesture == "sdk" and check.vehicle.command_timeout == pytest.approx(
+        0.5, abs=0.15
+    )
+    assert f"{path}: bench check failed at 'switch'" in done.stdout
+    # the bridge with this file: a one-line refusal reason, and bad files named
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[vehicle]\nbaud = 1\n")
+    for args, code, text in (
+        (["--check-file", str(bad)], 2, "bad.toml: vehicle.baud = 1: must be >= 9600"),
+        (["--check-file", str(path), "--axes", "ccny"], 2, "--axes ccny: the bench check"),
+        (["--check-file", str(path), "--unchecked"], 2, "one or the other"),
+    ):
+        done = subprocess.run(
+            [sys.executable, "-m", "groundstation", "bridge", "--serial", "/dev/null", *args],
+            check=False,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert done.returncode == code and text in done.stderr, done.stderr
+        assert done.stderr.strip().count("\n") == 0
