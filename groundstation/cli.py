@@ -52,6 +52,7 @@ def speed_argument(text: str) -> float:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand that exists."""
+    from groundstation.analysis_commands import add_analysis_parsers
     from groundstation.vehicle_commands import add_vehicle_parsers
 
     parser = argparse.ArgumentParser(
@@ -102,6 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     add_vehicle_parsers(sub)
+    add_analysis_parsers(sub)
 
     fly = sub.add_parser(
         "fly",

@@ -87,6 +87,8 @@ class FlightLog:
                 reason=result.reason,
                 checks=[self.record(c) | {"passed": c.passed} for c in result.checks],
                 flight_time=result.flight_time,
+                path_start_unix=result.path_start_unix,
+                home_enu=result.home_enu,
             )
         self.finish(status=status, stream=self.record(stream) if stream else None, **fields)
 

@@ -48,15 +48,31 @@ Source = Callable[[float], Setpoint]
 """The setpoint at ground-station time t."""
 
 
+IGNORED = (
+    (PositionMask.X, PositionMask.Y, PositionMask.Z),
+    (PositionMask.VX, PositionMask.VY, PositionMask.VZ),
+    (PositionMask.AX, PositionMask.AY, PositionMask.AZ),
+)
+"""The type_mask bit of each component (NED) of position, velocity and acceleration."""
+
+
 def setpoint_message(sp: Setpoint, time_ms: int, target: tuple[int, int]) -> Message:
-    """SET_POSITION_TARGET_LOCAL_NED for a world-ENU setpoint."""
-    p, v, a = enu_to_ned(sp.pos), enu_to_ned(sp.vel), enu_to_ned(sp.acc)
+    """SET_POSITION_TARGET_LOCAL_NED for a world-ENU setpoint; a NaN component is sent as
+    ignored (its type_mask bit set), so a setpoint can leave an axis to the vehicle."""
+    vectors = [enu_to_ned(sp.pos), enu_to_ned(sp.vel), enu_to_ned(sp.acc)]
+    mask = MASK_POS_VEL_ACC_YAW
+    for v, bits in zip(vectors, IGNORED, strict=True):
+        for i in range(3):
+            if not np.isfinite(v[i]):
+                mask |= int(bits[i])
+                v[i] = 0.0
+    p, v, a = vectors
     return mavlink.MAVLink_set_position_target_local_ned_message(
         time_ms & 0xFFFFFFFF,
         target[0],
         target[1],
         mavlink.MAV_FRAME_LOCAL_NED,
-        MASK_POS_VEL_ACC_YAW,
+        mask,
         p[0],
         p[1],
         p[2],

@@ -82,6 +82,7 @@ class SimBackend:
             thrust=float(c["thrust"]) / self._thrust_max,
             vel_sp_enu=c["vel_sp"],
             att_sp_enu=tuple(c["att_sp"].tolist()),
+            rate_sp_flu=c["rate_sp"],
         )
 
     def arm(self) -> None:

@@ -37,6 +37,10 @@ class FlightResult:
     references: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     stream: StreamStats | None = None
     flight_time: float = 0.0
+    path_start_unix: float | None = None
+    """When the path began, on the log's clock (unix seconds), for `groundstation report`."""
+    home_enu: tuple[float, float, float] | None = None
+    """Where the path is relative to (where the vehicle armed), world ENU."""
 
     @property
     def passed(self) -> bool:

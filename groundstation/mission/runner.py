@@ -178,7 +178,10 @@ class MissionRunner:
     def _preflight(self) -> None:
         self.progress(Phase.PREFLIGHT, "", 0.0, self.mission.duration, math.nan)
         link, tel = self.link, self.link.telemetry
-        for msg_id in TELEMETRY:
+        rates = TELEMETRY + (
+            (M.MAVLINK_MSG_ID_ATTITUDE_TARGET,) if self.mission.link.rate_setpoints else ()
+        )
+        for msg_id in rates:
             link.set_rate(msg_id, self.mission.link.telemetry_rate)
         for msg_id, hz in STATUS:
             link.set_rate(msg_id, hz)
@@ -322,6 +325,8 @@ class MissionRunner:
             samples = list(self._samples)
         if not samples or self.player is None:
             return
+        result.path_start_unix = self.clock.unix(self.player.t0)
+        result.home_enu = (float(self._home[0]), float(self._home[1]), float(self._home[2]))
         t = np.array([s.time for s in samples]) - self.player.t0
         pos = np.array([s.pos for s in samples]) - self._home
         keep = (t >= -LEAD_IN) & (t <= self.mission.duration + 1.0)

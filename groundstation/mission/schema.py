@@ -18,6 +18,7 @@ x east, y north, z up (height).
     [link]
     setpoint_rate = 50                 # [Hz], 1-200
     telemetry_rate = 50                # [Hz]
+    rate_setpoints = false             # also ATTITUDE_TARGET (for identify --loop rate)
 
     [safety]                           # crossing one aborts: hold, then land
     geofence_radius = 50               # [m] from home
@@ -27,7 +28,9 @@ x east, y north, z up (height).
     abort_hold = 3                     # [s]
 
     [[segment]]
-    type = "hover"                     # hover, goto, altitude_step, rectangle, circle
+    type = "hover"                     # hover, goto, altitude_step, rectangle, circle,
+                                       # excite (axis, signal steps|doublet|chirp,
+                                       # amplitude [m/s], period [s], duration [s])
     duration = 10
 
     [[segment]]
@@ -75,6 +78,7 @@ from groundstation.mission.settings import LinkSettings, Safety, VehicleSettings
 from groundstation.trajectories import (
     AltitudeStep,
     Circle,
+    Excite,
     GoTo,
     Hover,
     Path,
@@ -113,7 +117,9 @@ SEGMENT_KEYS = {
         "yaw_deg",
     ),
 }
+SEGMENT_KEYS["excite"] = ("axis", "signal", "amplitude", "period", "duration", "yaw_deg")
 REQUIRED = {
+    "excite": ("axis", "signal", "amplitude", "period", "duration"),
     "hover": ("duration",),
     "goto": ("to", "speed"),
     "altitude_step": ("height", "duration"),
@@ -398,7 +404,8 @@ def _checks_of(
 def _build(kind: str, args: dict, start: tuple[float, float, float], yaw: float) -> Trajectory:
     for key, value in args.items():
         if isinstance(value, bool) or (
-            key not in ("to", "corners", "direction") and not isinstance(value, int | float)
+            key not in ("to", "corners", "direction", "axis", "signal")
+            and not isinstance(value, int | float)
         ):
             raise TrajectoryError(key, f"must be a number, not {value!r}")
     if kind == "hover":
@@ -409,6 +416,16 @@ def _build(kind: str, args: dict, start: tuple[float, float, float], yaw: float)
         )
     if kind == "altitude_step":
         return AltitudeStep(start, args["height"], args["duration"], yaw)
+    if kind == "excite":
+        return Excite(
+            start,
+            args["axis"],
+            args["signal"],
+            args["amplitude"],
+            args["period"],
+            args["duration"],
+            yaw,
+        )
     if kind == "rectangle":
         laps = args.get("laps", 1)
         if isinstance(laps, float) and laps.is_integer():

@@ -48,6 +48,12 @@ class LinkSettings:
     telemetry_rate: float = param(
         50.0, "Hz", "position and attitude telemetry asked for", min=1, max=200
     )
+    rate_setpoints: bool = param(
+        False,
+        "",
+        "also log the vehicle's body-rate setpoints (ATTITUDE_TARGET) at the telemetry "
+        "rate, for identifying the rate loop",
+    )
 
     def __post_init__(self) -> None:
         validate(self)

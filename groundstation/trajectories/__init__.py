@@ -2,6 +2,7 @@
 
 from groundstation.trajectories.base import Setpoint, Trajectory, TrajectoryError
 from groundstation.trajectories.circle import Circle
+from groundstation.trajectories.excite import Excite
 from groundstation.trajectories.path import Path
 from groundstation.trajectories.rectangle import Rectangle
 from groundstation.trajectories.simple import AltitudeStep, GoTo, Hover, Landing, Takeoff
@@ -9,6 +10,7 @@ from groundstation.trajectories.simple import AltitudeStep, GoTo, Hover, Landing
 __all__ = [
     "AltitudeStep",
     "Circle",
+    "Excite",
     "GoTo",
     "Hover",
     "Landing",

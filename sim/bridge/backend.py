@@ -43,7 +43,7 @@ from sim.bridge.check_file import CheckFile
 from sim.bridge.estimator import BridgeEstimator
 from sim.bridge.hover import ThrustRatio
 from sim.bridge.llp_link import LlpLink
-from sim.bridge.llp_mode import EMERGENCY, describe, mode_problem
+from sim.bridge.llp_mode import ACC, EMERGENCY, MODE_MASK, describe, mode_problem
 from sim.bridge.motor_switch import STATUS_LAG, MotorSwitch
 from sim.bridge.schedule import FixTracker, PollSchedule
 from sim.control.cascade import CTRL_DTYPE, cascade_reset, cascade_update, thrust_max
@@ -72,6 +72,8 @@ IMU_STALE = 0.25
 AIRBORNE = 0.3
 """Height [m] above the ground reference above which the vehicle is in the air: the land
 detector's verdict is not taken there, and the thrust estimate learns."""
+LANDED_PERSIST = 3.0
+"""Seconds the land detector must hold its verdict above `AIRBORNE` before it is taken."""
 TAKEOVER_RAMP = 1.0
 """Seconds over which a take-over blends the pilot's throttle into the cascade's."""
 HANDS_OFF = CtrlInput.make(0, 0, 0, 0, 0)
@@ -120,7 +122,9 @@ class BridgeBackend:
         self.update_params(params)
         check = self.safety.check.vehicle if self.safety.check else None
         self.switch = MotorSwitch(gesture, clock, check.status_lag if check else STATUS_LAG)
-        self.yaw_limit_low = min(YAW_LIMIT, check.zero_thrust_yaw - 200) if check else None
+        self.yaw_limit_low = (
+            max(0, min(YAW_LIMIT, check.zero_thrust_yaw - 200)) if check else YAW_LIMIT_LOW
+        )
         ratio = 1.0
         if check and check.hover_thrust:
             ratio = self._hover_counts() / check.hover_thrust
@@ -136,6 +140,9 @@ class BridgeBackend:
         self._notices: list[tuple[Severity, str]] = []
         self._lock = threading.Lock()
         self._flight_mode: int | None = None
+        self._last_motors = False  # what the last fresh LL_STATUS said
+        self._landed_claim = 0.0  # [s] the land detector claiming ground in the air
+        self._ratio_before_claim = self.thrust_ratio.snapshot()
         self._switch_problem: str | None = None
         self._gps_seen: float | None = None
         self._rates_att = np.zeros(2)  # attitude a body-rates setpoint has reached
@@ -188,7 +195,7 @@ class BridgeBackend:
         """Stop the motors: thrust to zero at once, and the stop gesture (in the air, a
         kill). Until LL_STATUS shows them stopped, the thrust stays at zero."""
         self._armed_wanted = self._in_command = False
-        if self.motors_on or self.switch.busy:
+        if self.switch.busy or self._motors() is True or self._last_motors:
             self.switch.stop()
 
     def release(self) -> None:
@@ -227,7 +234,8 @@ class BridgeBackend:
         )
         position_ok = e.position_ok(now)
         ready = not self.link.lost and e.initialized and e.heading_ok and position_ok
-        motors = self.motors_on
+        known = self._motors()
+        motors = known if known is not None else self._last_motors  # stale: as last seen
         ours = self._in_command or self._armed_wanted
         rc_ok = (
             status is not None
@@ -259,11 +267,17 @@ class BridgeBackend:
 
     # -- what the LLP says ----------------------------------------------------------------
 
+    def _motors(self) -> bool | None:
+        """LL_STATUS says the motors turn, or not; None when there is no fresh one."""
+        status = self.link.latest(LLStatus)
+        if status is None or self.clock() - status[0] >= STATUS_STALE:
+            return None
+        return bool(status[1].motors_on)
+
     @property
     def motors_on(self) -> bool:
-        """LL_STATUS says the motors turn (False when it is stale)."""
-        status = self.link.latest(LLStatus)
-        return bool(status and status[1].motors_on and self.clock() - status[0] < STATUS_STALE)
+        """A fresh LL_STATUS says the motors turn."""
+        return self._motors() is True
 
     def arm_problem(self) -> str | None:
         """Why the bridge may not arm now (None: it may)."""
@@ -404,36 +418,55 @@ class BridgeBackend:
         if self._stalled is not None:
             why, self._stalled = self._stalled, None
             self._let_go(why)
-        c, e = self.ctrl[0], self.est[0]
-        est = self.estimator
-        e["q"], e["euler"], e["omega"] = est.q, est.euler, est.omega
-        e["pos"], e["vel"] = est.pos, est.vel
-        motors = self.motors_on and not lost
-        c["armed"] = 1.0 if motors else 0.0
+        motors = self._take_estimate(lost)
         if lost:
-            self.switch.cancel()
+            self.switch.abandon("the serial link to the LLP is lost")
             self._let_go("serial link to the LLP lost")
             return HANDS_OFF  # the R/C has it
         status = self.link.latest(LLStatus)
+        problem = mode_problem(status[1].flight_mode) if status is not None else None
+        if problem is not None and self.switch.stopping:
+            self.switch.abandon(problem)
         gesture = self.switch.command(motors, status[0] if status else -math.inf)
         if gesture is not None:
             return gesture
+        if motors is None:
+            if self._in_command:
+                self._let_go(f"no LL_STATUS for {STATUS_STALE:g} s: the motors cannot be seen")
+            return HANDS_OFF
         if not motors:
             if self._in_command:
                 self._let_go("the motors stopped")
             return HANDS_OFF
         if not self._in_command:
             if not self._armed_wanted:
-                rc = self.link.latest(RcData)  # the pilot's hover teaches the estimate too
-                if rc is not None:
-                    self._learn(rc[1].out2, dt)
+                self._learn_from_pilot(status, dt)
                 return HANDS_OFF  # motors the R/C started: the pilot's
-            self._start_command(ground=float(est.pos[2]), landed=True)  # our start worked
+            self._start_command(ground=float(self.estimator.pos[2]), landed=True)  # it worked
         problem = self._command_problem()
         if problem is not None:
             self._let_go(problem)
             return HANDS_OFF
         return self._fly(dt)
+
+    def _take_estimate(self, lost: bool) -> bool | None:
+        """The estimate into the cascade's record; what LL_STATUS says of the motors."""
+        c, e, est = self.ctrl[0], self.est[0], self.estimator
+        e["q"], e["euler"], e["omega"] = est.q, est.euler, est.omega
+        e["pos"], e["vel"] = est.pos, est.vel
+        motors = None if lost else self._motors()
+        if motors is not None:
+            self._last_motors = motors
+        c["armed"] = 1.0 if motors else 0.0
+        return motors
+
+    def _learn_from_pilot(self, status: tuple[float, LLStatus] | None, dt: float | None) -> None:
+        """The pilot's hover teaches the thrust estimate too (RC_DATA's throttle), in acc
+        mode only: elsewhere the stick is a climb rate."""
+        rc = self.link.latest(RcData)
+        acc_mode = status is not None and status[1].flight_mode & MODE_MASK == ACC
+        if rc is not None and acc_mode:
+            self._learn(rc[1].out2, dt)
 
     def _fly(self, dt: float | None) -> CtrlInput:
         """The cascade on a new sample (the last command again without one)."""
@@ -444,11 +477,32 @@ class BridgeBackend:
         c = self.ctrl[0]
         g = self.params.environment.gravity
         cascade_update(c, self.setpoint[0], self.est[0], self._cg[0], self._vp[0], g, dt)
-        if c["landed"] and self.estimator.pos[2] - self._ground > AIRBORNE:
-            c["landed"] = 0.0  # never "landed" in the air: keep flying
+        self._doubt_landing(dt)
         if not c["landed"]:
             self._learn(self.last_command.thrust, dt)
         return self._sticks(dt)
+
+    def _doubt_landing(self, dt: float) -> None:
+        """The land detector's verdict in the air (more than `AIRBORNE` above the ground
+        reference) is taken only once it has held `LANDED_PERSIST` seconds, still: a vehicle
+        that hovers low on a wrong hover thrust must not have its thrust cut, but a height
+        that drifted must not keep a vehicle on the ground from being landed."""
+        c, est = self.ctrl[0], self.estimator
+        claimed = c["landed"] or c["contact"]
+        high = est.pos[2] - self._ground > AIRBORNE
+        if not (claimed and high) or abs(est.vel[2]) > 0.2:
+            self._landed_claim = 0.0
+            return
+        if self._landed_claim == 0.0:  # what is learned from here may be the ground's push
+            self._ratio_before_claim = self.thrust_ratio.snapshot()
+        self._landed_claim += dt
+        if not c["landed"]:
+            return
+        if self._landed_claim < LANDED_PERSIST:
+            c["landed"] = 0.0
+            c["land_timer"] = 0.0
+        else:  # on the ground after all (the height drifted): unlearn the claim's samples
+            self.thrust_ratio.restore(self._ratio_before_claim)
 
     def _learn(self, counts: float, dt: float | None) -> None:
         """One sample for the thrust-per-count estimate, if the vehicle is in the air with
@@ -483,7 +537,7 @@ class BridgeBackend:
             else:
                 counts = throttle + a * (counts - throttle)
         thrust = max(0, min(units.THRUST_MAX, round(counts)))
-        limit = YAW_LIMIT if thrust >= LOW_THRUST else (self.yaw_limit_low or YAW_LIMIT_LOW)
+        limit = YAW_LIMIT if thrust >= LOW_THRUST else self.yaw_limit_low
         pitch_stick, roll_stick = units.sticks_from_tilt(roll, pitch, self.axes)
         yaw_stick = units.yaw_rate_to_stick(yaw_rate, self.axes, limit)
         return CtrlInput.make(pitch_stick, roll_stick, yaw_stick, thrust, CTRL_ALL)

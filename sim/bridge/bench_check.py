@@ -52,7 +52,14 @@ from common.asctec.packets import (
 from common.asctec.protocol import encode_ctrl_input, encode_poll
 from sim.bridge.check_file import CheckFile, StepResult, VehicleCheck
 from sim.bridge.llp_link import LlpLink
-from sim.bridge.llp_mode import SERIAL_ACTIVE, SERIAL_ENABLED, describe, mode_problem
+from sim.bridge.llp_mode import (
+    ACC,
+    MODE_MASK,
+    SERIAL_ACTIVE,
+    SERIAL_ENABLED,
+    describe,
+    mode_problem,
+)
 from sim.bridge.motor_switch import HOLD_MAX
 
 __all__ = [
@@ -275,6 +282,8 @@ class _Check:
     gesture: Gesture
     found: dict[str, object] = field(default_factory=dict)
     steps: list[StepResult] = field(default_factory=list)
+    props_on: bool = False
+    """From the hover step on: nothing but hands-off goes out (no gesture, ever)."""
 
     def result(self, name: str, passed: bool, note: str) -> None:
         self.steps.append(StepResult(name, passed, note))
@@ -474,7 +483,7 @@ def _start(c: _Check) -> None:
 
 
 def _stop(c: _Check) -> None:
-    if c.rig.motors():
+    if not c.props_on and c.rig.motors():
         _hold(c, gesture_yaw(c.gesture, False), lambda: not c.rig.motors())
 
 
@@ -571,14 +580,22 @@ def _command_stop(c: _Check) -> None:
 def _hover(c: _Check) -> None:
     rig = c.rig
     _stop(c)
+    if rig.until(3.0, lambda: not rig.motors()) is None:
+        raise BenchAbort("the motors still turn: stop them before the propellers go on")
+    c.props_on = True
     rig.command = HANDS_OFF
     c.person.do(Action.PILOT_HOVER)
     samples: list[float] = []
     still_since: float | None = None
+    switched_on = False
 
     def steady() -> bool:
-        nonlocal still_since
-        imu, rc = rig.latest(ImuCalcData), rig.latest(RcData)
+        nonlocal still_since, switched_on
+        imu, rc, status = rig.latest(ImuCalcData), rig.latest(RcData), rig.status()
+        if status.flight_mode & SERIAL_ENABLED or status.flight_mode & MODE_MASK != ACC:
+            switched_on = switched_on or bool(status.flight_mode & SERIAL_ENABLED)
+            still_since, samples[:] = None, []  # only the pilot's own acc-mode hover counts
+            return False
         if imu is None or rc is None or not rig.motors():
             return False
         if abs(imu.dheight) > 100 or imu.height < 500:
@@ -590,9 +607,10 @@ def _hover(c: _Check) -> None:
 
     took = rig.until(30.0, steady, step=0.1)
     c.person.do(Action.PILOT_LAND)
-    rig.until(30.0, lambda: not rig.motors(), step=0.2)
+    rig.until(60.0, lambda: not rig.motors(), step=0.2)
     if took is None or not samples:
-        c.result("hover", False, "no steady hover (5 s within 10 cm/s, above 0.5 m) seen")
+        why = "the serial switch was on" if switched_on else "no steady hover"
+        c.result("hover", False, f"{why} (5 s within 10 cm/s, above 0.5 m, acc mode, switch off)")
         return
     hover = round(statistics.fmean(samples))
     c.found["hover_thrust"] = float(hover)
@@ -619,6 +637,8 @@ def run_bench_check(
     try:
         for step in (*STEPS, _hover) if hover else STEPS:
             step(c)
+    except KeyboardInterrupt:
+        c.result(step.__name__.strip("_").replace("_", " "), False, "check stopped: Ctrl-C")
     except BenchAbort as exc:
         name = step.__name__.strip("_").replace("_", " ")
         note = f"check stopped: {exc}"

@@ -8,9 +8,12 @@ pulled towards the latest fix with the estimator gains `xy_pos_gain` and `xy_vel
 The local origin is the first fix, unless one is given.
 
 A fix is gated: one further than max(`GATE_POS`, `GATE_HDOP` x HDOP) from the estimate, or
-with a speed `GATE_VEL` off, is rejected, until fixes have disagreed for `REGATE` seconds
-(then the estimate restarts from the fix: a receiver that really moved). The position is
-trusted (`position_ok`) only on a 3D fix accepted within `POSITION_TIMEOUT`.
+with a speed more than `GATE_VEL` plus `GATE_VEL_FRACTION` of its own off, is rejected, until
+fixes have disagreed for `REGATE` seconds (then the estimate restarts from the fix: a
+receiver that really moved). Only a fresh fix (`FIX_FRESH`) pulls the filter: while fixes are
+rejected it runs on the accelerometers, not towards a fix left behind. The position is
+trusted (`position_ok`) while a 3D fix was accepted within `POSITION_TIMEOUT`: one rejected
+fix (multipath) is not a lost position.
 
 Heights are the LLP's own (zero where it was powered, on the ground): a bridge restarted in
 flight keeps the vehicle's height above the ground. A jump of the reported height that its
@@ -41,7 +44,11 @@ GATE_POS = 3.0
 GATE_HDOP = 5.0
 """Position innovations beyond this many HDOP reject a fix."""
 GATE_VEL = 2.0
-"""Speed innovation [m/s] that rejects a fix."""
+"""Speed innovation [m/s] that rejects a fix at rest."""
+GATE_VEL_FRACTION = 0.5
+"""The speed gate grows by this fraction of the fix's speed (the estimate lags in a dash)."""
+FIX_FRESH = 0.4
+"""Seconds a fix pulls the filter (two receiver periods)."""
 REGATE = 3.0
 """Seconds of rejected fixes after which the estimate restarts from the fix."""
 POSITION_TIMEOUT = 1.0
@@ -110,9 +117,12 @@ class BridgeEstimator:
             return dt
         acc = rot_from_quat(self.q) @ f
         g, fix = self.gains, self.gps
+        pull = 1.0 if t - self._accepted <= FIX_FRESH else 0.0
         for i in range(2):
-            self.pos[i] += dt * (self.vel[i] + g.xy_pos_gain * (fix.pos_enu[i] - self.pos[i]))
-            self.vel[i] += dt * (acc[i] + g.xy_vel_gain * (fix.vel_enu[i] - self.vel[i]))
+            self.pos[i] += dt * (
+                self.vel[i] + pull * g.xy_pos_gain * (fix.pos_enu[i] - self.pos[i])
+            )
+            self.vel[i] += dt * (acc[i] + pull * g.xy_vel_gain * (fix.vel_enu[i] - self.vel[i]))
         return dt
 
     def take_fix(self, p: GpsData, t: float) -> None:
@@ -144,7 +154,8 @@ class BridgeEstimator:
         restarts from it."""
         off = math.hypot(pos[0] - self.pos[0], pos[1] - self.pos[1])
         fast = math.hypot(vel[0] - self.vel[0], vel[1] - self.vel[1])
-        if off <= max(GATE_POS, GATE_HDOP * hdop) and fast <= GATE_VEL:
+        speed_gate = GATE_VEL + GATE_VEL_FRACTION * math.hypot(vel[0], vel[1])
+        if off <= max(GATE_POS, GATE_HDOP * hdop) and fast <= speed_gate:
             self._rejecting_since = None
             return True
         if self._rejecting_since is None:
@@ -158,13 +169,8 @@ class BridgeEstimator:
         return True
 
     def position_ok(self, now: float) -> bool:
-        """The horizontal estimate is trusted: a 3D fix accepted within `POSITION_TIMEOUT`,
-        and the latest fixes not rejected."""
-        return (
-            self.initialized
-            and self._rejecting_since is None
-            and now - self._accepted <= POSITION_TIMEOUT
-        )
+        """The horizontal estimate is trusted: a 3D fix accepted within `POSITION_TIMEOUT`."""
+        return self.initialized and now - self._accepted <= POSITION_TIMEOUT
 
     @property
     def heading_ok(self) -> bool:

@@ -40,6 +40,14 @@ class ThrustRatio:
         lo, hi = BOUNDS
         return min(hi, max(lo, self._given / self._modelled))
 
+    def snapshot(self) -> tuple[float, float]:
+        """The estimate's state, to go back to (`restore`)."""
+        return self._given, self._modelled
+
+    def restore(self, state: tuple[float, float]) -> None:
+        """Forget what was learned since `snapshot` (it was learned on the ground)."""
+        self._given, self._modelled = state
+
     def update(self, given: float, modelled: float, dt: float) -> None:
         """One airborne sample: `given` = mass x body-z specific force [N], `modelled` = the
         thrust the counts just sent give by the model [N], `dt` since the last [s]."""

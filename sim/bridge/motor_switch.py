@@ -37,6 +37,8 @@ STATUS_LAG = 1.0
 """How late LL_STATUS may show the motors [s] when no bench check measured it."""
 RETRY_AFTER = 2.0
 """Shortest time between two stop gestures [s]."""
+JUDGE_MAX = 3.0
+"""Seconds past `status_lag` a gesture's outcome is awaited without any fresh status."""
 ZERO_THRUST = CtrlInput.make(0, 0, 0, 0, CTRL_YAW | CTRL_THRUST)
 
 
@@ -50,7 +52,7 @@ class MotorSwitch:
         self.clock = clock
         self.status_lag = status_lag
         self.want: bool | None = None
-        """A gesture under way: start (True) or stop (False)."""
+        """A gesture held now: start (True) or stop (False)."""
         self.stopping = False
         """Stop asked for and the motors not yet seen stopped: thrust zero."""
         self.problem: str | None = None
@@ -68,15 +70,28 @@ class MotorSwitch:
         self._begin(True)
 
     def stop(self) -> None:
-        """Begin the stop gesture (once: a second call changes nothing)."""
-        if not self.stopping:
-            self.stopping = True
-            self._late_until, self._judging = -math.inf, None
-            self._begin(False)
+        """Stop the motors (once: a second call changes nothing)."""
+        if self.stopping:
+            return
+        starting = self.want is True or self._judging is True
+        self.stopping, self._judging = True, None
+        if starting:  # they may have started: watch, and stop them if they show
+            self._late_until = self.clock() + LATE_WATCH
+            if self.gesture != "sdk":
+                self.want = None
+                self._ended = self.clock()
+                return
+        self._begin(False)
 
-    def cancel(self) -> None:
-        """Forget the gesture under way (the serial link is lost: nothing reaches the LLP)."""
+    def abandon(self, why: str) -> None:
+        """Drop what is under way: the LLP cannot be reached or the R/C has the vehicle. A
+        stop not carried out is said so, never sent later."""
+        if self.stopping:
+            self.problem = f"kill not carried out: {why}; the R/C has the vehicle"
+            log.warning("%s", self.problem)
         self.want = self._judging = None
+        self.stopping = False
+        self._late_until = -math.inf
 
     @property
     def busy(self) -> bool:
@@ -93,14 +108,10 @@ class MotorSwitch:
         self._since = self.clock()
         log.info("motors %s: stick gesture", "start" if on else "stop")
 
-    def _give_up(self, start: bool, now: float) -> None:
-        """A gesture that a fresh status says did nothing."""
+    def _give_up(self, start: bool, now: float, why: str) -> None:
+        """A gesture that did nothing, or whose outcome cannot be seen."""
         self._judging = None
-        what = "start" if start else "stop"
-        self.problem = (
-            f"the motors did not {what} within {HOLD_MAX:g} s of the stick gesture "
-            f"(+{self.status_lag:g} s for the status): is the serial switch on?"
-        )
+        self.problem = f"the motors did not {'start' if start else 'stop'}: {why}"
         log.warning("%s", self.problem)
         if start:
             self._failed_start = self.problem
@@ -111,13 +122,32 @@ class MotorSwitch:
         self._ended = now
         self._neutral_until = now + NEUTRAL_AFTER
 
-    def command(self, motors: bool, status_time: float) -> CtrlInput | None:
+    def _shown(self, motors: bool | None, on: bool, status_time: float) -> bool:
+        """The status shows the gesture's outcome: motors on after a start (they were off),
+        off on a status `status_lag` newer than the gesture's beginning."""
+        return motors is on and (on or status_time > self._since + self.status_lag)
+
+    def _still_judging(self, motors: bool | None, status_time: float, now: float) -> bool:
+        """A held-out gesture's outcome: seen, given up, or still awaited (True)."""
+        assert self._judging is not None  # only called while judging
+        fresh = status_time > self._ended + self.status_lag
+        if self._shown(motors, self._judging, status_time):
+            self._judging = None  # it worked, late
+        elif fresh and motors is not None:
+            self._give_up(self._judging, now, f"not shown {self.status_lag:g} s after")
+        elif now - self._ended > self.status_lag + JUDGE_MAX:
+            self._give_up(self._judging, now, "no LL_STATUS to tell")
+        else:
+            return True
+        return False
+
+    def command(self, motors: bool | None, status_time: float) -> CtrlInput | None:
         """This cycle's command while the switch has one (the gesture, neutral after it, or
-        zero thrust until a stop shows), else None. `motors`: LL_STATUS says they turn;
-        `status_time`: when that LL_STATUS arrived."""
+        zero thrust until a stop shows), else None. `motors`: LL_STATUS says they turn
+        (None: no fresh LL_STATUS); `status_time`: when the newest LL_STATUS arrived."""
         now = self.clock()
         if self.want is not None:
-            if motors == self.want:
+            if self._shown(motors, self.want, status_time):
                 self._end(now)
             elif now - self._since > HOLD_MAX:
                 self._judging = self.want  # held long enough: wait for a late status
@@ -125,22 +155,23 @@ class MotorSwitch:
             else:
                 yaw = gesture_yaw(self.gesture, self.want)
                 return CtrlInput.make(0, 0, yaw, 0, CTRL_YAW | CTRL_THRUST)
-        if self._judging is not None:
-            if motors == self._judging:
-                self._judging = None  # it worked, late
-            elif status_time > self._ended + self.status_lag:
-                self._give_up(self._judging, now)
-            else:
-                return ZERO_THRUST
-        if motors and now < self._late_until:
+        if self._judging is not None and self._still_judging(motors, status_time, now):
+            return ZERO_THRUST
+        if motors is True and now < self._late_until:
+            self._late_until = -math.inf
             self.problem = "the motors started late, after the start was given up: stopping them"
             log.warning("%s", self.problem)
-            self.stop()
+            self.stopping = True
+            self._begin(False)
             return self.command(motors, status_time)
         if self.stopping:
-            if not motors:
+            if self._shown(motors, False, status_time):
                 self.stopping = False
-            elif status_time > self._ended + self.status_lag and now - self._since > RETRY_AFTER:
+            elif (
+                motors is True
+                and status_time > self._ended + self.status_lag
+                and now - self._since > RETRY_AFTER
+            ):
                 self._begin(False)  # a fresh status says they still turn: once more
                 return self.command(motors, status_time)
         if now < self._neutral_until or self.stopping:

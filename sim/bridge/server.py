@@ -110,6 +110,8 @@ class BridgeServer:
     def close(self) -> None:
         """Let go, stop the serial reader and close every link."""
         self._watch_stop.set()
+        if self._watchdog.is_alive():
+            self._watchdog.join(1.0)
         self.backend.hands_off("the bridge is stopping")
         self.link.drain()
         self.link.close()

@@ -198,6 +198,7 @@ class Commander:
                 return self._refuse(REJECTED, f"Arming denied: {problem}")
         self.armed = True
         self.released = False
+        self._position_lost = False
         self.landing.armed(st.time)
         self.home_enu = st.pos_enu.copy()
         self.nav.home = self.home_enu

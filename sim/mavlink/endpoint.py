@@ -278,8 +278,8 @@ class Px4Endpoint:
             for msg, _ in self.stamped.due(self.now_ms):
                 self._apply_setpoint(msg)
         armed, sp = self.commander.update(st)
+        why = self.backend.take_release()  # every tick: a stale reason must not stop an arm
         if armed:
-            why = self.backend.take_release()
             if why:  # a real vehicle did not start, or let go to its R/C pilot
                 self.commander.release(st, why)
                 armed = False

@@ -30,6 +30,7 @@ from common.mavlink.dialect import Message, PositionMask, mavlink
 from common.mavlink.px4 import Px4Mode
 from sim.mavlink.commander import Commander
 from sim.mavlink.vehicle_backend import VehicleState
+from sim.rotation import quat_from_euler
 from sim.setpoint import empty_setpoint
 
 __all__ = ["DEFAULT_RATES", "StreamSchedule", "TelemetryBuilder"]
@@ -43,6 +44,7 @@ DEFAULT_RATES: dict[int, tuple[float, float]] = {
     M.MAVLINK_MSG_ID_GPS_RAW_INT: (1.0, 5.0),
     M.MAVLINK_MSG_ID_ATTITUDE: (15.0, 50.0),
     M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: (10.0, 50.0),
+    M.MAVLINK_MSG_ID_ATTITUDE_TARGET: (0.0, 0.0),
     M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: (1.0, 30.0),
     M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: (5.0, 50.0),
     M.MAVLINK_MSG_ID_MISSION_CURRENT: (1.0, 1.0),
@@ -117,13 +119,14 @@ class StreamSchedule:
     def default_interval(self, msg_id: int) -> float:
         """The default interval [s] of a streamable message."""
         normal, onboard = DEFAULT_RATES[msg_id]
-        return 1.0 / (onboard if self.onboard else normal)
+        rate = onboard if self.onboard else normal
+        return 1.0 / rate if rate > 0 else math.inf  # 0: streamed only when asked for
 
     def set_rate(self, msg_id: int, interval_us: float, now: float) -> bool:
         """SET_MESSAGE_INTERVAL: interval [us], 0 the default, -1 off. False if not streamable."""
         if msg_id not in DEFAULT_RATES:
             return False
-        if interval_us < 0:
+        if interval_us < 0 or (interval_us == 0 and math.isinf(self.default_interval(msg_id))):
             self.interval.pop(msg_id, None)
             self.next_due.pop(msg_id, None)
             return True
@@ -167,6 +170,7 @@ class TelemetryBuilder:
             M.MAVLINK_MSG_ID_GPS_RAW_INT: self.gps_raw_int,
             M.MAVLINK_MSG_ID_ATTITUDE: self.attitude,
             M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: self.attitude_quaternion,
+            M.MAVLINK_MSG_ID_ATTITUDE_TARGET: self.attitude_target,
             M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: self.local_position_ned,
             M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self.global_position_int,
             M.MAVLINK_MSG_ID_MISSION_CURRENT: self.mission_current,
@@ -297,6 +301,16 @@ class TelemetryBuilder:
         w = rates_flu_to_frd(st.omega_flu)
         return M.MAVLink_attitude_quaternion_message(
             self._ms(st), q[0], q[1], q[2], q[3], w[0], w[1], w[2], (0, 0, 0, 0)
+        )
+
+    def attitude_target(self, st: VehicleState) -> Message:
+        """ATTITUDE_TARGET: the attitude and body-rate setpoints the loops are given (for
+        identifying the rate loop from a log)."""
+        roll, pitch, yaw = st.att_sp_enu
+        q = quat_enu_flu_to_ned_frd(quat_from_euler(roll, pitch, yaw))
+        w = rates_flu_to_frd(np.nan_to_num(st.rate_sp_flu))
+        return M.MAVLink_attitude_target_message(
+            self._ms(st), 0, q.tolist(), w[0], w[1], w[2], min(1.0, max(0.0, st.thrust))
         )
 
     def local_position_ned(self, st: VehicleState) -> Message:

@@ -12,7 +12,7 @@ needed before it commands again.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
@@ -59,6 +59,8 @@ class VehicleState:
     vehicle_problem: str | None = None  # why the vehicle itself may not be armed now
     rc_ok: bool | None = None  # the R/C link and its safety pilot (None: no R/C at all)
     pilot: bool = False  # the R/C pilot flies it (motors the endpoint did not start)
+    rate_sp_flu: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    """The body-rate setpoint the rate loop is given [rad/s] (NaN: not known)."""
 
 
 class VehicleBackend(Protocol):

@@ -54,6 +54,7 @@ class ScriptedPerson:
             true_yaw = llp.backend.state().euler_enu[2]
             llp.hand = (0.0, 0.0, math.radians(90.0 - HEADING_DEG[action]) - true_yaw)
         elif action == Action.PILOT_HOVER:
+            cfg.serial_switch = False  # the pilot flies: the serial interface is off
             llp.pilot_takeoff(1.5)
         elif action == Action.PILOT_LAND:
             llp.pilot_land()
@@ -169,5 +170,30 @@ def test_a_failed_bench_check_refuses_the_arm():
         line.run(1)
         problem = line.backend.state().vehicle_problem
         assert problem.startswith("bench check failed at 'switch'")
+    finally:
+        line.close()
+
+
+class PilotWithSwitchOn(ScriptedPerson):
+    """Takes off with the R/C but leaves the serial switch on."""
+
+    def do(self, action: Action) -> None:
+        if action == Action.PILOT_HOVER:
+            self.actions.append(action)
+            self.llp.pilot_takeoff(1.5)
+            return
+        super().do(action)
+
+
+def test_the_hover_needs_the_serial_switch_off_and_sends_no_gesture():
+    line = ModelledLine()
+    try:
+        rig = BenchRig(line.link, wait=line.run, clock=lambda: line.now)
+        line.attach(rig, 20.0)
+        check = run_bench_check(rig, PilotWithSwitchOn(line), name="emulated", baud=57600)
+        found = steps(check)
+        assert not found["hover"][0] and "serial switch was on" in found["hover"][1]
+        assert line.llp.cmd.ctrl == 0  # hands off to the end: no stop gesture in the air
+        assert line.vehicle.armed or line.vehicle.landed
     finally:
         line.close()

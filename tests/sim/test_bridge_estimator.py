@@ -90,13 +90,18 @@ def test_a_fix_that_jumps_is_rejected_until_it_persists():
         t += 0.2
         est.take_fix(fix(east=15.0), t)  # 15 m off with HDOP 1.5: rejected
         est.take_imu(t, imu())
-        assert not est.position_ok(t) and est.pos[0] == pytest.approx(0.0, abs=1e-6)
+        # one bad fix is not a lost position; a second of them is
+        assert est.position_ok(t) == (t <= POSITION_TIMEOUT + 1e-9)
+        assert est.pos[0] == pytest.approx(0.0, abs=1e-6)  # not pulled to a stale fix
     assert est.rejected >= 13 and est.resets == 0
     est.take_fix(fix(east=15.0), REGATE + 0.2)  # it persists: a receiver that really moved
     assert est.resets == 1 and est.pos[0] == pytest.approx(15.0, abs=1e-3)
     assert est.position_ok(REGATE + 0.2)
-    est.take_fix(fix(east=15.0, ve=2.5), REGATE + 0.4)  # a speed 2.5 m/s off: rejected
-    assert not est.position_ok(REGATE + 0.4)
+    rejected = est.rejected
+    est.take_fix(fix(east=15.0, ve=1.5), REGATE + 0.4)  # 1.5 m/s off at 1.5 m/s: taken
+    assert est.rejected == rejected
+    est.take_fix(fix(east=15.0, ve=5.0), REGATE + 0.6)  # 5 m/s off at 5 m/s: rejected
+    assert est.rejected == rejected + 1
 
 
 def test_the_horizontal_estimate_is_pulled_to_the_fix():
@@ -104,9 +109,10 @@ def test_the_horizontal_estimate_is_pulled_to_the_fix():
     est = BridgeEstimator("ned", gains, origin=ORIGIN)
     est.take_fix(fix(), 0.0)
     est.take_imu(0.0, imu())
-    est.take_fix(fix(east=2.0, ve=0.5), 0.0)  # the vehicle is elsewhere, moving east
     t = 0.0
-    for _ in range(400):  # 10 s at 40 Hz, level: no acceleration
+    for k in range(400):  # 10 s at 40 Hz, level: no acceleration
+        if k % 8 == 0:  # a 5 Hz receiver: the vehicle is elsewhere, moving east
+            est.take_fix(fix(east=2.0, ve=0.5), t)
         t += 0.025
         est.take_imu(t, imu())
     assert est.vel[0] == pytest.approx(0.5, abs=1e-3)

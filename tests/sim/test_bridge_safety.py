@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from common.asctec.packets import ACK_DESCRIPTOR, CTRL_ALL, ImuCalcData
+from common.asctec.packets import ACK_DESCRIPTOR, CTRL_ALL, ImuCalcData, LLStatus
 from common.mavlink.px4 import Px4Mode
 from common.param_schema import to_record
 from sim.bridge.backend import LOW_THRUST, YAW_LIMIT_LOW, BridgeSafety
@@ -393,3 +393,66 @@ def test_a_height_zeroed_at_motor_start_keeps_the_flight_and_the_landing(flights
     f.commander.land(f.ep.state)
     assert f.run(20, lambda: not f.commander.armed), "the landing was not detected"
     assert f.height() < 0.1
+
+
+# -- found in review: what a real link and a real baro do -----------------------------------
+
+
+def test_a_kill_that_could_not_reach_the_llp_is_never_sent_later(flights):
+    f = flights()
+    f.take_off()
+    f.line.llp.config.serial_switch = False  # the pilot takes over as the operator kills
+    f.backend.disarm()
+    f.commander.disarm(f.ep.state, force=True)
+    f.run(5)  # the pilot flies
+    assert any("kill not carried out" in t for t in f.texts)
+    f.line.llp.config.serial_switch = True  # back on: the kill must not fire now
+    f.run(5)
+    assert f.line.vehicle.armed and f.height() > 2.0
+
+
+def test_a_disarm_right_after_the_arm_stops_motors_whose_flag_lags(flights):
+    f = flights(status_lag=0.5)
+    f.ready()
+    f.commander.arm(f.ep.state)
+    f.run(0.6)  # the motors turn; LL_STATUS does not say so yet
+    assert f.line.vehicle.armed
+    f.backend.disarm()
+    f.commander.disarm(f.ep.state)
+    assert f.run(8, lambda: not f.line.vehicle.armed), "the motors kept running, disarmed"
+
+
+def test_an_ll_status_gap_in_flight_is_not_a_landing(flights):
+    f = flights()
+    f.take_off()
+    llp = f.line.llp
+    poll = llp.poll
+    llp.poll = lambda mask: poll(mask & ~LLStatus.REQUEST)  # type: ignore[method-assign]
+    f.run(2.0)
+    assert not any("Landing detected" in t for t in f.texts)
+    assert any("no LL_STATUS" in t for t in f.texts)  # let go to the R/C, said so
+    assert f.line.vehicle.armed and f.height() > 2.0
+
+
+def test_one_multipath_fix_is_not_a_lost_position(flights):
+    f = flights()
+    f.take_off()
+    f.line.llp.config.gps_fault = "jump"
+    f.run(0.5)  # two or three fixes 15 m off
+    f.line.llp.config.gps_fault = ""
+    f.run(3)
+    assert f.backend.estimator.rejected >= 1
+    assert not any("position estimate lost" in t for t in f.texts), f.texts
+    assert f.commander.failsafe.active is None and f.commander.mode == Px4Mode.LOITER
+
+
+def test_a_drifting_baro_does_not_keep_a_landed_vehicle_flying(flights):
+    f = flights()
+    f.take_off()
+    llp = f.line.llp
+    for _ in range(100):  # the height reads 0.5 m more over 10 s
+        llp._height_zero -= 0.005
+        f.run(0.1)
+    f.commander.land(f.ep.state)
+    assert f.run(30, lambda: not f.commander.armed), "never landed: the baro drifted"
+    assert f.height() < 0.1 and 0.9 < f.backend.ratio < 1.1  # nothing learned on the ground

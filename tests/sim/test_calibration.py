@@ -9,7 +9,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from sim.identification import fit_fopdt, fit_rate_subsystem
+from groundstation.analysis.identification import fit_fopdt, fit_rate_subsystem
 from sim.offline import fly
 from sim.params import SimParams
 from sim.rotation import quat_from_euler

@@ -3,14 +3,18 @@ eq. 11 (Table I) and the speed transfer function STF(s) of eq. 13 (Table II) to 
 
 Both are output-error fits (as Matlab's prediction-error method does for these model
 structures): the model is simulated from the logged input and its parameters minimise the
-squared difference to the logged output (scipy.optimize.least_squares, several starts).
-Pure functions on arrays; used by the simulator's calibration tests and by the ground
-station's `identify` command on flight logs.
+squared difference to the logged output (scipy.optimize.least_squares, several starts). Each
+parameter has a 95 % confidence interval from the fit's Jacobian, widened for residuals that
+are correlated in time (effective samples n (1 - r) / (1 + r), r their lag-one correlation):
+closed-loop flight data is never white. Pure functions on arrays; used by `groundstation
+identify` on flight logs and by the simulator's calibration tests.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -35,6 +39,8 @@ class FopdtFit:
     rmse: float
     fit_percent: float
     """Matlab's fit: 100 (1 - |y - y_hat| / |y - mean(y)|)."""
+    ci: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    """Half-widths of the 95 % confidence intervals of gain, tau and delay."""
 
 
 @dataclass(frozen=True)
@@ -45,6 +51,27 @@ class RateFit:
     tau: float
     rmse: float
     fit_percent: float
+    ci: tuple[float, float] = (math.nan, math.nan)
+    """Half-widths of the 95 % confidence intervals of gain and tau."""
+
+
+def _half_widths(result: object) -> tuple[float, ...]:
+    """95 % confidence half-widths of a least-squares fit's parameters (NaN: not
+    identifiable), widened for residuals correlated in time."""
+    r = cast(Any, result)
+    res, jac = np.asarray(r.fun), np.asarray(r.jac)
+    n, p = jac.shape
+    if n <= p + 1:
+        return (math.nan,) * p
+    rho = float(np.corrcoef(res[:-1], res[1:])[0, 1]) if np.std(res) > 0 else 0.0
+    rho = min(max(rho if math.isfinite(rho) else 0.0, 0.0), 0.99)
+    n_eff = max(p + 2.0, n * (1.0 - rho) / (1.0 + rho))
+    s2 = float(res @ res) / max(n_eff - p, 1.0)
+    try:
+        cov = np.linalg.inv(jac.T @ jac) * s2 * (n / n_eff)
+    except np.linalg.LinAlgError:
+        return (math.nan,) * p
+    return tuple(float(1.96 * math.sqrt(v)) if v >= 0 else math.nan for v in np.diag(cov))
 
 
 def _first_order(u: np.ndarray, dt: float, gain: float, tau: float, y0: float) -> np.ndarray:
@@ -74,11 +101,19 @@ def _fit_percent(y: np.ndarray, y_hat: np.ndarray) -> float:
 
 
 def fit_fopdt(
-    t: np.ndarray, u: np.ndarray, y: np.ndarray, *, max_delay: float = 2.0, max_tau: float = 20.0
+    t: np.ndarray,
+    u: np.ndarray,
+    y: np.ndarray,
+    *,
+    max_delay: float = 2.0,
+    max_tau: float = 20.0,
+    trim: bool = False,
 ) -> FopdtFit:
     """Fit K, tau, L of eq. 13 to input u (attitude [rad]) and output y (speed [m/s]).
 
     `t` must be uniformly sampled; y's first sample is taken as the initial condition.
+    `trim`: the input holds the output still at an unknown offset (in wind, a tilt that
+    holds the vehicle against it), fitted too.
     """
     t = np.asarray(t, float)
     u = np.asarray(u, float)
@@ -87,28 +122,31 @@ def fit_fopdt(
         raise ValueError("need at least 10 samples of t, u and y of equal length")
 
     def residual(p: np.ndarray) -> np.ndarray:
-        return simulate_fopdt(t, u, p[0], p[1], p[2], y[0]) - y
+        bias = p[3] if trim else 0.0
+        return simulate_fopdt(t, u - bias, p[0], p[1], p[2], y[0]) - y
 
     best = None
     scale = np.std(y) / max(np.std(u), 1e-12)
+    lo, hi = [-np.inf, 1e-3, 0.0], [np.inf, max_tau, max_delay]
+    if trim:
+        lo, hi = [*lo, -1.0], [*hi, 1.0]
     for tau0 in (0.3, 1.0, 3.0):
         for delay0 in (0.1, 0.5, 1.0):
-            r = least_squares(
-                residual,
-                [scale, tau0, delay0],
-                bounds=([-np.inf, 1e-3, 0.0], [np.inf, max_tau, max_delay]),
-            )
+            start = [scale, tau0, delay0] + ([float(np.mean(u))] if trim else [])
+            r = least_squares(residual, start, bounds=(lo, hi))
             if best is None or r.cost < best.cost:
                 best = r
-    assert best is not None  # three starts were tried
-    k, tau, delay = best.x
+    assert best is not None  # nine starts were tried
+    k, tau, delay = best.x[:3]
     y_hat = y + best.fun
+    gain_ci, tau_ci, delay_ci = _half_widths(best)[:3]
     return FopdtFit(
         float(k),
         float(tau),
         float(delay),
         float(np.sqrt(np.mean(best.fun**2))),
         _fit_percent(y, y_hat),
+        (gain_ci, tau_ci, delay_ci),
     )
 
 
@@ -123,7 +161,7 @@ def simulate_rate_loop(
 ) -> np.ndarray:
     """Closed rate loop of Fig. 4: rate P (K_rp) around K_a / (s (tau s + 1)), simulated at
     `dt_sim` from the rate setpoint (held between samples) and sampled at times t."""
-    sub = max(1, int(round((t[1] - t[0]) / dt_sim)))
+    sub = max(1, round((t[1] - t[0]) / dt_sim))
     h = (t[1] - t[0]) / sub
     a = np.exp(-h / tau)
     out = np.empty(len(t))
@@ -150,19 +188,23 @@ def fit_rate_subsystem(
     rate = np.asarray(rate, float)
 
     def residual(p: np.ndarray) -> np.ndarray:
-        return simulate_rate_loop(t, rate_sp, k_rp, p[0], p[1], rate[0]) - rate
+        with np.errstate(over="ignore", invalid="ignore"):
+            out = simulate_rate_loop(t, rate_sp, k_rp, p[0], p[1], rate[0]) - rate
+        return np.nan_to_num(out, nan=1e6, posinf=1e6, neginf=-1e6)  # an unstable guess
 
     best = None
     for gain0 in (5.0, 20.0, 60.0):
         for tau0 in (0.0005, 0.003, 0.02):
-            r = least_squares(residual, [gain0, tau0], bounds=([0.1, 1e-4], [1e4, 0.5]))
+            r = least_squares(residual, [gain0, tau0], bounds=([0.1, 1e-4], [500.0, 0.5]))
             if best is None or r.cost < best.cost:
                 best = r
     assert best is not None  # nine starts were tried
     gain, tau = best.x
+    gain_ci, tau_ci = _half_widths(best)
     return RateFit(
         float(gain),
         float(tau),
         float(np.sqrt(np.mean(best.fun**2))),
         _fit_percent(rate, rate + best.fun),
+        (gain_ci, tau_ci),
     )

@@ -1,0 +1,320 @@
+"""A flight log read into arrays: what the vehicle reported and what the ground station asked.
+
+`load_flight(path)` reads a tlog (this project's, MAVProxy's, QGroundControl's: the same
+format) into `FlightData`, in the model's frames (world ENU, body FLU, SI), time in seconds
+from the log's first record:
+- the response: LOCAL_POSITION_NED (else GLOBAL_POSITION_INT, made local at the first fix),
+  ATTITUDE (angles and body rates), HIGHRES_IMU's gyros where there are any;
+- the reference: the SET_POSITION_TARGET_LOCAL_NED the ground station streamed (any system
+  but the vehicle's), else the vehicle's own POSITION_TARGET_LOCAL_NED; ATTITUDE_TARGET's
+  body rates where the vehicle sends them;
+- the flight's course: HEARTBEAT modes and arming, STATUSTEXT, PARAM_VALUE.
+Times are the vehicle's own (`time_boot_ms`), shifted to the log's clock: a tlog written in
+lockstep stamps what it sent at the moment of the grant, not when it is due, so the streamed
+setpoints keep their own stamps where those are in the vehicle's time (this ground station's
+in lockstep), and their record times otherwise. A log cut short (a killed writer) is read up
+to where it ends (`truncated`, `end`); a log without the messages an analysis needs says
+which (`require`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+
+from common.frames import geodetic_to_local
+from common.mavlink.dialect import Message
+from common.mavlink.px4 import Px4Mode
+from common.mavlink.tlog import TlogReader
+
+__all__ = ["FlightData", "LogError", "Series", "load_flight"]
+
+POSITION_MASK_IGNORE = 0x0007
+VELOCITY_MASK_IGNORE = 0x0038
+
+
+class LogError(ValueError):
+    """A log that cannot be analysed: one line naming the file and why."""
+
+
+@dataclass
+class Series:
+    """Samples of one quantity: times `t` [s] (increasing) and values (n, k)."""
+
+    t: np.ndarray
+    v: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def at(self, t: np.ndarray) -> np.ndarray:
+        """Linear interpolation at times `t` (NaN outside the samples)."""
+        t = np.asarray(t, float)
+        out = np.full((len(t), self.v.shape[1]), np.nan)
+        if len(self.t) < 2:
+            return out
+        for k in range(self.v.shape[1]):
+            out[:, k] = np.interp(t, self.t, self.v[:, k], left=np.nan, right=np.nan)
+        return out
+
+    def between(self, start: float, end: float) -> Series:
+        """The samples with start <= t <= end."""
+        keep = (self.t >= start) & (self.t <= end)
+        return Series(self.t[keep], self.v[keep])
+
+
+def _series(rows: Sequence[tuple[float, ...]], width: int, offset: float | None = None) -> Series:
+    """Rows of (record time, vehicle time or NaN, values...) as a series on the log's clock:
+    the vehicle time plus `offset` where there is one (None: the record times)."""
+    if not rows:
+        return Series(np.zeros(0), np.zeros((0, width)))
+    a = np.array(rows, float)
+    if offset is not None:
+        stamped = np.isfinite(a[:, 1])
+        a[stamped, 0] = a[stamped, 1] + offset
+    a = np.delete(a, 1, axis=1)
+    order = np.argsort(a[:, 0], kind="stable")
+    a = a[order]
+    keep = np.concatenate(([True], np.diff(a[:, 0]) > 0))  # one sample per instant
+    return Series(a[keep, 0], a[keep, 1:])
+
+
+@dataclass
+class FlightData:
+    """One flight's telemetry and reference (world ENU, body FLU, SI; t from the log start)."""
+
+    path: Path
+    start_unix: float
+    end: float
+    """Time of the last record [s]."""
+    truncated: bool
+    damaged: int
+    """Bytes skipped and packets that did not decode."""
+    vehicle: int
+    """The vehicle's system id."""
+    pos: Series  # (x, y, z) ENU [m]
+    vel: Series  # ENU [m/s]
+    att: Series  # roll, pitch, yaw ENU/FLU [rad]
+    rates: Series  # body rates FLU [rad/s]
+    ref_pos: Series  # the reference position, ENU (NaN where not set)
+    ref_vel: Series
+    rate_sp: Series  # body-rate setpoints FLU [rad/s] (ATTITUDE_TARGET), may be empty
+    modes: list[tuple[float, Px4Mode | None, bool]] = field(default_factory=list)
+    """(t, mode, armed) at each change seen in the HEARTBEAT."""
+    texts: list[tuple[float, str]] = field(default_factory=list)
+    params: dict[str, float] = field(default_factory=dict)
+    reference_source: str = ""
+
+    def require(self, *names: str) -> None:
+        """Raise `LogError` naming the first of `names` (series) the log has no samples of."""
+        words = {
+            "pos": "position (LOCAL_POSITION_NED or GLOBAL_POSITION_INT)",
+            "vel": "velocity (LOCAL_POSITION_NED or GLOBAL_POSITION_INT)",
+            "att": "attitude (ATTITUDE)",
+            "rates": "body rates (ATTITUDE or HIGHRES_IMU)",
+            "ref_pos": "a streamed reference (SET_POSITION_TARGET_LOCAL_NED)",
+            "rate_sp": "rate setpoints (ATTITUDE_TARGET)",
+        }
+        for name in names:
+            if len(getattr(self, name)) < 2:
+                raise LogError(f"{self.path}: no {words[name]} in the log")
+
+    def offboard_spans(self) -> list[tuple[float, float]]:
+        """(start, end) of each stretch flown in OFFBOARD, armed."""
+        spans, start = [], None
+        for t, mode, armed in self.modes:
+            on = armed and mode == Px4Mode.OFFBOARD
+            if on and start is None:
+                start = t
+            elif not on and start is not None:
+                spans.append((start, t))
+                start = None
+        if start is not None:
+            spans.append((start, self.end))
+        return spans
+
+
+def _ned(x: float, y: float, z: float) -> tuple[float, float, float]:
+    return y, x, -z
+
+
+class _Collector:
+    """Rows per quantity, filled record by record."""
+
+    def __init__(self) -> None:
+        self.vehicle: int | None = None
+        self.rows: dict[str, list[tuple[float, ...]]] = {
+            k: [] for k in ("pos", "vel", "att", "rates", "ref", "target", "rate_sp", "gyro")
+        }
+        self.globals: list[tuple[float, ...]] = []
+        self.modes: list[tuple[float, Px4Mode | None, bool]] = []
+        self.texts: list[tuple[float, str]] = []
+        self.params: dict[str, float] = {}
+
+    def take(self, t: float, m: Message) -> None:
+        """One record's message at record time `t`."""
+        kind = m.get_type()
+        src = m.get_srcSystem()
+        ms = getattr(m, "time_boot_ms", None)
+        boot = ms * 1e-3 if ms is not None else math.nan
+        if kind == "HEARTBEAT":
+            self._heartbeat(t, src, m)
+        elif kind == "SET_POSITION_TARGET_LOCAL_NED":
+            if src != self.vehicle:  # the ground station's setpoints
+                self._target("ref", t, boot, m)
+        elif self.vehicle is None or src == self.vehicle:
+            take = self._TAKERS.get(kind)
+            if take is not None:
+                take(self, t, boot, m)
+
+    def _heartbeat(self, t: float, src: int, m: Message) -> None:
+        if m.type == 6 or m.autopilot == 8:  # a ground station's, or no autopilot's
+            return
+        if self.vehicle is None:
+            self.vehicle = src
+        if src == self.vehicle:
+            mode = Px4Mode.from_custom_mode(m.custom_mode)
+            armed = bool(m.base_mode & 128)
+            if not self.modes or self.modes[-1][1:] != (mode, armed):
+                self.modes.append((t, mode, armed))
+
+    def _local(self, t: float, boot: float, m: Message) -> None:
+        self.rows["pos"].append((t, boot, *_ned(m.x, m.y, m.z)))
+        self.rows["vel"].append((t, boot, *_ned(m.vx, m.vy, m.vz)))
+
+    def _global(self, t: float, boot: float, g: Message) -> None:
+        row = (g.lat * 1e-7, g.lon * 1e-7, g.alt * 1e-3, g.vx * 1e-2, g.vy * 1e-2, g.vz * 1e-2)
+        self.globals.append((t, boot, *row))
+
+    def _attitude(self, t: float, boot: float, a: Message) -> None:
+        yaw = (math.pi / 2 - a.yaw + math.pi) % (2 * math.pi) - math.pi
+        self.rows["att"].append((t, boot, a.roll, -a.pitch, yaw))
+        self.rows["rates"].append((t, boot, a.rollspeed, -a.pitchspeed, -a.yawspeed))
+
+    def _imu(self, t: float, boot: float, m: Message) -> None:
+        self.rows["gyro"].append((t, m.time_usec * 1e-6, m.xgyro, -m.ygyro, -m.zgyro))
+
+    def _vehicle_target(self, t: float, boot: float, m: Message) -> None:
+        self._target("target", t, boot, m)
+
+    def _attitude_target(self, t: float, boot: float, r: Message) -> None:
+        rates = (r.body_roll_rate, -r.body_pitch_rate, -r.body_yaw_rate)
+        self.rows["rate_sp"].append((t, boot, *rates))
+
+    def _text(self, t: float, boot: float, m: Message) -> None:
+        self.texts.append((t, str(m.text)))
+
+    def _param(self, t: float, boot: float, m: Message) -> None:
+        self.params[str(m.param_id)] = float(m.param_value)
+
+    _TAKERS: ClassVar[dict[str, Callable[[_Collector, float, float, Message], None]]] = {
+        "LOCAL_POSITION_NED": _local,
+        "GLOBAL_POSITION_INT": _global,
+        "ATTITUDE": _attitude,
+        "HIGHRES_IMU": _imu,
+        "POSITION_TARGET_LOCAL_NED": _vehicle_target,
+        "ATTITUDE_TARGET": _attitude_target,
+        "STATUSTEXT": _text,
+        "PARAM_VALUE": _param,
+    }
+    """What each message the vehicle sends goes to."""
+
+    def offset(self) -> float | None:
+        """Log clock minus vehicle clock, from the vehicle's stamped messages (None: none)."""
+        d = [r[0] - r[1] for r in self.rows["att"] + self.rows["pos"] if math.isfinite(r[1])]
+        return float(np.median(d)) if d else None
+
+    def reference(self, key: str, offset: float | None) -> Series:
+        """The setpoints on the log's clock: by their own stamps where those are the
+        vehicle's time (within a second of their records), else by their records."""
+        rows = self.rows[key]
+        if offset is None or not rows:
+            return _series(rows, 6)
+        lag = np.median([r[0] - (r[1] + offset) for r in rows])
+        return _series(rows, 6, offset if abs(lag) < 1.0 else None)
+
+    def _target(self, key: str, t: float, boot: float, m: Message) -> None:
+        mask = m.type_mask
+        if m.coordinate_frame != 1:  # MAV_FRAME_LOCAL_NED only
+            return
+        nan = math.nan
+        pos = _ned(m.x, m.y, m.z) if not mask & POSITION_MASK_IGNORE else (nan, nan, nan)
+        vel = _ned(m.vx, m.vy, m.vz) if not mask & VELOCITY_MASK_IGNORE else (nan, nan, nan)
+        self.rows[key].append((t, boot, *pos, *vel))
+
+
+def load_flight(path: str | Path) -> FlightData:
+    """Read a tlog; `LogError` (one line) when it is not one, is empty, or holds no vehicle."""
+    path = Path(path)
+    try:
+        reader = TlogReader(path)
+    except FileNotFoundError:
+        raise LogError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise LogError(f"{path}: is a directory, not a tlog") from None
+    except OSError as exc:
+        raise LogError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    c = _Collector()
+    t0: float | None = None
+    last = 0.0
+    n = 0
+    for rec in reader:
+        if t0 is None:
+            t0 = rec.time
+        last = rec.time - t0
+        c.take(last, rec.msg)
+        n += 1
+    if n == 0:
+        what = "empty" if not reader.data else "not a tlog (no MAVLink record in it)"
+        raise LogError(f"{path}: {what}")
+    if c.vehicle is None:
+        raise LogError(f"{path}: no vehicle's HEARTBEAT in the log")
+    assert t0 is not None
+    off = c.offset()
+    pos, vel = _series(c.rows["pos"], 3, off), _series(c.rows["vel"], 3, off)
+    if len(pos) == 0 and c.globals:
+        pos, vel = _local_from_global(c.globals, off)
+    ref = c.reference("ref", off)
+    source = "streamed setpoints (SET_POSITION_TARGET_LOCAL_NED)"
+    if len(ref) == 0:
+        ref = c.reference("target", off)
+        source = "the vehicle's target (POSITION_TARGET_LOCAL_NED)"
+    gyro = _series(c.rows["gyro"], 3)  # HIGHRES_IMU's clock is its own: record times
+    rates = gyro if len(gyro) > len(c.rows["rates"]) else _series(c.rows["rates"], 3, off)
+    return FlightData(
+        path=path,
+        start_unix=t0,
+        end=last,
+        truncated=reader.truncated,
+        damaged=reader.skipped_bytes + reader.bad_packets,
+        vehicle=c.vehicle,
+        pos=pos,
+        vel=vel,
+        att=_series(c.rows["att"], 3, off),
+        rates=rates,
+        ref_pos=Series(ref.t, ref.v[:, :3]),
+        ref_vel=Series(ref.t, ref.v[:, 3:]),
+        rate_sp=_series(c.rows["rate_sp"], 3, off),
+        modes=c.modes,
+        texts=c.texts,
+        params=c.params,
+        reference_source=source if len(ref) else "",
+    )
+
+
+def _local_from_global(
+    rows: list[tuple[float, ...]], offset: float | None
+) -> tuple[Series, Series]:
+    """GLOBAL_POSITION_INT made local (ENU) at its first fix."""
+    origin = (rows[0][2], rows[0][3], rows[0][4])
+    pos, vel = [], []
+    for t, boot, lat, lon, alt, vn, ve, vd in rows:
+        p = geodetic_to_local(lat, lon, alt, origin)
+        pos.append((t, boot, *p))
+        vel.append((t, boot, ve, vn, -vd))
+    return _series(pos, 3, offset), _series(vel, 3, offset)

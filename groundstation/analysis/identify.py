@@ -1,0 +1,239 @@
+"""`groundstation identify`: the paper's Tables I and II from a flight log.
+
+The speed loop (Table II): STF(s) = K_s / (tau_s s + 1) e^(-L s) from attitude to speed, per
+horizontal axis of the vehicle's heading: `x` is the forward speed against the pitch (nose
+down positive), `y` the rightward speed against the roll (right side down positive). The
+rate loop (Table I): C(s) = K_a / (tau_m s + 1) from the rate setpoints (ATTITUDE_TARGET) and
+the body rates, around the known rate P gain (the log's HB_RATE_P, or given), per axis
+`roll` or `pitch`. Both by output error (`identification`), on the closed-loop data of a
+flight as the paper's experiments were: only what the log holds.
+
+The stretches fitted: the mission's `excite` segments where the log has a mission, else
+every segment (or stretch flown in OFFBOARD) long enough whose input moves enough. Each row
+of the table is one stretch and one axis, with the fit and a 95 % interval per parameter.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from groundstation.analysis.flight_data import FlightData, LogError, load_flight
+from groundstation.analysis.identification import fit_fopdt, fit_rate_subsystem
+from groundstation.analysis.segments import Segment, find_segments
+
+__all__ = ["IdentRow", "identify_log", "rows_table"]
+
+SPEED_AXES = ("x", "y")
+RATE_AXES = ("roll", "pitch")
+SPEED_DT = 0.1
+"""[s] The speed loop is fitted at 10 Hz: its time constants are a second, the delay is
+interpolated, and a 10-minute log fits in a second."""
+SHORTEST = 8.0
+"""Seconds: a stretch shorter than this is not fitted."""
+MOVES = {"speed": math.radians(0.5), "rate": math.radians(2.0)}
+"""The input's standard deviation (attitude [rad], rate setpoint [rad/s]) a stretch needs."""
+TABLES = {
+    "speed": {"gain": (6.13, 19.61), "tau": (0.63, 2.69), "delay": (0.47, 0.84)},
+    "rate": {"gain": (13.05, 32.30), "tau": (0.001, 0.001)},
+}
+"""The paper's ranges (Tables II and I), for the table's comparison column."""
+
+
+@dataclass(frozen=True)
+class IdentRow:
+    """One fit: a stretch of the log, an axis, the parameters with their 95 % intervals."""
+
+    stretch: str
+    loop: str
+    axis: str
+    start: float
+    end: float
+    params: dict[str, float]
+    ci: dict[str, float]
+    fit_percent: float
+    rmse: float
+
+    def as_dict(self) -> dict[str, object]:
+        """For JSON (NaN as null)."""
+
+        def clean(d: dict[str, float]) -> dict[str, float | None]:
+            return {k: (v if math.isfinite(v) else None) for k, v in d.items()}
+
+        return {
+            "stretch": self.stretch,
+            "loop": self.loop,
+            "axis": self.axis,
+            "start": self.start,
+            "end": self.end,
+            "params": clean(self.params),
+            "ci95": clean(self.ci),
+            "fit_percent": self.fit_percent,
+            "rmse": self.rmse,
+            "inside_paper": self.inside_paper(),
+        }
+
+    def inside_paper(self) -> bool:
+        """Every parameter inside the paper's range (the rate loop's tau excepted: 1 ms
+        cannot be seen in 50 Hz telemetry)."""
+        ranges = TABLES[self.loop]
+        names = ("gain",) if self.loop == "rate" else tuple(ranges)
+        return all(ranges[n][0] <= self.params[n] <= ranges[n][1] for n in names)
+
+
+def _grid(data: FlightData, start: float, end: float, dt: float | None = None) -> np.ndarray:
+    """A uniform time grid over [start, end]: every `dt` seconds, or at the attitude's
+    sample rate."""
+    t = data.att.between(start, end).t
+    if len(t) < 10:
+        return np.zeros(0)
+    step = dt if dt is not None else float(np.median(np.diff(t)))
+    return np.arange(t[0], t[-1], max(step, 1e-3))
+
+
+def _speed_signals(data: FlightData, t: np.ndarray, axis: str) -> tuple[np.ndarray, np.ndarray]:
+    """(tilt input [rad], speed along the heading's axis [m/s]) at times t."""
+    att, vel = data.att.at(t), data.vel.at(t)
+    yaw = att[:, 2]
+    if axis == "x":
+        return att[:, 1], vel[:, 0] * np.cos(yaw) + vel[:, 1] * np.sin(yaw)
+    return att[:, 0], vel[:, 0] * np.sin(yaw) - vel[:, 1] * np.cos(yaw)
+
+
+def _stretches(data: FlightData, mission: Path | None) -> list[Segment]:
+    segments, _, _ = find_segments(data, mission)
+    excite = [s for s in segments if s.kind == "excite"]
+    if excite:
+        return excite
+    long = [s for s in segments if s.duration >= SHORTEST]
+    if long:
+        return long
+    spans = data.offboard_spans() or [(0.0, data.end)]
+    return [Segment(f"offboard {i + 1}", "offboard", a, b) for i, (a, b) in enumerate(spans)]
+
+
+def _excited(seg: Segment, axes: tuple[str, ...], data: FlightData) -> tuple[str, ...]:
+    """The axes to fit on a stretch: an `excite` segment's own (the one whose input moves
+    most: the heading may turn the mission's axis), every one otherwise."""
+    if seg.kind != "excite" or len(axes) == 1:
+        return axes
+    t = _grid(data, seg.start, seg.end, SPEED_DT)
+    if len(t) < 2:
+        return axes
+    if axes == SPEED_AXES:
+        spread = [np.nanstd(_speed_signals(data, t, a)[0]) for a in axes]
+    else:
+        sp = data.rate_sp.at(t)
+        spread = [np.nanstd(sp[:, i]) for i in range(len(axes))]
+    return (axes[int(np.argmax(spread))],)
+
+
+def _fit_speed(data: FlightData, seg: Segment, axis: str) -> IdentRow | None:
+    t = _grid(data, seg.start, seg.end, SPEED_DT)
+    if len(t) < SHORTEST / SPEED_DT:
+        return None
+    u, y = _speed_signals(data, t, axis)
+    ok = np.isfinite(u) & np.isfinite(y)
+    if ok.mean() < 0.95 or np.std(u[ok]) < MOVES["speed"]:
+        return None
+    t, u, y = t[ok], u[ok], y[ok]
+    f = fit_fopdt(t - t[0], u, y, trim=True)
+    names = ("gain", "tau", "delay")
+    return IdentRow(
+        seg.name,
+        "speed",
+        axis,
+        seg.start,
+        seg.end,
+        dict(zip(names, (f.gain, f.tau, f.delay), strict=True)),
+        dict(zip(names, f.ci, strict=True)),
+        f.fit_percent,
+        f.rmse,
+    )
+
+
+def _fit_rate(data: FlightData, seg: Segment, axis: str, k_rp: float) -> IdentRow | None:
+    t = _grid(data, seg.start, seg.end)
+    if len(t) < SHORTEST * 5:
+        return None
+    col = RATE_AXES.index(axis)
+    sp, rate = data.rate_sp.at(t)[:, col], data.rates.at(t)[:, col]
+    ok = np.isfinite(sp) & np.isfinite(rate)
+    if ok.mean() < 0.95 or np.std(sp[ok]) < MOVES["rate"]:
+        return None
+    f = fit_rate_subsystem(t[ok] - t[ok][0], sp[ok], rate[ok], k_rp)
+    return IdentRow(
+        seg.name,
+        "rate",
+        axis,
+        seg.start,
+        seg.end,
+        {"gain": f.gain, "tau": f.tau},
+        {"gain": f.ci[0], "tau": f.ci[1]},
+        f.fit_percent,
+        f.rmse,
+    )
+
+
+def identify_log(
+    path: Path,
+    loop: str,
+    axis: str | None = None,
+    mission: Path | None = None,
+    k_rp: float | None = None,
+) -> list[IdentRow]:
+    """Every fit of `loop` ("speed" or "rate") on the log, per stretch and axis; a
+    `LogError` (one line) when the log lacks what the loop needs or no stretch has enough
+    excitation."""
+    data = load_flight(path)
+    axes = (axis,) if axis else (SPEED_AXES if loop == "speed" else RATE_AXES)
+    if loop == "speed":
+        data.require("att", "vel")
+    else:
+        data.require("att", "rates", "rate_sp")
+        if k_rp is None:
+            k_rp = data.params.get("HB_RATE_P")
+        if k_rp is None:
+            raise LogError(f"{path}: no HB_RATE_P in the log: give the rate P gain (--k-rp)")
+    gain = float(k_rp) if k_rp is not None else math.nan
+    rows = []
+    for seg in _stretches(data, mission):
+        for ax in _excited(seg, axes, data):
+            row = _fit_speed(data, seg, ax) if loop == "speed" else _fit_rate(data, seg, ax, gain)
+            if row is not None:
+                rows.append(row)
+    if not rows:
+        need = f"{SHORTEST:g} s with the input moving by {math.degrees(MOVES[loop]):g} deg"
+        raise LogError(
+            f"{path}: no stretch to fit the {loop} loop on ({need}): fly an excite mission"
+        )
+    return rows
+
+
+def rows_table(rows: list[IdentRow]) -> str:
+    """The fits as a table like the paper's (with its ranges for comparison)."""
+    loop = rows[0].loop
+    names = list(rows[0].params)
+    head = ["stretch", "axis", *names, "fit [%]", "in paper's range"]
+    lines = []
+    for r in rows:
+        cells = [r.stretch, r.axis]
+        for n in names:
+            cells.append(
+                f"{r.params[n]:.3g} ± {r.ci[n]:.2g}"
+                if math.isfinite(r.ci[n])
+                else f"{r.params[n]:.3g}"
+            )
+        cells += [f"{r.fit_percent:.0f}", "yes" if r.inside_paper() else "no"]
+        lines.append(cells)
+    widths = [max(len(h), *(len(c[i]) for c in lines)) for i, h in enumerate(head)]
+    out = ["  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True))]
+    out += ["  ".join(c.ljust(w) for c, w in zip(cells, widths, strict=True)) for cells in lines]
+    paper = TABLES[loop]
+    ref = ", ".join(f"{n} {lo:g}-{hi:g}" for n, (lo, hi) in paper.items())
+    table = "Table II" if loop == "speed" else "Table I"
+    out.append(f"({table}: {ref})")
+    return "\n".join(out) + "\n"

@@ -1,0 +1,176 @@
+"""`groundstation report`: one or more flight logs judged as the paper judges its flights.
+
+For each log: its segments (`segments`), each segment's figures (`metrics`), the mission's
+checks again where the mission is known, and where the log ends if it was cut short. Then
+the plots (`plots`, the logs overlaid), a Markdown report embedding them with the tables,
+the same tables in the terminal, and `as_json` for scripts. Nothing is written next to the
+logs but the report's own directory.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from groundstation.analysis.flight_data import FlightData, load_flight
+from groundstation.analysis.metrics import SegmentMetrics, mission_checks, segment_metrics
+from groundstation.analysis.plots import Flown, plot_all
+from groundstation.analysis.segments import find_segments
+from groundstation.mission.checks import CheckResult
+
+__all__ = ["LogReport", "analyse", "as_json", "markdown", "table"]
+
+COLUMNS = (
+    ("segment", "name", "{}"),
+    ("kind", "kind", "{}"),
+    ("t [s]", "start", "{:.1f}"),
+    ("dur [s]", "duration", "{:.1f}"),
+    ("rms h [m]", "rms_h", "{:.3f}"),
+    ("max h [m]", "max_h", "{:.3f}"),
+    ("rms 3D [m]", "rms_3d", "{:.3f}"),
+    ("max 3D [m]", "max_3d", "{:.3f}"),
+    ("steady [m]", "steady_error", "{:.3f}"),
+    ("overshoot [%]", "overshoot", "{:.1f}"),
+    ("delay [s]", "delay", "{:.2f}"),
+)
+
+
+@dataclass
+class LogReport:
+    """What one log says."""
+
+    data: FlightData
+    segments_from: str
+    metrics: list[SegmentMetrics]
+    checks: list[CheckResult] = field(default_factory=list)
+    flown: Flown | None = None
+
+    @property
+    def ending(self) -> str:
+        """Where the log ends, and whether it was cut short."""
+        d = self.data
+        text = f"{d.end:.1f} s of log"
+        if d.truncated:
+            text += f", cut short at {d.end:.1f} s (the writer stopped mid-record)"
+        if d.damaged:
+            text += f", {d.damaged} damaged bytes or packets skipped"
+        if self.metrics and len(d.pos) and self.metrics[-1].end > d.pos.t[-1] + 0.5:
+            text += f"; the log ends inside segment '{self.metrics[-1].name}'"
+        return text
+
+
+def analyse(paths: list[Path], mission: Path | None = None) -> list[LogReport]:
+    """Read and judge each log (`LogError`, one line, for a log that cannot be)."""
+    reports = []
+    for i, path in enumerate(paths):
+        data = load_flight(path)
+        data.require("pos")
+        segments, how, placed = find_segments(data, mission)
+        metrics = [segment_metrics(data, s) for s in segments]
+        checks = mission_checks(data, *placed) if placed is not None else []
+        label = path.parent.name if path.name == "flight.tlog" else path.stem
+        reports.append(
+            LogReport(data, how, metrics, checks, Flown(data, label or f"log {i + 1}", segments))
+        )
+    return reports
+
+
+def _cell(value: Any, fmt: str) -> str:
+    if isinstance(value, float) and not math.isfinite(value):
+        return "-"
+    return fmt.format(value)
+
+
+def _rows(r: LogReport) -> list[list[str]]:
+    rows = []
+    for m in r.metrics:
+        values = m.row() | {"duration": m.end - m.start}
+        rows.append([_cell(values[key], fmt) for _, key, fmt in COLUMNS])
+    return rows
+
+
+def table(reports: list[LogReport]) -> str:
+    """The metrics and checks of every log, as plain text for the terminal."""
+    out = []
+    for r in reports:
+        out.append(f"{r.data.path}: {r.ending}; segments {r.segments_from}")
+        header = [c[0] for c in COLUMNS]
+        rows = _rows(r)
+        widths = [max(len(h), *(len(row[i]) for row in rows)) for i, h in enumerate(header)]
+        out.append("  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True)))
+        out.extend("  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)) for row in rows)
+        for c in r.checks:
+            verdict = "pass" if c.passed else "FAIL"
+            out.append(
+                f"check {c.segment} {c.check}: {c.value:.3f} {c.unit} "
+                f"(limit {c.limit:g} {c.unit}) {verdict}"
+            )
+        out.append("")
+    return "\n".join(out).rstrip() + "\n"
+
+
+def markdown(reports: list[LogReport], images: list[Path], out: Path) -> str:
+    """The report as Markdown, the plots embedded by their paths relative to `out`."""
+    lines = ["# Flight report", ""]
+    for r in reports:
+        lines += [f"## `{r.data.path}`", "", f"- {r.ending}", f"- segments {r.segments_from}"]
+        if r.data.reference_source:
+            lines.append(f"- reference: {r.data.reference_source}")
+        lines += ["", "| " + " | ".join(c[0] for c in COLUMNS) + " |"]
+        lines.append("|" + "---|" * len(COLUMNS))
+        lines += ["| " + " | ".join(row) + " |" for row in _rows(r)]
+        if r.checks:
+            lines += [
+                "",
+                "| check | segment | measured | limit | verdict |",
+                "|---|---|---|---|---|",
+            ]
+            lines += [
+                f"| {c.check} | {c.segment} | {c.value:.3f} {c.unit} | {c.limit:g} {c.unit} "
+                f"| {'pass' if c.passed else '**FAIL**'} |"
+                for c in r.checks
+            ]
+        lines.append("")
+    for image in images:
+        lines += [f"![{image.stem}]({image.relative_to(out)})", ""]
+    return "\n".join(lines)
+
+
+def as_json(reports: list[LogReport]) -> list[dict[str, Any]]:
+    """The same, for scripts (NaN as null)."""
+
+    def clean(v: Any) -> Any:
+        return None if isinstance(v, float) and not math.isfinite(v) else v
+
+    return [
+        {
+            "log": str(r.data.path),
+            "end": r.data.end,
+            "truncated": r.data.truncated,
+            "segments_from": r.segments_from,
+            "segments": [{k: clean(v) for k, v in m.row().items()} for m in r.metrics],
+            "checks": [
+                {
+                    "segment": c.segment,
+                    "check": c.check,
+                    "value": clean(c.value),
+                    "limit": c.limit,
+                    "unit": c.unit,
+                    "passed": c.passed,
+                }
+                for c in r.checks
+            ],
+        }
+        for r in reports
+    ]
+
+
+def write_report(reports: list[LogReport], out: Path) -> Path:
+    """Plots and report.md into `out`; returns the Markdown file."""
+    flown = [r.flown for r in reports if r.flown is not None]
+    images = plot_all(flown, out) if flown else []
+    path = out / "report.md"
+    path.write_text(markdown(reports, images, out), encoding="utf-8")
+    return path

@@ -1,0 +1,101 @@
+"""The `report`, `identify` and `tune` subcommands: the paper's method on flight logs and on
+a vehicle (`groundstation.analysis`). Every bad input ends in one line and exit status 2;
+a vehicle that fails during `tune` in 3; the input logs are only read.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from groundstation.cli import EXIT_OK, UsageError
+
+__all__ = ["add_analysis_parsers", "run_identify", "run_report"]
+
+
+def add_analysis_parsers(sub: argparse._SubParsersAction) -> None:
+    """The `report` and `identify` subcommands."""
+    report = sub.add_parser(
+        "report",
+        help="metrics, plots and a Markdown report of flight logs",
+        description="Judge flight logs (tlogs of this ground station, MAVProxy or "
+        "QGroundControl) as the paper judges its flights: per segment the steady error, "
+        "overshoot, delay and tracking error, the mission's checks again, plots like "
+        "Figs. 5-11 (several logs overlaid) and report.md. Segments come from the "
+        "flight's summary.json or --mission, else from the setpoints alone.",
+    )
+    report.add_argument("logs", type=Path, nargs="+", metavar="LOG", help="tlog files")
+    report.add_argument("--mission", type=Path, metavar="FILE", help="the mission flown")
+    report.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="where the plots and report.md go (default: report/ beside the first log)",
+    )
+    report.add_argument("--json", action="store_true", help="print JSON instead of the table")
+    report.set_defaults(run=run_report)
+
+    identify = sub.add_parser(
+        "identify",
+        help="fit the paper's loop models to a flight log (Tables I and II)",
+        description="Fit the speed loop STF = K/(tau s + 1) e^(-L s) from attitude to "
+        "speed (Table II) or the rate loop C = K_a/(tau s + 1) (Table I) to a flight log, "
+        "by output error, per excitation stretch and axis, with 95 % intervals. Fly "
+        "missions/identify_speed.toml (or identify_rate.toml) to collect the data.",
+    )
+    identify.add_argument("log", type=Path, metavar="LOG", help="a tlog")
+    identify.add_argument("--loop", choices=("speed", "rate"), required=True)
+    identify.add_argument(
+        "--axis", choices=("x", "y", "roll", "pitch"), help="one axis (default: every one)"
+    )
+    identify.add_argument("--mission", type=Path, metavar="FILE", help="the mission flown")
+    identify.add_argument("--k-rp", type=float, help="the rate loop's P gain, if not logged")
+    identify.add_argument("--json", action="store_true", help="print JSON instead of the table")
+    identify.set_defaults(run=run_identify)
+
+
+def run_report(args: argparse.Namespace) -> int:
+    """`groundstation report`: read, judge, plot, write; the table (or JSON) on stdout."""
+    from groundstation.analysis.flight_data import LogError
+    from groundstation.analysis.report import analyse, as_json, table, write_report
+
+    started = time.perf_counter()
+    try:
+        reports = analyse(list(args.logs), args.mission)
+    except LogError as exc:
+        raise UsageError(str(exc)) from None
+    out = args.out or args.logs[0].parent / "report"
+    try:
+        path = write_report(reports, out)
+    except OSError as exc:
+        raise UsageError(f"--out {out}: {exc.strerror or exc}") from None
+    if args.json:
+        print(json.dumps(as_json(reports), indent=2))
+    else:
+        print(table(reports), end="")
+        print(f"report: {path} ({time.perf_counter() - started:.1f} s)")
+    return EXIT_OK
+
+
+def run_identify(args: argparse.Namespace) -> int:
+    """`groundstation identify`: the table of fits."""
+    from groundstation.analysis.flight_data import LogError
+    from groundstation.analysis.identify import RATE_AXES, SPEED_AXES, identify_log, rows_table
+
+    axes = SPEED_AXES if args.loop == "speed" else RATE_AXES
+    if args.axis and args.axis not in axes:
+        raise UsageError(f"--axis {args.axis}: the {args.loop} loop's axes are {', '.join(axes)}")
+    if args.k_rp is not None and not 0 < args.k_rp < 1e4:
+        raise UsageError(f"--k-rp {args.k_rp:g}: must be a positive gain")
+    try:
+        rows = identify_log(args.log, args.loop, args.axis, args.mission, args.k_rp)
+    except LogError as exc:
+        raise UsageError(str(exc)) from None
+    if args.json:
+        print(json.dumps([r.as_dict() for r in rows], indent=2))
+    else:
+        sys.stdout.write(rows_table(rows))
+    return EXIT_OK
