@@ -10,10 +10,26 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from groundstation.cli import EXIT_OK, UsageError
+from groundstation.cli import (
+    EXIT_LINK,
+    EXIT_OK,
+    UsageError,
+    add_signing_option,
+    link_argument,
+    speed_argument,
+)
 
-__all__ = ["add_analysis_parsers", "run_identify", "run_report"]
+if TYPE_CHECKING:
+    from groundstation.mission.runner import Progress
+    from groundstation.mission.schema import Mission
+    from groundstation.session import Session
+
+RULE_NAMES = ("zn", "tyreus-luyben", "simc")
+"""`groundstation.analysis.tuning.RULES`, named here so the parser needs no scipy."""
+
+__all__ = ["add_analysis_parsers", "run_identify", "run_report", "run_tune"]
 
 
 def add_analysis_parsers(sub: argparse._SubParsersAction) -> None:
@@ -55,6 +71,37 @@ def add_analysis_parsers(sub: argparse._SubParsersAction) -> None:
     identify.add_argument("--k-rp", type=float, help="the rate loop's P gain, if not logged")
     identify.add_argument("--json", action="store_true", help="print JSON instead of the table")
     identify.set_defaults(run=run_identify)
+
+    tune = sub.add_parser(
+        "tune",
+        help="find the speed or position PID's gains by a relay experiment (the Z-N step)",
+        description="Fly a relay experiment on the speed or the position loop (a tilt or a "
+        "speed of +-amplitude from the sign of the output, the other axes held), find the "
+        "ultimate gain K_cr and period T_cr, compute the PID gains by the rule chosen, show "
+        "the step response they predict on the loop's model, and with --apply set them on "
+        "the vehicle (read back). With no --connect, on the simulated vehicle in this "
+        "process. Exit status: 0 gains found, 2 bad input, 3 no oscillation, a diverging "
+        "vehicle (aborted: hold, then land) or a link failure.",
+    )
+    tune.add_argument("--loop", choices=("speed", "position"), required=True)
+    tune.add_argument("--axis", choices=("x", "y"), default="x", help="x east or y north")
+    tune.add_argument("--rule", choices=RULE_NAMES, default="zn", help="default zn, the paper's")
+    tune.add_argument("--apply", action="store_true", help="set the gains on the vehicle")
+    tune.add_argument(
+        "--amplitude",
+        type=float,
+        help="the relay's amplitude: tilt [deg] for speed (default 5), speed [m/s] for "
+        "position (default 0.5)",
+    )
+    tune.add_argument("--duration", type=float, default=40.0, help="seconds of relay")
+    tune.add_argument(
+        "--connect", type=link_argument, metavar="URL", help="the vehicle (default: simulated)"
+    )
+    add_signing_option(tune)
+    tune.add_argument("--speed", type=speed_argument, default=1.0, metavar="1|N|max")
+    tune.add_argument("--seed", type=int, default=0, help="the simulated vehicle's seed")
+    tune.add_argument("--log-dir", type=Path, default=Path("logs"), metavar="DIR")
+    tune.set_defaults(run=run_tune)
 
 
 def run_report(args: argparse.Namespace) -> int:
@@ -99,3 +146,41 @@ def run_identify(args: argparse.Namespace) -> int:
     else:
         sys.stdout.write(rows_table(rows))
     return EXIT_OK
+
+
+def run_tune(args: argparse.Namespace) -> int:
+    """`groundstation tune`: fly the relay, compute the gains, maybe apply them."""
+    import math
+
+    from groundstation.analysis.tune import RelayPlan, RelayRunner, tune_mission, tune_table
+    from groundstation.cli import fly_mission
+
+    amplitude = args.amplitude
+    if amplitude is None:
+        amplitude = 5.0 if args.loop == "speed" else 0.5
+    try:
+        plan = RelayPlan(
+            args.loop,
+            args.axis,
+            math.radians(amplitude) if args.loop == "speed" else amplitude,
+            duration=args.duration,
+        )
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    mission = tune_mission(plan, args.seed)
+    runners: list[RelayRunner] = []
+
+    def make(m: Mission, session: Session, progress: Progress) -> RelayRunner:
+        runners.append(RelayRunner(m, session, progress, plan, args.rule, args.apply))
+        return runners[-1]
+
+    status, result = fly_mission(args, mission, f"# tune {plan}\n", "<tune>", make)
+    runner = runners[0] if runners else None
+    if result is None or runner is None:
+        return status
+    if runner.found is None:
+        why = result.reason or runner.problem or "the relay was not flown"
+        print(f"groundstation tune: {why}", file=sys.stderr)
+        return EXIT_LINK
+    print(tune_table(runner.found, args.rule, args.loop, runner.applied))
+    return EXIT_OK if result.outcome.value == "completed" else EXIT_LINK

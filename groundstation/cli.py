@@ -16,10 +16,15 @@ import sys
 from collections.abc import Sequence
 from importlib.metadata import version
 from pathlib import Path
-from typing import TYPE_CHECKING, cast
+from typing import TYPE_CHECKING, NoReturn, cast
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from groundstation.flight.result import FlightResult
+    from groundstation.mission.runner import MissionRunner, Progress
     from groundstation.mission.schema import Mission
+    from groundstation.session import Session
     from sim.mavlink.server import ServerConfig
     from sim.vehicle import Model
 
@@ -50,12 +55,57 @@ def speed_argument(text: str) -> float:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def key_argument(text: str) -> bytes:
+    """A signing key file that reads (`common.mavlink.signing`); a bad one is a usage error."""
+    from common.mavlink.signing import SigningKeyError, read_key
+
+    try:
+        return read_key(text)
+    except SigningKeyError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def add_signing_option(parser: argparse._ActionsContainer) -> None:
+    """--signing-key FILE, the same on every command that opens a MAVLink link."""
+    parser.add_argument(
+        "--signing-key",
+        type=key_argument,
+        metavar="FILE",
+        help="sign every message with this key and accept only messages signed with it "
+        "(MAVLink 2 signing; make one with `groundstation keygen FILE`)",
+    )
+
+
+def link_argument(text: str) -> str:
+    """A connection string that parses (a bad one is a usage error, before anything opens)."""
+    from common.mavlink.links import LinkError, parse_link
+
+    try:
+        parse_link(text)
+    except LinkError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def link_failure_status(exc: Exception) -> int:
+    """The exit status for a link that did not open: bad input if the fault is in what was
+    asked for (`LinkError.usage`), else a link failure."""
+    return EXIT_BAD_INPUT if getattr(exc, "usage", False) else EXIT_LINK
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (the usage is a --help away)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand that exists."""
     from groundstation.analysis_commands import add_analysis_parsers
     from groundstation.vehicle_commands import add_vehicle_parsers
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="groundstation",
         description="Ground station, Hummingbird bridge and simulator for the AscTec "
         "Hummingbird (Dong et al., 'Modeling and Control of a Quadrotor UAV "
@@ -71,6 +121,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ui.add_argument(
         "--connect",
+        type=link_argument,
         metavar="URL",
         help="the vehicle: udpin:0.0.0.0:14550, udpout:HOST:PORT, tcp:HOST:PORT, "
         "DEVICE:BAUD (default: the simulated vehicle, in process)",
@@ -97,6 +148,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="the mission files offered (default: ./missions)",
     )
     ui.add_argument("--seed", type=int, default=0, help="the simulated vehicle's seed")
+    add_signing_option(ui)
     ui.add_argument(
         "--model", choices=("full", "reduced"), default="full", help="the simulated vehicle's model"
     )
@@ -118,6 +170,7 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("mission", type=Path, help="mission file (TOML)")
     fly.add_argument(
         "--connect",
+        type=link_argument,
         metavar="URL",
         help="the vehicle: udpin:0.0.0.0:14550, udpout:HOST:PORT, tcp:HOST:PORT, "
         "DEVICE:BAUD (default: the simulated vehicle, in process)",
@@ -145,6 +198,7 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("full", "reduced"),
         help="the simulated vehicle's model (default: the mission's)",
     )
+    add_signing_option(fly)
     fly.add_argument("-v", "--verbose", action="store_true", help="log what happens")
     fly.set_defaults(run=run_fly)
 
@@ -156,7 +210,30 @@ def build_parser() -> argparse.ArgumentParser:
     )
     check.add_argument("missions", type=Path, nargs="+", metavar="MISSION")
     check.set_defaults(run=run_check)
+
+    keygen = sub.add_parser(
+        "keygen",
+        help="make a MAVLink signing key",
+        description="Write a new MAVLink 2 signing key (32 random bytes, as hex) to FILE, "
+        "readable by its owner only; never over an existing file. Give the same file to "
+        "the vehicle (sim, bridge) and the ground station (fly, tune, the UI) with "
+        "--signing-key.",
+    )
+    keygen.add_argument("file", type=Path, metavar="FILE")
+    keygen.set_defaults(run=run_keygen)
     return parser
+
+
+def run_keygen(args: argparse.Namespace) -> int:
+    """`groundstation keygen`: a new signing key file."""
+    from common.mavlink.signing import SigningKeyError, write_key
+
+    try:
+        write_key(args.file)
+    except SigningKeyError as exc:
+        raise UsageError(str(exc)) from None
+    print(f"signing key written to {args.file}; keep it secret, copy it to the vehicle")
+    return EXIT_OK
 
 
 def run_check(args: argparse.Namespace) -> int:
@@ -180,28 +257,43 @@ def run_check(args: argparse.Namespace) -> int:
 
 def run_fly(args: argparse.Namespace) -> int:
     """`groundstation fly`: fly one mission; the exit status says how it went."""
-    from groundstation.console import ProgressPrinter, summary_table
-    from groundstation.flight.result import Outcome
-    from groundstation.link import LinkError, LinkLost
-    from groundstation.logs import FlightLog
-    from groundstation.mission.runner import MissionRunner
     from groundstation.mission.schema import MissionError, load_mission
-    from groundstation.session import open_session
 
     try:
         mission = load_mission(args.mission)
     except MissionError as exc:
         raise UsageError(str(exc)) from None
+    text = Path(args.mission).read_text(encoding="utf-8")
+    return fly_mission(args, mission, text, str(args.mission))[0]
+
+
+def fly_mission(
+    args: argparse.Namespace,
+    mission: Mission,
+    mission_text: str,
+    mission_file: str,
+    make_runner: Callable[[Mission, Session, Progress], MissionRunner] | None = None,
+) -> tuple[int, FlightResult | None]:
+    """Fly `mission` as `fly` does (log, session, runner, Ctrl-C, summary); `make_runner`
+    gives another runner (`tune`'s). Returns the exit status and the result (None when the
+    vehicle could not be reached)."""
+    from groundstation.console import ProgressPrinter, summary_table
+    from groundstation.flight.result import Outcome
+    from groundstation.link import LinkError, LinkLost
+    from groundstation.logs import FlightLog
+    from groundstation.mission.runner import MissionRunner
+    from groundstation.session import open_session
+
     try:
         log = FlightLog(args.log_dir, mission.name)
     except OSError as exc:
         raise UsageError(f"--log-dir {args.log_dir}: {exc.strerror or exc}") from None
     seed = mission.vehicle.seed if args.seed is None else args.seed
-    model = args.model or mission.vehicle.model
+    model = getattr(args, "model", None) or mission.vehicle.model
     log.update(
         mission=mission.name,
-        mission_file=str(args.mission),
-        mission_text=Path(args.mission).read_text(encoding="utf-8"),
+        mission_file=mission_file,
+        mission_text=mission_text,
         vehicle=args.connect or "in-process simulated vehicle",
         speed=None if args.speed == float("inf") else args.speed,
         seed=seed,
@@ -221,13 +313,14 @@ def run_fly(args: argparse.Namespace) -> int:
             sim=sim,
             tlog=log.tlog,
             setpoint_rate=mission.link.setpoint_rate,
+            signing_key=args.signing_key,
         )
     except (LinkError, LinkLost) as exc:
         log.finish(status="failed", reason=str(exc))
-        print(f"groundstation fly: {exc}", file=sys.stderr)
-        return EXIT_LINK
+        print(f"groundstation {args.command}: {exc}", file=sys.stderr)
+        return link_failure_status(exc), None
     log.update(parameters=session.params.get_all())
-    runner = MissionRunner(mission, session, progress=printer)
+    runner = (make_runner or MissionRunner)(mission, session, printer)
     previous = signal.signal(signal.SIGINT, lambda *a: runner.abort())
     try:
         result = runner.run()
@@ -242,7 +335,7 @@ def run_fly(args: argparse.Namespace) -> int:
         else (EXIT_LINK if result.outcome == Outcome.FAILED else EXIT_CHECK_FAILED)
     )
     log.close_with(result, exit_status=status)
-    return status
+    return status, result
 
 
 def _embedded_vehicle(mission: Mission, seed: int, model: str) -> ServerConfig:
@@ -259,15 +352,9 @@ def _embedded_vehicle(mission: Mission, seed: int, model: str) -> ServerConfig:
 
 def run_tui(args: argparse.Namespace) -> int:
     """No subcommand: the terminal UI until the operator quits."""
-    from common.mavlink.links import LinkError, parse_link
     from groundstation.operator_host import RemoteOperator
     from groundstation.tui.app import HummingbirdApp
 
-    if args.connect is not None:
-        try:
-            parse_link(args.connect)
-        except LinkError as exc:
-            raise UsageError(f"--connect {exc}") from None
     try:
         args.log_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -296,6 +383,7 @@ def run_tui(args: argparse.Namespace) -> int:
         sim=sim,
         log_dir=args.log_dir,
         log_file=args.log_dir / "console.log",
+        signing_key=args.signing_key,
     )
     try:
         HummingbirdApp(operator.api, missions_dir=args.missions).run()

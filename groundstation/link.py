@@ -120,10 +120,12 @@ class VehicleLink:
         tlog: TlogWriter | None = None,
         target_system: int | None = None,
         wall: Callable[[], float] = time.monotonic,
+        signing_key: bytes | None = None,
     ) -> None:
         self.spec = parse_link(url)
         self._wall = wall
-        self._link = Link(self.spec, sysid, compid)
+        self._signing_key = signing_key
+        self._link = Link(self.spec, sysid, compid, signing_key)
         self.sysid, self.compid = sysid, compid
         self.tlog = tlog
         self.telemetry = VehicleTelemetry()
@@ -226,7 +228,7 @@ class VehicleLink:
         with contextlib.suppress(Exception):
             self._link.close()
         try:
-            self._link = Link(self.spec, self.sysid, self.compid)
+            self._link = Link(self.spec, self.sysid, self.compid, self._signing_key)
             self._reopen_delay = 0.5
         except LinkError as err:
             log.warning("%s", err)

@@ -13,6 +13,7 @@ replaced atomically when it ends, so it is never half written.
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
 import re
@@ -26,6 +27,8 @@ from groundstation.flight.result import FlightResult
 from groundstation.streamer import StreamStats
 
 __all__ = ["FlightLog"]
+
+log = logging.getLogger(__name__)
 
 
 def _clean(value: Any) -> Any:
@@ -59,16 +62,23 @@ class FlightLog:
         self.summary: dict[str, Any] = {"status": "flying", "started": time.time()}
 
     def update(self, **fields: Any) -> None:
-        """Merge fields into the summary and write it (atomically)."""
+        """Merge fields into the summary and write it (atomically). A disk that refuses it
+        is warned about and the flight goes on; the next update tries again."""
         self.summary.update(fields)
         tmp = self.summary_path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(_clean(self.summary), indent=2), encoding="utf-8")
-        os.replace(tmp, self.summary_path)
+        try:
+            tmp.write_text(json.dumps(_clean(self.summary), indent=2), encoding="utf-8")
+            os.replace(tmp, self.summary_path)
+        except OSError as exc:
+            log.warning("%s: cannot write the summary (%s)", self.summary_path, exc)
 
     def finish(self, **fields: Any) -> None:
-        """Write the final summary and close the tlog."""
-        self.update(ended=time.time(), **fields)
+        """Close the tlog and write the final summary, with how many records the tlog holds
+        and how many it lost (a disk that stayed full)."""
         self.tlog.close()
+        self.update(
+            ended=time.time(), tlog_records=self.tlog.records, tlog_lost=self.tlog.lost, **fields
+        )
 
     def close_with(
         self,

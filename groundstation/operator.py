@@ -115,8 +115,10 @@ class Operator:
         sim: ServerConfig | None = None,
         log_dir: Path | None = Path("logs"),
         safety: Safety | None = None,
+        signing_key: bytes | None = None,
     ) -> None:
         self.connect_url = connect
+        self.signing_key = signing_key
         self.speed = speed
         self.sim = sim
         self.log_dir = log_dir
@@ -185,7 +187,11 @@ class Operator:
         self.note(LogKind.LINK, f"connecting to {self.connect_url or 'the simulated vehicle'}")
         try:
             session = open_session(
-                self.connect_url, self.speed, sim=self.sim, setpoint_rate=SETPOINT_RATE
+                self.connect_url,
+                self.speed,
+                sim=self.sim,
+                setpoint_rate=SETPOINT_RATE,
+                signing_key=self.signing_key,
             )
         except (OSError, ValueError, LinkLost) as exc:
             raise Refused(f"cannot connect: {exc}") from None

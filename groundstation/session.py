@@ -68,10 +68,12 @@ def open_session(
     tlog: TlogWriter | None = None,
     setpoint_rate: float = 50.0,
     timeout: float = CONNECT_TIMEOUT,
+    signing_key: bytes | None = None,
 ) -> Session:
     """Connect to `connect` (a URL), or start the in-process simulated vehicle (`sim`); the
     session's streamer sends at `setpoint_rate` (in real time from its own thread, started
-    now, sending nothing until a flight gives it a source).
+    now, sending nothing until a flight gives it a source). With `signing_key` every message
+    is signed and only signed ones are taken (the in-process vehicle gets the key too).
 
     Raises LinkError (cannot open) or LinkLost (no heartbeat)."""
     vehicle = None
@@ -80,9 +82,10 @@ def open_session(
 
         cfg = sim or ServerConfig()
         cfg.speed = speed
+        cfg.signing_key = signing_key
         vehicle = InProcessVehicle(cfg).start()
         connect = vehicle.url
-    link = VehicleLink(connect, tlog=tlog)
+    link = VehicleLink(connect, tlog=tlog, signing_key=signing_key)
     try:
         link.wait_connected(timeout)
         clock = session_clock(link, speed)

@@ -14,7 +14,16 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from groundstation.cli import EXIT_CHECK_FAILED, EXIT_LINK, EXIT_OK, UsageError, speed_argument
+from groundstation.cli import (
+    EXIT_CHECK_FAILED,
+    EXIT_LINK,
+    EXIT_OK,
+    UsageError,
+    add_signing_option,
+    link_argument,
+    link_failure_status,
+    speed_argument,
+)
 
 if TYPE_CHECKING:
     from sim.params import SimParams
@@ -32,6 +41,12 @@ def _home(text: str) -> tuple[float, float, float]:
     if not (-90 <= lat <= 90 and -180 <= lon <= 180 and -500 <= alt <= 9000):
         raise argparse.ArgumentTypeError(f"home {text!r} is out of range")
     return lat, lon, alt
+
+
+GCS_SYSID_HELP = (
+    "obey only the ground station with this MAVLink system id: what others send that "
+    "would change anything is ignored and counted (default: any)"
+)
 
 
 def _sysid(text: str) -> int:
@@ -80,6 +95,7 @@ def add_vehicle_parsers(sub: argparse._SubParsersAction) -> None:
     )
     sim.add_argument(
         "--mavlink",
+        type=link_argument,
         metavar="URL",
         action="append",
         help="udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT "
@@ -96,6 +112,8 @@ def add_vehicle_parsers(sub: argparse._SubParsersAction) -> None:
     sim.add_argument("--params", type=Path, metavar="FILE", help="parameter file (TOML)")
     sim.add_argument("--seed", type=int, default=0, help="seed of every random stream")
     sim.add_argument("--sysid", type=_sysid, default=1, help="MAVLink system id (1-254)")
+    sim.add_argument("--gcs-sysid", type=_sysid, metavar="N", help=GCS_SYSID_HELP)
+    add_signing_option(sim)
     sim.add_argument(
         "--home",
         type=_home,
@@ -161,11 +179,14 @@ def add_vehicle_parsers(sub: argparse._SubParsersAction) -> None:
     )
     bridge.add_argument(
         "--mavlink",
+        type=link_argument,
         metavar="URL",
         action="append",
         help="as for sim (default: udpout to 14540 and 14550)",
     )
     bridge.add_argument("--sysid", type=_sysid, default=1, help="MAVLink system id (1-254)")
+    bridge.add_argument("--gcs-sysid", type=_sysid, metavar="N", help=GCS_SYSID_HELP)
+    add_signing_option(bridge)
     _firmware_options(bridge, "--", default=None)
     bridge.add_argument(
         "--params",
@@ -238,6 +259,8 @@ def run_sim(args: argparse.Namespace) -> int:
         links=args.mavlink or list(DEFAULT_LINKS),
         speed=args.speed,
         sysid=args.sysid,
+        gcs_sysid=args.gcs_sysid,
+        signing_key=args.signing_key,
         seed=args.seed,
         home=args.home or SHANGHAI,
         params=params,
@@ -248,7 +271,7 @@ def run_sim(args: argparse.Namespace) -> int:
         server = VehicleServer(config)
     except LinkError as exc:
         print(f"groundstation sim: {exc}", file=sys.stderr)
-        return EXIT_LINK
+        return link_failure_status(exc)
 
     _until_signal(server.stop)
     pace = "lockstep (--speed max)" if config.lockstep else f"{config.speed:g}x real time"
@@ -352,6 +375,8 @@ def run_bridge(args: argparse.Namespace) -> int:
         baud=baud,
         links=args.mavlink or list(DEFAULT_LINKS),
         sysid=args.sysid,
+        gcs_sysid=args.gcs_sysid,
+        signing_key=args.signing_key,
         axes=args.axes or "ned",
         gesture=args.gesture or "sdk",
         params=params,
@@ -365,7 +390,7 @@ def run_bridge(args: argparse.Namespace) -> int:
         server = BridgeServer(config)
     except (BridgeError, LinkError) as exc:
         print(f"groundstation bridge: {exc}", file=sys.stderr)
-        return EXIT_LINK
+        return link_failure_status(exc)
     _until_signal(server.stop)
     print(
         f"Hummingbird bridge: {url} at {baud} baud, {server.schedule.rate:g} Hz cycle; "

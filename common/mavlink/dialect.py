@@ -26,12 +26,36 @@ __all__ = [
     "Severity",
     "mavlink",
     "mavutil",
+    "saturate",
 ]
 
 Message: TypeAlias = Any
 """A decoded MAVLink message. pymavlink declares the fields on each message's own class;
 code here reads them by name once `get_type()` has said which message it is, so to the type
 checker a message is dynamic."""
+
+
+_INT_RANGES = {
+    f"{sign}int{bits}_t": ((0, 2**bits - 1) if sign else (-(2 ** (bits - 1)), 2 ** (bits - 1) - 1))
+    for sign in ("", "u")
+    for bits in (8, 16, 32, 64)
+}
+
+
+def saturate(msg: Message) -> Message:
+    """`msg` with every integer field clamped into its type's range (in place): what a
+    value beyond the wire's range is sent as, instead of the message not being sent."""
+    for name, kind in zip(msg.fieldnames, msg.fieldtypes, strict=True):
+        limits = _INT_RANGES.get(kind)
+        if limits is None:
+            continue
+        lo, hi = limits
+        value = getattr(msg, name)
+        if isinstance(value, list | tuple):
+            setattr(msg, name, [min(max(int(v), lo), hi) for v in value])
+        else:
+            setattr(msg, name, min(max(int(value), lo), hi))
+    return msg
 
 
 class Severity(IntEnum):

@@ -12,12 +12,14 @@ datagram may carry several; a serial or TCP stream splits them) and counts what 
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import re
 import select
 from dataclasses import dataclass
 
 from common.mavlink.dialect import Message, mavlink, mavutil
+from common.mavlink.signing import sign
 
 __all__ = ["Link", "LinkError", "LinkSpec", "parse_link"]
 
@@ -29,7 +31,18 @@ Ethernet MTU; every MAVLink parser handles several packets per datagram, PX4 sen
 
 
 class LinkError(ValueError):
-    """A link that cannot be parsed or opened; the message says which and why, in one line."""
+    """A link that cannot be parsed or opened; the message says which and why, in one line.
+
+    `usage`: the fault is in what was asked for (a port another program holds, a serial
+    device that does not exist), not in the link; the command line says so by its exit."""
+
+    def __init__(self, message: str, usage: bool = False) -> None:
+        super().__init__(message)
+        self.usage = usage
+
+    def __reduce__(self) -> tuple[type, tuple[str, bool]]:
+        # crosses process boundaries whole (the console's operator runs in its own process)
+        return (type(self), (str(self), self.usage))
 
 
 @dataclass(frozen=True)
@@ -77,10 +90,18 @@ def parse_link(text: str) -> LinkSpec:
 class Link:
     """One open MAVLink connection."""
 
-    def __init__(self, spec: LinkSpec | str, source_system: int, source_component: int) -> None:
+    def __init__(
+        self,
+        spec: LinkSpec | str,
+        source_system: int,
+        source_component: int,
+        signing_key: bytes | None = None,
+    ) -> None:
+        """Open `spec`; with `signing_key`, what this link's parser packs is signed and what
+        it reads is accepted only if signed with the key (`common.mavlink.signing`)."""
         self.spec = parse_link(spec) if isinstance(spec, str) else spec
         if self.spec.kind == "serial" and not os.path.exists(self.spec.address):
-            raise LinkError(f"{self.spec.address}: no such serial device")
+            raise LinkError(f"{self.spec.address}: no such serial device", usage=True)
         try:
             if self.spec.kind == "serial":
                 self.conn = mavutil.mavlink_connection(
@@ -94,11 +115,20 @@ class Link:
                 self.conn = mavutil.mavlink_connection(
                     self.spec.url, source_system=source_system, source_component=source_component
                 )
-        except (OSError, ValueError) as exc:
+        except OSError as exc:
+            if exc.errno == errno.EADDRINUSE:
+                raise LinkError(
+                    f"cannot open {self.spec.url}: the port is in use by another program",
+                    usage=True,
+                ) from None
+            raise LinkError(f"cannot open {self.spec.url}: {exc}") from None
+        except ValueError as exc:
             raise LinkError(f"cannot open {self.spec.url}: {exc}") from None
         except Exception as exc:  # pyserial's SerialException and friends
             raise LinkError(f"cannot open {self.spec.url}: {exc}") from None
         self.conn.mav.robust_parsing = True
+        if signing_key is not None:
+            sign(self.conn.mav, signing_key)
         self.bad_packets = 0
         self._out: list[bytes] = []
         self._queued = 0

@@ -12,33 +12,51 @@ skipped and counted.
 
 from __future__ import annotations
 
+import logging
 import struct
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+from fastcrc.crc16 import mcrf4xx  # pymavlink's own CRC, in C
+
 from common.mavlink.dialect import mavlink
 
-__all__ = ["RECEIVED", "SENT", "TlogReader", "TlogRecord", "TlogWriter"]
+__all__ = ["RECEIVED", "SENT", "TlogFrame", "TlogReader", "TlogRecord", "TlogWriter"]
 
 RECEIVED, SENT = 0, 3
 FLUSH_INTERVAL = 0.5
+MAX_BACKLOG = 64 << 20
+"""[bytes] Records kept in memory while the file refuses them (minutes of a flight)."""
+
+log = logging.getLogger(__name__)
 
 
 class TlogWriter:
     """Appends timestamped raw MAVLink packets to a file; thread-safe. `wall` (monotonic
-    seconds) times the flushes; tests inject their own."""
+    seconds) times the flushes; tests inject their own.
+
+    A write that fails (a full disk, a pulled USB stick) never reaches the caller: the
+    records wait in memory, up to `MAX_BACKLOG` bytes, and go to the file, in order, once it
+    takes them again; `problem` says what is wrong meanwhile (logged once) and `lost`
+    counts the records that did not fit in the backlog or were still in it at `close`."""
 
     def __init__(self, path: str | Path, wall: Callable[[], float] = time.monotonic) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(self.path, "ab")  # noqa: SIM115 - held open for the flight
+        # unbuffered: the backlog below is the buffer, so a failed write loses nothing
+        self._file = open(self.path, "ab", buffering=0)  # noqa: SIM115 - held for the flight
+        self._backlog = bytearray()
+        self._sizes: deque[int] = deque()  # of the records in the backlog, oldest first
         self._lock = threading.Lock()
         self._wall = wall
         self._flushed_at = wall()
         self.records = 0
+        self.lost = 0
+        self.problem: str | None = None
         self._closed = threading.Event()
         self._flusher = threading.Thread(
             target=self._flush_loop, name=f"tlog {self.path.name}", daemon=True
@@ -57,14 +75,34 @@ class TlogWriter:
         with self._lock:
             if self._file.closed:
                 return
-            self._file.write(record)
+            if len(self._backlog) + len(record) > MAX_BACKLOG:
+                self.lost += 1
+                return
+            self._backlog += record
+            self._sizes.append(len(record))
             self.records += 1
             if self._wall() - self._flushed_at >= FLUSH_INTERVAL:
                 self._flush()
 
     def _flush(self) -> None:
-        self._file.flush()
         self._flushed_at = self._wall()
+        while self._backlog:
+            try:
+                n = self._file.write(self._backlog)
+            except OSError as exc:
+                if self.problem is None:
+                    log.warning("%s: cannot write (%s); keeping the log in memory", self.path, exc)
+                self.problem = f"cannot write {self.path}: {exc.strerror or exc}"
+                return
+            n = n or 0
+            del self._backlog[:n]
+            while self._sizes and n >= self._sizes[0]:
+                n -= self._sizes.popleft()
+            if n:
+                self._sizes[0] -= n
+        if self.problem is not None:
+            log.warning("%s: writing again, nothing lost before this", self.path)
+            self.problem = None
 
     def flush(self) -> None:
         """Push buffered records to the file."""
@@ -73,11 +111,14 @@ class TlogWriter:
                 self._flush()
 
     def close(self) -> None:
-        """Flush and close (idempotent)."""
+        """Flush and close (idempotent); what the file still refuses is lost, and said."""
         self._closed.set()
         with self._lock:
             if not self._file.closed:
-                self._file.flush()
+                self._flush()
+                if self._sizes:
+                    self.lost += len(self._sizes)
+                    log.error("%s: %d records could not be written", self.path, len(self._sizes))
                 self._file.close()
 
 
@@ -92,6 +133,21 @@ class TlogRecord:
     time: float
     direction: int
     msg: mavlink.MAVLink_message
+
+
+@dataclass(frozen=True, slots=True)
+class TlogFrame:
+    """One logged packet undecoded: when, which way, who sent it, and its bytes."""
+
+    time: float
+    direction: int
+    msgid: int
+    sysid: int
+    compid: int
+    payload: bytes
+    """As on the wire (MAVLink 2 drops trailing zero bytes: pad before unpacking)."""
+    raw: bytes
+    """The whole packet."""
 
 
 def _packet_length(header: bytes) -> int:
@@ -116,16 +172,44 @@ class TlogReader:
         self.truncated = False
 
     def __iter__(self) -> Iterator[TlogRecord]:
-        data, n = self.data, len(self.data)
         parser = mavlink.MAVLink(None)
+        for frame in self._packets():
+            try:
+                msg = parser.decode(bytearray(frame.raw))
+            except (mavlink.MAVError, struct.error, TypeError, ValueError, IndexError):
+                self.bad_packets += 1
+            else:
+                if isinstance(msg, mavlink.MAVLink_unknown):  # no CRC to check it by
+                    self.bad_packets += 1
+                    continue
+                yield TlogRecord(frame.time, frame.direction, msg)
+
+    def frames(self) -> Iterator[TlogFrame]:
+        """The records undecoded (header fields and payload), each packet's CRC checked:
+        for readers that decode only the few messages they need, fast."""
+        extras = {i: bytes((c.crc_extra,)) for i, c in mavlink.mavlink_map.items()}
+        for frame in self._packets():
+            extra = extras.get(frame.msgid)
+            raw = frame.raw
+            end = (10 if raw[0] == MAGIC_V2 else 6) + len(frame.payload)
+            if extra is None or mcrf4xx(extra, mcrf4xx(raw[1:end], 0xFFFF)) != (
+                raw[end] | raw[end + 1] << 8
+            ):
+                self.bad_packets += 1  # an unknown message, or damaged
+                continue
+            yield frame
+
+    def _packets(self) -> Iterator[TlogFrame]:
+        """Every record whose packet is whole, CRC not yet checked."""
+        data, n = self.data, len(self.data)
         i = 0
         while i < n:
             header = data[i + 8 : i + 11]
-            length = _packet_length(header) if header else 0
+            if len(header) < 3 and (not header or header[0] in (MAGIC_V2, MAGIC_V1)):
+                self.truncated = True  # the start of a record, cut short
+                return
+            length = _packet_length(header) if len(header) == 3 else 0
             if not length:
-                if len(header) < 3 and (not header or header[0] in (MAGIC_V2, MAGIC_V1)):
-                    self.truncated = True
-                    return
                 i = self._skip_damage(i)
                 continue
             end = i + 8 + length
@@ -133,12 +217,13 @@ class TlogReader:
                 self.truncated = True
                 return
             (usec,) = struct.unpack(">Q", data[i : i + 8])
-            try:
-                msg = parser.decode(bytearray(data[i + 8 : end]))
-            except (mavlink.MAVError, struct.error, TypeError, ValueError, IndexError):
-                self.bad_packets += 1
+            raw = data[i + 8 : end]
+            if raw[0] == MAGIC_V2:
+                msgid = raw[7] | raw[8] << 8 | raw[9] << 16
+                sysid, compid, payload = raw[5], raw[6], raw[10 : 10 + raw[1]]
             else:
-                yield TlogRecord((usec & ~3) * 1e-6, usec & 3, msg)
+                msgid, sysid, compid, payload = raw[5], raw[3], raw[4], raw[6 : 6 + raw[1]]
+            yield TlogFrame((usec & ~3) * 1e-6, usec & 3, msgid, sysid, compid, payload, raw)
             i = end
 
     def _skip_damage(self, i: int) -> int:

@@ -20,17 +20,19 @@ which (`require`).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+import struct
+from collections import namedtuple
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
 from common.frames import geodetic_to_local
-from common.mavlink.dialect import Message
+from common.mavlink.dialect import Message, mavlink
 from common.mavlink.px4 import Px4Mode
-from common.mavlink.tlog import TlogReader
+from common.mavlink.tlog import TlogFrame, TlogReader
 
 __all__ = ["FlightData", "LogError", "Series", "load_flight"]
 
@@ -156,10 +158,8 @@ class _Collector:
         self.texts: list[tuple[float, str]] = []
         self.params: dict[str, float] = {}
 
-    def take(self, t: float, m: Message) -> None:
-        """One record's message at record time `t`."""
-        kind = m.get_type()
-        src = m.get_srcSystem()
+    def take(self, t: float, kind: str, src: int, m: Message) -> None:
+        """One record's message `kind` from system `src` at record time `t`."""
         ms = getattr(m, "time_boot_ms", None)
         boot = ms * 1e-3 if ms is not None else math.nan
         if kind == "HEARTBEAT":
@@ -263,12 +263,13 @@ def load_flight(path: str | Path) -> FlightData:
     t0: float | None = None
     last = 0.0
     n = 0
-    for rec in reader:
+    for kind, frame, msg in _messages(reader):
         if t0 is None:
-            t0 = rec.time
-        last = rec.time - t0
-        c.take(last, rec.msg)
+            t0 = frame.time
+        last = frame.time - t0
         n += 1
+        if msg is not None:
+            c.take(last, kind, frame.sysid, msg)
     if n == 0:
         what = "empty" if not reader.data else "not a tlog (no MAVLink record in it)"
         raise LogError(f"{path}: {what}")
@@ -305,6 +306,45 @@ def load_flight(path: str | Path) -> FlightData:
         params=c.params,
         reference_source=source if len(ref) else "",
     )
+
+
+FAST = (
+    "HEARTBEAT",
+    "ATTITUDE",
+    "LOCAL_POSITION_NED",
+    "GLOBAL_POSITION_INT",
+    "SET_POSITION_TARGET_LOCAL_NED",
+    "POSITION_TARGET_LOCAL_NED",
+)
+"""The many messages, unpacked here straight from their bytes (no arrays, no strings)."""
+DECODED = ("ATTITUDE_TARGET", "HIGHRES_IMU", "STATUSTEXT", "PARAM_VALUE")
+"""The others an analysis reads, decoded by pymavlink."""
+
+
+def _messages(reader: TlogReader) -> Iterator[tuple[str, TlogFrame, Message | None]]:
+    """(message name, frame, message or None when not wanted) of every good record: the
+    wanted few decoded, quickly where they are many (a 10-minute log holds 100,000)."""
+    parser = mavlink.MAVLink(None)
+    fast: dict[int, tuple[str, Any, Any]] = {}
+    for name in FAST:
+        cls = getattr(mavlink, f"MAVLink_{name.lower()}_message")
+        fast[cls.id] = (name, cls.unpacker, namedtuple(name.lower(), cls.ordered_fieldnames))
+    slow = {getattr(mavlink, f"MAVLINK_MSG_ID_{name}"): name for name in DECODED}
+    for frame in reader.frames():
+        hit = fast.get(frame.msgid)
+        if hit is not None:
+            kind, unpacker, record = hit
+            payload = frame.payload.ljust(unpacker.size, b"\0")  # MAVLink 2 trims zeros
+            yield kind, frame, record._make(unpacker.unpack(payload[: unpacker.size]))
+        elif frame.msgid in slow:
+            try:
+                msg = parser.decode(bytearray(frame.raw))
+            except (mavlink.MAVError, struct.error, TypeError, ValueError, IndexError):
+                reader.bad_packets += 1
+                continue
+            yield slow[frame.msgid], frame, msg
+        else:
+            yield "", frame, None
 
 
 def _local_from_global(

@@ -62,13 +62,18 @@ def _best_shift(
     reference does not move)."""
     if not moving or len(t) < 10:
         return math.nan
-    shifts = np.arange(0.0, MAX_DELAY + 1e-9, 0.02)
-    costs = []
-    for s in shifts:
-        ref = ref_at(t - s)
-        ok = np.isfinite(ref).all(axis=1)
-        costs.append(np.mean(np.sum((pos[ok] - ref[ok]) ** 2, axis=1)) if ok.sum() > 5 else np.inf)
-    return float(shifts[int(np.argmin(costs))])
+
+    def best(shifts: np.ndarray) -> float:
+        costs = []
+        for s in shifts:
+            ref = ref_at(t - s)
+            ok = np.isfinite(ref).all(axis=1)
+            mean = np.mean(np.sum((pos[ok] - ref[ok]) ** 2, axis=1)) if ok.sum() > 5 else np.inf
+            costs.append(mean)
+        return float(shifts[int(np.argmin(costs))])
+
+    coarse = best(np.arange(0.0, MAX_DELAY + 1e-9, 0.1))  # then to 10 ms around it
+    return best(np.arange(max(0.0, coarse - 0.1), coarse + 0.1 + 1e-9, 0.01))
 
 
 def _crossing(t: np.ndarray, progress: np.ndarray, level: float) -> float:

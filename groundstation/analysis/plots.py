@@ -44,17 +44,26 @@ class Flown:
         return self.segments[0].start - MARGIN, self.segments[-1].end + MARGIN
 
 
+MAX_POINTS = 4000
+"""Points drawn per line at most (a 10-minute log has 30,000; the eye sees no difference)."""
+
+
 def _cut(s: Series, flown: Flown) -> Series:
-    return s.between(*flown.window)
+    """The samples in the window drawn, thinned to `MAX_POINTS`."""
+    inside = s.between(*flown.window)
+    step = max(1, len(inside) // MAX_POINTS)
+    return Series(inside.t[::step], inside.v[::step])
 
 
-def _boundaries(ax: plt.Axes, flown: Flown) -> None:
+def _boundaries(ax: plt.Axes, flown: Flown, names: bool = True) -> None:
+    """The segments' boundaries as dashed lines, their names on the top axes only."""
     for seg in flown.segments:
         ax.axvline(seg.start, color="0.7", lw=0.8, ls="--", zorder=0)
-        ax.text(
-            seg.start, 1.0, f" {seg.name}", transform=ax.get_xaxis_transform(),
-            fontsize=7, va="top", color="0.4", rotation=90,
-        )  # fmt: skip
+        if names:
+            ax.text(
+                seg.start, 1.0, f" {seg.name}", transform=ax.get_xaxis_transform(),
+                fontsize=7, va="top", color="0.4", rotation=90,
+            )  # fmt: skip
     if flown.segments:
         ax.axvline(flown.segments[-1].end, color="0.7", lw=0.8, ls="--", zorder=0)
 
@@ -70,7 +79,7 @@ def _time_plot(
     scale)."""
     fig, axes = plt.subplots(len(rows), 1, sharex=True, figsize=(9, 2.4 * len(rows) + 0.6))
     axes = np.atleast_1d(axes)
-    for ax, (label, unit, col, scale) in zip(axes, rows, strict=True):
+    for k, (ax, (label, unit, col, scale)) in enumerate(zip(axes, rows, strict=True)):
         if reference is not None:
             ref = _cut(getattr(flights[0].data, reference), flights[0])
             ax.plot(ref.t, ref.v[:, col] * scale, "k--", lw=1.0, label="reference")
@@ -79,11 +88,11 @@ def _time_plot(
             ax.plot(resp.t, resp.v[:, col] * scale, color=f"C{i}", lw=1.2, label=f.label)
         ax.set_ylabel(f"{label} [{unit}]")
         ax.grid(alpha=0.3)
-        _boundaries(ax, flights[0])
+        _boundaries(ax, flights[0], names=k == 0)
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("time [s]")
     fig.suptitle(title)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.09, right=0.98, top=0.93, bottom=0.07, hspace=0.15)
     return fig
 
 
@@ -100,7 +109,6 @@ def _track(flights: list[Flown]) -> plt.Figure:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title("x-y track against the reference (Figs. 10, 11)")
-    fig.tight_layout()
     return fig
 
 
@@ -119,7 +127,7 @@ def _errors(flights: list[Flown]) -> plt.Figure:
     ax.legend(fontsize=8)
     _boundaries(ax, flights[0])
     ax.set_title("tracking error against time")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.08, right=0.98, top=0.9, bottom=0.15)
     return fig
 
 

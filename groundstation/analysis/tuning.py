@@ -95,9 +95,12 @@ def pid_from_rule(
     rule: str,
     osc: Oscillation | None = None,
     model: tuple[float, float, float] | None = None,
+    integrating: bool = False,
 ) -> Gains:
     """PID gains by `rule`: "zn" and "tyreus-luyben" from the oscillation, "simc" (a PI)
-    from the model (gain, tau, delay) with the closed-loop time constant equal to the delay."""
+    from the model (gain, tau, delay) with the closed-loop time constant equal to the delay
+    (for an `integrating` plant, the model times 1/s, its lag counted as delay: Skogestad's
+    half rule)."""
     if rule in ("zn", "tyreus-luyben"):
         if osc is None:
             raise ValueError(f"rule {rule} needs the relay's oscillation")
@@ -108,6 +111,10 @@ def pid_from_rule(
         if model is None:
             raise ValueError("rule simc needs the loop's model")
         k, tau, delay = model
+        if integrating:
+            theta = delay + tau
+            tc = max(theta, 0.05)
+            return Gains(1.0 / (k * (tc + theta)), 4.0 * (tc + theta), 0.0)
         tc = max(delay, 0.05)
         return Gains(tau / (k * (tc + delay)), min(tau, 4.0 * (tc + delay)), 0.0)
     raise ValueError(f"rule must be one of {', '.join(RULES)}, not {rule!r}")

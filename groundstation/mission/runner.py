@@ -258,27 +258,31 @@ class MissionRunner:
         self._wait(lambda: tel.mode == Px4Mode.OFFBOARD, 3.0, "OFFBOARD in the heartbeat")
         return player
 
+    def check_flight(self) -> None:
+        """Between two steps in offboard: abort (hold, then land) on the operator's word, a
+        vehicle that left offboard, the geofence or the speed limit; a lost link fails."""
+        tel = self.link.telemetry
+        safety = self.mission.safety
+        if self._abort_reason:
+            raise Abort(self._abort_reason)
+        if self.link.state == LinkState.LOST:
+            raise LinkLost("link lost during the segments")
+        if tel.mode != Px4Mode.OFFBOARD:
+            why = tel.texts[-1].text if tel.texts else "no reason given"
+            raise Abort(f"the vehicle left offboard ({tel.mode.label if tel.mode else '?'}: {why})")
+        breach = self.fence.breach(tel.pos_enu - self._home)
+        if breach is not None:
+            raise Abort(f"geofence: {breach}")
+        speed = math.hypot(tel.vel_enu[0], tel.vel_enu[1])
+        if speed > safety.max_speed:
+            raise Abort(f"speed {speed:.1f} m/s over the limit ({safety.max_speed:g} m/s)")
+
     def _fly_segments(self, player: TrajectoryPlayer) -> None:
         self._set_phase(Phase.FLYING)
         tel = self.link.telemetry
-        safety = self.mission.safety
         end = player.t0 + self.mission.duration
         while self.clock.now() < end:
-            if self._abort_reason:
-                raise Abort(self._abort_reason)
-            if self.link.state == LinkState.LOST:
-                raise LinkLost("link lost during the segments")
-            if tel.mode != Px4Mode.OFFBOARD:
-                why = tel.texts[-1].text if tel.texts else "no reason given"
-                raise Abort(
-                    f"the vehicle left offboard ({tel.mode.label if tel.mode else '?'}: {why})"
-                )
-            breach = self.fence.breach(tel.pos_enu - self._home)
-            if breach is not None:
-                raise Abort(f"geofence: {breach}")
-            speed = math.hypot(tel.vel_enu[0], tel.vel_enu[1])
-            if speed > safety.max_speed:
-                raise Abort(f"speed {speed:.1f} m/s over the limit ({safety.max_speed:g} m/s)")
+            self.check_flight()
             t_path = player.path_time(self.clock.now())
             i = self.mission.path.segment_at(max(0.0, t_path))
             ref = player.reference(self.clock.now())

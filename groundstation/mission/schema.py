@@ -54,7 +54,7 @@ and on every segment [name checks].
 
 `load_mission(path)` returns a `Mission` or raises `MissionError`, whose one-line message
 names the file, the line and the key (e.g. "missions/x.toml:14: segment 2 (rectangle):
-speed: must be a positive number of m/s, not -1"). Unknown keys are refused with the
+speed: must be a positive number of m/s up to 30, not -1"). Unknown keys are refused with the
 nearest known one suggested. Used by `groundstation check` and `fly`, and the UI.
 
 Why one module of 460 lines: the format's documentation (above) and its strict reader,
@@ -86,6 +86,7 @@ from groundstation.trajectories import (
     Trajectory,
     TrajectoryError,
 )
+from groundstation.trajectories.base import MAX_ANGLE, MAX_DURATION
 
 __all__ = ["Mission", "MissionError", "SegmentSpec", "load_mission", "parse_mission"]
 
@@ -171,10 +172,22 @@ class _Lines:
     def __init__(self, text: str) -> None:
         self.lines = text.splitlines()
 
-    def _header(self, name: str, nth: int = 0) -> int:
+    def _headers(self, name: str) -> list[int]:
         pattern = re.compile(rf"^\s*\[\[?\s*{re.escape(name)}\s*\]\]?\s*(#.*)?$")
-        hits = [i for i, ln in enumerate(self.lines) if pattern.match(ln)]
-        return hits[nth] if nth < len(hits) else -1
+        return [i for i, ln in enumerate(self.lines) if pattern.match(ln)]
+
+    def _header(self, name: str, nth: int = 0) -> int:
+        """0-based line of the nth `name` header; for `parent.sub`, of the `sub` table inside
+        the nth [[parent]] (not every segment has its [segment.checks])."""
+        parent, dot, _ = name.partition(".")
+        starts = self._headers(parent if dot else name)
+        if nth >= len(starts):
+            return -1
+        if not dot:
+            return starts[nth]
+        end = starts[nth + 1] if nth + 1 < len(starts) else len(self.lines)
+        inside = [i for i in self._headers(name) if starts[nth] < i < end]
+        return inside[0] if inside else -1
 
     def find(self, table: str | None, key: str | None, nth: int = 0) -> int:
         """1-based line of `key` in the nth `table` (None: top level); 0 if unknown."""
@@ -235,6 +248,13 @@ def parse_mission(text: str, source: str = "<mission>") -> Mission:
         path = Path(tuple((s.name, s.trajectory) for s in segments))
     except TrajectoryError as exc:
         raise _fail(source, 0, "segments", str(exc)) from None
+    if path.duration > MAX_DURATION:
+        raise _fail(
+            source,
+            0,
+            "segments",
+            f"last {path.duration:.0f} s, more than a flight can ({MAX_DURATION:g} s)",
+        )
     _check_fence(path, tables["safety"], source)
     return Mission(
         source,
@@ -316,12 +336,16 @@ def _segment(
         raise _fail(source, lines.find("segment", "name", i), where, "name must be text")
     args = {k: v for k, v in raw.items() if k not in COMMON_KEYS}
     yaw_deg = args.pop("yaw_deg", 0.0)
-    if isinstance(yaw_deg, bool) or not isinstance(yaw_deg, int | float):
+    if (
+        isinstance(yaw_deg, bool)
+        or not isinstance(yaw_deg, int | float)
+        or not abs(yaw_deg) <= MAX_ANGLE
+    ):
         raise _fail(
             source,
             lines.find("segment", "yaw_deg", i),
             where,
-            f"yaw_deg must be a number, not {yaw_deg!r}",
+            f"yaw_deg must be a number from {-MAX_ANGLE:g} to {MAX_ANGLE:g}, not {yaw_deg!r}",
         )
     try:
         trajectory = _build(kind, args, start, math.radians(yaw_deg))

@@ -20,6 +20,20 @@ from common.frames import Vector
 
 __all__ = ["Setpoint", "Trajectory", "TrajectoryError", "vec3"]
 
+# What a vehicle can fly bounds every number a trajectory is given, so that a typo such as
+# 1e300 is refused when the trajectory is built, not met as a hang or an overflow later.
+MAX_DURATION = 3600.0
+"""[s] A segment, a period or a whole flight: longer than any multirotor battery lasts."""
+MAX_DISTANCE = 10_000.0
+"""[m] A coordinate, a length or a radius: the largest geofence radius a mission may set."""
+MAX_SPEED = 30.0
+"""[m/s] The largest `max_speed` a mission may set."""
+MAX_ACCEL = 20.0
+"""[m/s^2] About 2 g."""
+MAX_LAPS = 1000
+MAX_ANGLE = 360.0
+"""[deg] An angle is written within one turn either way."""
+
 
 class TrajectoryError(ValueError):
     """A trajectory parameter is invalid: `field` names it, the message says why."""
@@ -58,7 +72,7 @@ class Trajectory(Protocol):
 
 
 def vec3(value: Vector, field: str) -> np.ndarray:
-    """A finite 3-vector, or TrajectoryError naming `field`."""
+    """A 3-vector within `MAX_DISTANCE` of home, or TrajectoryError naming `field`."""
     try:
         v = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -67,25 +81,34 @@ def vec3(value: Vector, field: str) -> np.ndarray:
         raise TrajectoryError(field, f"must be three numbers [x, y, z], not {value!r}")
     if not np.all(np.isfinite(v)):
         raise TrajectoryError(field, "must be finite")
+    if np.any(np.abs(v) > MAX_DISTANCE):
+        raise TrajectoryError(field, f"must be within {MAX_DISTANCE:g} m of home, not {value!r}")
     return v
 
 
-def positive(value: float, field: str, unit: str) -> float:
-    """A finite number > 0, or TrajectoryError."""
+def positive(value: float, field: str, unit: str, most: float) -> float:
+    """A number > 0 and <= `most`, or TrajectoryError."""
     if (
         not isinstance(value, int | float)
         or isinstance(value, bool)
         or not math.isfinite(value)
-        or value <= 0
+        or not 0 < value <= most
     ):
-        raise TrajectoryError(field, f"must be a positive number of {unit}, not {value!r}")
+        raise TrajectoryError(
+            field, f"must be a positive number of {unit} up to {most:g}, not {value!r}"
+        )
     return float(value)
 
 
-def finite(value: float, field: str) -> float:
-    """A finite number, or TrajectoryError."""
-    if not isinstance(value, int | float) or isinstance(value, bool) or not math.isfinite(value):
-        raise TrajectoryError(field, f"must be a finite number, not {value!r}")
+def finite(value: float, field: str, most: float) -> float:
+    """A number within +-`most`, or TrajectoryError."""
+    if (
+        not isinstance(value, int | float)
+        or isinstance(value, bool)
+        or not math.isfinite(value)
+        or abs(value) > most
+    ):
+        raise TrajectoryError(field, f"must be a number from {-most:g} to {most:g}, not {value!r}")
     return float(value)
 
 

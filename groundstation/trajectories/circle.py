@@ -15,6 +15,12 @@ import numpy as np
 
 from common.frames import Vector
 from groundstation.trajectories.base import (
+    MAX_ACCEL,
+    MAX_ANGLE,
+    MAX_DISTANCE,
+    MAX_DURATION,
+    MAX_LAPS,
+    MAX_SPEED,
     Setpoint,
     TrajectoryError,
     finite,
@@ -46,31 +52,35 @@ class Circle:
     def __post_init__(self) -> None:
         p = vec3(self.start, "start")
         object.__setattr__(self, "start", p)
-        r = positive(self.radius, "radius", "m")
-        positive(self.laps, "laps", "laps")
+        r = positive(self.radius, "radius", "m", MAX_DISTANCE)
+        positive(self.laps, "laps", "laps", MAX_LAPS)
         if (self.speed is None) == (self.period is None):
             raise TrajectoryError("speed", "give either speed or period, not both or neither")
         if self.speed is not None:
-            speed = positive(self.speed, "speed", "m/s")
+            speed = positive(self.speed, "speed", "m/s", MAX_SPEED)
         else:
             assert self.period is not None  # one of the two, checked above
-            speed = 2 * math.pi * r / positive(self.period, "period", "seconds")
+            speed = 2 * math.pi * r / positive(self.period, "period", "seconds", MAX_DURATION)
         one_of(self.direction, "direction", ("ccw", "cw"))
-        positive(self.accel, "accel", "m/s^2")
+        positive(self.accel, "accel", "m/s^2", MAX_ACCEL)
         if speed * speed / r > 0.5 * 9.81:
             raise TrajectoryError(
                 "speed",
                 f"{speed:.2f} m/s on a {r:g} m circle needs "
                 f"{speed * speed / r:.1f} m/s^2, more than the vehicle's",
             )
-        a0 = math.radians(finite(self.start_angle_deg, "start_angle_deg"))
+        a0 = math.radians(finite(self.start_angle_deg, "start_angle_deg", MAX_ANGLE))
         centre = (p[0] - r * math.cos(a0), p[1] - r * math.sin(a0))
         sweep = 2 * math.pi * self.laps * (1.0 if self.direction == "ccw" else -1.0)
         object.__setattr__(
             self,
             "_curve",
             Curve(
-                [Arc(centre, r, a0, sweep)], float(p[2]), speed, self.accel, finite(self.yaw, "yaw")
+                [Arc(centre, r, a0, sweep)],
+                float(p[2]),
+                speed,
+                self.accel,
+                finite(self.yaw, "yaw", math.tau),
             ),
         )
 

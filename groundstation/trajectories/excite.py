@@ -8,8 +8,8 @@ Signals, each of amplitude `amplitude` [m/s] along `axis` (x east, y north, z up
 - `doublet`: +A for `period`, -A for `period`, then still;
 - `chirp`: A sin(2 pi f t), f sweeping from 1 / (4 period) to 2 / period.
 The speed is limited to `MAX_AMPLITUDE` and the excursion from the start stays within
-A x period (steps, doublet) or A x 4 period / (2 pi) (chirp), so a mission's geofence can
-check it like any path.
+A x period (steps, doublet) or A x 4 period / pi (chirp: a sine's first half swing at the
+lowest frequency), so a mission's geofence can check it like any path.
 """
 
 from __future__ import annotations
@@ -20,7 +20,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from common.frames import Vector
-from groundstation.trajectories.base import Setpoint, TrajectoryError, one_of, positive, vec3
+from groundstation.trajectories.base import (
+    Setpoint,
+    TrajectoryError,
+    one_of,
+    positive,
+    vec3,
+)
 
 __all__ = ["AXES", "SIGNALS", "Excite"]
 
@@ -28,8 +34,13 @@ SIGNALS = ("steps", "doublet", "chirp")
 AXES = ("x", "y", "z")
 MAX_AMPLITUDE = 1.0
 """[m/s] The largest speed an excitation asks for (z: half of it)."""
-TABLE_DT = 0.005
-"""[s] Step of the chirp's integrated position table."""
+MAX_PERIOD = 60.0
+"""[s] Slower than this, an excitation is a ramp."""
+MAX_EXCITATION = 600.0
+"""[s] The longest excitation segment."""
+TABLE_DT = 0.002
+"""[s] Step of the chirp's integrated position table (within a step the speed is taken as
+linear, so position and speed agree to 1e-5 m/s)."""
 
 
 @dataclass(frozen=True)
@@ -43,20 +54,18 @@ class Excite:
     period: float
     duration: float
     yaw: float = 0.0
-    _chirp: tuple[np.ndarray, np.ndarray] | None = field(init=False, repr=False, compare=False)
+    _chirp_table: tuple[np.ndarray, np.ndarray] | None = field(
+        init=False, repr=False, compare=False
+    )
+    """The chirp's speed and integrated position at every `TABLE_DT`."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", vec3(self.start, "start"))
         one_of(self.axis, "axis", AXES)
         one_of(self.signal, "signal", SIGNALS)
-        positive(self.amplitude, "amplitude", "m/s")
-        positive(self.period, "period", "seconds")
-        positive(self.duration, "duration", "seconds")
-        limit = MAX_AMPLITUDE / (2.0 if self.axis == "z" else 1.0)
-        if self.amplitude > limit:
-            raise TrajectoryError("amplitude", f"{self.amplitude:g} m/s is over {limit:g} m/s")
-        if self.period > 60 or self.duration > 600:
-            raise TrajectoryError("period", "period at most 60 s and duration at most 600 s")
+        positive(self.amplitude, "amplitude", "m/s", MAX_AMPLITUDE / (2 if self.axis == "z" else 1))
+        positive(self.period, "period", "seconds", MAX_PERIOD)
+        positive(self.duration, "duration", "seconds", MAX_EXCITATION)
         if self.signal == "doublet" and self.duration < 2 * self.period:
             raise TrajectoryError("duration", "a doublet needs at least two periods")
         cycles = self.duration / (4 * self.period)
@@ -64,43 +73,50 @@ class Excite:
             raise TrajectoryError("duration", "steps need whole cycles: a multiple of 4 x period")
         table = None
         if self.signal == "chirp":
-            t = np.arange(0.0, self.duration + TABLE_DT, TABLE_DT)
-            v = self._chirp_speed(t)
+            t = np.arange(0.0, self.duration + 2 * TABLE_DT, TABLE_DT)
+            v = self._chirp(t)[0]
             x = np.concatenate(([0.0], np.cumsum((v[1:] + v[:-1]) * 0.5 * TABLE_DT)))
-            table = (t, x)
-        object.__setattr__(self, "_chirp", table)
+            table = (v, x)
+        object.__setattr__(self, "_chirp_table", table)
 
-    def _chirp_speed(self, t: np.ndarray) -> np.ndarray:
+    def _chirp(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The chirp's speed and acceleration at t."""
         f0, f1 = 0.25 / self.period, 2.0 / self.period
         phase = 2 * math.pi * (f0 * t + (f1 - f0) * t**2 / (2 * self.duration))
-        return self.amplitude * np.sin(phase)
+        rate = 2 * math.pi * (f0 + (f1 - f0) * t / self.duration)
+        return self.amplitude * np.sin(phase), self.amplitude * np.cos(phase) * rate
 
-    def _along(self, t: float) -> tuple[float, float]:
-        """(displacement [m], speed [m/s]) along the axis at t."""
+    def _along(self, t: float) -> tuple[float, float, float]:
+        """(displacement [m], speed [m/s], acceleration [m/s^2]) along the axis at t."""
         a, p = self.amplitude, self.period
         if self.signal == "chirp":
-            assert self._chirp is not None  # built with the chirp
-            table_t, table_x = self._chirp
-            return float(np.interp(t, table_t, table_x)), float(self._chirp_speed(np.array(t)))
+            assert self._chirp_table is not None  # built with the chirp
+            speeds, xs = self._chirp_table
+            k = min(int(t / TABLE_DT), len(xs) - 2)
+            tau = t - k * TABLE_DT
+            slope = (speeds[k + 1] - speeds[k]) / TABLE_DT
+            x = xs[k] + speeds[k] * tau + 0.5 * slope * tau * tau
+            v, acc = self._chirp(np.array(t))
+            return float(x), float(v), float(acc)
         if self.signal == "doublet":
             if t < p:
-                return a * t, a
+                return a * t, a, 0.0
             if t < 2 * p:
-                return a * (2 * p - t), -a
-            return 0.0, 0.0
-        k, tau = divmod(t, p)  # steps: 0, +A, 0, -A per period
-        phase = int(k) % 4
+                return a * (2 * p - t), -a, 0.0
+            return 0.0, 0.0, 0.0
+        cycles, tau = divmod(t, p)  # steps: 0, +A, 0, -A per period
+        phase = int(cycles) % 4
         done = (0.0, 0.0, a * p, a * p)[phase]  # where the phase began
         speed = (0.0, a, 0.0, -a)[phase]
-        return done + speed * tau, speed
+        return done + speed * tau, speed, 0.0
 
     def sample(self, t: float) -> Setpoint:
         """The setpoint t seconds in (at the start before 0 and after the end)."""
         t = min(max(t, 0.0), self.duration)
-        x, v = self._along(t)
+        x, v, acc = self._along(t)
         if t <= 0.0 or t >= self.duration:
-            v = 0.0  # at rest where it joins its neighbours; its own steps are the point
+            v = acc = 0.0  # at rest where it joins its neighbours; its own steps are the point
         d = np.zeros(3)
         d[AXES.index(self.axis)] = 1.0
         start = np.asarray(self.start)
-        return Setpoint(start + x * d, v * d, np.zeros(3), self.yaw)
+        return Setpoint(start + x * d, v * d, acc * d, self.yaw)

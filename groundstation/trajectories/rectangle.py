@@ -18,6 +18,11 @@ import numpy as np
 from common.frames import Vector
 from common.motion import LineMove
 from groundstation.trajectories.base import (
+    MAX_ACCEL,
+    MAX_ANGLE,
+    MAX_DISTANCE,
+    MAX_LAPS,
+    MAX_SPEED,
     Setpoint,
     TrajectoryError,
     finite,
@@ -51,19 +56,25 @@ class Rectangle:
     def __post_init__(self) -> None:
         p = vec3(self.start, "start")
         object.__setattr__(self, "start", p)
-        length = positive(self.length, "length", "m")
-        width = positive(self.width, "width", "m")
-        speed = positive(self.speed, "speed", "m/s")
-        accel = positive(self.accel, "accel", "m/s^2")
-        if not isinstance(self.laps, int) or isinstance(self.laps, bool) or self.laps < 1:
-            raise TrajectoryError("laps", f"must be a whole number of laps >= 1, not {self.laps!r}")
+        length = positive(self.length, "length", "m", MAX_DISTANCE)
+        width = positive(self.width, "width", "m", MAX_DISTANCE)
+        speed = positive(self.speed, "speed", "m/s", MAX_SPEED)
+        accel = positive(self.accel, "accel", "m/s^2", MAX_ACCEL)
+        if (
+            not isinstance(self.laps, int)
+            or isinstance(self.laps, bool)
+            or not 1 <= self.laps <= MAX_LAPS
+        ):
+            raise TrajectoryError(
+                "laps", f"must be a whole number of laps from 1 to {MAX_LAPS}, not {self.laps!r}"
+            )
         one_of(self.direction, "direction", ("ccw", "cw"))
-        h = math.radians(finite(self.heading_deg, "heading_deg"))
-        yaw = finite(self.yaw, "yaw")
+        h = math.radians(finite(self.heading_deg, "heading_deg", MAX_ANGLE))
+        yaw = finite(self.yaw, "yaw", math.tau)
         u = np.array([math.cos(h), math.sin(h)])
         turn = 1.0 if self.direction == "ccw" else -1.0
         v = turn * np.array([-u[1], u[0]])
-        r = positive(self.corner_radius, "corner_radius", "m")
+        r = positive(self.corner_radius, "corner_radius", "m", MAX_DISTANCE)
         one_of(self.corners, "corners", ("stop", "round"))
         c0 = p[:2] - (r * u if self.corners == "round" else 0.0)
         corners = [c0, c0 + length * u, c0 + length * u + width * v, c0 + width * v]

@@ -16,6 +16,10 @@ import numpy as np
 from common.frames import Vector
 from common.motion import LineMove
 from groundstation.trajectories.base import (
+    MAX_ACCEL,
+    MAX_DISTANCE,
+    MAX_DURATION,
+    MAX_SPEED,
     Setpoint,
     TrajectoryError,
     at_rest,
@@ -40,8 +44,8 @@ class Hover:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "position", vec3(self.position, "position"))
-        positive(self.duration, "duration", "seconds")
-        finite(self.yaw, "yaw")
+        positive(self.duration, "duration", "seconds", MAX_DURATION)
+        finite(self.yaw, "yaw", math.tau)
 
     def sample(self, t: float) -> Setpoint:
         """Always the same point."""
@@ -65,11 +69,13 @@ class GoTo:
         a, b = vec3(self.start, "start"), vec3(self.end, "end")
         object.__setattr__(self, "start", a)
         object.__setattr__(self, "end", b)
-        positive(self.speed, "speed", "m/s")
-        positive(self.accel, "accel", "m/s^2")
-        finite(self.yaw, "yaw")
-        if not (math.isfinite(self.hold) and self.hold >= 0):
-            raise TrajectoryError("hold", f"must be zero or more seconds, not {self.hold!r}")
+        positive(self.speed, "speed", "m/s", MAX_SPEED)
+        positive(self.accel, "accel", "m/s^2", MAX_ACCEL)
+        finite(self.yaw, "yaw", math.tau)
+        if not (math.isfinite(self.hold) and 0 <= self.hold <= MAX_DURATION):
+            raise TrajectoryError(
+                "hold", f"must be 0 to {MAX_DURATION:g} seconds, not {self.hold!r}"
+            )
         if np.linalg.norm(b - a) == 0 and self.hold == 0:
             raise TrajectoryError("end", "is where the go-to starts: nothing to fly")
         object.__setattr__(self, "_move", LineMove(a, b, self.speed, self.accel))
@@ -97,8 +103,8 @@ class AltitudeStep:
     def __post_init__(self) -> None:
         p = vec3(self.position, "position")
         object.__setattr__(self, "position", p)
-        finite(self.height, "height")
-        positive(self.duration, "duration", "seconds")
+        finite(self.height, "height", MAX_DISTANCE)
+        positive(self.duration, "duration", "seconds", MAX_DURATION)
         if self.height == p[2]:
             raise TrajectoryError("height", "is the height already: no step")
         if self.height < 0.5:

@@ -59,6 +59,10 @@ class BridgeConfig:
     baud: int = 57600
     links: list[str] = field(default_factory=lambda: list(DEFAULT_LINKS))
     sysid: int = 1
+    gcs_sysid: int | None = None
+    """Obey only this ground station's system id (None: any)."""
+    signing_key: bytes | None = None
+    """Accept only messages signed with this key, and sign all (None: no signing)."""
     axes: units.Axes = "ned"
     gesture: Gesture = "sdk"
     params: SimParams = field(default_factory=SimParams)
@@ -79,7 +83,13 @@ class BridgeServer:
             raise BridgeError(f"system id {config.sysid} is out of range 1-254")
         self.config = config
         self.schedule = PollSchedule(config.baud)
-        self.host = EndpointHost(config.links, config.sysid, config.tlog)
+        self.host = EndpointHost(
+            config.links,
+            config.sysid,
+            config.tlog,
+            gcs_sysid=config.gcs_sysid,
+            signing_key=config.signing_key,
+        )
         try:
             self.link = LlpLink(open_serial(config.serial_url, config.baud))
         except BridgeError:

@@ -64,6 +64,9 @@ POSITION_MODES = {
     Px4Mode.OFFBOARD,
 }
 """Modes that fly to positions or speeds: refused without a position estimate."""
+NO_ARMING_MODES = {Px4Mode.LAND, Px4Mode.RTL}
+"""Modes PX4 refuses to arm in (`mode_req_prevent_arming`: Land, Return, and others this
+vehicle does not have); a disarm leaves them for the mode after disarming."""
 
 
 @dataclass(frozen=True)
@@ -126,9 +129,13 @@ class Commander:
     released: bool = False
     """The last disarm was a hand-over to the R/C pilot, not a motor stop."""
     _position_lost: bool = False
+    _after_disarm: Px4Mode = field(init=False)
+    """The last mode the user chose that allows arming: where a disarm returns (PX4's
+    `UserModeIntention::onDisarm`, `_nav_state_after_disarming`)."""
 
     def __post_init__(self) -> None:
         self.nav = Navigator(self.params, self.origin)
+        self._after_disarm = self.mode
 
     def set_params(self, params: CommanderParams) -> None:
         """New commander parameters (take effect at once)."""
@@ -146,6 +153,13 @@ class Commander:
         if mode != self.mode:
             self.mode = mode
             self._say(Severity.INFO, f"Mode {mode.label}")
+
+    def _choose(self, mode: Px4Mode) -> None:
+        """Enter a mode the user asked for (not a failsafe's); PX4 keeps it for after a
+        disarm unless it prevents arming or is a take-off."""
+        self._enter(mode)
+        if mode not in NO_ARMING_MODES and mode != Px4Mode.TAKEOFF:
+            self._after_disarm = mode
 
     @property
     def home_alt_amsl(self) -> float:
@@ -192,8 +206,8 @@ class Commander:
                 problem = "no offboard setpoints"
             if problem is None and self.mode == Px4Mode.MISSION and not self.nav.mission:
                 problem = "no mission"
-            if problem is None and self.mode in (Px4Mode.LAND, Px4Mode.RTL):
-                problem = f"not in {self.mode.label}"
+            if problem is None and self.mode in NO_ARMING_MODES:
+                problem = "Mode not suitable for arming"  # PX4's words (modeCheck.cpp)
             if problem:
                 return self._refuse(REJECTED, f"Arming denied: {problem}")
         self.armed = True
@@ -225,6 +239,8 @@ class Commander:
             Severity.CRITICAL if force and not st.landed else Severity.INFO,
             text if not (force and not st.landed) else "Killed in flight: motors off",
         )
+        self._leave_failsafe()
+        self._enter(self._after_disarm)
         return _accept()
 
     def release(self, st: VehicleState, why: str) -> None:
@@ -274,7 +290,7 @@ class Commander:
             if not self.offboard_fresh(st.time):
                 return self._refuse(REJECTED, "Switching to Offboard is currently not available")
             self._leave_failsafe()
-            self._enter(mode)
+            self._choose(mode)
             return _accept()
         if mode == Px4Mode.TAKEOFF:
             return self.takeoff(st)
@@ -282,7 +298,7 @@ class Commander:
             if not self.nav.mission:
                 return self._refuse(REJECTED, "Switching to AUTO.MISSION denied: no mission")
             self._leave_failsafe()
-            self._enter(mode)
+            self._choose(mode)
             if self.armed:
                 self.nav.start_mission(st)
             return _accept()
@@ -291,7 +307,7 @@ class Commander:
         if mode == Px4Mode.RTL:
             return self.rtl(st)
         self._leave_failsafe()
-        self._enter(mode)  # POSCTL, LOITER: hold here
+        self._choose(mode)  # POSCTL, LOITER: hold here
         self.nav.hold(st)
         return _accept()
 
@@ -340,7 +356,7 @@ class Commander:
         if not math.isfinite(alt_amsl):
             target[2] = math.nan
         self._leave_failsafe()
-        self._enter(Px4Mode.LOITER)
+        self._choose(Px4Mode.LOITER)
         self.nav.goto(st, target, yaw_enu, speed if math.isfinite(speed) and speed > 0 else None)
         return _accept()
 
@@ -410,7 +426,6 @@ class Commander:
             self.land(st)
         elif alarm.response == Response.MOTORS_OFF:
             self.disarm(st, force=True, why="failsafe")
-            self._leave_failsafe()
 
     def _watch(self, st: VehicleState) -> None:
         """The watchers, in PX4's order: battery, geofence, offboard loss, landing."""
@@ -444,11 +459,11 @@ class Commander:
         for ev in self.nav.events:
             if ev.kind == NavEventKind.TAKEOFF_DONE and self.mode == Px4Mode.TAKEOFF:
                 self._say(Severity.INFO, "Takeoff complete")
-                self._enter(Px4Mode.LOITER)
+                self._choose(Px4Mode.LOITER)
             elif ev.kind == NavEventKind.MISSION_DONE:
                 self._say(Severity.INFO, "Mission finished")
                 if self.mode == Px4Mode.MISSION:
-                    self._enter(Px4Mode.LOITER)
+                    self._choose(Px4Mode.LOITER)
             elif ev.kind == NavEventKind.SKIPPED:
                 self._say(
                     Severity.WARNING, f"Mission item {ev.seq}: command not supported, skipped"

@@ -15,11 +15,13 @@ from __future__ import annotations
 
 import logging
 import math
+import struct
 from collections.abc import Callable
 
-from common.mavlink.dialect import Message, mavlink
+from common.mavlink.dialect import Message, mavlink, saturate
 from common.mavlink.links import Link
 from common.mavlink.px4 import Px4Mode
+from common.mavlink.signing import rejected, sign
 from common.mavlink.tlog import RECEIVED, SENT, TlogWriter
 from sim.mavlink.commander import Commander, EventKind
 from sim.mavlink.commands import CommandArgs, CommandHandlers
@@ -36,6 +38,16 @@ __all__ = ["Px4Endpoint"]
 
 log = logging.getLogger("hummingbird.vehicle")
 M = mavlink
+READ_ONLY = {
+    "PARAM_REQUEST_LIST",
+    "PARAM_REQUEST_READ",
+    "MISSION_REQUEST_LIST",
+    "MISSION_REQUEST_INT",
+    "MISSION_REQUEST",
+    "TIMESYNC",
+    "PING",
+}
+"""What any ground station may send a vehicle locked to another: it changes nothing."""
 IGNORED = (
     "HEARTBEAT",
     "SYSTEM_TIME",
@@ -68,13 +80,20 @@ class Px4Endpoint:
         onboard: set[int] | None = None,
         tlog: TlogWriter | None = None,
         now: float = 0.0,
+        gcs_sysid: int | None = None,
+        signing_key: bytes | None = None,
     ) -> None:
         self.backend = backend
         self.links = list(links)
         self.sysid = sysid
+        self.gcs_sysid = gcs_sysid
+        """Locked to this ground station: what others send that would change anything is
+        ignored (counted with the messages for another system); None: anyone commands."""
         self.origin = origin
         self.tlog = tlog
         self.encoder = M.MAVLink(None, srcSystem=sysid, srcComponent=1)
+        if signing_key is not None:  # packed once for every link: the encoder signs
+            sign(self.encoder, signing_key)
         self.commander = Commander(backend.params.commander, origin)
         self.parameters = ParameterProtocol(
             self, ParameterTable(backend.params, {"SYS_AUTOSTART": 4001, "MAV_SYS_ID": sysid})
@@ -119,8 +138,13 @@ class Px4Endpoint:
             self.tlog.write(packet, direction, self.telemetry.epoch + self.state.time)
 
     def send(self, msg: Message, link: Link | None = None) -> None:
-        """Pack once and queue on `link`, or on every link (sent by `flush()`)."""
-        packet = msg.pack(self.encoder)
+        """Pack once and queue on `link`, or on every link (sent by `flush()`); a value
+        beyond its field's range goes as the nearest one it has (a vehicle reporting absurd
+        data still reports)."""
+        try:
+            packet = msg.pack(self.encoder)
+        except struct.error:
+            packet = saturate(msg).pack(self.encoder)
         for ln in self.links if link is None else (link,):
             ln.queue(packet)
         self._log_packet(packet, SENT)
@@ -144,10 +168,11 @@ class Px4Endpoint:
             self.send(M.MAVLink_statustext_message(severity, chunk, chunk_id, seq))
 
     def complain(self, text: str) -> None:
-        """A bad-input notice: logged, and on STATUSTEXT at most once a second."""
-        log.warning("%s", text)
+        """A bad-input notice, logged and on STATUSTEXT at most once a second (a flood of bad
+        bytes must not become a flood of lines); the counters keep the whole count."""
         if self.state.time - self._last_complaint >= 1.0:
             self._last_complaint = self.state.time
+            log.warning("%s", text)
             self.statustext(M.MAV_SEVERITY_WARNING, text)
 
     def request_once(self, msg_id: int, link: Link) -> None:
@@ -164,14 +189,20 @@ class Px4Endpoint:
         """Read and handle everything waiting on every link; returns messages handled."""
         n = 0
         for link in self.links:
-            before = link.bad_packets
+            before, unsigned = link.bad_packets, rejected(link.conn.mav)
             for msg in link.read():
                 self._log_packet(msg.get_msgbuf(), RECEIVED)
                 self.handle(msg, link)
                 n += 1
             if link.bad_packets > before:
                 self.counters.bad_packets += link.bad_packets - before
-                self.complain(f"{link.name}: dropped {link.bad_packets - before} bad packet(s)")
+                unsigned = rejected(link.conn.mav) - unsigned
+                self.counters.bad_signatures += unsigned
+                self.complain(
+                    f"{link.name}: rejected {unsigned} unsigned, wrongly signed or replayed"
+                    if unsigned
+                    else f"{link.name}: dropped {link.bad_packets - before} bad packet(s)"
+                )
         self.flush()
         return n
 
@@ -180,6 +211,14 @@ class Px4Endpoint:
         tc = getattr(msg, "target_component", 0)
         if ts not in (0, self.sysid) or tc not in (0, 1):
             self.counters.other_system += 1
+            return False
+        if (
+            self.gcs_sysid is not None
+            and msg.get_srcSystem() != self.gcs_sysid
+            and msg.get_type() not in READ_ONLY
+        ):
+            self.counters.other_system += 1
+            self.complain(f"{msg.get_type()} from system {msg.get_srcSystem()} ignored")
             return False
         return True
 
@@ -191,11 +230,18 @@ class Px4Endpoint:
         kind = msg.get_type()
         if kind in IGNORED or not self._for_me(msg):
             return
-        handler = self._routes.get(kind)
-        if handler is not None:
-            handler(msg, link)
-        elif kind.startswith("MISSION_"):
-            self.mission.handle(msg, lambda reply: self.send(reply, link), self.state.time)
+        try:
+            handler = self._routes.get(kind)
+            if handler is not None:
+                handler(msg, link)
+            elif kind.startswith("MISSION_"):
+                self.mission.handle(msg, lambda reply: self.send(reply, link), self.state.time)
+        except Exception:
+            # a message no handler foresaw must not stop the vehicle's loop: said, counted
+            # (SYS_STATUS errors_count4) and logged whole, so that it gets fixed
+            self.counters.faults += 1
+            log.exception("%s from %d: not handled", kind, msg.get_srcSystem())
+            self.complain(f"{kind}: not handled (a fault, logged)")
 
     def _on_mission_set_current(self, msg: Message, link: Link) -> None:
         self.commander.set_mission_current(msg.seq, self.state)
@@ -299,7 +345,7 @@ class Px4Endpoint:
         self._announce()
         for link in self.links:
             for msg_id in self.schedule(link).due(st.time):
-                self.send(self.telemetry.build(msg_id, st), link)
+                self._send_telemetry(msg_id, st, link)
         self._send_requested()
         if flush:
             self.flush()
@@ -308,7 +354,15 @@ class Px4Endpoint:
         """Messages asked for with REQUEST_MESSAGE and friends, after their ACK."""
         while self._one_shots:
             msg_id, link = self._one_shots.pop(0)
-            self.send(self.telemetry.build(msg_id, self.state), link)
+            self._send_telemetry(msg_id, self.state, link)
+
+    def _send_telemetry(self, msg_id: int, st: VehicleState, link: Link) -> None:
+        try:
+            msg = self.telemetry.build(msg_id, st)
+        except (ValueError, OverflowError) as exc:  # an integer field of NaN or infinity
+            self.complain(f"message {msg_id} not sent: {exc}")
+            return
+        self.send(msg, link)
 
     def fastest_interval_ms(self) -> int:
         """The shortest stream interval of any link [ms]."""

@@ -32,20 +32,32 @@ ONBOARD_PORT = 14540
 class EndpointHost:
     """The links of one vehicle (opened now), and its endpoint (made by `serve`)."""
 
-    def __init__(self, urls: list[str], sysid: int, tlog: Path | None = None) -> None:
+    def __init__(
+        self,
+        urls: list[str],
+        sysid: int,
+        tlog: Path | None = None,
+        *,
+        gcs_sysid: int | None = None,
+        signing_key: bytes | None = None,
+    ) -> None:
+        """Open the links of `urls`; the endpoint (made by `serve`) obeys only ground station
+        `gcs_sysid` if given, and only messages signed with `signing_key` if given."""
         if not 1 <= sysid <= 254:
             raise ValueError(f"system id {sysid} is out of range 1-254")
         self.sysid = sysid
         self.tlog_path = tlog
+        self.gcs_sysid = gcs_sysid
+        self.signing_key = signing_key
         self.links: list[Link] = []
+        self.endpoint: Px4Endpoint | None = None  # before the links: close() reads it
         try:
             for url in urls:
-                self.links.append(Link(url, sysid, 1))
+                self.links.append(Link(url, sysid, 1, signing_key))
         except LinkError:
             self.close()
             raise
         self.onboard = {i for i, url in enumerate(urls) if parse_link(url).port == ONBOARD_PORT}
-        self.endpoint: Px4Endpoint | None = None
         self._stop = threading.Event()
 
     def serve(
@@ -62,6 +74,8 @@ class EndpointHost:
             onboard=self.onboard,
             tlog=tlog,
             now=now,
+            gcs_sysid=self.gcs_sysid,
+            signing_key=self.signing_key,
         )
         return self.endpoint
 

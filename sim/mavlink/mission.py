@@ -46,6 +46,10 @@ GLOBAL_FRAMES = {
 RELATIVE_FRAMES = {mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
 
 
+NOT_A_COORDINATE = 2**31
+"""x or y of a legacy MISSION_ITEM whose float degrees are not a number (out of range)."""
+
+
 @dataclass(frozen=True)
 class MissionItem:
     """One mission item as MISSION_ITEM_INT carries it (x, y: degrees x 1e7 in global frames)."""
@@ -66,7 +70,10 @@ class MissionItem:
     def from_msg(cls, msg: Message) -> MissionItem:
         """From MISSION_ITEM_INT, or legacy MISSION_ITEM (float degrees)."""
         if msg.get_type() == "MISSION_ITEM":
-            x, y = round(msg.x * 1e7), round(msg.y * 1e7)
+            # degrees as floats; NaN or infinite: out of range, refused as invalid coordinates
+            x, y = (
+                round(v * 1e7) if math.isfinite(v) else NOT_A_COORDINATE for v in (msg.x, msg.y)
+            )
         else:
             x, y = msg.x, msg.y
         return cls(

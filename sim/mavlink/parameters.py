@@ -150,6 +150,9 @@ class ParameterProtocol:
         name = param_name(msg.param_id)
         index = self.table.index(name)
         new, why = self.table.set(name, msg.param_value, msg.param_type)
+        if new is not None and self.ep.commander.armed:
+            why = loosened(name, self.table.params, new)
+            new = None if why else new
         if new is None:
             self.ep.counters.refused += 1
             self.ep.statustext(mavlink.MAV_SEVERITY_WARNING, f"Parameter {why}")
@@ -161,6 +164,26 @@ class ParameterProtocol:
         self.table.params = new
         self.ep.send(self.table.message(index))
         log.info("parameter %s set to %s", name, self.table.value(self.table.entries[index]))
+
+
+SAFETY_LIMITS = {
+    "GF_MAX_HOR_DIST": ("commander", "geofence_radius"),
+    "GF_MAX_VER_DIST": ("commander", "geofence_height"),
+    "MPC_TILTMAX_AIR": ("controller", "tilt_max_deg"),
+}
+"""Limits that no parameter set loosens while armed (0 is off: the loosest of all)."""
+
+
+def loosened(name: str, old: SimParams, new: SimParams) -> str:
+    """Why setting `name` from `old` to `new` is refused in the air: it loosens a safety
+    limit ("" if it does not, or `name` is no such limit)."""
+    where = SAFETY_LIMITS.get(name)
+    if where is None:
+        return ""
+    was, wants = (getattr(getattr(p, where[0]), where[1]) for p in (old, new))
+    if wants == 0 or (was != 0 and wants > was):
+        return f"{name} {wants:g}: armed, not loosened"  # one STATUSTEXT: 50 characters
+    return ""
 
 
 def param_name(raw: object) -> str:

@@ -59,6 +59,10 @@ class ServerConfig:
     links: list[str] = field(default_factory=lambda: list(DEFAULT_LINKS))
     speed: float = 1.0
     sysid: int = 1
+    gcs_sysid: int | None = None
+    """Obey only this ground station's system id (None: any)."""
+    signing_key: bytes | None = None
+    """Accept only messages signed with this key, and sign all (None: no signing)."""
     seed: int = 0
     home: tuple[float, float, float] = SHANGHAI
     params: SimParams = field(default_factory=SimParams)
@@ -76,7 +80,13 @@ class VehicleServer:
 
     def __init__(self, config: ServerConfig) -> None:
         self.config = config
-        self.host = EndpointHost(config.links, config.sysid, config.tlog)
+        self.host = EndpointHost(
+            config.links,
+            config.sysid,
+            config.tlog,
+            gcs_sysid=config.gcs_sysid,
+            signing_key=config.signing_key,
+        )
         try:
             self.vehicle = SimVehicle(config.params, seed=config.seed, model=config.model)
             self.vehicle.warm_up()

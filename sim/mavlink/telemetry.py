@@ -100,9 +100,11 @@ ALWAYS_HEALTHY = SENSORS & ~(
 class LinkCounters:
     """What went wrong on the links, reported in SYS_STATUS."""
 
-    bad_packets: int = 0  # garbage, bad CRC, truncated, unknown ids
+    bad_packets: int = 0  # garbage, bad CRC, truncated, unknown ids, bad signatures
+    bad_signatures: int = 0  # with signing on: unsigned, wrongly signed or replayed
     refused: int = 0  # setpoints and commands refused as invalid (NaN, absurd)
     other_system: int = 0  # messages addressed to another system
+    faults: int = 0  # messages whose handling failed (a bug: logged with its traceback)
     received: int = 0
 
 
@@ -263,7 +265,7 @@ class TelemetryBuilder:
             min(n.refused, 65535),
             min(n.other_system, 65535),
             min(st.link_errors, 65535),
-            0,
+            min(n.faults, 65535),
         )
 
     def system_time(self, st: VehicleState) -> Message:

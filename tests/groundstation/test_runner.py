@@ -14,7 +14,7 @@ import pytest
 
 from common.mavlink.dialect import LandedState, mavlink, mavutil
 from common.mavlink.px4 import Px4Mode
-from common.mavlink.tlog import TlogReader
+from common.mavlink.tlog import RECEIVED, SENT, TlogReader
 from groundstation.cli import main
 from groundstation.flight.result import Outcome
 from groundstation.mission.runner import MissionRunner, Phase
@@ -110,14 +110,21 @@ def write(tmp_path, text):
     return path
 
 
-def test_fly_exit_status_0_and_its_log(tmp_path, capsys):
+def test_fly_exit_status_0_and_its_log_signed_both_ways(tmp_path, capsys):
+    key = tmp_path / "k"
+    assert main(["keygen", str(key)]) == 0
+    logs = tmp_path / "logs"
+    smoke = str(ROOT / "missions" / "smoke.toml")
     status = main(
-        ["fly", str(ROOT / "missions" / "smoke.toml"), "--speed", "max", "--log-dir", str(tmp_path)]
+        ["fly", smoke, "--speed", "max", "--log-dir", str(logs), "--signing-key", str(key)]
     )
     out = capsys.readouterr().out
     assert status == 0, out
     assert "4 of 4 checks passed" in out
-    (flight,) = tmp_path.iterdir()
+    (flight,) = logs.iterdir()
+    frames = list(TlogReader(flight / "flight.tlog").frames())
+    assert {f.direction for f in frames} == {RECEIVED, SENT}
+    assert all(f.raw[2] & mavlink.MAVLINK_IFLAG_SIGNED for f in frames)  # every message
     summary = json.loads((flight / "summary.json").read_text())
     assert summary["status"] == "completed" and summary["exit_status"] == 0
     assert summary["seed"] == 1 and len(summary["checks"]) == 4

@@ -12,6 +12,7 @@ import groundstation.trajectories as traj
 from groundstation.trajectories import (
     AltitudeStep,
     Circle,
+    Excite,
     GoTo,
     Hover,
     Landing,
@@ -30,6 +31,7 @@ EXAMPLES = {
     "Landing": lambda: Landing((0, 0, 3), (0, 0, 0), 0.5),
     "Rectangle": lambda: Rectangle((0, 0, 3), 6.0, 4.0, 0.5, laps=2),
     "Circle": lambda: Circle((0, 0, 3), 3.0, laps=2, speed=0.65),
+    "Excite": lambda: Excite((0, 0, 3), "x", "chirp", 0.5, 2.0, 16.0),
 }
 
 
@@ -73,6 +75,12 @@ def test_feed_forward_is_the_derivative_of_the_motion(name):
     assert wa < 5e-2 or name == "Rectangle"  # stop corners switch acceleration sharply
 
 
+def test_a_goto_to_where_it_starts_is_refused_unless_it_holds():
+    with pytest.raises(TrajectoryError, match="nothing to fly"):
+        GoTo((1.0, 2.0, 3.0), (1.0, 2.0, 3.0), 1.0)
+    assert GoTo((1.0, 2.0, 3.0), (1.0, 2.0, 3.0), 1.0, hold=2.0).duration == 2.0
+
+
 @settings(max_examples=60, deadline=None)
 @given(
     st.floats(0.3, 4.0),
@@ -82,6 +90,7 @@ def test_feed_forward_is_the_derivative_of_the_motion(name):
     st.floats(1, 10),
 )
 def test_goto_is_continuous_and_within_its_speed(speed, accel, x, y, z):
+    assume((x, y, z) != (0.0, 0.0, 3.0))  # refused: see the test above
     g = GoTo((0.0, 0.0, 3.0), (x, y, z), speed, accel=accel)
     ts = np.linspace(0.0, g.duration, 300)
     pos = np.array([g.sample(t).pos for t in ts])

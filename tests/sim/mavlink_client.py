@@ -11,6 +11,7 @@ import time
 
 from common.mavlink.dialect import mavlink, mavutil
 from common.mavlink.px4 import LOCKSTEP_COMMAND
+from common.mavlink.signing import sign
 
 WAIT = 5.0  # wall seconds for any single answer (the vehicle answers in microseconds)
 
@@ -18,8 +19,17 @@ WAIT = 5.0  # wall seconds for any single answer (the vehicle answers in microse
 class Client:
     """Talks to one vehicle; in lockstep, `run(seconds)` advances the vehicle's time."""
 
-    def __init__(self, url: str, target: int = 1, sysid: int = 255, compid: int = 190) -> None:
+    def __init__(
+        self,
+        url: str,
+        target: int = 1,
+        sysid: int = 255,
+        compid: int = 190,
+        signing_key: bytes | None = None,
+    ) -> None:
         self.conn = mavutil.mavlink_connection(url, source_system=sysid, source_component=compid)
+        if signing_key is not None:
+            sign(self.conn.mav, signing_key)
         self.target = target
         self.received: list = []
         self.t_ms = 0

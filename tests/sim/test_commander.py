@@ -131,8 +131,9 @@ def test_every_offboard_loss_action(action):
     expected = {
         OffboardLossAction.RETURN: (Px4Mode.RTL, True, "Failsafe: returning"),
         OffboardLossAction.LAND: (Px4Mode.LAND, True, "Failsafe: landing"),
-        OffboardLossAction.TERMINATE: (Px4Mode.LOITER, False, "Failsafe: motors off"),
-        OffboardLossAction.DISARM: (Px4Mode.LOITER, False, "Failsafe: motors off"),
+        # disarmed, back in the mode the user chose (PX4's mode after disarming)
+        OffboardLossAction.TERMINATE: (Px4Mode.OFFBOARD, False, "Failsafe: motors off"),
+        OffboardLossAction.DISARM: (Px4Mode.OFFBOARD, False, "Failsafe: motors off"),
     }.get(action, (Px4Mode.LOITER, True, None))  # no R/C: position, altitude, stabilized hold
     mode, armed, text = expected
     assert (c.mode, c.armed) == (mode, armed)
@@ -164,7 +165,7 @@ def test_auto_disarm_after_landing_and_without_take_off():
     c.update(state(5.0, (0, 0, 0), landed=True))
     assert texts(c) == ["Landing detected"] and c.armed
     c.update(state(5.0 + c.params.disarm_after_land, (0, 0, 0), landed=True))
-    assert not c.armed and texts(c) == ["Disarmed: landed"]
+    assert not c.armed and texts(c) == ["Disarmed: landed", "Mode AUTO.LOITER"]
     assert c.landed_state(state(9.0, landed=True)) == LandedState.ON_GROUND
 
     c = Commander(CommanderParams(), ORIGIN)
@@ -174,6 +175,30 @@ def test_auto_disarm_after_landing_and_without_take_off():
     c.update(state(c.params.disarm_preflight, landed=True))
     assert not c.armed
     assert texts(c)[-1] == f"Disarmed: no take-off within {c.params.disarm_preflight:g} s"
+
+
+def test_a_disarm_returns_to_the_last_mode_chosen_that_allows_arming():
+    """PX4's mode after disarming: a script that lands (AUTO.LAND, auto-disarm) arms again
+    for its next flight; in Land or Return itself arming is refused, in PX4's words."""
+    c = Commander(CommanderParams(), ORIGIN)
+    assert c.set_mode(Px4Mode.MISSION, state(0.0, landed=True)).result != 0  # no mission
+    assert c.takeoff(state(0.0, landed=True)).ok and c.mode == Px4Mode.TAKEOFF
+    assert c.arm(state(0.1, landed=True)).ok
+    c.update(state(0.2, (0, 0, 2.5)))
+    assert c.mode == Px4Mode.TAKEOFF  # still climbing: a take-off is never returned to
+    assert c.land(state(1.0, (0, 0, 2.5))).ok and c.mode == Px4Mode.LAND
+    c.update(state(5.0, (0, 0, 0), landed=True))
+    c.update(state(5.0 + c.params.disarm_after_land, (0, 0, 0), landed=True))
+    assert not c.armed and c.mode == Px4Mode.POSCTL  # the mode it started in
+    assert c.arm(state(9.0, landed=True)).ok
+
+    c = Commander(CommanderParams(), ORIGIN)
+    assert c.set_mode(Px4Mode.LAND, state(0.0, landed=True)).ok
+    texts(c)
+    refused = c.arm(state(0.1, landed=True))
+    assert not refused.ok and refused.reason == "Arming denied: Mode not suitable for arming"
+    assert c.set_mode(Px4Mode.LOITER, state(0.2, landed=True)).ok
+    assert c.arm(state(0.3, landed=True)).ok
 
 
 def test_events_carry_their_severity():

@@ -12,6 +12,7 @@ import pytest
 from common.mavlink.dialect import mavlink
 from common.mavlink.param_codec import decode_value, encode_value
 from common.mavlink.px4 import Px4Mode
+from common.mavlink.signing import sign
 from sim.gains import CommanderParams
 from sim.mavlink.server import InProcessVehicle, ServerConfig
 from sim.params import SimParams
@@ -726,3 +727,82 @@ def test_two_vehicles_side_by_side():
         for c, v in ((ca, a), (cb, b)):
             c.close()
             v.stop()
+
+
+def test_no_parameter_loosens_the_fence_or_the_tilt_limit_in_the_air(sim):
+    vehicle, c = sim
+    take_off(c, 2.5)
+
+    def set_(name: bytes, value: float) -> float:
+        c.conn.mav.param_set_send(1, 1, name, value, M.MAV_PARAM_TYPE_REAL32)
+        return c.wait("PARAM_VALUE", lambda m: m.param_id == name.decode()).param_value
+
+    assert set_(b"GF_MAX_HOR_DIST", 0.0) == pytest.approx(100.0)  # off: refused
+    assert set_(b"GF_MAX_HOR_DIST", 500.0) == pytest.approx(100.0)  # wider: refused
+    assert set_(b"GF_MAX_VER_DIST", 0.0) == pytest.approx(30.0)
+    assert set_(b"MPC_TILTMAX_AIR", 45.0) == pytest.approx(35.0)
+    c.run(0.1)
+    assert "Parameter GF_MAX_HOR_DIST 500: armed, not loosened" in statustexts(c)
+    assert set_(b"GF_MAX_HOR_DIST", 50.0) == pytest.approx(50.0)  # tighter: taken
+    assert set_(b"MPC_TILTMAX_AIR", 30.0) == pytest.approx(30.0)
+    assert vehicle.server.vehicle.params.commander.geofence_radius == 50.0
+
+
+def test_a_vehicle_locked_to_its_ground_station_ignores_the_others():
+    cfg = ServerConfig(speed=math.inf, gcs_sysid=255, params=SimParams(environment=NO_WIND))
+    vehicle = InProcessVehicle(cfg).start()
+    c = Client(vehicle.url)  # system 255: the one it obeys
+    intruder = Client(vehicle.url, sysid=200)
+    try:
+        c.run(2.0)
+        intruder.conn.mav.command_long_send(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, *[0] * 6)
+        intruder.conn.mav.param_set_send(1, 1, b"HB_POS_P", 0.9, M.MAV_PARAM_TYPE_REAL32)
+        intruder.conn.mav.param_request_read_send(1, 1, b"HB_POS_P", -1)  # reading: allowed
+        assert intruder.wait("PARAM_VALUE").param_value != pytest.approx(0.9)
+        c.run(1.2)
+        assert not c.last("HEARTBEAT").base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+        assert c.last("SYS_STATUS").errors_count2 >= 2
+        assert vehicle.server.endpoint.counters.other_system >= 2
+        assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == ACCEPTED
+    finally:
+        intruder.close()
+        c.close()
+        vehicle.stop()
+
+
+def test_a_signed_vehicle_obeys_only_what_is_signed_with_its_key(caplog):
+    key, other_key = bytes(range(32)), bytes(range(1, 33))
+    cfg = ServerConfig(speed=math.inf, signing_key=key, params=SimParams(environment=NO_WIND))
+    vehicle = InProcessVehicle(cfg).start()
+    c = Client(vehicle.url, signing_key=key)  # the ground station: signs, with the key
+    try:
+        c.run(2.0)  # lockstep grants are commands too: signed, taken
+        hb = c.last("HEARTBEAT")
+        assert hb.get_signed() and hb.get_link_id() == 0  # it signs what it sends
+        sock, addr = raw_socket_to(vehicle.url)
+        arm = M.MAVLink_command_long_message(
+            1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0
+        )
+        unsigned = arm.pack(M.MAVLink(None, 255, 190))
+        stranger = M.MAVLink(None, 255, 190)
+        sign(stranger, other_key)
+        wrongly_signed = arm.pack(stranger)
+        for packet in (unsigned, wrongly_signed):
+            sock.sendto(bytes(packet), addr)
+        c.run(0.5)
+        assert not c.last("HEARTBEAT").base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+        replayed = arm.pack(c.conn.mav)  # signed with the key: taken, and kept
+        c.conn.write(replayed)
+        c.run(0.5)
+        assert c.last("HEARTBEAT").base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+        assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == ACCEPTED  # disarm
+        sock.sendto(bytes(replayed), addr)  # again: its timestamp is old, a replay
+        c.run(1.2)
+        assert not c.last("HEARTBEAT").base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+        counters = vehicle.server.endpoint.counters
+        assert counters.bad_signatures == 3  # unsigned, wrongly signed, replayed
+        assert c.last("SYS_STATUS").errors_comm >= 3
+        assert "rejected 1 unsigned, wrongly signed or replayed" in caplog.text  # the replay
+    finally:
+        c.close()
+        vehicle.stop()

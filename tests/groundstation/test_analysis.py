@@ -1,0 +1,276 @@
+"""The paper's method as commands: `report`, `identify` and `tune` on logs flown in this run
+(the simulator in fast mode) and on a committed log from another writer with known answers
+(tests/data/make_synthetic_tlog.py), the fits on synthetic responses, the relay's analysis
+on a loop with a known ultimate gain, and bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from groundstation.analysis.flight_data import LogError, load_flight
+from groundstation.analysis.identification import fit_fopdt, simulate_fopdt
+from groundstation.analysis.identify import TABLES, identify_log
+from groundstation.analysis.report import analyse
+from groundstation.analysis.tuning import (
+    Gains,
+    Oscillation,
+    pid_from_rule,
+    predicted_step,
+    relay_oscillation,
+)
+from groundstation.mission.schema import MissionError, parse_mission
+from groundstation.trajectories import Excite
+
+ROOT = Path(__file__).resolve().parents[2]
+SYNTHETIC = ROOT / "tests/data/synthetic_flight.tlog"
+
+
+def groundstation(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "groundstation", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        check=False,
+    )
+
+
+@pytest.fixture(scope="module")
+def flown(tmp_path_factory) -> Path:
+    """The identification mission flown in fast mode: its flight directory."""
+    logs = tmp_path_factory.mktemp("logs")
+    done = groundstation(
+        "fly", str(ROOT / "missions/identify_speed.toml"), "--speed", "max", "--log-dir", str(logs)
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    return next(logs.glob("*/flight.tlog")).parent
+
+
+# -- report ---------------------------------------------------------------------------------
+
+
+def test_a_report_of_a_flight_agrees_with_the_flight(flown, tmp_path):
+    out = tmp_path / "rep"
+    done = groundstation("report", str(flown / "flight.tlog"), "--out", str(out), "--json")
+    assert done.returncode == 0, done.stderr
+    (report,) = json.loads(done.stdout)
+    assert "path start recorded" in report["segments_from"]
+    names = [s["name"] for s in report["segments"]]
+    assert names == ["1:hover", "steps x", "3:hover", "steps y"]
+    hover = report["segments"][0]
+    assert hover["max_h"] < 0.3 and hover["steady_error"] < 0.15
+    for name in ("altitude", "position", "speed", "attitude", "track", "error"):
+        assert (out / f"{name}.png").stat().st_size > 10_000
+    text = (out / "report.md").read_text()
+    assert "| steps x | excite |" in text and "![track](track.png)" in text
+
+
+def test_a_log_from_another_writer_is_cut_and_judged_from_its_setpoints():
+    (r,) = analyse([SYNTHETIC])
+    assert r.segments_from == "inferred from the setpoints"
+    kinds = [m.kind for m in r.metrics]
+    assert kinds == ["hold", "ramp", "hold", "step"]
+    ramp, step = r.metrics[1], r.metrics[3]
+    assert ramp.delay == pytest.approx(0.5, abs=0.03)  # the response is 0.5 s late
+    assert ramp.max_h == pytest.approx(0.25, abs=0.01)  # 0.5 m/s for 0.5 s
+    assert step.delay == pytest.approx(0.5, abs=0.11) and step.overshoot == pytest.approx(0.0)
+    assert step.steady_error == pytest.approx(0.0, abs=1e-6)
+
+
+def test_two_logs_overlay_and_a_log_cut_short_says_where_it_ends(flown, tmp_path):
+    cut = tmp_path / "cut.tlog"
+    data = (flown / "flight.tlog").read_bytes()
+    cut.write_bytes(data[: len(data) // 2 + 7])  # mid-record, as a killed writer leaves it
+    out = tmp_path / "rep"
+    done = groundstation(
+        "report", str(flown / "flight.tlog"), str(cut), "--mission",
+        str(ROOT / "missions/identify_speed.toml"), "--out", str(out),
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "cut short at" in done.stdout and "the log ends inside segment" in done.stdout
+    assert (flown / "flight.tlog").read_bytes() == data  # the input is never written to
+
+
+@pytest.mark.parametrize(
+    ("content", "why"),
+    [
+        (b"", "empty"),
+        (b"\x00" * 400, "not a tlog"),
+        (None, "no such file"),
+    ],
+)
+def test_bad_logs_are_one_line_and_exit_2(tmp_path, content, why):
+    path = tmp_path / "log.tlog"
+    if content is not None:
+        path.write_bytes(content)
+    for args in (("report", str(path)), ("identify", str(path), "--loop", "speed")):
+        done = groundstation(*args, timeout=60)
+        assert done.returncode == 2 and why in done.stderr, done.stderr
+        assert done.stderr.strip().count("\n") == 0 and "Traceback" not in done.stderr
+
+
+def test_a_log_without_what_an_analysis_needs_says_what(tmp_path):
+    only_heartbeats = b"".join(
+        r for r in _records(SYNTHETIC) if r[8 + 7 : 8 + 10] == b"\x00\x00\x00"
+    )  # HEARTBEAT is message 0
+    path = tmp_path / "hb.tlog"
+    path.write_bytes(only_heartbeats)
+    with pytest.raises(LogError, match="no position"):
+        analyse([path])
+    with pytest.raises(LogError, match="no rate setpoints"):
+        identify_log(SYNTHETIC, "rate", k_rp=10.0)
+
+
+def _records(path: Path) -> list[bytes]:
+    data, out, i = path.read_bytes(), [], 0
+    while i < len(data):
+        n = data[i + 9] + 12 + 8  # MAVLink 2: payload + header and CRC, + the time stamp
+        out.append(data[i : i + n])
+        i += n
+    return out
+
+
+# -- identify -------------------------------------------------------------------------------
+
+
+def test_a_known_fopdt_is_recovered_with_intervals_that_hold_it():
+    """Over 20 noisy experiments the 95 % intervals hold the truth about 19 times."""
+    true = (12.0, 1.5, 0.6)
+    held = np.zeros(3)
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        t = np.arange(0.0, 60.0, 0.1)
+        u = np.repeat(rng.choice([-0.1, 0.0, 0.1], size=len(t) // 50 + 1), 50)[: len(t)] + 0.02
+        y = simulate_fopdt(t, u - 0.02, *true) + rng.normal(0.0, 0.02, len(t))
+        f = fit_fopdt(t, u, y, trim=True)  # with a trim to find (wind)
+        held += [
+            abs(v - x) <= c for v, x, c in zip((f.gain, f.tau, f.delay), true, f.ci, strict=True)
+        ]
+        assert max(c / x for c, x in zip(f.ci, true, strict=True)) < 0.05
+        assert f.fit_percent > 90
+    assert np.all(held >= 17), held
+
+
+def test_identify_recovers_the_synthetic_logs_model():
+    (row,) = identify_log(SYNTHETIC, "speed")
+    assert row.axis == "x"
+    assert row.params["gain"] == pytest.approx(12.0, rel=1e-3)
+    assert row.params["tau"] == pytest.approx(1.5, rel=1e-3)
+    assert row.params["delay"] == pytest.approx(0.6, abs=1e-3)
+
+
+def test_the_simulated_vehicle_identifies_inside_table_ii(flown):
+    done = groundstation("identify", str(flown / "flight.tlog"), "--loop", "speed", "--json")
+    assert done.returncode == 0, done.stderr
+    rows = json.loads(done.stdout)
+    assert [r["axis"] for r in rows] == ["x", "y"]  # each excite segment's own axis
+    for r in rows:
+        for name, (lo, hi) in TABLES["speed"].items():
+            assert lo <= r["params"][name] <= hi, (name, r)
+        print(f"identified {r['axis']}: {r['params']}, fit {r['fit_percent']:.0f} %")
+
+
+# -- tune -------------------------------------------------------------------------------------
+
+
+def _relay_on_fopdt(k: float, tau: float, delay: float, d: float) -> tuple[np.ndarray, np.ndarray]:
+    dt, n = 0.001, 60_000
+    lag = round(delay / dt)
+    u = np.zeros(n + lag)
+    y = np.zeros(n)
+    out = 0.0
+    for i in range(n):
+        u[i + lag] = -d if out > 0 else d
+        out += dt / tau * (k * u[i] - out)
+        y[i] = out
+    return np.arange(n) * dt, y
+
+
+def test_the_relay_finds_a_known_ultimate_gain_and_period():
+    k, tau, delay = 11.7, 1.6, 0.7  # the paper's mean STF (eq. 14)
+    t, y = _relay_on_fopdt(k, tau, delay, d=0.05)
+    osc = relay_oscillation(t, y, 0.05)
+    # the exact ultimate point: atan(w tau) + w L = pi, K_cr = sqrt(1 + (w tau)^2) / k
+    w = 2.0
+    for _ in range(50):
+        w -= (math.atan(w * tau) + w * delay - math.pi) / (tau / (1 + (w * tau) ** 2) + delay)
+    assert osc.t_cr == pytest.approx(2 * math.pi / w, rel=0.05)
+    # the describing function underestimates a delayed loop's ultimate gain (here by 16 %)
+    assert osc.k_cr == pytest.approx(math.sqrt(1 + (w * tau) ** 2) / k, rel=0.20)
+    assert osc.k_cr == pytest.approx(0.4, rel=0.25) and osc.t_cr == pytest.approx(2.5, rel=0.1)
+
+
+def test_the_rules_and_the_predicted_step():
+    osc = Oscillation(0.4, 2.5, 0.1, 10, 0.0)
+    assert pid_from_rule("zn", osc) == Gains(0.24, 1.25, 0.3125)  # the paper's speed PID
+    tl = pid_from_rule("tyreus-luyben", osc)
+    assert tl.kp == pytest.approx(0.4 / 2.2) and tl.ti == pytest.approx(5.5)
+    model = (11.7, 1.6, 0.7)
+    simc = pid_from_rule("simc", model=model)
+    gentle, zn = predicted_step(tl, model), predicted_step(pid_from_rule("zn", osc), model)
+    assert gentle.overshoot < zn.overshoot and math.isfinite(zn.settling_time)
+    assert predicted_step(simc, model).overshoot < 20
+    with pytest.raises(ValueError, match="no sustained oscillation"):
+        relay_oscillation(np.arange(100.0), np.zeros(100), 0.1)
+
+
+def test_tune_finds_the_papers_speed_loop_and_applies_it(tmp_path):
+    done = groundstation(
+        "tune", "--loop", "speed", "--speed", "max", "--seed", "1", "--apply",
+        "--log-dir", str(tmp_path),
+    )  # fmt: skip
+    assert done.returncode == 0, done.stdout + done.stderr
+    line = next(x for x in done.stdout.splitlines() if x.startswith("relay:"))
+    k_cr, t_cr = float(line.split()[2].rstrip(",")), float(line.split()[4])
+    print(line)
+    assert k_cr == pytest.approx(0.4, rel=0.25) and t_cr == pytest.approx(2.5, rel=0.25)
+    assert "applied (read back): HB_VEL_P = " in done.stdout
+    data = load_flight(next(tmp_path.glob("*/flight.tlog")))
+    assert len(data.pos) > 1000  # the experiment is logged like any flight
+
+
+def test_tune_refuses_bad_plans_in_one_line():
+    done = groundstation("tune", "--loop", "speed", "--amplitude", "30", timeout=60)
+    assert done.returncode == 2 and "amplitude" in done.stderr
+
+
+# -- the excitation segment -------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("signal", ["steps", "doublet", "chirp"])
+def test_an_excitation_starts_and_ends_at_rest_near_its_start(signal):
+    e = Excite((1.0, 2.0, 3.0), "x", signal, 0.8, 2.0, 16.0)
+    start, end = e.sample(0.0), e.sample(e.duration)
+    assert np.allclose(start.vel, 0) and np.allclose(end.vel, 0)
+    reach = 0.8 * 2.0 * (4 / math.pi if signal == "chirp" else 1.0)
+    xs = np.array([e.sample(t).pos[0] for t in np.linspace(0, 16, 801)])
+    assert np.all(np.abs(xs - 1.0) <= reach + 1e-9)
+    if signal != "chirp":
+        assert end.pos == pytest.approx(start.pos)
+
+
+def test_a_bad_excitation_is_named_with_its_line():
+    text = (
+        (ROOT / "missions/identify_speed.toml")
+        .read_text()
+        .replace("amplitude = 0.5", "amplitude = 3.0", 1)
+    )
+    with pytest.raises(
+        MissionError, match=r"m.toml:\d+: segment 2 \(excite\): amplitude: .* up to 1, not 3.0"
+    ):
+        parse_mission(text, "m.toml")
+
+
+def test_the_synthetic_log_is_what_its_generator_writes(tmp_path):
+    copy = tmp_path / "make_synthetic_tlog.py"
+    shutil.copy(ROOT / "tests/data/make_synthetic_tlog.py", copy)
+    subprocess.run([sys.executable, str(copy)], check=True, capture_output=True, timeout=60)
+    assert (tmp_path / "synthetic_flight.tlog").read_bytes() == SYNTHETIC.read_bytes()
