@@ -83,13 +83,7 @@ class BridgeServer:
             raise BridgeError(f"system id {config.sysid} is out of range 1-254")
         self.config = config
         self.schedule = PollSchedule(config.baud)
-        self.host = EndpointHost(
-            config.links,
-            config.sysid,
-            config.tlog,
-            gcs_sysid=config.gcs_sysid,
-            signing_key=config.signing_key,
-        )
+        self.host = EndpointHost.of(config)
         try:
             self.link = LlpLink(open_serial(config.serial_url, config.baud))
         except BridgeError:

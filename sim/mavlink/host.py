@@ -15,6 +15,7 @@ import select
 import threading
 import time
 from pathlib import Path
+from typing import Protocol
 
 from common.mavlink.links import Link, LinkError, parse_link
 from common.mavlink.tlog import TlogWriter
@@ -27,6 +28,16 @@ DEFAULT_LINKS = ("udpout:127.0.0.1:14540", "udpout:127.0.0.1:14550")
 """Where a vehicle sends when told nothing: PX4 SITL's offboard-API and ground-station ports."""
 ONBOARD_PORT = 14540
 """Links to this port stream at PX4's onboard rates (it is the offboard-API port)."""
+
+
+class HostConfig(Protocol):
+    """What a vehicle's server configuration says about its MAVLink side."""
+
+    links: list[str]
+    sysid: int
+    tlog: Path | None
+    gcs_sysid: int | None
+    signing_key: bytes | None
 
 
 class EndpointHost:
@@ -59,6 +70,17 @@ class EndpointHost:
             raise
         self.onboard = {i for i, url in enumerate(urls) if parse_link(url).port == ONBOARD_PORT}
         self._stop = threading.Event()
+
+    @classmethod
+    def of(cls, config: HostConfig) -> EndpointHost:
+        """The links of a server's configuration (the simulated vehicle's, the bridge's)."""
+        return cls(
+            config.links,
+            config.sysid,
+            config.tlog,
+            gcs_sysid=config.gcs_sysid,
+            signing_key=config.signing_key,
+        )
 
     def serve(
         self, backend: VehicleBackend, origin: tuple[float, float, float], now: float

@@ -80,13 +80,7 @@ class VehicleServer:
 
     def __init__(self, config: ServerConfig) -> None:
         self.config = config
-        self.host = EndpointHost(
-            config.links,
-            config.sysid,
-            config.tlog,
-            gcs_sysid=config.gcs_sysid,
-            signing_key=config.signing_key,
-        )
+        self.host = EndpointHost.of(config)
         try:
             self.vehicle = SimVehicle(config.params, seed=config.seed, model=config.model)
             self.vehicle.warm_up()
