@@ -16,7 +16,7 @@ from groundstation.cli import (
     EXIT_LINK,
     EXIT_OK,
     UsageError,
-    add_signing_option,
+    add_link_options,
     link_argument,
     speed_argument,
 )
@@ -97,7 +97,7 @@ def add_analysis_parsers(sub: argparse._SubParsersAction) -> None:
     tune.add_argument(
         "--connect", type=link_argument, metavar="URL", help="the vehicle (default: simulated)"
     )
-    add_signing_option(tune)
+    add_link_options(tune)
     tune.add_argument("--speed", type=speed_argument, default=1.0, metavar="1|N|max")
     tune.add_argument("--seed", type=int, default=0, help="the simulated vehicle's seed")
     tune.add_argument("--log-dir", type=Path, default=Path("logs"), metavar="DIR")

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, NoReturn, cast
 if TYPE_CHECKING:
     from collections.abc import Callable
 
+    from common.mavlink.impair import Impairment
     from groundstation.flight.result import FlightResult
     from groundstation.mission.runner import MissionRunner, Progress
     from groundstation.mission.schema import Mission
@@ -65,14 +66,31 @@ def key_argument(text: str) -> bytes:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def add_signing_option(parser: argparse._ActionsContainer) -> None:
-    """--signing-key FILE, the same on every command that opens a MAVLink link."""
+def impair_argument(text: str) -> Impairment:
+    """An impairment spec that parses (`common.mavlink.impair`); a bad one is a usage error."""
+    from common.mavlink.impair import ImpairmentError, parse_impairment
+
+    try:
+        return parse_impairment(text)
+    except ImpairmentError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def add_link_options(parser: argparse._ActionsContainer) -> None:
+    """--signing-key and --impair, the same on every command that opens a MAVLink link."""
     parser.add_argument(
         "--signing-key",
         type=key_argument,
         metavar="FILE",
         help="sign every message with this key and accept only messages signed with it "
         "(MAVLink 2 signing; make one with `groundstation keygen FILE`)",
+    )
+    parser.add_argument(
+        "--impair",
+        type=impair_argument,
+        metavar="SPEC",
+        help="a bad radio on purpose, on what this end sends (and the in-process vehicle): "
+        "loss=10%%,delay=50ms,jitter=20ms,duplicate=1%%,reorder=1%%,cut=30s+2s,seed=N",
     )
 
 
@@ -148,7 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="the mission files offered (default: ./missions)",
     )
     ui.add_argument("--seed", type=int, default=0, help="the simulated vehicle's seed")
-    add_signing_option(ui)
+    add_link_options(ui)
     ui.add_argument(
         "--model", choices=("full", "reduced"), default="full", help="the simulated vehicle's model"
     )
@@ -198,7 +216,7 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("full", "reduced"),
         help="the simulated vehicle's model (default: the mission's)",
     )
-    add_signing_option(fly)
+    add_link_options(fly)
     fly.add_argument("-v", "--verbose", action="store_true", help="log what happens")
     fly.set_defaults(run=run_fly)
 
@@ -314,6 +332,7 @@ def fly_mission(
             tlog=log.tlog,
             setpoint_rate=mission.link.setpoint_rate,
             signing_key=args.signing_key,
+            impairment=args.impair,
         )
     except (LinkError, LinkLost) as exc:
         log.finish(status="failed", reason=str(exc))
@@ -384,6 +403,7 @@ def run_tui(args: argparse.Namespace) -> int:
         log_dir=args.log_dir,
         log_file=args.log_dir / "console.log",
         signing_key=args.signing_key,
+        impairment=args.impair,
     )
     try:
         HummingbirdApp(operator.api, missions_dir=args.missions).run()
@@ -403,6 +423,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         format="%(asctime)s %(name)s: %(message)s",
         stream=sys.stderr,
     )
+    impairment = getattr(args, "impair", None)
+    if impairment is not None and impairment.timed and math.isinf(getattr(args, "speed", 1.0)):
+        parser.error("--impair: delay, jitter and cut are wall time: not with --speed max")
     try:
         return args.run(args)
     except UsageError as exc:

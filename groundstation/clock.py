@@ -23,6 +23,9 @@ __all__ = ["Clock", "LockstepClock", "WallClock", "session_clock"]
 
 GRANT_TIMEOUT = 30.0
 """Wall seconds a lockstep grant may take before the vehicle counts as lost."""
+GRANT_RESEND = 0.05
+"""[s of wall time] Without an ACK by then, a grant is sent again (a grant takes a few
+milliseconds; asking again for a time already reached costs one more ACK)."""
 
 
 class Clock(Protocol):
@@ -110,19 +113,24 @@ class LockstepClock:
 
     def _grant(self, target_ms: int) -> int:
         sysid, compid = self.link.target or (1, 1)
-        waiter = self.link.expect(
-            lambda m: (
-                m.get_type() == "COMMAND_ACK"
-                and m.command == LOCKSTEP_COMMAND
-                and m.result_param2 >= target_ms
-            )
+        grant = mavlink.MAVLink_command_int_message(
+            sysid, compid, 0, LOCKSTEP_COMMAND, 0, 0, 0, 0, 0, 0, target_ms, 0, 0
         )
-        self.link.send(
-            mavlink.MAVLink_command_int_message(
-                sysid, compid, 0, LOCKSTEP_COMMAND, 0, 0, 0, 0, 0, 0, target_ms, 0, 0
+        ack = None
+        # a grant or its ACK lost on a bad link: ask again (a grant of a time already
+        # reached is acknowledged at once, so asking twice costs nothing)
+        for _ in range(round(GRANT_TIMEOUT / GRANT_RESEND)):
+            waiter = self.link.expect(
+                lambda m: (
+                    m.get_type() == "COMMAND_ACK"
+                    and m.command == LOCKSTEP_COMMAND
+                    and m.result_param2 >= target_ms
+                )
             )
-        )
-        ack = self.link.wait(waiter, GRANT_TIMEOUT)
+            self.link.send(grant)
+            ack = self.link.wait(waiter, GRANT_RESEND)
+            if ack is not None:
+                break
         if ack is None:
             raise LinkLost(
                 f"the lockstep vehicle did not reach {target_ms} ms within {GRANT_TIMEOUT:g} s"

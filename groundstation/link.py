@@ -35,6 +35,7 @@ from enum import Enum
 from typing import TYPE_CHECKING
 
 from common.mavlink.dialect import Message, Severity, mavlink
+from common.mavlink.impair import Impairment
 from common.mavlink.links import Link, LinkError, parse_link
 from common.mavlink.px4 import FORCE_MAGIC, Px4Mode
 from common.mavlink.tlog import RECEIVED, SENT, TlogWriter
@@ -121,11 +122,13 @@ class VehicleLink:
         target_system: int | None = None,
         wall: Callable[[], float] = time.monotonic,
         signing_key: bytes | None = None,
+        impairment: Impairment | None = None,
     ) -> None:
         self.spec = parse_link(url)
         self._wall = wall
         self._signing_key = signing_key
-        self._link = Link(self.spec, sysid, compid, signing_key)
+        self._impairment = impairment
+        self._link = Link(self.spec, sysid, compid, signing_key, impairment)
         self.sysid, self.compid = sysid, compid
         self.tlog = tlog
         self.telemetry = VehicleTelemetry()
@@ -228,7 +231,9 @@ class VehicleLink:
         with contextlib.suppress(Exception):
             self._link.close()
         try:
-            self._link = Link(self.spec, self.sysid, self.compid, self._signing_key)
+            self._link = Link(
+                self.spec, self.sysid, self.compid, self._signing_key, self._impairment
+            )
             self._reopen_delay = 0.5
         except LinkError as err:
             log.warning("%s", err)

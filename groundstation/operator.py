@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING, Concatenate, ParamSpec, TypeVar
 import numpy as np
 
 from common.mavlink.dialect import LandedState, Severity
+from common.mavlink.impair import Impairment
 from common.mavlink.px4 import Px4Mode
 from groundstation.clock import Clock
 from groundstation.flight.driver import TimeDriver
@@ -116,9 +117,11 @@ class Operator:
         log_dir: Path | None = Path("logs"),
         safety: Safety | None = None,
         signing_key: bytes | None = None,
+        impairment: Impairment | None = None,
     ) -> None:
         self.connect_url = connect
         self.signing_key = signing_key
+        self.impairment = impairment
         self.speed = speed
         self.sim = sim
         self.log_dir = log_dir
@@ -192,6 +195,7 @@ class Operator:
                 sim=self.sim,
                 setpoint_rate=SETPOINT_RATE,
                 signing_key=self.signing_key,
+                impairment=self.impairment,
             )
         except (OSError, ValueError, LinkLost) as exc:
             raise Refused(f"cannot connect: {exc}") from None

@@ -15,6 +15,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from common.mavlink.impair import Impairment
 from common.mavlink.tlog import TlogWriter
 from groundstation.clock import Clock, session_clock
 from groundstation.link import LinkLost, VehicleLink
@@ -69,11 +70,13 @@ def open_session(
     setpoint_rate: float = 50.0,
     timeout: float = CONNECT_TIMEOUT,
     signing_key: bytes | None = None,
+    impairment: Impairment | None = None,
 ) -> Session:
     """Connect to `connect` (a URL), or start the in-process simulated vehicle (`sim`); the
     session's streamer sends at `setpoint_rate` (in real time from its own thread, started
     now, sending nothing until a flight gives it a source). With `signing_key` every message
-    is signed and only signed ones are taken (the in-process vehicle gets the key too).
+    is signed and only signed ones are taken (the in-process vehicle gets the key too);
+    with `impairment` what is sent suffers it (and what the in-process vehicle sends).
 
     Raises LinkError (cannot open) or LinkLost (no heartbeat)."""
     vehicle = None
@@ -83,9 +86,10 @@ def open_session(
         cfg = sim or ServerConfig()
         cfg.speed = speed
         cfg.signing_key = signing_key
+        cfg.impairment = impairment.reseeded(1) if impairment else None
         vehicle = InProcessVehicle(cfg).start()
         connect = vehicle.url
-    link = VehicleLink(connect, tlog=tlog, signing_key=signing_key)
+    link = VehicleLink(connect, tlog=tlog, signing_key=signing_key, impairment=impairment)
     try:
         link.wait_connected(timeout)
         clock = session_clock(link, speed)

@@ -19,7 +19,7 @@ from groundstation.cli import (
     EXIT_LINK,
     EXIT_OK,
     UsageError,
-    add_signing_option,
+    add_link_options,
     link_argument,
     link_failure_status,
     speed_argument,
@@ -113,7 +113,7 @@ def add_vehicle_parsers(sub: argparse._SubParsersAction) -> None:
     sim.add_argument("--seed", type=int, default=0, help="seed of every random stream")
     sim.add_argument("--sysid", type=_sysid, default=1, help="MAVLink system id (1-254)")
     sim.add_argument("--gcs-sysid", type=_sysid, metavar="N", help=GCS_SYSID_HELP)
-    add_signing_option(sim)
+    add_link_options(sim)
     sim.add_argument(
         "--home",
         type=_home,
@@ -186,7 +186,7 @@ def add_vehicle_parsers(sub: argparse._SubParsersAction) -> None:
     )
     bridge.add_argument("--sysid", type=_sysid, default=1, help="MAVLink system id (1-254)")
     bridge.add_argument("--gcs-sysid", type=_sysid, metavar="N", help=GCS_SYSID_HELP)
-    add_signing_option(bridge)
+    add_link_options(bridge)
     _firmware_options(bridge, "--", default=None)
     bridge.add_argument(
         "--params",
@@ -261,6 +261,7 @@ def run_sim(args: argparse.Namespace) -> int:
         sysid=args.sysid,
         gcs_sysid=args.gcs_sysid,
         signing_key=args.signing_key,
+        impairment=args.impair,
         seed=args.seed,
         home=args.home or SHANGHAI,
         params=params,
@@ -377,6 +378,7 @@ def run_bridge(args: argparse.Namespace) -> int:
         sysid=args.sysid,
         gcs_sysid=args.gcs_sysid,
         signing_key=args.signing_key,
+        impairment=args.impair,
         axes=args.axes or "ned",
         gesture=args.gesture or "sdk",
         params=params,

@@ -19,6 +19,7 @@ import select
 from dataclasses import dataclass
 
 from common.mavlink.dialect import Message, mavlink, mavutil
+from common.mavlink.impair import ImpairedSender, Impairment
 from common.mavlink.signing import sign
 
 __all__ = ["Link", "LinkError", "LinkSpec", "parse_link"]
@@ -96,9 +97,11 @@ class Link:
         source_system: int,
         source_component: int,
         signing_key: bytes | None = None,
+        impairment: Impairment | None = None,
     ) -> None:
         """Open `spec`; with `signing_key`, what this link's parser packs is signed and what
-        it reads is accepted only if signed with the key (`common.mavlink.signing`)."""
+        it reads is accepted only if signed with the key (`common.mavlink.signing`); with
+        `impairment`, what it sends goes through a bad radio (`common.mavlink.impair`)."""
         self.spec = parse_link(spec) if isinstance(spec, str) else spec
         if self.spec.kind == "serial" and not os.path.exists(self.spec.address):
             raise LinkError(f"{self.spec.address}: no such serial device", usage=True)
@@ -130,6 +133,7 @@ class Link:
         if signing_key is not None:
             sign(self.conn.mav, signing_key)
         self.bad_packets = 0
+        self.impaired = ImpairedSender(self._write, impairment) if impairment else None
         self._out: list[bytes] = []
         self._queued = 0
 
@@ -205,6 +209,12 @@ class Link:
 
     def write(self, packet: bytes) -> None:
         """Send raw bytes (a packed message) now; errors on a lossy link are dropped."""
+        if self.impaired is not None:
+            self.impaired.send(packet)
+        else:
+            self._write(packet)
+
+    def _write(self, packet: bytes) -> None:
         with contextlib.suppress(OSError):
             self.conn.write(packet)
 
@@ -236,5 +246,7 @@ class Link:
 
     def close(self) -> None:
         """Close the connection."""
+        if self.impaired is not None:
+            self.impaired.close()
         with contextlib.suppress(OSError):
             self.conn.close()

@@ -25,6 +25,7 @@ from typing import cast
 from common.asctec import units
 from common.asctec.gesture import Gesture
 from common.mavlink.dialect import Severity
+from common.mavlink.impair import Impairment
 from sim.bridge.backend import BridgeBackend, BridgeSafety
 from sim.bridge.check_file import CheckFile
 from sim.bridge.llp_link import BridgeError, LlpLink, open_serial
@@ -63,6 +64,8 @@ class BridgeConfig:
     """Obey only this ground station's system id (None: any)."""
     signing_key: bytes | None = None
     """Accept only messages signed with this key, and sign all (None: no signing)."""
+    impairment: Impairment | None = None
+    """What the vehicle sends suffers this (a bad radio, on purpose; None: nothing)."""
     axes: units.Axes = "ned"
     gesture: Gesture = "sdk"
     params: SimParams = field(default_factory=SimParams)

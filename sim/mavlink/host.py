@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 from typing import Protocol
 
+from common.mavlink.impair import Impairment
 from common.mavlink.links import Link, LinkError, parse_link
 from common.mavlink.tlog import TlogWriter
 from sim.mavlink.endpoint import Px4Endpoint
@@ -38,6 +39,7 @@ class HostConfig(Protocol):
     tlog: Path | None
     gcs_sysid: int | None
     signing_key: bytes | None
+    impairment: Impairment | None
 
 
 class EndpointHost:
@@ -51,9 +53,11 @@ class EndpointHost:
         *,
         gcs_sysid: int | None = None,
         signing_key: bytes | None = None,
+        impairment: Impairment | None = None,
     ) -> None:
         """Open the links of `urls`; the endpoint (made by `serve`) obeys only ground station
-        `gcs_sysid` if given, and only messages signed with `signing_key` if given."""
+        `gcs_sysid` if given, and only messages signed with `signing_key` if given; what it
+        sends suffers `impairment` if given."""
         if not 1 <= sysid <= 254:
             raise ValueError(f"system id {sysid} is out of range 1-254")
         self.sysid = sysid
@@ -64,7 +68,7 @@ class EndpointHost:
         self.endpoint: Px4Endpoint | None = None  # before the links: close() reads it
         try:
             for url in urls:
-                self.links.append(Link(url, sysid, 1, signing_key))
+                self.links.append(Link(url, sysid, 1, signing_key, impairment))
         except LinkError:
             self.close()
             raise
@@ -80,6 +84,7 @@ class EndpointHost:
             config.tlog,
             gcs_sysid=config.gcs_sysid,
             signing_key=config.signing_key,
+            impairment=config.impairment,
         )
 
     def serve(

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from common.mavlink.dialect import mavlink
+from common.mavlink.impair import Impairment
 from common.mavlink.links import Link
 from common.mavlink.px4 import LOCKSTEP_COMMAND
 from sim.clock import Pacer
@@ -63,6 +64,8 @@ class ServerConfig:
     """Obey only this ground station's system id (None: any)."""
     signing_key: bytes | None = None
     """Accept only messages signed with this key, and sign all (None: no signing)."""
+    impairment: Impairment | None = None
+    """What the vehicle sends suffers this (a bad radio, on purpose; None: nothing)."""
     seed: int = 0
     home: tuple[float, float, float] = SHANGHAI
     params: SimParams = field(default_factory=SimParams)

@@ -1,0 +1,103 @@
+"""The bad radio on purpose: its spec, and what it does to what a link sends, seeded."""
+
+from __future__ import annotations
+
+import itertools
+import time
+
+import pytest
+
+from common.mavlink.impair import (
+    ImpairedSender,
+    Impairment,
+    ImpairmentError,
+    parse_impairment,
+)
+
+
+class FakeWall:
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def test_every_part_parses():
+    imp = parse_impairment(
+        "loss=10%,delay=50ms,jitter=20ms,duplicate=1%,reorder=1.5%,cut=30s+2s,seed=7"
+    )
+    assert imp == Impairment(0.1, 0.05, 0.02, 0.01, 0.015, 30.0, 2.0, 7)
+    assert imp.timed and not parse_impairment("loss=5%").timed
+
+
+@pytest.mark.parametrize(
+    ("text", "words"),
+    [
+        ("loss=200%", "from 0% to 100%"),
+        ("loss=10", "a percentage"),
+        ("delay=fast", "a time such as"),
+        ("delay=2min", "a time such as"),
+        ("jitter=30ms,delay=10ms", "larger than the delay"),
+        ("cut=30s", r"START\+LENGTH"),
+        ("snow=1%", "not an impairment"),
+        ("loss", "KEY=VALUE"),
+        ("loss=1%,loss=2%", "given twice"),
+        ("", "no impairment"),
+        ("delay=90s", "at most 60 s"),
+        ("seed=x", "whole number"),
+    ],
+)
+def test_a_bad_spec_is_one_line_naming_the_part(text, words):
+    with pytest.raises(ImpairmentError, match=words) as info:
+        parse_impairment(text)
+    assert "\n" not in str(info.value)
+
+
+def run(
+    imp: Impairment, n: int, wall: FakeWall | None = None
+) -> tuple[list[bytes], ImpairedSender]:
+    out: list[bytes] = []
+    sender = ImpairedSender(out.append, imp, wall or FakeWall())
+    for k in range(n):
+        sender.send(k.to_bytes(4, "big"))
+    return out, sender
+
+
+def test_loss_duplicates_and_reordering_at_their_rates_and_seeded():
+    imp = Impairment(loss=0.1, duplicate=0.05, reorder=0.05, seed=3)
+    out, s = run(imp, 20_000)
+    assert 0.09 < s.lost / 20_000 < 0.11
+    assert 0.04 < s.duplicated / 18_000 < 0.06 and 0.04 < s.reordered / 18_000 < 0.06
+    assert len(out) == s.sent == 20_000 - s.lost + s.duplicated - (1 if s._held else 0)
+    assert run(imp, 20_000)[0] == out  # the same seed: the same radio
+    assert run(Impairment(loss=0.1, seed=4), 20_000)[0] != out
+    order = [int.from_bytes(b, "big") for b in out]
+    swaps = sum(1 for a, b in itertools.pairwise(order) if b < a)
+    assert swaps == s.reordered  # each held one arrives right after the next
+
+
+def test_a_cut_loses_everything_in_its_window():
+    wall = FakeWall()
+    out: list[bytes] = []
+    sender = ImpairedSender(out.append, Impairment(cut_start=1.0, cut_length=2.0), wall)
+    for k in range(40):
+        wall.t = 0.1 * k
+        sender.send(bytes([k]))
+    got = [b[0] for b in out]
+    assert got == [k for k in range(40) if not 1.0 <= 0.1 * k < 3.0 - 1e-9]
+
+
+def test_delays_arrive_in_order_of_their_due_time():
+    out: list[bytes] = []
+    sender = ImpairedSender(out.append, Impairment(delay=0.02, jitter=0.01, seed=1))
+    try:
+        for k in range(50):
+            sender.send(bytes([k]))
+        deadline = time.monotonic() + 2.0
+        while len(out) < 50 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert sorted(out) == [bytes([k]) for k in range(50)]  # all of them, none early
+        assert out != sorted(out)  # the jitter reorders some (20 ms +- 10 ms, sent at once)
+    finally:
+        sender.close()
