@@ -53,6 +53,9 @@ HEARTBEAT_TIMEOUT = 3.0
 """Seconds without a vehicle heartbeat before the link counts as lost (MAVSDK uses 3 s)."""
 COMMAND_TIMEOUT = 1.0
 COMMAND_RETRIES = 3
+REQUEST_RETRIES = 8
+"""Asking for a rate or a message changes nothing if done twice: on a radio losing a tenth
+each way, 9 tries leave a chance of 3e-7 that none is answered (4 tries: 1e-3)."""
 REASON_WAIT = 0.3
 """After a refusal, how long to wait for the STATUSTEXT that says why [s of wall time]."""
 RESULT_NAMES = {
@@ -466,9 +469,15 @@ class VehicleLink:
         """Ask for a message at `hz` (0: its default rate, negative: off)."""
         interval = 0 if hz == 0 else -1 if hz < 0 else 1e6 / hz
         self.command(
-            M.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, interval, what=f"rate of message {msg_id}"
+            M.MAV_CMD_SET_MESSAGE_INTERVAL,
+            msg_id,
+            interval,
+            what=f"rate of message {msg_id}",
+            retries=REQUEST_RETRIES,
         )
 
     def request(self, msg_id: int) -> None:
         """Ask for one message now (REQUEST_MESSAGE)."""
-        self.command(M.MAV_CMD_REQUEST_MESSAGE, msg_id, what=f"message {msg_id}")
+        self.command(
+            M.MAV_CMD_REQUEST_MESSAGE, msg_id, what=f"message {msg_id}", retries=REQUEST_RETRIES
+        )

@@ -10,20 +10,22 @@ Values travel as `common.mavlink.param_codec` encodes them (integers bytewise, a
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 
 from common.mavlink.dialect import Message, mavlink
 from common.mavlink.param_codec import INT_TYPES, decode_value, encode_value
-from groundstation.link import COMMAND_RETRIES, COMMAND_TIMEOUT, CommandError, VehicleLink
+from groundstation.link import (
+    COMMAND_RETRIES,
+    COMMAND_TIMEOUT,
+    REQUEST_RETRIES,
+    CommandError,
+    VehicleLink,
+)
 
 __all__ = ["ParameterClient"]
 
 M = mavlink
-
-
-def _param_at(index: int) -> Callable[[Message], bool]:
-    """Matches the PARAM_VALUE of parameter `index`."""
-    return lambda m: m.get_type() == "PARAM_VALUE" and m.param_index == index
+LIST_QUIET = 0.5
+"""[s of wall time] A parameter list with no new value for this long has ended."""
 
 
 class ParameterClient:
@@ -31,6 +33,8 @@ class ParameterClient:
 
     def __init__(self, link: VehicleLink) -> None:
         self.link = link
+        self.retries = 0
+        """Parameters asked for again by index, because their answer was lost."""
 
     def get(self, name: str, timeout: float = COMMAND_TIMEOUT) -> float | int:
         """A parameter's value (PARAM_REQUEST_READ), retried."""
@@ -45,9 +49,10 @@ class ParameterClient:
                 return decode_value(msg.param_value, msg.param_type)
         raise CommandError(f"read {name}", None)
 
-    def get_all(self, timeout: float = 5.0) -> dict[str, float | int]:
-        """Every parameter (PARAM_REQUEST_LIST), re-asking by index for any that went
-        missing; waits at most `timeout` s of wall time in all."""
+    def get_all(self, timeout: float = 10.0) -> dict[str, float | int]:
+        """Every parameter (PARAM_REQUEST_LIST), then asking by index for those that went
+        missing, all at once, in up to `REQUEST_RETRIES` + 1 rounds; at most `timeout` s of
+        wall time in all. `retries` counts the re-asks."""
         sysid, compid = self.link.vehicle_id()
         got: dict[int, Message] = {}
         count: list[int | None] = [None]
@@ -58,17 +63,26 @@ class ParameterClient:
                 count[0] = msg.param_count
             return count[0] is not None and len(got) >= count[0]
 
-        waiter = self.link.expect(collect)
-        self.link.send(M.MAVLink_param_request_list_message(sysid, compid))
         deadline = self.link.wall() + timeout
-        if self.link.wait(waiter, timeout) is None and count[0]:
-            for index in range(count[0]):
-                if index not in got and self.link.wall() < deadline:
-                    w = self.link.expect(_param_at(index))
-                    self.link.send(M.MAVLink_param_request_read_message(sysid, compid, b"", index))
-                    msg = self.link.wait(w, COMMAND_TIMEOUT)
-                    if msg is not None:
-                        got[index] = msg
+        heard = -1
+        while self.link.wall() < deadline:
+            if count[0] is None or len(got) == heard:  # nothing yet, or the list has ended
+                if count[0] is not None:
+                    break
+                self.link.send(M.MAVLink_param_request_list_message(sysid, compid))
+            heard = len(got)
+            if self.link.wait(self.link.expect(collect), LIST_QUIET) is not None:
+                break  # all of them
+        total = count[0] or 0
+        for _ in range(REQUEST_RETRIES + 1):  # rounds: every missing one asked for at once
+            missing = [i for i in range(total) if i not in got]
+            if not missing or self.link.wall() >= deadline:
+                break
+            waiter = self.link.expect(lambda m: collect(m) or len(got) >= total)
+            for index in missing:
+                self.retries += 1
+                self.link.send(M.MAVLink_param_request_read_message(sysid, compid, b"", index))
+            self.link.wait(waiter, min(COMMAND_TIMEOUT, max(0.0, deadline - self.link.wall())))
         return {
             m.param_id: decode_value(m.param_value, m.param_type) for _, m in sorted(got.items())
         }

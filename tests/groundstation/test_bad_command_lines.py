@@ -72,6 +72,12 @@ COMMAND_LINES = [
     (["tune", "--loop", "nope"], ["--loop", "'nope'"]),
     (["tune", "--loop", "speed", "--rule", "magic"], ["--rule", "'magic'"]),
     (["tune", "--loop", "speed", "--connect", "bad"], ["--connect", "not a link"]),
+    (["fly", SMOKE, "--impair", "loss=200%"], ["--impair", "loss=200%"]),
+    (["fly", SMOKE, "--impair", "snow=1%"], ["--impair", "not an impairment"]),
+    (["fly", SMOKE, "--speed", "max", "--impair", "delay=50ms"], ["--impair", "wall time"]),
+    (["sim", "--impair", "cut=2s"], ["--impair", "START+LENGTH"]),
+    (["fly", SMOKE, "--signing-key", "{d}/missing.key"], ["--signing-key", "no such key"]),
+    (["keygen", "{d}/empty.toml"], ["exists already"]),
 ]
 
 
@@ -83,8 +89,8 @@ def run(argv: list[str], capsys) -> tuple[int, str]:
     return status, capsys.readouterr().err
 
 
-def test_there_are_forty_bad_command_lines():
-    assert len(COMMAND_LINES) >= 40
+def test_there_are_fifty_bad_command_lines():
+    assert len(COMMAND_LINES) >= 50
 
 
 @pytest.mark.parametrize(
