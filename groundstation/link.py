@@ -38,6 +38,7 @@ from common.mavlink.dialect import Message, Severity, mavlink
 from common.mavlink.impair import Impairment
 from common.mavlink.links import Link, LinkError, parse_link
 from common.mavlink.px4 import FORCE_MAGIC, Px4Mode
+from common.mavlink.signing import stamp_now
 from common.mavlink.tlog import RECEIVED, SENT, TlogWriter
 from groundstation.telemetry import StatusText, VehicleTelemetry
 
@@ -202,6 +203,7 @@ class VehicleLink:
     def send(self, msg: Message) -> None:
         """Send one message (thread-safe); logged."""
         with self._send_lock:
+            stamp_now(self._link.conn.mav)
             packet = msg.pack(self._link.conn.mav)
             self._link.write(packet)
         if self.tlog is not None:

@@ -58,7 +58,7 @@ class ParameterClient:
         count: list[int | None] = [None]
 
         def collect(msg: Message) -> bool:
-            if msg.get_type() == "PARAM_VALUE":
+            if msg.get_type() == "PARAM_VALUE" and 0 <= msg.param_index < msg.param_count:
                 got[msg.param_index] = msg
                 count[0] = msg.param_count
             return count[0] is not None and len(got) >= count[0]

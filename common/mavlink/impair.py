@@ -15,6 +15,7 @@ both directions.
 from __future__ import annotations
 
 import heapq
+import logging
 import random
 import re
 import threading
@@ -23,6 +24,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 __all__ = ["ImpairedSender", "Impairment", "ImpairmentError", "parse_impairment"]
+
+log = logging.getLogger(__name__)
 
 
 class ImpairmentError(ValueError):
@@ -138,53 +141,63 @@ class ImpairedSender:
     def send(self, data: bytes) -> None:
         """One unit (a datagram, a chunk of a stream) to impair and send."""
         imp, rnd = self.impairment, self._random
+        now_out: list[bytes] = []
         with self._lock:
             since = self._wall() - self._opened
-            cut = imp.cut_start <= since < imp.cut_start + imp.cut_length
-            if cut or rnd.random() < imp.loss:
-                self.lost += 1
+            if imp.cut_start <= since < imp.cut_start + imp.cut_length:
+                self.lost += 1 + (self._held is not None)  # the one held back too
+                self._held = None
                 return
-            copies = 2 if rnd.random() < imp.duplicate else 1
-            self.duplicated += copies - 1
-            units = [data] * copies
+            lost = rnd.random() < imp.loss
+            units = [] if lost else [data] * (2 if rnd.random() < imp.duplicate else 1)
+            self.lost += lost
+            self.duplicated += max(0, len(units) - 1)
             if self._held is not None:  # the one held back goes after this one
                 units.append(self._held)
                 self._held = None
-            elif rnd.random() < imp.reorder:
+            elif units and rnd.random() < imp.reorder:
                 self._held = units.pop()
                 self.reordered += 1
             for unit in units:
-                self._queue(unit)
+                if imp.delay <= 0:
+                    now_out.append(unit)
+                    continue
+                due = self._wall() + imp.delay + rnd.uniform(-imp.jitter, imp.jitter)
+                self._count += 1
+                heapq.heappush(self._due, (due, self._count, unit))
+                self._wake.notify()
+        for unit in now_out:
+            self._out(unit)
 
-    def _queue(self, unit: bytes) -> None:
-        imp = self.impairment
-        if imp.delay <= 0:
-            self.sent += 1
+    def _out(self, unit: bytes) -> None:
+        """Write one unit, outside the lock; a writer's error loses that unit only."""
+        try:
             self._write(unit)
+        except Exception as exc:  # a link's write must not stop the delivery thread
+            self.lost += 1
+            log.warning("impaired link: a write failed (%s)", exc)
             return
-        due = self._wall() + imp.delay + self._random.uniform(-imp.jitter, imp.jitter)
-        self._count += 1
-        heapq.heappush(self._due, (due, self._count, unit))
-        self._wake.notify()
+        self.sent += 1
 
     def _deliver(self) -> None:
-        with self._lock:
-            while not self._closed:
-                if not self._due:
-                    self._wake.wait(0.5)
-                    continue
-                wait = self._due[0][0] - self._wall()
-                if wait > 0:
-                    self._wake.wait(wait)
-                    continue
+        while True:
+            with self._lock:
+                while not self._closed and (not self._due or self._due[0][0] > self._wall()):
+                    wait = self._due[0][0] - self._wall() if self._due else 0.5
+                    self._wake.wait(max(wait, 0.0))
+                if self._closed:
+                    return
                 _, _, unit = heapq.heappop(self._due)
-                self.sent += 1
-                self._write(unit)
+            self._out(unit)
 
     def close(self) -> None:
-        """Stop delivering (what is still delayed is lost, as on a radio switched off)."""
+        """Stop delivering: what is still delayed or held back is lost, as on a radio
+        switched off, and counted."""
         with self._lock:
             self._closed = True
+            self.lost += len(self._due) + (self._held is not None)
+            self._due.clear()
+            self._held = None
             self._wake.notify()
         if self._thread is not None:
             self._thread.join(1.0)

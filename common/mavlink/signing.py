@@ -22,7 +22,15 @@ from typing import Any
 
 from common.mavlink.dialect import mavlink
 
-__all__ = ["KEY_BYTES", "SigningKeyError", "read_key", "rejected", "sign", "write_key"]
+__all__ = [
+    "KEY_BYTES",
+    "SigningKeyError",
+    "read_key",
+    "rejected",
+    "sign",
+    "stamp_now",
+    "write_key",
+]
 
 KEY_BYTES = 32
 MAVLINK_EPOCH = 1420070400  # 2015-01-01T00:00:00Z, the signature timestamps' zero
@@ -74,7 +82,7 @@ def sign(mav: Any, key: bytes, link_id: int = 0) -> None:
     s.secret_key = key
     s.link_id = link_id
     s.sign_outgoing = True
-    s.timestamp = max(s.timestamp, int((time.time() - MAVLINK_EPOCH) * 100_000))
+    stamp_now(mav)
     s.allow_unsigned_callback = lambda _mav, msg_id: msg_id in UNSIGNED_ALLOWED
     # pymavlink's own check records a stream's timestamp before it checks the signature, so
     # one forged packet with a late timestamp would shut out the real sender; this one
@@ -82,6 +90,15 @@ def sign(mav: Any, key: bytes, link_id: int = 0) -> None:
     mav.check_signature = lambda msgbuf, src_system, src_component: _verified(
         mav, msgbuf, src_system, src_component
     )
+
+
+def stamp_now(mav: Any) -> None:
+    """Bring a signing parser's timestamp up to the wall clock before it packs: pymavlink
+    adds one tick per message only, so a vehicle up for minutes would otherwise sign with
+    a time a ground station that starts later takes for a stale stream, and refuses."""
+    now = int((time.time() - MAVLINK_EPOCH) * 100_000)
+    if mav.signing.secret_key is not None and now > mav.signing.timestamp:
+        mav.signing.timestamp = now
 
 
 def _verified(mav: Any, msgbuf: bytes, src_system: int, src_component: int) -> bool:
@@ -98,7 +115,8 @@ def _verified(mav: Any, msgbuf: bytes, src_system: int, src_component: int) -> b
     if timestamp <= (last if last is not None else s.timestamp - NEW_STREAM_SLACK):
         return False
     s.stream_timestamps[stream] = timestamp
-    s.timestamp = max(s.timestamp, timestamp)
+    if timestamp > s.timestamp:  # noqa: PLR1730 - written only when larger: packing increments it
+        s.timestamp = timestamp
     return True
 
 

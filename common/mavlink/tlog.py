@@ -94,14 +94,15 @@ class TlogWriter:
                     log.warning("%s: cannot write (%s); keeping the log in memory", self.path, exc)
                 self.problem = f"cannot write {self.path}: {exc.strerror or exc}"
                 return
-            n = n or 0
+            if not n:  # took nothing and said nothing: try again at the next flush
+                return
             del self._backlog[:n]
             while self._sizes and n >= self._sizes[0]:
                 n -= self._sizes.popleft()
             if n:
                 self._sizes[0] -= n
         if self.problem is not None:
-            log.warning("%s: writing again, nothing lost before this", self.path)
+            log.warning("%s: writing again (%d records lost so far)", self.path, self.lost)
             self.problem = None
 
     def flush(self) -> None:

@@ -21,7 +21,7 @@ from collections.abc import Callable
 from common.mavlink.dialect import Message, mavlink, saturate
 from common.mavlink.links import Link
 from common.mavlink.px4 import Px4Mode
-from common.mavlink.signing import rejected, sign
+from common.mavlink.signing import rejected, sign, stamp_now
 from common.mavlink.tlog import RECEIVED, SENT, TlogWriter
 from sim.mavlink.commander import Commander, EventKind
 from sim.mavlink.commands import CommandArgs, CommandHandlers
@@ -141,6 +141,7 @@ class Px4Endpoint:
         """Pack once and queue on `link`, or on every link (sent by `flush()`); a value
         beyond its field's range goes as the nearest one it has (a vehicle reporting absurd
         data still reports)."""
+        stamp_now(self.encoder)
         try:
             packet = msg.pack(self.encoder)
         except struct.error:

@@ -18,6 +18,8 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, get_type_hints
 
+import numpy as np
+
 from common.mavlink.dialect import Message, mavlink
 from common.mavlink.param_codec import INT32, INT_TYPES, REAL32, decode_value, encode_value
 from common.param_schema import ParamError, ParamSpec, specs
@@ -150,7 +152,9 @@ class ParameterProtocol:
         name = param_name(msg.param_id)
         index = self.table.index(name)
         new, why = self.table.set(name, msg.param_value, msg.param_type)
-        if new is not None and self.ep.commander.armed:
+        st = self.ep.state
+        if new is not None and (self.ep.commander.armed or st.armed or not st.landed):
+            # the commander's arm, motors turning (a pilot's, after a hand-over), or flying
             why = loosened(name, self.table.params, new)
             new = None if why else new
         if new is None:
@@ -180,8 +184,9 @@ def loosened(name: str, old: SimParams, new: SimParams) -> str:
     where = SAFETY_LIMITS.get(name)
     if where is None:
         return ""
-    was, wants = (getattr(getattr(p, where[0]), where[1]) for p in (old, new))
-    if wants == 0 or (was != 0 and wants > was):
+    # as the wire carries them (float32): the value read back and sent again is no change
+    was, wants = (float(np.float32(getattr(getattr(p, where[0]), where[1]))) for p in (old, new))
+    if wants != was and (wants == 0 or (was != 0 and wants > was)):
         return f"{name} {wants:g}: armed, not loosened"  # one STATUSTEXT: 50 characters
     return ""
 

@@ -74,7 +74,36 @@ def test_loss_duplicates_and_reordering_at_their_rates_and_seeded():
     assert run(Impairment(loss=0.1, seed=4), 20_000)[0] != out
     order = [int.from_bytes(b, "big") for b in out]
     swaps = sum(1 for a, b in itertools.pairwise(order) if b < a)
-    assert swaps == s.reordered  # each held one arrives right after the next
+    # each held one arrives right after the next one sent (alone if that one was lost)
+    assert 0.85 * s.reordered < swaps <= s.reordered
+
+
+def test_what_is_held_or_delayed_at_close_is_counted_lost():
+    out: list[bytes] = []
+    sender = ImpairedSender(out.append, Impairment(reorder=1.0, seed=1), FakeWall())
+    sender.send(b"a")  # held back, waiting for the next
+    sender.close()
+    assert out == [] and sender.lost == 1
+
+
+def test_a_write_that_fails_loses_that_unit_only():
+    out: list[bytes] = []
+
+    def write(unit: bytes) -> None:
+        if unit == b"bad":
+            raise RuntimeError("Set changed size during iteration")  # pymavlink's udpin
+        out.append(unit)
+
+    sender = ImpairedSender(write, Impairment(delay=0.01, seed=1))
+    try:
+        for unit in (b"one", b"bad", b"two"):
+            sender.send(unit)
+        deadline = time.monotonic() + 2.0
+        while len(out) < 2 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert out == [b"one", b"two"] and sender.lost == 1  # the thread lives on
+    finally:
+        sender.close()
 
 
 def test_a_cut_loses_everything_in_its_window():

@@ -8,7 +8,14 @@ import stat
 import pytest
 
 from common.mavlink.dialect import mavlink
-from common.mavlink.signing import SigningKeyError, read_key, rejected, sign, write_key
+from common.mavlink.signing import (
+    SigningKeyError,
+    read_key,
+    rejected,
+    sign,
+    stamp_now,
+    write_key,
+)
 from groundstation.cli import main
 
 KEY, OTHER = bytes(range(32)), bytes(range(100, 132))
@@ -74,6 +81,19 @@ def test_only_what_is_signed_with_the_key_is_taken_and_a_replay_is_refused():
     assert kinds(vehicle, radio.pack(mavlink.MAVLink(None, 51, 68))) == ["RADIO_STATUS"]
     assert rejected(vehicle) == 3
     assert kinds(vehicle, heartbeat().pack(gcs)) == ["HEARTBEAT"]  # a fresh one: taken
+
+
+def test_a_ground_station_started_minutes_after_the_vehicle_is_not_shut_out():
+    # pymavlink adds one tick per message only: a vehicle up for two minutes signs with a
+    # time two minutes old, which a new receiver takes for a stale stream, unless each
+    # message is stamped with the wall clock first (stamp_now, as the endpoint does)
+    vehicle = parser(KEY)
+    vehicle.signing.timestamp -= 120 * 100_000  # signed at boot, two minutes ago
+    stamp_now(vehicle)
+    assert kinds(parser(KEY, sysid=255), heartbeat().pack(vehicle)) == ["HEARTBEAT"]
+    stale = parser(KEY)
+    stale.signing.timestamp -= 120 * 100_000
+    assert kinds(parser(KEY, sysid=255), heartbeat().pack(stale)) == ["BAD_DATA"]
 
 
 def test_a_forged_late_timestamp_does_not_shut_out_the_real_sender():

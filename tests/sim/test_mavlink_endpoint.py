@@ -743,6 +743,7 @@ def test_no_parameter_loosens_the_fence_or_the_tilt_limit_in_the_air(sim):
     assert set_(b"MPC_TILTMAX_AIR", 45.0) == pytest.approx(35.0)
     c.run(0.1)
     assert "Parameter GF_MAX_HOR_DIST 500: armed, not loosened" in statustexts(c)
+    assert set_(b"GF_MAX_VER_DIST", 30.0) == pytest.approx(30.0)  # the same: taken
     assert set_(b"GF_MAX_HOR_DIST", 50.0) == pytest.approx(50.0)  # tighter: taken
     assert set_(b"MPC_TILTMAX_AIR", 30.0) == pytest.approx(30.0)
     assert vehicle.server.vehicle.params.commander.geofence_radius == 50.0
