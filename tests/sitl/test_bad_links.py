@@ -1,16 +1,22 @@
 """Flights over a bad radio (#12, `--impair`): the smoke mission passes its checks with a
 tenth of everything lost both ways, duplicates and reordering, in lockstep; and paced, with
-50 +- 20 ms of delay on top; the whole parameter list arrives with a fifth lost both ways.
+50 +- 20 ms of delay on top; the whole parameter list arrives with a fifth lost both ways;
+a 2 s cut of the setpoints in offboard makes the vehicle fail safe within COM_OF_LOSS_T
++ 0.2 s, the ground station sees it, and what it sends once the link is back is obeyed.
 (The rectangle at the same impairments: `docs/reliability.md`.)"""
 
 from __future__ import annotations
 
 import math
+import socket
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 from common.mavlink.impair import parse_impairment
+from common.mavlink.tlog import RECEIVED, SENT, TlogReader
 from groundstation.cli import main
 from groundstation.session import open_session
 
@@ -43,3 +49,54 @@ def test_the_full_parameter_list_arrives_at_a_fifth_lost_both_ways():
         assert session.params.retries > 0
     finally:
         session.close()
+
+
+def test_a_two_second_cut_in_offboard_fails_safe_and_the_ground_station_takes_over(tmp_path):
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    tlog = tmp_path / "vehicle.tlog"
+    gs = [sys.executable, "-m", "groundstation"]
+    vehicle = subprocess.Popen(
+        [*gs, "sim", "--speed", "2", "--mavlink", f"udpin:127.0.0.1:{port}", "--tlog", str(tlog)],
+        stdout=subprocess.DEVNULL,
+    )
+    try:
+        fly = subprocess.run(
+            [
+                *gs,
+                "fly",
+                SMOKE,
+                "--connect",
+                f"udpout:127.0.0.1:{port}",
+                "--speed",
+                "2",
+                "--impair",
+                "cut=7s+2s",  # what the ground station sends, 7 s after it connects
+                "--log-dir",
+                str(tmp_path / "logs"),
+            ],
+            check=False,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+    finally:
+        vehicle.terminate()
+        vehicle.wait(10)
+    assert fly.returncode == 1, fly.stdout + fly.stderr
+    assert "outcome: aborted" in fly.stdout and "offboard" in fly.stdout  # it saw it
+    assert "landing" in fly.stdout.split("outcome:")[0]  # its hold and landing were obeyed
+    setpoints, failsafe = [], None
+    for r in TlogReader(tlog):
+        kind = r.msg.get_type()
+        if r.direction == RECEIVED and kind == "SET_POSITION_TARGET_LOCAL_NED":
+            if failsafe is None:
+                setpoints.append(r.time)
+        elif (
+            r.direction == SENT and kind == "STATUSTEXT" and "offboard setpoints lost" in r.msg.text
+        ):
+            failsafe = failsafe or r.time
+    assert failsafe is not None, "no failsafe"
+    gap = failsafe - setpoints[-1]  # the vehicle's time: its tlog is stamped with it
+    assert 1.0 <= gap <= 1.0 + 0.2, gap  # COM_OF_LOSS_T = 1 s
