@@ -53,10 +53,13 @@ M = mavlink
 HEARTBEAT_TIMEOUT = 3.0
 """Seconds without a vehicle heartbeat before the link counts as lost (MAVSDK uses 3 s)."""
 COMMAND_TIMEOUT = 1.0
-COMMAND_RETRIES = 3
+COMMAND_RETRIES = 5
+"""6 tries: on a radio losing a tenth each way, a chance of 5e-5 that none is answered (4,
+as MAVSDK and QGroundControl try: 1e-3); the confirmation field tells the vehicle a try is
+a repeat, and this vehicle's commands do nothing more when repeated."""
 REQUEST_RETRIES = 8
-"""Asking for a rate or a message changes nothing if done twice: on a radio losing a tenth
-each way, 9 tries leave a chance of 3e-7 that none is answered (4 tries: 1e-3)."""
+"""Asking for a rate or a message changes nothing if done twice: 9 tries leave a chance of
+3e-7 that none is answered."""
 REASON_WAIT = 0.3
 """After a refusal, how long to wait for the STATUSTEXT that says why [s of wall time]."""
 RESULT_NAMES = {

@@ -15,7 +15,14 @@ import pytest
 from common.mavlink.dialect import mavlink, mavutil
 from common.mavlink.px4 import Px4Mode
 from groundstation.clock import session_clock
-from groundstation.link import HEARTBEAT_TIMEOUT, CommandError, LinkError, LinkState, VehicleLink
+from groundstation.link import (
+    COMMAND_RETRIES,
+    HEARTBEAT_TIMEOUT,
+    CommandError,
+    LinkError,
+    LinkState,
+    VehicleLink,
+)
 from groundstation.param_client import ParameterClient
 from sim.mavlink.server import InProcessVehicle, ServerConfig
 
@@ -152,7 +159,7 @@ def test_no_answer_is_a_clear_error(fake):
     with pytest.raises(CommandError, match="arm: no answer") as info:
         link.arm()
     assert info.value.result is None
-    assert len(v.commands) == 4  # the first and 3 retries
+    assert len(v.commands) == 1 + COMMAND_RETRIES  # the first and the retries
 
 
 def test_a_refusal_carries_the_vehicles_reason(fake):
