@@ -192,6 +192,11 @@ class MissionTransfer:
     def _receive_item(
         self, item: MissionItem, send: Send, peer: tuple[int, int], now: float
     ) -> None:
+        if self._upload is None and peer == self._peer and item.seq == len(self.items) - 1:
+            # the last item again after the upload ended: the ground station missed the
+            # ACK; say it again, as PX4 does (mavlink_mission.cpp, state IDLE)
+            self._ack(send, peer, mavlink.MAV_MISSION_ACCEPTED)
+            return
         if self._upload is None or peer != self._peer:
             return  # not uploading, or someone else: ignore as PX4 does
         if item.seq != self._asked_seq:

@@ -591,6 +591,16 @@ def test_a_lost_mission_item_is_asked_for_again(sim):
     assert vehicle.server.endpoint.mission.retries == 1
 
 
+def test_a_last_item_sent_again_gets_the_ack_again(sim):
+    # the ground station missed the MISSION_ACK and sends the last item again (MAVSDK does):
+    # PX4 answers with the ACK again; without it MAVSDK's upload times out on a lossy link
+    _, c = sim
+    items = square_mission(c)
+    assert upload(c, items).type == M.MAV_MISSION_ACCEPTED
+    c.conn.mav.send(items[-1])
+    assert c.wait("MISSION_ACK").type == M.MAV_MISSION_ACCEPTED
+
+
 def test_a_bad_mission_item_is_refused(sim):
     _, c = sim
     items = square_mission(c)
