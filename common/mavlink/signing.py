@@ -96,9 +96,10 @@ def stamp_now(mav: Any) -> None:
     """Bring a signing parser's timestamp up to the wall clock before it packs: pymavlink
     adds one tick per message only, so a vehicle up for minutes would otherwise sign with
     a time a ground station that starts later takes for a stale stream, and refuses."""
+    if mav.signing.secret_key is None:
+        return  # not signing: every message of an unsigned link comes here, at no cost
     now = int((time.time() - MAVLINK_EPOCH) * 100_000)
-    if mav.signing.secret_key is not None and now > mav.signing.timestamp:
-        mav.signing.timestamp = now
+    mav.signing.timestamp = max(mav.signing.timestamp, now)
 
 
 def _verified(mav: Any, msgbuf: bytes, src_system: int, src_component: int) -> bool:
