@@ -363,10 +363,19 @@ def _embedded_vehicle(mission: Mission, seed: int, model: str) -> ServerConfig:
     from groundstation.session import sim_params
     from sim.mavlink.server import ServerConfig
 
+    compile_simulator()
     base = ServerConfig().params
     params = sim_params(base, mission.vehicle.wind, mission.vehicle.gps_noise)
     # the mission schema and the argument parser allow "full" and "reduced" only
     return ServerConfig(seed=seed, model=cast("Model", model), params=params)
+
+
+def compile_simulator() -> None:
+    """Compile the simulator now if it is not in the cache yet, saying so on stderr (before
+    a flight or the terminal UI starts, so that the first run does not sit silent)."""
+    from sim.vehicle import compile_kernels
+
+    compile_kernels(lambda line: print(f"groundstation: {line}", file=sys.stderr, flush=True))
 
 
 def run_tui(args: argparse.Namespace) -> int:
@@ -395,6 +404,7 @@ def run_tui(args: argparse.Namespace) -> int:
     if args.connect is None:  # the embedded vehicle: the only path that loads the simulator
         from sim.mavlink.server import ServerConfig
 
+        compile_simulator()
         sim = ServerConfig(seed=args.seed, model=args.model)
     operator = RemoteOperator(
         args.connect,

@@ -20,6 +20,7 @@ from groundstation.cli import (
     EXIT_OK,
     UsageError,
     add_link_options,
+    compile_simulator,
     link_argument,
     link_failure_status,
     speed_argument,
@@ -253,6 +254,7 @@ def run_sim(args: argparse.Namespace) -> int:
         params = SimParams.load(args.params) if args.params else SimParams()
     except ParamError as exc:
         raise UsageError(str(exc)) from None
+    compile_simulator()
     if args.asctec_serial:
         return _serve_llp(args, params)
     config = ServerConfig(

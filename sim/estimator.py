@@ -121,8 +121,12 @@ def estimator_update(e: Record, s: Record, eg: Record, env: Record, dt: float) -
         return
     _attitude_update(e, s, eg, env, dt)
     R = rot_from_quat(e.q)
-    acc_W = R @ s.accel
-    acc_W[2] -= env.gravity
+    ax, ay, az = s.accel[0], s.accel[1], s.accel[2]
+    acc_W = (
+        R[0, 0] * ax + R[0, 1] * ay + R[0, 2] * az,
+        R[1, 0] * ax + R[1, 1] * ay + R[1, 2] * az,
+        R[2, 0] * ax + R[2, 1] * ay + R[2, 2] * az - env.gravity,
+    )
     # height: barometer (held between samples) against vertical acceleration
     e.baro_height = s.baro_height
     wc = eg.alt_crossover

@@ -24,11 +24,16 @@ def _cache_dir() -> str:
     digest = hashlib.sha1()
     for path in sorted(root.rglob("*.py")):
         source = path.read_bytes()
-        if b"@kernel" in source:
+        if b"@kernel" in source or b"@parallel_kernel" in source:
             digest.update(path.relative_to(root).as_posix().encode())
             digest.update(source)
     base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
     return str(base / "hummingbird-gcs" / f"numba-{digest.hexdigest()[:16]}")
+
+
+def cache_ready() -> bool:
+    """The 1 kHz loop is in the disk cache: the simulator will load, not compile."""
+    return any(Path(numba.config.CACHE_DIR).rglob("step.run_steps-*.nbi"))  # type: ignore[attr-defined]
 
 
 if "NUMBA_CACHE_DIR" not in os.environ:
@@ -38,6 +43,12 @@ if "NUMBA_CACHE_DIR" not in os.environ:
 
 kernel = numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
 """Decorator for a compiled kernel: deterministic IEEE arithmetic, no GIL, disk cache."""
+
+parallel_kernel = numba.njit(
+    cache=True, nogil=True, fastmath=False, error_model="numpy", parallel=True
+)
+"""The same, for a kernel whose `numba.prange` loop is spread over the cores (each iteration
+independent, so the result does not depend on the number of threads)."""
 
 Record: TypeAlias = Any
 """One element of a numpy structured array (a parameter set, the estimate, the controller's

@@ -60,3 +60,11 @@ class NoiseStream:
         rows = self._buf[self._pos : self._pos + n]
         self._pos += n
         return rows
+
+    def take_into(self, out: np.ndarray) -> None:
+        """The next len(out) rows written into `out` (shape (n, width), C-contiguous): the
+        rows `take` would give, with no copy kept when they start a block."""
+        if self.enabled and self._pos == len(self._buf) and len(out) == BLOCK:
+            self._rng.standard_normal(out=out)
+        else:
+            out[:] = self.take(len(out))

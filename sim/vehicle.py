@@ -11,6 +11,8 @@ harness `sim.offline`, tests and benchmarks.
 from __future__ import annotations
 
 import math
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -21,7 +23,7 @@ from sim.control.cascade import CTRL_DTYPE, thrust_max
 from sim.dynamics.integrate import make_work
 from sim.dynamics.rigid_body import NX, OMEGA, ON_GROUND, POS, QUAT, ROTOR, VEL
 from sim.estimator import EST_DTYPE
-from sim.jit import Record
+from sim.jit import Record, cache_ready
 from sim.noise import NoiseStream
 from sim.params import SimParams
 from sim.reduced import DELAY_LEN, NR, R_ATT, R_GROUND, R_POS, ReducedParams
@@ -31,7 +33,7 @@ from sim.sensors.readings import SENSOR_DTYPE
 from sim.setpoint import as_setpoint, empty_setpoint
 from sim.step import run_steps
 
-__all__ = ["DT", "SimVehicle", "TrueState"]
+__all__ = ["DT", "SimVehicle", "TrueState", "compile_kernels"]
 
 DT = 0.001
 """Control step [s]: every onboard loop runs at 1 kHz (paper Sec. V)."""
@@ -285,3 +287,17 @@ class SimVehicle:
     def thrust_max(self) -> float:
         """Largest collective thrust [N]."""
         return float(thrust_max(self._vp[0]))
+
+
+def compile_kernels(say: Callable[[str], None]) -> None:
+    """Compile the 1 kHz loop now if the disk cache lacks it (the first run after an install
+    or an update), telling the user through `say` what is happening and how long it took."""
+    if cache_ready():
+        return
+    say(
+        "compiling the simulator (first run after an install or an update: about 30 s, "
+        "once; later runs load it from the cache)..."
+    )
+    start = time.monotonic()
+    SimVehicle().warm_up()
+    say(f"compiled in {time.monotonic() - start:.0f} s")

@@ -1,0 +1,190 @@
+"""Many simulated Hummingbirds stepped together: one state array per kind, N rows.
+
+`VehicleBatch(vehicles)` stacks N `SimVehicle`s (each with its own parameters, wind and
+seed, set up by `SimVehicle` itself) into arrays with a leading vehicle axis, and `step(n)`
+advances all of them by n control steps in one compiled call, the vehicles spread over the
+cores. Each vehicle is stepped by the single vehicle's kernel, `sim.step.run_steps`, on its
+own rows, so the model, the controllers and the noise are those of `SimVehicle` (one source
+of truth; tests/sim/test_batch.py checks a batch against the same vehicles run one by one,
+bit for bit).
+
+Noise: each vehicle keeps its own streams; the batch draws them a block (`BLOCK` steps) at a
+time into (N, BLOCK, width) buffers, the same rows a single vehicle would take, and never
+lets a call cross a block's end.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numba
+import numpy as np
+
+from sim.jit import parallel_kernel
+from sim.noise import BLOCK, STREAMS
+from sim.setpoint import as_setpoint
+from sim.step import run_steps
+from sim.vehicle import DT, SimVehicle
+
+__all__ = ["VehicleBatch"]
+
+
+@parallel_kernel
+def run_batch(
+    n: int,
+    k0: int,
+    dt: float,
+    substeps: int,
+    reduced: bool,
+    x: np.ndarray,
+    s: np.ndarray,
+    e: np.ndarray,
+    c: np.ndarray,
+    sp: np.ndarray,
+    vp: np.ndarray,
+    snp: np.ndarray,
+    env: np.ndarray,
+    cg: np.ndarray,
+    eg: np.ndarray,
+    rstate: np.ndarray,
+    rdelay: np.ndarray,
+    rp: np.ndarray,
+    gust: np.ndarray,
+    wind: np.ndarray,
+    rotor_cmd: np.ndarray,
+    work: np.ndarray,
+    n_imu: np.ndarray,
+    n_baro: np.ndarray,
+    n_mag: np.ndarray,
+    n_gps: np.ndarray,
+    n_wind: np.ndarray,
+    at: int,
+) -> int:
+    """`run_steps` for every vehicle (row) of the batch; noise rows from `at` in each block."""
+    for i in numba.prange(x.shape[0]):
+        j = slice(i, i + 1)
+        run_steps(
+            n,
+            k0,
+            dt,
+            substeps,
+            reduced,
+            x[i],
+            s[j],
+            e[j],
+            c[j],
+            sp[j],
+            vp[j],
+            snp[j],
+            env[j],
+            cg[j],
+            eg[j],
+            rstate[i],
+            rdelay[i],
+            rp[j],
+            gust[i],
+            wind[i],
+            rotor_cmd[i],
+            work[i],
+            n_imu[i, at : at + n],
+            n_baro[i, at : at + n],
+            n_mag[i, at : at + n],
+            n_gps[i, at : at + n],
+            n_wind[i, at : at + n],
+        )
+    return k0 + n
+
+
+class VehicleBatch:
+    """N simulated vehicles in shared arrays, stepped together in lockstep (all the same
+    model, substeps and step index).
+
+    `vehicles`: new `SimVehicle`s, stacked in this order (their arrays are copied, the
+    vehicles themselves are left as they were, their noise streams taken over).
+    """
+
+    def __init__(self, vehicles: Sequence[SimVehicle]) -> None:
+        if not vehicles:
+            raise ValueError("a batch needs at least one vehicle")
+        first = vehicles[0]
+        for v in vehicles:
+            if (v.model, v.substeps, v.step_index) != (first.model, first.substeps, 0):
+                raise ValueError("a batch's vehicles share a model and substeps, and are new")
+        self.size = len(vehicles)
+        self.model = first.model
+        self.substeps = first.substeps
+        self.step_index = 0
+
+        def stack(name: str) -> np.ndarray:
+            return np.ascontiguousarray(np.concatenate([getattr(v, name)[None] for v in vehicles]))
+
+        def records(name: str) -> np.ndarray:
+            return np.concatenate([getattr(v, name) for v in vehicles])
+
+        self.x = stack("x")
+        self.rstate, self.rdelay = stack("rstate"), stack("rdelay")
+        self.gust, self.wind = stack("gust"), stack("wind")
+        self.rotor_cmd, self._work = stack("rotor_cmd"), stack("_work")
+        self.sensors, self.est, self.ctrl = records("sensors"), records("est"), records("ctrl")
+        self.setpoint = records("setpoint")
+        self._vp, self._snp, self._env = records("_vp"), records("_snp"), records("_env")
+        self._cg, self._eg, self._rp = records("_cg"), records("_eg"), records("_rp")
+        self._streams = [[v._streams[name] for v in vehicles] for name in STREAMS]
+        self._noise = [np.zeros((self.size, BLOCK, width)) for _, width in STREAMS.values()]
+        self._at = BLOCK  # rows of the current block used: draw a block first
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s] since the vehicles were created."""
+        return self.step_index * DT
+
+    def set_setpoint(self, sp: np.ndarray) -> None:
+        """One setpoint for every vehicle (a one-element record array), or one per vehicle."""
+        rec = as_setpoint(sp) if len(sp) == 1 else sp
+        self.setpoint[:] = rec
+
+    def _draw(self) -> None:
+        for streams, buf in zip(self._streams, self._noise, strict=True):
+            for i, stream in enumerate(streams):
+                stream.take_into(buf[i])
+        self._at = 0
+
+    def step(self, n: int = 1) -> None:
+        """Advance every vehicle by `n` control steps (n ms)."""
+        imu, baro, mag, gps, wind = self._noise
+        while n > 0:
+            if self._at == BLOCK:
+                self._draw()
+            m = min(n, BLOCK - self._at)
+            self.step_index = run_batch(
+                m,
+                self.step_index,
+                DT,
+                self.substeps,
+                self.model == "reduced",
+                self.x,
+                self.sensors,
+                self.est,
+                self.ctrl,
+                self.setpoint,
+                self._vp,
+                self._snp,
+                self._env,
+                self._cg,
+                self._eg,
+                self.rstate,
+                self.rdelay,
+                self._rp,
+                self.gust,
+                self.wind,
+                self.rotor_cmd,
+                self._work,
+                imu,
+                baro,
+                mag,
+                gps,
+                wind,
+                self._at,
+            )
+            self._at += m
+            n -= m
