@@ -121,6 +121,7 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand that exists."""
     from groundstation.analysis_commands import add_analysis_parsers
+    from groundstation.sweep.command import add_sweep_parser
     from groundstation.vehicle_commands import add_vehicle_parsers
 
     parser = _Parser(
@@ -174,6 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_vehicle_parsers(sub)
     add_analysis_parsers(sub)
+    add_sweep_parser(sub)
 
     fly = sub.add_parser(
         "fly",

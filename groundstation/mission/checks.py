@@ -99,10 +99,16 @@ def _crossing(t: np.ndarray, progress: np.ndarray, level: float) -> float:
 
 
 def segment_metrics(
-    t: np.ndarray, pos: np.ndarray, path: Path, index: int, checks: Checks
+    t: np.ndarray,
+    pos: np.ndarray,
+    path: Path,
+    index: int,
+    checks: Checks,
+    ref: np.ndarray | None = None,
 ) -> dict[str, float]:
     """Every metric of segment `index` from samples (t [s from the path's start], pos (n, 3)
-    world ENU). A metric with no sample to measure it is NaN."""
+    world ENU); `ref`, the path's positions at `t`, when the caller has them already. A
+    metric with no sample to measure it is NaN."""
     t = np.asarray(t, float)
     pos = np.asarray(pos, float)
     start = path.start_time(index)
@@ -111,11 +117,12 @@ def segment_metrics(
     last = index == len(path.segments) - 1
     inside = (t >= start) & ((t <= end) if last else (t < end))
     out: dict[str, float] = {}
-    ref = (
-        np.array([traj.sample(x - start).pos for x in t[inside]])
-        if inside.any()
-        else np.zeros((0, 3))
-    )
+    if ref is not None:
+        ref = np.asarray(ref, float)[inside]
+    elif inside.any():
+        ref = np.array([traj.sample(x - start).pos for x in t[inside]])
+    else:
+        ref = np.zeros((0, 3))
     tracked = inside & (t >= start + checks.skip)
     if tracked.any():
         err = np.linalg.norm(pos[tracked, :2] - ref[tracked[inside], :2], axis=1)
@@ -142,15 +149,20 @@ def segment_metrics(
 
 
 def evaluate(
-    t: np.ndarray, pos: np.ndarray, path: Path, segments: list[tuple[str, Checks]]
+    t: np.ndarray,
+    pos: np.ndarray,
+    path: Path,
+    segments: list[tuple[str, Checks]],
+    ref: np.ndarray | None = None,
 ) -> list[CheckResult]:
-    """Every check of every segment (`segments` pairs each segment's name with its checks)."""
+    """Every check of every segment (`segments` pairs each segment's name with its checks;
+    `ref` as for `segment_metrics`)."""
     results = []
     for index, (name, checks) in enumerate(segments):
         limits = checks.limits()
         if not limits:
             continue
-        metrics = segment_metrics(t, pos, path, index, checks)
+        metrics = segment_metrics(t, pos, path, index, checks, ref)
         for check, limit in limits.items():
             results.append(CheckResult(name, check, limit, metrics[check], UNITS[check]))
     return results

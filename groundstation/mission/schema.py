@@ -88,7 +88,7 @@ from groundstation.trajectories import (
 )
 from groundstation.trajectories.base import MAX_ANGLE, MAX_DURATION
 
-__all__ = ["Mission", "MissionError", "SegmentSpec", "load_mission", "parse_mission"]
+__all__ = ["Mission", "MissionError", "SegmentSpec", "TomlLines", "load_mission", "parse_mission"]
 
 TOP_KEYS = ("name", "description", "height", "vehicle", "link", "safety", "segment")
 SEGMENT_KEYS = {
@@ -166,7 +166,7 @@ class Mission:
         return self.path.duration
 
 
-class _Lines:
+class TomlLines:
     """Finds the line of a table or key in the file text (tomllib gives no positions)."""
 
     def __init__(self, text: str) -> None:
@@ -196,7 +196,8 @@ class _Lines:
             return 0
         if key is None:
             return start + 1
-        key_re = re.compile(rf"^\s*{re.escape(key)}\s*=")
+        k = re.escape(key)
+        key_re = re.compile(rf"""^\s*(?:{k}|"{k}"|'{k}')\s*=""")  # bare or quoted
         for i in range(start + 1, len(self.lines)):
             ln = self.lines[i]
             if re.match(r"^\s*\[", ln) and not (table and ln.strip().startswith(f"[{table}.")):
@@ -232,7 +233,7 @@ def parse_mission(text: str, source: str = "<mission>") -> Mission:
     except tomllib.TOMLDecodeError as exc:
         line = re.search(r"line (\d+)", str(exc))
         raise _fail(source, int(line.group(1)) if line else 0, "not valid TOML", str(exc)) from None
-    lines = _Lines(text)
+    lines = TomlLines(text)
     name, description, height = _header(data, source, lines)
     tables = _tables(data, height, source, lines)
     raw_segments = data.get("segment")
@@ -269,7 +270,7 @@ def parse_mission(text: str, source: str = "<mission>") -> Mission:
     )
 
 
-def _header(data: dict[str, Any], source: str, lines: _Lines) -> tuple[str, str, float]:
+def _header(data: dict[str, Any], source: str, lines: TomlLines) -> tuple[str, str, float]:
     """The top-level keys: no unknown ones; name, description and take-off height."""
     for key, value in data.items():
         if key not in TOP_KEYS:
@@ -301,7 +302,7 @@ def _header(data: dict[str, Any], source: str, lines: _Lines) -> tuple[str, str,
     return name, description, float(height)
 
 
-def _tables(data: dict[str, Any], height: float, source: str, lines: _Lines) -> dict[str, Any]:
+def _tables(data: dict[str, Any], height: float, source: str, lines: TomlLines) -> dict[str, Any]:
     """The [vehicle], [link] and [safety] tables, by name."""
     tables = {}
     for cls in (VehicleSettings, LinkSettings, Safety):
@@ -326,7 +327,7 @@ def _tables(data: dict[str, Any], height: float, source: str, lines: _Lines) -> 
 
 
 def _segment(
-    raw: Any, i: int, start: tuple[float, float, float], source: str, lines: _Lines
+    raw: Any, i: int, start: tuple[float, float, float], source: str, lines: TomlLines
 ) -> SegmentSpec:
     line = lines.find("segment", None, i)
     kind = _kind_of(raw, i, source, lines)
@@ -358,7 +359,7 @@ def _segment(
     return SegmentSpec(i, kind, name, trajectory, checks, line)
 
 
-def _kind_of(raw: Any, i: int, source: str, lines: _Lines) -> str:
+def _kind_of(raw: Any, i: int, source: str, lines: TomlLines) -> str:
     """A segment's type, once its keys are known, complete and consistent."""
     where = f"segment {i + 1}"
     line = lines.find("segment", None, i)
@@ -388,7 +389,7 @@ def _kind_of(raw: Any, i: int, source: str, lines: _Lines) -> str:
 
 
 def _checks_of(
-    raw: dict[str, Any], kind: str, trajectory: Trajectory, i: int, source: str, lines: _Lines
+    raw: dict[str, Any], kind: str, trajectory: Trajectory, i: int, source: str, lines: TomlLines
 ) -> Checks:
     """A segment's [segment.checks], each of them possible on this kind of segment."""
     where = f"segment {i + 1} ({kind})"

@@ -1,0 +1,131 @@
+"""`groundstation sweep`: fly a sweep file's runs with the batched simulator and tabulate them.
+
+    groundstation sweep SWEEP.toml [--out DIR] [--workers N] [--scheduler tcp://HOST:8786]
+
+Exit status 0 when every run was flown (whether or not it passed its checks: a sweep
+measures), 2 for a bad sweep file or argument, 3 when the scheduler cannot be reached.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+from groundstation.cli import EXIT_LINK, EXIT_OK, UsageError, compile_simulator
+
+__all__ = ["add_sweep_parser", "run_sweep"]
+
+
+def _workers(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if not 1 <= n <= 1024:
+        raise argparse.ArgumentTypeError(f"must be a whole number from 1 to 1024, not {text!r}")
+    return n
+
+
+def _scheduler(text: str) -> str:
+    if not text.startswith(("tcp://", "tls://", "inproc://", "ucx://")) or text[-3:] == "://":
+        raise argparse.ArgumentTypeError(
+            f"must be a Dask scheduler address (tcp://HOST:8786), not {text!r}"
+        )
+    return text
+
+
+def add_sweep_parser(sub: argparse._SubParsersAction) -> None:
+    """The `sweep` subcommand."""
+    sweep = sub.add_parser(
+        "sweep",
+        help="fly a grid or Monte Carlo of vehicle and controller parameters (batched simulator)",
+        description="Fly a sweep file's runs (a grid, a list or a Monte Carlo over the "
+        "simulated vehicle's and controllers' parameters, docs/sweeps.md) along its mission's "
+        "path with the batched simulator, on this machine's cores or a Dask cluster; write "
+        "runs.csv, runs.parquet and a plot, and print the pass rate and the worst run.",
+    )
+    sweep.add_argument("sweep", type=Path, metavar="SWEEP", help="the sweep file (TOML)")
+    sweep.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="where the results go (default: logs/TIME-sweep-NAME)",
+    )
+    where = sweep.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers",
+        type=_workers,
+        metavar="N",
+        help=f"processes on this machine (default: every core, {os.cpu_count()})",
+    )
+    where.add_argument(
+        "--scheduler",
+        type=_scheduler,
+        metavar="URL",
+        help="run on the Dask cluster of this scheduler (tcp://HOST:8786)",
+    )
+    sweep.set_defaults(run=run_sweep)
+
+
+def run_sweep(args: argparse.Namespace) -> int:
+    """Load, fly, write, summarise."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+    from groundstation.sweep.results import plot, summary, write_tables
+    from groundstation.sweep.runner import (
+        SchedulerError,
+        cluster_slots,
+        connect,
+        run_local,
+        run_on_cluster,
+        tasks_of,
+    )
+    from groundstation.sweep.spec import SweepError, load_sweep
+
+    try:
+        sweep = load_sweep(args.sweep)
+    except SweepError as exc:
+        raise UsageError(str(exc)) from None
+    out = args.out or Path("logs") / f"{time.strftime('%Y%m%d-%H%M%S')}-sweep-{sweep.name}"
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"--out {out}: {exc.strerror or exc}") from None
+    compile_simulator()
+    try:
+        client = connect(args.scheduler) if args.scheduler else None
+    except SchedulerError as exc:
+        print(f"groundstation sweep: {exc}", file=sys.stderr)
+        return EXIT_LINK
+    try:
+        workers = cluster_slots(client) if client else args.workers or os.cpu_count() or 1
+        tasks = tasks_of(sweep, workers)
+        where = f"the cluster at {args.scheduler}" if client else f"{workers} local processes"
+        print(f"sweep {sweep.name}: {len(sweep.runs)} runs in {len(tasks)} tasks on {where}; {out}")
+        started = time.perf_counter()
+        with Progress(
+            *Progress.get_default_columns()[:1],
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeRemainingColumn(),
+        ) as progress:
+            bar = progress.add_task("runs", total=len(sweep.runs))
+
+            def done(n: int) -> None:
+                progress.advance(bar, n)
+
+            rows = (
+                run_on_cluster(tasks, client, done) if client else run_local(tasks, workers, done)
+            )
+    finally:
+        if client is not None:
+            client.close()
+    seconds = time.perf_counter() - started
+    csv_path, parquet_path = write_tables(rows, out)
+    figure = plot(sweep, rows, out)
+    print(summary(sweep, rows, seconds), end="")
+    print(f"results: {csv_path}, {parquet_path.name}, {figure.name}")
+    return EXIT_OK

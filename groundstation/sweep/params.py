@@ -1,0 +1,63 @@
+"""A sweep run's parameters: the mission's simulated vehicle with the run's values set.
+
+Keys are `section.field`: a section of the simulator's parameter files or `reduced` (the
+reduced model's identified loops). Every value goes through the parameter's own bounds.
+Loads `sim.params` (plain dataclasses, no numba) when called.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import TYPE_CHECKING, Any
+
+from common.param_schema import ParamError, from_table, to_table
+
+if TYPE_CHECKING:
+    from sim.params import SimParams
+    from sim.reduced import ReducedParams
+
+__all__ = ["check_value", "with_values"]
+
+REDUCED = "reduced"
+
+
+def _sections(params: SimParams) -> list[str]:
+    return [f.name for f in dataclasses.fields(params)]
+
+
+def with_values(
+    params: SimParams, reduced: ReducedParams, values: dict[str, Any]
+) -> tuple[SimParams, ReducedParams]:
+    """`params` and `reduced` with `values` ({"vehicle.mass": 0.6, ...}) set; a bad key or
+    value raises a one-line `ParamError` naming it."""
+    changes: dict[str, dict[str, Any]] = {}
+    for key, value in values.items():
+        section, dot, name = key.partition(".")
+        known = [*_sections(params), REDUCED]
+        if not dot or section not in known:
+            raise ParamError(
+                f"unknown key '{key}': keys are section.field, the section one of "
+                + ", ".join(known)
+            )
+        changes.setdefault(section, {})[name] = value
+    for section, fields in changes.items():
+        current = reduced if section == REDUCED else getattr(params, section)
+        table = {**to_table(current), **fields}
+        updated = from_table(type(current), table, f"[{section}]")
+        if section == REDUCED:
+            reduced = updated
+        else:
+            params = params.replace(**{section: updated})
+    return params, reduced
+
+
+def check_value(key: str, value: Any) -> None:
+    """Raise `ParamError` if `key` is unknown or `value` out of its parameter's bounds."""
+    from sim.params import SimParams  # noqa: PLC0415
+    from sim.reduced import ReducedParams  # noqa: PLC0415
+
+    try:
+        with_values(SimParams(), ReducedParams(), {key: value})
+    except ParamError as exc:
+        # from_table names the table: the key alone is clearer in a sweep file
+        raise ParamError(str(exc).removeprefix(f"[{key.partition('.')[0]}]: ")) from None

@@ -1,0 +1,100 @@
+"""Running a sweep's tasks on this machine's cores or on a Dask cluster, in order.
+
+Locally a process pool runs one task per core; with a scheduler address the tasks go to a
+Dask `distributed` cluster (`dask scheduler` and `dask worker` on other machines,
+docs/sweeps.md). Either way the rows come back in the runs' order, whatever order the tasks
+finish in, so a sweep's table does not depend on where it ran.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+from collections.abc import Callable, Iterable
+from typing import Any
+
+from groundstation.sweep.flight import Task, fly_task
+from groundstation.sweep.spec import Sweep
+
+__all__ = ["SchedulerError", "cluster_slots", "connect", "run_local", "run_on_cluster", "tasks_of"]
+
+Done = Callable[[int], None]
+"""Called with the number of runs of each task as it finishes (a progress bar)."""
+
+
+class SchedulerError(RuntimeError):
+    """The Dask scheduler cannot be reached."""
+
+
+TASKS_PER_WORKER = 4
+"""Tasks per worker when the sweep file does not say how many runs a task has: enough to
+keep every worker busy to the end, few enough that each batch is large."""
+CONNECT_TIMEOUT = 10.0
+"""[s] To reach a Dask scheduler."""
+MAX_PER_TASK = 100
+"""Runs in one task at most (its samples: 100 runs of 150 s take 90 MB)."""
+
+
+def tasks_of(sweep: Sweep, workers: int) -> list[Task]:
+    """The sweep's runs in chunks of `runs_per_task`, or sized for `workers`."""
+    text = sweep.mission_file.read_text(encoding="utf-8")
+    runs = len(sweep.runs)
+    n = sweep.runs_per_task or min(MAX_PER_TASK, -(-runs // (TASKS_PER_WORKER * workers)))
+    return [
+        Task(text, str(sweep.mission_file), sweep.model, sweep.runs[i : i + n])
+        for i in range(0, len(sweep.runs), n)
+    ]
+
+
+def _in_order(futures: list[Any], finished: Iterable[Any], done: Done) -> list[dict[str, Any]]:
+    # a Dask future is known by its key, a local one by itself
+    index = {getattr(f, "key", id(f)): i for i, f in enumerate(futures)}
+    results: list[list[dict[str, Any]] | None] = [None] * len(futures)
+    for future in finished:
+        rows = future.result()
+        results[index[getattr(future, "key", id(future))]] = rows
+        done(len(rows))
+    return [row for rows in results if rows is not None for row in rows]
+
+
+def run_local(tasks: list[Task], workers: int, done: Done) -> list[dict[str, Any]]:
+    """Run on `workers` processes of this machine (fresh interpreters: no thread of the
+    caller's is copied into them)."""
+    if workers == 1:
+        rows = []
+        for task in tasks:
+            rows.extend(fly_task(task))
+            done(len(task.runs))
+        return rows
+    context = multiprocessing.get_context("spawn")
+    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        futures = [pool.submit(fly_task, task) for task in tasks]
+        try:
+            return _in_order(futures, cf.as_completed(futures), done)
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise
+
+
+def connect(address: str) -> Any:
+    """A Dask client of the scheduler at `address` (tcp://HOST:8786)."""
+    from distributed import Client  # noqa: PLC0415
+
+    try:
+        return Client(address, timeout=CONNECT_TIMEOUT)
+    except (OSError, TimeoutError) as exc:
+        raise SchedulerError(f"--scheduler {address}: cannot reach the scheduler ({exc})") from None
+
+
+def cluster_slots(client: Any) -> int:
+    """Threads of all the cluster's workers (at least one)."""
+    return max(1, sum(client.nthreads().values()))
+
+
+def run_on_cluster(tasks: list[Task], client: Any, done: Done) -> list[dict[str, Any]]:
+    """Run on the Dask cluster of `client`."""
+    from distributed import as_completed  # noqa: PLC0415
+
+    futures = client.map(fly_task, tasks, pure=False)
+    return _in_order(futures, as_completed(futures), done)

@@ -1,0 +1,244 @@
+"""Sweep files: which mission to fly and which vehicle and controller parameters to vary.
+
+A sweep file (TOML, docs/sweeps.md) names a mission file, whose path and checks every run
+flies, and one way of choosing the runs' parameters:
+
+- `[grid]`: every combination of the listed values (`key = [v1, v2, ...]`, or
+  `{from = a, to = b, steps = n}`);
+- `[list]`: rows given column by column (every key a list of the same length), such as
+  Table II's twelve identified vehicles;
+- `[monte_carlo]`: `runs` draws, each key `{uniform = [lo, hi]}` or `{normal = [mean, std]}`.
+
+Keys are `section.field` of the simulator's parameter files ([vehicle], [sensors],
+[environment], [controller], [estimator]) or of the reduced model ([reduced]). Each point is
+flown `repeats` times with its own seed (`seed`, `seed + 1`, ...). Every problem is one
+`SweepError` line naming the file, the line and the key, as for missions.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from common.param_schema import ParamError, read_text
+from groundstation.mission.schema import Mission, MissionError, TomlLines, load_mission
+
+__all__ = ["Run", "Sweep", "SweepError", "load_sweep", "parse_sweep"]
+
+KINDS = ("grid", "list", "monte_carlo")
+TOP_KEYS = ("name", "mission", "model", "seed", "repeats", "runs_per_task", *KINDS)
+MAX_RUNS = 100_000
+"""Runs in one sweep at most (a 140 s flight each: a day of one machine's work)."""
+MODELS = ("full", "reduced")
+ARGS = {"uniform": "lo, hi", "normal": "mean, std"}
+"""The distributions of a Monte Carlo, and what each takes."""
+
+
+class SweepError(ValueError):
+    """A sweep file that cannot be flown: one line naming the file, the line and the key."""
+
+
+@dataclass(frozen=True)
+class Run:
+    """One flight of a sweep: its index, seed and the parameter values it changes."""
+
+    index: int
+    seed: int
+    values: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A validated sweep file."""
+
+    name: str
+    source: str
+    mission: Mission
+    mission_file: Path
+    model: str
+    kind: str
+    keys: tuple[str, ...]
+    """The swept keys, in the file's order."""
+    runs: tuple[Run, ...]
+    repeats: int
+    runs_per_task: int | None
+    """Runs flown together in one task (None: chosen from the number of workers)."""
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read and validate a sweep file (its mission file too)."""
+    try:
+        text = read_text(path, "sweep file")
+    except ParamError as exc:
+        raise SweepError(str(exc)) from None
+    return parse_sweep(text, str(path))
+
+
+def parse_sweep(text: str, source: str = "<sweep>") -> Sweep:
+    """Validate sweep text; `source` names it in errors, and relative mission paths are
+    taken from its directory."""
+    lines = TomlLines(text)
+
+    def fail(table: str | None, key: str | None, message: str) -> SweepError:
+        line = lines.find(table, key)
+        where = ".".join(p for p in (table, key) if p) or "file"
+        return SweepError(
+            f"{source}:{line}: {where}: {message}" if line else f"{source}: {message}"
+        )
+
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SweepError(f"{source}: not valid TOML: {exc}") from None
+    for key in data:
+        if key not in TOP_KEYS:
+            raise fail(None, key, f"unknown key (expected one of {', '.join(TOP_KEYS)})")
+    kinds = [k for k in KINDS if k in data]
+    if len(kinds) != 1:
+        raise fail(
+            None, None, f"one of [grid], [list] or [monte_carlo] is needed, not {len(kinds)}"
+        )
+    kind = kinds[0]
+    mission_file = _mission_path(data, source, fail)
+    try:
+        mission = load_mission(mission_file)
+    except MissionError as exc:
+        raise fail(None, "mission", str(exc)) from None
+    name = data.get("name", Path(source).stem)
+    if not isinstance(name, str) or not name:
+        raise fail(None, "name", "must be a non-empty string")
+    model = data.get("model", mission.vehicle.model)
+    if model not in MODELS:
+        raise fail(None, "model", f"must be one of {', '.join(MODELS)}, not {model!r}")
+    seed = _integer(data, "seed", mission.vehicle.seed, 0, 2**31 - 1, fail)
+    repeats = _integer(data, "repeats", 1, 1, MAX_RUNS, fail)
+    per_task = (
+        _integer(data, "runs_per_task", 1, 1, 10_000, fail) if "runs_per_task" in data else None
+    )
+    table = data[kind]
+    if not isinstance(table, dict):
+        raise fail(None, kind, "must be a table")
+    points = _points(kind, table, lambda key, msg: fail(kind, key, msg))
+    if len(points) * repeats > MAX_RUNS:
+        raise fail(None, "repeats", f"{len(points) * repeats} runs: at most {MAX_RUNS}")
+    runs = tuple(
+        Run(i * repeats + r, seed + i * repeats + r, point)
+        for i, point in enumerate(points)
+        for r in range(repeats)
+    )
+    keys = tuple(k for k in table if k != "runs")
+    for key in keys:
+        _check_values(key, [p[key] for p in points], lambda m, k=key: fail(kind, k, m))
+    return Sweep(name, source, mission, mission_file, model, kind, keys, runs, repeats, per_task)
+
+
+def _mission_path(data: dict[str, Any], source: str, fail: Any) -> Path:
+    raw = data.get("mission")
+    if not isinstance(raw, str) or not raw:
+        raise fail(
+            None, "mission" if "mission" in data else None, "'mission' (a mission file) is needed"
+        )
+    path = Path(raw)
+    return path if path.is_absolute() else Path(source).parent / path
+
+
+def _integer(data: dict[str, Any], key: str, default: int, lo: int, hi: int, fail: Any) -> int:
+    value = data.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise fail(None, key, f"must be a whole number from {lo} to {hi}, not {value!r}")
+    return value
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _values_of(key: str, raw: Any, fail: Any) -> list[Any]:
+    """A grid axis: a list of values or {from, to, steps}."""
+    if isinstance(raw, list):
+        if not raw:
+            raise fail(key, "needs at least one value")
+        return raw
+    if isinstance(raw, dict) and set(raw) == {"from", "to", "steps"}:
+        lo, hi, steps = raw["from"], raw["to"], raw["steps"]
+        if not (_number(lo) and _number(hi)):
+            raise fail(key, "'from' and 'to' must be finite numbers")
+        if isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= MAX_RUNS:
+            raise fail(key, f"'steps' must be a whole number from 1 to {MAX_RUNS}")
+        return [float(v) for v in np.linspace(lo, hi, steps)]
+    raise fail(key, "must be a list of values or {from = ..., to = ..., steps = ...}")
+
+
+def _points(kind: str, table: dict[str, Any], fail: Any) -> list[dict[str, Any]]:
+    if kind == "grid":
+        axes = {key: _values_of(key, raw, fail) for key, raw in table.items()}
+        if not axes:
+            raise fail(None, "needs at least one key")
+        combos = math.prod(len(v) for v in axes.values())
+        if combos > MAX_RUNS:
+            raise fail(None, f"{combos} combinations: at most {MAX_RUNS}")
+        return [dict(zip(axes, combo, strict=True)) for combo in itertools.product(*axes.values())]
+    if kind == "list":
+        columns = {key: _values_of(key, raw, fail) for key, raw in table.items()}
+        if not columns:
+            raise fail(None, "needs at least one key")
+        lengths = {len(v) for v in columns.values()}
+        if len(lengths) != 1:
+            first = next(iter(columns))
+            for key, col in columns.items():
+                if len(col) != len(columns[first]):
+                    raise fail(key, f"{len(col)} values, but '{first}' has {len(columns[first])}")
+        n = lengths.pop()
+        return [{key: col[i] for key, col in columns.items()} for i in range(n)]
+    return _monte_carlo(table, fail)
+
+
+def _monte_carlo(table: dict[str, Any], fail: Any) -> list[dict[str, Any]]:
+    runs = table.get("runs")
+    if isinstance(runs, bool) or not isinstance(runs, int) or not 1 <= runs <= MAX_RUNS:
+        raise fail("runs", f"'runs' must be a whole number from 1 to {MAX_RUNS}")
+    rng = np.random.default_rng(np.random.SeedSequence(runs, spawn_key=(len(table),)))
+    columns: dict[str, np.ndarray] = {}
+    for key, raw in table.items():
+        if key == "runs":
+            continue
+        if not (isinstance(raw, dict) and len(raw) == 1):
+            raise fail(key, "must be {uniform = [lo, hi]} or {normal = [mean, std]}")
+        ((law, args),) = raw.items()
+        if law not in ARGS:
+            raise fail(key, f"unknown distribution '{law}' (uniform or normal)")
+        if not (isinstance(args, list) and len(args) == 2 and all(_number(a) for a in args)):
+            raise fail(
+                key,
+                f"{law} takes two finite numbers, [{ARGS[law]}]",
+            )
+        a, b = float(args[0]), float(args[1])
+        if law == "uniform" and not a <= b:
+            raise fail(key, f"uniform needs lo <= hi, not [{a:g}, {b:g}]")
+        if law == "normal" and not b >= 0:
+            raise fail(key, f"normal needs std >= 0, not {b:g}")
+        columns[key] = rng.uniform(a, b, runs) if law == "uniform" else rng.normal(a, b, runs)
+    if not columns:
+        raise fail(None, "needs at least one key besides 'runs'")
+    return [{key: float(col[i]) for key, col in columns.items()} for i in range(runs)]
+
+
+def _check_values(key: str, values: list[Any], fail: Any) -> None:
+    """The key exists and every value it takes is one its parameter accepts."""
+    from groundstation.sweep.params import check_value  # noqa: PLC0415 (loads sim.params)
+
+    seen: set[str] = set()
+    for value in values:
+        if repr(value) in seen:
+            continue
+        seen.add(repr(value))
+        try:
+            check_value(key, value)
+        except ParamError as exc:
+            raise fail(str(exc)) from None

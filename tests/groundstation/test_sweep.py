@@ -1,0 +1,178 @@
+"""Sweep files, the runs they make, and flying them here or on a Dask cluster."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+from distributed import Client, LocalCluster
+
+from groundstation.cli import main
+from groundstation.sweep import runner
+from groundstation.sweep.flight import fly_task
+from groundstation.sweep.spec import SweepError, load_sweep, parse_sweep
+
+ROOT = Path(__file__).resolve().parents[2]
+SMOKE = ROOT / "missions" / "smoke.toml"
+
+
+def sweep_text(body: str, mission: Path = SMOKE) -> str:
+    return f'name = "t"\nmission = "{mission}"\n{body}'
+
+
+def test_a_grid_flies_every_combination_with_its_own_seeds():
+    s = parse_sweep(
+        sweep_text(
+            'repeats = 2\nseed = 7\n[grid]\n"controller.vel_p" = [0.2, 0.3]\n'
+            '"vehicle.payload_mass" = {from = 0.0, to = 0.2, steps = 3}\n'
+        )
+    )
+    assert len(s.runs) == 2 * 3 * 2
+    assert [r.seed for r in s.runs] == list(range(7, 19))
+    points = {(r.values["controller.vel_p"], r.values["vehicle.payload_mass"]) for r in s.runs}
+    assert points == {(p, m) for p in (0.2, 0.3) for m in (0.0, 0.1, 0.2)}
+    assert s.keys == ("controller.vel_p", "vehicle.payload_mass")
+
+
+def test_a_monte_carlo_is_the_same_draw_every_time():
+    body = '[monte_carlo]\nruns = 50\n"vehicle.mass" = {normal = [0.5, 0.02]}\n'
+    a, b = parse_sweep(sweep_text(body)), parse_sweep(sweep_text(body))
+    masses = [r.values["vehicle.mass"] for r in a.runs]
+    assert masses == [r.values["vehicle.mass"] for r in b.runs]
+    assert len(set(masses)) == 50 and 0.45 < sum(masses) / 50 < 0.55
+
+
+def test_the_example_sweeps_are_valid():
+    files = sorted((ROOT / "sweeps").glob("*.toml"))
+    assert len(files) >= 3
+    for path in files:
+        assert load_sweep(path).runs
+
+
+@pytest.mark.parametrize(
+    ("body", "expected"),
+    [
+        ('[grid]\n"controller.vel_p" = [0.2, -1]\n', ":4: grid.controller.vel_p: controller"),
+        ('[grid]\n"controller.vel_pp" = [0.2]\n', "did you mean 'vel_p'"),
+        ('[grid]\n"mass" = [0.2]\n', ":4: grid.mass: unknown key 'mass'"),
+        ('[grid]\n"vehicle.mass" = []\n', "needs at least one value"),
+        (
+            '[list]\n"vehicle.mass" = [0.5, 0.6]\n"vehicle.payload_mass" = [0.1]\n',
+            ":5: list.vehicle.payload_mass: 1 values",
+        ),
+        ('[monte_carlo]\n"vehicle.mass" = {uniform = [0.4, 0.6]}\n', "'runs' must be"),
+        ('[monte_carlo]\nruns = 3\n"vehicle.mass" = {uniform = [0.6, 0.4]}\n', "lo <= hi"),
+        ('[monte_carlo]\nruns = 3\n"vehicle.mass" = {gamma = [1, 2]}\n', "unknown distribution"),
+        ('repeats = 0\n[grid]\n"vehicle.mass" = [0.5]\n', ":3: repeats: must be"),
+        ('[grid]\n"vehicle.mass" = [0.5]\n[list]\n"vehicle.mass" = [0.5]\n', "not 2"),
+        ('color = "red"\n[grid]\n"vehicle.mass" = [0.5]\n', ":3: color: unknown key"),
+        ('[grid]\n"vehicle.mass" = {from = 0, to = inf, steps = 2}\n', "finite numbers"),
+    ],
+)
+def test_a_bad_sweep_file_is_one_line_naming_line_and_key(body: str, expected: str):
+    with pytest.raises(SweepError) as err:
+        parse_sweep(sweep_text(body), "bad.toml")
+    message = str(err.value)
+    assert message.startswith("bad.toml") and "\n" not in message
+    assert expected in message, message
+
+
+def test_a_missing_mission_file_is_named(tmp_path: Path):
+    with pytest.raises(SweepError, match=r"mission: .*nowhere\.toml"):
+        parse_sweep(sweep_text('[grid]\n"vehicle.mass" = [0.5]\n', tmp_path / "nowhere.toml"))
+
+
+def test_the_command_line_refuses_bad_files_and_unreachable_schedulers(
+    tmp_path, capsys, monkeypatch
+):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(sweep_text('[grid]\n"vehicle.mass" = [0.5, 99]\n'))
+    assert main(["sweep", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"groundstation sweep: {bad}:4: grid.vehicle.mass: ") and "\n" not in err
+    good = tmp_path / "good.toml"
+    good.write_text(sweep_text('[grid]\n"vehicle.mass" = [0.5]\n'))
+    monkeypatch.setattr(runner, "CONNECT_TIMEOUT", 0.5)
+    status = main(["sweep", str(good), "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path)])
+    assert status == 3
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("groundstation sweep: --scheduler tcp://127.0.0.1:9: cannot reach")
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory) -> Path:
+    """A 2 x 2 grid over the smoke mission, one run per task (so tasks finish out of order)."""
+    path = tmp_path_factory.mktemp("sweep") / "small.toml"
+    path.write_text(
+        sweep_text(
+            'runs_per_task = 1\n[grid]\n"controller.vel_p" = [0.12, 0.24]\n'
+            '"environment.gust_std" = [0.0, 0.6]\n'
+        )
+    )
+    return path
+
+
+@pytest.fixture(scope="module")
+def flown_here(small: Path) -> list[dict]:
+    sweep = load_sweep(small)
+    return runner.run_local(runner.tasks_of(sweep, 1), 1, lambda n: None)
+
+
+def test_a_sweep_judges_each_run_by_the_missions_checks(flown_here: list[dict]):
+    assert [r["run"] for r in flown_here] == [0, 1, 2, 3]
+    for row in flown_here:
+        assert {"out.steady_error", "out.overshoot", "out.delay", "back.steady_error"} <= set(row)
+        passed = all(
+            row[k] <= limit
+            for k, limit in {
+                "out.steady_error": 0.3,
+                "out.overshoot": 25,
+                "out.delay": 3,
+                "back.steady_error": 0.3,
+            }.items()
+        )
+        assert row["passed"] == passed
+    # the paper's speed gain flies the smoke mission; half of it gives a slower, larger error
+    assert flown_here[2]["passed"] and flown_here[2]["max_error"] < 1.0
+    assert flown_here[0]["rms_error"] > flown_here[2]["rms_error"]
+
+
+def test_the_same_runs_on_two_processes_give_the_same_rows(small: Path, flown_here):
+    sweep = load_sweep(small)
+    seen: list[int] = []
+    rows = runner.run_local(runner.tasks_of(sweep, 2), 2, seen.append)
+    assert rows == flown_here and sum(seen) == 4
+
+
+def test_the_same_runs_on_a_dask_cluster_give_the_same_rows(small: Path, flown_here):
+    sweep = load_sweep(small)
+    with (
+        LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        assert runner.cluster_slots(client) == 2
+        rows = runner.run_on_cluster(runner.tasks_of(sweep, 2), client, lambda n: None)
+    assert rows == flown_here
+
+
+def test_a_batch_task_equals_its_runs_flown_one_at_a_time(small: Path, flown_here):
+    (together,) = runner.tasks_of(dataclasses.replace(load_sweep(small), runs_per_task=4), 1)
+    assert fly_task(together) == flown_here
+
+
+def test_the_command_writes_the_tables_and_the_plot(small: Path, tmp_path: Path, capsys):
+    out = tmp_path / "out"
+    assert main(["sweep", str(small), "--out", str(out), "--workers", "1"]) == 0
+    printed = capsys.readouterr().out
+    assert "4 runs of smoke" in printed and "passed " in printed and "worst run: " in printed
+    with (out / "runs.csv").open() as f:
+        table = list(csv.DictReader(f))
+    assert [int(r["run"]) for r in table] == [0, 1, 2, 3]
+    parquet = pq.read_table(out / "runs.parquet").to_pylist()
+    assert [r["max_error"] for r in parquet] == [float(r["max_error"]) for r in table]
+    assert (out / "max_error.png").stat().st_size > 10_000
