@@ -13,6 +13,7 @@ everything that loads a parameter file (`groundstation sim --params FILE`).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import difflib
 import math
 import tomllib
@@ -97,10 +98,16 @@ def specs(cls_or_obj: Any) -> dict[str, ParamSpec]:
     return {f.name: f.metadata["spec"] for f in dataclasses.fields(cls_or_obj)}
 
 
+@functools.cache
+def _hints(cls: type) -> dict[str, Any]:
+    # evaluating the annotations costs a millisecond a class; a sweep builds thousands
+    return get_type_hints(cls)
+
+
 def _field_kind(cls: type, name: str) -> tuple[type, int]:
     """(element type, length) of a field: (float, 0) for a float, (float, 3) for a 3-tuple;
     an optional number (`float | None`) is (float, -1)."""
-    hint = get_type_hints(cls)[name]
+    hint = _hints(cls)[name]
     if hint in (float, int, bool, str):
         return hint, 0
     if set(getattr(hint, "__args__", ())) == {float, type(None)}:
