@@ -13,8 +13,8 @@ everything that loads a parameter file (`groundstation sim --params FILE`).
 from __future__ import annotations
 
 import dataclasses
-import functools
 import difflib
+import functools
 import math
 import tomllib
 from collections.abc import Mapping

@@ -28,6 +28,9 @@ from sim.vehicle import DT, SimVehicle
 
 __all__ = ["VehicleBatch"]
 
+PER_THREAD = 16
+"""Vehicles per thread at least: a thread's share must outweigh waking it (tens of µs)."""
+
 
 @parallel_kernel
 def run_batch(
@@ -101,9 +104,11 @@ class VehicleBatch:
 
     `vehicles`: new `SimVehicle`s, stacked in this order (their arrays are copied, the
     vehicles themselves are left as they were, their noise streams taken over).
+    `threads`: how many cores step them (default: all of numba's, one per `PER_THREAD`
+    vehicles at least; the result does not depend on it).
     """
 
-    def __init__(self, vehicles: Sequence[SimVehicle]) -> None:
+    def __init__(self, vehicles: Sequence[SimVehicle], threads: int | None = None) -> None:
         if not vehicles:
             raise ValueError("a batch needs at least one vehicle")
         first = vehicles[0]
@@ -111,6 +116,8 @@ class VehicleBatch:
             if (v.model, v.substeps, v.step_index) != (first.model, first.substeps, 0):
                 raise ValueError("a batch's vehicles share a model and substeps, and are new")
         self.size = len(vehicles)
+        most = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
+        self.threads = min(most, threads or max(1, self.size // PER_THREAD))
         self.model = first.model
         self.substeps = first.substeps
         self.step_index = 0
@@ -152,6 +159,7 @@ class VehicleBatch:
     def step(self, n: int = 1) -> None:
         """Advance every vehicle by `n` control steps (n ms)."""
         imu, baro, mag, gps, wind = self._noise
+        numba.set_num_threads(self.threads)
         while n > 0:
             if self._at == BLOCK:
                 self._draw()

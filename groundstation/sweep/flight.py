@@ -65,17 +65,15 @@ def _vehicles(task: Task, start: np.ndarray, yaw: float, wind: bool, gps_noise: 
 
 def fly_task(task: Task) -> list[dict[str, Any]]:
     """Fly the task's runs; one row of metrics per run, in the task's order."""
-    import numba  # noqa: PLC0415
-
     from sim.batch import VehicleBatch  # noqa: PLC0415
     from sim.setpoint import local_setpoint  # noqa: PLC0415
 
-    numba.set_num_threads(1)  # one task per core: the pool or the cluster spreads them
     mission = parse_mission(task.mission_text, task.mission_source)
     path = mission.path
     first = path.sample(0.0)
     batch = VehicleBatch(
-        _vehicles(task, first.pos, first.yaw, mission.vehicle.wind, mission.vehicle.gps_noise)
+        _vehicles(task, first.pos, first.yaw, mission.vehicle.wind, mission.vehicle.gps_noise),
+        threads=1,  # one task per core: the pool or the cluster spreads the tasks
     )
     every = max(1, round(1000.0 / mission.link.setpoint_rate))
     period = every / 1000.0

@@ -74,3 +74,16 @@ def test_a_batch_refuses_mixed_models_and_used_vehicles():
         VehicleBatch([used])
     with pytest.raises(ValueError, match="at least one"):
         VehicleBatch([])
+
+
+def test_the_threads_do_not_change_the_result():
+    def run(threads: int) -> np.ndarray:
+        batch = VehicleBatch(fleet()[:2] + fleet()[:2], threads=threads)
+        batch.set_setpoint(local_setpoint(pos=(1.0, 1.0, 3.0)))
+        for _ in range(50):
+            batch.step(20)
+        return batch.x.copy()
+
+    one, two = run(1), run(2)
+    assert np.array_equal(one, two)
+    assert not np.array_equal(one[0], one[1])
