@@ -203,14 +203,26 @@ class VehicleLink:
 
     # -- sending ------------------------------------------------------------------------
 
-    def send(self, msg: Message) -> None:
-        """Send one message (thread-safe); logged."""
+    def send(self, msg: Message, flush: bool = True) -> None:
+        """Send one message (thread-safe); logged. With `flush` False it waits for the next
+        send, so that several go in one datagram (the setpoints of a lockstep grant: the
+        vehicle wakes once for them all); on an impaired link each goes alone, as before."""
         with self._send_lock:
             stamp_now(self._link.conn.mav)
             packet = msg.pack(self._link.conn.mav)
-            self._link.write(packet)
+            if self._link.impaired is not None:
+                self._link.write(packet)
+            else:
+                self._link.queue(packet)
+                if flush:
+                    self._link.flush()
         if self.tlog is not None:
             self.tlog.write(packet, SENT, self._unix_now())
+
+    def flush(self) -> None:
+        """Send what `send(..., flush=False)` left waiting."""
+        with self._send_lock:
+            self._link.flush()
 
     def _unix_now(self) -> float | None:
         clock = self.clock

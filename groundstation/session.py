@@ -11,8 +11,11 @@ simulator: a session on a real vehicle loads `common` and the ground station, no
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import os
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from common.mavlink.impair import Impairment
@@ -41,6 +44,8 @@ class Session:
     clock: Clock
     streamer: SetpointStreamer
     vehicle: InProcessVehicle | None
+    unpin: set[int] | None = None
+    """The cores to give the opening thread back at close (see `pin_to_this_core`)."""
 
     def __post_init__(self) -> None:
         self.params = ParameterClient(self.link)
@@ -52,6 +57,32 @@ class Session:
         self.link.close()
         if self.vehicle is not None:
             self.vehicle.stop()
+        if self.unpin is not None:
+            with contextlib.suppress(OSError):
+                os.sched_setaffinity(0, self.unpin)
+            self.unpin = None
+
+
+def pin_to_this_core() -> set[int] | None:
+    """Keep the calling thread, and the threads it starts from now on, on the core it runs
+    on; returns the cores it had (None if it could not be pinned).
+
+    In lockstep with the in-process vehicle the ground station and the vehicle take turns,
+    never running at once: on one core their hand-overs (the GIL, the sockets' wake-ups)
+    stay in one cache and skip the cross-core interrupts; the flight takes about a fifth
+    less wall time (docs/performance.md). The core it runs on, not a fixed one, so that
+    flights in parallel processes spread over the cores."""
+    try:
+        before = os.sched_getaffinity(0)
+        # field 39 of the thread's stat is the core it last ran on; the name may hold spaces
+        fields = Path("/proc/thread-self/stat").read_text().rsplit(")", 1)[1].split()
+        core = int(fields[36])
+        if core not in before or len(before) == 1:
+            return None
+        os.sched_setaffinity(0, {core})
+    except (AttributeError, OSError, ValueError, IndexError):
+        return None
+    return before
 
 
 def sim_params(base: SimParams, wind: bool = True, gps_noise: bool = True) -> SimParams:
@@ -80,6 +111,7 @@ def open_session(
 
     Raises LinkError (cannot open) or LinkLost (no heartbeat)."""
     vehicle = None
+    unpin = None
     if connect is None:
         from sim.mavlink.server import InProcessVehicle, ServerConfig  # noqa: PLC0415
 
@@ -87,6 +119,8 @@ def open_session(
         cfg.speed = speed
         cfg.signing_key = signing_key
         cfg.impairment = impairment.reseeded(1) if impairment else None
+        if cfg.lockstep:
+            unpin = pin_to_this_core()  # before the vehicle's and the link's threads start
         vehicle = InProcessVehicle(cfg).start()
         connect = vehicle.url
     link = VehicleLink(connect, tlog=tlog, signing_key=signing_key, impairment=impairment)
@@ -97,8 +131,10 @@ def open_session(
         link.close()
         if vehicle is not None:
             vehicle.stop()
+        if unpin is not None:
+            os.sched_setaffinity(0, unpin)
         raise
     streamer = SetpointStreamer(link, clock, setpoint_rate)
     if not clock.lockstep:
         streamer.start()
-    return Session(link, clock, streamer, vehicle)
+    return Session(link, clock, streamer, vehicle, unpin)

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from common.frames import enu_to_ned, yaw_enu_to_ned
-from common.mavlink.dialect import Message, PositionMask, mavlink
+from common.mavlink.dialect import IGNORE_YAW_RATE, VECTOR_BITS, Message, mavlink
 from groundstation.clock import Clock
 from groundstation.link import VehicleLink
 from groundstation.trajectories.base import Setpoint
@@ -36,7 +36,7 @@ __all__ = ["SetpointStreamer", "StreamStats", "setpoint_message"]
 
 log = logging.getLogger("hummingbird.streamer")
 
-MASK_POS_VEL_ACC_YAW = int(PositionMask.YAW_RATE)
+MASK_POS_VEL_ACC_YAW = IGNORE_YAW_RATE
 """type_mask: position, velocity, acceleration and yaw used; yaw rate ignored."""
 LATE = 1e-3
 """A tick more than this late [s] counts as late."""
@@ -48,23 +48,15 @@ Source = Callable[[float], Setpoint]
 """The setpoint at ground-station time t."""
 
 
-IGNORED = (
-    (PositionMask.X, PositionMask.Y, PositionMask.Z),
-    (PositionMask.VX, PositionMask.VY, PositionMask.VZ),
-    (PositionMask.AX, PositionMask.AY, PositionMask.AZ),
-)
-"""The type_mask bit of each component (NED) of position, velocity and acceleration."""
-
-
 def setpoint_message(sp: Setpoint, time_ms: int, target: tuple[int, int]) -> Message:
     """SET_POSITION_TARGET_LOCAL_NED for a world-ENU setpoint; a NaN component is sent as
     ignored (its type_mask bit set), so a setpoint can leave an axis to the vehicle."""
     vectors = [enu_to_ned(sp.pos), enu_to_ned(sp.vel), enu_to_ned(sp.acc)]
     mask = MASK_POS_VEL_ACC_YAW
-    for v, bits in zip(vectors, IGNORED, strict=True):
+    for v, bits in zip(vectors, VECTOR_BITS, strict=True):
         for i in range(3):
             if not np.isfinite(v[i]):
-                mask |= int(bits[i])
+                mask |= bits[i]
                 v[i] = 0.0
     p, v, a = vectors
     return mavlink.MAVLink_set_position_target_local_ned_message(
@@ -176,13 +168,13 @@ class SetpointStreamer:
         assert self._t0 is not None, "the stream has not begun"
         return self._t0 + k * self.period
 
-    def _send(self, t: float) -> None:
+    def _send(self, t: float, flush: bool = True) -> None:
         with self._lock:
             source = self._source
         if source is None or self.link.target is None:
             return
         sp = source(t)
-        self.link.send(setpoint_message(sp, round(t * 1000), self.link.target))
+        self.link.send(setpoint_message(sp, round(t * 1000), self.link.target), flush)
         self.last_setpoint = sp
         self.sent += 1
 
@@ -199,10 +191,11 @@ class SetpointStreamer:
         if self._t0 is None:
             self._t0 = self.clock.now()
         while self.deadline(self._k) <= t + 1e-9:
-            self._send(self.deadline(self._k))
+            self._send(self.deadline(self._k), flush=False)  # they go with the grant
             self._record(0.0)
             self._k += 1
         self.clock.sleep_until(t)
+        self.link.flush()  # if no grant was needed, the setpoints go on their own
 
     # -- real time ----------------------------------------------------------------------
 

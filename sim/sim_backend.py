@@ -26,6 +26,9 @@ class SimBackend:
         self.params = vehicle.params
         self.battery = Battery(self.params.battery)
         self._thrust_max = vehicle.thrust_max
+        self._state: VehicleState | None = None
+        """The last snapshot, while nothing it shows has changed (the endpoint asks for one
+        at every wake-up; most come between two steps)."""
 
     @property
     def time(self) -> float:
@@ -36,6 +39,7 @@ class SimBackend:
         """Step the vehicle and its battery by `steps` control steps."""
         if steps <= 0:
             return
+        self._state = None
         v = self.vehicle
         v.step(steps)
         w = v.x[ROTOR : ROTOR + 4]
@@ -45,6 +49,11 @@ class SimBackend:
     def state(self) -> VehicleState:
         """The simulated vehicle's estimate, sensors and battery, as a snapshot (its arrays
         are copies: the snapshot does not change as the vehicle steps on)."""
+        if self._state is None:
+            self._state = self._snapshot()
+        return self._state
+
+    def _snapshot(self) -> VehicleState:
         v = self.vehicle
         e = v.est[0].copy()
         c = v.ctrl[0].copy()
@@ -87,10 +96,12 @@ class SimBackend:
 
     def arm(self) -> None:
         """Start the motors."""
+        self._state = None
         self.vehicle.arm()
 
     def disarm(self) -> None:
         """Stop the motors."""
+        self._state = None
         self.vehicle.disarm()
 
     def set_setpoint(self, sp: np.ndarray) -> None:
@@ -106,6 +117,7 @@ class SimBackend:
 
     def update_params(self, params: SimParams) -> None:
         """New gains, limits, commander settings take effect at the next step."""
+        self._state = None
         self.params = params
         self.vehicle.update_params(params)
         self._thrust_max = self.vehicle.thrust_max

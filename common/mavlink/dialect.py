@@ -112,6 +112,20 @@ class PositionMask(IntFlag):
     YAW_RATE = 2048
 
 
+VECTOR_BITS: tuple[tuple[int, int, int], ...] = tuple(
+    (int(PositionMask[f"{p}X"]), int(PositionMask[f"{p}Y"]), int(PositionMask[f"{p}Z"]))
+    for p in ("", "V", "A")
+)
+"""The type_mask bits of position, velocity and acceleration, x y z each, as plain ints: a
+message's type_mask is an int, and `int & IntFlag` builds a flag object each time (tens of
+microseconds a setpoint, on the 50 Hz path of both ends)."""
+IGNORE_FORCE, IGNORE_YAW, IGNORE_YAW_RATE = (
+    int(PositionMask.FORCE),
+    int(PositionMask.YAW),
+    int(PositionMask.YAW_RATE),
+)
+
+
 class AttitudeMask(IntFlag):
     """ATTITUDE_TARGET_TYPEMASK of SET_ATTITUDE_TARGET: a set bit means "ignore"."""
 

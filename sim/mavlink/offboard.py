@@ -24,7 +24,15 @@ from common.frames import (
     yaw_ned_to_enu,
     yaw_rate_ned_to_enu,
 )
-from common.mavlink.dialect import AttitudeMask, Message, PositionMask, mavlink
+from common.mavlink.dialect import (
+    IGNORE_FORCE,
+    IGNORE_YAW,
+    IGNORE_YAW_RATE,
+    VECTOR_BITS,
+    AttitudeMask,
+    Message,
+    mavlink,
+)
 from sim.mavlink.vehicle_backend import VehicleState
 from sim.setpoint import attitude_setpoint, local_setpoint, rates_setpoint
 
@@ -50,11 +58,7 @@ GLOBAL_FRAMES = (
     M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
     M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
 )
-_GROUPS = (
-    ((PositionMask.X, PositionMask.Y, PositionMask.Z), MAX_POSITION),
-    ((PositionMask.VX, PositionMask.VY, PositionMask.VZ), MAX_SPEED),
-    ((PositionMask.AX, PositionMask.AY, PositionMask.AZ), MAX_ACCEL),
-)
+_GROUPS = tuple(zip(VECTOR_BITS, (MAX_POSITION, MAX_SPEED, MAX_ACCEL), strict=True))
 
 Vectors = tuple[list[float], list[float], list[float]]
 
@@ -153,7 +157,7 @@ def masked_vectors(msg: Message, xyz: tuple[float, float, float]) -> Vectors | s
         out.append(v)
     if not used:
         return "ignores position, velocity and acceleration: invalid"
-    if mask & PositionMask.FORCE and any(math.isfinite(a) for a in out[2]):
+    if mask & IGNORE_FORCE and any(math.isfinite(a) for a in out[2]):
         return "asks for force: not supported"
     return out[0], out[1], out[2]
 
@@ -163,10 +167,10 @@ def yaw_fields(msg: Message) -> tuple[float | None, float | None]:
     mask = msg.type_mask
     yaw = None
     rate = None
-    if not mask & PositionMask.YAW and math.isfinite(msg.yaw) and abs(msg.yaw) <= MAX_YAW:
+    if not mask & IGNORE_YAW and math.isfinite(msg.yaw) and abs(msg.yaw) <= MAX_YAW:
         yaw = yaw_ned_to_enu(msg.yaw)
     if (
-        not mask & PositionMask.YAW_RATE
+        not mask & IGNORE_YAW_RATE
         and math.isfinite(msg.yaw_rate)
         and abs(msg.yaw_rate) < MAX_YAW_RATE
     ):

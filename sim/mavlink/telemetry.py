@@ -26,7 +26,7 @@ from common.frames import (
     rates_flu_to_frd,
     yaw_enu_to_ned,
 )
-from common.mavlink.dialect import Message, PositionMask, mavlink
+from common.mavlink.dialect import IGNORE_YAW, IGNORE_YAW_RATE, VECTOR_BITS, Message, mavlink
 from common.mavlink.px4 import Px4Mode
 from sim.mavlink.commander import Commander
 from sim.mavlink.vehicle_backend import VehicleState
@@ -367,18 +367,12 @@ class TelemetryBuilder:
         pos = enu_to_ned(sp["pos"])
         vel = enu_to_ned(sp["vel"])
         acc = enu_to_ned(sp["acc"])
-        axes = (
-            (PositionMask.X, PositionMask.VX, PositionMask.AX),
-            (PositionMask.Y, PositionMask.VY, PositionMask.AY),
-            (PositionMask.Z, PositionMask.VZ, PositionMask.AZ),
-        )
-        for i, bits in enumerate(axes):
-            mask |= bits[0] if not math.isfinite(pos[i]) else 0
-            mask |= bits[1] if not math.isfinite(vel[i]) else 0
-            mask |= bits[2] if not math.isfinite(acc[i]) else 0
+        for vector, bits in zip((pos, vel, acc), VECTOR_BITS, strict=True):
+            for i in range(3):
+                mask |= bits[i] if not math.isfinite(vector[i]) else 0
         yaw = yaw_enu_to_ned(sp["yaw"]) if math.isfinite(sp["yaw"]) else math.nan
-        mask |= PositionMask.YAW if not math.isfinite(yaw) else 0
-        mask |= PositionMask.YAW_RATE
+        mask |= IGNORE_YAW if not math.isfinite(yaw) else 0
+        mask |= IGNORE_YAW_RATE
         return M.MAVLink_position_target_local_ned_message(
             self._ms(st), M.MAV_FRAME_LOCAL_NED, int(mask), *pos, *vel, *acc, yaw, math.nan
         )

@@ -13,6 +13,7 @@ import time
 import pytest
 
 from common.mavlink.dialect import mavlink, mavutil
+from common.mavlink.impair import parse_impairment
 from common.mavlink.px4 import Px4Mode
 from groundstation.clock import session_clock
 from groundstation.link import (
@@ -291,3 +292,32 @@ def test_against_the_simulated_vehicle():
             assert link.telemetry.armed
         finally:
             link.close()
+
+
+def test_messages_held_for_the_next_send_share_its_datagram():
+    """A lockstep grant's setpoints go with the grant, in one datagram, in order; on an
+    impaired link each goes alone (its loss is per message, as a radio's)."""
+    for impair, datagrams in ((None, 1), (parse_impairment("delay=0ms,seed=1"), 4)):
+        rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        rx.bind(("127.0.0.1", 0))
+        rx.settimeout(PATIENCE)
+        # the test's wall clock: no heartbeat of the link's comes between the sends
+        link = VehicleLink(
+            f"udpout:127.0.0.1:{rx.getsockname()[1]}", impairment=impair, wall=FakeWall()
+        )
+        try:
+            for i in range(3):
+                link.send(M.MAVLink_named_value_int_message(i, b"held", i), flush=False)
+            link.send(M.MAVLink_named_value_int_message(3, b"grant", 3))
+            parser = mavutil.mavlink.MAVLink(None)
+            got, count = [], 0
+            while len(got) < 4:
+                data = rx.recv(4096)
+                msgs = parser.parse_buffer(data) or []
+                named = [m for m in msgs if m.get_type() == "NAMED_VALUE_INT"]
+                count += bool(named)
+                got += [m.value for m in named]
+            assert got == [0, 1, 2, 3] and count == datagrams
+        finally:
+            link.close()
+            rx.close()

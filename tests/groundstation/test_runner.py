@@ -243,3 +243,19 @@ def test_ctrl_c_aborts_safely(tmp_path):
     assert "outcome: aborted (aborted by the operator)" in out
     assert "Traceback" not in err
     assert "landing" in out
+
+
+def test_a_lockstep_session_keeps_to_one_core_and_gives_the_others_back():
+    """Ground station and vehicle take turns in lockstep: on one core (docs/performance.md);
+    the thread that opened the session has its cores back when it closes."""
+    before = os.sched_getaffinity(0)
+    session = open_session(None, math.inf)
+    try:
+        mine = os.sched_getaffinity(0)
+        vehicle = os.sched_getaffinity(session.vehicle._thread.native_id)
+    finally:
+        session.close()
+    assert os.sched_getaffinity(0) == before
+    assert vehicle == mine
+    assert len(mine) == 1 or len(before) == 1
+    assert mine <= before

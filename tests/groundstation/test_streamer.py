@@ -17,8 +17,11 @@ class FakeLink:
         self.target = (1, 1)
         self.sent = []
 
-    def send(self, msg):
+    def send(self, msg, flush=True):
         self.sent.append(msg)
+
+    def flush(self):
+        pass
 
 
 class FakeClock:
