@@ -22,6 +22,7 @@ __all__ = [
     "Vector",
     "body_to_local_ned",
     "enu_to_ned",
+    "enu_to_ned_floats",
     "euler_enu_to_ned",
     "euler_ned_to_enu",
     "geodetic_to_local",
@@ -52,6 +53,11 @@ WGS84_E2 = 6.69437999014e-3
 def enu_to_ned(v_enu: Vector) -> np.ndarray:
     """A world vector (position, velocity, acceleration) from ENU to NED."""
     return np.array([v_enu[1], v_enu[0], -v_enu[2]], dtype=float)
+
+
+def enu_to_ned_floats(v_enu: Vector) -> tuple[float, float, float]:
+    """`enu_to_ned` as three plain floats (the 50 Hz setpoint path: no array to build)."""
+    return float(v_enu[1]), float(v_enu[0]), -float(v_enu[2])
 
 
 def ned_to_enu(v_ned: Vector) -> np.ndarray:

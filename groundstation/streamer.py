@@ -17,6 +17,7 @@ and then the vehicle is granted time up to t. The source can be swapped at any m
 from __future__ import annotations
 
 import logging
+import math
 import os
 import sys
 import threading
@@ -26,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common.frames import enu_to_ned, yaw_enu_to_ned
+from common.frames import enu_to_ned_floats, yaw_enu_to_ned
 from common.mavlink.dialect import IGNORE_YAW_RATE, VECTOR_BITS, Message, mavlink
 from groundstation.clock import Clock
 from groundstation.link import VehicleLink
@@ -51,29 +52,23 @@ Source = Callable[[float], Setpoint]
 def setpoint_message(sp: Setpoint, time_ms: int, target: tuple[int, int]) -> Message:
     """SET_POSITION_TARGET_LOCAL_NED for a world-ENU setpoint; a NaN component is sent as
     ignored (its type_mask bit set), so a setpoint can leave an axis to the vehicle."""
-    vectors = [enu_to_ned(sp.pos), enu_to_ned(sp.vel), enu_to_ned(sp.acc)]
     mask = MASK_POS_VEL_ACC_YAW
-    for v, bits in zip(vectors, VECTOR_BITS, strict=True):
-        for i in range(3):
-            if not np.isfinite(v[i]):
+    fields: list[float] = []
+    # plain floats: numpy on 3-vectors cost more than the rest of the message (50 Hz)
+    for v, bits in zip((sp.pos, sp.vel, sp.acc), VECTOR_BITS, strict=True):
+        for i, x in enumerate(enu_to_ned_floats(v)):
+            if math.isfinite(x):
+                fields.append(x)
+            else:
                 mask |= bits[i]
-                v[i] = 0.0
-    p, v, a = vectors
+                fields.append(0.0)
     return mavlink.MAVLink_set_position_target_local_ned_message(
         time_ms & 0xFFFFFFFF,
         target[0],
         target[1],
         mavlink.MAV_FRAME_LOCAL_NED,
         mask,
-        p[0],
-        p[1],
-        p[2],
-        v[0],
-        v[1],
-        v[2],
-        a[0],
-        a[1],
-        a[2],
+        *fields,
         yaw_enu_to_ned(sp.yaw),
         0.0,
     )
