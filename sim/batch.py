@@ -24,7 +24,7 @@ from sim.jit import parallel_kernel
 from sim.noise import BLOCK, STREAMS
 from sim.setpoint import as_setpoint
 from sim.step import run_steps
-from sim.vehicle import DT, SimVehicle
+from sim.vehicle import DT, SimVehicle, kernel_state
 
 __all__ = ["VehicleBatch"]
 
@@ -170,23 +170,7 @@ class VehicleBatch:
                 DT,
                 self.substeps,
                 self.model == "reduced",
-                self.x,
-                self.sensors,
-                self.est,
-                self.ctrl,
-                self.setpoint,
-                self._vp,
-                self._snp,
-                self._env,
-                self._cg,
-                self._eg,
-                self.rstate,
-                self.rdelay,
-                self._rp,
-                self.gust,
-                self.wind,
-                self.rotor_cmd,
-                self._work,
+                *kernel_state(self),
                 imu,
                 baro,
                 mag,

@@ -44,7 +44,7 @@ if "NUMBA_CACHE_DIR" not in os.environ:
 kernel = numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
 """Decorator for a compiled kernel: deterministic IEEE arithmetic, no GIL, disk cache."""
 
-parallel_kernel = numba.njit(
+parallel_kernel: Any = numba.njit(  # numba's types for parallel dispatchers are too narrow
     cache=True, nogil=True, fastmath=False, error_model="numpy", parallel=True
 )
 """The same, for a kernel whose `numba.prange` loop is spread over the cores (each iteration

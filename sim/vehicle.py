@@ -33,7 +33,7 @@ from sim.sensors.readings import SENSOR_DTYPE
 from sim.setpoint import as_setpoint, empty_setpoint
 from sim.step import run_steps
 
-__all__ = ["DT", "SimVehicle", "TrueState", "compile_kernels"]
+__all__ = ["DT", "STATE_ARRAYS", "SimVehicle", "TrueState", "compile_kernels", "kernel_state"]
 
 DT = 0.001
 """Control step [s]: every onboard loop runs at 1 kHz (paper Sec. V)."""
@@ -41,6 +41,18 @@ SUBSTEPS = 4
 """Physics sub-steps per control step (RK4 at 0.25 ms, a quarter of the motor lag)."""
 
 Model = Literal["full", "reduced"]
+
+STATE_ARRAYS = (
+    *("x", "sensors", "est", "ctrl", "setpoint", "_vp", "_snp", "_env", "_cg", "_eg"),
+    *("rstate", "rdelay", "_rp", "gust", "wind", "rotor_cmd", "_work"),
+)
+"""The arrays `sim.step.run_steps` works on, in its arguments' order, by their names in a
+`SimVehicle` (and in a `sim.batch.VehicleBatch`, with a vehicle axis in front)."""
+
+
+def kernel_state(holder: object) -> tuple[np.ndarray, ...]:
+    """`holder`'s `STATE_ARRAYS`, in order (the kernel's arguments after the step's)."""
+    return tuple(getattr(holder, name) for name in STATE_ARRAYS)
 
 
 @dataclass(frozen=True)
@@ -205,34 +217,15 @@ class SimVehicle:
 
     def _run(self, n: int) -> None:
         st = self._streams
+        noise = (st[name].take(n) for name in ("imu", "baro", "mag", "gps", "wind"))
         self.step_index = run_steps(
             n,
             self.step_index,
             DT,
             self.substeps,
             self.model == "reduced",
-            self.x,
-            self.sensors,
-            self.est,
-            self.ctrl,
-            self.setpoint,
-            self._vp,
-            self._snp,
-            self._env,
-            self._cg,
-            self._eg,
-            self.rstate,
-            self.rdelay,
-            self._rp,
-            self.gust,
-            self.wind,
-            self.rotor_cmd,
-            self._work,
-            st["imu"].take(n),
-            st["baro"].take(n),
-            st["mag"].take(n),
-            st["gps"].take(n),
-            st["wind"].take(n),
+            *kernel_state(self),
+            *noise,
         )
 
     def step(self, n: int = 1) -> None:
