@@ -3,7 +3,8 @@
     groundstation sweep SWEEP.toml [--out DIR] [--workers N] [--scheduler tcp://HOST:8786]
 
 Exit status 0 when every run was flown (whether or not it passed its checks: a sweep
-measures), 2 for a bad sweep file or argument, 3 when the scheduler cannot be reached.
+measures), 2 for a bad sweep file or argument, 3 when the scheduler cannot be reached, 130
+after Ctrl-C (the workers stopped, nothing written).
 """
 
 from __future__ import annotations
@@ -17,6 +18,9 @@ from pathlib import Path
 from groundstation.cli import EXIT_LINK, EXIT_OK, UsageError, compile_simulator
 
 __all__ = ["add_sweep_parser", "run_sweep"]
+
+EXIT_INTERRUPTED = 130
+"""Ctrl-C (128 + SIGINT, as a shell reports it)."""
 
 
 def _workers(text: str) -> int:
@@ -117,9 +121,15 @@ def run_sweep(args: argparse.Namespace) -> int:
             def done(n: int) -> None:
                 progress.advance(bar, n)
 
-            rows = (
-                run_on_cluster(tasks, client, done) if client else run_local(tasks, workers, done)
-            )
+            try:
+                rows = (
+                    run_on_cluster(tasks, client, done)
+                    if client
+                    else run_local(tasks, workers, done)
+                )
+            except KeyboardInterrupt:
+                print("groundstation sweep: interrupted; nothing written", file=sys.stderr)
+                return EXIT_INTERRUPTED
     finally:
         if client is not None:
             client.close()

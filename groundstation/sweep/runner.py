@@ -8,9 +8,9 @@ finish in, so a sweep's table does not depend on where it ran.
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import multiprocessing
-from collections.abc import Callable, Iterable
+import signal
+from collections.abc import Callable
 from typing import Any
 
 from groundstation.sweep.flight import Task, fly_task
@@ -46,20 +46,14 @@ def tasks_of(sweep: Sweep, workers: int) -> list[Task]:
     ]
 
 
-def _in_order(futures: list[Any], finished: Iterable[Any], done: Done) -> list[dict[str, Any]]:
-    # a Dask future is known by its key, a local one by itself
-    index = {getattr(f, "key", id(f)): i for i, f in enumerate(futures)}
-    results: list[list[dict[str, Any]] | None] = [None] * len(futures)
-    for future in finished:
-        rows = future.result()
-        results[index[getattr(future, "key", id(future))]] = rows
-        done(len(rows))
-    return [row for rows in results if rows is not None for row in rows]
+def _quiet_worker() -> None:
+    # Ctrl-C reaches the whole process group: the parent stops the pool, workers stay quiet
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def run_local(tasks: list[Task], workers: int, done: Done) -> list[dict[str, Any]]:
     """Run on `workers` processes of this machine (fresh interpreters: no thread of the
-    caller's is copied into them)."""
+    caller's is copied into them); Ctrl-C stops them all at once."""
     if workers == 1:
         rows = []
         for task in tasks:
@@ -67,14 +61,12 @@ def run_local(tasks: list[Task], workers: int, done: Done) -> list[dict[str, Any
             done(len(task.runs))
         return rows
     context = multiprocessing.get_context("spawn")
-    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        futures = [pool.submit(fly_task, task) for task in tasks]
-        try:
-            return _in_order(futures, cf.as_completed(futures), done)
-        except BaseException:
-            for future in futures:
-                future.cancel()
-            raise
+    with context.Pool(workers, initializer=_quiet_worker) as pool:  # exit: terminate
+        pending = [
+            pool.apply_async(fly_task, (task,), callback=lambda rows: done(len(rows)))
+            for task in tasks
+        ]
+        return [row for result in pending for row in result.get()]
 
 
 def connect(address: str) -> Any:
@@ -97,4 +89,13 @@ def run_on_cluster(tasks: list[Task], client: Any, done: Done) -> list[dict[str,
     from distributed import as_completed  # noqa: PLC0415
 
     futures = client.map(fly_task, tasks, pure=False)
-    return _in_order(futures, as_completed(futures), done)
+    index = {f.key: i for i, f in enumerate(futures)}
+    results: list[list[dict[str, Any]]] = [[] for _ in futures]
+    try:
+        for future in as_completed(futures):
+            results[index[future.key]] = future.result()
+            done(len(results[index[future.key]]))
+    except BaseException:
+        client.cancel(futures)
+        raise
+    return [row for rows in results for row in rows]

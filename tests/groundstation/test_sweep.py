@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pyarrow.parquet as pq
@@ -176,3 +180,28 @@ def test_the_command_writes_the_tables_and_the_plot(small: Path, tmp_path: Path,
     parquet = pq.read_table(out / "runs.parquet").to_pylist()
     assert [r["max_error"] for r in parquet] == [float(r["max_error"]) for r in table]
     assert (out / "max_error.png").stat().st_size > 10_000
+
+
+def test_ctrl_c_stops_the_workers_with_one_line(tmp_path: Path):
+    path = tmp_path / "long.toml"
+    path.write_text(
+        sweep_text(
+            'runs_per_task = 1\n[grid]\n"controller.vel_p" = {from = 0.2, to = 0.3, steps = 40}\n'
+        )
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "groundstation", "sweep", str(path), "--workers", "2"],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert proc.stdout is not None
+    assert "40 runs in 40 tasks" in proc.stdout.readline()
+    time.sleep(3.0)  # the workers are flying
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130
+    assert "Traceback" not in err
+    assert err.strip().splitlines()[-1] == "groundstation sweep: interrupted; nothing written"
+    assert not list(tmp_path.rglob("runs.csv"))
