@@ -134,8 +134,11 @@ def run_sweep(args: argparse.Namespace) -> int:
         if client is not None:
             client.close()
     seconds = time.perf_counter() - started
-    csv_path, parquet_path = write_tables(rows, out)
-    figure = plot(sweep, rows, out)
-    print(summary(sweep, rows, seconds), end="")
+    print(summary(sweep, rows, seconds), end="")  # first: a full disk loses no verdict
+    try:
+        csv_path, parquet_path = write_tables(rows, out)
+        figure = plot(sweep, rows, out)
+    except OSError as exc:
+        raise UsageError(f"--out {out}: cannot write the results: {exc.strerror or exc}") from None
     print(f"results: {csv_path}, {parquet_path.name}, {figure.name}")
     return EXIT_OK
