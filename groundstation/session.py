@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import os
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -21,7 +22,7 @@ from typing import TYPE_CHECKING
 from common.mavlink.impair import Impairment
 from common.mavlink.tlog import TlogWriter
 from groundstation.clock import Clock, session_clock
-from groundstation.link import LinkLost, VehicleLink
+from groundstation.link import VehicleLink
 from groundstation.param_client import ParameterClient
 from groundstation.streamer import SetpointStreamer
 
@@ -44,8 +45,8 @@ class Session:
     clock: Clock
     streamer: SetpointStreamer
     vehicle: InProcessVehicle | None
-    unpin: set[int] | None = None
-    """The cores to give the opening thread back at close (see `pin_to_this_core`)."""
+    unpin: Pinned | None = None
+    """The thread pinned to one core at opening, and its cores, given back at close."""
 
     def __post_init__(self) -> None:
         self.params = ParameterClient(self.link)
@@ -58,20 +59,33 @@ class Session:
         if self.vehicle is not None:
             self.vehicle.stop()
         if self.unpin is not None:
-            with contextlib.suppress(OSError):
-                os.sched_setaffinity(0, self.unpin)
+            self.unpin.release()
             self.unpin = None
 
 
-def pin_to_this_core() -> set[int] | None:
+@dataclass(frozen=True)
+class Pinned:
+    """A thread kept to one core, and the cores to give it back."""
+
+    thread: int  # its native id: the session may be closed from another thread (the UI's)
+    cores: set[int]
+
+    def release(self) -> None:
+        """Give the thread its cores back (nothing if it has ended)."""
+        with contextlib.suppress(OSError):
+            os.sched_setaffinity(self.thread, self.cores)
+
+
+def pin_to_this_core() -> Pinned | None:
     """Keep the calling thread, and the threads it starts from now on, on the core it runs
-    on; returns the cores it had (None if it could not be pinned).
+    on (None if it could not be pinned).
 
     In lockstep with the in-process vehicle the ground station and the vehicle take turns,
     never running at once: on one core their hand-overs (the GIL, the sockets' wake-ups)
     stay in one cache and skip the cross-core interrupts; the flight takes about a fifth
     less wall time (docs/performance.md). The core it runs on, not a fixed one, so that
-    flights in parallel processes spread over the cores."""
+    flights in parallel processes usually spread over the cores (not always: two may share
+    one for a flight, each then at half speed)."""
     try:
         before = os.sched_getaffinity(0)
         # field 39 of the thread's stat is the core it last ran on; the name may hold spaces
@@ -82,7 +96,7 @@ def pin_to_this_core() -> set[int] | None:
         os.sched_setaffinity(0, {core})
     except (AttributeError, OSError, ValueError, IndexError):
         return None
-    return before
+    return Pinned(threading.get_native_id(), before)
 
 
 def sim_params(base: SimParams, wind: bool = True, gps_noise: bool = True) -> SimParams:
@@ -121,18 +135,21 @@ def open_session(
         cfg.impairment = impairment.reseeded(1) if impairment else None
         if cfg.lockstep:
             unpin = pin_to_this_core()  # before the vehicle's and the link's threads start
-        vehicle = InProcessVehicle(cfg).start()
-        connect = vehicle.url
-    link = VehicleLink(connect, tlog=tlog, signing_key=signing_key, impairment=impairment)
+    link = None
     try:
+        if connect is None:
+            vehicle = InProcessVehicle(cfg).start()
+            connect = vehicle.url
+        link = VehicleLink(connect, tlog=tlog, signing_key=signing_key, impairment=impairment)
         link.wait_connected(timeout)
         clock = session_clock(link, speed)
-    except LinkLost:
-        link.close()
+    except BaseException:  # LinkError, LinkLost, Ctrl-C: leave nothing running or pinned
+        if link is not None:
+            link.close()
         if vehicle is not None:
             vehicle.stop()
         if unpin is not None:
-            os.sched_setaffinity(0, unpin)
+            unpin.release()
         raise
     streamer = SetpointStreamer(link, clock, setpoint_rate)
     if not clock.lockstep:

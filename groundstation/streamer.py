@@ -185,12 +185,14 @@ class SetpointStreamer:
         """Send every setpoint due up to `t` (stamped), then let the vehicle run to `t`."""
         if self._t0 is None:
             self._t0 = self.clock.now()
-        while self.deadline(self._k) <= t + 1e-9:
-            self._send(self.deadline(self._k), flush=False)  # they go with the grant
-            self._record(0.0)
-            self._k += 1
-        self.clock.sleep_until(t)
-        self.link.flush()  # if no grant was needed, the setpoints go on their own
+        try:
+            while self.deadline(self._k) <= t + 1e-9:
+                self._send(self.deadline(self._k), flush=False)  # they go with the grant
+                self._record(0.0)
+                self._k += 1
+            self.clock.sleep_until(t)
+        finally:
+            self.link.flush()  # without a grant (or after a failure) they go on their own
 
     # -- real time ----------------------------------------------------------------------
 

@@ -10,6 +10,7 @@ after Ctrl-C (the workers stopped, nothing written).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import time
@@ -75,18 +76,33 @@ def add_sweep_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run_sweep(args: argparse.Namespace) -> int:
-    """Load, fly, write, summarise."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+    """Load, fly, write, summarise; Ctrl-C at any point stops it in one line."""
+    made: list[Path] = []
+    try:
+        return _sweep(args, made)
+    except KeyboardInterrupt:
+        for directory in made:
+            with contextlib.suppress(OSError):
+                directory.rmdir()  # only if nothing was written in it
+        print("groundstation sweep: interrupted; nothing written", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
-    from groundstation.sweep.results import plot, summary, write_tables
-    from groundstation.sweep.runner import (
-        SchedulerError,
-        cluster_slots,
-        connect,
-        run_local,
-        run_on_cluster,
-        tasks_of,
-    )
+
+def _sweep(args: argparse.Namespace, made: list[Path]) -> int:
+    try:
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+        from groundstation.sweep.results import plot, summary, write_tables
+        from groundstation.sweep.runner import (
+            SchedulerError,
+            cluster_slots,
+            connect,
+            run_local,
+            run_on_cluster,
+            tasks_of,
+        )
+    except ImportError as exc:
+        raise UsageError(f"sweeps need {exc.name}: pip install 'hummingbird-gcs[sweep]'") from None
     from groundstation.sweep.spec import SweepError, load_sweep
 
     try:
@@ -95,6 +111,8 @@ def run_sweep(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     out = args.out or Path("logs") / f"{time.strftime('%Y%m%d-%H%M%S')}-sweep-{sweep.name}"
     try:
+        if not out.exists():
+            made.append(out)
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UsageError(f"--out {out}: {exc.strerror or exc}") from None
@@ -121,15 +139,9 @@ def run_sweep(args: argparse.Namespace) -> int:
             def done(n: int) -> None:
                 progress.advance(bar, n)
 
-            try:
-                rows = (
-                    run_on_cluster(tasks, client, done)
-                    if client
-                    else run_local(tasks, workers, done)
-                )
-            except KeyboardInterrupt:
-                print("groundstation sweep: interrupted; nothing written", file=sys.stderr)
-                return EXIT_INTERRUPTED
+            rows = (
+                run_on_cluster(tasks, client, done) if client else run_local(tasks, workers, done)
+            )
     finally:
         if client is not None:
             client.close()

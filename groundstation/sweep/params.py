@@ -8,6 +8,7 @@ Loads `sim.params` (plain dataclasses, no numba) when called.
 from __future__ import annotations
 
 import dataclasses
+import re
 from typing import TYPE_CHECKING, Any
 
 from common.param_schema import ParamError, from_table, to_table
@@ -16,7 +17,7 @@ if TYPE_CHECKING:
     from sim.params import SimParams
     from sim.reduced import ReducedParams
 
-__all__ = ["check_value", "with_values"]
+__all__ = ["check_value", "check_values", "with_values"]
 
 REDUCED = "reduced"
 
@@ -53,11 +54,17 @@ def with_values(
 
 def check_value(key: str, value: Any) -> None:
     """Raise `ParamError` if `key` is unknown or `value` out of its parameter's bounds."""
+    check_values({key: value})
+
+
+def check_values(values: dict[str, Any]) -> None:
+    """Raise `ParamError` if a key is unknown or the values, together, are out of bounds
+    (on the simulator's defaults)."""
     from sim.params import SimParams  # noqa: PLC0415
     from sim.reduced import ReducedParams  # noqa: PLC0415
 
     try:
-        with_values(SimParams(), ReducedParams(), {key: value})
+        with_values(SimParams(), ReducedParams(), values)
     except ParamError as exc:
         # from_table names the table: the key alone is clearer in a sweep file
-        raise ParamError(str(exc).removeprefix(f"[{key.partition('.')[0]}]: ")) from None
+        raise ParamError(re.sub(r"^\[\w+\]: ", "", str(exc))) from None

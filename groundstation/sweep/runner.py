@@ -14,7 +14,7 @@ from collections.abc import Callable
 from typing import Any
 
 from groundstation.sweep.flight import Task, fly_task
-from groundstation.sweep.spec import Sweep
+from groundstation.sweep.spec import MAX_PER_TASK, Sweep
 
 __all__ = ["SchedulerError", "cluster_slots", "connect", "run_local", "run_on_cluster", "tasks_of"]
 
@@ -31,8 +31,6 @@ TASKS_PER_WORKER = 4
 keep every worker busy to the end, few enough that each batch is large."""
 CONNECT_TIMEOUT = 10.0
 """[s] To reach a Dask scheduler."""
-MAX_PER_TASK = 100
-"""Runs in one task at most (its samples: 100 runs of 150 s take 90 MB)."""
 
 
 def tasks_of(sweep: Sweep, workers: int) -> list[Task]:

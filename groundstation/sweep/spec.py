@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,7 +36,23 @@ KINDS = ("grid", "list", "monte_carlo")
 TOP_KEYS = ("name", "mission", "model", "seed", "repeats", "runs_per_task", *KINDS)
 MAX_RUNS = 100_000
 """Runs in one sweep at most (a 140 s flight each: a day of one machine's work)."""
+MAX_PER_TASK = 100
+"""Runs in one task at most (a task keeps its runs' samples: 100 of 150 s take 90 MB)."""
 MODELS = ("full", "reduced")
+IDLE_KEYS = {
+    "full": ("commander.", "battery.", "reduced."),
+    "reduced": (
+        "commander.",
+        "battery.",
+        "sensors.",
+        "estimator.",
+        *("environment.wind", "environment.gust"),
+    ),
+}
+"""Keys (by prefix) a sweep's runs never use, by model: no commander or battery flies a
+sweep, the full model has no identified loops, the reduced one no sensors, estimator or
+wind."""
+WIND_KEYS = ("environment.wind", "environment.gust")
 ARGS = {"uniform": "lo, hi", "normal": "mean, std"}
 """The distributions of a Monte Carlo, and what each takes."""
 
@@ -95,7 +112,9 @@ def parse_sweep(text: str, source: str = "<sweep>") -> Sweep:
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise SweepError(f"{source}: not valid TOML: {exc}") from None
+        line = re.search(r"line (\d+)", str(exc))
+        where = f"{source}:{line.group(1)}" if line else source
+        raise SweepError(f"{where}: not valid TOML: {exc}") from None
     for key in data:
         if key not in TOP_KEYS:
             raise fail(None, key, f"unknown key (expected one of {', '.join(TOP_KEYS)})")
@@ -119,12 +138,14 @@ def parse_sweep(text: str, source: str = "<sweep>") -> Sweep:
     seed = _integer(data, "seed", mission.vehicle.seed, 0, 2**31 - 1, fail)
     repeats = _integer(data, "repeats", 1, 1, MAX_RUNS, fail)
     per_task = (
-        _integer(data, "runs_per_task", 1, 1, 10_000, fail) if "runs_per_task" in data else None
+        _integer(data, "runs_per_task", 1, 1, MAX_PER_TASK, fail)
+        if "runs_per_task" in data
+        else None
     )
     table = data[kind]
     if not isinstance(table, dict):
         raise fail(None, kind, "must be a table")
-    points = _points(kind, table, lambda key, msg: fail(kind, key, msg))
+    points = _points(kind, table, seed, lambda key, msg: fail(kind, key, msg))
     if len(points) * repeats > MAX_RUNS:
         raise fail(None, "repeats", f"{len(points) * repeats} runs: at most {MAX_RUNS}")
     runs = tuple(
@@ -133,8 +154,7 @@ def parse_sweep(text: str, source: str = "<sweep>") -> Sweep:
         for r in range(repeats)
     )
     keys = tuple(k for k in table if k != "runs")
-    for key in keys:
-        _check_values(key, [p[key] for p in points], lambda m, k=key: fail(kind, k, m))
+    _check_keys(keys, points, model, mission, lambda key, m: fail(kind, key, m))
     return Sweep(name, source, mission, mission_file, model, kind, keys, runs, repeats, per_task)
 
 
@@ -172,10 +192,12 @@ def _values_of(key: str, raw: Any, fail: Any) -> list[Any]:
         if isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= MAX_RUNS:
             raise fail(key, f"'steps' must be a whole number from 1 to {MAX_RUNS}")
         return [float(v) for v in np.linspace(lo, hi, steps)]
+    if isinstance(raw, dict) and "." not in key:
+        raise fail(key, f'is a table: write the key in quotes, "{key}.{next(iter(raw), "")}" = ...')
     raise fail(key, "must be a list of values or {from = ..., to = ..., steps = ...}")
 
 
-def _points(kind: str, table: dict[str, Any], fail: Any) -> list[dict[str, Any]]:
+def _points(kind: str, table: dict[str, Any], seed: int, fail: Any) -> list[dict[str, Any]]:
     if kind == "grid":
         axes = {key: _values_of(key, raw, fail) for key, raw in table.items()}
         if not axes:
@@ -196,14 +218,14 @@ def _points(kind: str, table: dict[str, Any], fail: Any) -> list[dict[str, Any]]
                     raise fail(key, f"{len(col)} values, but '{first}' has {len(columns[first])}")
         n = lengths.pop()
         return [{key: col[i] for key, col in columns.items()} for i in range(n)]
-    return _monte_carlo(table, fail)
+    return _monte_carlo(table, seed, fail)
 
 
-def _monte_carlo(table: dict[str, Any], fail: Any) -> list[dict[str, Any]]:
+def _monte_carlo(table: dict[str, Any], seed: int, fail: Any) -> list[dict[str, Any]]:
     runs = table.get("runs")
     if isinstance(runs, bool) or not isinstance(runs, int) or not 1 <= runs <= MAX_RUNS:
         raise fail("runs", f"'runs' must be a whole number from 1 to {MAX_RUNS}")
-    rng = np.random.default_rng(np.random.SeedSequence(runs, spawn_key=(len(table),)))
+    rng = np.random.default_rng(np.random.SeedSequence(seed))  # the file's seed: its draws
     columns: dict[str, np.ndarray] = {}
     for key, raw in table.items():
         if key == "runs":
@@ -227,6 +249,38 @@ def _monte_carlo(table: dict[str, Any], fail: Any) -> list[dict[str, Any]]:
     if not columns:
         raise fail(None, "needs at least one key besides 'runs'")
     return [{key: float(col[i]) for key, col in columns.items()} for i in range(runs)]
+
+
+def _check_keys(
+    keys: tuple[str, ...], points: list[dict[str, Any]], model: str, mission: Mission, fail: Any
+) -> None:
+    """Each key is used by the runs, each of its values in bounds, each point as a whole."""
+    for key in keys:
+        if key.startswith(IDLE_KEYS[model]):
+            raise fail(key, f"the {model} model's runs do not use it: it would change nothing")
+        if key.startswith(WIND_KEYS) and not mission.vehicle.wind:
+            raise fail(key, f"{mission.source} flies without wind: it would change nothing")
+        _check_values(key, [p[key] for p in points], lambda m, k=key: fail(k, m))
+    _check_points(points, lambda m: fail(keys[0], m))
+
+
+def _check_points(points: list[dict[str, Any]], fail: Any) -> None:
+    """Every point's values together (some bounds tie two fields: idle below top speed)."""
+    from groundstation.sweep.params import check_values  # noqa: PLC0415 (loads sim.params)
+
+    seen: set[str] = set()
+    for point in points:
+        if repr(point) in seen:
+            continue
+        seen.add(repr(point))
+        try:
+            check_values(point)
+        except ParamError as exc:
+            raise fail(f"{exc} (with {_shown(point)})") from None
+
+
+def _shown(point: dict[str, Any]) -> str:
+    return ", ".join(f"{k} = {v!r}" for k, v in point.items())
 
 
 def _check_values(key: str, values: list[Any], fail: Any) -> None:

@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -254,7 +255,10 @@ def test_a_lockstep_session_keeps_to_one_core_and_gives_the_others_back():
         mine = os.sched_getaffinity(0)
         vehicle = os.sched_getaffinity(session.vehicle._thread.native_id)
     finally:
-        session.close()
+        # from another thread, as the terminal UI's operator closes what it opened
+        closer = threading.Thread(target=session.close)
+        closer.start()
+        closer.join()
     assert os.sched_getaffinity(0) == before
     assert vehicle == mine
     assert len(mine) == 1 or len(before) == 1

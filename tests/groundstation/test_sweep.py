@@ -41,11 +41,13 @@ def test_a_grid_flies_every_combination_with_its_own_seeds():
     assert s.keys == ("controller.vel_p", "vehicle.payload_mass")
 
 
-def test_a_monte_carlo_is_the_same_draw_every_time():
+def test_a_monte_carlo_is_the_same_draw_every_time_for_its_seed():
     body = '[monte_carlo]\nruns = 50\n"vehicle.mass" = {normal = [0.5, 0.02]}\n'
     a, b = parse_sweep(sweep_text(body)), parse_sweep(sweep_text(body))
     masses = [r.values["vehicle.mass"] for r in a.runs]
     assert masses == [r.values["vehicle.mass"] for r in b.runs]
+    other = parse_sweep(sweep_text("seed = 99\n" + body))
+    assert masses != [r.values["vehicle.mass"] for r in other.runs]
     assert len(set(masses)) == 50 and 0.45 < sum(masses) / 50 < 0.55
 
 
@@ -74,6 +76,19 @@ def test_the_example_sweeps_are_valid():
         ('[grid]\n"vehicle.mass" = [0.5]\n[list]\n"vehicle.mass" = [0.5]\n', "not 2"),
         ('color = "red"\n[grid]\n"vehicle.mass" = [0.5]\n', ":3: color: unknown key"),
         ('[grid]\n"vehicle.mass" = {from = 0, to = inf, steps = 2}\n', "finite numbers"),
+        ("[grid]\ncontroller.vel_p = [0.2]\n", 'write the key in quotes, "controller.vel_p"'),
+        ('[grid\n"vehicle.mass" = [0.5]\n', ":3: not valid TOML"),
+        ('[grid]\n"battery.capacity" = [2000]\n', "do not use it: it would change nothing"),
+        ('[grid]\n"reduced.speed_gain" = [5]\n', "full model's runs do not use it"),
+        (
+            'model = "reduced"\n[grid]\n"environment.gust_std" = [0.5]\n',
+            "reduced model's runs do not use it",
+        ),
+        (
+            '[grid]\n"vehicle.rotor_speed_idle" = [400, 500]\n"vehicle.rotor_speed_max" = [480]\n',
+            ":4: grid.vehicle.rotor_speed_idle: vehicle.rotor_speed_idle = 500.0: must be below",
+        ),
+        ('runs_per_task = 101\n[grid]\n"vehicle.mass" = [0.5]\n', ":3: runs_per_task: must be"),
     ],
 )
 def test_a_bad_sweep_file_is_one_line_naming_line_and_key(body: str, expected: str):

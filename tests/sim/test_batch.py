@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import numba
 import numpy as np
 import pytest
 
@@ -76,6 +77,9 @@ def test_a_batch_refuses_mixed_models_and_used_vehicles():
         VehicleBatch([])
 
 
+@pytest.mark.skipif(
+    numba.config.NUMBA_NUM_THREADS < 2, reason="one core: two threads cannot be compared"
+)
 def test_the_threads_do_not_change_the_result():
     def run(threads: int) -> np.ndarray:
         batch = VehicleBatch(fleet()[:2] + fleet()[:2], threads=threads)
