@@ -201,7 +201,7 @@ def test_ctrl_c_stops_the_workers_with_one_line(tmp_path: Path):
     path = tmp_path / "long.toml"
     path.write_text(
         sweep_text(
-            'runs_per_task = 1\n[grid]\n"controller.vel_p" = {from = 0.2, to = 0.3, steps = 40}\n'
+            'runs_per_task = 1\n[grid]\n"controller.vel_p" = {from = 0.2, to = 0.3, steps = 400}\n'
         )
     )
     proc = subprocess.Popen(
@@ -212,8 +212,8 @@ def test_ctrl_c_stops_the_workers_with_one_line(tmp_path: Path):
         text=True,
     )
     assert proc.stdout is not None
-    assert "40 runs in 40 tasks" in proc.stdout.readline()
-    time.sleep(3.0)  # the workers are flying
+    assert "400 runs in 400 tasks" in proc.stdout.readline()
+    time.sleep(3.0)  # the workers are flying (the 400 runs take 15 s or more)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 130
