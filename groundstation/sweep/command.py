@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import multiprocessing
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -76,16 +78,30 @@ def add_sweep_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run_sweep(args: argparse.Namespace) -> int:
-    """Load, fly, write, summarise; Ctrl-C at any point stops it in one line."""
+    """Load, fly, write, summarise; Ctrl-C at any point stops it at once, in one line."""
     made: list[Path] = []
+    previous = signal.signal(signal.SIGINT, lambda *_: _interrupted(made))
     try:
         return _sweep(args, made)
-    except KeyboardInterrupt:
-        for directory in made:
-            with contextlib.suppress(OSError):
-                directory.rmdir()  # only if nothing was written in it
-        print("groundstation sweep: interrupted; nothing written", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _interrupted(made: list[Path]) -> None:
+    """Ctrl-C: stop the workers and leave now. Not through KeyboardInterrupt: a process
+    pool interrupted while it starts or while its queue is full can hang in its own
+    clean-up at exit (seen in CI), and a sweep has nothing to save until it is done."""
+    for child in multiprocessing.active_children():
+        child.kill()
+    for directory in made:
+        with contextlib.suppress(OSError):
+            directory.rmdir()  # only if nothing was written in it
+    if sys.stdout.isatty():
+        sys.stdout.write("\x1b[?25h")  # the progress bar hid the cursor
+    sys.stdout.flush()
+    sys.stderr.write("groundstation sweep: interrupted; nothing written\n")
+    sys.stderr.flush()
+    os._exit(EXIT_INTERRUPTED)
 
 
 def _sweep(args: argparse.Namespace, made: list[Path]) -> int:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import multiprocessing
 import signal
+import sys
 from collections.abc import Callable
 from typing import Any
 
@@ -58,6 +59,11 @@ def run_local(tasks: list[Task], workers: int, done: Done) -> list[dict[str, Any
             rows.extend(fly_task(task))
             done(len(task.runs))
         return rows
+    # the resource tracker that the pool starts takes this interpreter's -W options: after
+    # a Ctrl-C (`sweep.command` leaves at once) it frees the pool's semaphores silently
+    quiet = "ignore::UserWarning:multiprocessing.resource_tracker"
+    if quiet not in sys.warnoptions:
+        sys.warnoptions.append(quiet)
     context = multiprocessing.get_context("spawn")
     with context.Pool(workers, initializer=_quiet_worker) as pool:  # exit: terminate
         pending = [
