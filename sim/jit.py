@@ -32,8 +32,10 @@ def _cache_dir() -> str:
 
 
 def cache_ready() -> bool:
-    """The 1 kHz loop is in the disk cache: the simulator will load, not compile."""
-    return any(Path(numba.config.CACHE_DIR).rglob("step.run_steps-*.nbi"))  # type: ignore[attr-defined]
+    """The 1 kHz loop, alone and batched, is in the disk cache: the simulator will load,
+    not compile."""
+    root = Path(numba.config.CACHE_DIR)  # type: ignore[attr-defined]
+    return all(any(root.rglob(f"{name}-*.nbi")) for name in ("step.run_steps", "batch.run_batch"))
 
 
 if "NUMBA_CACHE_DIR" not in os.environ:

@@ -291,6 +291,9 @@ def compile_kernels(say: Callable[[str], None]) -> None:
         "compiling the simulator (first run after an install or an update: about 30 s, "
         "once; later runs load it from the cache)..."
     )
+    from sim.batch import VehicleBatch  # noqa: PLC0415 (it imports this module)
+
     start = time.monotonic()
     SimVehicle().warm_up()
+    VehicleBatch([SimVehicle()]).step(1)  # the sweeps' kernel
     say(f"compiled in {time.monotonic() - start:.0f} s")
