@@ -132,12 +132,13 @@ def _sweep(args: argparse.Namespace, made: list[Path]) -> int:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UsageError(f"--out {out}: {exc.strerror or exc}") from None
-    compile_simulator()
     try:
         client = connect(args.scheduler) if args.scheduler else None
     except SchedulerError as exc:
         print(f"groundstation sweep: {exc}", file=sys.stderr)
         return EXIT_LINK
+    if client is None:
+        compile_simulator()  # here, before the workers start (a cluster's compile there)
     try:
         workers = cluster_slots(client) if client else args.workers or os.cpu_count() or 1
         tasks = tasks_of(sweep, workers)
