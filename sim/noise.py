@@ -17,7 +17,8 @@ STREAMS: dict[str, tuple[int, int]] = {
     "gps": (3, 8),  # position 3, velocity 3, drift 2
     "wind": (4, 3),
 }
-"""Stream name -> (fixed index in the seed tree, normals per control step)."""
+"""Stream name -> (fixed index in the seed tree, normals per control step), in the order
+`sim.step.run_steps` takes their rows."""
 
 BLOCK = 1024
 """Rows drawn at a time."""

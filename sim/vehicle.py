@@ -24,7 +24,7 @@ from sim.dynamics.integrate import make_work
 from sim.dynamics.rigid_body import NX, OMEGA, ON_GROUND, POS, QUAT, ROTOR, VEL
 from sim.estimator import EST_DTYPE
 from sim.jit import Record, cache_ready
-from sim.noise import NoiseStream
+from sim.noise import STREAMS, NoiseStream
 from sim.params import SimParams
 from sim.reduced import DELAY_LEN, NR, R_ATT, R_GROUND, R_POS, ReducedParams
 from sim.rotation import euler_from_quat, quat_from_euler
@@ -217,7 +217,7 @@ class SimVehicle:
 
     def _run(self, n: int) -> None:
         st = self._streams
-        noise = (st[name].take(n) for name in ("imu", "baro", "mag", "gps", "wind"))
+        noise = (st[name].take(n) for name in STREAMS)  # in the kernel's order
         self.step_index = run_steps(
             n,
             self.step_index,

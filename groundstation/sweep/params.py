@@ -17,7 +17,7 @@ if TYPE_CHECKING:
     from sim.params import SimParams
     from sim.reduced import ReducedParams
 
-__all__ = ["check_value", "check_values", "with_values"]
+__all__ = ["check_values", "with_values"]
 
 REDUCED = "reduced"
 
@@ -50,11 +50,6 @@ def with_values(
         else:
             params = params.replace(**{section: updated})
     return params, reduced
-
-
-def check_value(key: str, value: Any) -> None:
-    """Raise `ParamError` if `key` is unknown or `value` out of its parameter's bounds."""
-    check_values({key: value})
 
 
 def check_values(values: dict[str, Any]) -> None:

@@ -36,11 +36,10 @@ CONNECT_TIMEOUT = 10.0
 
 def tasks_of(sweep: Sweep, workers: int) -> list[Task]:
     """The sweep's runs in chunks of `runs_per_task`, or sized for `workers`."""
-    text = sweep.mission_file.read_text(encoding="utf-8")
     runs = len(sweep.runs)
     n = sweep.runs_per_task or min(MAX_PER_TASK, -(-runs // (TASKS_PER_WORKER * workers)))
     return [
-        Task(text, str(sweep.mission_file), sweep.model, sweep.runs[i : i + n])
+        Task(sweep.mission_text, str(sweep.mission_file), sweep.model, sweep.runs[i : i + n])
         for i in range(0, len(sweep.runs), n)
     ]
 

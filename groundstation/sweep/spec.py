@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from common.param_schema import ParamError, read_text
-from groundstation.mission.schema import Mission, MissionError, TomlLines, load_mission
+from groundstation.mission.schema import Mission, MissionError, TomlLines, parse_mission
 
 __all__ = ["Run", "Sweep", "SweepError", "load_sweep", "parse_sweep"]
 
@@ -78,6 +78,8 @@ class Sweep:
     source: str
     mission: Mission
     mission_file: Path
+    mission_text: str
+    """The mission file as read and validated (what every task flies)."""
     model: str
     kind: str
     keys: tuple[str, ...]
@@ -126,8 +128,9 @@ def parse_sweep(text: str, source: str = "<sweep>") -> Sweep:
     kind = kinds[0]
     mission_file = _mission_path(data, source, fail)
     try:
-        mission = load_mission(mission_file)
-    except MissionError as exc:
+        mission_text = read_text(mission_file, "mission file")
+        mission = parse_mission(mission_text, str(mission_file))
+    except (ParamError, MissionError) as exc:
         raise fail(None, "mission", str(exc)) from None
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str) or not name:
@@ -155,7 +158,19 @@ def parse_sweep(text: str, source: str = "<sweep>") -> Sweep:
     )
     keys = tuple(k for k in table if k != "runs")
     _check_keys(keys, points, model, mission, lambda key, m: fail(kind, key, m))
-    return Sweep(name, source, mission, mission_file, model, kind, keys, runs, repeats, per_task)
+    return Sweep(
+        name,
+        source,
+        mission,
+        mission_file,
+        mission_text,
+        model,
+        kind,
+        keys,
+        runs,
+        repeats,
+        per_task,
+    )
 
 
 def _mission_path(data: dict[str, Any], source: str, fail: Any) -> Path:
@@ -260,39 +275,28 @@ def _check_keys(
             raise fail(key, f"the {model} model's runs do not use it: it would change nothing")
         if key.startswith(WIND_KEYS) and not mission.vehicle.wind:
             raise fail(key, f"{mission.source} flies without wind: it would change nothing")
-        _check_values(key, [p[key] for p in points], lambda m, k=key: fail(k, m))
-    _check_points(points, lambda m: fail(keys[0], m))
+        refused = _refused([{key: p[key]} for p in points])
+        if refused:
+            raise fail(key, str(refused[1]))
+    # and each point as a whole: some bounds tie two fields (idle below top speed)
+    refused = _refused(points)
+    if refused:
+        point, exc = refused
+        raise fail(keys[0], f"{exc} (with {', '.join(f'{k} = {v!r}' for k, v in point.items())})")
 
 
-def _check_points(points: list[dict[str, Any]], fail: Any) -> None:
-    """Every point's values together (some bounds tie two fields: idle below top speed)."""
+def _refused(values: list[dict[str, Any]]) -> tuple[dict[str, Any], ParamError] | None:
+    """The first of `values` (each distinct one tried once) that the parameters refuse,
+    with why; None if all are accepted."""
     from groundstation.sweep.params import check_values  # noqa: PLC0415 (loads sim.params)
 
     seen: set[str] = set()
-    for point in points:
-        if repr(point) in seen:
+    for item in values:
+        if repr(item) in seen:
             continue
-        seen.add(repr(point))
+        seen.add(repr(item))
         try:
-            check_values(point)
+            check_values(item)
         except ParamError as exc:
-            raise fail(f"{exc} (with {_shown(point)})") from None
-
-
-def _shown(point: dict[str, Any]) -> str:
-    return ", ".join(f"{k} = {v!r}" for k, v in point.items())
-
-
-def _check_values(key: str, values: list[Any], fail: Any) -> None:
-    """The key exists and every value it takes is one its parameter accepts."""
-    from groundstation.sweep.params import check_value  # noqa: PLC0415 (loads sim.params)
-
-    seen: set[str] = set()
-    for value in values:
-        if repr(value) in seen:
-            continue
-        seen.add(repr(value))
-        try:
-            check_value(key, value)
-        except ParamError as exc:
-            raise fail(str(exc)) from None
+            return item, exc
+    return None
