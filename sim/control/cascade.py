@@ -146,6 +146,7 @@ def _local(c: Record, sp: Record, e: Record, cg: Record, mass: float, g: float, 
     local = sp.kind == KIND_LOCAL
     zr = sp.pos[2] if local else np.nan
     zd_r = sp.vel[2] if (local and math.isfinite(sp.vel[2])) else 0.0
+    zd_r = clamp(zd_r, -cg.vel_z_max_down, cg.vel_z_max_up)  # whatever the setpoint asks
     zdd_r = sp.acc[2] if (local and math.isfinite(sp.acc[2])) else 0.0
     if (
         local

@@ -16,6 +16,7 @@ from __future__ import annotations
 import logging
 import math
 import struct
+import zlib
 from collections.abc import Callable
 
 from common.mavlink.dialect import Message, mavlink, saturate
@@ -25,6 +26,7 @@ from common.mavlink.signing import rejected, sign, stamp_now
 from common.mavlink.tlog import RECEIVED, SENT, TlogWriter
 from sim.mavlink.commander import Commander, EventKind
 from sim.mavlink.commands import CommandArgs, CommandHandlers
+from sim.mavlink.limits import SetpointLimits
 from sim.mavlink.lockstep import StampedSetpoints
 from sim.mavlink.mission import MissionTransfer
 from sim.mavlink.offboard import decode_setpoint
@@ -101,6 +103,7 @@ class Px4Endpoint:
         self.mission = MissionTransfer(self.commander.set_mission)
         self.commands = CommandHandlers(self)
         self.counters = LinkCounters()
+        self.limits = SetpointLimits()
         self.telemetry = TelemetryBuilder(
             sysid, origin, self.commander, self.counters, battery_cells=backend.params.battery.cells
         )
@@ -161,7 +164,7 @@ class Px4Endpoint:
         if len(data) <= STATUSTEXT_CHUNK:
             self.send(M.MAVLink_statustext_message(severity, data, 0, 0))
             return
-        chunk_id = (hash(text) & 0xFFFE) + 1
+        chunk_id = (zlib.crc32(data) & 0xFFFE) + 1  # not hash(): seeded per process
         chunks = [data[i : i + STATUSTEXT_CHUNK] for i in range(0, len(data), STATUSTEXT_CHUNK)]
         if len(chunks[-1]) == STATUSTEXT_CHUNK:
             chunks.append(b"")  # a shorter last chunk tells the reader the text is whole
@@ -286,6 +289,9 @@ class Px4Endpoint:
             self.counters.refused += 1
             self.complain(f"{msg.get_type()} {sp}")
             return
+        for notice in self.limits.check(sp, self.backend.params.controller, self.state.time):
+            log.warning("%s", notice)
+            self.statustext(M.MAV_SEVERITY_WARNING, notice)
         self.commander.offboard_input(sp, self.state.time)
 
     def apply_params(self, params: SimParams) -> None:

@@ -433,6 +433,52 @@ def test_attitude_target_keeps_offboard_alive(sim):
     assert abs(att.roll) < 0.05 and abs(att.pitch) < 0.05
 
 
+def _fly_velocity(c: Client, vel: tuple[float, float, float], seconds: float) -> list:
+    """Velocity setpoints (NED) at 20 Hz for `seconds`; everything the vehicle sent."""
+    msgs = []
+    for _ in range(round(seconds * 20)):
+        c.position_target(0, 0, 0, vel=vel, mask=0x09C7)
+        msgs += c.run(0.05)
+    return msgs
+
+
+def _texts(msgs: list, start: str) -> list[str]:
+    return [m.text for m in msgs if m.get_type() == "STATUSTEXT" and m.text.startswith(start)]
+
+
+def test_setpoints_beyond_the_onboard_limits_are_limited_and_said_once(sim):
+    _, c = sim
+    take_off(c, 3.0)
+    c.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 5e4)
+    c.position_target(0.0, 0.0, -3.0)
+    assert c.set_mode(6).result == ACCEPTED
+    assert not _texts(_fly_velocity(c, (0.0, 0.0, 0.0), 1.0), "Offboard")  # within: silent
+    climb = _fly_velocity(c, (0.0, 0.0, -5.0), 3.0)  # 5 m/s up asked, MPC_Z_VEL_MAX_UP 1.5
+    climbs = [-m.vz for m in climb if m.get_type() == "LOCAL_POSITION_NED"]
+    assert max(climbs) < 1.5 + 0.15 and climbs[-1] > 1.2
+    assert _texts(climb, "Offboard") == ["Offboard climb 5.0 m/s limited to 1.5 m/s"]
+    fall = _fly_velocity(c, (0.0, 0.0, 4.0), 2.0)  # 4 m/s down asked, MPC_Z_VEL_MAX_DN 1
+    assert max(m.vz for m in fall if m.get_type() == "LOCAL_POSITION_NED") < 1.0 + 0.15
+    assert _texts(fall, "Offboard") == ["Offboard descent 4.0 m/s limited to 1 m/s"]
+    dash = _fly_velocity(c, (10.0, 0.0, 0.0), 6.0)  # 10 m/s asked, MPC_XY_VEL_MAX 6
+    speeds = [math.hypot(m.vx, m.vy) for m in dash if m.get_type() == "LOCAL_POSITION_NED"]
+    assert max(speeds) < 6.0 + 0.3 and speeds[-1] > 4.5  # it settles near 5
+    assert _texts(dash, "Offboard") == ["Offboard speed 10.0 m/s limited to 6 m/s"]
+    # back within the limit, then beyond it again: a new episode, said again
+    again = _fly_velocity(c, (0.0, 0.0, 0.0), 1.5) + _fly_velocity(c, (8.0, 0.0, 0.0), 0.5)
+    assert _texts(again, "Offboard") == ["Offboard speed 8.0 m/s limited to 6 m/s"]
+    # a 60-degree attitude asked for (roll about x, ENU/FLU = NED/FRD here), 35 allowed
+    q = (math.cos(math.radians(30)), math.sin(math.radians(30)), 0.0, 0.0)
+    lean = []
+    for _ in range(10):
+        c.conn.mav.set_attitude_target_send(0, 1, 1, 0b0000_0111, q, 0, 0, 0, 0.5)
+        lean += c.run(0.05)
+    rolls = [abs(math.degrees(m.roll)) for m in lean if m.get_type() == "ATTITUDE"]
+    assert max(rolls) < 35.0 + 3.0
+    assert _texts(lean, "Offboard") == ["Offboard tilt 60 deg limited to 35 deg"]
+    assert mode_of(c.last("HEARTBEAT")) == Px4Mode.OFFBOARD
+
+
 # -- parameters -----------------------------------------------------------------------------
 
 

@@ -1,0 +1,75 @@
+"""The vehicle's own limits on what an offboard setpoint asks for: horizontal speed, climb
+and descent rate, and tilt, whatever the ground station sends.
+
+The controllers limit every setpoint (`sim.control.cascade`: the speed loop's input, the
+sliding mode's climb term, the attitude command); this watcher says so. A setpoint beyond a
+limit counts as a violation, and a violation's first setpoint is said on STATUSTEXT
+(WARNING), as PX4 says what it refuses: once as it begins, then again only once setpoints
+back within that limit have come between, and never more than once a second of vehicle time
+per limit, so that a 50 Hz stream beyond a limit is one line, not fifty a second. Every
+setpoint beyond a limit is counted (`SetpointLimits.violations`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sim.gains import ControllerGains
+from sim.setpoint import KIND_ATTITUDE, KIND_LOCAL
+
+__all__ = ["SetpointLimits"]
+
+REPEAT_AFTER = 1.0
+"""The least vehicle time between two notices of the same limit [s]."""
+
+
+def _beyond(sp: np.ndarray, cg: ControllerGains) -> dict[str, str]:
+    """What setpoint `sp` (a one-element array) asks beyond the limits of `cg`, by limit:
+    the notice to give."""
+    found: dict[str, str] = {}
+    r = sp[0]
+    kind = float(r["kind"])
+    if kind == KIND_LOCAL:
+        vx, vy, vz = (float(v) for v in r["vel"])
+        speed = math.hypot(vx, vy)
+        if speed > cg.vel_xy_max:  # NaN (not set) compares False
+            found["speed"] = f"Offboard speed {speed:.1f} m/s limited to {cg.vel_xy_max:g} m/s"
+        if vz > cg.vel_z_max_up:
+            found["climb"] = f"Offboard climb {vz:.1f} m/s limited to {cg.vel_z_max_up:g} m/s"
+        if -vz > cg.vel_z_max_down:
+            found["descent"] = (
+                f"Offboard descent {-vz:.1f} m/s limited to {cg.vel_z_max_down:g} m/s"
+            )
+    elif kind == KIND_ATTITUDE:
+        _, x, y, _ = (float(v) for v in r["q"])
+        tilt = math.degrees(math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y)))))
+        if tilt > cg.tilt_max_deg:
+            found["tilt"] = f"Offboard tilt {tilt:.0f} deg limited to {cg.tilt_max_deg:g} deg"
+    return found
+
+
+class SetpointLimits:
+    """Watches offboard setpoints against the controller's limits (see the module's text)."""
+
+    def __init__(self) -> None:
+        self.violations = 0
+        """Setpoints that asked beyond a limit."""
+        self._active: set[str] = set()
+        self._said: dict[str, float] = {}
+
+    def check(self, sp: np.ndarray, cg: ControllerGains, now: float) -> list[str]:
+        """Count `sp` if it asks beyond a limit of `cg`; the notices to give now [at vehicle
+        time `now`, s]."""
+        found = _beyond(sp, cg)
+        if found:
+            self.violations += 1
+        notices = []
+        for limit, text in found.items():
+            if limit not in self._active and now - self._said.get(limit, -math.inf) >= REPEAT_AFTER:
+                self._said[limit] = now
+                self._active.add(limit)
+                notices.append(text)
+        self._active &= found.keys()
+        return notices
