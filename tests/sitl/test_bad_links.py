@@ -34,8 +34,26 @@ SMOKE = str(Path(__file__).resolve().parents[2] / "missions" / "smoke.toml")
 def test_the_smoke_flight_passes_over_a_bad_radio(speed, impair, tmp_path, capsys):
     status = main(["fly", SMOKE, "--speed", speed, "--impair", impair, "--log-dir", str(tmp_path)])
     out = capsys.readouterr().out
-    assert status == 0, out
+    assert status == 0, out + _digest(tmp_path)
     assert "4 of 4 checks passed" in out
+
+
+def _digest(log_dir: Path) -> str:
+    """What a failed flight's tlog shows of its commands and of the vehicle's stream: each
+    COMMAND_LONG sent and COMMAND_ACK received, and the messages received per second."""
+    lines, per_second = [], {}
+    for tlog in log_dir.rglob("*.tlog"):
+        t0 = None
+        for r in TlogReader(tlog):
+            t0 = r.time if t0 is None else t0
+            kind, t = r.msg.get_type(), r.time - t0
+            if r.direction == RECEIVED:
+                per_second[int(t)] = per_second.get(int(t), 0) + 1
+            if kind in ("COMMAND_LONG", "COMMAND_ACK"):
+                result = getattr(r.msg, "result", "")
+                lines.append(f"  {t:7.3f} {kind} {r.msg.command} {result}")
+    rates = " ".join(f"{s}:{n}" for s, n in sorted(per_second.items()))
+    return "\n".join(["tlog:", *lines, f"  received per second: {rates}"])
 
 
 def test_the_full_parameter_list_arrives_at_a_fifth_lost_both_ways():
