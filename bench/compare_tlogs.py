@@ -8,7 +8,8 @@ What may differ between two runs of the same code is left out of the comparison,
 that: the wall-clock start (times are compared from the first lockstep grant's answer on,
 and what was logged before it, stamped with the wall clock, is left out),
 the ground station's own heartbeats (sent every second of wall time, so their number
-depends on the machine's speed), SYSTEM_TIME's Unix time, the sequence numbers that the
+depends on the machine's speed), a lockstep grant sent again when its ACK was slow to come
+(and the repeated ACK), SYSTEM_TIME's Unix time, the sequence numbers that the
 heartbeats shift, and the interleaving of the two directions (each is written by its own
 thread): each direction is compared as its own sequence. Everything else must be equal:
 every message, field by field, and its vehicle time. Exit status 0 if every mission is the
@@ -46,12 +47,18 @@ def normalised(tlog: Path) -> dict[int, list[Entry]]:
         for r in records
         if r.msg.get_type() == "COMMAND_ACK" and r.msg.command == LOCKSTEP_COMMAND
     )
+    last_grant: dict[int, int] = {}  # by direction: the last grant's target, ACK's time
     for rec in records:
         msg, kind = rec.msg, rec.msg.get_type()
         if rec.time < t0:
             continue
         if rec.direction == SENT and kind == "HEARTBEAT":
             continue
+        if getattr(msg, "command", None) == LOCKSTEP_COMMAND:
+            ms = msg.x if kind == "COMMAND_INT" else msg.result_param2
+            if last_grant.get(rec.direction) == ms:
+                continue  # a grant sent again for want of a quick ACK, and its ACK
+            last_grant[rec.direction] = ms
         fields = msg.to_dict()
         if kind == "SYSTEM_TIME":
             fields.pop("time_unix_usec")

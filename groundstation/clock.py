@@ -24,8 +24,11 @@ __all__ = ["Clock", "LockstepClock", "WallClock", "session_clock"]
 GRANT_TIMEOUT = 30.0
 """Wall seconds a lockstep grant may take before the vehicle counts as lost."""
 GRANT_RESEND = 0.05
-"""[s of wall time] Without an ACK by then, a grant is sent again (a grant takes a few
-milliseconds; asking again for a time already reached costs one more ACK)."""
+"""[s of wall time] The longest wait for a grant's ACK before it is sent again. The wait is
+four times the usual round trip of a grant (smoothed as TCP smooths its round trip), at
+least `GRANT_RESEND_MIN`, doubled at each try: on a lossy link a lost grant costs about
+10 ms, not 50. Asking again for a time already reached costs one more ACK, nothing else."""
+GRANT_RESEND_MIN = 0.01
 
 
 class Clock(Protocol):
@@ -102,6 +105,7 @@ class LockstepClock:
         self.link = link
         self._unix0 = time.time()
         self._t = 0.0
+        self._round_trip = GRANT_RESEND / 4  # smoothed, of grants answered at the first try
 
     def sync(self) -> None:
         """Take the vehicle's time as the clock's (a grant of nothing: where it stands)."""
@@ -119,7 +123,11 @@ class LockstepClock:
         ack = None
         # a grant or its ACK lost on a bad link: ask again (a grant of a time already
         # reached is acknowledged at once, so asking twice costs nothing)
-        for _ in range(round(GRANT_TIMEOUT / GRANT_RESEND)):
+        wall = self.link.wall
+        start = wall()
+        resend = min(GRANT_RESEND, max(GRANT_RESEND_MIN, 4 * self._round_trip))
+        tries = 0
+        while ack is None and wall() - start < GRANT_TIMEOUT:
             waiter = self.link.expect(
                 lambda m: (
                     m.get_type() == "COMMAND_ACK"
@@ -127,10 +135,13 @@ class LockstepClock:
                     and m.result_param2 >= target_ms
                 )
             )
+            sent = wall()
             self.link.send(grant)
-            ack = self.link.wait(waiter, GRANT_RESEND)
-            if ack is not None:
-                break
+            ack = self.link.wait(waiter, resend)
+            tries += 1
+            if ack is not None and tries == 1:
+                self._round_trip += 0.125 * (wall() - sent - self._round_trip)
+            resend = min(GRANT_RESEND, 2 * resend)  # backing off, as from a slow vehicle
         if ack is None:
             raise LinkLost(
                 f"the lockstep vehicle did not reach {target_ms} ms within {GRANT_TIMEOUT:g} s"

@@ -163,7 +163,9 @@ class Link:
         had_client = self.spec.kind != "tcpin" or getattr(self.conn, "port", None) is not None
         if self.spec.kind in ("tcp", "tcpin") and not select.select([self.fileno()], [], [], 0)[0]:
             return out  # nothing waiting (pymavlink cannot tell that from end of file)
+        clients = getattr(self.conn, "clients", None) if self.spec.kind == "udpin" else None
         for attempt in range(64):  # bounded: a flood cannot hold the caller
+            known = set(clients) if clients is not None else None
             try:
                 data = self.conn.recv(READ_CHUNK)
             except OSError:
@@ -176,18 +178,33 @@ class Link:
                 break
             if isinstance(data, str):
                 data = data.encode("latin-1")
-            msgs = self.conn.mav.parse_buffer(data) or []
-            for m in msgs:
-                kind = m.get_type()
-                if kind == "BAD_DATA" or kind.startswith("UNKNOWN"):
-                    self.bad_packets += 1
-                else:
-                    out.append(m)
+            good = self._parse(data, out)
+            if known is not None and not good:
+                self._forget_new_clients(known)
             if self.spec.kind.startswith("udp") and self.conn.mav.buf_len() > 0:
                 self._drop_partial_frame()
             if self.spec.kind in ("serial", "tcp", "tcpin") and len(data) < READ_CHUNK:
                 break
         return out
+
+    def _parse(self, data: bytes, out: list[Message]) -> int:
+        """Add the messages in `data` to `out`, counting garbage; returns how many."""
+        before = len(out)
+        for m in self.conn.mav.parse_buffer(data) or []:
+            kind = m.get_type()
+            if kind == "BAD_DATA" or kind.startswith("UNKNOWN"):
+                self.bad_packets += 1
+            else:
+                out.append(m)
+        return len(out) - before
+
+    def _forget_new_clients(self, known: set[tuple[str, int]]) -> None:
+        """A udpin link sends to every address it has heard from (pymavlink keeps them all,
+        for ever): one that sent nothing valid (garbage, a wrong signature) is not taken,
+        so that a stray datagram cannot make the vehicle stream its telemetry there."""
+        for address in self.conn.clients - known:
+            self.conn.clients.discard(address)
+            self.conn.clients_last_alive.pop(address, None)
 
     def _hung_up(self) -> None:
         if self.spec.kind == "tcp":

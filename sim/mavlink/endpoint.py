@@ -279,6 +279,7 @@ class Px4Endpoint:
 
     def _on_setpoint(self, msg: Message, link: Link) -> None:
         """An offboard setpoint: at once, or in lockstep at the time it is stamped with."""
+        self.counters.setpoints += 1
         if self.stamped is not None and self.stamped.hold(msg, link, self.now_ms):
             return
         self._apply_setpoint(msg)
@@ -287,12 +288,19 @@ class Px4Endpoint:
         sp = decode_setpoint(msg, self.state, self.origin, self.commander.home_alt_amsl)
         if isinstance(sp, str):
             self.counters.refused += 1
+            self.counters.setpoints_refused += 1
             self.complain(f"{msg.get_type()} {sp}")
             return
         for notice in self.limits.check(sp, self.backend.params.controller, self.state.time):
             log.warning("%s", notice)
             self.statustext(M.MAV_SEVERITY_WARNING, notice)
         self.commander.offboard_input(sp, self.state.time)
+        self.counters.setpoints_applied += 1
+
+    @property
+    def setpoints_pending(self) -> int:
+        """Setpoints held for a later instant (lockstep), not yet applied or refused."""
+        return len(self.stamped) if self.stamped is not None else 0
 
     def apply_params(self, params: SimParams) -> None:
         """New parameters for the vehicle and the commander (a PARAM_SET taken)."""
@@ -377,7 +385,16 @@ class Px4Endpoint:
         return int(min(intervals, default=1.0) * 1000)
 
     def close(self) -> None:
-        """Close links and log."""
+        """Close links and log (saying what became of the offboard setpoints)."""
+        n = self.counters
+        if n.setpoints:
+            log.info(
+                "offboard setpoints: %d came, %d applied, %d refused, %d pending",
+                n.setpoints,
+                n.setpoints_applied,
+                n.setpoints_refused,
+                self.setpoints_pending,
+            )
         for link in self.links:
             link.close()
         if self.tlog is not None:

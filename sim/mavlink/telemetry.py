@@ -106,6 +106,9 @@ class LinkCounters:
     other_system: int = 0  # messages addressed to another system
     faults: int = 0  # messages whose handling failed (a bug: logged with its traceback)
     received: int = 0
+    setpoints: int = 0  # offboard setpoints that came (duplicates too)
+    setpoints_applied: int = 0  # of those, given to the commander
+    setpoints_refused: int = 0  # of those, refused as invalid (also in `refused`)
 
 
 class StreamSchedule:

@@ -1,5 +1,6 @@
 """The vehicle's watch on offboard setpoints beyond its limits: counted, said sparingly."""
 
+import itertools
 import math
 
 from sim.gains import ControllerGains
@@ -16,7 +17,7 @@ def test_a_setpoint_flickering_across_a_limit_at_50_hz_is_said_once_a_second():
     for i in range(500):  # 10 s, every other setpoint beyond the 6 m/s limit
         said += [(i * 0.02, text) for text in limits.check(fast if i % 2 else slow, CG, i * 0.02)]
     assert len(said) == 10
-    assert all(b[0] - a[0] >= 1.0 for a, b in zip(said, said[1:], strict=False))
+    assert all(b[0] - a[0] >= 1.0 for a, b in itertools.pairwise(said))
     assert limits.violations == 250
 
 
