@@ -1,5 +1,5 @@
-"""The links' own defences: a udpin link (the vehicle's side) answers only addresses that
-sent it valid MAVLink, not one that sent garbage."""
+"""The links' own defences: a udpin link (the vehicle's side) sends only to addresses that
+sent it valid MAVLink (validly signed, with signing on), not to one that sent garbage."""
 
 import select
 import socket
@@ -40,4 +40,19 @@ def test_a_stray_datagram_does_not_make_a_udpin_link_send_there():
     finally:
         link.close()
         gcs.close()
+        stray.close()
+
+
+def test_with_signing_an_unsigned_stranger_is_not_a_peer():
+    link = Link("udpin:127.0.0.1:0", 1, 1, signing_key=bytes(range(32)))
+    stray = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        stray.bind(("127.0.0.1", 0))
+        _heartbeat(stray, link.local_port())  # valid MAVLink, but not signed with the key
+        select.select([link.fileno()], [], [], 0.5)
+        assert link.read() == [] and link.bad_packets == 1
+        link.write(mavlink.MAVLink_heartbeat_message(2, 12, 0, 0, 4, 3).pack(link.conn.mav))
+        assert not _got(stray)
+    finally:
+        link.close()
         stray.close()
