@@ -136,6 +136,8 @@ class Operator:
         self.player: TrajectoryPlayer | None = None
         self._planned: np.ndarray | None = None
         self._finished_noted = False
+        self._in_offboard = False  # the trajectory has been flown in offboard
+        self._leaving = False  # the console is switching out of offboard itself
         self._lock = threading.RLock()
         self._advance_lock = threading.Lock()
         self._log_lock = threading.Lock()
@@ -301,6 +303,8 @@ class Operator:
         if player is not None and player.finished(now) and not self._finished_noted:
             self._finished_noted = True
             self.note(LogKind.INFO, f"{player.name} finished: holding its end point")
+        if player is not None and self._runner is None:
+            self._watch_offboard(player, tel)
         if tel.armed and tel.mode == Px4Mode.OFFBOARD and self._runner is None:
             breach = self.fence.breach(tel.pos_enu - self.home())
             if breach is not None and not self._fenced:
@@ -309,6 +313,24 @@ class Operator:
                 )
                 threading.Thread(target=self._safe_hold, daemon=True).start()
             self._fenced = breach is not None
+
+    def _watch_offboard(self, player: TrajectoryPlayer, tel: VehicleTelemetry) -> None:
+        """The vehicle left offboard on its own (a failsafe, another ground station, its
+        pilot): say so and stop the trajectory, so that the console shows what the vehicle
+        does, not what it was asked; the operator then takes over (a trajectory, land)."""
+        if tel.mode == Px4Mode.OFFBOARD:
+            self._in_offboard = True
+            return
+        if not self._in_offboard or self._leaving:
+            return
+        why = tel.texts[-1].text if tel.texts else "no reason given"
+        mode = tel.mode.label if tel.mode else "?"
+        self.note(
+            LogKind.REFUSED,
+            f"the vehicle left offboard ({mode}: {why}): {player.name} stopped",
+            Severity.CRITICAL,
+        )
+        self._clear_trajectory()
 
     def _safe_hold(self) -> None:
         with contextlib.suppress(Refused):  # a refusal is in the message log already
@@ -536,6 +558,7 @@ class Operator:
             self._planned = path + home
             self.player = player
             self._finished_noted = False
+            self._in_offboard = False
         try:
             switched = enter_offboard(
                 session.link,
@@ -580,7 +603,11 @@ class Operator:
         _, tel = self._need()
         if not tel.armed:
             raise Refused("not armed")
-        result = self._command(what, fn)
+        self._leaving = True
+        try:
+            result = self._command(what, fn)
+        finally:
+            self._leaving = False
         self._clear_trajectory()  # only after the vehicle left offboard
         return result
 
@@ -590,6 +617,7 @@ class Operator:
                 self.session.streamer.set_source(None)
             self.player = None
             self._planned = None
+            self._in_offboard = False
 
     @records_refusal("hold")
     def hold(self) -> str:

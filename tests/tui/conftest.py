@@ -45,7 +45,8 @@ async def wait_for(pilot, condition, timeout: float = 30.0, what: str = "conditi
 
 class Relay:
     """Forwards UDP between a ground station (which sends to `port`) and a vehicle's udpin
-    port; while `cut` is set every datagram is dropped, both ways."""
+    port; while `cut` is set every datagram is dropped, both ways, and while `cut_up` is
+    set only what the ground station sends."""
 
     def __init__(self, vehicle_port: int) -> None:
         self.vehicle = ("127.0.0.1", vehicle_port)
@@ -56,6 +57,7 @@ class Relay:
         self.vehicle_side = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.vehicle_side.settimeout(0.05)
         self.cut = threading.Event()
+        self.cut_up = threading.Event()
         self._stop = threading.Event()
         self._gcs: tuple[str, int] | None = None
         self._threads = [
@@ -72,7 +74,7 @@ class Relay:
             except (TimeoutError, OSError):
                 continue
             self._gcs = addr
-            if not self.cut.is_set():
+            if not (self.cut.is_set() or self.cut_up.is_set()):
                 self.vehicle_side.sendto(data, self.vehicle)
 
     def _down(self) -> None:

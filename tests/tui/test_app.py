@@ -349,3 +349,44 @@ async def test_a_lost_link_shows_at_once_and_recovers(tmp_path):
         op.close()
         relay.close()
         vehicle.stop()
+
+
+async def test_a_cut_in_offboard_shows_the_failsafe_and_the_operator_takes_over():
+    # paced at 2x behind a relay: 1.5 s of wall time without uplink is 3 s of the vehicle's
+    vehicle = InProcessVehicle(ServerConfig(seed=2, speed=2.0)).start()
+    relay = Relay(int(vehicle.url.rsplit(":", 1)[1]))
+    op = Operator(f"udpout:127.0.0.1:{relay.port}", speed=2.0, log_dir=None)
+    app = HummingbirdApp(op)
+    try:
+        async with app.run_test(size=(120, 40)) as pilot:
+            await connected(pilot, op)
+            await airborne(pilot, op)
+            await pilot.press("2")
+            app.query_one("#traj-kind", Select).value = "hover"
+            await pilot.pause()
+            await pilot.press("1", "s")
+            await wait_for(pilot, lambda: tel(op).mode == Px4Mode.OFFBOARD, 30, "offboard")
+            relay.cut_up.set()
+            await wait_for(
+                pilot, lambda: tel(op).mode == Px4Mode.LOITER, 10, "the vehicle's failsafe hold"
+            )
+            await wait_for(pilot, lambda: op.player is None, 5, "the trajectory stopped")
+            lines = [m.text for m in op.messages.since(0)[1]]
+            assert any("offboard setpoints lost" in t for t in lines)
+            assert any(t.startswith("the vehicle left offboard (AUTO.LOITER") for t in lines)
+            await wait_for(  # on the screen, in the recent messages
+                pilot,
+                lambda: any("left offboard" in strip.text for strip in app.recent.lines),
+                5,
+                "the operator told",
+            )
+            relay.cut_up.clear()
+            await pilot.press("s")  # the operator takes over: the same trajectory again
+            await wait_for(pilot, lambda: tel(op).mode == Px4Mode.OFFBOARD, 15, "offboard again")
+            assert op.player is not None
+            await pilot.press("l")
+            await wait_for(pilot, lambda: not tel(op).armed, 60, "landing and disarming")
+    finally:
+        op.close()
+        relay.close()
+        vehicle.stop()
