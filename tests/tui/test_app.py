@@ -14,6 +14,7 @@ import pytest
 from textual.widgets import Input, Select
 
 from common.mavlink.dialect import LandedState
+from common.mavlink.impair import parse_impairment
 from common.mavlink.px4 import Px4Mode
 from groundstation.messages import LogKind
 from groundstation.operator import Operator
@@ -325,6 +326,27 @@ async def test_a_mission_from_the_mission_panel(fast):
     logs = list(op.log_dir.glob(f"*-{mission.name}"))
     summary = json.loads((logs[0] / "summary.json").read_text())
     assert summary["status"] == "completed" and len(summary["checks"]) == len(result.checks)
+
+
+async def test_a_mission_over_a_bad_radio_from_the_console(tmp_path):
+    impair = parse_impairment("loss=10%,duplicate=1%,reorder=1%,seed=4")  # both ways
+    op = Operator(speed=math.inf, log_dir=None, sim=ServerConfig(seed=4), impairment=impair)
+    app = HummingbirdApp(op)
+    try:
+        async with app.run_test(size=(120, 40)) as pilot:
+            await connected(pilot, op)
+            await pilot.press("3")
+            assert app.query_one("#missions").open("missions/smoke.toml") is not None
+            await pilot.press("m")
+            await wait_for(
+                pilot, lambda: op.state().mission_result is not None, 180, "the mission's end"
+            )
+            result = op.state().mission_result
+            assert result.outcome.value == "completed" and result.passed, result.reason
+            came = op.session.vehicle.server.endpoint.counters.setpoints
+            assert 0.85 * result.stream.sent < came < 0.95 * result.stream.sent  # a tenth lost
+    finally:
+        op.close()
 
 
 async def test_a_lost_link_shows_at_once_and_recovers(tmp_path):

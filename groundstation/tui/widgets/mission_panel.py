@@ -94,6 +94,12 @@ class MissionPanel(Horizontal):
         self.missions_dir = missions_dir
         self.mission: Mission | None = None
         self._shown_result: FlightResult | None = None
+        # held, not queried: a refresh while the app shuts down finds no children to query
+        self._view = Static(
+            "Open a mission: pick one (Enter) or type a path.\n"
+            "m flies it (from the ground), x aborts it.",
+            id="mission-view",
+        )
 
     def compose(self) -> ComposeResult:
         files = sorted(self.missions_dir.glob("*.toml")) if self.missions_dir.is_dir() else []
@@ -104,11 +110,7 @@ class MissionPanel(Horizontal):
             )
             yield Label("", id="mission-error")
         with VerticalScroll(id="mission-detail"):
-            yield Static(
-                "Open a mission: pick one (Enter) or type a path.\n"
-                "m flies it (from the ground), x aborts it.",
-                id="mission-view",
-            )
+            yield self._view
 
     def open(self, path: str | Path) -> Mission | None:
         """Load a mission file; an invalid one shows its one-line error."""
@@ -129,7 +131,7 @@ class MissionPanel(Horizontal):
     def show(self, result: FlightResult | None) -> None:
         """Redraw the opened mission (with a flight's verdicts when given)."""
         if self.mission is not None:
-            self.query_one("#mission-view", Static).update(mission_view(self.mission, result))
+            self._view.update(mission_view(self.mission, result))
 
     def show_result(self, result: FlightResult | None) -> None:
         """Show a flight's verdicts once (called at every refresh)."""
