@@ -90,7 +90,8 @@ def add_link_options(parser: argparse._ActionsContainer) -> None:
         type=impair_argument,
         metavar="SPEC",
         help="a bad radio on purpose, on what this end sends (and the in-process vehicle): "
-        "loss=10%%,delay=50ms,jitter=20ms,duplicate=1%%,reorder=1%%,cut=30s+2s,seed=N",
+        "loss=10%%,delay=50ms,jitter=20ms,duplicate=1%%,reorder=1%%,cut=30s+2s,seed=N; "
+        "add ',both' to impair what this end receives too (a vehicle whose end is not ours)",
     )
 
 

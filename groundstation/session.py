@@ -121,7 +121,8 @@ def open_session(
     session's streamer sends at `setpoint_rate` (in real time from its own thread, started
     now, sending nothing until a flight gives it a source). With `signing_key` every message
     is signed and only signed ones are taken (the in-process vehicle gets the key too);
-    with `impairment` what is sent suffers it (and what the in-process vehicle sends).
+    with `impairment` what is sent suffers it (and what the in-process vehicle sends, or,
+    with its `both`, what this end receives).
 
     Raises LinkError (cannot open) or LinkLost (no heartbeat)."""
     vehicle = None
@@ -132,7 +133,8 @@ def open_session(
         cfg = sim or ServerConfig()
         cfg.speed = speed
         cfg.signing_key = signing_key
-        cfg.impairment = impairment.reseeded(1) if impairment else None
+        # with `both` this end impairs both directions itself: the vehicle's end is clean
+        cfg.impairment = impairment.reseeded(1) if impairment and not impairment.both else None
         if cfg.lockstep:
             unpin = pin_to_this_core()  # before the vehicle's and the link's threads start
     link = None

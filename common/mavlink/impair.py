@@ -1,7 +1,7 @@
 """A bad radio, on purpose: what a link sends is lost, delayed, jittered, duplicated,
 reordered or cut, seeded, so that a flight over it can be repeated.
 
-    --impair loss=10%,delay=50ms,jitter=20ms,duplicate=1%,reorder=1%,cut=30s+2s,seed=7
+    --impair loss=10%,delay=50ms,jitter=20ms,duplicate=1%,reorder=1%,cut=30s+2s,seed=7[,both]
 
 Each write of a link (a datagram, or a stream's chunk) is one unit: lost with probability
 `loss`, sent twice with `duplicate`, held back behind the next one with `reorder`, and sent
@@ -9,7 +9,9 @@ Each write of a link (a datagram, or a stream's chunk) is one unit: lost with pr
 `cut` (starting that long after the link opened, lasting the second figure) is lost. Times
 are wall time: a vehicle in lockstep (`--speed max`) takes loss, duplicates and reordering,
 not delays and cuts. The link's owner applies it to what it sends; both ends impaired make
-both directions.
+both directions. With `both`, one end impairs both directions itself: what it receives goes
+through the same impairment (its own seed) before it is read, for a real vehicle whose end
+is not ours (UDP and serial links).
 """
 
 from __future__ import annotations
@@ -18,12 +20,20 @@ import heapq
 import logging
 import random
 import re
+import select
+import socket
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
-__all__ = ["ImpairedSender", "Impairment", "ImpairmentError", "parse_impairment"]
+__all__ = [
+    "ImpairedReceiver",
+    "ImpairedSender",
+    "Impairment",
+    "ImpairmentError",
+    "parse_impairment",
+]
 
 log = logging.getLogger(__name__)
 
@@ -44,6 +54,7 @@ class Impairment:
     cut_start: float = 0.0
     cut_length: float = 0.0
     seed: int = 0
+    both: bool = False  # this end impairs what it receives too
 
     @property
     def timed(self) -> bool:
@@ -76,34 +87,38 @@ def _seconds(key: str, text: str) -> float:
     return value
 
 
+def _field(key: str, value: str) -> dict[str, float | int]:
+    """The Impairment fields of one KEY=VALUE part."""
+    if key in ("loss", "duplicate", "reorder"):
+        return {key: _fraction(key, value)}
+    if key in ("delay", "jitter"):
+        return {key: _seconds(key, value)}
+    if key == "cut":
+        start, plus, length = value.partition("+")
+        if not plus:
+            raise ImpairmentError(f"cut={value}: START+LENGTH, e.g. cut=30s+2s")
+        cut_start = _seconds("cut", start) if start != "0" else 0.0
+        return {"cut_start": cut_start, "cut_length": _seconds("cut", length)}
+    if key == "seed":
+        if not value.isdigit():
+            raise ImpairmentError(f"seed={value}: a whole number")
+        return {"seed": int(value)}
+    known = "loss, delay, jitter, duplicate, reorder, cut, seed, both"
+    raise ImpairmentError(f"{key}: not an impairment (known: {known})")
+
+
 def parse_impairment(text: str) -> Impairment:
     """`loss=10%,delay=50ms,jitter=20ms,duplicate=1%,reorder=1%,cut=30s+2s,seed=7`, any
-    of them, in any order."""
-    fields: dict[str, float | int] = {}
+    of them, in any order; `both` adds what this end receives."""
+    fields: dict[str, float | int | bool] = {}
     for part in filter(None, (p.strip() for p in text.split(","))):
         key, sep, value = part.partition("=")
-        if not sep or not value:
+        if part != "both" and (not sep or not value):
             raise ImpairmentError(f"{part!r}: expected KEY=VALUE, e.g. loss=10%")
         if key in fields or (key == "cut" and "cut_start" in fields):
             raise ImpairmentError(f"{key}: given twice")
-        if key in ("loss", "duplicate", "reorder"):
-            fields[key] = _fraction(key, value)
-        elif key in ("delay", "jitter"):
-            fields[key] = _seconds(key, value)
-        elif key == "cut":
-            start, plus, length = value.partition("+")
-            if not plus:
-                raise ImpairmentError(f"cut={value}: START+LENGTH, e.g. cut=30s+2s")
-            fields["cut_start"] = _seconds("cut", start) if start != "0" else 0.0
-            fields["cut_length"] = _seconds("cut", length)
-        elif key == "seed":
-            if not value.isdigit():
-                raise ImpairmentError(f"seed={value}: a whole number")
-            fields["seed"] = int(value)
-        else:
-            known = "loss, delay, jitter, duplicate, reorder, cut, seed"
-            raise ImpairmentError(f"{key}: not an impairment (known: {known})")
-    if not fields:
+        fields.update({"both": True} if part == "both" else _field(key, value))
+    if not fields.keys() - {"both", "seed"}:
         raise ImpairmentError(f"{text!r}: no impairment given, e.g. loss=10%")
     if fields.get("jitter", 0.0) > fields.get("delay", 0.0):
         raise ImpairmentError("jitter: larger than the delay (a packet cannot arrive early)")
@@ -201,3 +216,60 @@ class ImpairedSender:
             self._wake.notify()
         if self._thread is not None:
             self._thread.join(1.0)
+
+
+class ImpairedReceiver:
+    """What a link receives, through a bad radio: a thread reads the connection (`recv`,
+    whenever `fileno` is readable) and hands each unit that `impairment` lets through, when
+    it lets it, to a local socket pair. The link's owner waits on `fileno()` and reads
+    `recv()` of this object instead of the connection's."""
+
+    def __init__(
+        self,
+        recv: Callable[[], bytes | str],
+        fileno: int,
+        impairment: Impairment,
+        wall: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self._out, self._in = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
+        self._in.setblocking(False)
+        self.sender = ImpairedSender(self._hand_over, impairment, wall)
+        """What it did, in the sender's counts (`sent`, `lost`, ...)."""
+        self._recv, self._fd = recv, fileno
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._pump, name="impaired link in", daemon=True)
+        self._thread.start()
+
+    def _pump(self) -> None:
+        while not self._stop.is_set():
+            try:
+                if not select.select([self._fd], [], [], 0.1)[0]:
+                    continue
+                data = self._recv()
+            except (OSError, ValueError):  # closed under it, or a serial error: try again
+                self._stop.wait(0.1)
+                continue
+            if data:
+                self.sender.send(data.encode("latin-1") if isinstance(data, str) else data)
+
+    def _hand_over(self, unit: bytes) -> None:
+        self._out.send(unit)
+
+    def fileno(self) -> int:
+        """What to wait on for something to read."""
+        return self._in.fileno()
+
+    def recv(self) -> bytes:
+        """One unit let through (b"" if none is waiting)."""
+        try:
+            return self._in.recv(65536)
+        except BlockingIOError:
+            return b""
+
+    def close(self) -> None:
+        """Stop reading; what is still delayed is lost."""
+        self._stop.set()
+        self._thread.join(1.0)
+        self.sender.close()
+        self._out.close()
+        self._in.close()

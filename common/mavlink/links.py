@@ -19,7 +19,7 @@ import select
 from dataclasses import dataclass
 
 from common.mavlink.dialect import Message, mavlink, mavutil
-from common.mavlink.impair import ImpairedSender, Impairment
+from common.mavlink.impair import ImpairedReceiver, ImpairedSender, Impairment
 from common.mavlink.signing import sign
 
 __all__ = ["Link", "LinkError", "LinkSpec", "parse_link"]
@@ -103,6 +103,11 @@ class Link:
         it reads is accepted only if signed with the key (`common.mavlink.signing`); with
         `impairment`, what it sends goes through a bad radio (`common.mavlink.impair`)."""
         self.spec = parse_link(spec) if isinstance(spec, str) else spec
+        if impairment is not None and impairment.both and self.spec.kind in ("tcp", "tcpin"):
+            raise LinkError(
+                f"{self.spec.url}: impairing what comes in (both) needs a UDP or serial link",
+                usage=True,
+            )
         if self.spec.kind == "serial" and not os.path.exists(self.spec.address):
             raise LinkError(f"{self.spec.address}: no such serial device", usage=True)
         try:
@@ -134,6 +139,14 @@ class Link:
             sign(self.conn.mav, signing_key)
         self.bad_packets = 0
         self.impaired = ImpairedSender(self._write, impairment) if impairment else None
+        self.inbound = (
+            ImpairedReceiver(
+                lambda: self.conn.recv(READ_CHUNK), self._conn_fileno(), impairment.reseeded(2)
+            )
+            if impairment is not None and impairment.both
+            else None
+        )
+        """What comes in, through the impairment too (`both`)."""
         self._out: list[bytes] = []
         self._queued = 0
 
@@ -144,6 +157,11 @@ class Link:
 
     def fileno(self) -> int:
         """File descriptor to wait on (select)."""
+        if self.inbound is not None:
+            return self.inbound.fileno()
+        return self._conn_fileno()
+
+    def _conn_fileno(self) -> int:
         port = getattr(self.conn, "port", None)
         if port is not None and hasattr(port, "fileno"):
             return int(port.fileno())
@@ -167,7 +185,7 @@ class Link:
         for attempt in range(64):  # bounded: a flood cannot hold the caller
             known = set(clients) if clients is not None else None
             try:
-                data = self.conn.recv(READ_CHUNK)
+                data = self.inbound.recv() if self.inbound else self.conn.recv(READ_CHUNK)
             except OSError:
                 if self.spec.kind == "tcp":
                     raise
@@ -265,5 +283,7 @@ class Link:
         """Close the connection."""
         if self.impaired is not None:
             self.impaired.close()
+        if self.inbound is not None:
+            self.inbound.close()
         with contextlib.suppress(OSError):
             self.conn.close()

@@ -3,16 +3,19 @@
 from __future__ import annotations
 
 import itertools
+import select
 import time
 
 import pytest
 
+from common.mavlink.dialect import mavlink
 from common.mavlink.impair import (
     ImpairedSender,
     Impairment,
     ImpairmentError,
     parse_impairment,
 )
+from common.mavlink.links import Link, LinkError
 
 
 class FakeWall:
@@ -29,6 +32,7 @@ def test_every_part_parses():
     )
     assert imp == Impairment(0.1, 0.05, 0.02, 0.01, 0.015, 30.0, 2.0, 7)
     assert imp.timed and not parse_impairment("loss=5%").timed
+    assert parse_impairment("loss=5%,both").both and not imp.both
 
 
 @pytest.mark.parametrize(
@@ -46,6 +50,9 @@ def test_every_part_parses():
         ("", "no impairment"),
         ("delay=90s", "at most 60 s"),
         ("seed=x", "whole number"),
+        ("both,seed=3", "no impairment"),
+        ("loss=1%,both,both", "given twice"),
+        ("both=yes", "not an impairment"),
     ],
 )
 def test_a_bad_spec_is_one_line_naming_the_part(text, words):
@@ -130,3 +137,56 @@ def test_delays_arrive_in_order_of_their_due_time():
         assert out != sorted(out)  # the jitter reorders some (20 ms +- 10 ms, sent at once)
     finally:
         sender.close()
+
+
+def _pair(impairment: Impairment):
+    """A vehicle's udpin link and a ground station's udpout link to it, impaired."""
+    vehicle = Link("udpin:127.0.0.1:0", 1, 1)
+    gcs = Link(f"udpout:127.0.0.1:{vehicle.local_port()}", 255, 190, None, impairment)
+    return vehicle, gcs
+
+
+def _drain(link: Link, seconds: float) -> int:
+    got, end = 0, time.monotonic() + seconds
+    while (left := end - time.monotonic()) > 0:
+        if select.select([link.fileno()], [], [], left)[0]:
+            got += len(link.read())
+    return got
+
+
+def _beat(link: Link, n: int = 1) -> None:
+    for i in range(n):
+        link.write(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3).pack(link.conn.mav))
+        if i % 20 == 19:
+            time.sleep(0.005)  # a burst of hundreds would overflow the socket's buffer
+
+
+def test_both_impairs_what_one_end_receives_as_well_as_what_it_sends():
+    vehicle, gcs = _pair(parse_impairment("loss=30%,both,seed=4"))
+    try:
+        _beat(gcs, 200)
+        up = _drain(vehicle, 0.5)
+        _beat(vehicle, 200)
+        down = _drain(gcs, 0.5)
+        assert 110 < up < 170 and 110 < down < 170  # 140 expected each way
+        assert gcs.inbound is not None and gcs.inbound.sender.lost == 200 - down
+    finally:
+        gcs.close()
+        vehicle.close()
+
+
+def test_what_comes_in_is_delayed_too():
+    vehicle, gcs = _pair(parse_impairment("delay=150ms,both"))
+    try:
+        _beat(gcs)
+        assert _drain(vehicle, 0.05) == 0 and _drain(vehicle, 0.3) == 1  # what it sends
+        _beat(vehicle)
+        assert _drain(gcs, 0.05) == 0 and _drain(gcs, 0.3) == 1  # what it receives
+    finally:
+        gcs.close()
+        vehicle.close()
+
+
+def test_both_needs_a_datagram_or_serial_link():
+    with pytest.raises(LinkError, match="needs a UDP or serial link"):
+        Link("tcp:127.0.0.1:1", 255, 190, None, parse_impairment("loss=1%,both"))

@@ -1,6 +1,7 @@
 """Flights over a bad radio (#12, `--impair`): the smoke mission passes its checks with a
-tenth of everything lost both ways, duplicates and reordering, in lockstep; and paced, with
-50 +- 20 ms of delay on top; the whole parameter list arrives with a fifth lost both ways;
+tenth of everything lost both ways, duplicates and reordering, in lockstep (the vehicle's
+end impairing what it sends, or the ground station impairing both ways, `both`); and
+paced, with 50 +- 20 ms of delay on top; the whole parameter list arrives with a fifth lost both ways;
 a 2 s cut of the setpoints in offboard makes the vehicle fail safe within COM_OF_LOSS_T
 + 0.2 s, the ground station sees it, and what it sends once the link is back is obeyed.
 (The rectangle at the same impairments: `docs/reliability.md`.)"""
@@ -28,8 +29,9 @@ SMOKE = str(Path(__file__).resolve().parents[2] / "missions" / "smoke.toml")
     [
         ("max", "loss=10%,duplicate=1%,reorder=1%,seed=1"),
         ("2", "loss=10%,delay=50ms,jitter=20ms,duplicate=1%,reorder=1%,seed=2"),
+        ("max", "loss=10%,duplicate=1%,reorder=1%,both,seed=3"),  # one end, both ways
     ],
-    ids=["lockstep", "paced"],
+    ids=["lockstep", "paced", "lockstep-one-end"],
 )
 def test_the_smoke_flight_passes_over_a_bad_radio(speed, impair, tmp_path, capsys):
     status = main(["fly", SMOKE, "--speed", speed, "--impair", impair, "--log-dir", str(tmp_path)])
