@@ -2,9 +2,9 @@
 tenth of everything lost both ways, duplicates and reordering, in lockstep (the vehicle's
 end impairing what it sends, or the ground station impairing both ways, `both`); and
 paced, with 50 +- 20 ms of delay on top; the whole parameter list arrives with a fifth
-lost both ways; a 2 s cut of the setpoints in offboard makes the vehicle fail safe within COM_OF_LOSS_T
-+ 0.2 s, the ground station sees it, and what it sends once the link is back is obeyed.
-(The rectangle at the same impairments: `docs/reliability.md`.)"""
+lost both ways; a 2 s cut of the setpoints in offboard makes the vehicle fail safe within
+COM_OF_LOSS_T + 0.2 s, the ground station sees it, and what it sends once the link is back
+is obeyed. (The rectangle at the same impairments: `docs/reliability.md`.)"""
 
 from __future__ import annotations
 
