@@ -89,9 +89,10 @@ def add_link_options(parser: argparse._ActionsContainer) -> None:
         "--impair",
         type=impair_argument,
         metavar="SPEC",
-        help="a bad radio on purpose, on what this end sends (and the in-process vehicle): "
-        "loss=10%%,delay=50ms,jitter=20ms,duplicate=1%%,reorder=1%%,cut=30s+2s,seed=N; "
-        "add ',both' to impair what this end receives too (a vehicle whose end is not ours)",
+        help="a bad radio on purpose, on what this end sends (and on what the in-process "
+        "vehicle sends): loss=10%%,delay=50ms,jitter=20ms,duplicate=1%%,reorder=1%%,"
+        "cut=30s+2s,seed=N; add ',both' to impair what this end receives instead of the "
+        "in-process vehicle's end, or a real vehicle's downlink (udpout and serial links)",
     )
 
 

@@ -74,6 +74,9 @@ LOCKSTEP_TICK = 0.1
 SETTLE = 0.5
 """[s] Setpoints streamed before a trajectory asks for offboard (PX4's proof of life)."""
 FLYABLE = (Px4Mode.LOITER, Px4Mode.POSCTL, Px4Mode.OFFBOARD)
+REASON_AGE = 2.0
+"""[s] A STATUSTEXT this much older than the heartbeat that showed the vehicle out of
+offboard at most may say why it left."""
 """Modes from which a trajectory may start."""
 RACING_MODES = (Px4Mode.TAKEOFF, Px4Mode.LAND, Px4Mode.RTL)
 """Modes in which fast mode runs as fast as it can (see `Operator.racing`)."""
@@ -137,7 +140,7 @@ class Operator:
         self._planned: np.ndarray | None = None
         self._finished_noted = False
         self._in_offboard = False  # the trajectory has been flown in offboard
-        self._leaving = False  # the console is switching out of offboard itself
+        self._leaving = 0  # switches out of offboard the console is making itself
         self._lock = threading.RLock()
         self._advance_lock = threading.Lock()
         self._log_lock = threading.Lock()
@@ -318,19 +321,24 @@ class Operator:
         """The vehicle left offboard on its own (a failsafe, another ground station, its
         pilot): say so and stop the trajectory, so that the console shows what the vehicle
         does, not what it was asked; the operator then takes over (a trajectory, land)."""
-        if tel.mode == Px4Mode.OFFBOARD:
-            self._in_offboard = True
-            return
-        if not self._in_offboard or self._leaving:
-            return
-        why = tel.texts[-1].text if tel.texts else "no reason given"
+        with self._lock:
+            if self.player is not player:  # the operator started another meanwhile
+                return
+            if tel.mode == Px4Mode.OFFBOARD:
+                self._in_offboard = True
+                return
+            if not self._in_offboard or self._leaving:
+                return
+            self._clear_trajectory()
+        # the vehicle's own reason, if one came with the change (it may be lost on the way)
+        recent = [t for t in list(tel.texts) if t.time >= tel.heartbeat_time - REASON_AGE]
+        why = recent[-1].text if recent else "no reason given"
         mode = tel.mode.label if tel.mode else "?"
         self.note(
             LogKind.REFUSED,
             f"the vehicle left offboard ({mode}: {why}): {player.name} stopped",
             Severity.CRITICAL,
         )
-        self._clear_trajectory()
 
     def _safe_hold(self) -> None:
         with contextlib.suppress(Refused):  # a refusal is in the message log already
@@ -603,12 +611,14 @@ class Operator:
         _, tel = self._need()
         if not tel.armed:
             raise Refused("not armed")
-        self._leaving = True
+        with self._lock:
+            self._leaving += 1
         try:
             result = self._command(what, fn)
+            self._clear_trajectory()  # only after the vehicle left offboard
         finally:
-            self._leaving = False
-        self._clear_trajectory()  # only after the vehicle left offboard
+            with self._lock:
+                self._leaving -= 1
         return result
 
     def _clear_trajectory(self) -> None:

@@ -16,6 +16,7 @@ is not ours (UDP and serial links).
 
 from __future__ import annotations
 
+import contextlib
 import heapq
 import logging
 import random
@@ -154,10 +155,12 @@ class ImpairedSender:
             self._thread.start()
 
     def send(self, data: bytes) -> None:
-        """One unit (a datagram, a chunk of a stream) to impair and send."""
+        """One unit (a datagram, a chunk of a stream) to impair and send (none once closed)."""
         imp, rnd = self.impairment, self._random
         now_out: list[bytes] = []
         with self._lock:
+            if self._closed:
+                return
             since = self._wall() - self._opened
             if imp.cut_start <= since < imp.cut_start + imp.cut_length:
                 self.lost += 1 + (self._held is not None)  # the one held back too
@@ -220,22 +223,28 @@ class ImpairedSender:
 
 class ImpairedReceiver:
     """What a link receives, through a bad radio: a thread reads the connection (`recv`,
-    whenever `fileno` is readable) and hands each unit that `impairment` lets through, when
-    it lets it, to a local socket pair. The link's owner waits on `fileno()` and reads
-    `recv()` of this object instead of the connection's."""
+    whenever the descriptor `fileno()` gives is readable) and hands each unit that
+    `impairment` lets through, when it lets it, to a local socket pair. The link's owner
+    waits on `fileno()` and reads `recv()` of this object instead of the connection's. An
+    error reading the connection (a serial port unplugged) stops the thread and is raised
+    by the next `recv()`, so that the owner reopens the link. A unit is one read: a
+    datagram, or a serial port's chunk (so on serial the losses follow the reads' timing,
+    not a fixed sequence)."""
 
     def __init__(
         self,
         recv: Callable[[], bytes | str],
-        fileno: int,
+        fileno: Callable[[], int],
         impairment: Impairment,
         wall: Callable[[], float] = time.monotonic,
     ) -> None:
         self._out, self._in = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
         self._in.setblocking(False)
+        self._out.setblocking(False)  # a reader that stops reading loses units, not threads
         self.sender = ImpairedSender(self._hand_over, impairment, wall)
         """What it did, in the sender's counts (`sent`, `lost`, ...)."""
-        self._recv, self._fd = recv, fileno
+        self._recv, self._fileno = recv, fileno
+        self.error: Exception | None = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._pump, name="impaired link in", daemon=True)
         self._thread.start()
@@ -243,12 +252,15 @@ class ImpairedReceiver:
     def _pump(self) -> None:
         while not self._stop.is_set():
             try:
-                if not select.select([self._fd], [], [], 0.1)[0]:
+                if not select.select([self._fileno()], [], [], 0.1)[0]:
                     continue
                 data = self._recv()
-            except (OSError, ValueError):  # closed under it, or a serial error: try again
-                self._stop.wait(0.1)
-                continue
+            except (OSError, ValueError) as exc:
+                if not self._stop.is_set():
+                    self.error = exc
+                    with contextlib.suppress(OSError):
+                        self._out.send(b"")  # wake the owner, whose recv() raises it
+                return
             if data:
                 self.sender.send(data.encode("latin-1") if isinstance(data, str) else data)
 
@@ -260,11 +272,14 @@ class ImpairedReceiver:
         return self._in.fileno()
 
     def recv(self) -> bytes:
-        """One unit let through (b"" if none is waiting)."""
+        """One unit let through (b"" if none is waiting); raises the connection's error."""
         try:
-            return self._in.recv(65536)
+            unit = self._in.recv(65536)
         except BlockingIOError:
-            return b""
+            unit = b""
+        if not unit and self.error is not None:
+            raise OSError(f"reading the link: {self.error}") from self.error
+        return unit
 
     def close(self) -> None:
         """Stop reading; what is still delayed is lost."""

@@ -1,6 +1,7 @@
 """MAVLink links as pymavlink and MAVProxy users write them, opened with one-line errors.
 
-    udpin:HOST:PORT   listen (replies go to whoever sent last), e.g. udpin:0.0.0.0:14550
+    udpin:HOST:PORT   listen (replies go to every peer that sent valid MAVLink), e.g.
+                      udpin:0.0.0.0:14550
     udpout:HOST:PORT  send to a listener, e.g. udpout:127.0.0.1:14540 (PX4 SITL's default)
     tcp:HOST:PORT     connect to a TCP server;  tcpin:HOST:PORT  serve one TCP client
     DEVICE:BAUD       a serial port, e.g. /dev/ttyUSB0:57600 (also serial:DEVICE:BAUD)
@@ -16,6 +17,7 @@ import errno
 import os
 import re
 import select
+import threading
 from dataclasses import dataclass
 
 from common.mavlink.dialect import Message, mavlink, mavutil
@@ -103,9 +105,11 @@ class Link:
         it reads is accepted only if signed with the key (`common.mavlink.signing`); with
         `impairment`, what it sends goes through a bad radio (`common.mavlink.impair`)."""
         self.spec = parse_link(spec) if isinstance(spec, str) else spec
-        if impairment is not None and impairment.both and self.spec.kind in ("tcp", "tcpin"):
+        inbound_ok = self.spec.kind in ("udpout", "serial")
+        if impairment is not None and impairment.both and not inbound_ok:
             raise LinkError(
-                f"{self.spec.url}: impairing what comes in (both) needs a UDP or serial link",
+                f"{self.spec.url}: impairing what comes in (both) needs a udpout or serial "
+                "link (the vehicle's end of a udpin or tcp link impairs what it sends)",
                 usage=True,
             )
         if self.spec.kind == "serial" and not os.path.exists(self.spec.address):
@@ -138,15 +142,24 @@ class Link:
         if signing_key is not None:
             sign(self.conn.mav, signing_key)
         self.bad_packets = 0
-        self.impaired = ImpairedSender(self._write, impairment) if impairment else None
-        self.inbound = (
-            ImpairedReceiver(
-                lambda: self.conn.recv(READ_CHUNK), self._conn_fileno(), impairment.reseeded(2)
-            )
-            if impairment is not None and impairment.both
-            else None
-        )
+        # pymavlink's udpin adds peers as it reads and sends to them all as it writes:
+        # both, and the forgetting of a garbage sender, under one lock
+        self._peers = threading.Lock()
+        self.impaired: ImpairedSender | None = None
+        self.inbound: ImpairedReceiver | None = None
         """What comes in, through the impairment too (`both`)."""
+        try:
+            if impairment is not None:
+                self.impaired = ImpairedSender(self._write, impairment)
+                if impairment.both:
+                    self.inbound = ImpairedReceiver(
+                        lambda: self.conn.recv(READ_CHUNK),
+                        self._conn_fileno,
+                        impairment.reseeded(2),
+                    )
+        except Exception as exc:
+            self.close()
+            raise LinkError(f"cannot open {self.spec.url}: {exc}") from None
         self._out: list[bytes] = []
         self._queued = 0
 
@@ -181,24 +194,24 @@ class Link:
         had_client = self.spec.kind != "tcpin" or getattr(self.conn, "port", None) is not None
         if self.spec.kind in ("tcp", "tcpin") and not select.select([self.fileno()], [], [], 0)[0]:
             return out  # nothing waiting (pymavlink cannot tell that from end of file)
-        clients = getattr(self.conn, "clients", None) if self.spec.kind == "udpin" else None
+        udpin = self.spec.kind == "udpin"
         for attempt in range(64):  # bounded: a flood cannot hold the caller
-            known = set(clients) if clients is not None else None
-            try:
-                data = self.inbound.recv() if self.inbound else self.conn.recv(READ_CHUNK)
-            except OSError:
-                if self.spec.kind == "tcp":
-                    raise
-                break
-            if not data:
-                if attempt == 0 and had_client:
-                    self._hung_up()
-                break
-            if isinstance(data, str):
-                data = data.encode("latin-1")
-            good = self._parse(data, out)
-            if known is not None and not good:
-                self._forget_new_clients(known)
+            with self._peers if udpin else contextlib.nullcontext():
+                known = set(self.conn.clients) if udpin else set()
+                try:
+                    data = self.inbound.recv() if self.inbound else self.conn.recv(READ_CHUNK)
+                except OSError:
+                    if self.spec.kind == "tcp" or self.inbound is not None:
+                        raise  # the owner reopens (a serial port's error comes through here)
+                    break
+                if not data:
+                    if attempt == 0 and had_client:
+                        self._hung_up()
+                    break
+                if isinstance(data, str):
+                    data = data.encode("latin-1")
+                if not self._parse(data, out) and udpin:
+                    self._forget_new_clients(known)
             if self.spec.kind.startswith("udp") and self.conn.mav.buf_len() > 0:
                 self._drop_partial_frame()
             if self.spec.kind in ("serial", "tcp", "tcpin") and len(data) < READ_CHUNK:
@@ -250,7 +263,7 @@ class Link:
             self._write(packet)
 
     def _write(self, packet: bytes) -> None:
-        with contextlib.suppress(OSError):
+        with self._peers, contextlib.suppress(OSError):
             self.conn.write(packet)
 
     def queue(self, packet: bytes) -> None:

@@ -16,7 +16,6 @@ from __future__ import annotations
 import logging
 import math
 import struct
-import zlib
 from collections.abc import Callable
 
 from common.mavlink.dialect import Message, mavlink, saturate
@@ -104,6 +103,7 @@ class Px4Endpoint:
         self.commands = CommandHandlers(self)
         self.counters = LinkCounters()
         self.limits = SetpointLimits()
+        self._text_id = 0  # the last long STATUSTEXT's chunk id
         self.telemetry = TelemetryBuilder(
             sysid, origin, self.commander, self.counters, battery_cells=backend.params.battery.cells
         )
@@ -164,12 +164,12 @@ class Px4Endpoint:
         if len(data) <= STATUSTEXT_CHUNK:
             self.send(M.MAVLink_statustext_message(severity, data, 0, 0))
             return
-        chunk_id = (zlib.crc32(data) & 0xFFFE) + 1  # not hash(): seeded per process
+        self._text_id = self._text_id % 65535 + 1  # each long text its own id, 1-65535
         chunks = [data[i : i + STATUSTEXT_CHUNK] for i in range(0, len(data), STATUSTEXT_CHUNK)]
         if len(chunks[-1]) == STATUSTEXT_CHUNK:
             chunks.append(b"")  # a shorter last chunk tells the reader the text is whole
         for seq, chunk in enumerate(chunks):
-            self.send(M.MAVLink_statustext_message(severity, chunk, chunk_id, seq))
+            self.send(M.MAVLink_statustext_message(severity, chunk, self._text_id, seq))
 
     def complain(self, text: str) -> None:
         """A bad-input notice, logged and on STATUSTEXT at most once a second (a flood of bad
@@ -291,9 +291,11 @@ class Px4Endpoint:
             self.counters.setpoints_refused += 1
             self.complain(f"{msg.get_type()} {sp}")
             return
-        for notice in self.limits.check(sp, self.backend.params.controller, self.state.time):
-            log.warning("%s", notice)
-            self.statustext(M.MAV_SEVERITY_WARNING, notice)
+        if self.commander.mode == Px4Mode.OFFBOARD:  # what is flown, not what is primed
+            cg = self.backend.params.controller
+            for notice in self.limits.check(sp, cg, self.state.time):
+                log.warning("%s", notice)
+                self.statustext(M.MAV_SEVERITY_WARNING, notice)
         self.commander.offboard_input(sp, self.state.time)
         self.counters.setpoints_applied += 1
 
@@ -389,11 +391,13 @@ class Px4Endpoint:
         n = self.counters
         if n.setpoints:
             log.info(
-                "offboard setpoints: %d came, %d applied, %d refused, %d pending",
+                "offboard setpoints: %d came, %d applied, %d refused, %d pending; "
+                "%d beyond a limit",
                 n.setpoints,
                 n.setpoints_applied,
                 n.setpoints_refused,
                 self.setpoints_pending,
+                self.limits.violations,
             )
         for link in self.links:
             link.close()

@@ -2,12 +2,15 @@
 and descent rate, and tilt, whatever the ground station sends.
 
 The controllers limit every setpoint (`sim.control.cascade`: the speed loop's input, the
-sliding mode's climb term, the attitude command); this watcher says so. A setpoint beyond a
-limit counts as a violation, and a violation's first setpoint is said on STATUSTEXT
-(WARNING), as PX4 says what it refuses: once as it begins, then again only once setpoints
-back within that limit have come between, and never more than once a second of vehicle time
-per limit, so that a 50 Hz stream beyond a limit is one line, not fifty a second. Every
-setpoint beyond a limit is counted (`SetpointLimits.violations`).
+sliding mode's climb term, the attitude command), as PX4's do, silently. This watcher also
+says so, which PX4 does not: the operator should know that the vehicle is not flying what
+was asked. A setpoint beyond a limit counts as a violation, and a violation's first setpoint
+is said on STATUSTEXT (WARNING): once as it begins, then again only once setpoints back
+within that limit have come between, and never more than once a second of vehicle time per
+limit, so that a 50 Hz stream beyond a limit is one line, not fifty a second. Every
+setpoint beyond a limit is counted (`SetpointLimits.violations`, logged when the vehicle
+stops). The quantities are the cascade's: the norm of the horizontal velocity components
+that are set, the vertical one, and the norm of an attitude's roll and pitch.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import math
 import numpy as np
 
 from sim.gains import ControllerGains
+from sim.rotation import euler_from_quat
 from sim.setpoint import KIND_ATTITUDE, KIND_LOCAL
 
 __all__ = ["SetpointLimits"]
@@ -33,7 +37,7 @@ def _beyond(sp: np.ndarray, cg: ControllerGains) -> dict[str, str]:
     kind = float(r["kind"])
     if kind == KIND_LOCAL:
         vx, vy, vz = (float(v) for v in r["vel"])
-        speed = math.hypot(vx, vy)
+        speed = math.hypot(*(v for v in (vx, vy) if math.isfinite(v)))  # 0 if neither set
         if speed > cg.vel_xy_max:  # NaN (not set) compares False
             found["speed"] = f"Offboard speed {speed:.1f} m/s limited to {cg.vel_xy_max:g} m/s"
         if vz > cg.vel_z_max_up:
@@ -43,8 +47,8 @@ def _beyond(sp: np.ndarray, cg: ControllerGains) -> dict[str, str]:
                 f"Offboard descent {-vz:.1f} m/s limited to {cg.vel_z_max_down:g} m/s"
             )
     elif kind == KIND_ATTITUDE:
-        _, x, y, _ = (float(v) for v in r["q"])
-        tilt = math.degrees(math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y)))))
+        roll, pitch, _ = euler_from_quat(r["q"])
+        tilt = math.degrees(math.hypot(roll, pitch))
         if tilt > cg.tilt_max_deg:
             found["tilt"] = f"Offboard tilt {tilt:.0f} deg limited to {cg.tilt_max_deg:g} deg"
     return found

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import itertools
 import select
+import socket
 import time
 
 import pytest
 
 from common.mavlink.dialect import mavlink
 from common.mavlink.impair import (
+    ImpairedReceiver,
     ImpairedSender,
     Impairment,
     ImpairmentError,
@@ -169,7 +171,7 @@ def test_both_impairs_what_one_end_receives_as_well_as_what_it_sends():
         _beat(vehicle, 200)
         down = _drain(gcs, 0.5)
         assert 110 < up < 170 and 110 < down < 170  # 140 expected each way
-        assert gcs.inbound is not None and gcs.inbound.sender.lost == 200 - down
+        assert gcs.inbound is not None and 50 < gcs.inbound.sender.lost <= 200 - down
     finally:
         gcs.close()
         vehicle.close()
@@ -187,6 +189,24 @@ def test_what_comes_in_is_delayed_too():
         vehicle.close()
 
 
-def test_both_needs_a_datagram_or_serial_link():
-    with pytest.raises(LinkError, match="needs a UDP or serial link"):
-        Link("tcp:127.0.0.1:1", 255, 190, None, parse_impairment("loss=1%,both"))
+@pytest.mark.parametrize("url", ["tcp:127.0.0.1:1", "udpin:127.0.0.1:0"])
+def test_both_is_for_the_ground_stations_end_of_udpout_or_serial(url):
+    with pytest.raises(LinkError, match="needs a udpout or serial link"):
+        Link(url, 255, 190, None, parse_impairment("loss=1%,both"))
+
+
+def test_an_error_reading_the_connection_reaches_the_links_owner():
+    def unplugged() -> bytes:
+        raise OSError("device reports readiness to read but returned no data")
+
+    r, w = socket.socketpair()
+    w.send(b"x")  # readable, so that the pump reads and fails
+    inbound = ImpairedReceiver(unplugged, r.fileno, parse_impairment("loss=1%"))
+    try:
+        assert select.select([inbound.fileno()], [], [], 1.0)[0]  # woken
+        with pytest.raises(OSError, match="returned no data"):
+            inbound.recv()
+    finally:
+        inbound.close()
+        r.close()
+        w.close()

@@ -26,6 +26,8 @@ def test_each_limit_is_its_own_and_unset_axes_are_no_violation():
     both = local_setpoint(vel=(0.0, 7.0, 2.0))  # speed and climb at once
     assert [t.split()[1] for t in limits.check(both, CG, 0.0)] == ["speed", "climb"]
     assert limits.check(local_setpoint(pos=(0.0, 0.0, 50.0)), CG, 5.0) == []  # far, no speed
+    one_axis = local_setpoint(vel=(math.nan, 9.0, math.nan))  # east set, north not
+    assert limits.check(one_axis, CG, 5.5) == ["Offboard speed 9.0 m/s limited to 6 m/s"]
     tilted = attitude_setpoint((math.cos(0.4), 0.0, math.sin(0.4), 0.0), 0.5)  # 45.8 deg
     assert limits.check(tilted, CG, 6.0) == ["Offboard tilt 46 deg limited to 35 deg"]
-    assert limits.violations == 2
+    assert limits.violations == 3

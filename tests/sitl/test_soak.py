@@ -104,6 +104,7 @@ def test_a_30_minute_soak_accounts_for_every_setpoint(tmp_path):
     try:
         result = MissionRunner(mission, session, progress).run()
         streamed = session.streamer.stats().sent
+        peers = set(session.vehicle.server.host.links[0].conn.clients)
     finally:
         session.close()  # the vehicle's tlog with it
         writer.close()
@@ -130,6 +131,8 @@ def test_a_30_minute_soak_accounts_for_every_setpoint(tmp_path):
     duplicated = sum(came.values()) - len(came)
     assert 0.08 < lost / len(sent) < 0.12
     assert 0.005 < duplicated / len(came) < 0.015
-    # the garbage was dropped and counted, and nothing failed in the vehicle
+    # the garbage was dropped and counted, its senders got nothing back, and nothing failed
+    # in the vehicle
     assert n.bad_packets >= bad["garbage"]
+    assert len(peers) == 1  # the ground station only
     assert n.faults == 0

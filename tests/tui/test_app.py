@@ -374,7 +374,7 @@ async def test_a_lost_link_shows_at_once_and_recovers(tmp_path):
 
 
 async def test_a_cut_in_offboard_shows_the_failsafe_and_the_operator_takes_over():
-    # paced at 2x behind a relay: 1.5 s of wall time without uplink is 3 s of the vehicle's
+    # paced at 2x behind a relay; the uplink stays cut until the vehicle holds
     vehicle = InProcessVehicle(ServerConfig(seed=2, speed=2.0)).start()
     relay = Relay(int(vehicle.url.rsplit(":", 1)[1]))
     op = Operator(f"udpout:127.0.0.1:{relay.port}", speed=2.0, log_dir=None)
@@ -395,7 +395,10 @@ async def test_a_cut_in_offboard_shows_the_failsafe_and_the_operator_takes_over(
             await wait_for(pilot, lambda: op.player is None, 5, "the trajectory stopped")
             lines = [m.text for m in op.messages.since(0)[1]]
             assert any("offboard setpoints lost" in t for t in lines)
-            assert any(t.startswith("the vehicle left offboard (AUTO.LOITER") for t in lines)
+            assert any(
+                t.startswith("the vehicle left offboard (AUTO.LOITER: Failsafe: offboard")
+                for t in lines
+            ), lines[-5:]
             await wait_for(  # on the screen, in the recent messages
                 pilot,
                 lambda: any("left offboard" in strip.text for strip in app.recent.lines),
