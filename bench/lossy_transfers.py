@@ -111,6 +111,17 @@ async def round_trip(client_port: int, relay: Relay) -> str:
     await mavsdk.add_any_connection(f"udpin://127.0.0.1:{client_port}")
     system = await mavsdk.first_autopilot(timeout_s=60.0)
     mission, param = MissionAsync(system), ParamAsync(system)
+    try:
+        return await _transfers(mission, param, relay)
+    finally:  # also after a failure: a Mavsdk left to the garbage collector while its
+        del mission, param, system  # system is still referenced aborts the process
+        done = mavsdk.destroy()
+        if asyncio.iscoroutine(done):
+            await done
+
+
+async def _transfers(mission: MissionAsync, param: ParamAsync, relay: Relay) -> str:
+    """Upload, download and the parameter list, timed, with the retries counted."""
     before = relay.counts.copy()
     t0 = time.monotonic()
     await mission.upload_mission(plan())
@@ -126,9 +137,6 @@ async def round_trip(client_port: int, relay: Relay) -> str:
         distinct = sum(1 for k in c if len(k) == 3 and k[:2] == (way, kind))
         return c[way, kind] - distinct
 
-    done = mavsdk.destroy()
-    if asyncio.iscoroutine(done):
-        await done
     n_params = len(params.float_params) + len(params.int_params)
     return (
         f"upload {t_up:.1f} s ({again('down', 'MISSION_REQUEST_INT')} items asked again by the "

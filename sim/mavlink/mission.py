@@ -23,9 +23,16 @@ from common.mavlink.dialect import Message, mavlink
 
 __all__ = ["MissionItem", "MissionTransfer", "item_target_enu"]
 
-ITEM_TIMEOUT = 1.0
-"""Seconds to wait for a requested item before asking again."""
-RETRIES = 5
+ITEM_TIMEOUT = 0.2
+"""Seconds to wait for a requested item before asking again (PX4: 0.25 s,
+MAVLINK_MISSION_RETRY_TIMEOUT_DEFAULT in mavlink_mission.h). MAVSDK counts each 0.5 s
+without a request as one of its 5 tries of the item it sent last
+(UploadWorkItem::process_timeout), so two re-requests must fit in 0.5 s: a vehicle asking
+again every second let a link losing a fifth each way spend them all (7 of 12 uploads timed
+out in bench/lossy_transfers.py; 2, each a lost final ACK, at 0.2 s)."""
+RETRIES = 25
+"""Re-requests of one item before the upload is given up: 5 s without it, as PX4 gives up
+after MAVLINK_MISSION_PROTOCOL_TIMEOUT_DEFAULT (5 s) with nothing received."""
 
 NAV_COMMANDS = {
     mavlink.MAV_CMD_NAV_WAYPOINT,

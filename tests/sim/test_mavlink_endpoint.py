@@ -601,7 +601,7 @@ def upload(c: Client, items: list, drop_first_request_of: int | None = None) -> 
         again = None
         if m.seq == drop_first_request_of and not dropped:
             dropped = True  # the item got lost: after its timeout the vehicle asks again
-            again = next(x for x in c.run(1.5) if x.get_type() == "MISSION_REQUEST_INT")
+            again = next(x for x in c.run(0.3) if x.get_type() == "MISSION_REQUEST_INT")
             assert again.seq == m.seq
             continue
         c.conn.mav.send(items[m.seq])
