@@ -27,8 +27,8 @@ GRANT_RESEND = 0.05
 """[s of wall time] The longest wait for a grant's ACK before it is sent again. The wait is
 four times the usual round trip of a grant (smoothed as TCP smooths its round trip), at
 least `GRANT_RESEND_MIN`, doubled at each try: once the round trip is learnt, a lost grant
-costs about
-10 ms, not 50. Asking again for a time already reached costs one more ACK, nothing else."""
+costs about 10 ms, not 50. Asking again for a time already reached costs one more ACK,
+nothing else."""
 GRANT_RESEND_MIN = 0.01
 
 

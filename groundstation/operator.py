@@ -74,10 +74,10 @@ LOCKSTEP_TICK = 0.1
 SETTLE = 0.5
 """[s] Setpoints streamed before a trajectory asks for offboard (PX4's proof of life)."""
 FLYABLE = (Px4Mode.LOITER, Px4Mode.POSCTL, Px4Mode.OFFBOARD)
+"""Modes from which a trajectory may start."""
 REASON_AGE = 2.0
 """[s] A STATUSTEXT this much older than the heartbeat that showed the vehicle out of
 offboard at most may say why it left."""
-"""Modes from which a trajectory may start."""
 RACING_MODES = (Px4Mode.TAKEOFF, Px4Mode.LAND, Px4Mode.RTL)
 """Modes in which fast mode runs as fast as it can (see `Operator.racing`)."""
 

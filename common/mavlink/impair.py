@@ -11,7 +11,7 @@ are wall time: a vehicle in lockstep (`--speed max`) takes loss, duplicates and 
 not delays and cuts. The link's owner applies it to what it sends; both ends impaired make
 both directions. With `both`, one end impairs both directions itself: what it receives goes
 through the same impairment (its own seed) before it is read, for a real vehicle whose end
-is not ours (UDP and serial links).
+is not ours (the ground station's udpout and serial links).
 """
 
 from __future__ import annotations

@@ -196,6 +196,8 @@ class Link:
             return out  # nothing waiting (pymavlink cannot tell that from end of file)
         udpin = self.spec.kind == "udpin"
         for attempt in range(64):  # bounded: a flood cannot hold the caller
+            # only a udpin link's peer set is shared with its writers: a serial or TCP read
+            # must not hold up a setpoint going out
             with self._peers if udpin else contextlib.nullcontext():
                 known = set(self.conn.clients) if udpin else set()
                 try:
