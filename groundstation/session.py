@@ -113,7 +113,7 @@ def open_session(
     sim: ServerConfig | None = None,
     tlog: TlogWriter | None = None,
     setpoint_rate: float = 50.0,
-    timeout: float = CONNECT_TIMEOUT,
+    timeout: float | None = None,
     signing_key: bytes | None = None,
     impairment: Impairment | None = None,
 ) -> Session:
@@ -122,7 +122,8 @@ def open_session(
     now, sending nothing until a flight gives it a source). With `signing_key` every message
     is signed and only signed ones are taken (the in-process vehicle gets the key too);
     with `impairment` what is sent suffers it (and what the in-process vehicle sends, or,
-    with its `both`, what this end receives).
+    with its `both`, what this end receives). `timeout`: for the first heartbeat
+    (`CONNECT_TIMEOUT` as it is when called).
 
     Raises LinkError (cannot open) or LinkLost (no heartbeat)."""
     vehicle = None
@@ -143,7 +144,7 @@ def open_session(
             vehicle = InProcessVehicle(cfg).start()
             connect = vehicle.url
         link = VehicleLink(connect, tlog=tlog, signing_key=signing_key, impairment=impairment)
-        link.wait_connected(timeout)
+        link.wait_connected(CONNECT_TIMEOUT if timeout is None else timeout)
         clock = session_clock(link, speed)
     except BaseException:  # LinkError, LinkLost, Ctrl-C: leave nothing running or pinned
         if link is not None:

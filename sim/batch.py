@@ -55,7 +55,6 @@ def run_batch(
     gust: np.ndarray,
     wind: np.ndarray,
     rotor_cmd: np.ndarray,
-    work: np.ndarray,
     n_imu: np.ndarray,
     n_baro: np.ndarray,
     n_mag: np.ndarray,
@@ -88,7 +87,6 @@ def run_batch(
             gust[i],
             wind[i],
             rotor_cmd[i],
-            work[i],
             n_imu[i, at : at + n],
             n_baro[i, at : at + n],
             n_mag[i, at : at + n],
@@ -131,7 +129,7 @@ class VehicleBatch:
         self.x = stack("x")
         self.rstate, self.rdelay = stack("rstate"), stack("rdelay")
         self.gust, self.wind = stack("gust"), stack("wind")
-        self.rotor_cmd, self._work = stack("rotor_cmd"), stack("_work")
+        self.rotor_cmd = stack("rotor_cmd")
         self.sensors, self.est, self.ctrl = records("sensors"), records("est"), records("ctrl")
         self.setpoint = records("setpoint")
         self._vp, self._snp, self._env = records("_vp"), records("_snp"), records("_env")

@@ -6,7 +6,8 @@ a cached kernel only against its own file, not against the kernels it calls, so 
 lives in a directory named after a hash of every kernel source file of `sim` (the files that
 use `@kernel`): any change to a kernel compiles them all afresh. `nogil` lets the vehicle's
 thread step while the ground station's threads run.
-Set NUMBA_DISABLE_JIT=1 to step through kernels in a Python debugger.
+Set NUMBA_DISABLE_JIT=1 to run the kernels as plain Python: the reference the compiled path
+is tested against (tests/sim/test_reference.py), and a way to step through them in a debugger.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from pathlib import Path
 from typing import Any, TypeAlias
 
 import numba
+import numpy as np
 
 
 def _cache_dir() -> str:
@@ -51,6 +53,17 @@ parallel_kernel: Any = numba.njit(  # numba's types for parallel dispatchers are
 )
 """The same, for a kernel whose `numba.prange` loop is spread over the cores (each iteration
 independent, so the result does not depend on the number of threads)."""
+
+
+def kernel_records(records: np.ndarray) -> np.ndarray:
+    """A structured array as the kernels take it: plain when compiled (numba dispatches on
+    it faster than on a record array), a record array (same memory) when NUMBA_DISABLE_JIT=1
+    runs them as plain Python, so that its elements read fields as attributes as numba's
+    records do."""
+    if numba.config.DISABLE_JIT:  # type: ignore[attr-defined]
+        return records.view(np.recarray)
+    return records.view(np.ndarray)
+
 
 Record: TypeAlias = Any
 """One element of a numpy structured array (a parameter set, the estimate, the controller's

@@ -25,6 +25,7 @@ __all__ = [
     "rot_from_euler",
     "rot_from_quat",
     "rot_from_quat_into",
+    "rot_rows",
     "wrap_pi",
 ]
 
@@ -63,18 +64,26 @@ def rot_from_quat(q: np.ndarray) -> np.ndarray:
 
 
 @kernel
+def rot_rows(
+    q: np.ndarray | tuple[float, float, float, float],
+) -> tuple[tuple[float, float, float], ...]:
+    """The rotation matrix of a unit quaternion (an array or a 4-tuple) as three row
+    tuples, `R[i][j]`: kept in registers by the physics' inner loop."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    return (
+        (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)),
+        (2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)),
+        (2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)),
+    )
+
+
+@kernel
 def rot_from_quat_into(q: np.ndarray, R: np.ndarray) -> None:
     """Write the rotation matrix of a unit quaternion into the 3x3 array R (no allocation)."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
-    R[0, 1] = 2.0 * (x * y - w * z)
-    R[0, 2] = 2.0 * (x * z + w * y)
-    R[1, 0] = 2.0 * (x * y + w * z)
-    R[1, 1] = 1.0 - 2.0 * (x * x + z * z)
-    R[1, 2] = 2.0 * (y * z - w * x)
-    R[2, 0] = 2.0 * (x * z - w * y)
-    R[2, 1] = 2.0 * (y * z + w * x)
-    R[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+    rows = rot_rows(q)
+    for i in range(3):
+        for j in range(3):
+            R[i, j] = rows[i][j]
 
 
 @kernel

@@ -86,7 +86,6 @@ def run_steps(
     gust: np.ndarray,
     wind: np.ndarray,
     rotor_cmd: np.ndarray,
-    work: np.ndarray,
     n_imu: np.ndarray,
     n_baro: np.ndarray,
     n_mag: np.ndarray,
@@ -123,7 +122,7 @@ def run_steps(
             )
         else:
             rotor_cmd[:] = 0.0
-        step_physics(x, rotor_cmd, wind, vp, env, dt, substeps, work)
+        step_physics(x, rotor_cmd, wind, vp, env, dt, substeps)
         wind_step(gust, env, n_wind[j], dt, wind)
         history_push(s, x)
     return k0 + n

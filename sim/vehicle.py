@@ -20,10 +20,9 @@ import numpy as np
 
 from common.param_schema import to_record
 from sim.control.cascade import CTRL_DTYPE, thrust_max
-from sim.dynamics.integrate import make_work
 from sim.dynamics.rigid_body import NX, OMEGA, ON_GROUND, POS, QUAT, ROTOR, VEL
 from sim.estimator import EST_DTYPE
-from sim.jit import Record, cache_ready
+from sim.jit import Record, cache_ready, kernel_records
 from sim.noise import STREAMS, NoiseStream
 from sim.params import SimParams
 from sim.reduced import DELAY_LEN, NR, R_ATT, R_GROUND, R_POS, ReducedParams
@@ -44,7 +43,7 @@ Model = Literal["full", "reduced"]
 
 STATE_ARRAYS = (
     *("x", "sensors", "est", "ctrl", "setpoint", "_vp", "_snp", "_env", "_cg", "_eg"),
-    *("rstate", "rdelay", "_rp", "gust", "wind", "rotor_cmd", "_work"),
+    *("rstate", "rdelay", "_rp", "gust", "wind", "rotor_cmd"),
 )
 """The arrays `sim.step.run_steps` works on, in its arguments' order, by their names in a
 `SimVehicle` (and in a `sim.batch.VehicleBatch`, with a vehicle axis in front)."""
@@ -118,16 +117,15 @@ class SimVehicle:
             "wind": NoiseStream("wind", seed, env.wind),
         }
         self.x = np.zeros(NX)
-        self.sensors = np.zeros(1, SENSOR_DTYPE)
-        self.est = np.zeros(1, EST_DTYPE)
-        self.ctrl = np.zeros(1, CTRL_DTYPE)
-        self.setpoint = empty_setpoint()
+        self.sensors = kernel_records(np.zeros(1, SENSOR_DTYPE))
+        self.est = kernel_records(np.zeros(1, EST_DTYPE))
+        self.ctrl = kernel_records(np.zeros(1, CTRL_DTYPE))
+        self.setpoint = kernel_records(empty_setpoint())
         self.rstate = np.zeros(NR)
         self.rdelay = np.zeros((DELAY_LEN, 2))
         self.gust = np.zeros(3)
         self.wind = np.array(env.wind_mean) if env.wind else np.zeros(3)
         self.rotor_cmd = np.zeros(4)
-        self._work = make_work()
         bias = self._streams["imu"].initial(6)
         self.sensors[0]["gyro_bias"] = bias[:3] * sens.gyro_bias_std
         self.sensors[0]["accel_bias"] = bias[3:] * sens.accel_bias_std
@@ -137,13 +135,12 @@ class SimVehicle:
 
     def _load_records(self) -> None:
         p = self.params
-        # plain structured arrays: quicker for numba to dispatch on than record arrays
-        self._vp = to_record(p.vehicle).view(np.ndarray)
-        self._snp = to_record(p.sensors).view(np.ndarray)
-        self._env = to_record(p.environment).view(np.ndarray)
-        self._cg = to_record(p.controller).view(np.ndarray)
-        self._eg = to_record(p.estimator).view(np.ndarray)
-        self._rp = to_record(self.reduced_params).view(np.ndarray)
+        self._vp = kernel_records(to_record(p.vehicle))
+        self._snp = kernel_records(to_record(p.sensors))
+        self._env = kernel_records(to_record(p.environment))
+        self._cg = kernel_records(to_record(p.controller))
+        self._eg = kernel_records(to_record(p.estimator))
+        self._rp = kernel_records(to_record(self.reduced_params))
 
     def _place(self, pos: np.ndarray, yaw: float, airborne: bool) -> None:
         x = self.x

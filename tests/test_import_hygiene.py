@@ -7,8 +7,13 @@ imported in a fresh interpreter and sys.modules checked for what it must not loa
   --connect`, the terminal UI with --connect) never does; only the embedded vehicle's path
   does, when it runs (`open_session` without a URL, the `sim` and `bridge` subcommands);
 - the ground station's core (all but `groundstation.tui`) never loads Textual.
+
+One interpreter per package imports the third-party libraries that none of its rules ban
+(most of the cost of a module's check), then forks a child per module: each child starts from
+that bare interpreter, as a fresh one would, but without paying for numpy and scipy again.
 """
 
+import json
 import pkgutil
 import subprocess
 import sys
@@ -52,10 +57,57 @@ def loaded(code: str, banned: tuple[str, ...]) -> tuple[int, str]:
     return done.returncode, done.stdout + done.stderr
 
 
+PRELOAD = {
+    "common": ("numpy", "pymavlink.mavutil"),
+    "sim": ("numpy", "scipy.optimize", "scipy.signal", "pymavlink.mavutil", "numba"),
+    "groundstation": ("numpy", "scipy.optimize", "scipy.signal", "pymavlink.mavutil"),
+}
+"""Per package: third-party libraries its rules allow and that load nothing a rule bans."""
+
+FORK_SERVER = """
+import json, os, sys
+preload, checks = json.loads(sys.argv[1])
+for lib in preload:
+    __import__(lib)
+found = {}
+for module, banned in checks:
+    r, w = os.pipe()
+    if os.fork() == 0:
+        try:
+            __import__(module)
+            bad = sorted(m for m in sys.modules if m.split('.')[0] in banned)
+        except BaseException as e:
+            bad = [f'the import failed: {e!r}']
+        os.write(w, json.dumps(bad).encode())
+        os._exit(0)
+    os.close(w)
+    with os.fdopen(r, 'rb') as pipe:
+        found[module] = json.loads(pipe.read() or b'["the child died"]')
+    os.wait()
+print(json.dumps(found))
+"""
+
+
+@pytest.fixture(scope="module")
+def banned_loads() -> dict[str, list[str]]:
+    """Every module of the three packages -> the banned modules its import loaded."""
+    children = []
+    for package in (common, sim, groundstation):
+        checks = [(m, forbidden(m)) for m in modules(package)]
+        arg = json.dumps([PRELOAD[package.__name__], checks])
+        command = [sys.executable, "-c", FORK_SERVER, arg]
+        children.append(subprocess.Popen(command, stdout=subprocess.PIPE, text=True))
+    found: dict[str, list[str]] = {}
+    for child in children:
+        out, _ = child.communicate(timeout=300)
+        assert child.returncode == 0
+        found.update(json.loads(out))
+    return found
+
+
 @pytest.mark.parametrize("module", modules(common) + modules(sim) + modules(groundstation))
-def test_a_module_loads_nothing_its_package_may_not(module):
-    status, out = loaded(f"import {module}", forbidden(module))
-    assert status == 0, out
+def test_a_module_loads_nothing_its_package_may_not(module, banned_loads):
+    assert banned_loads[module] == []
 
 
 def test_fly_connect_loads_no_simulator():

@@ -49,6 +49,7 @@ from sim.bridge.schedule import FixTracker, PollSchedule
 from sim.control.cascade import CTRL_DTYPE, cascade_reset, cascade_update, thrust_max
 from sim.control.control_math import limit_norm2
 from sim.estimator import EST_DTYPE
+from sim.jit import kernel_records
 from sim.mavlink.vehicle_backend import VehicleState
 from sim.params import SimParams
 from sim.rotation import wrap_pi
@@ -159,8 +160,8 @@ class BridgeBackend:
     def update_params(self, params: SimParams) -> None:
         """New gains and limits from the parameter table."""
         self.params = params
-        self._cg = to_record(params.controller).view(np.ndarray)
-        self._vp = to_record(params.vehicle).view(np.ndarray)
+        self._cg = kernel_records(to_record(params.controller))
+        self._vp = kernel_records(to_record(params.vehicle))
         self._u1_max = float(thrust_max(self._vp[0]))
         v = params.vehicle
         self._mass = v.mass + v.payload_mass

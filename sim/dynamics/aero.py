@@ -25,29 +25,29 @@ def drag_force_W(
     vx: float,
     vy: float,
     vz: float,
-    R_WB: np.ndarray,
+    R_WB: np.ndarray | tuple[tuple[float, float, float], ...],
     rotor_speed_sum: float,
     vp: Record,
     air_density: float,
 ) -> tuple[float, float, float]:
     """Total drag force in the world frame [N] for airspeed (vx, vy, vz) (vehicle minus wind,
-    world frame)."""
+    world frame); `R_WB[i][j]` a 3x3 array or `sim.rotation.rot_rows`' tuples."""
     speed = math.sqrt(vx * vx + vy * vy + vz * vz)
     fx = fy = fz = 0.0
     if speed > 1e-9:
         # sin(alpha): component of the flow direction along the body z axis (rotor-plane normal)
-        sin_a = abs(vx * R_WB[0, 2] + vy * R_WB[1, 2] + vz * R_WB[2, 2]) / speed
+        sin_a = abs(vx * R_WB[0][2] + vy * R_WB[1][2] + vz * R_WB[2][2]) / speed
         cos_a = math.sqrt(max(0.0, 1.0 - sin_a * sin_a))
         area = vp.area_top * sin_a + vp.area_side * cos_a
         k = 0.5 * vp.drag_coefficient * air_density * area * speed
         fx, fy, fz = -k * vx, -k * vy, -k * vz
     # rotor drag acts on the airspeed's components in the rotor plane (body x and y)
-    vbx = R_WB[0, 0] * vx + R_WB[1, 0] * vy + R_WB[2, 0] * vz
-    vby = R_WB[0, 1] * vx + R_WB[1, 1] * vy + R_WB[2, 1] * vz
+    vbx = R_WB[0][0] * vx + R_WB[1][0] * vy + R_WB[2][0] * vz
+    vby = R_WB[0][1] * vx + R_WB[1][1] * vy + R_WB[2][1] * vz
     c = -vp.rotor_drag * rotor_speed_sum
-    fx += c * (R_WB[0, 0] * vbx + R_WB[0, 1] * vby)
-    fy += c * (R_WB[1, 0] * vbx + R_WB[1, 1] * vby)
-    fz += c * (R_WB[2, 0] * vbx + R_WB[2, 1] * vby)
+    fx += c * (R_WB[0][0] * vbx + R_WB[0][1] * vby)
+    fy += c * (R_WB[1][0] * vbx + R_WB[1][1] * vby)
+    fz += c * (R_WB[2][0] * vbx + R_WB[2][1] * vby)
     return fx, fy, fz
 
 

@@ -61,8 +61,10 @@ def mix(
 
 
 @kernel
-def rotor_wrench(w: np.ndarray, vp: Record) -> tuple[float, float, float, float]:
-    """(U1, U2, U3, U4) of eq. 2 for rotor speeds `w` [rad/s]."""
+def rotor_wrench(
+    w: np.ndarray | tuple[float, float, float, float], vp: Record
+) -> tuple[float, float, float, float]:
+    """(U1, U2, U3, U4) of eq. 2 for rotor speeds `w` [rad/s] (an array or a 4-tuple)."""
     s1, s2, s3, s4 = w[0] * w[0], w[1] * w[1], w[2] * w[2], w[3] * w[3]
     U1 = vp.k_thrust * (s1 + s2 + s3 + s4)
     U2 = vp.k_thrust * vp.arm_length * (s3 - s1)

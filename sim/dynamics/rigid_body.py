@@ -19,12 +19,14 @@ w_i_dot = (w_i_cmd - w_i) / tau_m.
 
 from __future__ import annotations
 
+from typing import TypeAlias
+
 import numpy as np
 
 from sim.dynamics.aero import drag_force_W
 from sim.dynamics.motors import rotor_wrench
 from sim.jit import Record, kernel
-from sim.rotation import rot_from_quat_into
+from sim.rotation import rot_rows
 
 POS, VEL, QUAT, OMEGA, ROTOR = 0, 3, 6, 10, 13
 N_ODE = 17
@@ -43,42 +45,32 @@ STATE_LAYOUT = {
 }
 
 
+State: TypeAlias = tuple[float, ...]
+"""The first `N_ODE` entries of x as a tuple of floats: the physics' inner loop keeps the
+state in registers (a view or a scratch array per evaluation costs as much as the algebra)."""
+
+
 @kernel
 def derivative(
-    x: np.ndarray,
-    rotor_cmd: np.ndarray,
-    wind_W: np.ndarray,
-    vp: Record,
-    env: Record,
-    dx: np.ndarray,
-    R: np.ndarray,
-) -> None:
-    """Write dx/dt of the first `N_ODE` entries of `x` into `dx` (R: 3x3 scratch)."""
-    rot_from_quat_into(x[QUAT : QUAT + 4], R)
-    w1, w2, w3, w4 = x[ROTOR], x[ROTOR + 1], x[ROTOR + 2], x[ROTOR + 3]
-    U1, U2, U3, U4 = rotor_wrench(x[ROTOR : ROTOR + 4], vp)
+    s: State, rotor_cmd: np.ndarray, wind_W: np.ndarray, vp: Record, env: Record
+) -> State:
+    """dx/dt of the ODE state `s` (the first `N_ODE` entries of x, as a tuple)."""
+    vx, vy, vz = s[VEL], s[VEL + 1], s[VEL + 2]
+    qw, qx, qy, qz = s[QUAT], s[QUAT + 1], s[QUAT + 2], s[QUAT + 3]
+    p, qq, r = s[OMEGA], s[OMEGA + 1], s[OMEGA + 2]
+    w1, w2, w3, w4 = s[ROTOR], s[ROTOR + 1], s[ROTOR + 2], s[ROTOR + 3]
+    R = rot_rows((qw, qx, qy, qz))
+    U1, U2, U3, U4 = rotor_wrench((w1, w2, w3, w4), vp)
     m = vp.mass + vp.payload_mass
     dfx, dfy, dfz = drag_force_W(
-        x[VEL] - wind_W[0],
-        x[VEL + 1] - wind_W[1],
-        x[VEL + 2] - wind_W[2],
+        vx - wind_W[0],
+        vy - wind_W[1],
+        vz - wind_W[2],
         R,
         w1 + w2 + w3 + w4,
         vp,
         env.air_density,
     )
-    dx[POS] = x[VEL]
-    dx[POS + 1] = x[VEL + 1]
-    dx[POS + 2] = x[VEL + 2]
-    dx[VEL] = (R[0, 2] * U1 + dfx) / m
-    dx[VEL + 1] = (R[1, 2] * U1 + dfy) / m
-    dx[VEL + 2] = (R[2, 2] * U1 + dfz) / m - env.gravity
-    p, qq, r = x[OMEGA], x[OMEGA + 1], x[OMEGA + 2]
-    qw, qx, qy, qz = x[QUAT], x[QUAT + 1], x[QUAT + 2], x[QUAT + 3]
-    dx[QUAT] = 0.5 * (-qx * p - qy * qq - qz * r)
-    dx[QUAT + 1] = 0.5 * (qw * p + qy * r - qz * qq)
-    dx[QUAT + 2] = 0.5 * (qw * qq - qx * r + qz * p)
-    dx[QUAT + 3] = 0.5 * (qw * r + qx * qq - qy * p)
     ix, iy, iz = vp.ixx, vp.iyy, vp.izz
     h_r = vp.rotor_inertia * (w2 + w4 - w1 - w3)
     # w x (I w + h_r e_z)
@@ -86,11 +78,23 @@ def derivative(
     cx = qq * hz - r * hy
     cy = r * hx - p * hz
     cz = p * hy - qq * hx
-    dx[OMEGA] = (U2 - cx) / ix
-    dx[OMEGA + 1] = (U3 - cy) / iy
-    dx[OMEGA + 2] = (U4 - cz) / iz
     inv_tau = 1.0 / vp.motor_tau
-    dx[ROTOR] = (rotor_cmd[0] - w1) * inv_tau
-    dx[ROTOR + 1] = (rotor_cmd[1] - w2) * inv_tau
-    dx[ROTOR + 2] = (rotor_cmd[2] - w3) * inv_tau
-    dx[ROTOR + 3] = (rotor_cmd[3] - w4) * inv_tau
+    return (
+        vx,
+        vy,
+        vz,
+        (R[0][2] * U1 + dfx) / m,
+        (R[1][2] * U1 + dfy) / m,
+        (R[2][2] * U1 + dfz) / m - env.gravity,
+        0.5 * (-qx * p - qy * qq - qz * r),
+        0.5 * (qw * p + qy * r - qz * qq),
+        0.5 * (qw * qq - qx * r + qz * p),
+        0.5 * (qw * r + qx * qq - qy * p),
+        (U2 - cx) / ix,
+        (U3 - cy) / iy,
+        (U4 - cz) / iz,
+        (rotor_cmd[0] - w1) * inv_tau,
+        (rotor_cmd[1] - w2) * inv_tau,
+        (rotor_cmd[2] - w3) * inv_tau,
+        (rotor_cmd[3] - w4) * inv_tau,
+    )

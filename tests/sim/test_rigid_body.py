@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from sim.dynamics.aero import drag_force_W
-from sim.dynamics.integrate import make_work, step_physics
+from sim.dynamics.integrate import step_physics
 from sim.dynamics.motors import mix, rotor_wrench
 from sim.dynamics.rigid_body import IMPACT, N_ODE, OMEGA, ON_GROUND, POS, QUAT, ROTOR, VEL
 from sim.rotation import euler_from_quat, rot_from_euler, rot_from_quat
@@ -17,9 +17,8 @@ STILL = np.zeros(3)
 
 
 def run(x, cmd, vp, env, seconds, *, substeps=4, wind=STILL):
-    work = make_work()
     for _ in range(round(seconds / DT)):
-        step_physics(x, cmd, wind, vp, env, DT, substeps, work)
+        step_physics(x, cmd, wind, vp, env, DT, substeps)
     return x
 
 
@@ -145,10 +144,9 @@ def test_resting_on_the_ground_neither_sinks_nor_moves():
 def test_touchdown_without_bounce():
     vp, env = physics(drag_coefficient=0.0)
     x = state(pos=(0, 0, 0.5), euler=(0.1, -0.05, 0.4))
-    work = make_work()
     landed_at = None
     for k in range(2000):
-        step_physics(x, np.zeros(4), STILL, vp, env, DT, 4, work)
+        step_physics(x, np.zeros(4), STILL, vp, env, DT, 4)
         if x[ON_GROUND] and landed_at is None:
             landed_at = k
         if landed_at is not None:
