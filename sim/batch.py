@@ -10,12 +10,15 @@ bit for bit).
 
 Noise: each vehicle keeps its own streams; the batch draws them a block (`BLOCK` steps) at a
 time into (N, BLOCK, width) buffers, the same rows a single vehicle would take, and never
-lets a call cross a block's end.
+lets a call cross a block's end. The draws are shared among the batch's threads (numpy draws
+without the GIL): drawn by one, they took a fifth of a large batch's time.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from functools import cache
 
 import numba
 import numpy as np
@@ -96,6 +99,12 @@ def run_batch(
     return k0 + n
 
 
+@cache
+def _draw_pool(threads: int) -> ThreadPoolExecutor:
+    """Threads that draw batches' noise, one pool per thread count for the process."""
+    return ThreadPoolExecutor(threads, thread_name_prefix="batch-noise")
+
+
 class VehicleBatch:
     """N simulated vehicles in shared arrays, stepped together in lockstep (all the same
     model, substeps and step index).
@@ -149,9 +158,16 @@ class VehicleBatch:
         self.setpoint[:] = rec
 
     def _draw(self) -> None:
-        for streams, buf in zip(self._streams, self._noise, strict=True):
-            for i, stream in enumerate(streams):
-                stream.take_into(buf[i])
+        def draw(rows: range) -> None:
+            for streams, buf in zip(self._streams, self._noise, strict=True):
+                for i in rows:
+                    streams[i].take_into(buf[i])
+
+        shares = [range(k, self.size, self.threads) for k in range(self.threads)]
+        if self.threads == 1:
+            draw(shares[0])
+        else:
+            list(_draw_pool(self.threads).map(draw, shares))  # waits; re-raises an error
         self._at = 0
 
     def step(self, n: int = 1) -> None:
