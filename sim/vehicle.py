@@ -102,6 +102,7 @@ class SimVehicle:
             raise ValueError("substeps must be at least 1")
         self.params = params or SimParams()
         self.model: Model = model
+        self._reduced = model == "reduced"
         self.seed = int(seed)
         self.substeps = int(substeps)
         self.reduced_params = reduced_params or ReducedParams()
@@ -130,6 +131,8 @@ class SimVehicle:
         self.sensors[0]["gyro_bias"] = bias[:3] * sens.gyro_bias_std
         self.sensors[0]["accel_bias"] = bias[3:] * sens.accel_bias_std
         self._place(np.asarray(position, dtype=float), float(yaw), airborne)
+        self._noise_order = [self._streams[name] for name in STREAMS]  # the kernel's order
+        self._kernel_args = kernel_state(self)
 
     # -- set-up -------------------------------------------------------------------------
 
@@ -180,6 +183,7 @@ class SimVehicle:
         """
         self.params = params
         self._load_records()
+        self._kernel_args = kernel_state(self)
 
     # -- commands -----------------------------------------------------------------------
 
@@ -213,16 +217,11 @@ class SimVehicle:
         return self.step_index * DT
 
     def _run(self, n: int) -> None:
-        st = self._streams
-        noise = (st[name].take(n) for name in STREAMS)  # in the kernel's order
+        # at 50 Hz the Python around the kernel costs as much as its physics: nothing here
+        # that can be done once
+        noise = [stream.take(n) for stream in self._noise_order]
         self.step_index = run_steps(
-            n,
-            self.step_index,
-            DT,
-            self.substeps,
-            self.model == "reduced",
-            *kernel_state(self),
-            *noise,
+            n, self.step_index, DT, self.substeps, self._reduced, *self._kernel_args, *noise
         )
 
     def step(self, n: int = 1) -> None:
