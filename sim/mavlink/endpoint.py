@@ -50,7 +50,6 @@ READ_ONLY = {
 }
 """What any ground station may send a vehicle locked to another: it changes nothing."""
 IGNORED = (
-    "HEARTBEAT",
     "SYSTEM_TIME",
     "REQUEST_DATA_STREAM",
     "MISSION_ACK",
@@ -114,6 +113,8 @@ class Px4Endpoint:
         self.stamped: StampedSetpoints | None = None
         """In lockstep (`serve_stamped()`): setpoints stamped ahead of the vehicle's time."""
         self._one_shots: list[tuple[int, Link]] = []
+        self._greeted: set[tuple[int, int, int]] = set()
+        """(link, system, component) of every peer whose first heartbeat was answered."""
         self.state: VehicleState = backend.state()
         self._commander_armed = False
         self.telemetry.setpoint = local_setpoint(pos=self.state.pos_enu, yaw=0.0)
@@ -232,6 +233,9 @@ class Px4Endpoint:
             return  # our own packet echoed back
         self.counters.received += 1
         kind = msg.get_type()
+        if kind == "HEARTBEAT":
+            self._greet(msg, link)
+            return
         if kind in IGNORED or not self._for_me(msg):
             return
         try:
@@ -246,6 +250,15 @@ class Px4Endpoint:
             self.counters.faults += 1
             log.exception("%s from %d: not handled", kind, msg.get_srcSystem())
             self.complain(f"{kind}: not handled (a fault, logged)")
+
+    def _greet(self, msg: Message, link: Link) -> None:
+        """A peer's first heartbeat gets ours at once, not at the next of our 1 Hz: a ground
+        station connects as soon as it is heard (on udpin, our heartbeats before it had
+        reached nobody)."""
+        peer = (id(link), msg.get_srcSystem(), msg.get_srcComponent())
+        if peer not in self._greeted:
+            self._greeted.add(peer)
+            self.send(self.telemetry.heartbeat(self.state), link)
 
     def _on_mission_set_current(self, msg: Message, link: Link) -> None:
         self.commander.set_mission_current(msg.seq, self.state)

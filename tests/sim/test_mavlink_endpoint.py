@@ -6,6 +6,7 @@ mission protocols, bad input, and the pitfalls of docs/px4-mavlink.md (§9), one
 import math
 import socket
 import struct
+import time
 
 import pytest
 
@@ -70,6 +71,27 @@ def test_heartbeat_is_a_px4_quadrotor_from_component_1(sim):
     assert not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
     assert mode_of(hb) == Px4Mode.POSCTL
     assert hb.system_status == M.MAV_STATE_STANDBY
+
+
+def test_a_new_ground_station_is_answered_at_once_and_once():
+    """Before any grant the vehicle's own heartbeat comes once a wall second (on udpin the
+    first went to nobody): a ground station's first heartbeat gets one back at once."""
+    vehicle = InProcessVehicle(ServerConfig(speed=math.inf, params=SimParams())).start()
+    try:
+        started = time.monotonic()
+        c = Client(vehicle.url)  # sends its heartbeat, waits for the vehicle's
+        assert time.monotonic() - started < 0.5
+        for _ in range(5):
+            c.conn.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        end = time.monotonic() + 0.5
+        beats = []
+        while (left := end - time.monotonic()) > 0:
+            if (m := c.conn.recv_match(type="HEARTBEAT", blocking=True, timeout=left)) is not None:
+                beats.append(m)
+        assert len(beats) <= 1  # no answer to a known peer (the 1 Hz one may fall in)
+        c.close()
+    finally:
+        vehicle.stop()
 
 
 def test_heartbeat_tracks_arming_and_mode(sim):
