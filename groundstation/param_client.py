@@ -66,12 +66,14 @@ class ParameterClient:
         deadline = self.link.wall() + timeout
         heard = -1
         while self.link.wall() < deadline:
-            if count[0] is None or len(got) == heard:  # nothing yet, or the list has ended
-                if count[0] is not None:
-                    break
+            if count[0] is not None and len(got) == heard:
+                break  # the list has ended
+            # listening before asking: the answers can all be in before `send` returns
+            waiter = self.link.expect(collect)
+            if count[0] is None:  # nothing yet
                 self.link.send(M.MAVLink_param_request_list_message(sysid, compid))
             heard = len(got)
-            if self.link.wait(self.link.expect(collect), LIST_QUIET) is not None:
+            if self.link.wait(waiter, LIST_QUIET) is not None:
                 break  # all of them
         total = count[0] or 0
         for _ in range(REQUEST_RETRIES + 1):  # rounds: every missing one asked for at once

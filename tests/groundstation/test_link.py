@@ -294,6 +294,55 @@ def test_against_the_simulated_vehicle():
             link.close()
 
 
+class InstantParameters:
+    """A link to a vehicle that answers a parameter list before `send` returns (a fast
+    vehicle, on loopback, while the sender's thread waits for the GIL)."""
+
+    def __init__(self, count: int) -> None:
+        self.count = count
+        self.requests = 0
+        self._waiters: list[tuple[object, threading.Event, list]] = []
+
+    def vehicle_id(self) -> tuple[int, int]:
+        return 1, 1
+
+    def wall(self) -> float:
+        return time.monotonic()
+
+    def expect(self, match):
+        waiter = (match, threading.Event(), [])
+        self._waiters.append(waiter)
+        return waiter
+
+    def wait(self, waiter, timeout: float):
+        if waiter in self._waiters and not waiter[1].wait(timeout):
+            self._waiters.remove(waiter)
+            return None
+        return waiter[2][0] if waiter[2] else None
+
+    def send(self, msg) -> None:
+        if msg.get_type() != "PARAM_REQUEST_LIST":
+            return
+        self.requests += 1
+        for i in range(self.count):
+            value = M.MAVLink_param_value_message(
+                f"P{i}".encode(), float(i), M.MAV_PARAM_TYPE_REAL32, self.count, i
+            )
+            for waiter in list(self._waiters):
+                if waiter[0](value):
+                    waiter[2].append(value)
+                    waiter[1].set()
+                    self._waiters.remove(waiter)
+
+
+def test_a_parameter_list_answered_at_once_is_taken_whole_from_one_request():
+    link = InstantParameters(26)
+    params = ParameterClient(link)  # duck-typed: the calls get_all makes, no more
+    values = params.get_all(timeout=3.0)
+    assert values == {f"P{i}": float(i) for i in range(26)}
+    assert link.requests == 1 and params.retries == 0
+
+
 def test_messages_held_for_the_next_send_share_its_datagram():
     """A lockstep grant's setpoints go with the grant, in one datagram, in order; on an
     impaired link each goes alone (its loss is per message, as a radio's)."""
