@@ -408,8 +408,21 @@ class VehicleLink:
         what = what or f"command {command}"
         p = [float(v) for v in params] + [math.nan] * (7 - len(params))
         since = self.now()
+        working = threading.Event()
+
+        def final(m: Message) -> bool:
+            """The command's final ACK; an IN_PROGRESS one only says the vehicle is at it
+            (one waiter for both: the final ACK may be right behind it)."""
+            if m.get_type() != "COMMAND_ACK" or m.command != command:
+                return False
+            if m.result == M.MAV_RESULT_IN_PROGRESS:
+                working.set()
+                return False
+            return True
+
         for attempt in range(retries + 1):
-            waiter = self.expect(lambda m: m.get_type() == "COMMAND_ACK" and m.command == command)
+            working.clear()
+            waiter = self.expect(final)
             if use_int:
                 msg = M.MAVLink_command_int_message(
                     sysid, compid, frame, command, 0, 0, *p[:4], x, y, z
@@ -417,12 +430,11 @@ class VehicleLink:
             else:
                 msg = M.MAVLink_command_long_message(sysid, compid, command, attempt, *p)
             self.send(msg)
-            ack = self.wait(waiter, timeout)
-            while ack is not None and ack.result == M.MAV_RESULT_IN_PROGRESS:
-                waiter = self.expect(
-                    lambda m: m.get_type() == "COMMAND_ACK" and m.command == command
-                )
-                ack = self.wait(waiter, 3 * timeout)
+            patience = timeout
+            while not waiter.event.wait(patience) and working.is_set():
+                working.clear()  # each IN_PROGRESS gives the vehicle longer
+                patience = 3 * timeout
+            ack = self.wait(waiter, 0.0)
             if ack is None:
                 log.info("%s: no ACK (attempt %d)", what, attempt + 1)
                 continue

@@ -66,6 +66,7 @@ class FakeVehicle:
         self.beat_period = 0.1
         self.drop_commands = 0  # ignore this many COMMAND_LONGs before answering
         self.answer = M.MAV_RESULT_ACCEPTED
+        self.in_progress_first = False  # an IN_PROGRESS ACK just before the final one
         self.seq_jumps = 0  # skip this many sequence numbers once
         self.answer_timesync = threading.Event()  # reply to a TIMESYNC only when set
         self.answer_timesync.set()
@@ -107,9 +108,10 @@ class FakeVehicle:
                     self.conn.mav.statustext_send(
                         M.MAV_SEVERITY_CRITICAL, b"Arming denied: testing"
                     )
-                self.conn.mav.command_ack_send(
-                    m.command, self.answer, 0, 0, m.get_srcSystem(), m.get_srcComponent()
-                )
+                src = (m.get_srcSystem(), m.get_srcComponent())
+                if self.in_progress_first:
+                    self.conn.mav.command_ack_send(m.command, M.MAV_RESULT_IN_PROGRESS, 50, 0, *src)
+                self.conn.mav.command_ack_send(m.command, self.answer, 0, 0, *src)
             elif kind == "TIMESYNC" and m.tc1 == 0:
                 self.timesyncs.append(m)
                 self.answer_timesync.wait(PATIENCE)
@@ -152,6 +154,17 @@ def test_a_lost_ack_is_retried(fake):
     v.drop_commands = 2
     link.arm()
     assert [m.confirmation for m in v.commands] == [0, 1, 2]
+
+
+def test_a_final_ack_right_behind_in_progress_is_taken(fake):
+    """A long command's IN_PROGRESS and its final ACK back to back (the reader can handle
+    both before the sender wakes): the final one is not missed and nothing is sent again."""
+    v, link, _ = fake
+    v.in_progress_first = True
+    for _ in range(5):
+        ack = link.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arm")
+        assert ack.result == M.MAV_RESULT_ACCEPTED
+    assert [m.confirmation for m in v.commands] == [0] * 5
 
 
 def test_no_answer_is_a_clear_error(fake):
