@@ -365,7 +365,8 @@ class VehicleLink:
             with self._waiters_lock:
                 if waiter in self._waiters:
                     self._waiters.remove(waiter)
-            return None
+                    return None
+            # else the reader answered it as the wait ended (it sets, then removes, locked)
         return waiter.msg
 
     def vehicle_id(self) -> tuple[int, int]:

@@ -65,14 +65,16 @@ PRELOAD = {
 """Per package: third-party libraries its rules allow and that load nothing a rule bans."""
 
 FORK_SERVER = """
-import json, os, sys
+import json, os, signal, sys
 preload, checks = json.loads(sys.argv[1])
 for lib in preload:
     __import__(lib)
 found = {}
 for module, banned in checks:
     r, w = os.pipe()
-    if os.fork() == 0:
+    pid = os.fork()
+    if pid == 0:
+        signal.alarm(60)  # an import that hangs ends its child, not the test run
         try:
             __import__(module)
             bad = sorted(m for m in sys.modules if m.split('.')[0] in banned)
@@ -82,8 +84,9 @@ for module, banned in checks:
         os._exit(0)
     os.close(w)
     with os.fdopen(r, 'rb') as pipe:
-        found[module] = json.loads(pipe.read() or b'["the child died"]')
-    os.wait()
+        data = pipe.read()
+    status = os.waitpid(pid, 0)[1]
+    found[module] = json.loads(data) if data else [f'the child died: wait status {status}']
 print(json.dumps(found))
 """
 
@@ -96,11 +99,15 @@ def banned_loads() -> dict[str, list[str]]:
         checks = [(m, forbidden(m)) for m in modules(package)]
         arg = json.dumps([PRELOAD[package.__name__], checks])
         command = [sys.executable, "-c", FORK_SERVER, arg]
-        children.append(subprocess.Popen(command, stdout=subprocess.PIPE, text=True))
+        pipes = {"stdout": subprocess.PIPE, "stderr": subprocess.PIPE}
+        children.append(subprocess.Popen(command, text=True, **pipes))
     found: dict[str, list[str]] = {}
     for child in children:
-        out, _ = child.communicate(timeout=300)
-        assert child.returncode == 0
+        try:
+            out, err = child.communicate(timeout=300)
+        finally:
+            child.kill()
+        assert child.returncode == 0, err
         found.update(json.loads(out))
     return found
 

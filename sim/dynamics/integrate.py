@@ -45,6 +45,9 @@ def _level_keep_yaw(x: np.ndarray) -> None:
     x[QUAT + 3] = math.sin(0.5 * yaw)
 
 
+assert N_ODE == 17, "_ode_state, _add and _slope are written out for 17 entries"
+
+
 @kernel
 def _ode_state(x: np.ndarray) -> State:
     """The first `N_ODE` entries of x as a `State` tuple."""
@@ -122,7 +125,7 @@ def _rk4(
     x: np.ndarray, rotor_cmd: np.ndarray, wind_W: np.ndarray, vp: Record, env: Record, h: float
 ) -> None:
     """One classical RK4 step of length h, the stages kept in registers (bit for bit the
-    same arithmetic as on arrays, twice as fast)."""
+    same arithmetic as on scratch arrays, a quarter faster)."""
     s = _ode_state(x)
     k1 = derivative(s, rotor_cmd, wind_W, vp, env)
     k2 = derivative(_add(s, 0.5 * h, k1), rotor_cmd, wind_W, vp, env)

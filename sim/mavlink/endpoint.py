@@ -113,8 +113,9 @@ class Px4Endpoint:
         self.stamped: StampedSetpoints | None = None
         """In lockstep (`serve_stamped()`): setpoints stamped ahead of the vehicle's time."""
         self._one_shots: list[tuple[int, Link]] = []
-        self._greeted: set[tuple[int, int, int]] = set()
-        """(link, system, component) of every peer whose first heartbeat was answered."""
+        self._greeted: set[tuple[int, object, int, int]] = set()
+        """(link, address, system, component) of every peer whose first heartbeat was
+        answered (a ground station restarted with the same ids comes from a new port)."""
         self.state: VehicleState = backend.state()
         self._commander_armed = False
         self.telemetry.setpoint = local_setpoint(pos=self.state.pos_enu, yaw=0.0)
@@ -255,7 +256,8 @@ class Px4Endpoint:
         """A peer's first heartbeat gets ours at once, not at the next of our 1 Hz: a ground
         station connects as soon as it is heard (on udpin, our heartbeats before it had
         reached nobody)."""
-        peer = (id(link), msg.get_srcSystem(), msg.get_srcComponent())
+        address = getattr(link.conn, "last_address", None)  # UDP; None on serial and TCP
+        peer = (id(link), address, msg.get_srcSystem(), msg.get_srcComponent())
         if peer not in self._greeted:
             self._greeted.add(peer)
             self.send(self.telemetry.heartbeat(self.state), link)

@@ -80,7 +80,7 @@ def test_a_new_ground_station_is_answered_at_once_and_once():
     try:
         started = time.monotonic()
         c = Client(vehicle.url)  # sends its heartbeat, waits for the vehicle's
-        assert time.monotonic() - started < 0.5
+        answered = time.monotonic() - started
         for _ in range(5):
             c.conn.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
         end = time.monotonic() + 0.5
@@ -88,10 +88,11 @@ def test_a_new_ground_station_is_answered_at_once_and_once():
         while (left := end - time.monotonic()) > 0:
             if (m := c.conn.recv_match(type="HEARTBEAT", blocking=True, timeout=left)) is not None:
                 beats.append(m)
-        assert len(beats) <= 1  # no answer to a known peer (the 1 Hz one may fall in)
         c.close()
     finally:
         vehicle.stop()
+    assert answered < 0.5
+    assert len(beats) <= 1  # no answer to a known peer (the 1 Hz one may fall in)
 
 
 def test_heartbeat_tracks_arming_and_mode(sim):

@@ -14,6 +14,8 @@ import pytest
 from sim.setpoint import local_setpoint
 from sim.vehicle import SimVehicle
 
+ROOT = Path(__file__).resolve().parents[2]
+
 STEPS = 600
 """0.6 s: the reference runs at about 3 ms a step."""
 
@@ -43,7 +45,8 @@ def reference(model: str, out: Path) -> np.ndarray:
         "numpy.save(sys.argv[2], trajectory(sys.argv[1]))"
     )
     env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
-    subprocess.run([sys.executable, "-c", code, model, str(out)], env=env, check=True)
+    command = [sys.executable, "-c", code, model, str(out)]
+    subprocess.run(command, env=env, cwd=ROOT, check=True, timeout=300)
     return np.load(out)
 
 
@@ -52,7 +55,11 @@ def test_the_compiled_loop_flies_as_the_plain_python_reference(model: str, tmp_p
     fast = trajectory(model)
     ref = reference(model, tmp_path / "ref.npy")
     assert fast.shape == ref.shape
-    assert np.ptp(fast[:, :3], axis=0).max() > 0.05  # the vehicles moved
+    airborne, ground = fast[0::2], fast[1::2]  # the flights did something
+    assert np.ptp(airborne[:, -4:-1], axis=0).min() > 0.01  # rate commands at work
+    assert np.ptp(ground[:, -1]) > 0.5  # thrust [N] for the take-off
+    if model == "full":  # (the reduced model has no true state in x)
+        assert np.ptp(airborne[:, :2], axis=0).min() > 0.05  # off along its curve
     # relative to each quantity's own scale over the flight (an entry that passes through 0)
     scale = np.maximum(np.abs(ref).max(axis=0), 1e-6)
     worst = (np.abs(fast - ref) / scale).max()
