@@ -18,6 +18,7 @@ from common.mavlink.px4 import Px4Mode
 from groundstation.clock import session_clock
 from groundstation.link import (
     COMMAND_RETRIES,
+    COMMAND_TIMEOUT,
     HEARTBEAT_TIMEOUT,
     CommandError,
     LinkError,
@@ -67,6 +68,7 @@ class FakeVehicle:
         self.drop_commands = 0  # ignore this many COMMAND_LONGs before answering
         self.answer = M.MAV_RESULT_ACCEPTED
         self.in_progress_first = False  # an IN_PROGRESS ACK just before the final one
+        self.final_after = 0.0  # [s] between the IN_PROGRESS and the final ACK
         self.seq_jumps = 0  # skip this many sequence numbers once
         self.answer_timesync = threading.Event()  # reply to a TIMESYNC only when set
         self.answer_timesync.set()
@@ -111,6 +113,7 @@ class FakeVehicle:
                 src = (m.get_srcSystem(), m.get_srcComponent())
                 if self.in_progress_first:
                     self.conn.mav.command_ack_send(m.command, M.MAV_RESULT_IN_PROGRESS, 50, 0, *src)
+                    time.sleep(self.final_after)
                 self.conn.mav.command_ack_send(m.command, self.answer, 0, 0, *src)
             elif kind == "TIMESYNC" and m.tc1 == 0:
                 self.timesyncs.append(m)
@@ -165,6 +168,15 @@ def test_a_final_ack_right_behind_in_progress_is_taken(fake):
         ack = link.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arm")
         assert ack.result == M.MAV_RESULT_ACCEPTED
     assert [m.confirmation for m in v.commands] == [0] * 5
+
+
+def test_in_progress_buys_a_long_command_more_time(fake):
+    """A final ACK later than the timeout, after an IN_PROGRESS: waited for, not sent again."""
+    v, link, _ = fake
+    v.in_progress_first, v.final_after = True, 1.5 * COMMAND_TIMEOUT
+    ack = link.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arm")
+    assert ack.result == M.MAV_RESULT_ACCEPTED
+    assert [m.confirmation for m in v.commands] == [0]
 
 
 def test_no_answer_is_a_clear_error(fake):
