@@ -369,6 +369,20 @@ class VehicleLink:
             # else the reader answered it as the wait ended (it sets, then removes, locked)
         return waiter.msg
 
+    def exchange(
+        self, msg: Message, answer: Callable[[Message], bool], timeout: float, tries: int
+    ) -> tuple[Message | None, int]:
+        """Send `msg` until a message that `answer` accepts comes, at most `tries` times,
+        waiting `timeout` s of wall time after each: (the answer, or None; the sends after
+        the first)."""
+        for attempt in range(tries):
+            waiter = self.expect(answer)
+            self.send(msg)
+            reply = self.wait(waiter, timeout)
+            if reply is not None:
+                return reply, attempt
+        return None, tries - 1
+
     def vehicle_id(self) -> tuple[int, int]:
         """(system, component) of the vehicle; LinkLost before one has been heard."""
         if self.target is None:

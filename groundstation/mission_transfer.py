@@ -80,13 +80,10 @@ def _exchange(
     link: VehicleLink, msg: Message, answer: Callable[[Message], bool], what: str
 ) -> tuple[Message, int]:
     """Send `msg` until an answer that `answer` accepts comes; (the answer, resends)."""
-    for attempt in range(TRIES):
-        waiter = link.expect(answer)
-        link.send(msg)
-        reply = link.wait(waiter, ANSWER_TIMEOUT)
-        if reply is not None:
-            return reply, attempt
-    raise MissionTransferError(f"{what}: no answer from the vehicle after {TRIES} tries")
+    reply, resent = link.exchange(msg, answer, ANSWER_TIMEOUT, TRIES)
+    if reply is None:
+        raise MissionTransferError(f"{what}: no answer from the vehicle after {TRIES} tries")
+    return reply, resent
 
 
 def _mission(msg: Message, *kinds: str) -> bool:

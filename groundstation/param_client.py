@@ -10,6 +10,7 @@ Values travel as `common.mavlink.param_codec` encodes them (integers bytewise, a
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 from common.mavlink.dialect import Message, mavlink
 from common.mavlink.param_codec import INT_TYPES, decode_value, encode_value
@@ -28,6 +29,11 @@ LIST_QUIET = 0.5
 """[s of wall time] A parameter list with no new value for this long has ended."""
 
 
+def _value_of(name: str) -> Callable[[Message], bool]:
+    """Matches the PARAM_VALUE of parameter `name`."""
+    return lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == name
+
+
 class ParameterClient:
     """The parameters of the vehicle at the other end of `link`."""
 
@@ -39,15 +45,11 @@ class ParameterClient:
     def get(self, name: str, timeout: float = COMMAND_TIMEOUT) -> float | int:
         """A parameter's value (PARAM_REQUEST_READ), retried."""
         sysid, compid = self.link.vehicle_id()
-        for _ in range(COMMAND_RETRIES + 1):
-            waiter = self.link.expect(
-                lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == name
-            )
-            self.link.send(M.MAVLink_param_request_read_message(sysid, compid, name.encode(), -1))
-            msg = self.link.wait(waiter, timeout)
-            if msg is not None:
-                return decode_value(msg.param_value, msg.param_type)
-        raise CommandError(f"read {name}", None)
+        ask = M.MAVLink_param_request_read_message(sysid, compid, name.encode(), -1)
+        msg, _ = self.link.exchange(ask, _value_of(name), timeout, COMMAND_RETRIES + 1)
+        if msg is None:
+            raise CommandError(f"read {name}", None)
+        return decode_value(msg.param_value, msg.param_type)
 
     def get_all(self, timeout: float = 10.0) -> dict[str, float | int]:
         """Every parameter (PARAM_REQUEST_LIST), then asking by index for those that went
@@ -95,29 +97,22 @@ class ParameterClient:
         sysid, compid = self.link.vehicle_id()
         ptype = M.MAV_PARAM_TYPE_INT32 if integer else M.MAV_PARAM_TYPE_REAL32
         since = self.link.now()
-        for _ in range(COMMAND_RETRIES + 1):
-            waiter = self.link.expect(
-                lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == name
+        ask = M.MAVLink_param_set_message(
+            sysid, compid, name.encode(), encode_value(value, ptype), ptype
+        )
+        msg, _ = self.link.exchange(ask, _value_of(name), COMMAND_TIMEOUT, COMMAND_RETRIES + 1)
+        if msg is None:
+            raise CommandError(f"set {name}", None)
+        got = decode_value(msg.param_value, msg.param_type)
+        same = (
+            got == value
+            if msg.param_type in INT_TYPES
+            else math.isclose(got, value, rel_tol=1e-6, abs_tol=1e-7)
+        )
+        if not same:
+            raise CommandError(
+                f"set {name} = {value:g}",
+                M.MAV_RESULT_DENIED,
+                self.link.reason_since(since) or f"it kept {got:g}",
             )
-            self.link.send(
-                M.MAVLink_param_set_message(
-                    sysid, compid, name.encode(), encode_value(value, ptype), ptype
-                )
-            )
-            msg = self.link.wait(waiter, COMMAND_TIMEOUT)
-            if msg is None:
-                continue
-            got = decode_value(msg.param_value, msg.param_type)
-            same = (
-                got == value
-                if msg.param_type in INT_TYPES
-                else math.isclose(got, value, rel_tol=1e-6, abs_tol=1e-7)
-            )
-            if not same:
-                raise CommandError(
-                    f"set {name} = {value:g}",
-                    M.MAV_RESULT_DENIED,
-                    self.link.reason_since(since) or f"it kept {got:g}",
-                )
-            return got
-        raise CommandError(f"set {name}", None)
+        return got
