@@ -102,7 +102,6 @@ class SimVehicle:
             raise ValueError("substeps must be at least 1")
         self.params = params or SimParams()
         self.model: Model = model
-        self._reduced = model == "reduced"
         self.seed = int(seed)
         self.substeps = int(substeps)
         self.reduced_params = reduced_params or ReducedParams()
@@ -217,11 +216,12 @@ class SimVehicle:
         return self.step_index * DT
 
     def _run(self, n: int) -> None:
-        # at 50 Hz the Python around the kernel costs as much as its physics: nothing here
-        # that can be done once
+        # at 50 Hz the Python around the kernel costs half as much as its physics: nothing
+        # here that can be done once
         noise = [stream.take(n) for stream in self._noise_order]
+        reduced = self.model == "reduced"
         self.step_index = run_steps(
-            n, self.step_index, DT, self.substeps, self._reduced, *self._kernel_args, *noise
+            n, self.step_index, DT, self.substeps, reduced, *self._kernel_args, *noise
         )
 
     def step(self, n: int = 1) -> None:
