@@ -81,4 +81,11 @@ def summary_table(result: FlightResult) -> str:
         lines.append(f"{len(result.checks) - failed} of {len(result.checks)} checks passed")
     elif result.outcome.value == "completed":
         lines.append("no checks in this mission")
+    if result.params_set:
+        kept = set(result.params_kept)
+        said = [
+            f"{n} {v:g}" + (" (NOT restored)" if n in kept else "")
+            for n, v in result.params_set.items()
+        ]
+        lines.append("parameters for this flight: " + ", ".join(said))
     return "\n".join(lines)

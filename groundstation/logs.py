@@ -99,6 +99,8 @@ class FlightLog:
                 flight_time=result.flight_time,
                 path_start_unix=result.path_start_unix,
                 home_enu=result.home_enu,
+                mission_params=result.params_set,
+                mission_params_not_restored=result.params_kept,
             )
         self.finish(status=status, stream=self.record(stream) if stream else None, **fields)
 

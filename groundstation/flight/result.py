@@ -41,6 +41,10 @@ class FlightResult:
     """When the path began, on the log's clock (unix seconds), for `groundstation report`."""
     home_enu: tuple[float, float, float] | None = None
     """Where the path is relative to (where the vehicle armed), world ENU."""
+    params_set: dict[str, float] = field(default_factory=dict)
+    """The mission's [params] set on the vehicle for the flight."""
+    params_kept: list[str] = field(default_factory=list)
+    """Those of them not put back afterwards: the vehicle still has the mission's value."""
 
     @property
     def passed(self) -> bool:

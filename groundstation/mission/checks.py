@@ -5,6 +5,7 @@ logged GPS and pressure height) with the reference the ground station streamed, 
 
 - tracking error [m]: the largest horizontal distance from the reference, over the segment
   after its first `skip` seconds (Figs. 10, 11: "trajectory errors within 0.5 m");
+  `tracking_error_3d` the same in three dimensions (height included);
 - steady error [m]: the distance from the segment's final reference to the mean position
   over its last `settle` seconds (Figs. 6, 7);
 - overshoot [%]: for a go-to or an altitude step, the furthest excursion past the target
@@ -29,6 +30,14 @@ __all__ = ["CheckResult", "Checks", "evaluate", "segment_metrics"]
 
 MOVE_CHECKS = ("overshoot", "delay")
 """Checks that need a move with a target (a go-to, an altitude step)."""
+UNITS = {
+    "tracking_error": "m",
+    "tracking_error_3d": "m",
+    "steady_error": "m",
+    "overshoot": "%",
+    "delay": "s",
+}
+"""Every check, and its unit."""
 
 
 @dataclass(frozen=True)
@@ -39,6 +48,9 @@ class Checks:
 
     tracking_error: float | None = param(
         None, "m", "largest horizontal distance from the reference", gt=0, max=100
+    )
+    tracking_error_3d: float | None = param(
+        None, "m", "largest distance from the reference, height included", gt=0, max=100
     )
     steady_error: float | None = param(
         None, "m", "final error, averaged over `settle`", gt=0, max=100
@@ -57,11 +69,7 @@ class Checks:
 
     def limits(self) -> dict[str, float]:
         """The checks asked for: name -> limit."""
-        return {
-            name: getattr(self, name)
-            for name in ("tracking_error", "steady_error", "overshoot", "delay")
-            if getattr(self, name) is not None
-        }
+        return {name: getattr(self, name) for name in UNITS if getattr(self, name) is not None}
 
 
 @dataclass(frozen=True)
@@ -78,9 +86,6 @@ class CheckResult:
     def passed(self) -> bool:
         """Measured within the limit (a metric that could not be measured fails)."""
         return math.isfinite(self.value) and self.value <= self.limit
-
-
-UNITS = {"tracking_error": "m", "steady_error": "m", "overshoot": "%", "delay": "s"}
 
 
 def _move_of(traj: object) -> tuple[np.ndarray, np.ndarray] | None:
@@ -125,10 +130,11 @@ def segment_metrics(
         ref = np.zeros((0, 3))
     tracked = inside & (t >= start + checks.skip)
     if tracked.any():
-        err = np.linalg.norm(pos[tracked, :2] - ref[tracked[inside], :2], axis=1)
-        out["tracking_error"] = float(err.max())
+        err = pos[tracked] - ref[tracked[inside]]
+        out["tracking_error"] = float(np.linalg.norm(err[:, :2], axis=1).max())
+        out["tracking_error_3d"] = float(np.linalg.norm(err, axis=1).max())
     else:
-        out["tracking_error"] = math.nan
+        out["tracking_error"] = out["tracking_error_3d"] = math.nan
     final = traj.sample(traj.duration).pos
     tail = inside & (t >= end - checks.settle)
     out["steady_error"] = (

@@ -107,6 +107,8 @@ class MissionRunner:
         self._samples: list[Position] = []
         self._samples_lock = threading.Lock()
         self._home = np.zeros(3)
+        self._previous: dict[str, float | int] = {}
+        """The vehicle's own values of the parameters the mission set, to put back."""
 
     # -- control ------------------------------------------------------------------------
 
@@ -169,6 +171,7 @@ class MissionRunner:
         finally:
             self.streamer.set_source(None)
             self.link.remove_listener(self._on_item)
+        self._restore_params(result)
         self._set_phase(Phase.DONE)
         result.flight_time = self.clock.now() - t_start
         result.stream = self.streamer.stats()
@@ -219,7 +222,38 @@ class MissionRunner:
                 if bad
             ]
             raise TimeoutError("pre-flight checks failed: " + "; ".join(problems)) from None
+        self._set_params()
         self.params.set("MIS_TAKEOFF_ALT", float(self.mission.height))
+
+    def _set_params(self) -> None:
+        """The mission's [params], each read first (its type, and the value to put back),
+        then set and read back; a name the vehicle lacks or a value it refuses stops the
+        flight before take-off."""
+        for name, value in self.mission.params.items():
+            try:
+                old = self.params.get(name)
+            except CommandError:
+                raise CommandError(
+                    f"mission parameter {name}", None, "the vehicle has no such parameter"
+                ) from None
+            integer = isinstance(old, int)
+            self.params.set(name, int(value) if integer else value, integer)
+            self._previous[name] = old
+            log.info("parameter %s: %g -> %g for this flight", name, old, value)
+
+    def _restore_params(self, result: FlightResult) -> None:
+        """Put back what the mission's [params] changed; what could not be (a lost link, a
+        refusal) is named in the result: the vehicle keeps the mission's value."""
+        for name, old in self._previous.items():
+            try:
+                if self.link.state == LinkState.LOST:
+                    raise LinkLost("link lost")
+                self.params.set(name, old, isinstance(old, int))
+            except (LinkLost, CommandError) as exc:
+                log.warning("parameter %s not restored to %g: %s", name, old, exc)
+                result.params_kept.append(name)
+        result.params_set = {n: self.mission.params[n] for n in self._previous}
+        self._previous = {}
 
     def _takeoff(self) -> None:
         self._set_phase(Phase.TAKEOFF)

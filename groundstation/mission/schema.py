@@ -27,6 +27,10 @@ x east, y north, z up (height).
     min_battery = 0.3                  # charge needed to start
     abort_hold = 3                     # [s]
 
+    [params]                           # vehicle parameters for this flight (MAVLink
+    HB_POS_P = 0.8                     # names, set before take-off, read back, and put
+    HB_POS_TI = 10000                  # back as they were when the flight ends)
+
     [[segment]]
     type = "hover"                     # hover, goto, altitude_step, rectangle, circle,
                                        # excite (axis, signal steps|doublet|chirp,
@@ -57,7 +61,7 @@ names the file, the line and the key (e.g. "missions/x.toml:14: segment 2 (recta
 speed: must be a positive number of m/s up to 30, not -1"). Unknown keys are refused with the
 nearest known one suggested. Used by `groundstation check` and `fly`, and the UI.
 
-Why one module of 460 lines: the format's documentation (above) and its strict reader,
+Why one module of 530 lines: the format's documentation (above) and its strict reader,
 with an error for every way a file can be wrong, belong together.
 """
 
@@ -90,7 +94,9 @@ from groundstation.trajectories.base import MAX_ANGLE, MAX_DURATION
 
 __all__ = ["Mission", "MissionError", "SegmentSpec", "TomlLines", "load_mission", "parse_mission"]
 
-TOP_KEYS = ("name", "description", "height", "vehicle", "link", "safety", "segment")
+TOP_KEYS = ("name", "description", "height", "vehicle", "link", "safety", "params", "segment")
+PARAM_NAME = re.compile(r"[A-Za-z0-9_]{1,16}")
+"""A MAVLink parameter id: up to 16 characters."""
 SEGMENT_KEYS = {
     "hover": ("duration", "yaw_deg"),
     "goto": ("to", "speed", "accel", "hold", "yaw_deg"),
@@ -159,6 +165,8 @@ class Mission:
     safety: Safety
     segments: tuple[SegmentSpec, ...]
     path: Path = field(repr=False)
+    params: dict[str, float] = field(default_factory=dict)
+    """Vehicle parameters (MAVLink name -> value) the flight sets first and restores after."""
 
     @property
     def duration(self) -> float:
@@ -257,6 +265,7 @@ def parse_mission(text: str, source: str = "<mission>") -> Mission:
             f"last {path.duration:.0f} s, more than a flight can ({MAX_DURATION:g} s)",
         )
     _check_fence(path, tables["safety"], source)
+    params = _params(data.get("params", {}), source, lines)
     return Mission(
         source,
         name,
@@ -267,6 +276,7 @@ def parse_mission(text: str, source: str = "<mission>") -> Mission:
         tables["safety"],
         tuple(segments),
         path,
+        params,
     )
 
 
@@ -324,6 +334,23 @@ def _tables(data: dict[str, Any], height: float, source: str, lines: TomlLines) 
             f"{tables['safety'].geofence_height:g} m is below the take-off height",
         )
     return tables
+
+
+def _params(raw: Any, source: str, lines: TomlLines) -> dict[str, float]:
+    """The [params] table: MAVLink parameter names and finite numbers (the vehicle checks
+    the names and ranges when they are set)."""
+    if not isinstance(raw, dict):
+        raise _fail(source, lines.find(None, "params"), "params", "must be a table")
+    out = {}
+    for name, value in raw.items():
+        at, where = lines.find("params", name), f"params.{name}"
+        if not PARAM_NAME.fullmatch(name):
+            raise _fail(source, at, where, "is not a parameter name (1-16 of A-Z, 0-9, _)")
+        number = isinstance(value, int | float) and not isinstance(value, bool)
+        if not number or not math.isfinite(value):
+            raise _fail(source, at, where, f"must be a number, not {value!r}")
+        out[name] = float(value)
+    return out
 
 
 def _segment(

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from groundstation.mission.checks import evaluate
-from groundstation.mission.schema import parse_mission
+from groundstation.mission.schema import Mission, parse_mission
 from groundstation.sweep.spec import Run
 
 __all__ = ["LEAD_IN", "Task", "fly_task"]
@@ -38,14 +38,15 @@ class Task:
     runs: tuple[Run, ...]
 
 
-def _vehicles(task: Task, start: np.ndarray, yaw: float, wind: bool, gps_noise: bool) -> list:
+def _vehicles(task: Task, mission: Mission, start: np.ndarray, yaw: float) -> list:
     from groundstation.session import sim_params  # noqa: PLC0415
-    from groundstation.sweep.params import with_values  # noqa: PLC0415
+    from groundstation.sweep.params import mission_values, with_values  # noqa: PLC0415
     from sim.params import SimParams  # noqa: PLC0415
     from sim.reduced import ReducedParams  # noqa: PLC0415
     from sim.vehicle import SimVehicle  # noqa: PLC0415
 
-    base = sim_params(SimParams(), wind, gps_noise)
+    base = sim_params(SimParams(), mission.vehicle.wind, mission.vehicle.gps_noise)
+    base, _ = with_values(base, ReducedParams(), mission_values(mission.params))  # its [params]
     out = []
     for run in task.runs:
         params, reduced = with_values(base, ReducedParams(), run.values)
@@ -72,7 +73,7 @@ def fly_task(task: Task) -> list[dict[str, Any]]:
     path = mission.path
     first = path.sample(0.0)
     batch = VehicleBatch(
-        _vehicles(task, first.pos, first.yaw, mission.vehicle.wind, mission.vehicle.gps_noise),
+        _vehicles(task, mission, first.pos, first.yaw),
         threads=1,  # one task per core: the pool or the cluster spreads the tasks
     )
     every = max(1, round(1000.0 / mission.link.setpoint_rate))

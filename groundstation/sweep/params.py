@@ -17,7 +17,7 @@ if TYPE_CHECKING:
     from sim.params import SimParams
     from sim.reduced import ReducedParams
 
-__all__ = ["check_values", "with_values"]
+__all__ = ["check_values", "mission_values", "with_values"]
 
 REDUCED = "reduced"
 
@@ -63,3 +63,22 @@ def check_values(values: dict[str, Any]) -> None:
     except ParamError as exc:
         # from_table names the table: the key alone is clearer in a sweep file
         raise ParamError(re.sub(r"^\[\w+\]: ", "", str(exc))) from None
+
+
+def mission_values(params: dict[str, float]) -> dict[str, Any]:
+    """A mission's [params] (MAVLink names, as the flight sets them) as keys `section.field`
+    of the simulated vehicle; a name it does not have raises `ParamError`."""
+    from sim.mavlink.parameters import ParameterTable  # noqa: PLC0415
+    from sim.params import SimParams  # noqa: PLC0415
+
+    defaults = SimParams()
+    table = ParameterTable(defaults, {})
+    out: dict[str, Any] = {}
+    for name, value in params.items():
+        i = table.index(name)
+        e = table.entries[i] if i is not None else None
+        if e is None or e.section is None:  # read-only identity parameters are not set
+            raise ParamError(f"params.{name}: the simulated vehicle has no such parameter")
+        kind = type(getattr(getattr(defaults, e.section), e.field))
+        out[f"{e.section}.{e.field}"] = kind(value) if kind in (bool, int) else value
+    return out

@@ -132,6 +132,12 @@ def parse_sweep(text: str, source: str = "<sweep>") -> Sweep:
         mission = parse_mission(mission_text, str(mission_file))
     except (ParamError, MissionError) as exc:
         raise fail(None, "mission", str(exc)) from None
+    from groundstation.sweep.params import mission_values  # noqa: PLC0415 (loads sim.params)
+
+    try:
+        mission_values(mission.params)
+    except ParamError as exc:
+        raise fail(None, "mission", f"{mission_file}: {exc}") from None
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str) or not name:
         raise fail(None, "name", "must be a non-empty string")

@@ -64,6 +64,20 @@ def test_tracking_error_skips_what_it_is_told_to():
     assert skipped == pytest.approx(0.0, abs=1e-9)
 
 
+def test_the_3d_tracking_error_counts_the_height_and_the_horizontal_one_does_not():
+    c = Circle((0, 0, 3), 3.0, laps=1, speed=0.5)
+    path = Path((("circle", c),))
+    t = np.arange(0, c.duration, 0.02)
+    pos = np.array([c.sample(x).pos for x in t])
+    pos[:, 2] += 0.4
+    pos[:, 0] += 0.3
+    m = segment_metrics(t, pos, path, 0, Checks(tracking_error_3d=0.45))
+    assert m["tracking_error"] == pytest.approx(0.3)
+    assert m["tracking_error_3d"] == pytest.approx(0.5)
+    (result,) = evaluate(t, pos, path, [("circle", Checks(tracking_error_3d=0.45))])
+    assert result.check == "tracking_error_3d" and result.unit == "m" and not result.passed
+
+
 def test_evaluate_and_verdicts():
     ramp = GoTo((0, 0, 3), (10, 0, 3), 1.0, hold=20.0)
     path = Path((("ramp", ramp),))

@@ -33,6 +33,8 @@ BAD_FILES = {
     "unknown_top.toml": (2, ["unknown key 'wind'"]),
     "circle_too_fast.toml": (5, ["speed", "more than the vehicle's"]),
     "not_utf8.toml": (0, ["cannot read"]),
+    "bad_param_name.toml": (4, ["params.HB POS TI", "not a parameter name"]),
+    "param_not_a_number.toml": (4, ["params.HB_POS_TI", "must be a number, not 'off'"]),
 }
 
 
@@ -40,7 +42,8 @@ BAD_FILES = {
 def test_shipped_missions_are_valid(path):
     m = load_mission(path)
     assert m.segments and m.duration > 0
-    assert m.height == 3.0  # the paper flew everything at 3 m
+    # the paper flew everything at 3 m; the *_fast missions go beyond it, at 2 and 5 m
+    assert m.height == 3.0 or (path.stem.endswith("_fast") and m.height in (2.0, 5.0))
 
 
 def test_bad_files_are_all_covered():

@@ -105,6 +105,57 @@ def test_a_vehicle_that_fails_its_preflight_checks_is_not_flown():
         session.close()
 
 
+SHORT_WITH_PARAMS = """
+name = "gains"
+[params]
+HB_POS_TI = 10000
+HB_VEL_P = 0.3
+[[segment]]
+type = "hover"
+duration = 2
+"""
+
+
+def test_a_missions_params_are_flown_and_then_put_back():
+    mission, session = runner_for(SHORT_WITH_PARAMS)
+    seen = {}
+    try:
+
+        def progress(phase, segment, t, total, err):
+            if phase == Phase.FLYING and not seen:
+                seen.update(session.params.get_all())  # what the vehicle flies with
+
+        result = MissionRunner(mission, session, progress).run()
+        assert result.passed, result.reason
+        assert seen["HB_POS_TI"] == pytest.approx(10000) and seen["HB_VEL_P"] == pytest.approx(0.3)
+        assert result.params_set == {"HB_POS_TI": 10000.0, "HB_VEL_P": 0.3}
+        assert result.params_kept == []
+        after = session.params.get_all()
+        assert after["HB_POS_TI"] == pytest.approx(2.3) and after["HB_VEL_P"] == pytest.approx(0.24)
+    finally:
+        session.close()
+
+
+@pytest.mark.parametrize(
+    ("line", "why"),
+    [
+        ("HB_NO_SUCH = 1", "mission parameter HB_NO_SUCH: no answer (the vehicle has no such"),
+        ("HB_VEL_P = 99", "set HB_VEL_P = 99: denied (Parameter HB_VEL_P = 99 refused"),
+    ],
+)
+def test_a_param_the_vehicle_lacks_or_refuses_stops_the_flight_before_take_off(line, why):
+    text = SHORT_WITH_PARAMS.replace("HB_VEL_P = 0.3", line)
+    mission, session = runner_for(text)
+    try:
+        result = MissionRunner(mission, session).run()
+        assert result.outcome == Outcome.FAILED and why in result.reason, result.reason
+        assert not session.link.telemetry.armed
+        # what was set before the refusal is put back
+        assert session.params.get("HB_POS_TI") == pytest.approx(2.3)
+    finally:
+        session.close()
+
+
 def write(tmp_path, text):
     path = tmp_path / "m.toml"
     path.write_text(text)

@@ -220,3 +220,31 @@ def test_ctrl_c_stops_the_workers_with_one_line(tmp_path: Path):
     assert "Traceback" not in err
     assert err.strip().splitlines()[-1] == "groundstation sweep: interrupted; nothing written"
     assert not list(tmp_path.rglob("runs.csv"))
+
+
+def with_params(tmp_path: Path, params: str) -> Path:
+    """The smoke mission with a [params] table."""
+    path = tmp_path / "smoke_params.toml"
+    path.write_text(SMOKE.read_text().replace("[[segment]]", f"[params]\n{params}\n[[segment]]", 1))
+    return path
+
+
+def test_a_missions_params_are_the_sweeps_starting_point(tmp_path: Path):
+    # HB_VEL_P in the mission flies as controller.vel_p would: the same rows, seed for seed
+    mission = with_params(tmp_path, "HB_VEL_P = 0.12")
+    by_mission = parse_sweep(sweep_text('[grid]\n"vehicle.mass" = [0.5]\n', mission), "a.toml")
+    by_key = parse_sweep(
+        sweep_text('[grid]\n"vehicle.mass" = [0.5]\n"controller.vel_p" = [0.12]\n'), "b.toml"
+    )
+    plain = parse_sweep(sweep_text('[grid]\n"vehicle.mass" = [0.5]\n'), "c.toml")
+    rows = [fly_task(runner.tasks_of(s, 1)[0])[0] for s in (by_mission, by_key, plain)]
+    assert rows[0]["max_error"] == rows[1]["max_error"] != rows[2]["max_error"]
+
+
+def test_a_sweep_refuses_a_mission_param_the_simulator_lacks(tmp_path: Path):
+    mission = with_params(tmp_path, "HB_NO_SUCH = 1")
+    with pytest.raises(SweepError) as err:
+        parse_sweep(sweep_text('[grid]\n"vehicle.mass" = [0.5]\n', mission), "bad.toml")
+    message = str(err.value)
+    assert "\n" not in message and message.startswith("bad.toml")
+    assert "params.HB_NO_SUCH: the simulated vehicle has no such parameter" in message

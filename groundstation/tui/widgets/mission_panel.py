@@ -20,6 +20,7 @@ from groundstation.mission.schema import Mission, MissionError, load_mission
 
 LIMITS = (
     ("tracking_error", "track", "m"),
+    ("tracking_error_3d", "track 3D", "m"),
     ("steady_error", "steady", "m"),
     ("overshoot", "overshoot", "%"),
     ("delay", "delay", "s"),
