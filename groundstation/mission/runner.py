@@ -171,7 +171,7 @@ class MissionRunner:
         finally:
             self.streamer.set_source(None)
             self.link.remove_listener(self._on_item)
-        self._restore_params(result)
+            self._restore_params(result)
         self._set_phase(Phase.DONE)
         result.flight_time = self.clock.now() - t_start
         result.stream = self.streamer.stats()
@@ -237,8 +237,12 @@ class MissionRunner:
                     f"mission parameter {name}", None, "the vehicle has no such parameter"
                 ) from None
             integer = isinstance(old, int)
+            if integer and not value.is_integer():
+                raise CommandError(
+                    f"set {name} = {value:g}", mavlink.MAV_RESULT_DENIED, "a whole number is needed"
+                )
+            self._previous[name] = old  # before the set: its echo may be lost once it is taken
             self.params.set(name, int(value) if integer else value, integer)
-            self._previous[name] = old
             log.info("parameter %s: %g -> %g for this flight", name, old, value)
 
     def _restore_params(self, result: FlightResult) -> None:

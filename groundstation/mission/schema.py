@@ -95,8 +95,10 @@ from groundstation.trajectories.base import MAX_ANGLE, MAX_DURATION
 __all__ = ["Mission", "MissionError", "SegmentSpec", "TomlLines", "load_mission", "parse_mission"]
 
 TOP_KEYS = ("name", "description", "height", "vehicle", "link", "safety", "params", "segment")
-PARAM_NAME = re.compile(r"[A-Za-z0-9_]{1,16}")
-"""A MAVLink parameter id: up to 16 characters."""
+PARAM_NAME = re.compile(r"[A-Z0-9_]{1,16}")
+"""A MAVLink parameter id: up to 16 characters (PX4's are upper case)."""
+FLOAT32_MAX = 3.4028234663852886e38
+INT32_MAX = 2**31 - 1
 SEGMENT_KEYS = {
     "hover": ("duration", "yaw_deg"),
     "goto": ("to", "speed", "accel", "hold", "yaw_deg"),
@@ -337,8 +339,8 @@ def _tables(data: dict[str, Any], height: float, source: str, lines: TomlLines) 
 
 
 def _params(raw: Any, source: str, lines: TomlLines) -> dict[str, float]:
-    """The [params] table: MAVLink parameter names and finite numbers (the vehicle checks
-    the names and ranges when they are set)."""
+    """The [params] table: MAVLink parameter names and numbers that fit the wire (the
+    vehicle checks the names and its own ranges when they are set)."""
     if not isinstance(raw, dict):
         raise _fail(source, lines.find(None, "params"), "params", "must be a table")
     out = {}
@@ -346,9 +348,13 @@ def _params(raw: Any, source: str, lines: TomlLines) -> dict[str, float]:
         at, where = lines.find("params", name), f"params.{name}"
         if not PARAM_NAME.fullmatch(name):
             raise _fail(source, at, where, "is not a parameter name (1-16 of A-Z, 0-9, _)")
-        number = isinstance(value, int | float) and not isinstance(value, bool)
-        if not number or not math.isfinite(value):
+        if name == "MIS_TAKEOFF_ALT":
+            raise _fail(source, at, where, "is set by the mission's height")
+        if isinstance(value, bool) or not isinstance(value, int | float):
             raise _fail(source, at, where, f"must be a number, not {value!r}")
+        limit = INT32_MAX if isinstance(value, int) else FLOAT32_MAX
+        if not (isinstance(value, int) or math.isfinite(value)) or abs(value) > limit:
+            raise _fail(source, at, where, f"is out of range (a number within +-{limit:g})")
         out[name] = float(value)
     return out
 

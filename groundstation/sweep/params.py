@@ -80,5 +80,7 @@ def mission_values(params: dict[str, float]) -> dict[str, Any]:
         if e is None or e.section is None:  # read-only identity parameters are not set
             raise ParamError(f"params.{name}: the simulated vehicle has no such parameter")
         kind = type(getattr(getattr(defaults, e.section), e.field))
+        if kind in (bool, int) and not float(value).is_integer():
+            raise ParamError(f"params.{name}: a whole number is needed, not {value:g}")
         out[f"{e.section}.{e.field}"] = kind(value) if kind in (bool, int) else value
     return out

@@ -132,10 +132,10 @@ def parse_sweep(text: str, source: str = "<sweep>") -> Sweep:
         mission = parse_mission(mission_text, str(mission_file))
     except (ParamError, MissionError) as exc:
         raise fail(None, "mission", str(exc)) from None
-    from groundstation.sweep.params import mission_values  # noqa: PLC0415 (loads sim.params)
+    from groundstation.sweep.params import check_values, mission_values  # noqa: PLC0415
 
-    try:
-        mission_values(mission.params)
+    try:  # the names, and the values in their bounds (sim.params, loaded here)
+        check_values(mission_values(mission.params))
     except ParamError as exc:
         raise fail(None, "mission", f"{mission_file}: {exc}") from None
     name = data.get("name", Path(source).stem)

@@ -35,6 +35,8 @@ BAD_FILES = {
     "not_utf8.toml": (0, ["cannot read"]),
     "bad_param_name.toml": (4, ["params.HB POS TI", "not a parameter name"]),
     "param_not_a_number.toml": (4, ["params.HB_POS_TI", "must be a number, not 'off'"]),
+    "param_out_of_range.toml": (3, ["params.HB_POS_TI", "out of range"]),
+    "param_takeoff_alt.toml": (3, ["params.MIS_TAKEOFF_ALT", "set by the mission's height"]),
 }
 
 

@@ -141,6 +141,7 @@ def test_a_missions_params_are_flown_and_then_put_back():
     [
         ("HB_NO_SUCH = 1", "mission parameter HB_NO_SUCH: no answer (the vehicle has no such"),
         ("HB_VEL_P = 99", "set HB_VEL_P = 99: denied (Parameter HB_VEL_P = 99 refused"),
+        ("COM_OBL_RC_ACT = 1.5", "set COM_OBL_RC_ACT = 1.5: denied (a whole number is needed)"),
     ],
 )
 def test_a_param_the_vehicle_lacks_or_refuses_stops_the_flight_before_take_off(line, why):

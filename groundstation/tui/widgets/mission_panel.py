@@ -46,6 +46,9 @@ def mission_view(mission: Mission, result: FlightResult | None) -> Group:
     )
     if mission.description:
         head.append(f"\n{mission.description}", style="dim")
+    if mission.params:  # the operator must know that the flight changes the vehicle's gains
+        said = ", ".join(f"{n} = {v:g}" for n, v in mission.params.items())
+        head.append(f"\nsets for the flight, then restores: {said}", style="bold yellow")
     segs = Table(box=None, padding=(0, 1), show_edge=False)
     for col in ("#", "segment", "type", "s", "checks"):
         segs.add_column(col, justify="right" if col in ("#", "s") else "left")
