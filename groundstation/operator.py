@@ -669,14 +669,8 @@ class Operator:
         if not name:
             raise Refused("which parameter?")
         try:
-            current = session.params.get(name)
-        except CommandError:
-            raise Refused(f"the vehicle has no parameter {name}") from None
-        integer = isinstance(current, int)
-        if integer and float(value) != int(value):
-            raise Refused(f"{name} takes whole numbers")
-        try:
-            got = session.params.set(name, int(value) if integer else float(value), integer=integer)
+            _, typed = session.params.read_for_set(name, value)
+            got = session.params.set(name, typed, integer=isinstance(typed, int))
         except CommandError as exc:
             raise Refused(str(exc)) from None
         self.parameters[name] = got
@@ -734,6 +728,13 @@ class Operator:
                 f"{len(result.checks)} checks passed"
                 + (f" ({result.reason})" if result.reason else ""),
             )
+            if result.params_kept:
+                self.note(
+                    LogKind.REFUSED,
+                    "not put back, the vehicle keeps the mission's value: "
+                    + ", ".join(result.params_kept),
+                    Severity.ALERT,
+                )
             if done is not None:
                 done(result)
 

@@ -51,6 +51,25 @@ class ParameterClient:
             raise CommandError(f"read {name}", None)
         return decode_value(msg.param_value, msg.param_type)
 
+    def read_for_set(self, name: str, value: float) -> tuple[float | int, float | int]:
+        """A parameter's current value, and `value` as its type takes it (an int for an
+        integer parameter): what to put back, and what to send to `set`. Raises
+        `CommandError` if the vehicle has no such parameter (it does not answer then) or an
+        integer one is given a fraction."""
+        try:
+            current = self.get(name)
+        except CommandError:
+            raise CommandError(
+                f"parameter {name}", None, "the vehicle has no such parameter, or did not answer"
+            ) from None
+        if not isinstance(current, int):
+            return current, float(value)
+        if not float(value).is_integer():
+            raise CommandError(
+                f"set {name} = {value:g}", M.MAV_RESULT_DENIED, "a whole number is needed"
+            )
+        return current, int(value)
+
     def get_all(self, timeout: float = 10.0) -> dict[str, float | int]:
         """Every parameter (PARAM_REQUEST_LIST), then asking by index for those that went
         missing, all at once, in up to `REQUEST_RETRIES` + 1 rounds; at most `timeout` s of

@@ -230,19 +230,9 @@ class MissionRunner:
         then set and read back; a name the vehicle lacks or a value it refuses stops the
         flight before take-off."""
         for name, value in self.mission.params.items():
-            try:
-                old = self.params.get(name)
-            except CommandError:
-                raise CommandError(
-                    f"mission parameter {name}", None, "the vehicle has no such parameter"
-                ) from None
-            integer = isinstance(old, int)
-            if integer and not value.is_integer():
-                raise CommandError(
-                    f"set {name} = {value:g}", mavlink.MAV_RESULT_DENIED, "a whole number is needed"
-                )
+            old, typed = self.params.read_for_set(name, value)
             self._previous[name] = old  # before the set: its echo may be lost once it is taken
-            self.params.set(name, int(value) if integer else value, integer)
+            self.params.set(name, typed, isinstance(typed, int))
             log.info("parameter %s: %g -> %g for this flight", name, old, value)
 
     def _restore_params(self, result: FlightResult) -> None:

@@ -139,7 +139,7 @@ def test_a_missions_params_are_flown_and_then_put_back():
 @pytest.mark.parametrize(
     ("line", "why"),
     [
-        ("HB_NO_SUCH = 1", "mission parameter HB_NO_SUCH: no answer (the vehicle has no such"),
+        ("HB_NO_SUCH = 1", "parameter HB_NO_SUCH: no answer (the vehicle has no such parameter"),
         ("HB_VEL_P = 99", "set HB_VEL_P = 99: denied (Parameter HB_VEL_P = 99 refused"),
         ("COM_OBL_RC_ACT = 1.5", "set COM_OBL_RC_ACT = 1.5: denied (a whole number is needed)"),
     ],

@@ -15,23 +15,17 @@ from textual.widgets import Input, Label, OptionList, Static
 from textual.widgets.option_list import Option
 
 from groundstation.flight.result import FlightResult
-from groundstation.mission.checks import Checks
+from groundstation.mission.checks import UNITS, Checks
 from groundstation.mission.schema import Mission, MissionError, load_mission
 
-LIMITS = (
-    ("tracking_error", "track", "m"),
-    ("tracking_error_3d", "track 3D", "m"),
-    ("steady_error", "steady", "m"),
-    ("overshoot", "overshoot", "%"),
-    ("delay", "delay", "s"),
-)
+SHORT = {"tracking_error": "track", "tracking_error_3d": "track 3D", "steady_error": "steady"}
+"""Check names as the segment table shows them (the others as they are)."""
 
 
 def _limits(checks: Checks) -> str:
     parts = [
-        f"{short} ≤ {getattr(checks, name):g} {unit}"
-        for name, short, unit in LIMITS
-        if getattr(checks, name) is not None
+        f"{SHORT.get(name, name)} ≤ {limit:g} {UNITS[name]}"
+        for name, limit in checks.limits().items()
     ]
     return ", ".join(parts) or "-"
 
