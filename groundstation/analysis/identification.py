@@ -66,7 +66,7 @@ def _half_widths(result: object) -> tuple[float, ...]:
     rho = float(np.corrcoef(res[:-1], res[1:])[0, 1]) if np.std(res) > 0 else 0.0
     rho = min(max(rho if math.isfinite(rho) else 0.0, 0.0), 0.99)
     n_eff = max(p + 2.0, n * (1.0 - rho) / (1.0 + rho))
-    s2 = float(res @ res) / max(n_eff - p, 1.0)
+    s2 = float(res @ res) / (n - p)  # the residuals' variance; their correlation is n / n_eff
     try:
         cov = np.linalg.inv(jac.T @ jac) * s2 * (n / n_eff)
     except np.linalg.LinAlgError:

@@ -159,6 +159,26 @@ def test_a_known_fopdt_is_recovered_with_intervals_that_hold_it():
     assert np.all(held >= 17), held
 
 
+def test_intervals_in_correlated_noise_hold_the_truth_and_are_not_inflated_twice():
+    """Closed-loop residuals are strongly correlated (AR(1), r = 0.95 here): the intervals
+    widen by the effective sample count once. Counted twice, the gain's was 6x as wide."""
+    true = (12.0, 1.5, 0.6)
+    held, widths = np.zeros(3), []
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        t = np.arange(0.0, 60.0, 0.02)
+        u = np.repeat(rng.choice([-0.1, 0.0, 0.1], size=len(t) // 250 + 1), 250)[: len(t)]
+        noise = np.zeros(len(t))
+        for i, w in enumerate(rng.normal(0.0, 0.02, len(t))[1:], start=1):
+            noise[i] = 0.95 * noise[i - 1] + w
+        f = fit_fopdt(t, u, simulate_fopdt(t, u, *true) + noise)
+        fitted = (f.gain, f.tau, f.delay)
+        held += [abs(v - x) <= c for v, x, c in zip(fitted, true, f.ci, strict=True)]
+        widths.append([c / x for c, x in zip(f.ci, true, strict=True)])
+    assert np.all(held >= 18), held
+    assert np.median(widths, axis=0)[0] < 0.06, np.median(widths, axis=0)
+
+
 def test_identify_recovers_the_synthetic_logs_model():
     (row,) = identify_log(SYNTHETIC, "speed")
     assert row.axis == "x"
