@@ -10,12 +10,30 @@ import math
 import numpy as np
 
 from sim.battery import Battery
+from sim.control.cascade import CTRL_DTYPE
 from sim.dynamics.rigid_body import ROTOR
+from sim.estimator import EST_DTYPE
 from sim.mavlink.vehicle_backend import GpsReport, VehicleState
 from sim.params import SimParams
 from sim.vehicle import DT, SimVehicle
 
 __all__ = ["SimBackend"]
+
+
+def _flat_fields(dtype: np.dtype) -> dict[str, slice | int]:
+    """Where each field of an all-float64 record lies in its flat float64 view: a slice for
+    an array field, an index for a scalar."""
+    out: dict[str, slice | int] = {}
+    for name, (sub, offset) in dtype.fields.items():  # type: ignore[union-attr, misc]
+        if sub.base != np.float64 or offset % 8:
+            raise TypeError(f"field {name} is not a float64 at a float64 offset")
+        i, n = offset // 8, sub.itemsize // 8
+        out[name] = slice(i, i + n) if sub.shape else i
+    return out
+
+
+_EST = _flat_fields(EST_DTYPE)
+_CTRL = _flat_fields(CTRL_DTYPE)
 
 
 class SimBackend:
@@ -54,14 +72,17 @@ class SimBackend:
         return self._state
 
     def _snapshot(self) -> VehicleState:
+        # one flat copy of each record, its fields views into the copy: copying them as
+        # records and reading their fields cost twice as much (50 snapshots a second)
         v = self.vehicle
-        e = v.est[0].copy()
-        c = v.ctrl[0].copy()
+        e, E = v.est.view(np.float64).copy(), _EST
+        c, C = v.ctrl.view(np.float64).copy(), _CTRL
         s = v.sensors[0]
         sens = self.params.sensors
+        pos = e[E["pos"]]
         if v.model == "reduced":  # no sensors: the identified model's outputs are measured
             gps = GpsReport(
-                e["pos"], e["vel"], 3, sens.gps_satellites, sens.gps_hdop, v.step_index // 200
+                pos, e[E["vel"]], 3, sens.gps_satellites, sens.gps_hdop, v.step_index // 200
             )
         else:
             seq = int(s["gps_seq"])
@@ -73,25 +94,24 @@ class SimBackend:
                 sens.gps_hdop,
                 seq,
             )
-        pos = e["pos"]
-        r, p, y = e["euler"]
+        r, p, y = e[E["euler"]].tolist()
         return VehicleState(
             time=v.time,
             pos_enu=pos,
-            vel_enu=e["vel"],
-            q_enu_flu=e["q"],
-            euler_enu=(float(r), float(p), float(y)),
-            omega_flu=e["omega"],
+            vel_enu=e[E["vel"]],
+            q_enu_flu=e[E["q"]],
+            euler_enu=(r, p, y),
+            omega_flu=e[E["omega"]],
             baro_height=float(s["baro_height"]),
             gps=gps,
             battery=self.battery.state(),
-            armed=bool(c["armed"]),
-            landed=bool(c["landed"]),
-            estimator_ok=bool(e["initialized"]) and math.isfinite(pos[0] + pos[1] + pos[2]),
-            thrust=float(c["thrust"]) / self._thrust_max,
-            vel_sp_enu=c["vel_sp"],
-            att_sp_enu=tuple(c["att_sp"].tolist()),
-            rate_sp_flu=c["rate_sp"],
+            armed=bool(c[C["armed"]]),
+            landed=bool(c[C["landed"]]),
+            estimator_ok=bool(e[E["initialized"]]) and math.isfinite(pos[0] + pos[1] + pos[2]),
+            thrust=float(c[C["thrust"]]) / self._thrust_max,
+            vel_sp_enu=c[C["vel_sp"]],
+            att_sp_enu=tuple(c[C["att_sp"]].tolist()),
+            rate_sp_flu=c[C["rate_sp"]],
         )
 
     def arm(self) -> None:
