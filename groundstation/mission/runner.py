@@ -85,6 +85,11 @@ class Abort(Exception):
     """Stop the segments and land."""
 
 
+class LetGo(Exception):
+    """The vehicle disarmed in flight: its motors stopped, or it handed itself to the R/C
+    pilot (the bridge does when its loop stalls). Nothing more is commanded: it is not ours."""
+
+
 class MissionRunner:
     """Flies one mission in a session (its link, clock and streamer)."""
 
@@ -162,6 +167,9 @@ class MissionRunner:
             result.outcome, result.reason = Outcome.ABORTED, str(exc)
             log.warning("abort: %s", exc)
             self._abort_landing(result)
+        except LetGo as exc:
+            result.outcome, result.reason = Outcome.FAILED, str(exc)
+            log.error("flight failed: %s", exc)
         except (LinkLost, TimeoutError, CommandError) as exc:
             result.outcome, result.reason = Outcome.FAILED, str(exc)
             log.error("flight failed: %s", exc)
@@ -288,13 +296,17 @@ class MissionRunner:
 
     def check_flight(self) -> None:
         """Between two steps in offboard: abort (hold, then land) on the operator's word, a
-        vehicle that left offboard, the geofence or the speed limit; a lost link fails."""
+        vehicle that left offboard, the geofence or the speed limit; a lost link, or a
+        vehicle that disarmed (or let go to its R/C pilot), fails."""
         tel = self.link.telemetry
         safety = self.mission.safety
         if self._abort_reason:
             raise Abort(self._abort_reason)
         if self.link.state == LinkState.LOST:
             raise LinkLost("link lost during the segments")
+        if not tel.armed:
+            why = tel.texts[-1].text if tel.texts else "no reason given"
+            raise LetGo(f"the vehicle disarmed in flight ({why})")
         if tel.mode != Px4Mode.OFFBOARD:
             why = tel.texts[-1].text if tel.texts else "no reason given"
             raise Abort(f"the vehicle left offboard ({tel.mode.label if tel.mode else '?'}: {why})")

@@ -90,6 +90,30 @@ def test_the_vehicle_leaving_offboard_aborts_the_flight():
         session.close()
 
 
+def test_a_vehicle_that_disarms_in_flight_fails_the_flight_and_is_left_alone():
+    # the bridge lets go to the R/C pilot when its loop stalls (it disarms, the motors still
+    # turn): the mission must stop there, and command nothing more (here a forced disarm)
+    mission, session = runner_for(LONG)
+    try:
+        sent = []
+
+        def progress(phase, segment, t, total, err):
+            if phase == Phase.FLYING and t > 5.0 and not sent:
+                sent.append(1)
+                session.link.send(
+                    mavlink.MAVLink_command_long_message(
+                        1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 21196, 0, 0, 0, 0, 0
+                    )
+                )
+
+        result = MissionRunner(mission, session, progress).run()
+        assert result.outcome == Outcome.FAILED, result.reason
+        assert result.reason.startswith("the vehicle disarmed in flight ("), result.reason
+        assert session.link.telemetry.mode == Px4Mode.OFFBOARD  # no hold or land was sent
+    finally:
+        session.close()
+
+
 def test_a_vehicle_that_fails_its_preflight_checks_is_not_flown():
     params = SimParams(
         battery=BatteryParams(initial_charge=0.2),
