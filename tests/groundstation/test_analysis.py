@@ -198,6 +198,25 @@ def test_the_simulated_vehicle_identifies_inside_table_ii(flown):
         print(f"identified {r['axis']}: {r['params']}, fit {r['fit_percent']:.0f} %")
 
 
+def test_a_chirp_identifies_inside_table_ii_with_a_fit_of_70_percent(tmp_path):
+    # in the default wind and GPS noise (issue 10's target); the steps of identify_speed
+    # fit 35-66 %, the gusts' share of the speed too large
+    done = groundstation(
+        "fly", str(ROOT / "missions/identify_speed_chirp.toml"), "--speed", "max",
+        "--log-dir", str(tmp_path),
+    )  # fmt: skip
+    assert done.returncode == 0, done.stdout + done.stderr
+    log = next(tmp_path.glob("*/flight.tlog"))
+    done = groundstation("identify", str(log), "--loop", "speed", "--json")
+    assert done.returncode == 0, done.stderr
+    rows = json.loads(done.stdout)
+    assert [r["axis"] for r in rows] == ["x", "y"]
+    for r in rows:
+        for name, (lo, hi) in TABLES["speed"].items():
+            assert lo <= r["params"][name] <= hi, (name, r)
+        assert r["fit_percent"] >= 70.0, r
+
+
 # -- tune -------------------------------------------------------------------------------------
 
 
