@@ -728,6 +728,8 @@ class Operator:
                 f"{len(result.checks)} checks passed"
                 + (f" ({result.reason})" if result.reason else ""),
             )
+            for name in result.params_kept:  # what the vehicle has now, as the list shows
+                self.parameters[name] = result.params_set[name]
             if result.params_kept:
                 self.note(
                     LogKind.REFUSED,
