@@ -309,7 +309,9 @@ class VehicleLink:
             self._connected.set()
         if kind == "TIMESYNC" and msg.tc1 != 0 and msg.ts1 != 0:
             self.rtt_ms = (self._wall() * 1e9 - msg.ts1) * 1e-6
-        item = self.telemetry.update(msg, stamp)
+        # the vehicle's state is its autopilot's: a camera's or a companion computer's
+        # heartbeat (another component of the same system) says nothing of mode or arming
+        item = None if kind == "HEARTBEAT" and src != target else self.telemetry.update(msg, stamp)
         if isinstance(item, StatusText):
             with self._texts:
                 self._texts.notify_all()

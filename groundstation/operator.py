@@ -677,6 +677,16 @@ class Operator:
         self.note(LogKind.ACK, f"{name} = {got:g}")
         return f"{name} = {got:g}"
 
+    def _reread(self, session: Session, names: list[str]) -> None:
+        """Read `names` again into the parameter list (those in it); one that does not
+        answer leaves the list: its value is not known."""
+        for name in names:
+            if name in self.parameters:
+                try:
+                    self.parameters[name] = session.params.get(name)
+                except CommandError:
+                    del self.parameters[name]
+
     def get_parameters(self) -> dict[str, float]:
         """The vehicle's parameters as last read or set."""
         return dict(self.parameters)
@@ -728,8 +738,7 @@ class Operator:
                 f"{len(result.checks)} checks passed"
                 + (f" ({result.reason})" if result.reason else ""),
             )
-            for name in result.params_kept:  # what the vehicle has now, as the list shows
-                self.parameters[name] = result.params_set[name]
+            self._reread(session, [*result.params_set, "MIS_TAKEOFF_ALT"])  # what it touched
             if result.params_kept:
                 self.note(
                     LogKind.REFUSED,

@@ -6,7 +6,8 @@ structures): the model is simulated from the logged input and its parameters min
 squared difference to the logged output (scipy.optimize.least_squares, several starts). Each
 parameter has a 95 % confidence interval from the fit's Jacobian, widened for residuals that
 are correlated in time (effective samples n (1 - r) / (1 + r), r their lag-one correlation):
-closed-loop flight data is never white. Pure functions on arrays; used by `groundstation
+closed-loop flight data is never white; the quantile is Student's t of the effective
+degrees of freedom. Pure functions on arrays; used by `groundstation
 identify` on flight logs and by the simulator's calibration tests.
 """
 
@@ -18,6 +19,7 @@ from typing import Any, cast
 
 import numpy as np
 from scipy.optimize import least_squares
+from scipy.stats import t as student_t
 
 __all__ = [
     "FopdtFit",
@@ -65,13 +67,16 @@ def _half_widths(result: object) -> tuple[float, ...]:
         return (math.nan,) * p
     rho = float(np.corrcoef(res[:-1], res[1:])[0, 1]) if np.std(res) > 0 else 0.0
     rho = min(max(rho if math.isfinite(rho) else 0.0, 0.0), 0.99)
+    # at least p + 2 (a short stretch of a slow disturbance would otherwise leave none):
+    # the t quantile of so few degrees of freedom widens the interval instead
     n_eff = max(p + 2.0, n * (1.0 - rho) / (1.0 + rho))
     s2 = float(res @ res) / (n - p)  # the residuals' variance; their correlation is n / n_eff
     try:
         cov = np.linalg.inv(jac.T @ jac) * s2 * (n / n_eff)
     except np.linalg.LinAlgError:
         return (math.nan,) * p
-    return tuple(float(1.96 * math.sqrt(v)) if v >= 0 else math.nan for v in np.diag(cov))
+    q = float(student_t.ppf(0.975, n_eff - p))  # 1.96 for many samples, 4.3 for two
+    return tuple(float(q * math.sqrt(v)) if v >= 0 else math.nan for v in np.diag(cov))
 
 
 def _first_order(u: np.ndarray, dt: float, gain: float, tau: float, y0: float) -> np.ndarray:

@@ -87,7 +87,8 @@ class Abort(Exception):
 
 class LetGo(Exception):
     """The vehicle disarmed in flight: its motors stopped, or it handed itself to the R/C
-    pilot (the bridge does when its loop stalls). Nothing more is commanded: it is not ours."""
+    pilot (the bridge does when its loop stalls). No hold, no landing: it is not ours any
+    more (only the mission's parameters are put back)."""
 
 
 class MissionRunner:

@@ -152,6 +152,25 @@ def test_discovery_and_the_ground_station_heartbeat_once_a_second(fake):
     assert all(m.type == M.MAV_TYPE_GCS and m.get_srcSystem() == 255 for m in v.gcs_heartbeats)
 
 
+def test_another_components_heartbeat_does_not_change_the_vehicles_mode_or_arming(fake):
+    v, link, _ = fake
+    eventually(lambda: link.telemetry.mode == Px4Mode.POSCTL, "the autopilot's mode")
+    v.beating = False  # the camera's heartbeats are the last the link hears
+    camera = M.MAVLink(v.conn, srcSystem=1, srcComponent=M.MAV_COMP_ID_CAMERA)
+    for _ in range(5):
+        camera.heartbeat_send(
+            M.MAV_TYPE_CAMERA,
+            M.MAV_AUTOPILOT_INVALID,
+            M.MAV_MODE_FLAG_SAFETY_ARMED | M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+            Px4Mode.OFFBOARD.custom_mode,
+            M.MAV_STATE_ACTIVE,
+        )
+        time.sleep(0.05)
+    time.sleep(0.2)
+    assert link.telemetry.mode == Px4Mode.POSCTL and not link.telemetry.armed
+    assert link.target == (1, 1)
+
+
 def test_a_lost_ack_is_retried(fake):
     v, link, _ = fake
     v.drop_commands = 2
