@@ -4,7 +4,9 @@ pass all its checks, which are the paper's figures (Sec. V):
 
 - altitude steps (Fig. 6): steady error < 0.5 m, delay < 7 s;
 - ramps (Fig. 7): steady error < 0.5 m, overshoot < 15 %, delay < 3 s;
-- rectangle and circle (Figs. 10, 11): trajectory error < 0.5 m.
+- rectangle and circle (Figs. 10, 11): trajectory error < 0.5 m;
+- rectangle_fast and circle_fast, beyond the paper (0.9 m/s): the 3-D error < 0.5 m, the
+  stop at the end included, with the gains their [params] set (the position integral off).
 """
 
 import math
