@@ -46,7 +46,7 @@ from sim.mavlink.failsafes import (
 from sim.mavlink.mission import MissionItem
 from sim.mavlink.navigator import NavEventKind, Navigator, TaskKind
 from sim.mavlink.vehicle_backend import VehicleState
-from sim.setpoint import as_setpoint
+from sim.setpoint import as_setpoint, copy_setpoint
 
 __all__ = ["Commander", "Event", "EventKind", "Outcome"]
 
@@ -175,7 +175,7 @@ class Commander:
     def offboard_input(self, sp: np.ndarray, now: float) -> None:
         """A valid offboard setpoint (world ENU) arrived: proof of life in every mode."""
         as_setpoint(sp)
-        self._offboard_sp = sp.copy()
+        self._offboard_sp = copy_setpoint(sp)
         self._offboard_time = now
 
     def preflight_problem(self, st: VehicleState) -> str | None:

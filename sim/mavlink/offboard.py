@@ -15,7 +15,9 @@ import math
 import numpy as np
 
 from common.frames import (
+    Vector,
     body_to_local_ned,
+    enu_to_ned_floats,
     geodetic_to_local,
     ned_to_enu,
     quat_ned_frd_to_enu_flu,
@@ -89,10 +91,11 @@ def decode_local_target(msg: Message, st: VehicleState) -> np.ndarray | str:
     if frame in BODY_FRAMES:
         yaw_ned = yaw_enu_to_ned(st.euler_enu[2])
         pos, vel, acc = (body_to_local_ned(v, yaw_ned) for v in (pos, vel, acc))
-    pos_enu = ned_to_enu(pos)
+    # as plain floats (no array to build at 50 Hz); the swap is its own inverse
+    pos_enu: Vector = enu_to_ned_floats(pos)
     if frame != M.MAV_FRAME_LOCAL_NED:  # offsets from where the vehicle is
-        pos_enu = pos_enu + st.pos_enu  # (NaN stays NaN: not set)
-    return local_setpoint(pos_enu, ned_to_enu(vel), ned_to_enu(acc), *yaw_fields(msg))
+        pos_enu = np.add(pos_enu, st.pos_enu)  # (NaN stays NaN: not set)
+    return local_setpoint(pos_enu, enu_to_ned_floats(vel), enu_to_ned_floats(acc), *yaw_fields(msg))
 
 
 def decode_global_target(

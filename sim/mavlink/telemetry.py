@@ -20,6 +20,7 @@ import numpy as np
 
 from common.frames import (
     enu_to_ned,
+    enu_to_ned_floats,
     euler_enu_to_ned,
     local_to_geodetic,
     quat_enu_flu_to_ned_frd,
@@ -297,8 +298,10 @@ class TelemetryBuilder:
     def attitude(self, st: VehicleState) -> Message:
         """ATTITUDE (NED/FRD)."""
         roll, pitch, yaw = euler_enu_to_ned(*st.euler_enu)
-        w = rates_flu_to_frd(st.omega_flu)
-        return M.MAVLink_attitude_message(self._ms(st), roll, pitch, yaw, w[0], w[1], w[2])
+        w = st.omega_flu  # FLU -> FRD as plain floats (50 Hz: no array to build)
+        return M.MAVLink_attitude_message(
+            self._ms(st), roll, pitch, yaw, float(w[0]), -float(w[1]), -float(w[2])
+        )
 
     def attitude_quaternion(self, st: VehicleState) -> Message:
         """ATTITUDE_QUATERNION (FRD in NED)."""
@@ -320,7 +323,7 @@ class TelemetryBuilder:
 
     def local_position_ned(self, st: VehicleState) -> Message:
         """LOCAL_POSITION_NED of the estimate."""
-        p, v = enu_to_ned(st.pos_enu), enu_to_ned(st.vel_enu)
+        p, v = enu_to_ned_floats(st.pos_enu), enu_to_ned_floats(st.vel_enu)  # 50 Hz
         return M.MAVLink_local_position_ned_message(
             self._ms(st), p[0], p[1], p[2], v[0], v[1], v[2]
         )
