@@ -51,7 +51,7 @@ class Battery:
         """Draw the current for `dt` seconds of rotors at `thrusts` [N each]."""
         p = self.params
         k = 1.0 / math.sqrt(2.0 * max(air_density, 1e-3) * p.rotor_area)
-        induced = sum(max(float(t), 0.0) ** 1.5 for t in thrusts) * k
+        induced = sum(max(t, 0.0) ** 1.5 for t in thrusts.tolist()) * k
         volts = max(self._state.voltage, 1.0)
         self._current = p.electronics_current + induced / p.efficiency / volts
         self._charge = max(0.0, self._charge - self._current * dt / 3.6 / p.capacity)

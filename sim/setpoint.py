@@ -51,9 +51,9 @@ _EMPTY[0]["kind"] = KIND_NONE
 
 
 def copy_setpoint(sp: np.ndarray) -> np.ndarray:
-    """A copy of a one-element setpoint array, made as flat floats (every field is one):
-    numpy copies a structured array four times as slowly, and setpoints come at 50 Hz."""
-    return np.ascontiguousarray(sp).view(np.float64).copy().view(SETPOINT_DTYPE)
+    """A copy of a one-element setpoint array, made from its bytes: numpy copies a
+    structured array six times as slowly, and setpoints come at 50 Hz."""
+    return np.frombuffer(bytearray(sp.tobytes()), SETPOINT_DTYPE)
 
 
 def empty_setpoint() -> np.ndarray:

@@ -44,6 +44,8 @@ class SimBackend:
         self.params = vehicle.params
         self.battery = Battery(self.params.battery)
         self._thrust_max = vehicle.thrust_max
+        self._est = vehicle.est.view(np.float64)  # the records as flat floats (made once:
+        self._ctrl = vehicle.ctrl.view(np.float64)  # a view of a record array costs 2 us)
         self._state: VehicleState | None = None
         """The last snapshot, while nothing it shows has changed (the endpoint asks for one
         at every wake-up; most come between two steps)."""
@@ -75,8 +77,8 @@ class SimBackend:
         # one flat copy of each record, its fields views into the copy: copying them as
         # records and reading their fields cost twice as much (50 snapshots a second)
         v = self.vehicle
-        e, E = v.est.view(np.float64).copy(), _EST
-        c, C = v.ctrl.view(np.float64).copy(), _CTRL
+        e, E = self._est.copy(), _EST
+        c, C = self._ctrl.copy(), _CTRL
         s = v.sensors[0]
         sens = self.params.sensors
         pos = e[E["pos"]]
