@@ -40,13 +40,13 @@ class Task:
 
 def _vehicles(task: Task, mission: Mission, start: np.ndarray, yaw: float) -> list:
     from groundstation.session import sim_params  # noqa: PLC0415
-    from groundstation.sweep.params import mission_values, with_values  # noqa: PLC0415
+    from groundstation.sweep.params import with_mission_params, with_values  # noqa: PLC0415
     from sim.params import SimParams  # noqa: PLC0415
     from sim.reduced import ReducedParams  # noqa: PLC0415
     from sim.vehicle import SimVehicle  # noqa: PLC0415
 
     base = sim_params(SimParams(), mission.vehicle.wind, mission.vehicle.gps_noise)
-    base, _ = with_values(base, ReducedParams(), mission_values(mission.params))  # its [params]
+    base = with_mission_params(base, mission.params)
     out = []
     for run in task.runs:
         params, reduced = with_values(base, ReducedParams(), run.values)

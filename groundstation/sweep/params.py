@@ -17,7 +17,7 @@ if TYPE_CHECKING:
     from sim.params import SimParams
     from sim.reduced import ReducedParams
 
-__all__ = ["check_values", "mission_values", "with_values"]
+__all__ = ["check_values", "with_mission_params", "with_values"]
 
 REDUCED = "reduced"
 
@@ -65,22 +65,19 @@ def check_values(values: dict[str, Any]) -> None:
         raise ParamError(re.sub(r"^\[\w+\]: ", "", str(exc))) from None
 
 
-def mission_values(params: dict[str, float]) -> dict[str, Any]:
-    """A mission's [params] (MAVLink names, as the flight sets them) as keys `section.field`
-    of the simulated vehicle; a name it does not have raises `ParamError`."""
+def with_mission_params(params: SimParams, mission_params: dict[str, float]) -> SimParams:
+    """`params` with a mission's [params] (MAVLink names) set as the simulated vehicle's
+    parameter protocol sets them, with its types and bounds; a name it does not have, or a
+    value it refuses, raises `ParamError`."""
+    from common.mavlink.param_codec import REAL32  # noqa: PLC0415
     from sim.mavlink.parameters import ParameterTable  # noqa: PLC0415
-    from sim.params import SimParams  # noqa: PLC0415
 
-    defaults = SimParams()
-    table = ParameterTable(defaults, {})
-    out: dict[str, Any] = {}
-    for name, value in params.items():
-        i = table.index(name)
-        e = table.entries[i] if i is not None else None
-        if e is None or e.section is None:  # read-only identity parameters are not set
+    table = ParameterTable(params, {})
+    for name, value in mission_params.items():
+        if table.index(name) is None:
             raise ParamError(f"params.{name}: the simulated vehicle has no such parameter")
-        kind = type(getattr(getattr(defaults, e.section), e.field))
-        if kind in (bool, int) and not float(value).is_integer():
-            raise ParamError(f"params.{name}: a whole number is needed, not {value:g}")
-        out[f"{e.section}.{e.field}"] = kind(value) if kind in (bool, int) else value
-    return out
+        updated, why = table.set(name, value, REAL32)  # a number, as a mission file gives it
+        if updated is None:
+            raise ParamError(f"params.{name}: {why}")
+        table.params = updated
+    return table.params

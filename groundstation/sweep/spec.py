@@ -132,10 +132,11 @@ def parse_sweep(text: str, source: str = "<sweep>") -> Sweep:
         mission = parse_mission(mission_text, str(mission_file))
     except (ParamError, MissionError) as exc:
         raise fail(None, "mission", str(exc)) from None
-    from groundstation.sweep.params import check_values, mission_values  # noqa: PLC0415
+    from groundstation.sweep.params import with_mission_params  # noqa: PLC0415
+    from sim.params import SimParams  # noqa: PLC0415
 
-    try:  # the names, and the values in their bounds (sim.params, loaded here)
-        check_values(mission_values(mission.params))
+    try:  # the names, types and bounds, as the simulated vehicle checks them
+        with_mission_params(SimParams(), mission.params)
     except ParamError as exc:
         raise fail(None, "mission", f"{mission_file}: {exc}") from None
     name = data.get("name", Path(source).stem)
