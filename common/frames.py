@@ -28,6 +28,7 @@ __all__ = [
     "geodetic_to_local",
     "local_to_geodetic",
     "ned_to_enu",
+    "ned_to_enu_floats",
     "quat_enu_flu_to_ned_frd",
     "quat_ned_frd_to_enu_flu",
     "rates_flu_to_frd",
@@ -63,6 +64,10 @@ def enu_to_ned_floats(v_enu: Vector) -> tuple[float, float, float]:
 def ned_to_enu(v_ned: Vector) -> np.ndarray:
     """A world vector from NED to ENU (the same swap, its own inverse)."""
     return np.array([v_ned[1], v_ned[0], -v_ned[2]], dtype=float)
+
+
+ned_to_enu_floats = enu_to_ned_floats
+"""`ned_to_enu` as three plain floats (the same swap, its own inverse)."""
 
 
 def yaw_enu_to_ned(yaw_enu: float) -> float:

@@ -305,11 +305,10 @@ class MissionRunner:
             raise Abort(self._abort_reason)
         if self.link.state == LinkState.LOST:
             raise LinkLost("link lost during the segments")
-        if not tel.armed:
+        if not tel.armed or tel.mode != Px4Mode.OFFBOARD:
             why = tel.texts[-1].text if tel.texts else "no reason given"
-            raise LetGo(f"the vehicle disarmed in flight ({why})")
-        if tel.mode != Px4Mode.OFFBOARD:
-            why = tel.texts[-1].text if tel.texts else "no reason given"
+            if not tel.armed:
+                raise LetGo(f"the vehicle disarmed in flight ({why})")
             raise Abort(f"the vehicle left offboard ({tel.mode.label if tel.mode else '?'}: {why})")
         breach = self.fence.breach(tel.pos_enu - self._home)
         if breach is not None:

@@ -17,9 +17,9 @@ import numpy as np
 from common.frames import (
     Vector,
     body_to_local_ned,
-    enu_to_ned_floats,
     geodetic_to_local,
     ned_to_enu,
+    ned_to_enu_floats,
     quat_ned_frd_to_enu_flu,
     rates_frd_to_flu,
     yaw_enu_to_ned,
@@ -91,11 +91,10 @@ def decode_local_target(msg: Message, st: VehicleState) -> np.ndarray | str:
     if frame in BODY_FRAMES:
         yaw_ned = yaw_enu_to_ned(st.euler_enu[2])
         pos, vel, acc = (body_to_local_ned(v, yaw_ned) for v in (pos, vel, acc))
-    # as plain floats (no array to build at 50 Hz); the swap is its own inverse
-    pos_enu: Vector = enu_to_ned_floats(pos)
+    pos_enu: Vector = ned_to_enu_floats(pos)  # plain floats: no array to build at 50 Hz
     if frame != M.MAV_FRAME_LOCAL_NED:  # offsets from where the vehicle is
         pos_enu = np.add(pos_enu, st.pos_enu)  # (NaN stays NaN: not set)
-    return local_setpoint(pos_enu, enu_to_ned_floats(vel), enu_to_ned_floats(acc), *yaw_fields(msg))
+    return local_setpoint(pos_enu, ned_to_enu_floats(vel), ned_to_enu_floats(acc), *yaw_fields(msg))
 
 
 def decode_global_target(
