@@ -1,15 +1,21 @@
-"""Wall time of a mission in fast mode (lockstep with the in-process simulated vehicle).
+"""Wall time of a mission in fast mode: the flight alone (lockstep with the in-process
+simulated vehicle), and the whole `groundstation fly MISSION --speed max` command as a user
+runs it (a fresh interpreter: imports, loading the cached kernels, the flight, the log).
 
-    python -m bench.mission_wall [missions/rectangle.toml]
+    python -m bench.mission_wall [missions/rectangle.toml] [--repeat 3]
 
-Target (issue 4): the 140 s rectangle in under 5 s on this machine. The first run of a
-session loads the simulator's compiled kernels; the figure is for the flight itself.
+Target (issue 11): 60x real time for the whole process, that is under about 2.6 s for the
+155 s rectangle on this machine. The first flight of a process loads the simulator's
+compiled kernels; its start-up is the larger one.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -17,6 +23,19 @@ from groundstation.mission.runner import MissionRunner
 from groundstation.mission.schema import load_mission
 from groundstation.session import open_session
 from sim.mavlink.server import ServerConfig
+
+
+def whole_command(mission: Path) -> float:
+    """Wall seconds of `groundstation fly MISSION --speed max` in a fresh interpreter."""
+    with tempfile.TemporaryDirectory() as logs:
+        start = time.perf_counter()
+        command = ["fly", str(mission), "--speed", "max", "--log-dir", logs]
+        subprocess.run(
+            [sys.executable, "-m", "groundstation", *command],
+            stdout=subprocess.DEVNULL,
+            check=True,
+        )
+        return time.perf_counter() - start
 
 
 def main() -> None:
@@ -37,7 +56,14 @@ def main() -> None:
             f"({mission.duration:.0f} s of segments, plus take-off and landing): "
             f"{flown - connected:.2f} s wall ({result.flight_time / (flown - connected):.0f}x)"
             f", start-up {connected - start:.2f} s; {result.outcome.value}, "
-            f"{'passed' if result.passed else 'FAILED'}"
+            f"{'passed' if result.passed else 'FAILED'}",
+            flush=True,
+        )
+        wall = whole_command(args.mission)
+        print(
+            f"       the whole `groundstation fly {args.mission} --speed max`: {wall:.2f} s "
+            f"({result.flight_time / wall:.0f}x)",
+            flush=True,
         )
 
 

@@ -12,6 +12,8 @@ from enum import IntEnum, IntFlag
 from typing import Any, TypeAlias
 
 os.environ.setdefault("MAVLINK20", "1")
+# mavutil loads this dialect on import (its default, "all", costs 40 ms at every start)
+os.environ.setdefault("MAVLINK_DIALECT", "common")
 
 from pymavlink import mavutil  # the environment must be set first
 
