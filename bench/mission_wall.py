@@ -1,6 +1,8 @@
 """Wall time of a mission in fast mode: the flight alone (lockstep with the in-process
-simulated vehicle), and the whole `groundstation fly MISSION --speed max` command as a user
-runs it (a fresh interpreter: imports, loading the cached kernels, the flight, the log).
+simulated vehicle), the whole `groundstation fly MISSION --speed max` command as a user
+runs it (a fresh interpreter: imports, loading the cached kernels, the flight, the log), and
+the mission flown from the terminal UI's operator process (`RemoteOperator`, its state
+polled ten times a second as the UI redraws).
 
     python -m bench.mission_wall [missions/rectangle.toml] [--repeat 3]
 
@@ -21,6 +23,7 @@ from pathlib import Path
 
 from groundstation.mission.runner import MissionRunner
 from groundstation.mission.schema import load_mission
+from groundstation.operator_host import RemoteOperator
 from groundstation.session import open_session
 from sim.mavlink.server import ServerConfig
 
@@ -36,6 +39,21 @@ def whole_command(mission: Path) -> float:
             check=True,
         )
         return time.perf_counter() - start
+
+
+def ui_operator(mission: Path, seed: int) -> tuple[float, float]:
+    """(wall seconds of the mission, flight seconds) flown by the UI's operator process."""
+    with tempfile.TemporaryDirectory() as logs:
+        host = RemoteOperator(None, math.inf, sim=ServerConfig(seed=seed), log_dir=Path(logs))
+        try:
+            host.api.connect()
+            start = time.perf_counter()
+            host.api.fly_mission_file(str(mission))
+            while (result := host.api.state().mission_result) is None:
+                time.sleep(0.1)
+            return time.perf_counter() - start, result.flight_time
+        finally:
+            host.shutdown()
 
 
 def main() -> None:
@@ -65,6 +83,8 @@ def main() -> None:
             f"({result.flight_time / wall:.0f}x)",
             flush=True,
         )
+        wall, flown_s = ui_operator(args.mission, mission.vehicle.seed)
+        print(f"       from the terminal UI: {wall:.2f} s ({flown_s / wall:.0f}x)", flush=True)
 
 
 if __name__ == "__main__":
