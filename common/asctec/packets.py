@@ -80,6 +80,15 @@ class Packet:
             raise ValueError(f"{type(self).__name__}: {exc}") from None
 
     @classmethod
+    def fits(cls, n: int) -> bool:
+        """Whether `n` data bytes can be this struct: its size, or up to the trailing padding
+        of a 4-byte-aligned C struct (the LLP's ABI is not known: RC_DATA may come as 34 or
+        36). Nothing longer: the CRC does not cover the descriptor, so a frame whose
+        descriptor was hit on the wire is known by its length."""
+        size = cls.size()
+        return size <= n <= (size + 3) & ~3
+
+    @classmethod
     def unpack(cls, data: bytes) -> Self:
         """Read the struct from `data` (longer data is allowed: trailing padding)."""
         n = cls.size()

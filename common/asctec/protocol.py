@@ -110,7 +110,7 @@ def encode_waypoint_command(letter: str) -> bytes:
 @dataclass(frozen=True)
 class Frame:
     """A framed packet from the vehicle; `packet` is None for a descriptor not known here
-    or data shorter than its struct."""
+    or data not of its struct's length (`Packet.fits`)."""
 
     descriptor: int
     data: bytes
@@ -201,7 +201,12 @@ class VehicleStreamParser:
                 continue
             descriptor = buf[5]
             cls = by_descriptor(descriptor)
-            packet = cls.unpack(data) if cls is not None and len(data) >= cls.size() else None
+            packet = None
+            if cls is not None:
+                if cls.fits(n):
+                    packet = cls.unpack(data)
+                else:  # not that struct's length: its descriptor byte is corrupt
+                    c.length_errors += 1
             out.append(Frame(descriptor, data, packet))
             c.messages += 1
             del buf[: n + 11]

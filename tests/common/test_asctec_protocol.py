@@ -180,6 +180,20 @@ def test_rc_data_reads_its_padded_length_and_the_unpadded_one():
     assert frames[0].packet is None and frames[0].data == rc.pack()[:33]  # too short: raw
 
 
+def test_a_frame_whose_descriptor_was_hit_is_not_read_as_another_struct():
+    # the CRC covers the data only: IMU_CALCDATA (92 bytes) with its descriptor 0x03 arriving
+    # as 0x02 must not become an LL_STATUS built from attitude bytes (motors off, 0 V)
+    frame = bytearray(encode_packet(ImuCalcData(angle_nick=-2100, angle_roll=800)))
+    frame[5] ^= 0x01
+    parser = VehicleStreamParser()
+    (out,) = parser.feed(bytes(frame))
+    assert isinstance(out, Frame) and out.descriptor == LLStatus.DESCRIPTOR
+    assert out.packet is None and parser.counters.length_errors == 1
+    rc = RcData(out4=4000, lock=1)
+    (padded,) = parser.feed(encode_frame(RcData.DESCRIPTOR, rc.pack()[:33] + b"\0\0\0"))
+    assert isinstance(padded, Frame) and padded.packet == rc  # 36 bytes: old APCS padding
+
+
 # -- resynchronisation --------------------------------------------------------------------
 
 
