@@ -134,6 +134,10 @@ class MissionRunner:
             log.info("phase: %s", phase.value)
             self.progress(phase, "", 0.0, self.mission.duration, math.nan)
 
+    def _check_abort(self) -> None:
+        if self._abort_reason:
+            raise Abort(self._abort_reason)
+
     # -- time ---------------------------------------------------------------------------
 
     def _wait(
@@ -141,8 +145,8 @@ class MissionRunner:
     ) -> None:
         end = self.clock.now() + timeout
         while not condition():
-            if abortable and self._abort_reason:
-                raise Abort(self._abort_reason)
+            if abortable:
+                self._check_abort()
             if self.link.state == LinkState.LOST:
                 raise LinkLost(f"link lost while waiting for {what}")
             if self.clock.now() >= end:
@@ -167,7 +171,8 @@ class MissionRunner:
         except Abort as exc:
             result.outcome, result.reason = Outcome.ABORTED, str(exc)
             log.warning("abort: %s", exc)
-            self._abort_landing(result)
+            if self.phase != Phase.PREFLIGHT:  # before arming there is nothing to land
+                self._abort_landing(result)
         except LetGo as exc:
             result.outcome, result.reason = Outcome.FAILED, str(exc)
             log.error("flight failed: %s", exc)
@@ -175,7 +180,12 @@ class MissionRunner:
             result.outcome, result.reason = Outcome.FAILED, str(exc)
             log.error("flight failed: %s", exc)
             self.streamer.set_source(None)
-            if self.phase in (Phase.OFFBOARD, Phase.FLYING) and self.link.state != LinkState.LOST:
+            # a take-off that failed (no height in time, its ACK lost) may have left the
+            # vehicle climbing or hovering: it is landed as an abort would
+            airborne = self.phase in (Phase.OFFBOARD, Phase.FLYING) or (
+                self.phase == Phase.TAKEOFF and self.link.telemetry.armed
+            )
+            if airborne and self.link.state != LinkState.LOST:
                 self._abort_landing(result)
         finally:
             self.streamer.set_source(None)
@@ -214,7 +224,7 @@ class MissionRunner:
             )
 
         try:
-            self._wait(ready, PREFLIGHT_TIMEOUT, "pre-flight readiness")
+            self._wait(ready, PREFLIGHT_TIMEOUT, "pre-flight readiness", abortable=True)
         except TimeoutError:
             problems = [
                 p
@@ -259,12 +269,14 @@ class MissionRunner:
         self._previous = {}
 
     def _takeoff(self) -> None:
-        self._set_phase(Phase.TAKEOFF)
         tel = self.link.telemetry
+        self._check_abort()  # an abort during the pre-flight: the motors never start
+        self._set_phase(Phase.TAKEOFF)
         self.link.arm()
         if tel.armed_at_enu is None:
             raise CommandError("take-off", None, "the vehicle reports no position")
         self._home = tel.armed_at_enu.copy()
+        self._check_abort()  # (armed on the ground: the abort lands, and so disarms)
         self.link.takeoff()
         climb_time = self.mission.height / 0.5 + 15.0
         self._wait(
@@ -301,8 +313,7 @@ class MissionRunner:
         vehicle that disarmed (or let go to its R/C pilot), fails."""
         tel = self.link.telemetry
         safety = self.mission.safety
-        if self._abort_reason:
-            raise Abort(self._abort_reason)
+        self._check_abort()
         if self.link.state == LinkState.LOST:
             raise LinkLost("link lost during the segments")
         if not tel.armed or tel.mode != Px4Mode.OFFBOARD:

@@ -129,6 +129,55 @@ def test_a_vehicle_that_fails_its_preflight_checks_is_not_flown():
         session.close()
 
 
+SHORT = """
+name = "short"
+height = 3.0
+[[segment]]
+type = "hover"
+duration = 2
+"""
+
+
+def test_an_abort_during_the_preflight_never_starts_the_motors():
+    mission, session = runner_for(SHORT)
+    try:
+        runner = None
+        armed = []
+
+        def progress(phase, segment, t, total, err):
+            armed.append(session.link.telemetry.armed)
+            if phase == Phase.PREFLIGHT:
+                runner.abort("Ctrl-C")
+
+        runner = MissionRunner(mission, session, progress)
+        result = runner.run()
+        assert result.outcome == Outcome.ABORTED and result.reason == "Ctrl-C"
+        assert not any(armed) and not session.link.telemetry.armed
+        assert runner.phase == Phase.DONE
+    finally:
+        session.close()
+
+
+class _TakeoffTooHigh(MissionRunner):
+    """The vehicle's take-off height 1 m over the mission's: the take-off never settles."""
+
+    def _preflight(self):
+        super()._preflight()
+        self.params.set("MIS_TAKEOFF_ALT", float(self.mission.height) + 1.0)
+
+
+def test_a_take_off_that_fails_in_the_air_is_landed():
+    mission, session = runner_for(SHORT)
+    try:
+        result = _TakeoffTooHigh(mission, session).run()
+        tel = session.link.telemetry
+        assert result.outcome == Outcome.FAILED
+        assert result.reason.startswith("no take-off to the mission height"), result.reason
+        assert tel.landed == LandedState.ON_GROUND and not tel.armed
+    finally:
+        session.close()
+
+
 SHORT_WITH_PARAMS = """
 name = "gains"
 [params]
