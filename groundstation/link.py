@@ -61,6 +61,12 @@ REQUEST_RETRIES = 8
 """Asking for a rate or a message changes nothing if done twice: 9 tries leave a chance of
 3e-7 that none is answered."""
 REASON_WAIT = 0.3
+KILL_REPEAT = 0.5
+"""[s of wall time] A kill not yet seen in the heartbeat is sent again this often: a radio
+dropout can swallow the three copies sent at once."""
+KILL_CONFIRM = 3.0
+"""[s of wall time] How long `confirm_kill` waits for a heartbeat saying disarmed (the
+vehicle beats at 1 Hz)."""
 """After a refusal, how long to wait for the STATUSTEXT that says why [s of wall time]."""
 RESULT_NAMES = {
     M.MAV_RESULT_ACCEPTED: "accepted",
@@ -155,6 +161,9 @@ class VehicleLink:
         self._last_housekeeping = -math.inf
         self._seq: dict[tuple[int, int], int] = {}
         self._window: deque = deque(maxlen=500)  # 1 received, 0 lost
+        self.kills = 0
+        """Kills sent: an arm whose ACK came after one may have been answered by the kill's
+        (both are MAV_CMD_COMPONENT_ARM_DISARM)."""
         self.received = 0
         self.lost = 0
         self.rtt_ms = math.nan
@@ -419,8 +428,10 @@ class VehicleLink:
         frame: int = M.MAV_FRAME_GLOBAL,
         timeout: float = COMMAND_TIMEOUT,
         retries: int = COMMAND_RETRIES,
+        stop: Callable[[], str] | None = None,
     ) -> Message:
-        """Send a command until acknowledged; returns the ACK, raises CommandError."""
+        """Send a command until acknowledged; returns the ACK, raises CommandError. `stop`
+        says why not to send it (again), or "" to go on."""
         sysid, compid = self.vehicle_id()
         what = what or f"command {command}"
         p = [float(v) for v in params] + [math.nan] * (7 - len(params))
@@ -438,6 +449,8 @@ class VehicleLink:
             return True
 
         for attempt in range(retries + 1):
+            if stop is not None and (why := stop()):
+                raise CommandError(what, None, why)
             working.clear()
             waiter = self.expect(final)
             if use_int:
@@ -471,10 +484,17 @@ class VehicleLink:
 
     def arm(self, force: bool = False) -> None:
         """Arm (force: without the vehicle's checks); the position the vehicle reports as it
-        accepts is this flight's home (`telemetry.armed_at_enu`)."""
-        self.command(
-            M.MAV_CMD_COMPONENT_ARM_DISARM, 1, FORCE_MAGIC if force else math.nan, what="arm"
-        )
+        accepts is this flight's home (`telemetry.armed_at_enu`). A kill sent meanwhile
+        makes it fail: the ACK may have been the kill's."""
+        kills = self.kills
+
+        def killed() -> str:  # never arm again after a kill, and never on the kill's ACK
+            return "a kill was sent meanwhile" if self.kills != kills else ""
+
+        force_p = FORCE_MAGIC if force else math.nan
+        self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, force_p, what="arm", stop=killed)
+        if why := killed():
+            raise CommandError("arm", None, why)
         self.telemetry.mark_armed()
 
     def disarm(self) -> None:
@@ -482,7 +502,9 @@ class VehicleLink:
         self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0, what="disarm")
 
     def kill(self) -> None:
-        """Stop the motors now, in the air too: sent three times without waiting."""
+        """Stop the motors now, in the air too: sent three times without waiting (and
+        `confirm_kill` sends it again until the vehicle says it is disarmed)."""
+        self.kills += 1
         sysid, compid = self.target or (self._want_target or 1, 1)
         for _ in range(3):
             self.send(
@@ -490,6 +512,19 @@ class VehicleLink:
                     sysid, compid, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, FORCE_MAGIC, 0, 0, 0, 0, 0
                 )
             )
+
+    def confirm_kill(self, timeout: float = KILL_CONFIRM) -> bool:
+        """After `kill`: send it again every `KILL_REPEAT` s until the vehicle's heartbeat
+        says disarmed; whether it did within `timeout` s of wall time."""
+        end = self._wall() + timeout
+        while self.telemetry.armed:
+            if self._wall() >= end:
+                return False
+            if self._stop.wait(KILL_REPEAT):
+                return not self.telemetry.armed
+            if self.telemetry.armed:
+                self.kill()
+        return True
 
     def takeoff(self, altitude_amsl: float = math.nan) -> None:
         """AUTO.TAKEOFF to an altitude (NaN: the vehicle's MIS_TAKEOFF_ALT)."""

@@ -42,7 +42,7 @@ from groundstation.flight.fence import Geofence
 from groundstation.flight.offboard import enter_offboard
 from groundstation.flight.player import TrajectoryPlayer
 from groundstation.flight.result import FlightResult
-from groundstation.link import CommandError, LinkLost, LinkState
+from groundstation.link import KILL_CONFIRM, CommandError, LinkLost, LinkState, VehicleLink
 from groundstation.logs import FlightLog
 from groundstation.messages import LogKind, MessageLog
 from groundstation.mission.runner import MissionRunner, Phase
@@ -517,8 +517,11 @@ class Operator:
             session.params.set("MIS_TAKEOFF_ALT", float(height))
         except CommandError as exc:
             raise Refused(str(exc)) from None
+        kills = session.link.kills
         if not tel.armed:
             self._command("arm", session.link.arm)
+        if session.link.kills != kills:  # the operator killed while the motors started
+            raise Refused("killed: take-off cancelled")
         return self._command(f"take-off to {height:g} m", session.link.takeoff)
 
     def plan(
@@ -654,12 +657,26 @@ class Operator:
         """Motors off now, wherever the vehicle is (the UI asks first). Always sent."""
         if self.session is None:
             raise Refused("not connected")
-        self.session.link.kill()
+        link = self.session.link
+        link.kill()
         if self._runner is not None:
             self._runner.abort("killed by the operator")
         self._clear_trajectory()
         self.note(LogKind.REFUSED, "KILL sent: motors off", Severity.ALERT)
+        threading.Thread(target=self._confirm_kill, args=(link,), daemon=True).start()
         return "kill sent"
+
+    def _confirm_kill(self, link: VehicleLink) -> None:
+        """Repeat the kill until the heartbeat says disarmed, and tell the operator which."""
+        if link.confirm_kill():
+            self.note(LogKind.INFO, "KILL confirmed: the vehicle reports disarmed")
+        else:
+            self.note(
+                LogKind.REFUSED,
+                f"KILL NOT confirmed: the vehicle still reports armed after {KILL_CONFIRM:g} s"
+                " (kill again, or cut its power)",
+                Severity.EMERGENCY,
+            )
 
     @records_refusal("set")
     def set_param(self, name: str, value: float) -> str:

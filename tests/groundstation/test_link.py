@@ -65,6 +65,7 @@ class FakeVehicle:
         self.url = f"udpout:127.0.0.1:{self.conn.port.getsockname()[1]}"
         self.beating = True
         self.beat_period = 0.1
+        self.armed = False  # as the heartbeat says; ARM_DISARM commands answered change it
         self.drop_commands = 0  # ignore this many COMMAND_LONGs before answering
         self.answer = M.MAV_RESULT_ACCEPTED
         self.in_progress_first = False  # an IN_PROGRESS ACK just before the final one
@@ -91,7 +92,8 @@ class FakeVehicle:
                 self.conn.mav.heartbeat_send(
                     M.MAV_TYPE_QUADROTOR,
                     M.MAV_AUTOPILOT_PX4,
-                    M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                    M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+                    | (M.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0),
                     Px4Mode.POSCTL.custom_mode,
                     M.MAV_STATE_STANDBY,
                 )
@@ -106,6 +108,8 @@ class FakeVehicle:
                 if self.drop_commands > 0:
                     self.drop_commands -= 1
                     continue
+                if m.command == M.MAV_CMD_COMPONENT_ARM_DISARM:
+                    self.armed = m.param1 == 1
                 if self.answer != M.MAV_RESULT_ACCEPTED:
                     self.conn.mav.statustext_send(
                         M.MAV_SEVERITY_CRITICAL, b"Arming denied: testing"
@@ -258,6 +262,39 @@ def test_kill_goes_out_without_waiting(fake):
     kills = lambda: [m for m in v.commands if m.command == M.MAV_CMD_COMPONENT_ARM_DISARM]  # noqa: E731
     eventually(lambda: len(kills()) == 3, "three kills")
     assert all(m.param1 == 0 and m.param2 == 21196 for m in kills())
+
+
+def test_an_arm_waiting_when_a_kill_goes_out_fails_and_is_never_sent_again(fake):
+    # the ARM's ACK is lost; the operator kills: the kill's ACK (the same command) must not
+    # pass for the arm's, and the arm must not be retried after the kill
+    v, link, _ = fake
+    v.drop_commands = 1
+    failed = []
+
+    def arm():
+        with pytest.raises(CommandError, match="a kill was sent meanwhile"):
+            link.arm()
+        failed.append(True)
+
+    t = threading.Thread(target=arm)
+    t.start()
+    eventually(lambda: v.commands, "the ARM")
+    link.kill()
+    t.join(PATIENCE)
+    assert failed
+    time.sleep(1.5 * COMMAND_TIMEOUT)  # when a retry would have gone
+    assert [m.param1 for m in v.commands] == [1, 0, 0, 0]
+    assert link.telemetry.armed_at_enu is None  # no home taken: not armed
+
+
+def test_a_kill_is_sent_again_until_the_heartbeat_says_disarmed(fake):
+    v, link, _ = fake
+    v.armed = True
+    eventually(lambda: link.telemetry.armed, "armed in the heartbeat")
+    v.drop_commands = 3  # a dropout swallows the first three copies
+    link.kill()
+    assert link.confirm_kill()
+    assert not link.telemetry.armed and len(v.commands) == 6
 
 
 @pytest.mark.parametrize(

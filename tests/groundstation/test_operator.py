@@ -119,3 +119,31 @@ def test_pause_holds_the_point_and_resume_goes_on(flying):
     texts = [m.text for m in end.messages]
     assert "ramp paused" in texts and "ramp resumed" in texts
     assert op.hold() == "hold: accepted"
+
+
+def test_a_kill_during_the_take_off_action_cancels_the_take_off_and_is_confirmed():
+    # the kill crosses the action between its ARM and its NAV_TAKEOFF: a take-off accepted
+    # by a killed vehicle would wait in AUTO.TAKEOFF, and climb at the next arm
+    op = Operator(speed=math.inf, sim=ServerConfig(seed=3), log_dir=None)
+    op.connect()
+    try:
+        assert op.session is not None
+        link = op.session.link
+        arm = link.arm
+
+        def arm_then_killed(force: bool = False) -> None:
+            arm(force)
+            op.kill()
+
+        link.arm = arm_then_killed
+        with pytest.raises(Refused, match="killed: take-off cancelled"):
+            op.takeoff(3.0)
+
+        def confirmed() -> bool:
+            return any("KILL confirmed" in m.text for m in op.state().messages)
+
+        wait("the kill confirmed", confirmed)
+        tel = op.state().telemetry
+        assert not tel.armed and tel.mode != Px4Mode.TAKEOFF
+    finally:
+        op.close()
