@@ -64,6 +64,9 @@ POSITION_MODES = {
     Px4Mode.OFFBOARD,
 }
 """Modes that fly to positions or speeds: refused without a position estimate."""
+PLAN_MODES = {Px4Mode.OFFBOARD, Px4Mode.TAKEOFF, Px4Mode.MISSION, Px4Mode.LAND, Px4Mode.RTL}
+"""Modes that fly a plan or a stream, not a hold: a vehicle taken over in the air (a forced
+arm after a release to the R/C) leaves them for AUTO.LOITER, where it is."""
 NO_ARMING_MODES = {Px4Mode.LAND, Px4Mode.RTL}
 """Modes PX4 refuses to arm in (`mode_req_prevent_arming`: Land, Return, and others this
 vehicle does not have); a disarm leaves them for the mode after disarming."""
@@ -214,10 +217,15 @@ class Commander:
         self.released = False
         self._position_lost = False
         self.landing.armed(st.time)
-        self.home_enu = st.pos_enu.copy()
-        self.nav.home = self.home_enu
+        if st.landed:  # a take-over in the air keeps home where the flight began
+            self.home_enu = st.pos_enu.copy()
+            self.nav.home = self.home_enu
         self._say(Severity.INFO, "Armed" + (" (forced)" if force else ""))
-        if self.mode == Px4Mode.TAKEOFF:
+        if not st.landed:  # taken over (forced): it holds where it is, whatever was pending
+            if self.mode in PLAN_MODES:
+                self._enter(Px4Mode.LOITER)
+            self.nav.hold(st)
+        elif self.mode == Px4Mode.TAKEOFF:
             self.nav.takeoff(st, self.home_enu[2] + self._takeoff_height)
         elif self.mode == Px4Mode.MISSION:
             self.nav.start_mission(st)
@@ -252,6 +260,7 @@ class Commander:
         self.released = True
         self.nav.clear()
         self._leave_failsafe()
+        self._enter(self._after_disarm)  # as a disarm: no take-off or offboard left pending
         if st.armed:  # the motors turn: the pilot flies
             self._say(Severity.CRITICAL, f"Released to the R/C pilot: {why}; arm to take over")
         else:
@@ -366,6 +375,8 @@ class Commander:
             self.armed = False
             self.nav.clear()
             self._say(Severity.EMERGENCY, "Flight termination: motors off")
+            self._leave_failsafe()
+            self._enter(self._after_disarm)
         return _accept()
 
     def set_mission(self, items: list[MissionItem]) -> None:

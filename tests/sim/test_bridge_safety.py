@@ -25,7 +25,7 @@ from sim.gains import CommanderParams
 from sim.mavlink.endpoint import Px4Endpoint
 from sim.params import SimParams
 from sim.rotation import quat_from_euler
-from sim.setpoint import attitude_setpoint
+from sim.setpoint import attitude_setpoint, local_setpoint
 from tests.sim.bridge_line import HOME, ModelledLine
 
 
@@ -303,6 +303,52 @@ def test_imu_frames_stopping_while_others_come_lets_go(flights):
     assert f.run(1.0, lambda: not f.commander.armed)
     assert not f.backend.link.lost  # the link is up: GPS and status frames still come
     assert any("no IMU_CALCDATA" in t for t in f.texts)
+
+
+def test_a_start_that_fails_leaves_no_take_off_pending(flights):
+    # arm, then NAV_TAKEOFF (a ground station's order); the motors do not start and the
+    # bridge gives up: a plain arm later (someone checking the motors) must not climb
+    f = flights()
+    f.ready()
+    f.line.llp.config.gesture = "toggle-positive"  # this start gesture does nothing
+    c = f.commander
+    assert c.arm(f.ep.state).ok and c.takeoff(f.ep.state).ok
+    assert f.run(8, lambda: not c.armed)
+    assert c.mode != Px4Mode.TAKEOFF, c.mode
+    f.line.llp.config.gesture = "sdk"
+    assert c.arm(f.ep.state).ok
+    f.run(6)
+    assert f.height() < 0.3
+
+
+def test_a_take_over_after_a_release_in_offboard_holds_where_it_is(flights):
+    # the pilot takes the vehicle (serial switch off) while a ground station streams
+    # setpoints; the stream moves on; a take-over must hold, not fly to the stream
+    f = flights(safety=BridgeSafety(unchecked=True, allow_takeover=True))
+    f.take_off()
+    home = f.commander.home_enu.copy()
+    target = [np.array([0.0, 0.0, 2.5])]
+    tick = f.ep.tick
+
+    def streaming(flush: bool = True) -> None:
+        f.commander.offboard_input(local_setpoint(pos=target[0], yaw=0.0), f.ep.state.time)
+        tick(flush)
+
+    f.ep.tick = streaming  # type: ignore[method-assign]
+    f.run(1)
+    assert f.commander.set_mode(Px4Mode.OFFBOARD, f.ep.state).ok
+    f.run(2)
+    f.line.llp.config.serial_switch = False
+    assert f.run(3, lambda: not f.commander.armed)
+    target[0] = np.array([8.0, 0.0, 2.5])
+    f.line.llp.config.serial_switch = True
+    f.run(3)
+    start = f.line.truth_xy().copy()
+    assert f.commander.arm(f.ep.state, force=True).ok
+    f.run(6)
+    assert f.commander.mode == Px4Mode.LOITER
+    assert math.hypot(*(f.line.truth_xy() - start)[:2]) < 1.0
+    assert np.array_equal(f.commander.home_enu, home)  # home stays where the flight began
 
 
 # -- 6. the motor gesture ---------------------------------------------------------------------
