@@ -68,6 +68,9 @@ LOW_THRUST = 400
 """Thrust counts below which the yaw stick is held to the low limit."""
 STATUS_STALE = 1.5
 """LL_STATUS older than this [s] says nothing: the motors count as stopped."""
+STATUS_OVERDUE = 0.6
+"""[s] LL_STATUS older than this (its 2 Hz reply missed) is polled at 10 Hz until one comes:
+the ten polls before `STATUS_STALE` would all have to be lost."""
 IMU_STALE = 0.25
 """Seconds without IMU_CALCDATA after which the bridge lets go (other frames may still come)."""
 AIRBORNE = 0.3
@@ -366,9 +369,17 @@ class BridgeBackend:
     def poll(self) -> None:
         """The first half of a serial cycle: ask for this cycle's packets."""
         self.link.imu_fresh.clear()
-        gps = self.fixes.wanted(self.clock())
+        now = self.clock()
+        gps = self.fixes.wanted(now)
+        status = self.link.latest(LLStatus)
+        # a reply overdue (lost on the line) is asked for again at the fast rate at once:
+        # at 2 Hz, three lost in a row would leave it stale and let a flying vehicle go
+        overdue = status is None or now - status[0] > STATUS_OVERDUE
         mask = self.schedule.mask(
-            self.cycles, gps, status_fast=self.switch.busy, rc=self._pilot_flies()
+            self.cycles,
+            gps,
+            status_fast=self.switch.busy or overdue,
+            rc=self._pilot_flies(),
         )
         self.link.write(encode_poll(mask), "p")
         self.cycles += 1

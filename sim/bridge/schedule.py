@@ -3,8 +3,9 @@ the replies fit the baud rate.
 
 Each cycle sends a CTRL_INPUT (17 bytes, answered by a 5-byte acknowledge) and one poll (6
 bytes). The replies: IMU_CALCDATA (103 bytes) every cycle, GPS_DATA (55) once per fix of the
-5 Hz receiver, LL_STATUS (27) at 2 Hz, 10 Hz while the motors are being started or stopped,
-and RC_DATA (45) with it while the R/C pilot flies (1.6 % of 57600 baud).
+5 Hz receiver, LL_STATUS (27) at 2 Hz, 10 Hz while the motors are being started or stopped
+or while a reply is overdue (lost on the line), and RC_DATA (45) with it while the R/C pilot
+flies (1.6 % of 57600 baud).
 8N1 carries baud/10 bytes a second; the cycle rate is the fastest of `RATES` whose
 vehicle-to-host load stays under `LOAD_LIMIT` (headroom for jitter and a radio's overhead):
 40 Hz at 57600 baud (82 %), 50 Hz at 115200 (51 %) (the ground station's setpoint rate; faster would

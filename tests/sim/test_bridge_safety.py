@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import random
 
 import numpy as np
 import pytest
@@ -349,6 +350,19 @@ def test_a_take_over_after_a_release_in_offboard_holds_where_it_is(flights):
     assert f.commander.mode == Px4Mode.LOITER
     assert math.hypot(*(f.line.truth_xy() - start)[:2]) < 1.0
     assert np.array_equal(f.commander.home_enu, home)  # home stays where the flight began
+
+
+def test_lost_status_replies_are_asked_for_again_not_let_go(flights):
+    # a third of the LL_STATUS replies lost (a noisy radio): polled at 2 Hz and never again,
+    # three lost in a row left it stale and handed the flying vehicle to the R/C
+    f = flights()
+    f.take_off()
+    rng = random.Random(1)
+    llp = f.line.llp
+    poll = llp.poll
+    llp.poll = lambda mask: poll(mask & ~LLStatus.REQUEST if rng.random() < 0.3 else mask)  # type: ignore[method-assign]
+    assert not f.run(60, lambda: not f.commander.armed), f.texts
+    assert f.backend.commanding
 
 
 # -- 6. the motor gesture ---------------------------------------------------------------------
