@@ -39,7 +39,7 @@ from common.mavlink.px4 import Px4Mode
 from groundstation.clock import Clock
 from groundstation.flight.driver import TimeDriver
 from groundstation.flight.fence import Geofence
-from groundstation.flight.offboard import enter_offboard
+from groundstation.flight.offboard import enter_offboard, leave_offboard_to_arm
 from groundstation.flight.player import TrajectoryPlayer
 from groundstation.flight.result import FlightResult
 from groundstation.link import KILL_CONFIRM, CommandError, LinkLost, LinkState, VehicleLink
@@ -141,6 +141,7 @@ class Operator:
         self._finished_noted = False
         self._in_offboard = False  # the trajectory has been flown in offboard
         self._leaving = 0  # switches out of offboard the console is making itself
+        self._going_down: str | None = None  # "landing" or "returning" since asked for
         self._lock = threading.RLock()
         self._advance_lock = threading.Lock()
         self._log_lock = threading.Lock()
@@ -490,6 +491,7 @@ class Operator:
         session, tel = self._need()
         if tel.armed:
             raise Refused("already armed")
+        self._command("leave offboard", leave_offboard_to_arm, session.link)
         return self._command("arm", session.link.arm)
 
     @records_refusal("disarm")
@@ -518,7 +520,10 @@ class Operator:
         except CommandError as exc:
             raise Refused(str(exc)) from None
         kills = session.link.kills
+        with self._lock:
+            self._going_down = None
         if not tel.armed:
+            self._command("leave offboard", leave_offboard_to_arm, session.link)
             self._command("arm", session.link.arm)
         if session.link.kills != kills:  # the operator killed while the motors started
             raise Refused("killed: take-off cancelled")
@@ -555,6 +560,7 @@ class Operator:
         session, tel = self._need()
         if not tel.armed or tel.landed == LandedState.ON_GROUND:
             raise Refused("not flying: take off first (t)")
+        self._not_going_down()
         if tel.mode not in FLYABLE:
             raise Refused(
                 f"the vehicle is in {tel.mode.label if tel.mode else '?'}: hold first (h)"
@@ -570,17 +576,20 @@ class Operator:
             self.player = player
             self._finished_noted = False
             self._in_offboard = False
+
+        def settle() -> None:
+            self._settle(session.clock, SETTLE)
+            self._not_going_down()  # a land or a return asked for meanwhile wins
+
         try:
-            switched = enter_offboard(
-                session.link,
-                session.streamer,
-                player.reference,
-                lambda: self._settle(session.clock, SETTLE),
-            )
+            switched = enter_offboard(session.link, session.streamer, player.reference, settle)
         except CommandError as exc:
             raise Refused(str(exc)) from None
         except LinkLost as exc:
             raise Refused(f"offboard: {exc}") from None
+        except Refused:
+            self._clear_trajectory()
+            raise
         if switched:
             self.note(LogKind.ACK, "offboard: accepted")
         self.note(LogKind.INFO, f"flying {name} ({traj.duration:.0f} s)")
@@ -610,15 +619,29 @@ class Operator:
             self.note(LogKind.INFO, f"{player.name} resumed")
             return "resumed"
 
-    def _leave_offboard(self, what: str, fn: Callable[[], None]) -> str:
+    def _not_going_down(self) -> None:
+        if self._going_down:
+            raise Refused(f"{self._going_down}: hold first (h)")
+
+    def _leave_offboard(
+        self, what: str, fn: Callable[[], None], going_down: str | None = None
+    ) -> str:
+        """Leave offboard by `fn`; `going_down` ("landing", "returning"): until a hold or a
+        take-off, no trajectory may start (its OFFBOARD would cancel the landing), from the
+        moment it is asked for (the heartbeat shows the new mode up to a second later)."""
         _, tel = self._need()
         if not tel.armed:
             raise Refused("not armed")
         with self._lock:
             self._leaving += 1
+            before, self._going_down = self._going_down, going_down
         try:
             result = self._command(what, fn)
             self._clear_trajectory()  # only after the vehicle left offboard
+        except BaseException:
+            with self._lock:
+                self._going_down = before
+            raise
         finally:
             with self._lock:
                 self._leaving -= 1
@@ -644,13 +667,13 @@ class Operator:
         session, tel = self._need()
         if tel.armed and tel.landed == LandedState.ON_GROUND:
             raise Refused("on the ground already")
-        return self._leave_offboard("land", session.link.land)
+        return self._leave_offboard("land", session.link.land, "landing")
 
     @records_refusal("return")
     def return_to_launch(self) -> str:
         """Return home and land."""
         session, _ = self._need()
-        return self._leave_offboard("return", session.link.return_to_launch)
+        return self._leave_offboard("return", session.link.return_to_launch, "returning")
 
     @records_refusal("kill")
     def kill(self) -> str:

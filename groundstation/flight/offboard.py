@@ -1,10 +1,15 @@
-"""Entering offboard the PX4 way: setpoints first, then the mode switch.
+"""Entering offboard the PX4 way: setpoints first, then the mode switch; and leaving it on
+the ground before an arm.
 
 PX4 accepts OFFBOARD only while setpoints arrive (COM_OF_LOSS_T; otherwise "Switching to
 Offboard is currently not available"), and falls back to its failsafe if they stop. So the
 new source streams from now, a little flight time passes (`settle`: the first setpoints go
 out), and only then is the mode asked for; a vehicle already in offboard just flies the new
 source. Both the mission runner and the console enter offboard this way.
+
+A landing from offboard leaves the vehicle in OFFBOARD (PX4 keeps the mode after disarming),
+where it arms only while setpoints stream: "Arming denied: no offboard setpoints". Before
+arming, the runner and the console take such a vehicle to AUTO.LOITER (`leave_offboard_to_arm`).
 """
 
 from __future__ import annotations
@@ -15,7 +20,7 @@ from common.mavlink.px4 import Px4Mode
 from groundstation.link import VehicleLink
 from groundstation.streamer import SetpointStreamer, Source
 
-__all__ = ["enter_offboard"]
+__all__ = ["enter_offboard", "leave_offboard_to_arm"]
 
 
 def enter_offboard(
@@ -29,3 +34,11 @@ def enter_offboard(
     settle()
     link.set_mode(Px4Mode.OFFBOARD)
     return True
+
+
+def leave_offboard_to_arm(link: VehicleLink) -> None:
+    """Before an arm: a disarmed vehicle in OFFBOARD switches to AUTO.LOITER (where it arms
+    and holds). Raises CommandError when the vehicle refuses."""
+    tel = link.telemetry
+    if tel.mode == Px4Mode.OFFBOARD and not tel.armed:
+        link.set_mode(Px4Mode.LOITER)

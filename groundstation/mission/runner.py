@@ -31,7 +31,7 @@ from common.mavlink.dialect import LandedState, mavlink
 from common.mavlink.px4 import Px4Mode
 from groundstation.flight.driver import TimeDriver
 from groundstation.flight.fence import Geofence
-from groundstation.flight.offboard import enter_offboard
+from groundstation.flight.offboard import enter_offboard, leave_offboard_to_arm
 from groundstation.flight.player import TrajectoryPlayer
 from groundstation.flight.result import FlightResult, Outcome
 from groundstation.link import CommandError, LinkLost, LinkState
@@ -272,6 +272,7 @@ class MissionRunner:
         tel = self.link.telemetry
         self._check_abort()  # an abort during the pre-flight: the motors never start
         self._set_phase(Phase.TAKEOFF)
+        leave_offboard_to_arm(self.link)
         self.link.arm()
         if tel.armed_at_enu is None:
             raise CommandError("take-off", None, "the vehicle reports no position")

@@ -147,3 +147,25 @@ def test_a_kill_during_the_take_off_action_cancels_the_take_off_and_is_confirmed
         assert not tel.armed and tel.mode != Px4Mode.TAKEOFF
     finally:
         op.close()
+
+
+def test_a_start_right_after_land_is_refused_and_a_landing_from_offboard_arms_again(flying):
+    # `l` then `s` at once: the heartbeat still shows the old mode, and the trajectory's
+    # OFFBOARD would cancel the landing; then, landed in OFFBOARD (PX4 keeps the mode), an
+    # arm would be denied for want of offboard setpoints
+    op = flying
+    op.start_choice("hover", {"duration": "30"})
+    wait("offboard", lambda: op.state().telemetry.mode == Px4Mode.OFFBOARD)
+    assert op.land() == "land: accepted"
+    with pytest.raises(Refused, match="landing: hold first"):
+        op.start_choice("hover", {"duration": "10"})
+
+    def down() -> bool:
+        tel = op.state().telemetry
+        return not tel.armed and tel.landed == LandedState.ON_GROUND
+
+    wait("the landing", down)
+    assert op.state().telemetry.mode == Px4Mode.OFFBOARD
+    op.set_param("COM_DISARM_PRFLT", 0)
+    assert op.takeoff(3.0) == "take-off to 3 m: accepted"
+    wait("the take-off", lambda: op.state().telemetry.landed == LandedState.IN_AIR)
