@@ -685,7 +685,7 @@ class Operator:
         if self._runner is not None:
             self._runner.abort("killed by the operator")
         self._clear_trajectory()
-        self.note(LogKind.REFUSED, "KILL sent: motors off", Severity.ALERT)
+        self.note(LogKind.INFO, "KILL sent: motors off", Severity.ALERT)
         threading.Thread(target=self._confirm_kill, args=(link,), daemon=True).start()
         return "kill sent"
 
@@ -695,7 +695,7 @@ class Operator:
             self.note(LogKind.INFO, "KILL confirmed: the vehicle reports disarmed")
         else:
             self.note(
-                LogKind.REFUSED,
+                LogKind.INFO,
                 f"KILL NOT confirmed: the vehicle still reports armed after {KILL_CONFIRM:g} s"
                 " (kill again, or cut its power)",
                 Severity.EMERGENCY,

@@ -22,7 +22,7 @@ from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.events import Resize
 from textual.screen import Screen
-from textual.widgets import Footer, Label, Static, TabbedContent, TabPane
+from textual.widgets import Footer, Input, Label, Static, TabbedContent, TabPane, Tabs
 
 from common.mavlink.dialect import Severity
 from groundstation.link import LinkState
@@ -94,6 +94,7 @@ class HummingbirdApp(App[None]):
         self.autoconnect = autoconnect
         self.refresh_period = refresh
         self.last_action = ""
+        self._actions = 0  # actions started: only the latest one's result is the line's
         self._plot = 0
         self.track = Track()
         """The screen's copy of the operator's track."""
@@ -171,7 +172,7 @@ class HummingbirdApp(App[None]):
         """Draw the operator's state (10 Hz): one snapshot; hidden plots are not drawn."""
         st = self.fetch()
         track = self.track.rows()
-        self.status_bar.show(st)
+        self.status_bar.show(st, typing=isinstance(self.focused, Input))
         self._banner(st)
         self.telemetry.show(st)
         tab = self.tabs.active
@@ -213,17 +214,26 @@ class HummingbirdApp(App[None]):
             self.notify(text, title="refused", severity="error", timeout=6)
 
     def act(self, what: str, fn: Callable[..., str], *args: object) -> None:
-        """Run an operator action in a worker thread; say how it ended."""
+        """Run an operator action in a worker thread; say how it ended (in the action line
+        if no later action has been started: they end in any order)."""
+        self._actions += 1
+        number = self._actions
 
         def work() -> None:
             try:
                 result = fn(*args)
             except Refused as exc:
-                self.call_from_thread(self.say, f"{what}: {exc}", True)
+                self.call_from_thread(self._ended, number, f"{what}: {exc}", True)
             else:
-                self.call_from_thread(self.say, result)
+                self.call_from_thread(self._ended, number, result, False)
 
         self.run_worker(work, name=what, group="actions", thread=True)
+
+    def _ended(self, number: int, text: str, refused: bool) -> None:
+        if number == self._actions:
+            self.say(text, refused)
+        elif refused:  # overtaken, but a refusal is still told (the message log has all)
+            self.notify(text, title="refused", severity="error", timeout=6)
 
     def action_connect(self) -> None:
         """Connect to the vehicle (the embedded simulator by default)."""
@@ -318,8 +328,13 @@ class HummingbirdApp(App[None]):
         self._layout(self.size.width, self.size.height)
 
     def action_tab(self, tab: str) -> None:
-        """Switch tab."""
+        """Switch tab; on the mission tab the list of missions has the focus."""
+        # a focused widget left on the old tab would hand the focus to its neighbour there,
+        # and TabbedContent would switch back to it: the tab bar has it (as at start-up)
+        self.tabs.query_one(Tabs).focus()
         self.tabs.active = tab
+        if tab == "mission":
+            self.missions.focus_list()
 
     def action_leave_field(self) -> None:
         """Take the focus off a text field, so that letters are keys again."""

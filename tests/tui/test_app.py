@@ -234,6 +234,42 @@ async def test_quitting_while_armed_asks_first(fast):
         assert not app.is_running
 
 
+async def test_the_mission_list_has_the_keys_and_a_text_field_says_it_has_them(offline):
+    # an operator on the mission tab picks a mission with the arrows and Enter, then goes
+    # back to the flight tab: the digits and letters must stay keys, not typed into the path
+    app, _ = offline
+    async with app.run_test(size=(160, 48)) as pilot:
+        await pilot.press("3")
+        assert app.focused is app.query_one("#mission-list")
+        await pilot.press("down", "enter")
+        assert "opened" in str(app.query_one("#mission-error").render())
+        await pilot.press("1")
+        assert app.tabs.active == "flight"
+        await pilot.press("3")
+        app.query_one("#mission-path", Input).focus()
+        await pilot.pause(0.3)
+        assert "TYPING: Esc for keys" in plain(app.status_bar.render())
+        await pilot.press(*"missions/smoke.toml", "enter")
+        await pilot.pause(0.3)
+        assert app.focused is app.query_one("#mission-list")  # opened: keys act again
+        assert "TYPING" not in plain(app.status_bar.render())
+
+
+async def test_messages_written_while_their_tab_is_hidden_wrap_at_its_width(offline):
+    app, op = offline
+    async with app.run_test(size=(160, 48)) as pilot:
+        await pilot.press("4")
+        await pilot.pause(0.3)
+        await pilot.press("1")
+        await pilot.pause(0.3)
+        op.note(LogKind.INFO, "a message written while the messages tab is hidden, not wrapped")
+        await pilot.pause(0.5)
+        await pilot.press("4")
+        await pilot.pause(0.5)
+        lines = [str(line.text) for line in app.message_log.lines]
+        assert any("a message written while the messages tab is hidden" in t for t in lines)
+
+
 async def test_quitting_disarmed_does_not_ask(offline):
     app, _ = offline
     async with app.run_test() as pilot:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import time
 
 from rich.text import Text
+from textual.events import Resize
 from textual.widgets import RichLog
 
 from groundstation.messages import LogKind, LogLine
@@ -33,8 +34,20 @@ class EventLog(RichLog):
 
     def __init__(self, *, max_lines: int = 1000, id: str | None = None) -> None:
         super().__init__(max_lines=max_lines, wrap=True, min_width=20, id=id)
+        self._pending: list[LogLine] = []
 
     def add(self, lines: list[LogLine]) -> None:
-        """Write new lines."""
+        """Write new lines; while hidden (another tab), when next shown: written now, they
+        would be wrapped at `min_width`."""
+        self._pending += lines
+        if self.size.width > self.min_width:
+            self._write_pending()
+
+    def _write_pending(self) -> None:
+        lines, self._pending = self._pending, []
         for line in lines:
             self.write(line_text(line))
+
+    def on_resize(self, event: Resize) -> None:
+        super().on_resize(event)
+        self._write_pending()

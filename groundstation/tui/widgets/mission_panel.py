@@ -144,5 +144,9 @@ class MissionPanel(Horizontal):
 
     def on_input_submitted(self, event: Input.Submitted) -> None:
         event.stop()
-        if event.value.strip():
-            self.open(event.value.strip())
+        if event.value.strip() and self.open(event.value.strip()) is not None:
+            self.focus_list()  # opened: letters are flight keys again (m flies it)
+
+    def focus_list(self) -> None:
+        """Put the focus on the list of missions (arrows pick, Enter opens)."""
+        self.query_one("#mission-list", OptionList).focus()

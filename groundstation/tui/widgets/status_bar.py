@@ -1,5 +1,6 @@
-"""The status bar, always visible: link, vehicle, GPS, battery, setpoint stream, flight
-time. It turns red (class `lost`) when the link is lost or there is no vehicle."""
+"""The status bar, always visible: link, vehicle and what it flies, GPS, battery, setpoint
+stream, flight time; "TYPING" while a text field has the keys. It turns red (class `lost`)
+when the link is lost or there is no vehicle."""
 
 from __future__ import annotations
 
@@ -14,10 +15,13 @@ from groundstation.tui.format import GPS_FIX, clock, mode_text, num
 class StatusBar(Static):
     """Two lines of the vehicle's vital signs."""
 
-    def show(self, st: OperatorState) -> None:
-        """Draw a state."""
+    def show(self, st: OperatorState, typing: bool = False) -> None:
+        """Draw a state; `typing`: a text field has the keys (Esc gives them back)."""
         tel = st.telemetry
         line1 = Text()
+        if typing:
+            line1.append(" TYPING: Esc for keys ", style="bold reverse")
+            line1.append(" ")
         lost = not st.connected or st.link is None or st.link.state != LinkState.CONNECTED
         if not st.connected or st.link is None:
             line1.append(" LINK  not connected ", style="bold reverse")
@@ -37,6 +41,12 @@ class StatusBar(Static):
                 f" {armed} " if tel.armed else armed, style="bold reverse" if tel.armed else ""
             )
             line1.append(f"  {tel.landed.label}")
+            # on line 1, seen at 80 columns too: what the vehicle is flying
+            if st.mission:
+                phase = st.mission_phase.value if st.mission_phase else ""
+                line1.append(f"  MISSION {st.mission} {phase}", style="bold")
+            elif st.trajectory:
+                line1.append(f"  {st.trajectory}{' (paused)' if st.paused else ''}", style="bold")
         line2 = Text()
         if st.connected:
             line2.append(f" GPS {GPS_FIX.get(tel.gps_fix, '?')} {tel.satellites} sats")
@@ -52,9 +62,4 @@ class StatusBar(Static):
             else:
                 line2.append("   SP idle")
             line2.append(f"   T+{clock(st.flight_time)}")
-            if st.mission:
-                phase = st.mission_phase.value if st.mission_phase else ""
-                line2.append(f"   MISSION {st.mission} {phase}", style="bold")
-            elif st.trajectory:
-                line2.append(f"   {st.trajectory}{' (paused)' if st.paused else ''}", style="bold")
         self.update(Text("\n").join([line1, line2]))
