@@ -98,7 +98,7 @@ def table(reports: list[LogReport]) -> str:
         out.append(f"{r.data.path}: {r.ending}; segments {r.segments_from}")
         header = [c[0] for c in COLUMNS]
         rows = _rows(r)
-        widths = [max(len(h), *(len(row[i]) for row in rows)) for i, h in enumerate(header)]
+        widths = [max([len(h), *(len(row[i]) for row in rows)]) for i, h in enumerate(header)]
         out.append("  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True)))
         out.extend("  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)) for row in rows)
         for c in r.checks:

@@ -72,6 +72,8 @@ def mission_of(data: FlightData, mission_file: Path | None) -> tuple[Mission, di
             summary = json.loads(summary_path.read_text(encoding="utf-8"))
         except (OSError, ValueError):
             summary = {}  # a summary half written by a killed process: the log alone
+        if not isinstance(summary, dict):
+            summary = {}  # not one of ours (a list, null): the log alone
     try:
         if mission_file is not None:
             return load_mission(mission_file), {}
@@ -86,7 +88,12 @@ def mission_of(data: FlightData, mission_file: Path | None) -> tuple[Mission, di
 def place_mission(data: FlightData, mission: Mission, summary: dict) -> Placement:
     """Where the mission's path starts in the log, and its home."""
     start, home = summary.get("path_start_unix"), summary.get("home_enu")
-    if isinstance(start, int | float) and isinstance(home, list) and len(home) == 3:
+    if (
+        isinstance(start, int | float)
+        and isinstance(home, list)
+        and len(home) == 3
+        and all(isinstance(x, int | float) and math.isfinite(x) for x in home)
+    ):
         return Placement(float(start) - data.start_unix, np.array(home, float), "recorded")
     return _align(data, mission)
 

@@ -129,6 +129,30 @@ def test_a_log_without_what_an_analysis_needs_says_what(tmp_path):
         identify_log(SYNTHETIC, "rate", k_rp=10.0)
 
 
+@pytest.mark.parametrize("summary", ["null", "[1, 2, 3]", "shape"])
+def test_a_summary_of_another_shape_is_the_log_alone(flown, tmp_path, summary):
+    shutil.copy(flown / "flight.tlog", tmp_path / "flight.tlog")
+    if summary == "shape":  # ours, with a home that is not three numbers
+        ours = json.loads((flown / "summary.json").read_text())
+        summary = json.dumps(ours | {"home_enu": ["a", "b", "c"]})
+    (tmp_path / "summary.json").write_text(summary)
+    for args in (("report", "--out", str(tmp_path / "rep")), ("identify", "--loop", "speed")):
+        done = groundstation(args[0], str(tmp_path / "flight.tlog"), *args[1:], timeout=60)
+        assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
+
+
+def test_a_log_cut_as_offboard_begins_reports_no_segment_without_a_traceback(flown, tmp_path):
+    data = load_flight(flown / "flight.tlog")
+    begins = data.start_unix + data.offboard_spans()[0][0]
+    # up to the first heartbeat in OFFBOARD: an offboard stretch of no length, no segment
+    kept = [r for r in _records(flown / "flight.tlog") if int.from_bytes(r[:8]) * 1e-6 <= begins]
+    cut = tmp_path / "flight.tlog"
+    cut.write_bytes(b"".join(kept))
+    done = groundstation("report", str(cut), "--out", str(tmp_path / "rep"), timeout=60)
+    assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
+    assert "segment" in done.stdout
+
+
 def _records(path: Path) -> list[bytes]:
     data, out, i = path.read_bytes(), [], 0
     while i < len(data):
