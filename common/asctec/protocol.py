@@ -199,17 +199,21 @@ class VehicleStreamParser:
                 c.garbage_bytes += 1
                 del buf[:1]
                 continue
-            descriptor = buf[5]
-            cls = by_descriptor(descriptor)
-            packet = None
-            if cls is not None:
-                if cls.fits(n):
-                    packet = cls.unpack(data)
-                else:  # not that struct's length: its descriptor byte is corrupt
-                    c.length_errors += 1
-            out.append(Frame(descriptor, data, packet))
+            out.append(Frame(buf[5], data, _packet(buf[5], data, c)))
             c.messages += 1
             del buf[: n + 11]
+
+
+def _packet(descriptor: int, data: bytes, c: ParserCounters) -> Packet | None:
+    """The struct a frame holds; None for an unknown descriptor, or data not of its struct's
+    length (counted: the descriptor byte, which the CRC does not cover, was hit)."""
+    cls = by_descriptor(descriptor)
+    if cls is None:
+        return None
+    if not cls.fits(len(data)):
+        c.length_errors += 1
+        return None
+    return cls.unpack(data)
 
 
 def _next_start(buf: bytearray) -> tuple[int, str]:

@@ -17,6 +17,7 @@ import errno
 import os
 import re
 import select
+import stat
 import threading
 from dataclasses import dataclass
 
@@ -90,6 +91,15 @@ def parse_link(text: str) -> LinkSpec:
     return LinkSpec("serial", device, int(baud))
 
 
+def _check_serial_device(path: str) -> None:
+    """LinkError (usage) unless `path` is a character device (a file or a directory would
+    be opened by pymavlink and fail in its reader thread)."""
+    if not os.path.exists(path):
+        raise LinkError(f"{path}: no such serial device", usage=True)
+    if not stat.S_ISCHR(os.stat(path).st_mode):
+        raise LinkError(f"{path}: not a serial device", usage=True)
+
+
 class Link:
     """One open MAVLink connection."""
 
@@ -112,8 +122,8 @@ class Link:
                 "link (the vehicle's end of a udpin or tcp link impairs what it sends)",
                 usage=True,
             )
-        if self.spec.kind == "serial" and not os.path.exists(self.spec.address):
-            raise LinkError(f"{self.spec.address}: no such serial device", usage=True)
+        if self.spec.kind == "serial":
+            _check_serial_device(self.spec.address)
         try:
             if self.spec.kind == "serial":
                 self.conn = mavutil.mavlink_connection(

@@ -193,26 +193,25 @@ class Commander:
             return f"battery at {st.battery.remaining:.0%}"
         return None
 
+    def _arm_problem(self, st: VehicleState) -> str | None:
+        """Why an arm (not forced) is refused now (None: it is not)."""
+        problem = self.preflight_problem(st)
+        if problem is None and not st.landed:
+            problem = "not landed"
+        if problem is None and self.mode == Px4Mode.OFFBOARD and not self.offboard_fresh(st.time):
+            problem = "no offboard setpoints"
+        if problem is None and self.mode == Px4Mode.MISSION and not self.nav.mission:
+            problem = "no mission"
+        if problem is None and self.mode in NO_ARMING_MODES:
+            problem = "Mode not suitable for arming"  # PX4's words (modeCheck.cpp)
+        return problem
+
     def arm(self, st: VehicleState, force: bool = False) -> Outcome:
         """Arm the motors (checks first, unless forced)."""
         if self.armed:
             return _accept()
-        if not force:
-            problem = self.preflight_problem(st)
-            if problem is None and not st.landed:
-                problem = "not landed"
-            if (
-                problem is None
-                and self.mode == Px4Mode.OFFBOARD
-                and not self.offboard_fresh(st.time)
-            ):
-                problem = "no offboard setpoints"
-            if problem is None and self.mode == Px4Mode.MISSION and not self.nav.mission:
-                problem = "no mission"
-            if problem is None and self.mode in NO_ARMING_MODES:
-                problem = "Mode not suitable for arming"  # PX4's words (modeCheck.cpp)
-            if problem:
-                return self._refuse(REJECTED, f"Arming denied: {problem}")
+        if not force and (problem := self._arm_problem(st)):
+            return self._refuse(REJECTED, f"Arming denied: {problem}")
         self.armed = True
         self.released = False
         self._position_lost = False

@@ -304,6 +304,8 @@ def test_a_kill_is_sent_again_until_the_heartbeat_says_disarmed(fake):
         ("udpout::14550", "missing host"),
         ("banana", "not a link"),
         ("/dev/no-such-serial:57600", "no such serial device"),
+        (f"{__file__}:57600", "not a serial device"),  # a file: pymavlink's reader failed
+        ("/tmp:57600", "not a serial device"),
         ("tcp:127.0.0.1:1", "cannot open"),
     ],
 )
