@@ -18,6 +18,7 @@ from groundstation.cli import (
     UsageError,
     add_link_options,
     link_argument,
+    seed_argument,
     speed_argument,
 )
 
@@ -99,7 +100,7 @@ def add_analysis_parsers(sub: argparse._SubParsersAction) -> None:
     )
     add_link_options(tune)
     tune.add_argument("--speed", type=speed_argument, default=1.0, metavar="1|N|max")
-    tune.add_argument("--seed", type=int, default=0, help="the simulated vehicle's seed")
+    tune.add_argument("--seed", type=seed_argument, default=0, help="the simulated vehicle's seed")
     tune.add_argument("--log-dir", type=Path, default=Path("logs"), metavar="DIR")
     tune.set_defaults(run=run_tune)
 

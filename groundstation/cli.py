@@ -30,6 +30,10 @@ if TYPE_CHECKING:
     from sim.vehicle import Model
 
 EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_LINK = 0, 1, 2, 3
+MIN_SPEED, MAX_SPEED = 0.01, 1000.0
+"""A paced speed factor's bounds (beyond them the clocks' arithmetic overflows; faster than
+1000x is `max`, lockstep)."""
+MAX_SEED = 2**31 - 1
 
 
 class UsageError(Exception):
@@ -44,9 +48,23 @@ def parse_speed(text: str) -> float:
         speed = float(text)
     except ValueError:
         raise ValueError(f"speed must be a number or 'max', not {text!r}") from None
-    if not math.isfinite(speed) or speed <= 0:
-        raise ValueError(f"speed must be positive, not {text!r}")
+    if not MIN_SPEED <= speed <= MAX_SPEED:  # (NaN is neither)
+        raise ValueError(
+            f"speed must be from {MIN_SPEED:g} to {MAX_SPEED:g} times real time, or 'max', "
+            f"not {text!r}"
+        )
     return speed
+
+
+def seed_argument(text: str) -> int:
+    """--seed: an integer the random streams take (0 to 2^31 - 1, as a mission's seed)."""
+    try:
+        seed = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"seed must be an integer, not {text!r}") from None
+    if not 0 <= seed <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"seed must be from 0 to {MAX_SEED}, not {seed}")
+    return seed
 
 
 def speed_argument(text: str) -> float:
@@ -168,7 +186,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="DIR",
         help="the mission files offered (default: ./missions)",
     )
-    ui.add_argument("--seed", type=int, default=0, help="the simulated vehicle's seed")
+    ui.add_argument("--seed", type=seed_argument, default=0, help="the simulated vehicle's seed")
     add_link_options(ui)
     ui.add_argument(
         "--model", choices=("full", "reduced"), default="full", help="the simulated vehicle's model"
@@ -213,7 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="where flight logs go (default: ./logs)",
     )
     fly.add_argument(
-        "--seed", type=int, help="the simulated vehicle's seed (default: the mission's)"
+        "--seed", type=seed_argument, help="the simulated vehicle's seed (default: the mission's)"
     )
     fly.add_argument(
         "--model",

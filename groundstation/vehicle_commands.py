@@ -23,6 +23,7 @@ from groundstation.cli import (
     compile_simulator,
     link_argument,
     link_failure_status,
+    seed_argument,
     speed_argument,
 )
 
@@ -111,7 +112,7 @@ def add_vehicle_parsers(sub: argparse._SubParsersAction) -> None:
         "station in fast mode (time stands still until it is granted)",
     )
     sim.add_argument("--params", type=Path, metavar="FILE", help="parameter file (TOML)")
-    sim.add_argument("--seed", type=int, default=0, help="seed of every random stream")
+    sim.add_argument("--seed", type=seed_argument, default=0, help="seed of every random stream")
     sim.add_argument("--sysid", type=_sysid, default=1, help="MAVLink system id (1-254)")
     sim.add_argument("--gcs-sysid", type=_sysid, metavar="N", help=GCS_SYSID_HELP)
     add_link_options(sim)
