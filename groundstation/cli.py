@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+import os
 import signal
 import sys
 from collections.abc import Sequence
@@ -65,6 +66,22 @@ def seed_argument(text: str) -> int:
     if not 0 <= seed <= MAX_SEED:
         raise argparse.ArgumentTypeError(f"seed must be from 0 to {MAX_SEED}, not {seed}")
     return seed
+
+
+def tlog_argument(text: str) -> Path:
+    """--tlog FILE: a file that can be written, checked now (the log opens only once the
+    vehicle's link is up, and a bad path would end the run then)."""
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: is a directory")
+    ancestor = path.parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: {ancestor} is not a directory")
+    if not os.access(path if path.exists() else ancestor, os.W_OK):
+        raise argparse.ArgumentTypeError(f"{text}: permission denied")
+    return path
 
 
 def speed_argument(text: str) -> float:

@@ -25,6 +25,7 @@ from groundstation.cli import (
     link_failure_status,
     seed_argument,
     speed_argument,
+    tlog_argument,
 )
 
 if TYPE_CHECKING:
@@ -129,7 +130,10 @@ def add_vehicle_parsers(sub: argparse._SubParsersAction) -> None:
         help="the full model, or the identified one (eqs. 12 and 14)",
     )
     sim.add_argument(
-        "--tlog", type=Path, metavar="FILE", help="log every message sent and received (tlog)"
+        "--tlog",
+        type=tlog_argument,
+        metavar="FILE",
+        help="log every message sent and received (tlog)",
     )
     sim.add_argument("-v", "--verbose", action="store_true", help="log what the vehicle does")
     llp = sim.add_argument_group(
@@ -202,7 +206,7 @@ def add_vehicle_parsers(sub: argparse._SubParsersAction) -> None:
         metavar="LAT,LON,ALT",
         help="the local origin (default: the vehicle's first GPS fix)",
     )
-    bridge.add_argument("--tlog", type=Path, metavar="FILE", help="log MAVLink (tlog)")
+    bridge.add_argument("--tlog", type=tlog_argument, metavar="FILE", help="log MAVLink (tlog)")
     bridge.add_argument("-v", "--verbose", action="store_true", help="log what the bridge does")
     safety = bridge.add_argument_group(
         "first flight",

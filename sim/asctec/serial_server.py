@@ -76,7 +76,7 @@ class LlpSerialServer:
             host, _, port = where[4:].rpartition(":")
             try:
                 self._listen = socket.create_server((host or "127.0.0.1", int(port)))
-            except (OSError, ValueError) as exc:
+            except (OSError, ValueError, OverflowError) as exc:  # (a port past 65535)
                 raise ValueError(f"cannot listen on {where}: {exc}") from None
             self._listen.setblocking(False)
             h, p = self._listen.getsockname()[:2]
