@@ -163,7 +163,7 @@ def parse_sweep(text: str, source: str = "<sweep>") -> Sweep:
         for i, point in enumerate(points)
         for r in range(repeats)
     )
-    keys = tuple(k for k in table if k != "runs")
+    keys = tuple(k for k in table if not (kind == "monte_carlo" and k == "runs"))
     _check_keys(keys, points, model, mission, lambda key, m: fail(kind, key, m))
     return Sweep(
         name,
@@ -209,8 +209,8 @@ def _values_of(key: str, raw: Any, fail: Any) -> list[Any]:
         return raw
     if isinstance(raw, dict) and set(raw) == {"from", "to", "steps"}:
         lo, hi, steps = raw["from"], raw["to"], raw["steps"]
-        if not (_number(lo) and _number(hi)):
-            raise fail(key, "'from' and 'to' must be finite numbers")
+        if not (_number(lo) and _number(hi) and math.isfinite(hi - lo)):
+            raise fail(key, "'from' and 'to' must be finite numbers, and so their difference")
         if isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= MAX_RUNS:
             raise fail(key, f"'steps' must be a whole number from 1 to {MAX_RUNS}")
         return [float(v) for v in np.linspace(lo, hi, steps)]
@@ -263,8 +263,8 @@ def _monte_carlo(table: dict[str, Any], seed: int, fail: Any) -> list[dict[str, 
                 f"{law} takes two finite numbers, [{ARGS[law]}]",
             )
         a, b = float(args[0]), float(args[1])
-        if law == "uniform" and not a <= b:
-            raise fail(key, f"uniform needs lo <= hi, not [{a:g}, {b:g}]")
+        if law == "uniform" and not (a <= b and math.isfinite(b - a)):
+            raise fail(key, f"uniform needs lo <= hi, a finite range apart, not [{a:g}, {b:g}]")
         if law == "normal" and not b >= 0:
             raise fail(key, f"normal needs std >= 0, not {b:g}")
         columns[key] = rng.uniform(a, b, runs) if law == "uniform" else rng.normal(a, b, runs)

@@ -89,6 +89,15 @@ def test_the_example_sweeps_are_valid():
             ":4: grid.vehicle.rotor_speed_idle: vehicle.rotor_speed_idle = 500.0: must be below",
         ),
         ('runs_per_task = 101\n[grid]\n"vehicle.mass" = [0.5]\n', ":3: runs_per_task: must be"),
+        ("[grid]\nruns = [1, 2]\n", ":4: grid.runs: unknown key 'runs'"),  # was an IndexError
+        (
+            '[monte_carlo]\nruns = 2\n"vehicle.mass" = {uniform = [-1e308, 1e308]}\n',
+            "a finite range apart",  # numpy's OverflowError before
+        ),
+        (
+            '[grid]\n"vehicle.mass" = {from = -1e308, to = 1e308, steps = 3}\n',
+            "and so their difference",  # numpy's RuntimeWarnings, then NaN
+        ),
     ],
 )
 def test_a_bad_sweep_file_is_one_line_naming_line_and_key(body: str, expected: str):
