@@ -91,6 +91,7 @@ from groundstation.trajectories import (
     TrajectoryError,
 )
 from groundstation.trajectories.base import MAX_ANGLE, MAX_DURATION
+from groundstation.trajectories.catalog import MIN_HEIGHT
 
 __all__ = ["Mission", "MissionError", "SegmentSpec", "TomlLines", "load_mission", "parse_mission"]
 
@@ -515,8 +516,10 @@ def _build(kind: str, args: dict, start: tuple[float, float, float], yaw: float)
 
 
 def _check_fence(path: Path, safety: Safety, source: str) -> None:
-    """Refuse a mission whose own path leaves its geofence or exceeds its speed limit."""
+    """Refuse a mission whose own path leaves its geofence, goes below the minimum height
+    (the ground) or exceeds its speed limit."""
     fence = Geofence(safety.geofence_radius, safety.geofence_height)
+    lowest = (math.inf, 0.0, "")
     n = max(100, int(path.duration * 10))
     for k in range(n + 1):
         t = path.duration * k / n
@@ -527,6 +530,7 @@ def _check_fence(path: Path, safety: Safety, source: str) -> None:
             raise _fail(
                 source, 0, f"segment {seg}", f"leaves the geofence at t = {t:.1f} s: {breach}"
             )
+        lowest = min(lowest, (float(sp.pos[2]), t, seg))
         if math.hypot(sp.vel[0], sp.vel[1]) > safety.max_speed:
             raise _fail(
                 source,
@@ -534,3 +538,11 @@ def _check_fence(path: Path, safety: Safety, source: str) -> None:
                 f"segment {seg}",
                 f"asks for more than max_speed ({safety.max_speed:g} m/s)",
             )
+    z, t, seg = lowest
+    if z < MIN_HEIGHT - 1e-9:
+        raise _fail(
+            source,
+            0,
+            f"segment {seg}",
+            f"goes down to {z:.2f} m at t = {t:.1f} s, below the {MIN_HEIGHT:g} m minimum",
+        )
