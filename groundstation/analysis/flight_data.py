@@ -119,7 +119,7 @@ class FlightData:
             "vel": "velocity (LOCAL_POSITION_NED or GLOBAL_POSITION_INT)",
             "att": "attitude (ATTITUDE)",
             "rates": "body rates (ATTITUDE or HIGHRES_IMU)",
-            "ref_pos": "a streamed reference (SET_POSITION_TARGET_LOCAL_NED)",
+            "ref_pos": "streamed reference (SET_POSITION_TARGET_LOCAL_NED)",
             "rate_sp": "rate setpoints (ATTITUDE_TARGET)",
         }
         for name in names:

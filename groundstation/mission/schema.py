@@ -95,6 +95,8 @@ from groundstation.trajectories.catalog import MIN_HEIGHT
 
 __all__ = ["Mission", "MissionError", "SegmentSpec", "TomlLines", "load_mission", "parse_mission"]
 
+MAX_NAME = 64
+"""[characters] A mission's name: it names the flight's log directory (a file name)."""
 TOP_KEYS = ("name", "description", "height", "vehicle", "link", "safety", "params", "segment")
 PARAM_NAME = re.compile(r"[A-Z0-9_]{1,16}")
 """A MAVLink parameter id: up to 16 characters (PX4's are upper case)."""
@@ -299,6 +301,8 @@ def _header(data: dict[str, Any], source: str, lines: TomlLines) -> tuple[str, s
     for key, value in (("name", name), ("description", description)):
         if not isinstance(value, str):
             raise _fail(source, lines.find(None, key), key, "must be text")
+    if not 0 < len(name) <= MAX_NAME:  # it names the flight's log directory
+        raise _fail(source, lines.find(None, "name"), "name", f"must be 1 to {MAX_NAME} characters")
     height = data.get("height", 3.0)
     if (
         isinstance(height, bool)

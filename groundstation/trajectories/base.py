@@ -73,6 +73,8 @@ class Trajectory(Protocol):
 
 def vec3(value: Vector, field: str) -> np.ndarray:
     """A 3-vector within `MAX_DISTANCE` of home, or TrajectoryError naming `field`."""
+    if isinstance(value, list | tuple) and any(isinstance(x, bool) for x in value):
+        raise TrajectoryError(field, f"must be three numbers, not {value!r}")  # True is 1
     try:
         v = np.asarray(value, dtype=float)
     except (TypeError, ValueError):

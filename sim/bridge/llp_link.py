@@ -42,7 +42,11 @@ class BridgeError(Exception):
 def parse_serial_spec(spec: str, baud: int | None = None) -> tuple[str, int]:
     """`DEV[:BAUD]` or `socket://HOST:PORT` (then `baud` or 57600) -> (url, baud)."""
     url, rate = spec, baud
-    if not spec.startswith(("socket://", "rfc2217://", "loop://")):
+    if spec.startswith(("socket://", "rfc2217://")):
+        host, sep, port = spec.split("://", 1)[1].partition("/")[0].rpartition(":")
+        if not (sep and host and port.isdigit() and 0 < int(port) < 65536):
+            raise BridgeError(f"serial {spec}: needs a host and a port from 1 to 65535")
+    elif not spec.startswith("loop://"):
         head, sep, tail = spec.rpartition(":")
         if sep and tail.isdigit() and head:
             url, rate = head, int(tail)

@@ -67,6 +67,8 @@ COMMAND_LINES = [
     (["sim", "--params", str(PARAMS / "negative_mass.toml")], ["negative_mass.toml", "mass"]),
     (["sim", "--params", str(PARAMS / "unknown_key.toml")], ["unknown_key.toml", "unknown"]),
     (["bridge"], ["required", "--serial"]),
+    (["bridge", "--serial", "socket://127.0.0.1:99999"], ["socket://", "port from 1 to 65535"]),
+    (["bridge", "--serial", "socket://foo"], ["socket://foo", "needs a host and a port"]),
     (["bridge", "--serial", "/dev/x", "--mavlink", "tcp:"], ["--mavlink"]),
     (["bridge", "--serial", "/dev/x", "--sysid", "-1"], ["--sysid"]),
     (["report"], ["required"]),

@@ -25,6 +25,8 @@ BAD_FILES = {
     "missing_speed.toml": (2, ["missing 'speed'"]),
     "leaves_fence.toml": (0, ["geofence radius"]),
     "below_ground.toml": (0, ["segment 1:goto", "goes down to -3.00 m", "0.5 m minimum"]),
+    "long_name.toml": (2, ["name", "1 to 64 characters"]),
+    "boolean_coordinate.toml": (5, ["segment 1 (goto): to", "three numbers"]),
     "overshoot_on_hover.toml": (6, ["overshoot needs a move"]),
     "speed_and_period.toml": (2, ["either 'speed' or 'period'"]),
     "rate_too_high.toml": (3, ["link.setpoint_rate", "<= 200"]),
