@@ -359,9 +359,21 @@ class MissionRunner:
         )
 
     def _abort_landing(self, result: FlightResult) -> None:
-        """Hold `abort_hold` seconds, then land; a failure here is added to the reason."""
+        """Hold `abort_hold` seconds, then land; a failure here is added to the reason. A
+        vehicle landing or returning of its own accord (its failsafe: offboard lost, the
+        battery, the geofence) is not interrupted: its landing is waited for."""
         self._set_phase(Phase.ABORTING)
+        tel = self.link.telemetry
         try:
+            if tel.mode in (Px4Mode.LAND, Px4Mode.RTL):
+                self.streamer.set_source(None)
+                self._set_phase(Phase.LANDING)
+                self._wait(
+                    lambda: tel.landed == LandedState.ON_GROUND and not tel.armed,
+                    self.mission.height / 0.3 + 20.0 + self.mission.safety.geofence_radius,
+                    f"the vehicle's own landing ({tel.mode.label})",
+                )
+                return
             self.link.set_mode(Px4Mode.LOITER)
             self.streamer.set_source(None)
             hold_until = self.clock.now() + self.mission.safety.abort_hold

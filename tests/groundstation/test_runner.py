@@ -90,6 +90,36 @@ def test_the_vehicle_leaving_offboard_aborts_the_flight():
         session.close()
 
 
+def test_a_vehicle_landing_on_its_own_is_not_held_by_the_abort():
+    # a failsafe (offboard lost, the battery) lands the vehicle: the runner aborts, but a
+    # LOITER from it would stop that landing for its hold, and leave it hovering if its own
+    # land command then failed
+    mission, session = runner_for(LONG)
+    try:
+        sent = []
+        modes = []
+
+        def progress(phase, segment, t, total, err):
+            if phase == Phase.FLYING and t > 5.0 and not sent:
+                sent.append(1)
+                session.link.send(
+                    mavlink.MAVLink_set_mode_message(
+                        1,
+                        mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | 128,
+                        Px4Mode.LAND.custom_mode,
+                    )
+                )
+            if sent:
+                modes.append(session.link.telemetry.mode)
+
+        result = MissionRunner(mission, session, progress).run()
+        assert result.outcome == Outcome.ABORTED and "AUTO.LAND" in result.reason
+        assert session.link.telemetry.landed == LandedState.ON_GROUND
+        assert Px4Mode.LAND in modes and Px4Mode.LOITER not in modes
+    finally:
+        session.close()
+
+
 def test_a_vehicle_that_disarms_in_flight_fails_the_flight_and_is_left_alone():
     # the bridge lets go to the R/C pilot when its loop stalls (it disarms, the motors still
     # turn): the mission must stop there, and command nothing more (here a forced disarm)
