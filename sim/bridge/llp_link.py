@@ -33,6 +33,9 @@ LOST_AFTER = 0.5
 CRC_RUN = 5
 FOUND_AFTER = 1.0
 BAUDS = (9600, 19200, 38400, 57600, 115200, 230400)
+REOPEN_EVERY = 1.0
+"""[s] While reads fail (a USB adapter unplugged), the port is closed and opened again this
+often, so that plugging it back restores the link (then a new arm is needed to command)."""
 
 
 class BridgeError(Exception):
@@ -98,6 +101,7 @@ class SerialCounters:
     polls: int = 0
     write_errors: int = 0
     losses: int = 0
+    reopens: int = 0
 
     def errors(self, parser: VehicleStreamParser) -> int:
         """Every serial error: CRC and length errors, write errors, losses."""
@@ -125,6 +129,7 @@ class LlpLink:
         self.lost = True
         self.imu_fresh = threading.Event()  # set when an IMU_CALCDATA arrives
         self._stop = threading.Event()
+        self._reopen_at = -float("inf")
         self._thread = threading.Thread(target=self._read, name="llp reader", daemon=True)
         self._thread.start()
 
@@ -138,9 +143,27 @@ class LlpLink:
                 if self._stop.is_set():
                     return
                 time.sleep(0.05)  # a vanished USB adapter: the health check reports it
+                self._try_reopen()
                 continue
             if chunk:
                 self.receive(chunk)
+
+    def _try_reopen(self) -> None:
+        """Close the failing port and open it again (at most every `REOPEN_EVERY` s)."""
+        now = time.monotonic()
+        if now - self._reopen_at < REOPEN_EVERY or not hasattr(self.port, "open"):
+            return
+        self._reopen_at = now
+        with self._write_lock:
+            with contextlib.suppress(Exception):
+                self.port.close()
+            try:
+                self.port.open()
+            except (serial.SerialException, OSError, ValueError):
+                return  # not back yet
+        with self._lock:
+            self.counters.reopens += 1
+        log.warning("LLP port %s opened again after read errors", getattr(self.port, "port", ""))
 
     def receive(self, chunk: bytes) -> None:
         """Bytes from the port (the reader thread's; a modelled line in tests calls it)."""

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import serial
 
 from common.asctec.packets import GpsData, LLStatus
 from common.asctec.protocol import encode_packet
@@ -204,6 +205,46 @@ class _QuietPort:
 
     def close(self) -> None:
         pass
+
+
+class _UnpluggedPort(_QuietPort):
+    """A USB adapter pulled out (every read and open fails) until `plugged` again."""
+
+    def __init__(self) -> None:
+        self.plugged = True
+        self.is_open = True
+        self.opens = 0
+
+    def read(self, n: int) -> bytes:
+        if not (self.plugged and self.is_open):
+            time.sleep(0.001)
+            raise serial.SerialException("device reports readiness to read but returned no data")
+        return super().read(n)
+
+    def close(self) -> None:
+        self.is_open = False
+
+    def open(self) -> None:
+        if not self.plugged:
+            raise serial.SerialException("[Errno 2] could not open port /dev/ttyUSB0")
+        self.is_open = True
+        self.opens += 1
+
+
+def test_an_adapter_plugged_back_is_opened_again():
+    port = _UnpluggedPort()
+    link = LlpLink(port)
+    try:
+        port.plugged = False
+        time.sleep(1.5)  # tries to open it meanwhile fail
+        assert port.opens == 0 and not port.is_open
+        port.plugged = True
+        end = time.monotonic() + 5.0
+        while not port.opens and time.monotonic() < end:
+            time.sleep(0.05)
+        assert port.opens == 1 and link.counters.reopens == 1
+    finally:
+        link.close()
 
 
 def test_a_run_of_bad_crcs_loses_the_link_and_good_frames_find_it_again():
