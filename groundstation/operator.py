@@ -304,6 +304,16 @@ class Operator:
             ref_pos = ref.pos if ref is not None else np.full(3, np.nan)
             self.track.append(np.concatenate(([now], tel.pos_enu, ref_pos)))
         player = self.player
+        if player is not None and self._runner is None and session.link.state == LinkState.LOST:
+            # as the mission runner does: a stream the operator cannot watch stops, and the
+            # vehicle's failsafe holds, then lands (a downlink lost alone would let it fly on)
+            self._clear_trajectory()
+            self.note(
+                LogKind.LINK,
+                f"link lost: {player.name} stopped; the vehicle's failsafe holds, then lands",
+                Severity.CRITICAL,
+            )
+            return
         if player is not None and player.finished(now) and not self._finished_noted:
             self._finished_noted = True
             self.note(LogKind.INFO, f"{player.name} finished: holding its end point")

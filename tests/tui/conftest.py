@@ -45,8 +45,8 @@ async def wait_for(pilot, condition, timeout: float = 30.0, what: str = "conditi
 
 class Relay:
     """Forwards UDP between a ground station (which sends to `port`) and a vehicle's udpin
-    port; while `cut` is set every datagram is dropped, both ways, and while `cut_up` is
-    set only what the ground station sends."""
+    port; while `cut` is set every datagram is dropped, both ways, while `cut_up` is set
+    only what the ground station sends, while `cut_down` only what the vehicle sends."""
 
     def __init__(self, vehicle_port: int) -> None:
         self.vehicle = ("127.0.0.1", vehicle_port)
@@ -58,6 +58,7 @@ class Relay:
         self.vehicle_side.settimeout(0.05)
         self.cut = threading.Event()
         self.cut_up = threading.Event()
+        self.cut_down = threading.Event()
         self._stop = threading.Event()
         self._gcs: tuple[str, int] | None = None
         self._threads = [
@@ -83,7 +84,7 @@ class Relay:
                 data, _ = self.vehicle_side.recvfrom(65536)
             except (TimeoutError, OSError):
                 continue
-            if self._gcs is not None and not self.cut.is_set():
+            if self._gcs is not None and not (self.cut.is_set() or self.cut_down.is_set()):
                 self.gcs_side.sendto(data, self._gcs)
 
     def close(self) -> None:
