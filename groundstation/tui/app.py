@@ -24,7 +24,7 @@ from textual.events import Resize
 from textual.screen import Screen
 from textual.widgets import Footer, Input, Label, Static, TabbedContent, TabPane, Tabs
 
-from common.mavlink.dialect import Severity
+from common.mavlink.dialect import LandedState, Severity
 from groundstation.link import LinkState
 from groundstation.messages import LogKind
 from groundstation.operator_api import OperatorApi, OperatorState, Refused
@@ -346,8 +346,11 @@ class HummingbirdApp(App[None]):
             self.push_screen(HelpScreen(self.bindings()))
 
     async def action_quit(self) -> None:
-        """Quit, asking first while the vehicle is armed."""
-        if not self.fetch().telemetry.armed:
+        """Quit, asking first while the vehicle is armed or in the air (a vehicle let go to
+        its R/C pilot is disarmed here, and flying)."""
+        tel = self.fetch().telemetry
+        flying = tel.landed in (LandedState.IN_AIR, LandedState.TAKEOFF, LandedState.LANDING)
+        if not (tel.armed or flying):
             self.exit()
             return
 
@@ -359,7 +362,7 @@ class HummingbirdApp(App[None]):
 
         self.push_screen(
             ConfirmScreen(
-                "The vehicle is ARMED. Quit anyway?",
+                "The vehicle is ARMED or in the air. Quit anyway?",
                 "Setpoints stop: the vehicle's failsafe holds, then lands.",
                 danger=True,
             ),

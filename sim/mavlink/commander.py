@@ -488,8 +488,10 @@ class Commander:
         phase = self.nav.phase
         if self.armed and phase == TaskKind.CLIMB:
             return LandedState.TAKEOFF
-        if not self.armed or st.landed:
+        if st.landed or not (self.armed or st.pilot):
             return LandedState.ON_GROUND
+        if not self.armed:  # its R/C pilot flies it (let go to, or motors he started)
+            return LandedState.IN_AIR
         if phase == TaskKind.DESCEND:
             return LandedState.LANDING
         return LandedState.IN_AIR

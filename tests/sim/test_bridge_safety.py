@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from common.asctec.packets import ACK_DESCRIPTOR, CTRL_ALL, ImuCalcData, LLStatus
+from common.mavlink.dialect import LandedState
 from common.mavlink.px4 import Px4Mode
 from common.param_schema import to_record
 from sim.bridge.backend import LOW_THRUST, YAW_LIMIT_LOW, BridgeSafety
@@ -320,6 +321,16 @@ def test_a_start_that_fails_leaves_no_take_off_pending(flights):
     assert c.arm(f.ep.state).ok
     f.run(6)
     assert f.height() < 0.3
+
+
+def test_a_vehicle_let_go_to_its_pilot_in_flight_is_reported_in_the_air(flights):
+    # disarmed here, but flying: "on the ground" would let a ground station quit unasked
+    f = flights()
+    f.take_off()
+    f.line.llp.config.serial_switch = False
+    assert f.run(3, lambda: not f.commander.armed)
+    assert f.ep.state.pilot and f.height() > 2.0
+    assert f.commander.landed_state(f.ep.state) == LandedState.IN_AIR
 
 
 def test_a_take_over_after_a_release_in_offboard_holds_where_it_is(flights):
