@@ -240,17 +240,47 @@ class HummingbirdApp(App[None]):
         self.say("connecting…")
         self.act("connect", self.operator.connect)
 
+    def _motors_start(self, what: str, question: str, key: str, then: Callable[[], None]) -> None:
+        """`then()` once the operator confirms (`key` again, or y) when it would start the
+        motors of a connected, disarmed vehicle (a stray key must not spin the props); at
+        once otherwise (its refusal, if any, comes from the operator)."""
+        st = self.fetch()
+        if not st.connected or st.telemetry.armed:
+            then()
+            return
+        if isinstance(self.screen, ConfirmScreen):
+            return
+
+        def answered(yes: bool | None) -> None:
+            if yes:
+                then()
+            else:
+                self.say(f"{what} cancelled")
+
+        self.push_screen(
+            ConfirmScreen(
+                question, f"The motors start: props clear? {key} or y: yes.", also_yes=key
+            ),
+            answered,
+        )
+
     def action_arm(self) -> None:
-        """Arm the vehicle."""
-        self.act("arm", self.operator.arm)
+        """Arm the vehicle (asking first)."""
+        arm = self.operator.arm
+        self._motors_start("arm", "Arm the motors?", "a", lambda: self.act("arm", arm))
 
     def action_disarm(self) -> None:
         """Disarm on the ground."""
         self.act("disarm", self.operator.disarm)
 
     def action_takeoff(self) -> None:
-        """Arm and take off to the take-off height."""
-        self.act("take-off", self.operator.takeoff)
+        """Arm and take off to the take-off height (asking first, from the ground)."""
+        self._motors_start(
+            "take-off",
+            "Arm and take off?",
+            "t",
+            lambda: self.act("take-off", self.operator.takeoff),
+        )
 
     def action_start_pause(self) -> None:
         """Pause or resume the trajectory flying, or start the one in the form."""
@@ -316,7 +346,14 @@ class HummingbirdApp(App[None]):
         if mission is None:
             self.say("fly mission: open one in the mission tab first (3)", True, True)
             return
-        self.act(f"mission {mission.name}", self.operator.fly_mission_file, mission.source)
+        self._motors_start(
+            "mission",
+            f"Fly the mission {mission.name} (arm, take off)?",
+            "m",
+            lambda: self.act(
+                f"mission {mission.name}", self.operator.fly_mission_file, mission.source
+            ),
+        )
 
     def action_abort_mission(self) -> None:
         """Abort the mission: hold, then land."""

@@ -53,7 +53,7 @@ async def connected(pilot, op):
 
 
 async def airborne(pilot, op):
-    await pilot.press("t")
+    await pilot.press("t", "t")  # the second confirms: the motors start
     await wait_for(
         pilot,
         lambda: (
@@ -95,6 +95,8 @@ async def test_fly_a_rectangle_from_the_keyboard(fast):
         await wait_for(pilot, lambda: "COM_DISARM_PRFLT = 0" in app.last_action, 10, "set")
         assert op.parameters["COM_DISARM_PRFLT"] == 0
         await pilot.press("a")
+        assert isinstance(app.screen, ConfirmScreen)  # the motors would start: asked first
+        await pilot.press("y")
         await wait_for(pilot, lambda: tel(op).armed, 20, "arming")
         assert "arm: accepted" in app.last_action
         await pilot.pause(0.5)
@@ -218,7 +220,7 @@ async def test_quitting_while_armed_asks_first(fast):
     async with app.run_test(size=(100, 30)) as pilot:
         await connected(pilot, op)
         await asyncio.to_thread(op.set_param, "COM_DISARM_PRFLT", 0)
-        await pilot.press("a")
+        await pilot.press("a", "a")
         await wait_for(pilot, lambda: tel(op).armed, 20, "arming")
         await pilot.press("q")
         await pilot.pause()
@@ -346,9 +348,9 @@ async def test_a_mission_from_the_mission_panel(fast):
         assert "bad_type.toml" in str(app.query_one("#mission-error").render())
         mission = panel.open("missions/rectangle.toml")
         assert mission is not None
-        await pilot.press("m")
+        await pilot.press("m", "m")
         await wait_for(pilot, lambda: op.mission_running, 10, "the mission's start")
-        await pilot.press("t")  # the console's actions wait while a mission flies
+        await pilot.press("t", "t")  # the console's actions wait while a mission flies
         await wait_for(pilot, lambda: "abort it first" in app.last_action, 10, "refusal")
         await wait_for(
             pilot, lambda: op.state().mission_result is not None, 180, "the mission's end"
@@ -373,7 +375,7 @@ async def test_a_mission_over_a_bad_radio_from_the_console(tmp_path):
             await connected(pilot, op)
             await pilot.press("3")
             assert app.query_one("#missions").open("missions/smoke.toml") is not None
-            await pilot.press("m")
+            await pilot.press("m", "m")
             await wait_for(
                 pilot, lambda: op.state().mission_result is not None, 180, "the mission's end"
             )

@@ -83,7 +83,7 @@ def test_a_rectangle_flown_through_a_real_terminal(tmp_path):
     )
     try:
         term.wait("LINK ok", "disarmed", "connected to system 1", timeout=90)
-        term.keys("t")
+        term.keys("t", "t")  # the second confirms
         term.wait("AUTO.LOITER", "in air", timeout=60)
         term.keys("2", "Tab", "Enter", "Down", "Down", "Down", "Enter")
         term.wait("laps of a rectangle")
