@@ -385,7 +385,10 @@ class Operator:
             self._pending_result = None
             if self.session is not None:
                 self.session.link.tlog = None
-            status = "disarmed" if self.session else "console closed"
+            armed = self.session is not None and self.session.link.telemetry.armed
+            status = "disarmed"
+            if self._stop.is_set():  # the console quit (asked first when armed)
+                status = "console closed while armed" if armed else "console closed"
             stream = self.session.streamer.stats() if self.session else None
             self._flight_log.close_with(result, status=status, stream=stream)
             self._flight_log = None

@@ -234,6 +234,9 @@ async def test_quitting_while_armed_asks_first(fast):
         await pilot.press("y")
         await pilot.pause()
         assert not app.is_running
+    op.close()  # as the console does on its way out: the flight's log says how it ended
+    (summary,) = op.log_dir.glob("*/summary.json")
+    assert json.loads(summary.read_text())["status"] == "console closed while armed"
 
 
 async def test_the_mission_list_has_the_keys_and_a_text_field_says_it_has_them(offline):
