@@ -21,6 +21,7 @@ from groundstation.trajectories.base import (
     MAX_DURATION,
     MAX_LAPS,
     MAX_SPEED,
+    MAX_TURN_ACCEL,
     Setpoint,
     TrajectoryError,
     finite,
@@ -63,11 +64,11 @@ class Circle:
             speed = 2 * math.pi * r / positive(self.period, "period", "seconds", MAX_DURATION)
         one_of(self.direction, "direction", ("ccw", "cw"))
         positive(self.accel, "accel", "m/s^2", MAX_ACCEL)
-        if speed * speed / r > 0.5 * 9.81:
+        if speed * speed / r > MAX_TURN_ACCEL:
             raise TrajectoryError(
                 "speed",
                 f"{speed:.2f} m/s on a {r:g} m circle needs "
-                f"{speed * speed / r:.1f} m/s^2, more than the vehicle's",
+                f"{speed * speed / r:.1f} m/s^2, more than the vehicle's {MAX_TURN_ACCEL:.1f}",
             )
         a0 = math.radians(finite(self.start_angle_deg, "start_angle_deg", MAX_ANGLE))
         centre = (p[0] - r * math.cos(a0), p[1] - r * math.sin(a0))

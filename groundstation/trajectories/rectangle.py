@@ -23,6 +23,7 @@ from groundstation.trajectories.base import (
     MAX_DISTANCE,
     MAX_LAPS,
     MAX_SPEED,
+    MAX_TURN_ACCEL,
     Setpoint,
     TrajectoryError,
     finite,
@@ -89,11 +90,11 @@ class Rectangle:
                 raise TrajectoryError(
                     "corner_radius", f"{r:g} m does not fit a {length:g} x {width:g} m rectangle"
                 )
-            if speed * speed / r > 0.5 * 9.81:
+            if speed * speed / r > MAX_TURN_ACCEL:
                 raise TrajectoryError(
                     "speed",
                     f"{speed:g} m/s round a {r:g} m corner needs "
-                    f"{speed * speed / r:.1f} m/s^2, more than the vehicle's",
+                    f"{speed * speed / r:.1f} m/s^2, more than the vehicle's {MAX_TURN_ACCEL:.1f}",
                 )
             dirs = [u, v, -u, -v]
             pieces: list[Line | Arc] = []

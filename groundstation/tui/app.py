@@ -285,7 +285,8 @@ class HummingbirdApp(App[None]):
     def action_start_pause(self) -> None:
         """Pause or resume the trajectory flying, or start the one in the form."""
         st = self.fetch()
-        if st.trajectory is not None and st.streaming:
+        finished = st.progress is not None and st.progress[0] >= st.progress[1]
+        if st.trajectory is not None and st.streaming and not finished:
             self.act("pause", self.operator.toggle_pause)
             return
         plan = self.form.validate()

@@ -486,8 +486,8 @@ class Commander:
     def landed_state(self, st: VehicleState) -> LandedState:
         """MAV_LANDED_STATE for EXTENDED_SYS_STATE."""
         phase = self.nav.phase
-        if self.armed and phase == TaskKind.CLIMB:
-            return LandedState.TAKEOFF
+        if self.armed and phase == TaskKind.CLIMB and self.mode != Px4Mode.RTL:
+            return LandedState.TAKEOFF  # a take-off's (a return's climb is in the air: PX4)
         if st.landed or not (self.armed or st.pilot):
             return LandedState.ON_GROUND
         if not self.armed:  # its R/C pilot flies it (let go to, or motors he started)

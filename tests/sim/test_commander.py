@@ -155,6 +155,18 @@ def test_a_new_request_ends_the_failsafe():
     assert c.mode == Px4Mode.LOITER  # no landing later
 
 
+def test_a_returns_climb_is_in_the_air_and_a_take_offs_is_taking_off():
+    c = flying()  # at 3 m, below the return altitude: the return climbs first
+    assert c.rtl(state(1.0, (5.0, 0.0, 3.0))).ok
+    c.update(state(1.1, (5.0, 0.0, 3.2)))
+    assert c.mode == Px4Mode.RTL and c.landed_state(state(1.2, (5.0, 0.0, 3.2))) == (
+        LandedState.IN_AIR
+    )
+    c = Commander(CommanderParams(), ORIGIN)
+    assert c.takeoff(state(0.0, landed=True)).ok and c.arm(state(0.0, landed=True)).ok
+    assert c.landed_state(state(0.5, (0.0, 0.0, 0.5))) == LandedState.TAKEOFF
+
+
 # -- landing ---------------------------------------------------------------------------
 
 

@@ -135,6 +135,11 @@ async def test_fly_a_rectangle_from_the_keyboard(fast):
             5,
             "the end in the log",
         )
+        app.query_one("#traj-kind", Select).value = "hover"
+        await pilot.pause()
+        await pilot.press("s")  # the rectangle is over: s flies the form, it does not pause
+        await wait_for(pilot, lambda: op.state().trajectory == "hover", 10, "the hover")
+        assert not op.state().paused
         await pilot.press("l")
         await wait_for(pilot, lambda: not tel(op).armed, 120, "landing and disarming")
         assert tel(op).pos_enu[2] - st.home[2] < 0.3
