@@ -251,8 +251,8 @@ class HummingbirdApp(App[None]):
         if isinstance(self.screen, ConfirmScreen):
             return
 
-        def answered(yes: bool | None) -> None:
-            if yes:
+        def answered(yes: bool | str | None) -> None:
+            if yes is True:
                 then()
             else:
                 self.say(f"{what} cancelled")
@@ -316,8 +316,10 @@ class HummingbirdApp(App[None]):
         if isinstance(self.screen, ConfirmScreen):
             return
 
-        def answered(yes: bool | None) -> None:
-            if yes:
+        def answered(yes: bool | str | None) -> None:
+            if isinstance(yes, str):  # hold, land or return instead
+                getattr(self, f"action_{yes}")()
+            elif yes:
                 self.act("kill", self.operator.kill)
             else:
                 self.say("kill cancelled")
@@ -325,9 +327,11 @@ class HummingbirdApp(App[None]):
         self.push_screen(
             ConfirmScreen(
                 "KILL the motors now?",
-                "The vehicle falls wherever it is. k or y: kill.",
+                "The vehicle falls wherever it is. k or y: kill. h, l, r: hold, land, "
+                "return instead.",
                 also_yes="k",
                 danger=True,
+                instead={"h": "hold", "l": "land", "r": "return"},
             ),
             answered,
         )
@@ -392,8 +396,8 @@ class HummingbirdApp(App[None]):
             self.exit()
             return
 
-        def answered(yes: bool | None) -> None:
-            if yes:
+        def answered(yes: bool | str | None) -> None:
+            if yes is True:
                 self.exit()
             else:
                 self.say("quit cancelled")

@@ -299,6 +299,9 @@ async def test_kill_asks_then_always_goes_out(fast):
         await pilot.press("escape")
         await pilot.pause()
         assert tel(op).armed and "kill cancelled" in app.last_action
+        await pilot.press("k", "h")  # the operator changes his mind: a hold instead
+        await wait_for(pilot, lambda: "hold: accepted" in app.last_action, 10, "the hold")
+        assert not isinstance(app.screen, ConfirmScreen) and tel(op).armed
         # ctrl+k works with a text field focused, where a plain k would be typed
         await pilot.press("2")
         app.query_one("#hover-duration", Input).focus()

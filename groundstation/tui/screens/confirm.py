@@ -10,8 +10,9 @@ from textual.screen import ModalScreen
 from textual.widgets import Label
 
 
-class ConfirmScreen(ModalScreen[bool]):
-    """Dismisses with True (confirmed) or False."""
+class ConfirmScreen(ModalScreen[bool | str]):
+    """Dismisses with True (confirmed), False, or the name of an app action to run instead
+    (`instead`: key -> action, e.g. land instead of a kill: one key, not n and then l)."""
 
     BINDINGS = [
         Binding("y", "answer(True)", "Yes"),
@@ -20,13 +21,20 @@ class ConfirmScreen(ModalScreen[bool]):
     ]
 
     def __init__(
-        self, question: str, detail: str = "", also_yes: str | None = None, danger: bool = False
+        self,
+        question: str,
+        detail: str = "",
+        also_yes: str | None = None,
+        danger: bool = False,
+        instead: dict[str, str] | None = None,
     ) -> None:
         super().__init__()
         self.question = question
         self.detail = detail
         if also_yes:
             self._bindings.bind(also_yes, "answer(True)", "Yes", show=False)
+        for key, action in (instead or {}).items():
+            self._bindings.bind(key, f"instead('{action}')", action, show=False)
         self.danger = danger
 
     def compose(self) -> ComposeResult:
@@ -39,3 +47,7 @@ class ConfirmScreen(ModalScreen[bool]):
     def action_answer(self, yes: bool) -> None:
         """Close with the answer."""
         self.dismiss(yes)
+
+    def action_instead(self, action: str) -> None:
+        """Close, asking for `action` instead."""
+        self.dismiss(action)
