@@ -104,7 +104,7 @@ class MissionPanel(Horizontal):
         with Vertical(id="mission-files"):
             yield OptionList(*[Option(f.stem, id=str(f)) for f in files], id="mission-list")
             yield Input(
-                placeholder="or a mission file's path, Enter", id="mission-path", compact=True
+                placeholder="or a file's path, Enter", id="mission-path", compact=True
             )
             yield Label("", id="mission-error")
         with VerticalScroll(id="mission-detail"):
