@@ -61,13 +61,13 @@ REQUEST_RETRIES = 8
 """Asking for a rate or a message changes nothing if done twice: 9 tries leave a chance of
 3e-7 that none is answered."""
 REASON_WAIT = 0.3
+"""After a refusal, how long to wait for the STATUSTEXT that says why [s of wall time]."""
 KILL_REPEAT = 0.5
 """[s of wall time] A kill not yet seen in the heartbeat is sent again this often: a radio
 dropout can swallow the three copies sent at once."""
 KILL_CONFIRM = 3.0
 """[s of wall time] How long `confirm_kill` waits for a heartbeat saying disarmed (the
 vehicle beats at 1 Hz)."""
-"""After a refusal, how long to wait for the STATUSTEXT that says why [s of wall time]."""
 RESULT_NAMES = {
     M.MAV_RESULT_ACCEPTED: "accepted",
     M.MAV_RESULT_TEMPORARILY_REJECTED: "temporarily rejected",
@@ -482,18 +482,23 @@ class VehicleLink:
         clock = self.clock
         return clock.now() if clock is not None else self._wall()
 
-    def arm(self, force: bool = False) -> None:
+    def arm(
+        self, force: bool = False, kills: int | None = None, stop: Callable[[], str] | None = None
+    ) -> None:
         """Arm (force: without the vehicle's checks); the position the vehicle reports as it
-        accepts is this flight's home (`telemetry.armed_at_enu`). A kill sent meanwhile
-        makes it fail: the ACK may have been the kill's."""
-        kills = self.kills
+        accepts is this flight's home (`telemetry.armed_at_enu`). A kill sent since `kills`
+        (the count when the caller's action began; default: now) makes it fail, before the
+        ARM or after (its ACK may have been the kill's); so does `stop` saying why."""
+        since = self.kills if kills is None else kills
 
-        def killed() -> str:  # never arm again after a kill, and never on the kill's ACK
-            return "a kill was sent meanwhile" if self.kills != kills else ""
+        def refused() -> str:  # never arm after a kill, and never on the kill's ACK
+            if self.kills != since:
+                return "a kill was sent meanwhile"
+            return stop() if stop is not None else ""
 
         force_p = FORCE_MAGIC if force else math.nan
-        self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, force_p, what="arm", stop=killed)
-        if why := killed():
+        self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, force_p, what="arm", stop=refused)
+        if why := refused():
             raise CommandError("arm", None, why)
         self.telemetry.mark_armed()
 

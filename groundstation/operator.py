@@ -39,7 +39,7 @@ from common.mavlink.px4 import Px4Mode
 from groundstation.clock import Clock
 from groundstation.flight.driver import TimeDriver
 from groundstation.flight.fence import Geofence
-from groundstation.flight.offboard import enter_offboard, leave_offboard_to_arm
+from groundstation.flight.offboard import enter_offboard, mode_to_arm
 from groundstation.flight.player import TrajectoryPlayer
 from groundstation.flight.result import FlightResult
 from groundstation.link import KILL_CONFIRM, CommandError, LinkLost, LinkState, VehicleLink
@@ -142,6 +142,7 @@ class Operator:
         self._in_offboard = False  # the trajectory has been flown in offboard
         self._leaving = 0  # switches out of offboard the console is making itself
         self._going_down: str | None = None  # "landing" or "returning" since asked for
+        self._overrides = 0  # holds, lands, returns and kills asked for: a take-off yields
         self._lock = threading.RLock()
         self._advance_lock = threading.Lock()
         self._log_lock = threading.Lock()
@@ -504,8 +505,9 @@ class Operator:
         session, tel = self._need()
         if tel.armed:
             raise Refused("already armed")
-        self._command("leave offboard", leave_offboard_to_arm, session.link)
-        return self._command("arm", session.link.arm)
+        kills = session.link.kills
+        self._mode_to_arm(session.link)
+        return self._command("arm", session.link.arm, False, kills)
 
     @records_refusal("disarm")
     def disarm(self) -> str:
@@ -528,19 +530,37 @@ class Operator:
             raise Refused(
                 f"take-off height {height:g} m is outside 0.5-{self.safety.geofence_height:g} m"
             )
+        link = session.link
+        kills, overrides = link.kills, self._overrides
         try:
             session.params.set("MIS_TAKEOFF_ALT", float(height))
         except CommandError as exc:
             raise Refused(str(exc)) from None
-        kills = session.link.kills
         with self._lock:
             self._going_down = None
+
+        def overridden() -> str:  # the operator killed, held, landed or returned meanwhile
+            if link.kills != kills:
+                return "killed: take-off cancelled"
+            return "take-off cancelled by a later action" if self._overrides != overrides else ""
+
         if not tel.armed:
-            self._command("leave offboard", leave_offboard_to_arm, session.link)
-            self._command("arm", session.link.arm)
-        if session.link.kills != kills:  # the operator killed while the motors started
-            raise Refused("killed: take-off cancelled")
-        return self._command(f"take-off to {height:g} m", session.link.takeoff)
+            self._mode_to_arm(link)
+            self._command("arm", link.arm, False, kills, overridden)
+        if why := overridden():
+            raise Refused(why)
+        return self._command(f"take-off to {height:g} m", link.takeoff)
+
+    def _mode_to_arm(self, link: VehicleLink) -> None:
+        """`mode_to_arm`, said in the log only when it switched the mode."""
+        try:
+            switched = mode_to_arm(link)
+        except CommandError as exc:
+            raise Refused(str(exc)) from None
+        except LinkLost as exc:
+            raise Refused(f"arm: {exc}") from None
+        if switched:
+            self.note(LogKind.ACK, "mode AUTO.LOITER, to arm: accepted")
 
     def plan(
         self, build: Callable[[tuple[float, float, float]], Trajectory]
@@ -647,6 +667,7 @@ class Operator:
             raise Refused("not armed")
         with self._lock:
             self._leaving += 1
+            self._overrides += 1
             before, self._going_down = self._going_down, going_down
         try:
             result = self._command(what, fn)
@@ -694,6 +715,7 @@ class Operator:
         if self.session is None:
             raise Refused("not connected")
         link = self.session.link
+        self._overrides += 1
         link.kill()
         if self._runner is not None:
             self._runner.abort("killed by the operator")

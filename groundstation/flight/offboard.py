@@ -8,8 +8,9 @@ out), and only then is the mode asked for; a vehicle already in offboard just fl
 source. Both the mission runner and the console enter offboard this way.
 
 A landing from offboard leaves the vehicle in OFFBOARD (PX4 keeps the mode after disarming),
-where it arms only while setpoints stream: "Arming denied: no offboard setpoints". Before
-arming, the runner and the console take such a vehicle to AUTO.LOITER (`leave_offboard_to_arm`).
+where it arms only while setpoints stream: "Arming denied: no offboard setpoints"; a vehicle
+disarmed in AUTO.LAND or AUTO.RTL (killed as a landing was asked for) may not arm at all.
+Before arming, the runner and the console take such a vehicle to AUTO.LOITER (`mode_to_arm`).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from common.mavlink.px4 import Px4Mode
 from groundstation.link import VehicleLink
 from groundstation.streamer import SetpointStreamer, Source
 
-__all__ = ["enter_offboard", "leave_offboard_to_arm"]
+__all__ = ["enter_offboard", "mode_to_arm"]
 
 
 def enter_offboard(
@@ -36,9 +37,12 @@ def enter_offboard(
     return True
 
 
-def leave_offboard_to_arm(link: VehicleLink) -> None:
-    """Before an arm: a disarmed vehicle in OFFBOARD switches to AUTO.LOITER (where it arms
-    and holds). Raises CommandError when the vehicle refuses."""
+def mode_to_arm(link: VehicleLink) -> bool:
+    """Before an arm: a disarmed vehicle in a mode it cannot arm in here (OFFBOARD with no
+    stream, AUTO.LAND or AUTO.RTL) switches to AUTO.LOITER, where it arms and holds; whether
+    it did. Raises CommandError when the vehicle refuses."""
     tel = link.telemetry
-    if tel.mode == Px4Mode.OFFBOARD and not tel.armed:
-        link.set_mode(Px4Mode.LOITER)
+    if tel.armed or tel.mode not in (Px4Mode.OFFBOARD, Px4Mode.LAND, Px4Mode.RTL):
+        return False
+    link.set_mode(Px4Mode.LOITER)
+    return True

@@ -31,7 +31,7 @@ from common.mavlink.dialect import LandedState, mavlink
 from common.mavlink.px4 import Px4Mode
 from groundstation.flight.driver import TimeDriver
 from groundstation.flight.fence import Geofence
-from groundstation.flight.offboard import enter_offboard, leave_offboard_to_arm
+from groundstation.flight.offboard import enter_offboard, mode_to_arm
 from groundstation.flight.player import TrajectoryPlayer
 from groundstation.flight.result import FlightResult, Outcome
 from groundstation.link import CommandError, LinkLost, LinkState
@@ -113,6 +113,8 @@ class MissionRunner:
         self._samples: list[Position] = []
         self._samples_lock = threading.Lock()
         self._home = np.zeros(3)
+        self._kills = session.link.kills
+        """Kills sent before this flight: one sent during it leaves nothing to land."""
         self._previous: dict[str, float | int] = {}
         """The vehicle's own values of the parameters the mission set, to put back."""
 
@@ -272,8 +274,12 @@ class MissionRunner:
         tel = self.link.telemetry
         self._check_abort()  # an abort during the pre-flight: the motors never start
         self._set_phase(Phase.TAKEOFF)
-        leave_offboard_to_arm(self.link)
-        self.link.arm()
+        mode_to_arm(self.link)
+        try:  # an abort (or a kill) while the arm is under way stops it: the motors never start
+            self.link.arm(kills=self._kills, stop=lambda: self._abort_reason or "")
+        except CommandError:
+            self._check_abort()
+            raise
         if tel.armed_at_enu is None:
             raise CommandError("take-off", None, "the vehicle reports no position")
         self._home = tel.armed_at_enu.copy()
@@ -364,6 +370,8 @@ class MissionRunner:
         battery, the geofence) is not interrupted: its landing is waited for."""
         self._set_phase(Phase.ABORTING)
         tel = self.link.telemetry
+        if not tel.armed or self.link.kills != self._kills:  # killed (the heartbeat may lag),
+            return  # or never armed: nothing to land (a LAND would only be left as its mode)
         try:
             if tel.mode in (Px4Mode.LAND, Px4Mode.RTL):
                 self.streamer.set_source(None)

@@ -11,6 +11,7 @@ import time
 import numpy as np
 import pytest
 
+import groundstation.operator as operator_module
 from common.mavlink.dialect import LandedState
 from common.mavlink.px4 import Px4Mode
 from groundstation.messages import LogKind
@@ -131,8 +132,8 @@ def test_a_kill_during_the_take_off_action_cancels_the_take_off_and_is_confirmed
         link = op.session.link
         arm = link.arm
 
-        def arm_then_killed(force: bool = False) -> None:
-            arm(force)
+        def arm_then_killed(*args) -> None:
+            arm(*args)
             op.kill()
 
         link.arm = arm_then_killed
@@ -169,3 +170,27 @@ def test_a_start_right_after_land_is_refused_and_a_landing_from_offboard_arms_ag
     op.set_param("COM_DISARM_PRFLT", 0)
     assert op.takeoff(3.0) == "take-off to 3 m: accepted"
     wait("the take-off", lambda: op.state().telemetry.landed == LandedState.IN_AIR)
+
+
+def test_a_kill_before_the_arm_goes_out_stops_the_take_off_action(monkeypatch):
+    # the kill comes while the action switches the mode to arm in (a round trip): it must
+    # not be "confirmed" on a disarmed vehicle that the action then arms
+    op = Operator(speed=math.inf, sim=ServerConfig(seed=3), log_dir=None)
+    op.connect()
+    try:
+        switch = operator_module.mode_to_arm
+
+        def switch_then_killed(link):
+            switched = switch(link)
+            op.kill()
+            return switched
+
+        monkeypatch.setattr(operator_module, "mode_to_arm", switch_then_killed)
+        with pytest.raises(Refused, match="kill was sent meanwhile"):
+            op.takeoff(3.0)
+        assert op.session is not None
+        wait("flight time", lambda: op.state().clock > 2.0)
+        assert not op.state().telemetry.armed
+        assert op.session.vehicle.server.endpoint.commander.armed is False
+    finally:
+        op.close()

@@ -120,6 +120,31 @@ def test_a_vehicle_landing_on_its_own_is_not_held_by_the_abort():
         session.close()
 
 
+def test_a_kill_during_a_mission_lands_nothing_and_the_next_mission_flies():
+    # the operator's kill aborts the mission: a LOITER and a LAND sent to the killed vehicle
+    # (its heartbeat still said armed) left it disarmed in AUTO.LAND, where it may not arm
+    mission, session = runner_for(SHORT)
+    try:
+        runner = None
+
+        def progress(phase, segment, t, total, err):
+            if phase == Phase.FLYING and t > 1.0 and runner._abort_reason is None:
+                session.link.kill()
+                runner.abort("killed by the operator")
+
+        runner = MissionRunner(mission, session, progress)
+        result = runner.run()
+        assert result.outcome == Outcome.ABORTED and result.reason == "killed by the operator"
+        for _ in range(10):  # 2 s of vehicle time: its heartbeats say what it does now
+            runner.driver.step()
+        assert not session.link.telemetry.armed
+        assert session.link.telemetry.mode != Px4Mode.LAND
+        again = MissionRunner(mission, session).run()  # from OFFBOARD: to LOITER, then arm
+        assert again.outcome == Outcome.COMPLETED, again.reason
+    finally:
+        session.close()
+
+
 def test_a_vehicle_that_disarms_in_flight_fails_the_flight_and_is_left_alone():
     # the bridge lets go to the R/C pilot when its loop stalls (it disarms, the motors still
     # turn): the mission must stop there, and command nothing more (here a forced disarm)

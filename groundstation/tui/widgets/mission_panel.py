@@ -103,9 +103,7 @@ class MissionPanel(Horizontal):
         files = sorted(self.missions_dir.glob("*.toml")) if self.missions_dir.is_dir() else []
         with Vertical(id="mission-files"):
             yield OptionList(*[Option(f.stem, id=str(f)) for f in files], id="mission-list")
-            yield Input(
-                placeholder="or a file's path, Enter", id="mission-path", compact=True
-            )
+            yield Input(placeholder="or a file's path, Enter", id="mission-path", compact=True)
             yield Label("", id="mission-error")
         with VerticalScroll(id="mission-detail"):
             yield self._view
