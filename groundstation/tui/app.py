@@ -166,6 +166,9 @@ class HummingbirdApp(App[None]):
         self._message_count = st.message_count
         self.recent.add(st.messages)
         self.message_log.add(st.messages)
+        for line in st.messages:  # seen on every tab and size ("KILL NOT confirmed")
+            if line.severity <= Severity.ALERT:
+                self.notify(line.text, title="ALERT", severity="error", timeout=10)
         return st
 
     def redraw(self) -> None:

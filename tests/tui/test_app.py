@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from textual.widgets import Input, Select
 
-from common.mavlink.dialect import LandedState
+from common.mavlink.dialect import LandedState, Severity
 from common.mavlink.impair import parse_impairment
 from common.mavlink.px4 import Px4Mode
 from groundstation.messages import LogKind
@@ -278,6 +278,15 @@ async def test_messages_written_while_their_tab_is_hidden_wrap_at_its_width(offl
         await pilot.pause(0.5)
         lines = [str(line.text) for line in app.message_log.lines]
         assert any("a message written while the messages tab is hidden" in t for t in lines)
+
+
+async def test_an_alert_is_a_toast_on_every_tab_and_size(offline):
+    # at 80x24 the recent messages are hidden: "KILL NOT confirmed" was on tab 4 only
+    app, op = offline
+    async with app.run_test(size=(80, 24)) as pilot:
+        op.note(LogKind.INFO, "KILL NOT confirmed: testing", Severity.EMERGENCY)
+        await pilot.pause(0.5)
+        assert any("KILL NOT confirmed" in n.message for n in app._notifications)
 
 
 async def test_quitting_disarmed_does_not_ask(offline):

@@ -4,6 +4,7 @@ their wall-clock times, coloured by severity (and marked, for monochrome termina
 from __future__ import annotations
 
 import time
+from collections import deque
 
 from rich.text import Text
 from textual.events import Resize
@@ -34,19 +35,18 @@ class EventLog(RichLog):
 
     def __init__(self, *, max_lines: int = 1000, id: str | None = None) -> None:
         super().__init__(max_lines=max_lines, wrap=True, min_width=20, id=id)
-        self._pending: list[LogLine] = []
+        self._pending: deque[LogLine] = deque(maxlen=max_lines)  # no more than it would keep
 
     def add(self, lines: list[LogLine]) -> None:
         """Write new lines; while hidden (another tab), when next shown: written now, they
         would be wrapped at `min_width`."""
-        self._pending += lines
+        self._pending.extend(lines)
         if self.size.width > self.min_width:
             self._write_pending()
 
     def _write_pending(self) -> None:
-        lines, self._pending = self._pending, []
-        for line in lines:
-            self.write(line_text(line))
+        while self._pending:
+            self.write(line_text(self._pending.popleft()))
 
     def on_resize(self, event: Resize) -> None:
         super().on_resize(event)

@@ -34,7 +34,6 @@ class StatusBar(Static):
         line1.append("  ")
         if st.connected:
             armed = "ARMED" if tel.armed else "disarmed"
-            line1.append(f"sys {tel.sysid}  ")
             line1.append(mode_text(tel), style="bold")
             line1.append("  ")
             line1.append(
@@ -47,6 +46,7 @@ class StatusBar(Static):
                 line1.append(f"  MISSION {st.mission} {phase}", style="bold")
             elif st.trajectory:
                 line1.append(f"  {st.trajectory}{' (paused)' if st.paused else ''}", style="bold")
+            line1.append(f"  sys {tel.sysid}")
         line2 = Text()
         if st.connected:
             line2.append(f" GPS {GPS_FIX.get(tel.gps_fix, '?')} {tel.satellites} sats")
@@ -62,4 +62,4 @@ class StatusBar(Static):
             else:
                 line2.append("   SP idle")
             line2.append(f"   T+{clock(st.flight_time)}")
-        self.update(Text("\n").join([line1, line2]))
+        self.update(Text("\n").join([line1, line2]))  # each row cut at the edge (app.tcss)
