@@ -72,13 +72,16 @@ def tlog_argument(text: str) -> Path:
     """--tlog FILE: a file that can be written, checked now (the log opens only once the
     vehicle's link is up, and a bad path would end the run then)."""
     path = Path(text)
-    if path.is_dir():
-        raise argparse.ArgumentTypeError(f"{text}: is a directory")
-    ancestor = path.parent
-    while not ancestor.exists():
-        ancestor = ancestor.parent
-    if not ancestor.is_dir():
-        raise argparse.ArgumentTypeError(f"{text}: {ancestor} is not a directory")
+    try:
+        if path.is_dir():
+            raise argparse.ArgumentTypeError(f"{text}: is a directory")
+        ancestor = path.parent
+        while not ancestor.exists():
+            ancestor = ancestor.parent
+        if not ancestor.is_dir():
+            raise argparse.ArgumentTypeError(f"{text}: {ancestor} is not a directory")
+    except OSError as exc:  # (a directory it may not enter)
+        raise argparse.ArgumentTypeError(f"{text}: {exc.strerror or exc}") from None
     if not os.access(path if path.exists() else ancestor, os.W_OK):
         raise argparse.ArgumentTypeError(f"{text}: permission denied")
     return path

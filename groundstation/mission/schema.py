@@ -296,7 +296,7 @@ def _header(data: dict[str, Any], source: str, lines: TomlLines) -> tuple[str, s
                 "mission",
                 _unknown(key, TOP_KEYS),
             )
-    name = data.get("name", FilePath(source).stem)
+    name = data.get("name", FilePath(source).stem[:MAX_NAME])
     description = data.get("description", "")
     for key, value in (("name", name), ("description", description)):
         if not isinstance(value, str):

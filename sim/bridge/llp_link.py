@@ -46,7 +46,8 @@ def parse_serial_spec(spec: str, baud: int | None = None) -> tuple[str, int]:
     """`DEV[:BAUD]` or `socket://HOST:PORT` (then `baud` or 57600) -> (url, baud)."""
     url, rate = spec, baud
     if spec.startswith(("socket://", "rfc2217://")):
-        host, sep, port = spec.split("://", 1)[1].partition("/")[0].rpartition(":")
+        where = spec.split("://", 1)[1].partition("/")[0].partition("?")[0]  # (?options)
+        host, sep, port = where.rpartition(":")
         if not (sep and host and port.isdigit() and 0 < int(port) < 65536):
             raise BridgeError(f"serial {spec}: needs a host and a port from 1 to 65535")
     elif not spec.startswith("loop://"):
@@ -129,7 +130,7 @@ class LlpLink:
         self.lost = True
         self.imu_fresh = threading.Event()  # set when an IMU_CALCDATA arrives
         self._stop = threading.Event()
-        self._reopen_at = -float("inf")
+        self._reopen_at: float | None = None  # when reads began to fail, then the last try
         self._thread = threading.Thread(target=self._read, name="llp reader", daemon=True)
         self._thread.start()
 
@@ -145,13 +146,19 @@ class LlpLink:
                 time.sleep(0.05)  # a vanished USB adapter: the health check reports it
                 self._try_reopen()
                 continue
+            self._reopen_at = None
             if chunk:
                 self.receive(chunk)
 
     def _try_reopen(self) -> None:
-        """Close the failing port and open it again (at most every `REOPEN_EVERY` s)."""
+        """Close the failing port and open it again, once reads have failed for
+        `REOPEN_EVERY` s (a lone read error is not an unplugged adapter), then that often."""
         now = time.monotonic()
-        if now - self._reopen_at < REOPEN_EVERY or not hasattr(self.port, "open"):
+        if self._reopen_at is None:
+            self._reopen_at = now
+        if now - self._reopen_at < REOPEN_EVERY or self._stop.is_set():
+            return
+        if not hasattr(self.port, "open"):
             return
         self._reopen_at = now
         with self._write_lock:

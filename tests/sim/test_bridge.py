@@ -64,6 +64,10 @@ def test_serial_specs():
     assert parse_serial_spec("/dev/ttyUSB0") == ("/dev/ttyUSB0", 57600)
     assert parse_serial_spec("socket://127.0.0.1:5760") == ("socket://127.0.0.1:5760", 57600)
     assert parse_serial_spec("socket://127.0.0.1:5760", 115200)[1] == 115200
+    url = "socket://127.0.0.1:5760?logging=debug"  # pyserial's options after the port
+    assert parse_serial_spec(url) == (url, 57600)
+    with pytest.raises(BridgeError, match="a port from 1 to 65535"):
+        parse_serial_spec("socket://127.0.0.1:99999?logging=debug")
     with pytest.raises(BridgeError, match="baud 12345"):
         parse_serial_spec("/dev/ttyUSB0:12345")
 
@@ -240,7 +244,7 @@ def test_an_adapter_plugged_back_is_opened_again():
         assert port.opens == 0 and not port.is_open
         port.plugged = True
         end = time.monotonic() + 5.0
-        while not port.opens and time.monotonic() < end:
+        while not link.counters.reopens and time.monotonic() < end:
             time.sleep(0.05)
         assert port.opens == 1 and link.counters.reopens == 1
     finally:
