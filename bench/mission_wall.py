@@ -49,7 +49,8 @@ def ui_operator(mission: Path, seed: int) -> tuple[float, float]:
             host.api.connect()
             start = time.perf_counter()
             host.api.fly_mission_file(str(mission))
-            while (result := host.api.state().mission_result) is None:
+            # as the UI asks: only the track rows and messages new since the last call
+            while (result := host.api.state(sys.maxsize, sys.maxsize).mission_result) is None:
                 time.sleep(0.1)
             return time.perf_counter() - start, result.flight_time
         finally:

@@ -90,8 +90,7 @@ from groundstation.trajectories import (
     Trajectory,
     TrajectoryError,
 )
-from groundstation.trajectories.base import MAX_ANGLE, MAX_DURATION
-from groundstation.trajectories.catalog import MIN_HEIGHT
+from groundstation.trajectories.base import MAX_ANGLE, MAX_DURATION, MIN_HEIGHT
 
 __all__ = ["Mission", "MissionError", "SegmentSpec", "TomlLines", "load_mission", "parse_mission"]
 

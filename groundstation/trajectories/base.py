@@ -30,6 +30,9 @@ MAX_SPEED = 30.0
 """[m/s] The largest `max_speed` a mission may set."""
 MAX_ACCEL = 20.0
 """[m/s^2] About 2 g."""
+MIN_HEIGHT = 0.5
+"""[m] No trajectory, from the console or a mission file, goes lower (landing is its own
+action)."""
 MAX_TURN_ACCEL = 0.5 * 9.81
 """[m/s^2] The centripetal acceleration a curve may ask of the vehicle: half of g (a tilt of
 about 27 degrees, with margin to the tilt limit for wind and the speed loop)."""

@@ -17,15 +17,12 @@ from typing import Any
 import numpy as np
 
 from groundstation.flight.fence import Geofence
-from groundstation.trajectories.base import Trajectory, TrajectoryError
+from groundstation.trajectories.base import MIN_HEIGHT, Trajectory, TrajectoryError
 from groundstation.trajectories.circle import Circle
 from groundstation.trajectories.rectangle import Rectangle
 from groundstation.trajectories.simple import AltitudeStep, GoTo, Hover
 
 __all__ = ["CATALOG", "Choice", "Field", "check_path", "choice_of", "sample_path"]
-
-MIN_HEIGHT = 0.5
-"""[m] No trajectory from the console goes lower (landing is its own action)."""
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,7 @@ from groundstation.trajectories.base import (
     MAX_DISTANCE,
     MAX_DURATION,
     MAX_SPEED,
+    MIN_HEIGHT,
     Setpoint,
     TrajectoryError,
     at_rest,
@@ -107,8 +108,10 @@ class AltitudeStep:
         positive(self.duration, "duration", "seconds", MAX_DURATION)
         if self.height == p[2]:
             raise TrajectoryError("height", "is the height already: no step")
-        if self.height < 0.5:
-            raise TrajectoryError("height", f"{self.height:g} m is below the 0.5 m minimum")
+        if self.height < MIN_HEIGHT:
+            raise TrajectoryError(
+                "height", f"{self.height:g} m is below the {MIN_HEIGHT:g} m minimum"
+            )
 
     def sample(self, t: float) -> Setpoint:
         """The new height, at once."""
