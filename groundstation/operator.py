@@ -674,7 +674,8 @@ class Operator:
             self._clear_trajectory()  # only after the vehicle left offboard
         except BaseException:
             with self._lock:
-                self._going_down = before
+                if self._going_down == going_down:  # not changed since by another action
+                    self._going_down = before
             raise
         finally:
             with self._lock:
