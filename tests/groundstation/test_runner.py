@@ -44,6 +44,12 @@ def runner_for(text: str, **sim):
     return mission, session
 
 
+def set_mode_behind_its_back(session, mode: Px4Mode) -> None:
+    """A SET_MODE from outside the runner (another ground station, or as a failsafe would)."""
+    flags = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    session.link.send(mavlink.MAVLink_set_mode_message(1, flags, mode.custom_mode))
+
+
 def test_an_operator_abort_holds_then_lands():
     mission, session = runner_for(LONG)
     try:
@@ -73,13 +79,7 @@ def test_the_vehicle_leaving_offboard_aborts_the_flight():
         def progress(phase, segment, t, total, err):
             if phase == Phase.FLYING and t > 5.0 and not sent:
                 sent.append(1)  # someone else (another ground station) takes over
-                session.link.send(
-                    mavlink.MAVLink_set_mode_message(
-                        1,
-                        mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | 128,
-                        Px4Mode.LOITER.custom_mode,
-                    )
-                )
+                set_mode_behind_its_back(session, Px4Mode.LOITER)
 
         runner = MissionRunner(mission, session, progress)
         result = runner.run()
@@ -102,13 +102,7 @@ def test_a_vehicle_landing_on_its_own_is_not_held_by_the_abort():
         def progress(phase, segment, t, total, err):
             if phase == Phase.FLYING and t > 5.0 and not sent:
                 sent.append(1)
-                session.link.send(
-                    mavlink.MAVLink_set_mode_message(
-                        1,
-                        mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | 128,
-                        Px4Mode.LAND.custom_mode,
-                    )
-                )
+                set_mode_behind_its_back(session, Px4Mode.LAND)
             if sent:
                 modes.append(session.link.telemetry.mode)
 
