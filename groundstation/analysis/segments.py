@@ -62,9 +62,10 @@ class Placement:
     how: str
 
 
-def mission_of(data: FlightData, mission_file: Path | None) -> tuple[Mission, dict] | None:
+def mission_of(data: FlightData, mission_file: Path | None) -> tuple[Mission, dict] | str | None:
     """The flight's mission: `mission_file`, else the summary.json beside the log (with the
-    summary), else None."""
+    summary), else None; or why the summary's mission no longer reads (an older log, from
+    before a rule the mission breaks: the log alone then, not an error)."""
     summary_path = data.path.with_name("summary.json")
     summary: dict = {}
     if summary_path.is_file():
@@ -74,14 +75,17 @@ def mission_of(data: FlightData, mission_file: Path | None) -> tuple[Mission, di
             summary = {}  # a summary half written by a killed process: the log alone
         if not isinstance(summary, dict):
             summary = {}  # not one of ours (a list, null): the log alone
-    try:
-        if mission_file is not None:
+    if mission_file is not None:
+        try:
             return load_mission(mission_file), {}
-        text = summary.get("mission_text")
-        if isinstance(text, str):
+        except MissionError as exc:
+            raise LogError(str(exc)) from None
+    text = summary.get("mission_text")
+    if isinstance(text, str):
+        try:
             return parse_mission(text, str(summary_path)), summary
-    except MissionError as exc:
-        raise LogError(str(exc)) from None
+        except MissionError as exc:
+            return str(exc)
     return None
 
 
@@ -214,8 +218,9 @@ def find_segments(
 ) -> tuple[list[Segment], str, tuple[Mission, Placement] | None]:
     """The flight's segments, how they were found, and its mission with where it sits."""
     found = mission_of(data, mission_file)
-    if found is None:
-        return inferred_segments(data), "inferred from the setpoints", None
+    if found is None or isinstance(found, str):
+        why = f" (the log's mission does not read now: {found})" if found else ""
+        return inferred_segments(data), "inferred from the setpoints" + why, None
     mission, summary = found
     place = place_mission(data, mission, summary)
     how = f"mission '{mission.name}', path start {place.how}"

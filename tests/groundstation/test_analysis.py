@@ -141,6 +141,19 @@ def test_a_summary_of_another_shape_is_the_log_alone(flown, tmp_path, summary):
         assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
 
 
+def test_a_logs_mission_that_a_later_rule_refuses_is_the_log_alone(flown, tmp_path):
+    # a log from before a rule its mission breaks (here a name over 64 characters) still
+    # reports, from its setpoints, and says why
+    shutil.copy(flown / "flight.tlog", tmp_path / "flight.tlog")
+    ours = json.loads((flown / "summary.json").read_text())
+    text = ours["mission_text"].replace('name = "identify_speed"', f'name = "{"x" * 100}"')
+    (tmp_path / "summary.json").write_text(json.dumps(ours | {"mission_text": text}))
+    done = groundstation("report", str(tmp_path / "flight.tlog"), "--json", timeout=60)
+    assert done.returncode == 0, done.stderr
+    (report,) = json.loads(done.stdout)
+    assert report["segments_from"].startswith("inferred from the setpoints (the log's mission")
+
+
 def test_a_log_cut_as_offboard_begins_reports_no_segment_without_a_traceback(flown, tmp_path):
     data = load_flight(flown / "flight.tlog")
     begins = data.start_unix + data.offboard_spans()[0][0]
