@@ -126,6 +126,8 @@ def _sweep(args: argparse.Namespace, made: list[Path]) -> int:
     except SweepError as exc:
         raise UsageError(str(exc)) from None
     out = args.out or Path("logs") / f"{time.strftime('%Y%m%d-%H%M%S')}-sweep-{sweep.name}"
+    if (out / "runs.csv").exists():  # results already flown are never overwritten
+        raise UsageError(f"--out {out}: holds an earlier sweep's runs.csv: give another directory")
     try:
         if not out.exists():
             made.append(out)

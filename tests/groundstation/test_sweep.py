@@ -204,6 +204,10 @@ def test_the_command_writes_the_tables_and_the_plot(small: Path, tmp_path: Path,
     parquet = pq.read_table(out / "runs.parquet").to_pylist()
     assert [r["max_error"] for r in parquet] == [float(r["max_error"]) for r in table]
     assert (out / "max_error.png").stat().st_size > 10_000
+    before = (out / "runs.csv").read_bytes()
+    assert main(["sweep", str(small), "--out", str(out), "--workers", "1"]) == 2  # not again
+    assert "holds an earlier sweep" in capsys.readouterr().err
+    assert (out / "runs.csv").read_bytes() == before
 
 
 def test_ctrl_c_stops_the_workers_with_one_line(tmp_path: Path):
