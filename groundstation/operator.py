@@ -663,11 +663,12 @@ class Operator:
         take-off, no trajectory may start (its OFFBOARD would cancel the landing), from the
         moment it is asked for (the heartbeat shows the new mode up to a second later)."""
         _, tel = self._need()
+        with self._lock:
+            self._overrides += 1  # first: a take-off under way yields, armed yet or not
         if not tel.armed:
             raise Refused("not armed")
         with self._lock:
             self._leaving += 1
-            self._overrides += 1
             before, self._going_down = self._going_down, going_down
         try:
             result = self._command(what, fn)

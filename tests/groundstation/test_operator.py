@@ -4,6 +4,7 @@ message log once, and a trajectory paused and resumed on the simulated vehicle i
 
 from __future__ import annotations
 
+import contextlib
 import inspect
 import math
 import time
@@ -192,5 +193,29 @@ def test_a_kill_before_the_arm_goes_out_stops_the_take_off_action(monkeypatch):
         wait("flight time", lambda: op.state().clock > 2.0)
         assert not op.state().telemetry.armed
         assert op.session.vehicle.server.endpoint.commander.armed is False
+    finally:
+        op.close()
+
+
+def test_a_hold_pressed_as_the_take_off_arms_cancels_its_climb():
+    # t then h at once: the heartbeat does not say armed yet, so the hold is refused, but the
+    # take-off must not climb after it
+    op = Operator(speed=math.inf, sim=ServerConfig(seed=3), log_dir=None)
+    op.connect()
+    try:
+        assert op.session is not None
+        link = op.session.link
+        arm = link.arm
+
+        def arm_then_held(*args) -> None:
+            arm(*args)
+            with contextlib.suppress(Refused):  # "not armed" while the heartbeat lags
+                op.hold()
+
+        link.arm = arm_then_held
+        with pytest.raises(Refused, match="take-off cancelled by a later action"):
+            op.takeoff(3.0)
+        wait("flight time", lambda: op.state().clock > 3.0)
+        assert op.state().telemetry.pos_enu[2] - op.home()[2] < 0.3  # no climb
     finally:
         op.close()
