@@ -238,32 +238,35 @@ class Commander:
             return _accept()
         if not force and not st.landed:
             return self._refuse(DENIED, "Disarming denied: not landed")
-        self.armed = False
-        self.released = False
-        self.nav.clear()
         text = "Disarmed" + (f": {why}" if why else "")
-        self._say(
-            Severity.CRITICAL if force and not st.landed else Severity.INFO,
-            text if not (force and not st.landed) else "Killed in flight: motors off",
-        )
+        if force and not st.landed:
+            self._disarmed(False, Severity.CRITICAL, "Killed in flight: motors off")
+        else:
+            self._disarmed(False, Severity.INFO, text)
+        return _accept()
+
+    def _disarmed(self, released: bool, severity: Severity, text: str) -> None:
+        """No longer armed here (a disarm, a kill, a release, a termination), said with
+        `text`: nothing left to fly, no failsafe, the mode after disarming (no take-off,
+        offboard stream or mission left pending for the next arm)."""
+        self.armed = False
+        self.released = released
+        self.nav.clear()
+        self._say(severity, text)
         self._leave_failsafe()
         self._enter(self._after_disarm)
-        return _accept()
 
     def release(self, st: VehicleState, why: str) -> None:
         """The vehicle let go (an arm that came to nothing, or control handed to the R/C
         pilot): disarmed here without stopping any motor; commanding again takes a new arm."""
         if not self.armed:
             return
-        self.armed = False
-        self.released = True
-        self.nav.clear()
-        self._leave_failsafe()
-        self._enter(self._after_disarm)  # as a disarm: no take-off or offboard left pending
         if st.armed:  # the motors turn: the pilot flies
-            self._say(Severity.CRITICAL, f"Released to the R/C pilot: {why}; arm to take over")
+            self._disarmed(
+                True, Severity.CRITICAL, f"Released to the R/C pilot: {why}; arm to take over"
+            )
         else:
-            self._say(Severity.WARNING, f"Disarmed: {why}")
+            self._disarmed(True, Severity.WARNING, f"Disarmed: {why}")
 
     def takeoff(self, st: VehicleState, alt_amsl: float = math.nan) -> Outcome:
         """Take off to `alt_amsl` (NaN or below home + MIS_TAKEOFF_ALT: to that height).
@@ -371,11 +374,7 @@ class Commander:
     def terminate(self) -> Outcome:
         """Flight termination: motors off at once, wherever the vehicle is."""
         if self.armed:
-            self.armed = False
-            self.nav.clear()
-            self._say(Severity.EMERGENCY, "Flight termination: motors off")
-            self._leave_failsafe()
-            self._enter(self._after_disarm)
+            self._disarmed(False, Severity.EMERGENCY, "Flight termination: motors off")
         return _accept()
 
     def set_mission(self, items: list[MissionItem]) -> None:
