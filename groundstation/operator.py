@@ -717,7 +717,8 @@ class Operator:
         if self.session is None:
             raise Refused("not connected")
         link = self.session.link
-        self._overrides += 1
+        with self._lock:  # counted as the console's other actions count it
+            self._overrides += 1
         link.kill()
         if self._runner is not None:
             self._runner.abort("killed by the operator")
