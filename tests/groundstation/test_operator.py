@@ -77,22 +77,41 @@ def wait(what: str, condition, seconds: float = 60.0) -> None:
 
 
 @pytest.fixture
-def flying():
-    """An operator on the simulated vehicle in lockstep, holding at 3 m after take-off."""
+def grounded():
+    """An operator on the simulated vehicle in lockstep, connected, on the ground."""
     op = Operator(speed=math.inf, sim=ServerConfig(seed=3), log_dir=None)
     op.connect()
-    try:
-        op.set_param("COM_DISARM_PRFLT", 0)
-        op.takeoff(3.0)
+    yield op
+    op.close()
 
-        def holding() -> bool:
-            tel = op.state().telemetry
-            return tel.landed == LandedState.IN_AIR and tel.mode == Px4Mode.LOITER
 
-        wait("take-off", holding)
-        yield op
-    finally:
-        op.close()
+@pytest.fixture
+def flying(grounded):
+    """The same, holding at 3 m after take-off."""
+    op = grounded
+    op.set_param("COM_DISARM_PRFLT", 0)
+    op.takeoff(3.0)
+
+    def holding() -> bool:
+        tel = op.state().telemetry
+        return tel.landed == LandedState.IN_AIR and tel.mode == Px4Mode.LOITER
+
+    wait("take-off", holding)
+    return op
+
+
+def cross_the_arm(op: Operator, then) -> None:
+    """Make the link's arm call `then()` as it returns: the operator's key crossing the
+    take-off action between its ARM and its NAV_TAKEOFF."""
+    assert op.session is not None
+    link = op.session.link
+    arm = link.arm
+
+    def crossed(*args) -> None:
+        arm(*args)
+        then()
+
+    link.arm = crossed
 
 
 def test_pause_holds_the_point_and_resume_goes_on(flying):
@@ -123,32 +142,20 @@ def test_pause_holds_the_point_and_resume_goes_on(flying):
     assert op.hold() == "hold: accepted"
 
 
-def test_a_kill_during_the_take_off_action_cancels_the_take_off_and_is_confirmed():
-    # the kill crosses the action between its ARM and its NAV_TAKEOFF: a take-off accepted
-    # by a killed vehicle would wait in AUTO.TAKEOFF, and climb at the next arm
-    op = Operator(speed=math.inf, sim=ServerConfig(seed=3), log_dir=None)
-    op.connect()
-    try:
-        assert op.session is not None
-        link = op.session.link
-        arm = link.arm
+def test_a_kill_during_the_take_off_action_cancels_the_take_off_and_is_confirmed(grounded):
+    # a take-off accepted by a killed vehicle would wait in AUTO.TAKEOFF, and climb at the
+    # next arm
+    op = grounded
+    cross_the_arm(op, op.kill)
+    with pytest.raises(Refused, match="killed: take-off cancelled"):
+        op.takeoff(3.0)
 
-        def arm_then_killed(*args) -> None:
-            arm(*args)
-            op.kill()
+    def confirmed() -> bool:
+        return any("KILL confirmed" in m.text for m in op.state().messages)
 
-        link.arm = arm_then_killed
-        with pytest.raises(Refused, match="killed: take-off cancelled"):
-            op.takeoff(3.0)
-
-        def confirmed() -> bool:
-            return any("KILL confirmed" in m.text for m in op.state().messages)
-
-        wait("the kill confirmed", confirmed)
-        tel = op.state().telemetry
-        assert not tel.armed and tel.mode != Px4Mode.TAKEOFF
-    finally:
-        op.close()
+    wait("the kill confirmed", confirmed)
+    tel = op.state().telemetry
+    assert not tel.armed and tel.mode != Px4Mode.TAKEOFF
 
 
 def test_a_start_right_after_land_is_refused_and_a_landing_from_offboard_arms_again(flying):
@@ -173,49 +180,37 @@ def test_a_start_right_after_land_is_refused_and_a_landing_from_offboard_arms_ag
     wait("the take-off", lambda: op.state().telemetry.landed == LandedState.IN_AIR)
 
 
-def test_a_kill_before_the_arm_goes_out_stops_the_take_off_action(monkeypatch):
+def test_a_kill_before_the_arm_goes_out_stops_the_take_off_action(grounded, monkeypatch):
     # the kill comes while the action switches the mode to arm in (a round trip): it must
     # not be "confirmed" on a disarmed vehicle that the action then arms
-    op = Operator(speed=math.inf, sim=ServerConfig(seed=3), log_dir=None)
-    op.connect()
-    try:
-        switch = operator_module.mode_to_arm
+    op = grounded
+    switch = operator_module.mode_to_arm
 
-        def switch_then_killed(link):
-            switched = switch(link)
-            op.kill()
-            return switched
+    def switch_then_killed(link):
+        switched = switch(link)
+        op.kill()
+        return switched
 
-        monkeypatch.setattr(operator_module, "mode_to_arm", switch_then_killed)
-        with pytest.raises(Refused, match="kill was sent meanwhile"):
-            op.takeoff(3.0)
-        assert op.session is not None
-        wait("flight time", lambda: op.state().clock > 2.0)
-        assert not op.state().telemetry.armed
-        assert op.session.vehicle.server.endpoint.commander.armed is False
-    finally:
-        op.close()
+    monkeypatch.setattr(operator_module, "mode_to_arm", switch_then_killed)
+    with pytest.raises(Refused, match="kill was sent meanwhile"):
+        op.takeoff(3.0)
+    assert op.session is not None
+    wait("flight time", lambda: op.state().clock > 2.0)
+    assert not op.state().telemetry.armed
+    assert op.session.vehicle.server.endpoint.commander.armed is False
 
 
-def test_a_hold_pressed_as_the_take_off_arms_cancels_its_climb():
-    # t then h at once: the heartbeat does not say armed yet, so the hold is refused, but the
-    # take-off must not climb after it
-    op = Operator(speed=math.inf, sim=ServerConfig(seed=3), log_dir=None)
-    op.connect()
-    try:
-        assert op.session is not None
-        link = op.session.link
-        arm = link.arm
+def test_a_hold_pressed_as_the_take_off_arms_cancels_its_climb(grounded):
+    # t then h at once: the heartbeat may not say armed yet, so the hold may be refused, but
+    # the take-off must not climb after it
+    op = grounded
 
-        def arm_then_held(*args) -> None:
-            arm(*args)
-            with contextlib.suppress(Refused):  # "not armed" while the heartbeat lags
-                op.hold()
+    def hold() -> None:
+        with contextlib.suppress(Refused):  # "not armed" while the heartbeat lags
+            op.hold()
 
-        link.arm = arm_then_held
-        with pytest.raises(Refused, match="take-off cancelled by a later action"):
-            op.takeoff(3.0)
-        wait("flight time", lambda: op.state().clock > 3.0)
-        assert op.state().telemetry.pos_enu[2] - op.home()[2] < 0.3  # no climb
-    finally:
-        op.close()
+    cross_the_arm(op, hold)
+    with pytest.raises(Refused, match="take-off cancelled by a later action"):
+        op.takeoff(3.0)
+    wait("flight time", lambda: op.state().clock > 3.0)
+    assert op.state().telemetry.pos_enu[2] - op.home()[2] < 0.3  # no climb
