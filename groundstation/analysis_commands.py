@@ -75,26 +75,45 @@ def add_analysis_parsers(sub: argparse._SubParsersAction) -> None:
 
     tune = sub.add_parser(
         "tune",
-        help="find the speed or position PID's gains by a relay experiment (the Z-N step)",
-        description="Fly a relay experiment on the speed or the position loop (a tilt or a "
-        "speed of +-amplitude from the sign of the output, the other axes held), find the "
-        "ultimate gain K_cr and period T_cr, compute the PID gains by the rule chosen, show "
-        "the step response they predict on the loop's model, and with --apply set them on "
-        "the vehicle (read back). With no --connect, on the simulated vehicle in this "
-        "process. Exit status: 0 gains found, 2 bad input, 3 no oscillation, a diverging "
-        "vehicle (aborted: hold, then land) or a link failure.",
+        help="find the speed or position PID's gains by the Z-N experiment: a gain sweep or "
+        "a relay",
+        description="Find the speed or the position loop's ultimate gain K_cr and period "
+        "T_cr, compute the PID gains by the rule chosen, show the step response they predict "
+        "on the loop's model, and with --apply set them on the vehicle (read back). The "
+        "sweep (the paper's, the speed loop's default) runs the speed loop as a P controller "
+        "alone, kicked by its setpoint at rising gains until its oscillation barely dies "
+        "out, then puts its gains back; the relay (the position loop's) closes the loop from "
+        "the ground (a tilt or a speed of +-amplitude from the sign of the output), whose "
+        "link delay makes it find a lower gain. The other axes are held. With no --connect, "
+        "on the simulated vehicle in this process. Exit status: 0 gains found, 2 bad input, "
+        "3 no oscillation, a diverging vehicle (aborted: hold, then land) or a link failure.",
     )
     tune.add_argument("--loop", choices=("speed", "position"), required=True)
     tune.add_argument("--axis", choices=("x", "y"), default="x", help="x east or y north")
+    tune.add_argument(
+        "--method",
+        choices=("sweep", "relay"),
+        help="default: the sweep for the speed loop, the relay for the position (the sweep "
+        "tunes the speed loop only)",
+    )
     tune.add_argument("--rule", choices=RULE_NAMES, default="zn", help="default zn, the paper's")
     tune.add_argument("--apply", action="store_true", help="set the gains on the vehicle")
+    tune.add_argument(
+        "--kick", type=float, help="the sweep's kick to the speed setpoint [m/s] (default 0.3)"
+    )
+    tune.add_argument(
+        "--start",
+        type=float,
+        help="the sweep's first P gain (default 0.2), well below the ultimate gain; each next "
+        "is at most 1.2 times the last",
+    )
     tune.add_argument(
         "--amplitude",
         type=float,
         help="the relay's amplitude: tilt [deg] for speed (default 5), speed [m/s] for "
-        "position (default 0.5)",
+        "position (default 0.3)",
     )
-    tune.add_argument("--duration", type=float, default=40.0, help="seconds of relay")
+    tune.add_argument("--duration", type=float, help="seconds of relay (default 40)")
     tune.add_argument(
         "--connect", type=link_argument, metavar="URL", help="the vehicle (default: simulated)"
     )
@@ -150,37 +169,42 @@ def run_identify(args: argparse.Namespace) -> int:
 
 
 def run_tune(args: argparse.Namespace) -> int:
-    """`groundstation tune`: fly the relay, compute the gains, maybe apply them."""
-    import math
-
-    from groundstation.analysis.tune import RelayPlan, RelayRunner, tune_mission, tune_table
+    """`groundstation tune`: fly the sweep or the relay, compute the gains, maybe apply them."""
+    from groundstation.analysis.tune import (
+        ExperimentRunner,
+        RelayRunner,
+        SweepPlan,
+        SweepRunner,
+        tune_mission,
+        tune_plan,
+        tune_table,
+    )
     from groundstation.cli import fly_mission
 
-    amplitude = args.amplitude
-    if amplitude is None:
-        amplitude = 5.0 if args.loop == "speed" else 0.5
     try:
-        plan = RelayPlan(
-            args.loop,
-            args.axis,
-            math.radians(amplitude) if args.loop == "speed" else amplitude,
-            duration=args.duration,
+        plan = tune_plan(
+            args.method, args.loop, args.axis, args.kick, args.start, args.amplitude, args.duration
         )
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     mission = tune_mission(plan, args.seed)
-    runners: list[RelayRunner] = []
+    runners: list[ExperimentRunner] = []
 
-    def make(m: Mission, session: Session, progress: Progress) -> RelayRunner:
-        runners.append(RelayRunner(m, session, progress, plan, args.rule, args.apply))
-        return runners[-1]
+    def make(m: Mission, session: Session, progress: Progress) -> ExperimentRunner:
+        runner: ExperimentRunner
+        if isinstance(plan, SweepPlan):
+            runner = SweepRunner(m, session, progress, plan, args.rule, args.apply)
+        else:
+            runner = RelayRunner(m, session, progress, plan, args.rule, args.apply)
+        runners.append(runner)
+        return runner
 
     status, result = fly_mission(args, mission, f"# tune {plan}\n", "<tune>", make)
     runner = runners[0] if runners else None
     if result is None or runner is None:
         return status
     if runner.found is None:
-        why = result.reason or runner.problem or "the relay was not flown"
+        why = result.reason or runner.problem or "the experiment was not flown"
         print(f"groundstation tune: {why}", file=sys.stderr)
         return EXIT_LINK
     print(tune_table(runner.found, args.rule, args.loop, runner.applied))

@@ -326,7 +326,7 @@ class EstimatorGains:
         px4_name="HB_EST_XY_KP",
     )
     xy_vel_gain: float = param(
-        4.0,
+        10.0,
         "1/s",
         "GPS velocity correction gain; with the GPS "
         "latency it sets the attitude-to-speed delay L of eq. 13",

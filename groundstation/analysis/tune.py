@@ -1,16 +1,20 @@
-"""`groundstation tune`: the relay experiment on a vehicle (the embedded simulator or one on
-MAVLink), and the PID gains it gives (`tuning`).
+"""`groundstation tune`: the Ziegler-Nichols experiment on a vehicle (the embedded simulator
+or one on MAVLink), and the PID gains it gives (`tuning`).
 
-The vehicle takes off and holds; then, in offboard, the ground station closes the loop to
-tune through a relay: for the speed loop it streams an acceleration (a tilt of +-d) along
-one axis from the sign of the measured speed, for the position loop a speed of +-d from the
-sign of the position's offset, the other axes held. The vehicle's own loops do the rest, as
-in flight. The oscillation that builds up gives K_cr and T_cr; the output and the relay's
-command also give the loop's first-order-plus-delay model, on which each rule's gains are
-tried (the predicted step response). The flight is a mission flown by the mission runner
-(`RelayRunner`), so its checks are the missions': the geofence and speed limit, the mode,
-the link; and a tilt or an excursion beyond the plan's limits aborts (divergence: hold,
-then land), as Ctrl-C does.
+The vehicle takes off and holds; then, in offboard, one of two experiments finds the loop's
+ultimate gain and period:
+- the sweep (the paper's): the loop to tune runs as a proportional controller alone (its
+  T_i at the maximum, T_d 0), kicked by its setpoint at rising gains until its oscillation
+  barely dies out; the gains are put back before the vehicle lands, however the flight ends;
+- the relay: the ground station closes the loop through a relay, for the speed loop an
+  acceleration (a tilt of +-d) from the sign of the measured speed, for the position loop a
+  speed of +-d from the sign of the offset. Its round trip over the link adds a delay that
+  the vehicle's own loop does not have, so it finds a lower gain and a longer period.
+The other axes are held. The output and the loop's input (the tilt, or the speed) also give
+the loop's first-order-plus-delay model, on which each rule's gains are tried (the predicted
+step response). The flight is a mission flown by the mission runner, so its checks are the
+missions': the geofence and speed limit, the mode, the link; and a tilt, a swing or an
+excursion beyond the plan's limits aborts (divergence: hold, then land), as Ctrl-C does.
 """
 
 from __future__ import annotations
@@ -23,26 +27,46 @@ import numpy as np
 from groundstation.analysis.identification import fit_fopdt
 from groundstation.analysis.tuning import (
     RULES,
+    Decay,
     Gains,
     Oscillation,
     StepResponse,
+    fit_p_loop,
+    free_oscillation,
+    next_sweep_gain,
     pid_from_rule,
     predicted_step,
     relay_oscillation,
+    ultimate_from_sweep,
 )
 from groundstation.flight.player import TrajectoryPlayer
+from groundstation.link import CommandError, LinkLost
 from groundstation.mission.runner import Abort, MissionRunner, Phase, Progress
 from groundstation.mission.schema import Mission, parse_mission
 from groundstation.session import Session
+from groundstation.telemetry import VehicleTelemetry
 from groundstation.trajectories import Setpoint
 
-__all__ = ["PARAMS", "RelayPlan", "RelayRunner", "TuneResult", "analyse_relay", "tune_mission"]
+__all__ = [
+    "PARAMS",
+    "ExperimentRunner",
+    "RelayPlan",
+    "RelayRunner",
+    "SweepPlan",
+    "SweepRunner",
+    "TuneResult",
+    "analyse_relay",
+    "analyse_sweep",
+    "tune_mission",
+    "tune_plan",
+    "tune_table",
+]
 
 G = 9.81
 TRIM_TIME = 3.0
 """Seconds the relay first holds still, learning the tilt that holds the vehicle."""
-DRIFT_GAIN = math.radians(0.5)
-"""[rad/m] The speed relay's bias per metre of drift: a spring with a period near 20 s, far
+DRIFT_GAIN = math.radians(1.0)
+"""[rad/m] The speed relay's bias per metre of drift: a spring with a period near 15 s, far
 below the oscillation's frequency, so gusts do not carry the vehicle away."""
 PARAMS = {
     "speed": ("HB_VEL_P", "HB_VEL_TI", "HB_VEL_TD"),
@@ -51,40 +75,149 @@ PARAMS = {
 """The vehicle's parameters of each loop's PID (K_p, T_i, T_d)."""
 
 
+KICK_TIME = 1.0
+"""[s] How long each of the sweep's kicks holds the setpoint off."""
+SPRING = 0.1
+"""[1/s] The speed sweep's pull back to where it began, per metre: slow beside the
+oscillation (2.5 rad/s), so it holds the vehicle against the wind without shaping the loop."""
+SWING = 4.0
+"""The sweep aborts once the output swings this many kicks away: the gain is past critical."""
+DT_FIT = 0.02
+"""[s] The sweep's record, resampled for its model's fit."""
+TI_OFF = 1e4
+"""[s] The integral time that leaves a PID proportional: its parameters' maximum."""
+
+
 @dataclass(frozen=True)
-class RelayPlan:
-    """The experiment: which loop, along which axis, how hard, how long, and the limits
-    that abort it."""
+class Experiment:
+    """What both experiments share: the loop, the axis, the height, and the limits that
+    abort them."""
 
     loop: str = "speed"
     axis: str = "x"
-    amplitude: float = math.radians(5.0)
-    """The relay's amplitude: tilt [rad] for the speed loop, speed [m/s] for the position."""
-    hysteresis: float = 0.05
-    """[m/s] or [m]: the relay switches only past this, so sensor noise does not chatter."""
-    duration: float = 40.0
     height: float = 3.0
     max_tilt: float = math.radians(20.0)
     max_excursion: float = 4.0
-    """[m] from where the relay began."""
+    """[m] from where the experiment began."""
 
     def __post_init__(self) -> None:
         if self.loop not in PARAMS or self.axis not in ("x", "y"):
             raise ValueError("loop must be speed or position, axis x or y")
+
+
+@dataclass(frozen=True)
+class RelayPlan(Experiment):
+    """The relay: how hard, how long."""
+
+    amplitude: float = math.radians(5.0)
+    """The relay's amplitude: tilt [rad] for the speed loop, speed [m/s] for the position."""
+    hysteresis: float = 0.05
+    """[m/s] or [m]: the relay switches only past this, so sensor noise does not chatter."""
+    relay_time: float = 40.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
         limit = math.radians(8.0) if self.loop == "speed" else 1.0
         if not 0 < self.amplitude <= limit:
             unit = f"{math.degrees(limit):g} deg" if self.loop == "speed" else f"{limit:g} m/s"
             raise ValueError(f"the relay's amplitude must be within 0 and {unit}")
-        if not 15.0 <= self.duration <= 300.0:
+        if not 15.0 <= self.relay_time <= 300.0:
             raise ValueError("the relay must run 15 to 300 s")
 
+    @property
+    def duration(self) -> float:
+        """[s] The relay's."""
+        return self.relay_time
 
-def tune_mission(plan: RelayPlan, seed: int) -> Mission:
+
+@dataclass(frozen=True)
+class SweepPlan(Experiment):
+    """The gain sweep: the kick, the gains tried, and when to stop."""
+
+    max_tilt: float = math.radians(25.0)
+    """Near the ultimate gain the gusts swing both axes (the gains are theirs): more room."""
+    kick: float = 0.3
+    """[m/s] The kick to the speed setpoint."""
+    start: float = 0.2
+    """[rad/(m/s)] The first proportional gain."""
+    factor: float = 1.2
+    """Each gain is the last times this at most (`tuning.next_sweep_gain`)."""
+    kicks: int = 4
+    """Kicks at each gain, alternately up and down; their responses are averaged."""
+    listen: float = 8.0
+    """[s] Of free oscillation after each kick."""
+    stop_rate: float = 0.15
+    """[1/s] The sweep stops once the oscillation dies out more slowly than this (from the
+    second gain on: `start` is meant well below the ultimate gain), or grows."""
+    max_gain: float = 3.0
+    max_gains: int = 12
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.loop != "speed":
+            # its free oscillation (3-5 s, damped by the speed loop's integral) is too slow
+            # to fit in wind: K_cr came out 0.65-1.44 on six seeds
+            raise ValueError("the sweep tunes the speed loop: for the position, --method relay")
+        if not 0 < self.kick <= 1.0:
+            raise ValueError("the kick must be within 0 and 1 m/s")
+        if not 0 < self.start < self.max_gain:
+            raise ValueError(f"the sweep's first gain must be within 0 and {self.max_gain:g}")
+        if not 1.05 <= self.factor <= 2.0:
+            raise ValueError("the sweep's factor must be 1.05 to 2")
+        if not 1 <= self.kicks <= 10 or not 4.0 <= self.listen <= 30.0:
+            raise ValueError("the sweep takes 1 to 10 kicks a gain and listens 4 to 30 s")
+
+    @property
+    def rung_time(self) -> float:
+        """[s] Flown at each gain."""
+        return self.kicks * (KICK_TIME + self.listen)
+
+    @property
+    def duration(self) -> float:
+        """[s] The longest the sweep can fly: every gain tried."""
+        return self.max_gains * (self.rung_time + 2.0)
+
+
+def tune_plan(
+    method: str | None,
+    loop: str,
+    axis: str = "x",
+    kick: float | None = None,
+    start: float | None = None,
+    amplitude: float | None = None,
+    duration: float | None = None,
+) -> RelayPlan | SweepPlan:
+    """The plan from the command line's choices: by default the sweep for the speed loop,
+    the relay for the position (its amplitude in degrees of tilt for the speed loop);
+    ValueError, one line, for a choice the method does not take or out of its range."""
+    if (method or ("sweep" if loop == "speed" else "relay")) == "sweep":
+        if amplitude is not None or duration is not None:
+            raise ValueError("--amplitude and --duration are the relay's: add --method relay")
+        return SweepPlan(
+            loop,
+            axis,
+            kick=kick if kick is not None else 0.3,
+            start=start if start is not None else 0.2,
+        )
+    if kick is not None or start is not None:
+        raise ValueError("--kick and --start are the sweep's: leave out --method relay")
+    if amplitude is None:
+        amplitude = 5.0 if loop == "speed" else 0.3
+    return RelayPlan(
+        loop,
+        axis,
+        amplitude=math.radians(amplitude) if loop == "speed" else amplitude,
+        relay_time=duration if duration is not None else 40.0,
+    )
+
+
+def tune_mission(plan: RelayPlan | SweepPlan, seed: int) -> Mission:
     """The mission the experiment flies: a take-off to the plan's height and a hold as long
-    as the relay (the runner flies the relay instead of the hold)."""
+    as the experiment may be (the runner flies the experiment instead of the hold)."""
+    what = "relay experiment" if isinstance(plan, RelayPlan) else "gain sweep"
     text = f"""
 name = "tune_{plan.loop}"
-description = "relay experiment on the {plan.loop} loop, axis {plan.axis}"
+description = "{what} on the {plan.loop} loop, axis {plan.axis}"
 height = {plan.height}
 [vehicle]
 seed = {seed}
@@ -93,10 +226,17 @@ geofence_radius = {plan.max_excursion + 6.0}
 max_speed = 3.0
 [[segment]]
 type = "hover"
-name = "relay"
+name = "{"relay" if isinstance(plan, RelayPlan) else "sweep"}"
 duration = {plan.duration}
 """
     return parse_mission(text, f"<tune {plan.loop}>")
+
+
+def tilt_along(tel: VehicleTelemetry, i: int) -> float:
+    """The tilt [rad] along world axis i (small angles): the thrust's lean that way."""
+    roll, pitch, yaw = tel.euler_enu
+    c, s = math.cos(yaw), math.sin(yaw)
+    return c * pitch + s * roll if i == 0 else s * pitch - c * roll
 
 
 @dataclass
@@ -117,12 +257,6 @@ class Relay:
     """The tilt [rad] along the axis that held the vehicle still (against the wind) before
     the relay: the speed relay switches around it."""
 
-    def _tilt(self, i: int) -> float:
-        """The tilt along world axis i (small angles): the thrust's lean that way."""
-        roll, pitch, yaw = self.runner.link.telemetry.euler_enu
-        c, s = math.cos(yaw), math.sin(yaw)
-        return c * pitch + s * roll if i == 0 else s * pitch - c * roll
-
     def setpoint(self, t: float) -> Setpoint:
         """The relay's command at t, the other axes held where the relay began; the first
         `TRIM_TIME` seconds hold still and learn the trim."""
@@ -131,7 +265,7 @@ class Relay:
         if self._start is None:
             self._start = t
         if t - self._start < TRIM_TIME:
-            self._tilts.append(self._tilt(i))
+            self._tilts.append(tilt_along(tel, i))
             return Setpoint(self.center.copy(), np.zeros(3), np.zeros(3), 0.0)
         if self._tilts and self.plan.loop == "speed":
             self.trim = float(np.nanmean(self._tilts[len(self._tilts) // 2 :]))
@@ -162,9 +296,102 @@ class Relay:
         return Setpoint(pos, vel, acc, 0.0)
 
 
-class RelayRunner(MissionRunner):
-    """Flies the tune mission with the relay in place of its hold; then, still in the air,
-    works out the gains and (`apply`) sets them by the parameter protocol, read back."""
+@dataclass
+class Kicks:
+    """The sweep's setpoints at one gain: `plan.kicks` kicks, alternately up and down, each
+    followed by `plan.listen` s of the loop on its own; and what the loop did."""
+
+    plan: SweepPlan
+    runner: MissionRunner
+    center: np.ndarray
+    t0: float
+    gain: float
+    trim: tuple[float, float]
+    """The tilts [rad] along x and y that held the vehicle before the sweep, fed forward to
+    the speed loop: without its integral, it would drift downwind."""
+    t: list[float] = field(default_factory=list)
+    y: list[float] = field(default_factory=list)
+    """The speed [m/s] along the axis."""
+    kick: list[float] = field(default_factory=list)
+    """[m/s] The kick in each setpoint."""
+
+    def setpoint(self, t: float) -> Setpoint:
+        """The kick (or nothing) at t; the output recorded."""
+        tel = self.runner.link.telemetry
+        i = 0 if self.plan.axis == "x" else 1
+        n, phase = divmod(t - self.t0, KICK_TIME + self.plan.listen)
+        kick = self.plan.kick * (-1.0 if int(n) % 2 else 1.0) if phase < KICK_TIME else 0.0
+        speed = float(tel.vel_enu[i])
+        pos, vel, acc = self.center.copy(), np.zeros(3), np.zeros(3)
+        for j in (0, 1):  # both axes fly speeds: the gains are both axes' loop's
+            pos[j] = math.nan
+            vel[j] = (kick if j == i else 0.0) - SPRING * float(tel.pos_enu[j] - self.center[j])
+            acc[j] = G * math.tan(self.trim[j])
+        self.t.append(t)
+        self.y.append(speed)
+        self.kick.append(kick)
+        return Setpoint(pos, vel, acc, 0.0)
+
+    def decay(self) -> Decay:
+        """The free oscillation after the kicks, their responses averaged (the downward
+        ones turned over) so that the gusts in them cancel."""
+        t, y = np.asarray(self.t), np.asarray(self.y)
+        grid = np.arange(0.0, self.plan.listen, 0.02)
+        period = KICK_TIME + self.plan.listen
+        runs = [
+            (-1.0 if n % 2 else 1.0) * np.interp(self.t0 + n * period + KICK_TIME + grid, t, y)
+            for n in range(self.plan.kicks)
+        ]
+        return free_oscillation(grid, np.mean(runs, axis=0), self.gain)
+
+
+class ExperimentRunner(MissionRunner):
+    """Flies the tune mission with an experiment in place of its hold, watching for
+    divergence; then works out the gains and (`apply`) sets them by the parameter protocol,
+    read back."""
+
+    def __init__(
+        self,
+        mission: Mission,
+        session: Session,
+        progress: Progress,
+        plan: RelayPlan | SweepPlan,
+        rule: str = "zn",
+        apply: bool = False,
+    ) -> None:
+        super().__init__(mission, session, progress)
+        self.plan = plan
+        self.rule = rule
+        self.apply = apply
+        self.found: TuneResult | None = None
+        self.problem = ""
+        self.applied: dict[str, float] = {}
+
+    def _watch(self, center: np.ndarray, label: str, t0: float) -> None:
+        """One step of flight time, after the checks: the mission's, the tilt, the
+        distance from `center`."""
+        tel = self.link.telemetry
+        self.check_flight()
+        tilt = math.acos(min(1.0, math.cos(tel.euler_enu[0]) * math.cos(tel.euler_enu[1])))
+        if tilt > self.plan.max_tilt:
+            raise Abort(f"diverging: tilt {math.degrees(tilt):.0f} deg")
+        off = float(np.linalg.norm(tel.pos_enu[:2] - center[:2]))
+        if off > self.plan.max_excursion:
+            raise Abort(f"diverging: {off:.1f} m from where the {label} began")
+        self.progress(Phase.FLYING, label, self.clock.now() - t0, self.plan.duration, off)
+        self.driver.step()
+
+    def _apply_gains(self) -> None:
+        """The rule's gains set on the vehicle, each read back."""
+        if self.found is None or not self.apply:
+            return
+        gains = self.found.gains[self.rule]
+        for name, value in zip(PARAMS[self.plan.loop], (gains.kp, gains.ti, gains.td), strict=True):
+            self.applied[name] = float(self.params.set(name, value))
+
+
+class RelayRunner(ExperimentRunner):
+    """The relay experiment; the gains are applied in the air, after it."""
 
     def __init__(
         self,
@@ -175,76 +402,170 @@ class RelayRunner(MissionRunner):
         rule: str = "zn",
         apply: bool = False,
     ) -> None:
-        super().__init__(mission, session, progress)
-        self.plan = plan
-        self.rule = rule
-        self.apply = apply
+        super().__init__(mission, session, progress, plan, rule, apply)
+        self.plan: RelayPlan = plan
         self.relay: Relay | None = None
-        self.found: TuneResult | None = None
-        self.problem = ""
-        self.applied: dict[str, float] = {}
 
     def _fly_segments(self, player: TrajectoryPlayer) -> None:
         self._set_phase(Phase.FLYING)
-        tel = self.link.telemetry
-        relay = Relay(self.plan, self, player.reference(self.clock.now()).pos.copy())
+        t0 = self.clock.now()
+        relay = Relay(self.plan, self, player.reference(t0).pos.copy())
         self.relay = relay
         self.streamer.set_source(relay.setpoint)
-        end = player.t0 + self.mission.duration
-        while self.clock.now() < end:
-            self.check_flight()
-            tilt = math.acos(min(1.0, math.cos(tel.euler_enu[0]) * math.cos(tel.euler_enu[1])))
-            if tilt > self.plan.max_tilt:
-                raise Abort(f"diverging: tilt {math.degrees(tilt):.0f} deg")
-            off = float(np.linalg.norm(tel.pos_enu[:2] - relay.center[:2]))
-            if off > self.plan.max_excursion:
-                raise Abort(f"diverging: {off:.1f} m from where the relay began")
-            t_path = player.path_time(self.clock.now())
-            self.progress(Phase.FLYING, "relay", t_path, self.mission.duration, off)
-            self.driver.step()
+        while self.clock.now() < t0 + self.plan.duration:
+            self._watch(relay.center, "relay", t0)
         self.streamer.set_source(player.reference)  # hold, then the runner lands
         try:
             self.found = analyse_relay(relay)
         except ValueError as exc:
             self.problem = str(exc)
             return
-        if self.apply:
-            gains = self.found.gains[self.rule]
-            for name, value in zip(
-                PARAMS[self.plan.loop], (gains.kp, gains.ti, gains.td), strict=True
-            ):
-                self.applied[name] = float(self.params.set(name, value))
+        self._apply_gains()
+
+
+class SweepRunner(ExperimentRunner):
+    """The gain sweep. The loop's gains are put back before the landing, after the sweep or
+    its abort; the runner puts back any the link lost once the flight ends."""
+
+    def __init__(
+        self,
+        mission: Mission,
+        session: Session,
+        progress: Progress,
+        plan: SweepPlan,
+        rule: str = "zn",
+        apply: bool = False,
+    ) -> None:
+        super().__init__(mission, session, progress, plan, rule, apply)
+        self.plan: SweepPlan = plan
+        self.decays: list[Decay] = []
+        self.kicks: list[Kicks] = []
+
+    def _fly_segments(self, player: TrajectoryPlayer) -> None:
+        self._set_phase(Phase.FLYING)
+        plan = self.plan
+        t0 = self.clock.now()
+        center = player.reference(t0).pos.copy()
+        tilts = []
+        while self.clock.now() < t0 + TRIM_TIME:  # the loop's own gains hold it still
+            self._watch(center, "sweep", t0)
+            tilts.append([tilt_along(self.link.telemetry, j) for j in (0, 1)])
+        held = np.nanmean(tilts[len(tilts) // 2 :], axis=0)
+        trim = (float(held[0]), float(held[1]))
+        kp, ti, td = PARAMS[plan.loop]
+        for name in (kp, ti, td):
+            self._previous[name] = float(self.params.get(name))  # the runner's backstop
+        try:
+            self.params.set(ti, TI_OFF)
+            self.params.set(td, 0.0)
+            gain = plan.start
+            for _ in range(plan.max_gains):
+                self.params.set(kp, gain)
+                kicks = Kicks(plan, self, center, self.clock.now(), gain, trim)
+                self.kicks.append(kicks)
+                self.streamer.set_source(kicks.setpoint)
+                while self.clock.now() < kicks.t0 + plan.rung_time:
+                    self._watch(center, "sweep", t0)
+                    swing = abs(kicks.y[-1] - kicks.y[0]) if kicks.y else 0.0
+                    if swing > SWING * plan.kick:
+                        raise Abort(f"diverging: the output swings {swing:.2f} at gain {gain:g}")
+                try:
+                    self.decays.append(kicks.decay())
+                except ValueError as exc:
+                    self.problem = str(exc)
+                    if self.decays:
+                        break
+                    last, gain = gain, gain * plan.factor  # too damped to see yet: go on up
+                else:
+                    last, gain = gain, next_sweep_gain(self.decays, plan.factor)
+                    rate = self.decays[-1].rate
+                    near = rate > -plan.stop_rate and len(self.decays) > 1
+                    if near or rate > 0 or gain < 1.02 * last:
+                        break
+                if gain > plan.max_gain:
+                    self.problem = f"the oscillation still dies out at gain {last:g}"
+                    break
+        finally:
+            self.streamer.set_source(player.reference)  # hold
+            self._put_back()
+        try:
+            self.found = analyse_sweep(self)
+        except ValueError as exc:
+            self.problem = str(exc)
+            return
+        self.problem = ""
+        self._apply_gains()
+
+    def _put_back(self) -> None:
+        """The loop's own gains again, before the vehicle lands; what the link loses stays
+        with the runner, which tries again when the flight ends."""
+        for name, old in list(self._previous.items()):
+            if name in PARAMS[self.plan.loop]:
+                try:
+                    self.params.set(name, old)
+                except (LinkLost, CommandError):
+                    continue
+                del self._previous[name]
 
 
 @dataclass(frozen=True)
 class TuneResult:
-    """What the relay found and what each rule makes of it."""
+    """What the experiment found and what each rule makes of it."""
 
     oscillation: Oscillation
     model: tuple[float, float, float]
-    """(gain, tau, delay) of the loop's plant, fitted to the relay's record."""
+    """(gain, tau, delay) of the loop's plant, fitted to the experiment's record."""
     model_fit: float
     gains: dict[str, Gains]
     steps: dict[str, StepResponse]
+    decays: tuple[Decay, ...] = ()
+    """The sweep's free oscillations, gain by gain (none for the relay)."""
+
+
+def _rules(
+    osc: Oscillation,
+    model: tuple[float, float, float],
+    model_fit: float,
+    loop: str,
+    decays: tuple[Decay, ...] = (),
+) -> TuneResult:
+    """Every rule's gains, and their step predicted on the loop's `model`."""
+    integrating = loop == "position"
+    gains = {rule: pid_from_rule(rule, osc, model, integrating) for rule in RULES}
+    steps = {rule: predicted_step(g, model, integrating) for rule, g in gains.items()}
+    return TuneResult(osc, model, model_fit, gains, steps, decays)
 
 
 def analyse_relay(relay: Relay) -> TuneResult:
-    """K_cr, T_cr, the model and every rule's gains and predicted step (ValueError when the
-    record shows no steady oscillation)."""
+    """K_cr, T_cr, the model fitted from the relay's command to the speed, and every rule's
+    gains and predicted step (ValueError when the record shows no steady oscillation)."""
     plan = relay.plan
     t = np.asarray(relay.t)
     osc = relay_oscillation(t, np.asarray(relay.y), plan.amplitude, plan.hysteresis)
-    u = np.asarray(relay.u)
-    out = np.asarray(relay.speed)  # the speed either way: the position is its integral
     grid = np.arange(t[0], t[-1], 0.05)
     fit = fit_fopdt(
-        grid - grid[0], np.interp(grid, t, u), np.interp(grid, t, out), trim=True, max_delay=3.0
+        grid - grid[0],
+        np.interp(grid, t, relay.u),
+        np.interp(grid, t, relay.speed),  # the speed either way: the position is its integral
+        trim=True,
+        max_delay=3.0,
     )
-    model = (fit.gain, fit.tau, fit.delay)
-    integrating = plan.loop == "position"
-    gains = {rule: pid_from_rule(rule, osc, model, integrating) for rule in RULES}
-    steps = {rule: predicted_step(g, model, integrating) for rule, g in gains.items()}
-    return TuneResult(osc, model, fit.fit_percent, gains, steps)
+    return _rules(osc, (fit.gain, fit.tau, fit.delay), fit.fit_percent, plan.loop)
+
+
+def analyse_sweep(runner: SweepRunner) -> TuneResult:
+    """K_cr and T_cr from the sweep's decays, the model from its kicks' responses
+    (`tuning.fit_p_loop`), every rule's gains and predicted step (ValueError when the sweep
+    found no ultimate gain)."""
+    osc = ultimate_from_sweep(runner.decays)
+    grids = [np.arange(k.t[0], k.t[-1], DT_FIT) for k in runner.kicks]
+    model, fit = fit_p_loop(
+        [k.gain for k in runner.kicks],
+        [np.interp(g, k.t, k.kick) for g, k in zip(grids, runner.kicks, strict=True)],
+        [np.interp(g, k.t, k.y) for g, k in zip(grids, runner.kicks, strict=True)],
+        DT_FIT,
+    )
+    return _rules(osc, model, fit, runner.plan.loop, tuple(runner.decays))
 
 
 PAPER = {"speed": (0.4, 2.5)}
@@ -254,13 +575,21 @@ PAPER = {"speed": (0.4, 2.5)}
 def tune_table(
     found: TuneResult, rule: str, loop: str, applied: dict[str, float] | None = None
 ) -> str:
-    """What the relay found, each rule's gains and predicted step, in the terminal."""
+    """What the experiment found, each rule's gains and predicted step, in the terminal."""
     o = found.oscillation
     k, tau, delay = found.model
-    lines = [
-        f"relay: K_cr {o.k_cr:.3f}, T_cr {o.t_cr:.2f} s ({o.periods} periods, spread "
-        f"{o.spread:.0%}, amplitude {o.amplitude:.3f})",
-    ]
+    if found.decays:
+        lines = [
+            f"sweep: K_cr {o.k_cr:.3f}, T_cr {o.t_cr:.2f} s (from {o.periods} gains)",
+            "  gain " + " ".join(f"{d.gain:>6.3f}" for d in found.decays),
+            "  decay" + " ".join(f"{-d.rate:>6.3f}" for d in found.decays) + "  [1/s]",
+            "  T    " + " ".join(f"{d.period:>6.2f}" for d in found.decays) + "  [s]",
+        ]
+    else:
+        lines = [
+            f"relay: K_cr {o.k_cr:.3f}, T_cr {o.t_cr:.2f} s ({o.periods} periods, spread "
+            f"{o.spread:.0%}, amplitude {o.amplitude:.3f})",
+        ]
     if loop in PAPER:
         kp, tp = PAPER[loop]
         lines.append(

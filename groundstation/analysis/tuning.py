@@ -1,5 +1,5 @@
-"""Controller tuning from a relay experiment: the ultimate gain and period, the PID rules,
-and the step response the gains would give.
+"""Controller tuning: the ultimate gain and period from a relay experiment or from a
+proportional-gain sweep, the PID rules, and the step response the gains would give.
 
 A relay of amplitude `d` (with hysteresis `eps`) closing the loop makes the output oscillate
 at the frequency where the loop's phase is -180 degrees (Astrom and Hagglund's relay
@@ -9,24 +9,37 @@ function gives the ultimate gain K_cr = 4 d / (pi sqrt(a^2 - eps^2)) for an osci
 amplitude a. The rules turn (K_cr, T_cr) into PID gains in the paper's form
 u = K_p (e + 1/T_i int e + T_d de/dt): Ziegler-Nichols as the paper did, and Tyreus-Luyben,
 gentler; SIMC (Skogestad) works from the loop's first-order-plus-delay model instead.
+
+The sweep is Ziegler and Nichols' own experiment, as the paper flew it: the loop closed by a
+proportional controller alone, kicked at rising gains; each free oscillation is fitted with
+a damped cosine, and the ultimate gain is where its decay rate reaches zero: a short step on
+from the last gain, along the rate's slope over all of them; the period is the last gain's.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cache
 from itertools import pairwise
 
 import numpy as np
+from scipy.optimize import least_squares
+from scipy.signal import lfilter
 
 __all__ = [
     "RULES",
+    "Decay",
     "Gains",
     "Oscillation",
     "StepResponse",
+    "fit_p_loop",
+    "free_oscillation",
+    "next_sweep_gain",
     "pid_from_rule",
     "predicted_step",
     "relay_oscillation",
+    "ultimate_from_sweep",
 ]
 
 RULES = ("zn", "tyreus-luyben", "simc")
@@ -34,14 +47,28 @@ RULES = ("zn", "tyreus-luyben", "simc")
 
 @dataclass(frozen=True)
 class Oscillation:
-    """The relay's limit cycle: ultimate gain and period, and how steady it was."""
+    """The ultimate gain and period, and how steady what they came from was: the relay's
+    limit cycle, or the sweep's last free oscillations."""
 
     k_cr: float
     t_cr: float
     amplitude: float
     periods: int
+    """The relay's cycles, or the sweep's gains."""
     spread: float
-    """Relative spread of the periods (their standard deviation over the mean)."""
+    """The standard deviation of the periods over their mean: the relay's cycles', or the
+    sweep's last gains'."""
+
+
+@dataclass(frozen=True)
+class Decay:
+    """A proportional loop's free oscillation after a kick: y = A e^(rate t) cos(w t + phi)."""
+
+    gain: float
+    rate: float
+    """[1/s] Negative while the oscillation dies out; zero at the ultimate gain."""
+    period: float
+    amplitude: float
 
 
 @dataclass(frozen=True)
@@ -89,6 +116,108 @@ def relay_oscillation(
         len(periods),
         float(np.std(periods) / t_cr),
     )
+
+
+def free_oscillation(t: np.ndarray, y: np.ndarray, gain: float) -> Decay:
+    """The damped cosine (plus an offset) that fits the response `y` after a kick; ValueError
+    when there is no oscillation in it."""
+    t, y = np.asarray(t, float), np.asarray(y, float)
+    t = t - t[0]
+    scale = float(np.max(np.abs(y - np.mean(y))))
+    if len(t) < 20 or not scale > 0:
+        raise ValueError("no free oscillation to fit")
+
+    def residual(q: np.ndarray) -> np.ndarray:
+        a, rate, w, phase, offset = q
+        return a * np.exp(rate * t) * np.cos(w * t + phase) + offset - y
+
+    fits = [
+        least_squares(residual, [scale, -0.2, w0, phase, 0.0])
+        for w0 in (1.5, 2.5, 4.0)
+        for phase in (0.0, 1.6, 3.1, 4.7)
+    ]
+    best = min(fits, key=lambda f: f.cost)
+    a, rate, w, _, _ = best.x
+    fit = 1.0 - math.sqrt(2.0 * best.cost / max(float(np.sum((y - y.mean()) ** 2)), 1e-30))
+    if abs(w) * (t[-1] - t[0]) < 2.0 * math.pi or fit < 0.3:
+        raise ValueError(f"no free oscillation at gain {gain:g} (fit {fit:.0%})")
+    return Decay(gain, float(rate), 2.0 * math.pi / abs(float(w)), abs(float(a)))
+
+
+def ultimate_from_sweep(decays: list[Decay]) -> Oscillation:
+    """K_cr where the decay rate reaches zero: from the last gain (the nearest to it), along
+    the least-squares slope of the rate over every gain; T_cr the period at the last gain (it
+    changes little near K_cr). ValueError with fewer than two gains, or a rate that does not
+    rise with the gain."""
+    if len(decays) < 2:
+        raise ValueError("the sweep needs two gains at least")
+    k = np.array([d.gain for d in decays])
+    slope = float(np.polyfit(k, [d.rate for d in decays], 1)[0])
+    if not slope > 0:
+        raise ValueError(
+            f"the oscillation did not die out more slowly at gain {k[-1]:g} than at "
+            f"{k[0]:g}: no ultimate gain in sight"
+        )
+    last = decays[-1]
+    periods = [d.period for d in decays[-3:]]
+    return Oscillation(
+        last.gain - last.rate / slope,
+        last.period,
+        last.amplitude,
+        len(decays),
+        float(np.std(periods) / np.mean(periods)),
+    )
+
+
+def fit_p_loop(
+    gains: list[float], kicks: list[np.ndarray], responses: list[np.ndarray], dt: float
+) -> tuple[tuple[float, float, float], float]:
+    """The plant K e^(-L s) / (tau s + 1) whose proportional loop, at each of `gains`, answers
+    the setpoint `kicks` as `responses` do (both sampled every `dt` s): ((K, tau, L), fit [%]).
+    The sweep's model: fitted through its kicks, the one input that the gusts do not move,
+    where an open-loop fit of the loop's own command would blame the plant for the feedback."""
+    y = np.concatenate([r - np.mean(r) for r in responses])
+
+    def closed_loop(k: float, tau: float, lag: int) -> np.ndarray:
+        # x[n+1] = a x[n] + (1 - a) K u[n - lag], u = g (r - x): one IIR filter per gain
+        a = math.exp(-dt / tau)
+        runs = []
+        for g, r in zip(gains, kicks, strict=True):
+            b = (1.0 - a) * k * g
+            num, den = np.zeros(lag + 2), np.zeros(lag + 2)
+            num[lag + 1] = b
+            den[0], den[1] = 1.0, -a
+            den[lag + 1] += b
+            x = lfilter(num, den, r)
+            runs.append(x - np.mean(x))
+        return np.concatenate(runs)
+
+    @cache
+    def best_at(lag: int) -> tuple[float, float, float]:
+        fit = least_squares(
+            lambda q: closed_loop(math.exp(q[0]), math.exp(q[1]), lag) - y, [math.log(10.0), 0.0]
+        )
+        return float(fit.cost), math.exp(fit.x[0]), math.exp(fit.x[1])
+
+    lags = range(0, round(1.5 / dt) + 1, 5)
+    coarse = min(lags, key=lambda lag: best_at(lag)[0])
+    lag = min(range(max(0, coarse - 4), coarse + 5), key=lambda lag: best_at(lag)[0])
+    _, k, tau = best_at(lag)
+    residual = closed_loop(k, tau, lag) - y
+    spread = max(float(np.linalg.norm(y)), 1e-30)
+    return (k, tau, lag * dt), 100.0 * (1.0 - float(np.linalg.norm(residual)) / spread)
+
+
+def next_sweep_gain(decays: list[Decay], factor: float, approach: float = 0.6) -> float:
+    """The sweep's next gain: the last times `factor`, but no more than `approach` of the way
+    to the ultimate gain that the last two predict, so that it stays below it."""
+    last = decays[-1].gain
+    gain = last * factor
+    try:
+        k_cr = ultimate_from_sweep(decays).k_cr
+    except ValueError:
+        return gain
+    return min(gain, last + approach * (k_cr - last)) if k_cr > last else gain
 
 
 def pid_from_rule(

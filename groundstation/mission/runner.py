@@ -267,7 +267,9 @@ class MissionRunner:
             except (LinkLost, CommandError) as exc:
                 log.warning("parameter %s not restored to %g: %s", name, old, exc)
                 result.params_kept.append(name)
-        result.params_set = {n: self.mission.params[n] for n in self._previous}
+        result.params_set = {
+            n: self.mission.params[n] for n in self._previous if n in self.mission.params
+        }
         self._previous = {}
 
     def _takeoff(self) -> None:

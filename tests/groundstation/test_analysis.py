@@ -19,15 +19,23 @@ from groundstation.analysis.flight_data import LogError, load_flight
 from groundstation.analysis.identification import fit_fopdt, simulate_fopdt
 from groundstation.analysis.identify import TABLES, identify_log
 from groundstation.analysis.report import analyse
+from groundstation.analysis.tune import SweepPlan, SweepRunner, tune_mission
 from groundstation.analysis.tuning import (
+    Decay,
     Gains,
     Oscillation,
+    fit_p_loop,
+    free_oscillation,
+    next_sweep_gain,
     pid_from_rule,
     predicted_step,
     relay_oscillation,
+    ultimate_from_sweep,
 )
 from groundstation.mission.schema import MissionError, parse_mission
+from groundstation.session import open_session
 from groundstation.trajectories import Excite
+from sim.mavlink.server import ServerConfig
 
 ROOT = Path(__file__).resolve().parents[2]
 SYNTHETIC = ROOT / "tests/data/synthetic_flight.tlog"
@@ -298,24 +306,166 @@ def test_the_rules_and_the_predicted_step():
         relay_oscillation(np.arange(100.0), np.zeros(100), 0.1)
 
 
+def _ultimate_point(k: float, tau: float, delay: float) -> tuple[float, float]:
+    """The exact (K_cr, T_cr) of a P loop on K e^(-L s) / (tau s + 1)."""
+    w = 2.0
+    for _ in range(50):
+        w -= (math.atan(w * tau) + w * delay - math.pi) / (tau / (1 + (w * tau) ** 2) + delay)
+    return math.sqrt(1 + (w * tau) ** 2) / k, 2 * math.pi / w
+
+
+def _kicked_p_loop(gain: float, k: float, tau: float, delay: float):
+    """A P loop on the FOPDT, kicked up and down as the sweep kicks, in a little noise:
+    (the kicks, the response), every 0.02 s."""
+    dt, lag, rng = 0.005, round(delay / 0.005), np.random.default_rng(1)
+    kick, period, kicks = 0.3, 9.0, 4
+    n = round(kicks * period / dt)
+    t = np.arange(n) * dt
+    u = np.zeros(n + lag)
+    r = np.zeros(n)
+    y = np.zeros(n)
+    out = 0.0
+    for i in range(n):
+        k_i, phase = divmod(t[i], period)
+        r[i] = kick * (-1.0 if int(k_i) % 2 else 1.0) if phase < 1.0 else 0.0
+        u[i + lag] = gain * (r[i] - out)
+        out += dt / tau * (k * u[i] - out) + 0.002 * rng.standard_normal()
+        y[i] = out
+    return r[::4], y[::4]
+
+
+def _decay(gain: float, k: float, tau: float, delay: float) -> Decay:
+    """The averaged free oscillation after the kicks, as the sweep fits it."""
+    _, y = _kicked_p_loop(gain, k, tau, delay)
+    free = [(-1.0 if j % 2 else 1.0) * y[j * 450 + 50 : (j + 1) * 450] for j in range(4)]
+    return free_oscillation(np.arange(400) * 0.02, np.mean(free, axis=0), gain)
+
+
+def test_a_damped_cosine_is_fitted_through_noise():
+    t = np.arange(0.0, 8.0, 0.02)
+    y = 0.5 * np.exp(-0.2 * t) * np.cos(2.5 * t + 0.4) + 0.03
+    noisy = y + 0.02 * np.random.default_rng(0).standard_normal(len(t))
+    d = free_oscillation(t, noisy, 0.3)
+    assert d.rate == pytest.approx(-0.2, abs=0.03) and d.period == pytest.approx(
+        2 * math.pi / 2.5, rel=0.02
+    )
+    assert d.amplitude == pytest.approx(0.5, rel=0.1) and d.gain == 0.3
+    with pytest.raises(ValueError, match="no free oscillation"):
+        free_oscillation(t, 0.3 * np.exp(-t), 0.3)  # a first-order decay has no cycle
+
+
+def test_the_sweep_finds_a_known_ultimate_gain_and_period():
+    k, tau, delay = 11.7, 1.6, 0.7  # the paper's mean STF (eq. 14): K_cr 0.36, T_cr 2.4 s
+    k_exact, t_exact = _ultimate_point(k, tau, delay)
+    decays = [_decay(0.15, k, tau, delay)]
+    while decays[-1].rate < -0.15:
+        gain = next_sweep_gain(decays, 1.2)
+        assert gain < k_exact  # the sweep never goes past the ultimate gain
+        decays.append(_decay(gain, k, tau, delay))
+    osc = ultimate_from_sweep(decays)
+    assert osc.k_cr == pytest.approx(k_exact, rel=0.05) and osc.t_cr == pytest.approx(
+        t_exact, rel=0.05
+    )
+    assert osc.periods == len(decays) >= 3
+
+
+@pytest.mark.parametrize("gains", [(0.15, 0.22, 0.3), (0.2, 0.25, 0.3, 0.34)])
+def test_the_sweeps_model_is_fitted_through_its_kicks(gains):
+    # the plant behind P loops at a few gains, from their kicks and responses alone: 1 s
+    # kicks fix its delay and its gain at the loop's frequencies, K / tau, not K and tau
+    # apart (a slow drift in the noise moves those)
+    runs = [_kicked_p_loop(g, 11.7, 1.6, 0.7) for g in gains]
+    (k, tau, delay), fit = fit_p_loop(list(gains), [r for r, _ in runs], [y for _, y in runs], 0.02)
+    assert k / tau == pytest.approx(11.7 / 1.6, rel=0.05) and delay == pytest.approx(0.7, abs=0.05)
+    assert fit > 75
+
+
+def test_the_sweep_needs_a_rate_that_rises_with_the_gain():
+    with pytest.raises(ValueError, match="two gains"):
+        ultimate_from_sweep([Decay(0.2, -0.3, 2.5, 0.1)])
+    with pytest.raises(ValueError, match="no ultimate gain in sight"):
+        ultimate_from_sweep([Decay(0.2, -0.3, 2.5, 0.1), Decay(0.24, -0.4, 2.5, 0.1)])
+    # a prediction it cannot make: the next gain is the last times the factor
+    assert next_sweep_gain([Decay(0.2, -0.3, 2.5, 0.1)], 1.2) == pytest.approx(0.24)
+
+
+def _tune_line(stdout: str, method: str) -> tuple[float, float]:
+    line = next(x for x in stdout.splitlines() if x.startswith(f"{method}:"))
+    print(line)
+    return float(line.split()[2].rstrip(",")), float(line.split()[4])
+
+
 def test_tune_finds_the_papers_speed_loop_and_applies_it(tmp_path):
     done = groundstation(
         "tune", "--loop", "speed", "--speed", "max", "--seed", "1", "--apply",
         "--log-dir", str(tmp_path),
     )  # fmt: skip
     assert done.returncode == 0, done.stdout + done.stderr
-    line = next(x for x in done.stdout.splitlines() if x.startswith("relay:"))
-    k_cr, t_cr = float(line.split()[2].rstrip(",")), float(line.split()[4])
-    print(line)
+    k_cr, t_cr = _tune_line(done.stdout, "sweep")
     assert k_cr == pytest.approx(0.4, rel=0.25) and t_cr == pytest.approx(2.5, rel=0.25)
     assert "applied (read back): HB_VEL_P = " in done.stdout
     data = load_flight(next(tmp_path.glob("*/flight.tlog")))
     assert len(data.pos) > 1000  # the experiment is logged like any flight
+    assert data.params["HB_VEL_P"] == pytest.approx(0.6 * k_cr, rel=1e-3)  # Z-N, applied
 
 
-def test_tune_refuses_bad_plans_in_one_line():
-    done = groundstation("tune", "--loop", "speed", "--amplitude", "30", timeout=60)
-    assert done.returncode == 2 and "amplitude" in done.stderr
+def test_the_sweep_puts_the_loops_gains_back(tmp_path):
+    done = groundstation(
+        "tune", "--loop", "speed", "--speed", "max", "--seed", "2", "--log-dir", str(tmp_path)
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    data = load_flight(next(tmp_path.glob("*/flight.tlog")))
+    # the last values the vehicle reported: the paper's speed PID, not the sweep's P alone
+    assert (data.params["HB_VEL_P"], data.params["HB_VEL_TI"]) == pytest.approx((0.24, 1.25))
+    assert data.params["HB_VEL_TD"] == pytest.approx(0.31)
+
+
+def test_a_diverging_sweep_is_aborted_with_its_gains_put_back_before_the_landing():
+    plan = SweepPlan("speed", "x", max_tilt=math.radians(3.0))  # "diverges" at the first kick
+    session = open_session(None, math.inf, sim=ServerConfig(seed=1))
+    try:
+        runner = SweepRunner(tune_mission(plan, 1), session, lambda *a: None, plan)
+        seen: list[tuple[str, float]] = []
+        landing = runner._land
+        runner._land = lambda *a: (  # type: ignore[method-assign]
+            seen.append(("landing", session.params.get("HB_VEL_TI"))),
+            landing(*a),
+        )[1]
+        result = runner.run()
+    finally:
+        session.close()
+    assert result.outcome.value == "aborted" and "tilt" in result.reason
+    assert runner.found is None and seen and seen[0][1] == pytest.approx(1.25)
+
+
+def test_the_relay_is_still_there_and_finds_less():
+    done = groundstation(
+        "tune", "--loop", "speed", "--method", "relay", "--speed", "max", "--seed", "0"
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    k_cr, t_cr = _tune_line(done.stdout, "relay")
+    # its loop is closed over the link, whose round trip the vehicle's own loop does not
+    # have: a lower gain at a longer period than the sweep's 0.38 at 2.5 s on this seed
+    # (docs/analysis.md)
+    assert 0.15 < k_cr < 0.33 and 2.6 < t_cr < 3.4
+
+
+@pytest.mark.parametrize(
+    ("args", "named"),
+    [
+        (("--method", "relay", "--amplitude", "30"), "amplitude"),
+        (("--amplitude", "5"), "--method relay"),  # the sweep has no amplitude
+        (("--method", "relay", "--kick", "0.3"), "the sweep's"),
+        (("--kick", "3"), "kick"),
+        (("--start", "0"), "first gain"),
+        (("--loop", "position", "--method", "sweep"), "speed loop"),
+    ],
+)
+def test_tune_refuses_bad_plans_in_one_line(args, named):
+    loop = () if "--loop" in args else ("--loop", "speed")
+    done = groundstation("tune", *loop, *args, timeout=60)
+    assert done.returncode == 2 and named in done.stderr, done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1 and "Traceback" not in done.stderr
 
 
 # -- the excitation segment -------------------------------------------------------------------

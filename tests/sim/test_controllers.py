@@ -5,6 +5,7 @@ The figures found here are collected in docs/controllers.md next to the model no
 
 import dataclasses
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -197,36 +198,65 @@ def test_velocity_feed_forward_reduces_the_ramp_overshoot():
     assert with_ff < without
 
 
-def test_critical_gain_of_the_speed_loop_is_near_the_papers():
-    # Ziegler-Nichols' first step: P-only speed loop, gain swept until it oscillates.
-    # model notes: ~0.34 and 2.7 s on the identified model (the paper measured 0.4, 2.5 s).
-    def oscillation(kp: float) -> tuple[float, float]:
-        cg = dataclasses.replace(ControllerGains(), vel_p=kp, vel_ti=1e4, vel_td=0.0)
-        v = reduced_vehicle(cg)
-        r = fly(
-            v,
-            lambda t: local_setpoint(
-                pos=(np.nan, np.nan, 3.0), vel=(0.2 if t < 1.0 else 0.0, np.nan, 0.0), yaw=0.0
-            ),
-            60.0,
-        )
-        y = r.est_vel[:, 0]
-        tail = r.after(30.0)
-        early = r.after(5.0, 30.0)
-        growth = np.abs(y[tail]).max() / max(np.abs(y[early]).max(), 1e-12)
-        crossings = np.nonzero(np.diff(np.sign(y[tail])) > 0)[0]
-        period = float(np.mean(np.diff(r.t[tail][crossings]))) if len(crossings) > 2 else 0.0
-        return growth, period
+def p_only_oscillation(vehicle: Callable[[ControllerGains], SimVehicle], kp: float, kick: float):
+    """Ziegler-Nichols' first step at gain `kp`: a P-only speed loop kicked by a `kick` [m/s]
+    speed setpoint for 1 s; (growth of the oscillation from 5-30 s to 30-60 s, its period)."""
+    cg = dataclasses.replace(ControllerGains(), vel_p=kp, vel_ti=1e4, vel_td=0.0)
+    r = fly(
+        vehicle(cg),
+        lambda t: local_setpoint(
+            pos=(np.nan, np.nan, 3.0), vel=(kick if t < 1.0 else 0.0, np.nan, 0.0), yaw=0.0
+        ),
+        60.0,
+    )
+    y = r.est_vel[:, 0]
+    tail = r.after(30.0)
+    early = r.after(5.0, 30.0)
+    growth = np.abs(y[tail]).max() / max(np.abs(y[early]).max(), 1e-12)
+    crossings = np.nonzero(np.diff(np.sign(y[tail])) > 0)[0]
+    period = float(np.mean(np.diff(r.t[tail][crossings]))) if len(crossings) > 2 else 0.0
+    return growth, period
 
-    lo, hi = 0.2, 0.5
-    for _ in range(12):
+
+def critical_gain(
+    vehicle: Callable[[ControllerGains], SimVehicle], lo: float, hi: float, kick: float
+) -> tuple[float, float]:
+    """(K_cr, T_cr) by bisection of the gain between a decaying `lo` and a growing `hi`."""
+    for _ in range(10):
         mid = 0.5 * (lo + hi)
-        growth, _ = oscillation(mid)
+        growth, _ = p_only_oscillation(vehicle, mid, kick)
         lo, hi = (mid, hi) if growth < 1.0 else (lo, mid)
     k_cr = 0.5 * (lo + hi)
-    _, t_cr = oscillation(k_cr)
+    return k_cr, p_only_oscillation(vehicle, k_cr, kick)[1]
+
+
+def test_critical_gain_of_the_speed_loop_is_near_the_papers():
+    # model notes: ~0.34 and 2.7 s on the identified model (the paper measured 0.4, 2.5 s).
+    k_cr, t_cr = critical_gain(reduced_vehicle, 0.2, 0.5, 0.2)
     assert k_cr == pytest.approx(0.34, abs=0.03)
     assert t_cr == pytest.approx(2.7, abs=0.25)
+
+
+@pytest.mark.parametrize(("xy_vel_gain", "k_cr", "t_cr"), [(10.0, 0.41, 2.35), (4.0, 0.89, 2.44)])
+def test_critical_gain_of_the_full_models_speed_loop(xy_vel_gain, k_cr, t_cr):
+    # The paper's own experiment on the full model, noise and wind off, small kicks. With the
+    # estimator's default GPS velocity gain (10 1/s) the speed estimate is nearly as late as
+    # the GPS near the oscillation, and the loop oscillates at the paper's K_cr 0.4, T_cr
+    # 2.5 s. With 4 1/s (this model's gain before) the accelerometers lead it there and the
+    # loop held up to 0.89: over twice the paper's (docs/calibration.md).
+    def quiet_vehicle(cg: ControllerGains) -> SimVehicle:
+        p = SimParams(controller=cg)
+        p = p.replace(
+            environment=dataclasses.replace(p.environment, wind=False),
+            estimator=dataclasses.replace(p.estimator, xy_vel_gain=xy_vel_gain),
+            sensors=dataclasses.replace(
+                p.sensors, gps_noise=False, imu_noise=False, baro_noise=False, mag_noise=False
+            ),
+        )
+        return SimVehicle(p, position=(0, 0, 3.0), airborne=True)
+
+    found = critical_gain(quiet_vehicle, 0.5 * k_cr, 1.5 * k_cr, 0.05)
+    assert found == pytest.approx((k_cr, t_cr), rel=0.03)
 
 
 # --- the altitude sliding mode on a point mass --------------------------------------------
