@@ -3,18 +3,20 @@ or one on MAVLink), and the PID gains it gives (`tuning`).
 
 The vehicle takes off and holds; then, in offboard, one of two experiments finds the loop's
 ultimate gain and period:
-- the sweep (the paper's): the loop to tune runs as a proportional controller alone (its
-  T_i at the maximum, T_d 0), kicked by its setpoint at rising gains until its oscillation
-  barely dies out; the gains are put back before the vehicle lands, however the flight ends;
+- the sweep (the paper's, for the speed loop): the speed loop runs as a proportional
+  controller alone (its T_i at the maximum, T_d 0), kicked by its setpoint at rising gains
+  until its oscillation barely dies out; its gains are put back before the vehicle lands,
+  however the flight ends;
 - the relay: the ground station closes the loop through a relay, for the speed loop an
   acceleration (a tilt of +-d) from the sign of the measured speed, for the position loop a
   speed of +-d from the sign of the offset. Its round trip over the link adds a delay that
   the vehicle's own loop does not have, so it finds a lower gain and a longer period.
-The other axes are held. The output and the loop's input (the tilt, or the speed) also give
-the loop's first-order-plus-delay model, on which each rule's gains are tried (the predicted
-step response). The flight is a mission flown by the mission runner, so its checks are the
-missions': the geofence and speed limit, the mode, the link; and a tilt, a swing or an
-excursion beyond the plan's limits aborts (divergence: hold, then land), as Ctrl-C does.
+The other axes are held. The record also gives the loop's first-order-plus-delay model, on
+which each rule's gains are tried (the predicted step response): fitted from the relay's
+command to the speed, or through the sweep's kicks to the speed. The flight is a mission
+flown by the mission runner, so its checks are the missions': the geofence and speed limit,
+the mode, the link; and a tilt, a swing or an excursion beyond the plan's limits aborts
+(divergence: hold, then land), as Ctrl-C does.
 """
 
 from __future__ import annotations
