@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from groundstation.cli import (
+    EXIT_CHECK_FAILED,
     EXIT_LINK,
     EXIT_OK,
     UsageError,
@@ -208,4 +209,7 @@ def run_tune(args: argparse.Namespace) -> int:
         print(f"groundstation tune: {why}", file=sys.stderr)
         return EXIT_LINK
     print(tune_table(runner.found, args.rule, args.loop, runner.applied))
+    if runner.refused:
+        print(f"groundstation tune: {runner.refused}", file=sys.stderr)
+        return EXIT_CHECK_FAILED
     return EXIT_OK if result.outcome.value == "completed" else EXIT_LINK

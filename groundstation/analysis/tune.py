@@ -21,6 +21,7 @@ the mode, the link; and a tilt, a swing or an excursion beyond the plan's limits
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, field
 
@@ -42,7 +43,7 @@ from groundstation.analysis.tuning import (
     ultimate_from_sweep,
 )
 from groundstation.flight.player import TrajectoryPlayer
-from groundstation.link import CommandError, LinkLost
+from groundstation.link import CommandError, LinkLost, LinkState
 from groundstation.mission.runner import Abort, MissionRunner, Phase, Progress
 from groundstation.mission.schema import Mission, parse_mission
 from groundstation.session import Session
@@ -64,9 +65,12 @@ __all__ = [
     "tune_table",
 ]
 
+log = logging.getLogger(__name__)
+
 G = 9.81
 TRIM_TIME = 3.0
-"""Seconds the relay first holds still, learning the tilt that holds the vehicle."""
+"""[s] The experiment first holds still this long, learning from its second half the tilt
+that holds the vehicle against the wind (`held_tilt`)."""
 DRIFT_GAIN = math.radians(1.0)
 """[rad/m] The speed relay's bias per metre of drift: a spring with a period near 15 s, far
 below the oscillation's frequency, so gusts do not carry the vehicle away."""
@@ -83,7 +87,20 @@ SPRING = 0.1
 """[1/s] The speed sweep's pull back to where it began, per metre: slow beside the
 oscillation (2.5 rad/s), so it holds the vehicle against the wind without shaping the loop."""
 SWING = 4.0
-"""The sweep aborts once the output swings this many kicks away: the gain is past critical."""
+"""The sweep aborts once the vehicle's speed, on either axis, is this many kicks: the gain
+is past critical."""
+INTEGRAL_LIMIT = "HB_VEL_IMAX"
+"""The speed PID's integral limit, 0 during the sweep: its integral stays empty, so that
+putting its T_i back does not release what the P loop's steady error had summed."""
+REACH = 1.1
+"""The sweep's K_cr is taken only this far past the highest gain flown, unless that gain's
+oscillation already died out more slowly than `SweepPlan.stop_rate`."""
+CALM = 3.0
+"""[s] The sweep ends at the loop's own K_p, still proportional, this long before the rest of
+its PID is put back: near K_cr the gusts keep it swinging, and the PID would brake that hard."""
+HAND_BACK = 3.0
+"""[s] After the sweep, the vehicle holds where it is while the learnt tilt fed forward
+fades out over this long (the loop's own integral takes it over), watched as the sweep was."""
 DT_FIT = 0.02
 """[s] The sweep's record, resampled for its model's fit."""
 TI_OFF = 1e4
@@ -149,10 +166,13 @@ class SweepPlan(Experiment):
     listen: float = 8.0
     """[s] Of free oscillation after each kick."""
     stop_rate: float = 0.15
-    """[1/s] The sweep stops once the oscillation dies out more slowly than this (from the
-    second gain on: `start` is meant well below the ultimate gain), or grows."""
+    """[1/s] The sweep stops once the oscillation dies out more slowly than this, or grows;
+    at the first gain that means `start` was too near the ultimate gain, and it gives up."""
     max_gain: float = 3.0
     max_gains: int = 12
+    max_start: float = 1.0
+    """The highest first gain accepted (the paper's K_cr is 0.4); at run time the first gain
+    must also not exceed the loop's own K_p, which the vehicle flies with."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -162,8 +182,8 @@ class SweepPlan(Experiment):
             raise ValueError("the sweep tunes the speed loop: for the position, --method relay")
         if not 0 < self.kick <= 1.0:
             raise ValueError("the kick must be within 0 and 1 m/s")
-        if not 0 < self.start < self.max_gain:
-            raise ValueError(f"the sweep's first gain must be within 0 and {self.max_gain:g}")
+        if not 0 < self.start <= self.max_start:
+            raise ValueError(f"the sweep's first gain must be within 0 and {self.max_start:g}")
         if not 1.05 <= self.factor <= 2.0:
             raise ValueError("the sweep's factor must be 1.05 to 2")
         if not 1 <= self.kicks <= 10 or not 4.0 <= self.listen <= 30.0:
@@ -202,7 +222,7 @@ def tune_plan(
             start=start if start is not None else 0.2,
         )
     if kick is not None or start is not None:
-        raise ValueError("--kick and --start are the sweep's: leave out --method relay")
+        raise ValueError("--kick and --start are the sweep's, which tunes the speed loop only")
     if amplitude is None:
         amplitude = 5.0 if loop == "speed" else 0.3
     return RelayPlan(
@@ -241,6 +261,12 @@ def tilt_along(tel: VehicleTelemetry, i: int) -> float:
     return c * pitch + s * roll if i == 0 else s * pitch - c * roll
 
 
+def held_tilt(tilts: list) -> np.ndarray:
+    """The tilt that held the vehicle still, from the tilts sampled over `TRIM_TIME`: the mean
+    of their second half (the first still settles from the switch into offboard)."""
+    return np.nanmean(np.asarray(tilts, float)[len(tilts) // 2 :], axis=0)
+
+
 @dataclass
 class Relay:
     """The relay as the streamer's source: each setpoint from the latest telemetry."""
@@ -270,7 +296,7 @@ class Relay:
             self._tilts.append(tilt_along(tel, i))
             return Setpoint(self.center.copy(), np.zeros(3), np.zeros(3), 0.0)
         if self._tilts and self.plan.loop == "speed":
-            self.trim = float(np.nanmean(self._tilts[len(self._tilts) // 2 :]))
+            self.trim = float(held_tilt(self._tilts))
             self._tilts = []
         speed = float(tel.vel_enu[i])
         y = speed if self.plan.loop == "speed" else float(tel.pos_enu[i] - self.center[i])
@@ -322,7 +348,8 @@ class Kicks:
         tel = self.runner.link.telemetry
         i = 0 if self.plan.axis == "x" else 1
         n, phase = divmod(t - self.t0, KICK_TIME + self.plan.listen)
-        kick = self.plan.kick * (-1.0 if int(n) % 2 else 1.0) if phase < KICK_TIME else 0.0
+        kicking = phase < KICK_TIME and n < self.plan.kicks  # none after the last one's listen
+        kick = self.plan.kick * (-1.0 if int(n) % 2 else 1.0) if kicking else 0.0
         speed = float(tel.vel_enu[i])
         pos, vel, acc = self.center.copy(), np.zeros(3), np.zeros(3)
         for j in (0, 1):  # both axes fly speeds: the gains are both axes' loop's
@@ -347,6 +374,23 @@ class Kicks:
         return free_oscillation(grid, np.mean(runs, axis=0), self.gain)
 
 
+@dataclass(frozen=True)
+class HandBack:
+    """The setpoint once the sweep's gains are put back: a hold where the vehicle was then,
+    at the experiment's height, with the learnt tilt fed forward fading out over `HAND_BACK`
+    seconds while the loop's own integral, empty after the sweep, takes it over."""
+
+    pos: np.ndarray
+    trim: tuple[float, float]
+    t0: float
+
+    def setpoint(self, t: float) -> Setpoint:
+        """The hold at t."""
+        fade = max(0.0, 1.0 - (t - self.t0) / HAND_BACK)
+        acc = np.array([G * math.tan(self.trim[0]) * fade, G * math.tan(self.trim[1]) * fade, 0])
+        return Setpoint(self.pos.copy(), np.zeros(3), acc, 0.0)
+
+
 class ExperimentRunner(MissionRunner):
     """Flies the tune mission with an experiment in place of its hold, watching for
     divergence; then works out the gains and (`apply`) sets them by the parameter protocol,
@@ -368,6 +412,8 @@ class ExperimentRunner(MissionRunner):
         self.found: TuneResult | None = None
         self.problem = ""
         self.applied: dict[str, float] = {}
+        self.refused = ""
+        """Why the gains found were not applied (`apply`), if they were not."""
 
     def _watch(self, center: np.ndarray, label: str, t0: float) -> None:
         """One step of flight time, after the checks: the mission's, the tilt, the
@@ -384,12 +430,21 @@ class ExperimentRunner(MissionRunner):
         self.driver.step()
 
     def _apply_gains(self) -> None:
-        """The rule's gains set on the vehicle, each read back."""
+        """The rule's gains set on the vehicle, each read back; none at or above the ultimate
+        gain (a model fitted badly can ask for that), and none once the operator aborted."""
         if self.found is None or not self.apply:
             return
+        self._check_abort()
         gains = self.found.gains[self.rule]
+        if gains.kp >= self.found.oscillation.k_cr:
+            self.refused = (
+                f"not applied: {self.rule}'s K_p {gains.kp:.3g} is at or above the ultimate "
+                f"gain {self.found.oscillation.k_cr:.3g}"
+            )
+            return
         for name, value in zip(PARAMS[self.plan.loop], (gains.kp, gains.ti, gains.td), strict=True):
             self.applied[name] = float(self.params.set(name, value))
+            self._previous.pop(name, None)  # set by choice: the runner must not undo it
 
 
 class RelayRunner(ExperimentRunner):
@@ -452,44 +507,32 @@ class SweepRunner(ExperimentRunner):
         while self.clock.now() < t0 + TRIM_TIME:  # the loop's own gains hold it still
             self._watch(center, "sweep", t0)
             tilts.append([tilt_along(self.link.telemetry, j) for j in (0, 1)])
-        held = np.nanmean(tilts[len(tilts) // 2 :], axis=0)
+        held = held_tilt(tilts)
         trim = (float(held[0]), float(held[1]))
         kp, ti, td = PARAMS[plan.loop]
-        for name in (kp, ti, td):
-            self._previous[name] = float(self.params.get(name))  # the runner's backstop
+        own = {name: float(self.params.get(name)) for name in (kp, ti, td, INTEGRAL_LIMIT)}
+        if plan.start > own[kp]:
+            self.problem = (
+                f"the sweep's first gain, {plan.start:g}, is above the loop's own {kp} "
+                f"({own[kp]:g}): start lower (--start)"
+            )
+            return
+        self._previous.update(own)  # the runner's backstop; the integral limit goes back last
         try:
-            self.params.set(ti, TI_OFF)
-            self.params.set(td, 0.0)
-            gain = plan.start
-            for _ in range(plan.max_gains):
-                self.params.set(kp, gain)
-                kicks = Kicks(plan, self, center, self.clock.now(), gain, trim)
-                self.kicks.append(kicks)
-                self.streamer.set_source(kicks.setpoint)
-                while self.clock.now() < kicks.t0 + plan.rung_time:
-                    self._watch(center, "sweep", t0)
-                    swing = abs(kicks.y[-1] - kicks.y[0]) if kicks.y else 0.0
-                    if swing > SWING * plan.kick:
-                        raise Abort(f"diverging: the output swings {swing:.2f} at gain {gain:g}")
-                try:
-                    self.decays.append(kicks.decay())
-                except ValueError as exc:
-                    self.problem = str(exc)
-                    if self.decays:
-                        break
-                    last, gain = gain, gain * plan.factor  # too damped to see yet: go on up
-                else:
-                    last, gain = gain, next_sweep_gain(self.decays, plan.factor)
-                    rate = self.decays[-1].rate
-                    near = rate > -plan.stop_rate and len(self.decays) > 1
-                    if near or rate > 0 or gain < 1.02 * last:
-                        break
-                if gain > plan.max_gain:
-                    self.problem = f"the oscillation still dies out at gain {last:g}"
-                    break
+            swept = self._sweep(center, trim, t0)
+            self.params.set(kp, own[kp])  # the ringing near K_cr dies out under P alone
+            calm = self.clock.now() + CALM
+            while self.clock.now() < calm:
+                self._watch(center, "sweep", t0)
         finally:
-            self.streamer.set_source(player.reference)  # hold
             self._put_back()
+            here = self.link.telemetry.pos_enu.copy()
+            hand_back = HandBack(np.array([here[0], here[1], center[2]]), trim, self.clock.now())
+            self.streamer.set_source(hand_back.setpoint)
+        while self.clock.now() < hand_back.t0 + HAND_BACK + 1.0:
+            self._watch(center, "sweep", t0)
+        if not swept:
+            return
         try:
             self.found = analyse_sweep(self)
         except ValueError as exc:
@@ -498,14 +541,61 @@ class SweepRunner(ExperimentRunner):
         self.problem = ""
         self._apply_gains()
 
+    def _sweep(self, center: np.ndarray, trim: tuple[float, float], t0: float) -> bool:
+        """The P loop kicked at rising gains until its oscillation barely dies out; False
+        when there is nothing to analyse (`problem` says why)."""
+        plan = self.plan
+        kp, ti, td = PARAMS[plan.loop]
+        self.params.set(INTEGRAL_LIMIT, 0.0)
+        self.params.set(ti, TI_OFF)
+        self.params.set(td, 0.0)
+        gain = plan.start
+        for _ in range(plan.max_gains):
+            self.params.set(kp, gain)
+            kicks = Kicks(plan, self, center, self.clock.now(), gain, trim)
+            self.kicks.append(kicks)
+            self.streamer.set_source(kicks.setpoint)
+            while self.clock.now() < kicks.t0 + plan.rung_time:
+                self._watch(center, "sweep", t0)
+                speed = float(np.max(np.abs(self.link.telemetry.vel_enu[:2])))
+                if speed > SWING * plan.kick:
+                    raise Abort(f"diverging: {speed:.2f} m/s at gain {gain:g}")
+            try:
+                self.decays.append(kicks.decay())
+            except ValueError as exc:
+                self.problem = str(exc)
+                if self.decays:
+                    return True
+                last, gain = gain, gain * plan.factor  # too damped to see yet: go on up
+            else:
+                rate = self.decays[-1].rate
+                if len(self.decays) == 1 and rate > -plan.stop_rate:
+                    how = "grows" if rate >= 0 else f"dies out at only {-rate:.2f} 1/s"
+                    self.problem = (
+                        f"at the first gain, {gain:g}, the oscillation already {how}: "
+                        "start lower (--start)"
+                    )
+                    return False
+                last, gain = gain, next_sweep_gain(self.decays, plan.factor)
+                if rate > -plan.stop_rate or gain < 1.02 * last:
+                    return True
+            if gain > plan.max_gain:
+                self.problem = f"the oscillation still dies out at gain {last:g}"
+                return True
+        return True
+
     def _put_back(self) -> None:
-        """The loop's own gains again, before the vehicle lands; what the link loses stays
-        with the runner, which tries again when the flight ends."""
+        """The loop's own gains again, its integral limit last, before the vehicle lands.
+        What the link loses or the vehicle refuses stays with the runner, which tries again
+        once the flight ends and names what it could not put back."""
+        if self.link.state == LinkState.LOST:
+            return
         for name, old in list(self._previous.items()):
-            if name in PARAMS[self.plan.loop]:
+            if name in PARAMS[self.plan.loop] or name == INTEGRAL_LIMIT:
                 try:
                     self.params.set(name, old)
-                except (LinkLost, CommandError):
+                except (LinkLost, CommandError) as exc:
+                    log.error("%s not put back to %g: %s", name, old, exc)
                     continue
                 del self._previous[name]
 
@@ -560,6 +650,12 @@ def analyse_sweep(runner: SweepRunner) -> TuneResult:
     (`tuning.fit_p_loop`), every rule's gains and predicted step (ValueError when the sweep
     found no ultimate gain)."""
     osc = ultimate_from_sweep(runner.decays)
+    last = runner.decays[-1]
+    if last.rate < -runner.plan.stop_rate and osc.k_cr > REACH * last.gain:
+        raise ValueError(
+            f"the sweep ended at gain {last.gain:g}, its oscillation still dying out at "
+            f"{-last.rate:.2f} 1/s: a K_cr of {osc.k_cr:.2f} would be a guess"
+        )
     grids = [np.arange(k.t[0], k.t[-1], DT_FIT) for k in runner.kicks]
     model, fit = fit_p_loop(
         [k.gain for k in runner.kicks],

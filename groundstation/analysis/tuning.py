@@ -210,14 +210,15 @@ def fit_p_loop(
 
 def next_sweep_gain(decays: list[Decay], factor: float, approach: float = 0.6) -> float:
     """The sweep's next gain: the last times `factor`, but no more than `approach` of the way
-    to the ultimate gain that the last two predict, so that it stays below it."""
+    to the ultimate gain predicted from every gain so far (`ultimate_from_sweep`), so that it
+    stays below it; the last again once that is not above the last."""
     last = decays[-1].gain
     gain = last * factor
     try:
         k_cr = ultimate_from_sweep(decays).k_cr
     except ValueError:
         return gain
-    return min(gain, last + approach * (k_cr - last)) if k_cr > last else gain
+    return min(gain, last + approach * max(0.0, k_cr - last))
 
 
 def pid_from_rule(

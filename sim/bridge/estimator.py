@@ -118,11 +118,13 @@ class BridgeEstimator:
         acc = rot_from_quat(self.q) @ f
         g, fix = self.gains, self.gps
         pull = 1.0 if t - self._accepted <= FIX_FRESH else 0.0
+        # the pull's exact step, not gain x dt: after a gap (up to MAX_GAP) with a high gain,
+        # a first-order step would carry the estimate past the fix
+        kp = pull * -math.expm1(-g.xy_pos_gain * dt)
+        kv = pull * -math.expm1(-g.xy_vel_gain * dt)
         for i in range(2):
-            self.pos[i] += dt * (
-                self.vel[i] + pull * g.xy_pos_gain * (fix.pos_enu[i] - self.pos[i])
-            )
-            self.vel[i] += dt * (acc[i] + pull * g.xy_vel_gain * (fix.vel_enu[i] - self.vel[i]))
+            self.pos[i] += dt * self.vel[i] + kp * (fix.pos_enu[i] - self.pos[i])
+            self.vel[i] += dt * acc[i] + kv * (fix.vel_enu[i] - self.vel[i])
         return dt
 
     def take_fix(self, p: GpsData, t: float) -> None:

@@ -11,6 +11,7 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -19,7 +20,7 @@ from groundstation.analysis.flight_data import LogError, load_flight
 from groundstation.analysis.identification import fit_fopdt, simulate_fopdt
 from groundstation.analysis.identify import TABLES, identify_log
 from groundstation.analysis.report import analyse
-from groundstation.analysis.tune import SweepPlan, SweepRunner, tune_mission
+from groundstation.analysis.tune import SweepPlan, SweepRunner, analyse_sweep, tune_mission
 from groundstation.analysis.tuning import (
     Decay,
     Gains,
@@ -436,6 +437,91 @@ def test_a_diverging_sweep_is_aborted_with_its_gains_put_back_before_the_landing
         session.close()
     assert result.outcome.value == "aborted" and "tilt" in result.reason
     assert runner.found is None and seen and seen[0][1] == pytest.approx(1.25)
+
+
+def _sweep_runner(session, plan: SweepPlan, rule: str = "zn", apply: bool = False) -> SweepRunner:
+    return SweepRunner(tune_mission(plan, 1), session, lambda *a: None, plan, rule, apply)
+
+
+def test_the_sweep_hands_the_loop_back_gently():
+    # seed 4 swung to 26.7 degrees of tilt once the paper's PID was put back (the sweep's
+    # own worst was 18): its integral had summed the P loop's steady error, and the PID
+    # braked the ringing near K_cr; now the integral stays empty, the ringing dies out under
+    # the loop's own K_p first, and the vehicle holds where it is
+    session = open_session(None, math.inf, sim=ServerConfig(seed=4))
+    try:
+        runner = _sweep_runner(session, SweepPlan("speed", "x"))
+        ctrl = session.vehicle.server.vehicle.ctrl[0]  # type: ignore[union-attr]
+        integral, tilts = [], []
+        put_back, watch = runner._put_back, runner._watch
+
+        def at_put_back() -> None:
+            integral.append(ctrl["pid_vel"][:, 0].copy())
+            put_back()
+
+        def watched(*args) -> None:
+            roll, pitch, _ = runner.link.telemetry.euler_enu
+            tilts.append((runner.clock.now(), math.acos(math.cos(roll) * math.cos(pitch))))
+            watch(*args)
+
+        runner._put_back, runner._watch = at_put_back, watched  # type: ignore[method-assign]
+        result = runner.run()
+    finally:
+        session.close()
+    assert result.outcome.value == "completed" and runner.found is not None, result.reason
+    assert np.all(integral[0] == 0.0)
+    swept = runner.kicks[-1].t0 + runner.plan.rung_time
+    after = max(tilt for t, tilt in tilts if t > swept)
+    during = max(tilt for t, tilt in tilts if t <= swept)
+    assert math.degrees(after) < 16.0 and after < during, (after, during)
+
+
+def test_a_first_gain_above_the_loops_own_is_refused_before_any_gain_changes():
+    session = open_session(None, math.inf, sim=ServerConfig(seed=1))
+    try:
+        runner = _sweep_runner(session, SweepPlan("speed", "x", start=0.5))  # HB_VEL_P 0.24
+        result = runner.run()
+        gains = [session.params.get(n) for n in ("HB_VEL_P", "HB_VEL_TI", "HB_VEL_IMAX")]
+    finally:
+        session.close()
+    assert result.outcome.value == "completed" and runner.found is None and not runner.kicks
+    assert "above the loop's own HB_VEL_P (0.24)" in runner.problem
+    assert gains == pytest.approx([0.24, 1.25, 12.0])
+
+
+def test_a_sweep_that_stops_far_below_its_ultimate_gain_is_no_result():
+    # two gains, both still well damped: K_cr lies far beyond them
+    stopped = SimpleNamespace(
+        plan=SweepPlan("speed", "x"),
+        decays=[Decay(0.2, -0.5, 2.5, 0.1), Decay(0.24, -0.45, 2.5, 0.1)],
+        kicks=[],
+    )
+    with pytest.raises(ValueError, match=r"still dying out at 0\.45 1/s: a K_cr of 0\.60"):
+        analyse_sweep(stopped)  # type: ignore[arg-type]
+
+
+def test_applied_gains_stay_though_their_put_back_failed(monkeypatch):
+    # a put-back the vehicle refused is the runner's to retry once the flight ends: it must
+    # not undo the gains applied after it
+    session = open_session(None, math.inf, sim=ServerConfig(seed=1))
+    try:
+        # Tyreus-Luyben's T_i (2.2 T_cr) is far from the loop's own 1.25 s (Z-N's is near it)
+        runner = _sweep_runner(session, SweepPlan("speed", "x"), "tyreus-luyben", apply=True)
+        put_back = runner._put_back
+
+        def refused_once() -> None:
+            ti = runner._previous.pop("HB_VEL_TI")
+            put_back()
+            runner._previous["HB_VEL_TI"] = ti  # as a put-back the vehicle refused leaves it
+
+        monkeypatch.setattr(runner, "_put_back", refused_once)
+        result = runner.run()
+        ti = session.params.get("HB_VEL_TI")
+    finally:
+        session.close()
+    assert result.outcome.value == "completed" and runner.found is not None, result.reason
+    assert ti == pytest.approx(runner.applied["HB_VEL_TI"]) and ti > 4.0
+    assert not result.params_kept
 
 
 def test_the_relay_is_still_there_and_finds_less():

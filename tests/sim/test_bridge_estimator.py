@@ -121,6 +121,17 @@ def test_the_horizontal_estimate_is_pulled_to_the_fix():
     assert est.pos[1] == pytest.approx(0.0, abs=1e-9)
 
 
+def test_a_late_sample_pulls_towards_the_fix_but_not_past_it():
+    gains = EstimatorGains(xy_pos_gain=50.0, xy_vel_gain=50.0)  # both at their maximum
+    est = BridgeEstimator("ned", gains, origin=ORIGIN)
+    est.take_fix(fix(), 0.0)
+    est.take_imu(0.0, imu())
+    est.take_fix(fix(east=1.0, ve=1.0), 0.05)
+    est.take_imu(MAX_GAP - 0.01, imu())  # a serial hiccup: the longest gap integrated
+    # gain x dt is 9.5: a first-order step would have thrown both 8.5 past the fix
+    assert 0.9 < est.vel[0] <= 1.0 and 0.9 < est.pos[0] <= 1.01  # the fix, to its 1e-7 deg
+
+
 def test_a_long_silence_is_not_integrated():
     est = BridgeEstimator("ned", EstimatorGains(), origin=ORIGIN)
     est.take_fix(fix(ve=1.0), 0.0)
