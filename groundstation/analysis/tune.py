@@ -99,8 +99,8 @@ CALM = 3.0
 """[s] The sweep ends at the loop's own K_p, still proportional, this long before the rest of
 its PID is put back: near K_cr the gusts keep it swinging, and the PID would brake that hard."""
 HAND_BACK = 3.0
-"""[s] After the sweep, the vehicle holds where it is while the learnt tilt fed forward
-fades out over this long (the loop's own integral takes it over), watched as the sweep was."""
+"""[s] After the experiment, the vehicle holds where it is while the learnt tilt fed forward
+fades out over this long (the loop's own integral takes it over), watched as it was."""
 DT_FIT = 0.02
 """[s] The sweep's record, resampled for its model's fit."""
 TI_OFF = 1e4
@@ -376,9 +376,10 @@ class Kicks:
 
 @dataclass(frozen=True)
 class HandBack:
-    """The setpoint once the sweep's gains are put back: a hold where the vehicle was then,
-    at the experiment's height, with the learnt tilt fed forward fading out over `HAND_BACK`
-    seconds while the loop's own integral, empty after the sweep, takes it over."""
+    """The setpoint once the experiment is over (the sweep's gains put back): a hold where the
+    vehicle was then, at the experiment's height, with the learnt tilt fed forward fading out
+    over `HAND_BACK` seconds while the speed loop's integral, empty after the experiment,
+    takes it over."""
 
     pos: np.ndarray
     trim: tuple[float, float]
@@ -429,6 +430,19 @@ class ExperimentRunner(MissionRunner):
         self.progress(Phase.FLYING, label, self.clock.now() - t0, self.plan.duration, off)
         self.driver.step()
 
+    def _hold_here(self, center: np.ndarray, trim: tuple[float, float]) -> HandBack:
+        """The experiment's end: a hold where the vehicle is (`HandBack`), not a step back to
+        where the experiment began."""
+        here = self.link.telemetry.pos_enu
+        hand_back = HandBack(np.array([here[0], here[1], center[2]]), trim, self.clock.now())
+        self.streamer.set_source(hand_back.setpoint)
+        return hand_back
+
+    def _settle(self, hand_back: HandBack, center: np.ndarray, label: str, t0: float) -> None:
+        """The hold watched by the experiment's limits until the trim has faded out."""
+        while self.clock.now() < hand_back.t0 + HAND_BACK + 1.0:
+            self._watch(center, label, t0)
+
     def _apply_gains(self) -> None:
         """The rule's gains set on the vehicle, each read back; none at or above the ultimate
         gain (a model fitted badly can ask for that), and none once the operator aborted."""
@@ -471,7 +485,8 @@ class RelayRunner(ExperimentRunner):
         self.streamer.set_source(relay.setpoint)
         while self.clock.now() < t0 + self.plan.duration:
             self._watch(relay.center, "relay", t0)
-        self.streamer.set_source(player.reference)  # hold, then the runner lands
+        trim = (relay.trim, 0.0) if self.plan.axis == "x" else (0.0, relay.trim)
+        self._settle(self._hold_here(relay.center, trim), relay.center, "relay", t0)
         try:
             self.found = analyse_relay(relay)
         except ValueError as exc:
@@ -526,11 +541,8 @@ class SweepRunner(ExperimentRunner):
                 self._watch(center, "sweep", t0)
         finally:
             self._put_back()
-            here = self.link.telemetry.pos_enu.copy()
-            hand_back = HandBack(np.array([here[0], here[1], center[2]]), trim, self.clock.now())
-            self.streamer.set_source(hand_back.setpoint)
-        while self.clock.now() < hand_back.t0 + HAND_BACK + 1.0:
-            self._watch(center, "sweep", t0)
+            hand_back = self._hold_here(center, trim)
+        self._settle(hand_back, center, "sweep", t0)
         if not swept:
             return
         try:

@@ -20,7 +20,14 @@ from groundstation.analysis.flight_data import LogError, load_flight
 from groundstation.analysis.identification import fit_fopdt, simulate_fopdt
 from groundstation.analysis.identify import TABLES, identify_log
 from groundstation.analysis.report import analyse
-from groundstation.analysis.tune import SweepPlan, SweepRunner, analyse_sweep, tune_mission
+from groundstation.analysis.tune import (
+    RelayPlan,
+    RelayRunner,
+    SweepPlan,
+    SweepRunner,
+    analyse_sweep,
+    tune_mission,
+)
 from groundstation.analysis.tuning import (
     Decay,
     Gains,
@@ -524,6 +531,37 @@ def test_applied_gains_stay_though_their_put_back_failed(monkeypatch):
     assert not result.params_kept
 
 
+def test_the_relay_ends_holding_where_the_vehicle_is():
+    # on this seed the speed relay drifts 2.7 m: a hold back where it began, flown while the
+    # gains are worked out (2-3 s in real time), tilted the vehicle past 20 degrees
+    plan = RelayPlan("speed", "x")
+    session = open_session(None, math.inf, sim=ServerConfig(seed=0))
+    try:
+        runner = RelayRunner(tune_mission(plan, 0), session, lambda *a: None, plan)
+        holds, tilts = [], []
+        hold_here, watch = runner._hold_here, runner._watch
+
+        def held(*args):
+            holds.append((hold_here(*args), runner.link.telemetry.pos_enu.copy()))
+            return holds[-1][0]
+
+        def watched(*args) -> None:
+            roll, pitch, _ = runner.link.telemetry.euler_enu
+            tilts.append((bool(holds), math.acos(math.cos(roll) * math.cos(pitch))))
+            watch(*args)
+
+        runner._hold_here, runner._watch = held, watched  # type: ignore[method-assign]
+        result = runner.run()
+    finally:
+        session.close()
+    assert result.outcome.value == "completed" and runner.found is not None, result.reason
+    (hand_back, here), start = holds[0], runner.relay.center  # type: ignore[union-attr]
+    assert np.linalg.norm(hand_back.pos[:2] - here[:2]) < 0.05
+    assert np.linalg.norm(here[:2] - start[:2]) > 2.0  # the drift it did not step back over
+    after = max(t for late, t in tilts if late)
+    assert after <= max(t for late, t in tilts if not late) and math.degrees(after) < 15.0
+
+
 def test_the_relay_is_still_there_and_finds_less():
     done = groundstation(
         "tune", "--loop", "speed", "--method", "relay", "--speed", "max", "--seed", "0"
@@ -544,6 +582,7 @@ def test_the_relay_is_still_there_and_finds_less():
         (("--method", "relay", "--kick", "0.3"), "the sweep's"),
         (("--kick", "3"), "kick"),
         (("--start", "0"), "first gain"),
+        (("--start", "1.5"), "within 0 and 1"),  # the paper's K_cr is 0.4
         (("--loop", "position", "--method", "sweep"), "speed loop"),
     ],
 )
