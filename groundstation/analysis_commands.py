@@ -86,8 +86,10 @@ def add_analysis_parsers(sub: argparse._SubParsersAction) -> None:
         "out, then puts its gains back; the relay (the position loop's) closes the loop from "
         "the ground (a tilt or a speed of +-amplitude from the sign of the output), whose "
         "link delay makes it find a lower gain. The other axes are held. With no --connect, "
-        "on the simulated vehicle in this process. Exit status: 0 gains found, 2 bad input, "
-        "3 no oscillation, a diverging vehicle (aborted: hold, then land) or a link failure.",
+        "on the simulated vehicle in this process. Exit status: 0 gains found, 1 found but not "
+        "applied (a K_p at or above K_cr), 2 bad input, 3 no result: no oscillation, a first "
+        "gain above the vehicle's own, a diverging vehicle (aborted: hold, then land), a gain "
+        "not put back, or a link failure.",
     )
     tune.add_argument("--loop", choices=("speed", "position"), required=True)
     tune.add_argument("--axis", choices=("x", "y"), default="x", help="x east or y north")
@@ -204,6 +206,14 @@ def run_tune(args: argparse.Namespace) -> int:
     runner = runners[0] if runners else None
     if result is None or runner is None:
         return status
+    if isinstance(runner, SweepRunner) and result.params_kept:
+        said = ", ".join(f"{n} (was {runner.own[n]:g})" for n in result.params_kept)
+        print(
+            f"groundstation tune: the vehicle still has the sweep's {said}: set them back "
+            "before it flies again",
+            file=sys.stderr,
+        )
+        return EXIT_LINK
     if runner.found is None:
         why = result.reason or runner.problem or "the experiment was not flown"
         print(f"groundstation tune: {why}", file=sys.stderr)

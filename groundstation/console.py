@@ -88,4 +88,7 @@ def summary_table(result: FlightResult) -> str:
             for n, v in result.params_set.items()
         ]
         lines.append("parameters for this flight: " + ", ".join(said))
+    others = [n for n in result.params_kept if n not in result.params_set]
+    if others:
+        lines.append("parameters NOT restored: " + ", ".join(others))
     return "\n".join(lines)

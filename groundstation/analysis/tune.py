@@ -6,7 +6,8 @@ ultimate gain and period:
 - the sweep (the paper's, for the speed loop): the speed loop runs as a proportional
   controller alone (its T_i at the maximum, T_d 0), kicked by its setpoint at rising gains
   until its oscillation barely dies out; its gains are put back before the vehicle lands,
-  however the flight ends;
+  however the flight ends while the link holds (a lost link leaves them to the runner, and
+  `tune` names them);
 - the relay: the ground station closes the loop through a relay, for the speed loop an
   acceleration (a tilt of +-d) from the sign of the measured speed, for the position loop a
   speed of +-d from the sign of the offset. Its round trip over the link adds a delay that
@@ -356,9 +357,10 @@ class Kicks:
             pos[j] = math.nan
             vel[j] = (kick if j == i else 0.0) - SPRING * float(tel.pos_enu[j] - self.center[j])
             acc[j] = G * math.tan(self.trim[j])
-        self.t.append(t)
-        self.y.append(speed)
-        self.kick.append(kick)
+        if t <= self.t0 + self.plan.rung_time:  # what follows is not flown at this gain
+            self.t.append(t)
+            self.y.append(speed)
+            self.kick.append(kick)
         return Setpoint(pos, vel, acc, 0.0)
 
     def decay(self) -> Decay:
@@ -458,7 +460,6 @@ class ExperimentRunner(MissionRunner):
             return
         for name, value in zip(PARAMS[self.plan.loop], (gains.kp, gains.ti, gains.td), strict=True):
             self.applied[name] = float(self.params.set(name, value))
-            self._previous.pop(name, None)  # set by choice: the runner must not undo it
 
 
 class RelayRunner(ExperimentRunner):
@@ -497,7 +498,8 @@ class RelayRunner(ExperimentRunner):
 
 class SweepRunner(ExperimentRunner):
     """The gain sweep. The loop's gains are put back before the landing, after the sweep or
-    its abort; the runner puts back any the link lost once the flight ends."""
+    its abort, while the link allows; a gain not put back aborts the flight, and the runner
+    tries again once it ends (`kept` then names what the vehicle still has)."""
 
     def __init__(
         self,
@@ -512,10 +514,25 @@ class SweepRunner(ExperimentRunner):
         self.plan: SweepPlan = plan
         self.decays: list[Decay] = []
         self.kicks: list[Kicks] = []
+        kp, ti, td = PARAMS[plan.loop]
+        self.swept = (kp, ti, td, INTEGRAL_LIMIT)
+        """The parameters the sweep changes, in the order they go back: the integral limit
+        last, so that the integral starts empty under the loop's own T_i."""
+        self.own: dict[str, float] = {}
+        """Their values before the sweep."""
+
+    def _preflight(self) -> None:
+        super()._preflight()
+        self.own = {name: float(self.params.get(name)) for name in self.swept}
+        kp = self.swept[0]
+        if self.plan.start > self.own[kp]:
+            raise Abort(
+                f"the sweep's first gain, {self.plan.start:g}, is above the loop's own {kp} "
+                f"({self.own[kp]:g}): start lower (--start)"
+            )
 
     def _fly_segments(self, player: TrajectoryPlayer) -> None:
         self._set_phase(Phase.FLYING)
-        plan = self.plan
         t0 = self.clock.now()
         center = player.reference(t0).pos.copy()
         tilts = []
@@ -524,24 +541,20 @@ class SweepRunner(ExperimentRunner):
             tilts.append([tilt_along(self.link.telemetry, j) for j in (0, 1)])
         held = held_tilt(tilts)
         trim = (float(held[0]), float(held[1]))
-        kp, ti, td = PARAMS[plan.loop]
-        own = {name: float(self.params.get(name)) for name in (kp, ti, td, INTEGRAL_LIMIT)}
-        if plan.start > own[kp]:
-            self.problem = (
-                f"the sweep's first gain, {plan.start:g}, is above the loop's own {kp} "
-                f"({own[kp]:g}): start lower (--start)"
-            )
-            return
-        self._previous.update(own)  # the runner's backstop; the integral limit goes back last
+        for name in self.swept:  # the runner's backstop (a mission's value stays the one)
+            self._previous.setdefault(name, self.own[name])
         try:
             swept = self._sweep(center, trim, t0)
-            self.params.set(kp, own[kp])  # the ringing near K_cr dies out under P alone
-            calm = self.clock.now() + CALM
+            self.params.set(self.swept[0], self.own[self.swept[0]])
+            calm = self.clock.now() + CALM  # the ringing near K_cr dies out under P alone
             while self.clock.now() < calm:
                 self._watch(center, "sweep", t0)
         finally:
+            hand_back = self._hold_here(center, trim)  # no kick while the gains go back
             self._put_back()
-            hand_back = self._hold_here(center, trim)
+        kept = [name for name in self.swept if name in self._previous]
+        if kept:
+            raise Abort(f"not put back: {', '.join(kept)} (the sweep's values)")
         self._settle(hand_back, center, "sweep", t0)
         if not swept:
             return
@@ -557,8 +570,8 @@ class SweepRunner(ExperimentRunner):
         """The P loop kicked at rising gains until its oscillation barely dies out; False
         when there is nothing to analyse (`problem` says why)."""
         plan = self.plan
-        kp, ti, td = PARAMS[plan.loop]
-        self.params.set(INTEGRAL_LIMIT, 0.0)
+        kp, ti, td, limit = self.swept
+        self.params.set(limit, 0.0)
         self.params.set(ti, TI_OFF)
         self.params.set(td, 0.0)
         gain = plan.start
@@ -584,32 +597,34 @@ class SweepRunner(ExperimentRunner):
                 if len(self.decays) == 1 and rate > -plan.stop_rate:
                     how = "grows" if rate >= 0 else f"dies out at only {-rate:.2f} 1/s"
                     self.problem = (
-                        f"at the first gain, {gain:g}, the oscillation already {how}: "
-                        "start lower (--start)"
+                        f"at gain {gain:g}, the first whose oscillation was seen, it already "
+                        f"{how}: start lower (--start)"
                     )
                     return False
                 last, gain = gain, next_sweep_gain(self.decays, plan.factor)
                 if rate > -plan.stop_rate or gain < 1.02 * last:
                     return True
             if gain > plan.max_gain:
-                self.problem = f"the oscillation still dies out at gain {last:g}"
+                seen = "dies out" if self.decays else "is not seen"
+                self.problem = f"the oscillation still {seen} at gain {last:g}"
                 return True
         return True
 
     def _put_back(self) -> None:
-        """The loop's own gains again, its integral limit last, before the vehicle lands.
-        What the link loses or the vehicle refuses stays with the runner, which tries again
-        once the flight ends and names what it could not put back."""
-        if self.link.state == LinkState.LOST:
-            return
-        for name, old in list(self._previous.items()):
-            if name in PARAMS[self.plan.loop] or name == INTEGRAL_LIMIT:
-                try:
-                    self.params.set(name, old)
-                except (LinkLost, CommandError) as exc:
-                    log.error("%s not put back to %g: %s", name, old, exc)
-                    continue
-                del self._previous[name]
+        """The loop's own gains again, in `swept`'s order, before the vehicle lands. What the
+        link loses or the vehicle refuses stays with the runner, which tries again once the
+        flight ends; the integral limit stays 0 unless K_p and T_i went back."""
+        for name in self.swept:
+            if name not in self._previous or self.link.state == LinkState.LOST:
+                continue
+            if name == INTEGRAL_LIMIT and any(n in self._previous for n in self.swept[:2]):
+                continue  # under the sweep's T_i its limit would be no limit
+            try:
+                self.params.set(name, self._previous[name])
+            except (LinkLost, CommandError) as exc:
+                log.error("%s not put back to %g: %s", name, self._previous[name], exc)
+                continue
+            del self._previous[name]
 
 
 @dataclass(frozen=True)

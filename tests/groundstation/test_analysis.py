@@ -21,6 +21,7 @@ from groundstation.analysis.identification import fit_fopdt, simulate_fopdt
 from groundstation.analysis.identify import TABLES, identify_log
 from groundstation.analysis.report import analyse
 from groundstation.analysis.tune import (
+    Kicks,
     RelayPlan,
     RelayRunner,
     SweepPlan,
@@ -40,6 +41,7 @@ from groundstation.analysis.tuning import (
     relay_oscillation,
     ultimate_from_sweep,
 )
+from groundstation.link import CommandError
 from groundstation.mission.schema import MissionError, parse_mission
 from groundstation.session import open_session
 from groundstation.trajectories import Excite
@@ -428,22 +430,49 @@ def test_the_sweep_puts_the_loops_gains_back(tmp_path):
     assert data.params["HB_VEL_TD"] == pytest.approx(0.31)
 
 
+SWEPT = ("HB_VEL_P", "HB_VEL_TI", "HB_VEL_TD", "HB_VEL_IMAX")
+OWN = pytest.approx([0.24, 1.25, 0.31, 12.0])
+"""The speed loop's gains that the sweep changes, and their values before it."""
+
+
+def _at_landing(runner) -> list:
+    """Wraps the runner's landing: the swept gains as the vehicle has them when it begins."""
+    seen = []
+    land = runner._land
+
+    def landing(*args) -> None:
+        seen.append([runner.params.get(n) for n in SWEPT])
+        land(*args)
+
+    runner._land = landing
+    return seen
+
+
 def test_a_diverging_sweep_is_aborted_with_its_gains_put_back_before_the_landing():
-    plan = SweepPlan("speed", "x", max_tilt=math.radians(3.0))  # "diverges" at the first kick
+    plan = SweepPlan("speed", "x", kick=0.05)  # "diverges" past 4 kicks: 0.2 m/s, in the gusts
     session = open_session(None, math.inf, sim=ServerConfig(seed=1))
     try:
-        runner = SweepRunner(tune_mission(plan, 1), session, lambda *a: None, plan)
-        seen: list[tuple[str, float]] = []
-        landing = runner._land
-        runner._land = lambda *a: (  # type: ignore[method-assign]
-            seen.append(("landing", session.params.get("HB_VEL_TI"))),
-            landing(*a),
-        )[1]
+        runner = _sweep_runner(session, plan)
+        seen = _at_landing(runner)
         result = runner.run()
     finally:
         session.close()
-    assert result.outcome.value == "aborted" and "tilt" in result.reason
-    assert runner.found is None and seen and seen[0][1] == pytest.approx(1.25)
+    assert result.outcome.value == "aborted" and "m/s at gain 0.2" in result.reason
+    assert runner.kicks and runner.found is None and seen and seen[0] == OWN
+
+
+def _watch_tilts(runner, mark) -> list:
+    """Wraps the runner's watch: (mark(), the vehicle's tilt [rad]) at each step watched."""
+    tilts = []
+    watch = runner._watch
+
+    def watched(*args) -> None:
+        roll, pitch, _ = runner.link.telemetry.euler_enu
+        tilts.append((mark(), math.acos(math.cos(roll) * math.cos(pitch))))
+        watch(*args)
+
+    runner._watch = watched
+    return tilts
 
 
 def _sweep_runner(session, plan: SweepPlan, rule: str = "zn", apply: bool = False) -> SweepRunner:
@@ -459,24 +488,20 @@ def test_the_sweep_hands_the_loop_back_gently():
     try:
         runner = _sweep_runner(session, SweepPlan("speed", "x"))
         ctrl = session.vehicle.server.vehicle.ctrl[0]  # type: ignore[union-attr]
-        integral, tilts = [], []
-        put_back, watch = runner._put_back, runner._watch
+        integral, tilts = [], _watch_tilts(runner, runner.clock.now)
+        seen = _at_landing(runner)
+        put_back = runner._put_back
 
         def at_put_back() -> None:
             integral.append(ctrl["pid_vel"][:, 0].copy())
             put_back()
 
-        def watched(*args) -> None:
-            roll, pitch, _ = runner.link.telemetry.euler_enu
-            tilts.append((runner.clock.now(), math.acos(math.cos(roll) * math.cos(pitch))))
-            watch(*args)
-
-        runner._put_back, runner._watch = at_put_back, watched  # type: ignore[method-assign]
+        runner._put_back = at_put_back  # type: ignore[method-assign]
         result = runner.run()
     finally:
         session.close()
     assert result.outcome.value == "completed" and runner.found is not None, result.reason
-    assert np.all(integral[0] == 0.0)
+    assert np.all(integral[0] == 0.0) and seen[0] == OWN  # put back in the air
     swept = runner.kicks[-1].t0 + runner.plan.rung_time
     after = max(tilt for t, tilt in tilts if t > swept)
     during = max(tilt for t, tilt in tilts if t <= swept)
@@ -488,12 +513,13 @@ def test_a_first_gain_above_the_loops_own_is_refused_before_any_gain_changes():
     try:
         runner = _sweep_runner(session, SweepPlan("speed", "x", start=0.5))  # HB_VEL_P 0.24
         result = runner.run()
-        gains = [session.params.get(n) for n in ("HB_VEL_P", "HB_VEL_TI", "HB_VEL_IMAX")]
+        gains = [session.params.get(n) for n in SWEPT]
+        armed = session.link.telemetry.armed
     finally:
         session.close()
-    assert result.outcome.value == "completed" and runner.found is None and not runner.kicks
-    assert "above the loop's own HB_VEL_P (0.24)" in runner.problem
-    assert gains == pytest.approx([0.24, 1.25, 12.0])
+    assert result.outcome.value == "aborted" and runner.phase.value == "done" and not armed
+    assert "above the loop's own HB_VEL_P (0.24)" in result.reason and not runner.kicks
+    assert gains == OWN and result.flight_time < 5.0  # refused on the ground
 
 
 def test_a_sweep_that_stops_far_below_its_ultimate_gain_is_no_result():
@@ -507,28 +533,73 @@ def test_a_sweep_that_stops_far_below_its_ultimate_gain_is_no_result():
         analyse_sweep(stopped)  # type: ignore[arg-type]
 
 
-def test_applied_gains_stay_though_their_put_back_failed(monkeypatch):
-    # a put-back the vehicle refused is the runner's to retry once the flight ends: it must
-    # not undo the gains applied after it
+def test_a_gain_not_put_back_aborts_the_flight_and_applies_nothing(monkeypatch):
     session = open_session(None, math.inf, sim=ServerConfig(seed=1))
     try:
-        # Tyreus-Luyben's T_i (2.2 T_cr) is far from the loop's own 1.25 s (Z-N's is near it)
-        runner = _sweep_runner(session, SweepPlan("speed", "x"), "tyreus-luyben", apply=True)
-        put_back = runner._put_back
+        runner = _sweep_runner(session, SweepPlan("speed", "x"), apply=True)
+        seen, refused = _at_landing(runner), []
+        set_param = runner.params.set
 
-        def refused_once() -> None:
-            ti = runner._previous.pop("HB_VEL_TI")
-            put_back()
-            runner._previous["HB_VEL_TI"] = ti  # as a put-back the vehicle refused leaves it
+        def refusing(name, value, integer=False):
+            if name == "HB_VEL_TI" and value == 1.25 and not refused:
+                refused.append(name)
+                raise CommandError("set HB_VEL_TI", None)  # as an unanswered set
+            return set_param(name, value, integer)
 
-        monkeypatch.setattr(runner, "_put_back", refused_once)
+        monkeypatch.setattr(runner.params, "set", refusing)
         result = runner.run()
-        ti = session.params.get("HB_VEL_TI")
+        after = [session.params.get(n) for n in SWEPT]
     finally:
         session.close()
-    assert result.outcome.value == "completed" and runner.found is not None, result.reason
-    assert ti == pytest.approx(runner.applied["HB_VEL_TI"]) and ti > 4.0
-    assert not result.params_kept
+    assert result.outcome.value == "aborted", result.reason
+    assert result.reason == "not put back: HB_VEL_TI, HB_VEL_IMAX (the sweep's values)"
+    # landed on K_p alone, with an empty integral: the limit stays 0 under T_i 1e4
+    assert seen[0] == pytest.approx([0.24, 1e4, 0.31, 0.0]) and not runner.applied
+    assert after == OWN and not result.params_kept  # the runner put them back once landed
+
+
+def test_the_sweep_gives_up_when_its_first_gain_barely_damps():
+    plan = SweepPlan("speed", "x", stop_rate=10.0)  # every oscillation "barely dies out"
+    session = open_session(None, math.inf, sim=ServerConfig(seed=1))
+    try:
+        runner = _sweep_runner(session, plan)
+        seen = _at_landing(runner)
+        result = runner.run()
+    finally:
+        session.close()
+    assert result.outcome.value == "completed" and runner.found is None
+    assert "at gain 0.2, the first whose oscillation was seen" in runner.problem
+    assert len(runner.kicks) == 1 and seen[0] == OWN
+
+
+def test_nothing_is_applied_after_the_operator_aborts():
+    session = open_session(None, math.inf, sim=ServerConfig(seed=1))
+    try:
+        runner = _sweep_runner(session, SweepPlan("speed", "x"), apply=True)
+        settle = runner._settle
+
+        def settled(*args) -> None:
+            settle(*args)
+            runner.abort()  # Ctrl-C while the gains are worked out
+
+        runner._settle = settled  # type: ignore[method-assign]
+        result = runner.run()
+        gains = [session.params.get(n) for n in SWEPT]
+    finally:
+        session.close()
+    assert result.outcome.value == "aborted" and not runner.applied and gains == OWN
+
+
+def test_the_kicks_end_with_their_last_and_record_only_their_gain():
+    plan = SweepPlan("speed", "x")
+    tel = SimpleNamespace(vel_enu=np.zeros(3), pos_enu=np.zeros(3))
+    kicks = Kicks(plan, SimpleNamespace(link=SimpleNamespace(telemetry=tel)), np.zeros(3), 0.0,
+                  0.3, (0.0, 0.0))  # type: ignore[arg-type]  # fmt: skip
+    times = np.arange(0.0, plan.rung_time + 20.0, 0.02)
+    east = [kicks.setpoint(t).vel[0] for t in times]
+    assert max(east) == pytest.approx(0.3) and min(east) == pytest.approx(-0.3)
+    assert not any(east[i] for i in range(len(times)) if times[i] > plan.rung_time)
+    assert kicks.t[-1] <= plan.rung_time and len(kicks.t) == len(kicks.kick)
 
 
 def test_the_relay_ends_holding_where_the_vehicle_is():
@@ -538,19 +609,15 @@ def test_the_relay_ends_holding_where_the_vehicle_is():
     session = open_session(None, math.inf, sim=ServerConfig(seed=0))
     try:
         runner = RelayRunner(tune_mission(plan, 0), session, lambda *a: None, plan)
-        holds, tilts = [], []
-        hold_here, watch = runner._hold_here, runner._watch
+        holds: list = []
+        tilts = _watch_tilts(runner, lambda: bool(holds))
+        hold_here = runner._hold_here
 
         def held(*args):
             holds.append((hold_here(*args), runner.link.telemetry.pos_enu.copy()))
             return holds[-1][0]
 
-        def watched(*args) -> None:
-            roll, pitch, _ = runner.link.telemetry.euler_enu
-            tilts.append((bool(holds), math.acos(math.cos(roll) * math.cos(pitch))))
-            watch(*args)
-
-        runner._hold_here, runner._watch = held, watched  # type: ignore[method-assign]
+        runner._hold_here = held  # type: ignore[method-assign]
         result = runner.run()
     finally:
         session.close()
