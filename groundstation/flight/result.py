@@ -44,7 +44,8 @@ class FlightResult:
     params_set: dict[str, float] = field(default_factory=dict)
     """The mission's [params] set on the vehicle for the flight."""
     params_kept: list[str] = field(default_factory=list)
-    """Those of them not put back afterwards: the vehicle still has the mission's value."""
+    """The parameters not put back afterwards, the mission's or those an experiment set (a
+    lost link, a refusal): the vehicle still has the flight's value."""
 
     @property
     def passed(self) -> bool:

@@ -17,7 +17,8 @@ from common.mavlink.dialect import LandedState, mavlink, mavutil
 from common.mavlink.px4 import Px4Mode
 from common.mavlink.tlog import RECEIVED, SENT, TlogReader
 from groundstation.cli import main
-from groundstation.flight.result import Outcome
+from groundstation.console import summary_table
+from groundstation.flight.result import FlightResult, Outcome
 from groundstation.mission.runner import MissionRunner, Phase
 from groundstation.mission.schema import parse_mission
 from groundstation.session import open_session
@@ -437,3 +438,12 @@ def test_a_lockstep_session_keeps_to_one_core_and_gives_the_others_back():
     assert vehicle == mine
     assert len(mine) == 1 or len(before) == 1
     assert mine <= before
+
+
+def test_the_summary_names_every_parameter_not_restored():
+    result = FlightResult(Outcome.FAILED, "link lost")
+    result.params_set = {"HB_POS_TI": 10000.0}
+    result.params_kept = ["HB_POS_TI", "HB_VEL_P"]  # the mission's, and an experiment's
+    table = summary_table(result)
+    assert "HB_POS_TI 10000 (NOT restored)" in table
+    assert "parameters NOT restored: HB_VEL_P" in table
