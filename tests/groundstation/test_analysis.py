@@ -448,15 +448,21 @@ def _at_landing(runner) -> list:
     return seen
 
 
-def test_a_diverging_sweep_is_aborted_with_its_gains_put_back_before_the_landing():
-    plan = SweepPlan("speed", "x", kick=0.05)  # "diverges" past 4 kicks: 0.2 m/s, in the gusts
+def _fly_sweep(plan: SweepPlan):
+    """The sweep flown on the simulated vehicle (seed 1): (runner, result, the swept gains at
+    the landing)."""
     session = open_session(None, math.inf, sim=ServerConfig(seed=1))
     try:
         runner = _sweep_runner(session, plan)
         seen = _at_landing(runner)
-        result = runner.run()
+        return runner, runner.run(), seen
     finally:
         session.close()
+
+
+def test_a_diverging_sweep_is_aborted_with_its_gains_put_back_before_the_landing():
+    # "diverges" past 4 kicks: 0.2 m/s, in the gusts
+    runner, result, seen = _fly_sweep(SweepPlan("speed", "x", kick=0.05))
     assert result.outcome.value == "aborted" and "m/s at gain 0.2" in result.reason
     assert runner.kicks and runner.found is None and seen and seen[0] == OWN
 
@@ -559,14 +565,8 @@ def test_a_gain_not_put_back_aborts_the_flight_and_applies_nothing(monkeypatch):
 
 
 def test_the_sweep_gives_up_when_its_first_gain_barely_damps():
-    plan = SweepPlan("speed", "x", stop_rate=10.0)  # every oscillation "barely dies out"
-    session = open_session(None, math.inf, sim=ServerConfig(seed=1))
-    try:
-        runner = _sweep_runner(session, plan)
-        seen = _at_landing(runner)
-        result = runner.run()
-    finally:
-        session.close()
+    # every oscillation "barely dies out"
+    runner, result, seen = _fly_sweep(SweepPlan("speed", "x", stop_rate=10.0))
     assert result.outcome.value == "completed" and runner.found is None
     assert "at gain 0.2, the first whose oscillation was seen" in runner.problem
     assert len(runner.kicks) == 1 and seen[0] == OWN
