@@ -21,6 +21,7 @@ from groundstation.analysis.identification import fit_fopdt, simulate_fopdt
 from groundstation.analysis.identify import TABLES, identify_log
 from groundstation.analysis.report import analyse
 from groundstation.analysis.tune import (
+    ExperimentRunner,
     Kicks,
     RelayPlan,
     RelayRunner,
@@ -588,6 +589,24 @@ def test_nothing_is_applied_after_the_operator_aborts():
     finally:
         session.close()
     assert result.outcome.value == "aborted" and not runner.applied and gains == OWN
+
+
+def test_no_gain_at_or_above_the_ultimate_is_applied():
+    # SIMC works from the fitted model, which can be off: a K_p at K_cr is refused
+    runner = SimpleNamespace(
+        found=SimpleNamespace(
+            gains={"simc": Gains(0.5, 2.0, 0.0)}, oscillation=Oscillation(0.4, 2.5, 0.1, 4, 0.0)
+        ),
+        apply=True,
+        rule="simc",
+        plan=SweepPlan("speed", "x"),
+        applied={},
+        refused="",
+        params=SimpleNamespace(set=lambda *a: pytest.fail("a gain was set")),
+        _check_abort=lambda: None,
+    )
+    ExperimentRunner._apply_gains(runner)  # type: ignore[arg-type]
+    assert not runner.applied and runner.refused.startswith("not applied: simc's K_p 0.5")
 
 
 def test_the_kicks_end_with_their_last_and_record_only_their_gain():
