@@ -440,10 +440,14 @@ class ExperimentRunner(MissionRunner):
         self.streamer.set_source(hand_back.setpoint)
         return hand_back
 
+    def _watch_until(self, end: float, center: np.ndarray, label: str, t0: float) -> None:
+        """Flight time watched (`_watch`) until `end`."""
+        while self.clock.now() < end:
+            self._watch(center, label, t0)
+
     def _settle(self, hand_back: HandBack, center: np.ndarray, label: str, t0: float) -> None:
         """The hold watched by the experiment's limits until the trim has faded out."""
-        while self.clock.now() < hand_back.t0 + HAND_BACK + 1.0:
-            self._watch(center, label, t0)
+        self._watch_until(hand_back.t0 + HAND_BACK + 1.0, center, label, t0)
 
     def _apply_gains(self) -> None:
         """The rule's gains set on the vehicle, each read back; none at or above the ultimate
@@ -465,18 +469,8 @@ class ExperimentRunner(MissionRunner):
 class RelayRunner(ExperimentRunner):
     """The relay experiment; the gains are applied in the air, after it."""
 
-    def __init__(
-        self,
-        mission: Mission,
-        session: Session,
-        progress: Progress,
-        plan: RelayPlan,
-        rule: str = "zn",
-        apply: bool = False,
-    ) -> None:
-        super().__init__(mission, session, progress, plan, rule, apply)
-        self.plan: RelayPlan = plan
-        self.relay: Relay | None = None
+    plan: RelayPlan
+    relay: Relay | None = None
 
     def _fly_segments(self, player: TrajectoryPlayer) -> None:
         self._set_phase(Phase.FLYING)
@@ -484,8 +478,7 @@ class RelayRunner(ExperimentRunner):
         relay = Relay(self.plan, self, player.reference(t0).pos.copy())
         self.relay = relay
         self.streamer.set_source(relay.setpoint)
-        while self.clock.now() < t0 + self.plan.duration:
-            self._watch(relay.center, "relay", t0)
+        self._watch_until(t0 + self.plan.duration, relay.center, "relay", t0)
         trim = (relay.trim, 0.0) if self.plan.axis == "x" else (0.0, relay.trim)
         self._settle(self._hold_here(relay.center, trim), relay.center, "relay", t0)
         try:
@@ -499,7 +492,10 @@ class RelayRunner(ExperimentRunner):
 class SweepRunner(ExperimentRunner):
     """The gain sweep. The loop's gains are put back before the landing, after the sweep or
     its abort, while the link allows; a gain not put back aborts the flight, and the runner
-    tries again once it ends (`kept` then names what the vehicle still has)."""
+    tries again once it ends (the result's `params_kept` then names what the vehicle still
+    has)."""
+
+    plan: SweepPlan
 
     def __init__(
         self,
@@ -511,7 +507,6 @@ class SweepRunner(ExperimentRunner):
         apply: bool = False,
     ) -> None:
         super().__init__(mission, session, progress, plan, rule, apply)
-        self.plan: SweepPlan = plan
         self.decays: list[Decay] = []
         self.kicks: list[Kicks] = []
         kp, ti, td = PARAMS[plan.loop]
@@ -546,9 +541,8 @@ class SweepRunner(ExperimentRunner):
         try:
             swept = self._sweep(center, trim, t0)
             self.params.set(self.swept[0], self.own[self.swept[0]])
-            calm = self.clock.now() + CALM  # the ringing near K_cr dies out under P alone
-            while self.clock.now() < calm:
-                self._watch(center, "sweep", t0)
+            # the ringing near K_cr dies out under P alone
+            self._watch_until(self.clock.now() + CALM, center, "sweep", t0)
         finally:
             hand_back = self._hold_here(center, trim)  # no kick while the gains go back
             self._put_back()
