@@ -114,8 +114,8 @@ def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _canonical(q: np.ndarray) -> np.ndarray:
-    q = q / np.linalg.norm(q)
-    return -q if q[0] < 0 else q
+    unit: np.ndarray = q / np.linalg.norm(q)
+    return -unit if unit[0] < 0 else unit
 
 
 def quat_enu_flu_to_ned_frd(q_enu_flu: Vector) -> np.ndarray:
