@@ -19,7 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from groundstation.analysis.flight_data import load_flight
-from groundstation.analysis.identify import identify_log
+from groundstation.analysis.flight_identification import identify_log
 from groundstation.analysis.report import analyse, write_report
 
 MISSION = """

@@ -24,17 +24,17 @@ import time
 
 import numpy as np
 
+from asctec.emulator.llp import EmulatedLlp
+from asctec.emulator.serial_server import LlpSerialServer
+from asctec.protocol import Command
 from bench.jitter import free_port
-from common.asctec.protocol import Command
 from common.mavlink.px4 import Px4Mode
-from groundstation.link import VehicleLink
-from groundstation.param_client import ParameterClient
-from groundstation.streamer import setpoint_message
+from groundstation.flight.streamer import setpoint_message
+from groundstation.link.param_client import ParameterClient
+from groundstation.link.vehicle_link import VehicleLink
 from groundstation.trajectories.base import Setpoint
-from sim.asctec.llp import EmulatedLlp
-from sim.asctec.serial_server import LlpSerialServer
-from sim.mavlink.server import SHANGHAI
-from sim.sim_backend import SimBackend
+from sim.backend import SimBackend
+from sim.server import SHANGHAI
 from sim.vehicle import SimVehicle
 
 FLIP = 0.5  # seconds between heading flips

@@ -22,9 +22,9 @@ from collections.abc import Callable
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
-from common.asctec.protocol import HostStreamParser, VehicleStreamParser
+from asctec.protocol import HostStreamParser, VehicleStreamParser
 from common.mavlink.tlog import TlogReader
-from sim.mavlink.server import ServerConfig, VehicleServer
+from sim.server import ServerConfig, VehicleServer
 from tests.fuzzing import (
     EndpointRig,
     bridge_rig,

@@ -23,7 +23,7 @@ import numpy as np
 
 from common.mavlink.dialect import mavlink, mavutil
 from common.mavlink.px4 import LOCKSTEP_COMMAND
-from sim.mavlink.server import InProcessVehicle, ServerConfig
+from sim.server import InProcessVehicle, ServerConfig
 from sim.setpoint import local_setpoint
 from sim.vehicle import SimVehicle
 

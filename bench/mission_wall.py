@@ -21,11 +21,11 @@ import tempfile
 import time
 from pathlib import Path
 
+from groundstation.console.host import RemoteOperator
+from groundstation.flight.session import open_session
 from groundstation.mission.runner import MissionRunner
 from groundstation.mission.schema import load_mission
-from groundstation.operator_host import RemoteOperator
-from groundstation.session import open_session
-from sim.mavlink.server import ServerConfig
+from sim.server import ServerConfig
 
 
 def whole_command(mission: Path) -> float:

@@ -15,9 +15,9 @@ import argparse
 import time
 
 from bench.jitter import cpu_seconds, free_port, report, start_hog, start_vehicle
-from groundstation.clock import WallClock
-from groundstation.link import VehicleLink
-from groundstation.streamer import SetpointStreamer
+from groundstation.flight.clock import WallClock
+from groundstation.flight.streamer import SetpointStreamer
+from groundstation.link.vehicle_link import VehicleLink
 from groundstation.trajectories import Hover
 
 

@@ -22,7 +22,7 @@ import numpy as np
 from bench.jitter import cpu_seconds, free_port, report, start_hog, start_vehicle
 from common.mavlink.dialect import LandedState
 from common.mavlink.px4 import Px4Mode
-from groundstation.operator_host import RemoteOperator
+from groundstation.console.host import RemoteOperator
 from groundstation.tui.app import HummingbirdApp
 
 

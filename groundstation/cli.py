@@ -24,10 +24,10 @@ if TYPE_CHECKING:
 
     from common.mavlink.impair import Impairment
     from groundstation.flight.result import FlightResult
+    from groundstation.flight.session import Session
     from groundstation.mission.runner import MissionRunner, Progress
     from groundstation.mission.schema import Mission
-    from groundstation.session import Session
-    from sim.mavlink.server import ServerConfig
+    from sim.server import ServerConfig
     from sim.vehicle import Model
 
 EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_LINK = 0, 1, 2, 3
@@ -160,9 +160,9 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand that exists."""
-    from groundstation.analysis_commands import add_analysis_parsers
-    from groundstation.sweep.command import add_sweep_parser
-    from groundstation.vehicle_commands import add_vehicle_parsers
+    from groundstation.commands.analysis import add_analysis_parsers
+    from groundstation.commands.sweep import add_sweep_parser
+    from groundstation.commands.vehicle import add_vehicle_parsers
 
     parser = _Parser(
         prog="groundstation",
@@ -337,12 +337,12 @@ def fly_mission(
     """Fly `mission` as `fly` does (log, session, runner, Ctrl-C, summary); `make_runner`
     gives another runner (`tune`'s). Returns the exit status and the result (None when the
     vehicle could not be reached)."""
-    from groundstation.console import ProgressPrinter, summary_table
+    from groundstation.commands.fly_progress import ProgressPrinter, summary_table
+    from groundstation.flight.flight_log import FlightLog
     from groundstation.flight.result import Outcome
-    from groundstation.link import LinkError, LinkLost
-    from groundstation.logs import FlightLog
+    from groundstation.flight.session import open_session
+    from groundstation.link.vehicle_link import LinkError, LinkLost
     from groundstation.mission.runner import MissionRunner
-    from groundstation.session import open_session
 
     try:
         log = FlightLog(args.log_dir, mission.name)
@@ -402,8 +402,8 @@ def fly_mission(
 def _embedded_vehicle(mission: Mission, seed: int, model: str) -> ServerConfig:
     """The simulated vehicle a mission flies when no --connect is given (the only path of
     `fly` that loads the simulator)."""
-    from groundstation.session import sim_params
-    from sim.mavlink.server import ServerConfig
+    from groundstation.flight.session import sim_params
+    from sim.server import ServerConfig
 
     compile_simulator()
     base = ServerConfig().params
@@ -422,7 +422,7 @@ def compile_simulator() -> None:
 
 def run_tui(args: argparse.Namespace) -> int:
     """No subcommand: the terminal UI until the operator quits."""
-    from groundstation.operator_host import RemoteOperator
+    from groundstation.console.host import RemoteOperator
     from groundstation.tui.app import HummingbirdApp
 
     try:
@@ -444,7 +444,7 @@ def run_tui(args: argparse.Namespace) -> int:
     root.setLevel(logging.INFO)
     sim = None
     if args.connect is None:  # the embedded vehicle: the only path that loads the simulator
-        from sim.mavlink.server import ServerConfig
+        from sim.server import ServerConfig
 
         compile_simulator()
         sim = ServerConfig(seed=args.seed, model=args.model)

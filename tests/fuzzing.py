@@ -16,14 +16,14 @@ from dataclasses import dataclass, field
 
 from hypothesis import strategies as st
 
-from common.asctec.packets import PACKETS, CtrlInput, Waypoint
-from common.asctec.protocol import START, encode_frame
+from asctec.packets import PACKETS, CtrlInput, Waypoint
+from asctec.protocol import START, encode_frame
+from autopilot.endpoint import Px4Endpoint
 from common.mavlink.dialect import mavlink
 from common.mavlink.links import Link
-from sim.mavlink.endpoint import Px4Endpoint
-from sim.sim_backend import SimBackend
+from sim.backend import SimBackend
 from sim.vehicle import SimVehicle
-from tests.sim.bridge_line import ModelledLine
+from tests.bridge.bridge_line import ModelledLine
 
 HOME = (31.0252, 121.4337, 5.0)
 SYSID = 1

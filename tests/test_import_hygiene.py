@@ -2,7 +2,8 @@
 imported in a fresh interpreter and sys.modules checked for what it must not load.
 
 - `common` (the layer both sides share) loads neither side, nor numba, nor Textual;
-- `sim` (the vehicle side) never loads the ground station or Textual;
+- `asctec`'s codec loads only `common`; the vehicle side (`sim`, `autopilot`, `bridge`,
+  the LLP emulator `asctec.emulator`) never loads the ground station or Textual;
 - no `groundstation` module loads the simulator or numba: flying a real vehicle (`fly
   --connect`, the terminal UI with --connect) never does; only the embedded vehicle's path
   does, when it runs (`open_session` without a URL, the `sim` and `bridge` subcommands);
@@ -21,17 +22,27 @@ from pathlib import Path
 
 import pytest
 
+import asctec
+import autopilot
+import bridge
 import common
 import groundstation
 import sim
 
 ROOT = Path(__file__).resolve().parents[1]
+VEHICLE_SIDE = ("sim", "autopilot", "bridge", "asctec")
 FORBIDDEN = {
-    "common": ("sim", "groundstation", "numba", "textual"),
+    "common": (*VEHICLE_SIDE, "groundstation", "numba", "textual"),
+    "asctec": ("sim", "autopilot", "bridge", "groundstation", "numba", "textual"),
     "sim": ("groundstation", "textual"),
-    "groundstation": ("sim", "numba"),
+    "autopilot": ("groundstation", "textual"),
+    "bridge": ("groundstation", "textual"),
+    "groundstation": (*VEHICLE_SIDE, "numba"),
 }
+EMULATOR_FORBIDDEN = ("groundstation", "textual")
+"""The LLP emulator wraps the simulated vehicle: the vehicle side's rules."""
 CORE_FORBIDDEN = ("textual", "textual_plotext")
+PACKAGES = (common, asctec, sim, autopilot, bridge, groundstation)
 
 
 def modules(package: object) -> list[str]:
@@ -39,6 +50,8 @@ def modules(package: object) -> list[str]:
 
 
 def forbidden(module: str) -> tuple[str, ...]:
+    if module == "asctec.emulator" or module.startswith("asctec.emulator."):
+        return EMULATOR_FORBIDDEN
     rules = FORBIDDEN[module.split(".", maxsplit=1)[0]]
     if module.startswith("groundstation.") and not module.startswith("groundstation.tui"):
         rules += CORE_FORBIDDEN
@@ -57,9 +70,13 @@ def loaded(code: str, banned: tuple[str, ...]) -> tuple[int, str]:
     return done.returncode, done.stdout + done.stderr
 
 
+VEHICLE_PRELOAD = ("numpy", "scipy.optimize", "scipy.signal", "pymavlink.mavutil", "numba")
 PRELOAD = {
     "common": ("numpy", "pymavlink.mavutil"),
-    "sim": ("numpy", "scipy.optimize", "scipy.signal", "pymavlink.mavutil", "numba"),
+    "asctec": ("numpy", "pymavlink.mavutil"),
+    "sim": VEHICLE_PRELOAD,
+    "autopilot": VEHICLE_PRELOAD,
+    "bridge": VEHICLE_PRELOAD,
     "groundstation": ("numpy", "scipy.optimize", "scipy.signal", "pymavlink.mavutil"),
 }
 """Per package: third-party libraries its rules allow and that load nothing a rule bans."""
@@ -93,9 +110,9 @@ print(json.dumps(found))
 
 @pytest.fixture(scope="module")
 def banned_loads() -> dict[str, list[str]]:
-    """Every module of the three packages -> the banned modules its import loaded."""
+    """Every module of the packages -> the banned modules its import loaded."""
     children = []
-    for package in (common, sim, groundstation):
+    for package in PACKAGES:
         checks = [(m, forbidden(m)) for m in modules(package)]
         arg = json.dumps([PRELOAD[package.__name__], checks])
         command = [sys.executable, "-c", FORK_SERVER, arg]
@@ -112,7 +129,7 @@ def banned_loads() -> dict[str, list[str]]:
     return found
 
 
-@pytest.mark.parametrize("module", modules(common) + modules(sim) + modules(groundstation))
+@pytest.mark.parametrize("module", [m for p in PACKAGES for m in modules(p)])
 def test_a_module_loads_nothing_its_package_may_not(module, banned_loads):
     assert banned_loads[module] == []
 
@@ -121,20 +138,20 @@ def test_fly_connect_loads_no_simulator():
     """`groundstation fly MISSION --connect URL` to a vehicle that is not there: the whole
     path up to the link, and the failure, without `sim` or numba."""
     code = (
-        "import groundstation.session as s\ns.CONNECT_TIMEOUT = 0.3\n"
+        "import groundstation.flight.session as s\ns.CONNECT_TIMEOUT = 0.3\n"
         "from groundstation.cli import main\n"
         f"status = main(['fly', {str(ROOT / 'missions/smoke.toml')!r}, '--connect', "
         "'udpin:127.0.0.1:14998', '--log-dir', __import__('tempfile').mkdtemp()])\n"
         "assert status == 3, status"
     )
-    status, out = loaded(code, ("sim", "numba"))
+    status, out = loaded(code, (*VEHICLE_SIDE, "numba"))
     assert status == 0, out
 
 
 def test_the_embedded_vehicle_is_the_simulator():
     """The one path that does load it (a guard that the test above can fail)."""
     code = (
-        "import math\nfrom groundstation.session import open_session\n"
+        "import math\nfrom groundstation.flight.session import open_session\n"
         "s = open_session(None, math.inf)\ns.close()"
     )
     status, out = loaded(code, ("sim",))

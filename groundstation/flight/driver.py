@@ -10,8 +10,8 @@ console's actions, the console's driver thread) waits through a driver.
 
 from __future__ import annotations
 
-from groundstation.clock import Clock
-from groundstation.streamer import SetpointStreamer
+from groundstation.flight.clock import Clock
+from groundstation.flight.streamer import SetpointStreamer
 
 __all__ = ["TimeDriver"]
 

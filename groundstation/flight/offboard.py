@@ -18,8 +18,8 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from common.mavlink.px4 import Px4Mode
-from groundstation.link import VehicleLink
-from groundstation.streamer import SetpointStreamer, Source
+from groundstation.flight.streamer import SetpointStreamer, Source
+from groundstation.link.vehicle_link import VehicleLink
 
 __all__ = ["enter_offboard", "mode_to_arm"]
 

@@ -1,7 +1,8 @@
 """What a flight did: how it ended, its checks, its samples and the stream's timing.
 
-Made by the mission runner, written by the flight log (`groundstation.logs`), printed by
-`groundstation fly` (`groundstation.console`) and shown by the console's mission panel.
+Made by the mission runner, written by the flight log (`groundstation.flight.flight_log`),
+printed by `groundstation fly` (`groundstation.commands.fly_progress`) and shown by the
+console's mission panel.
 """
 
 from __future__ import annotations
@@ -11,8 +12,8 @@ from enum import Enum
 
 import numpy as np
 
+from groundstation.flight.streamer import StreamStats
 from groundstation.mission.checks import CheckResult
-from groundstation.streamer import StreamStats
 
 __all__ = ["FlightResult", "Outcome"]
 

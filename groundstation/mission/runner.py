@@ -34,11 +34,11 @@ from groundstation.flight.fence import Geofence
 from groundstation.flight.offboard import enter_offboard, mode_to_arm
 from groundstation.flight.player import TrajectoryPlayer
 from groundstation.flight.result import FlightResult, Outcome
-from groundstation.link import CommandError, LinkLost, LinkState
+from groundstation.flight.session import Session
+from groundstation.link.telemetry import Position
+from groundstation.link.vehicle_link import CommandError, LinkLost, LinkState
 from groundstation.mission.checks import evaluate
 from groundstation.mission.schema import Mission
-from groundstation.session import Session
-from groundstation.telemetry import Position
 
 __all__ = ["MissionRunner", "Phase"]
 

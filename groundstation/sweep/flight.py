@@ -39,7 +39,7 @@ class Task:
 
 
 def _vehicles(task: Task, mission: Mission, start: np.ndarray, yaw: float) -> list:
-    from groundstation.session import sim_params  # noqa: PLC0415
+    from groundstation.flight.session import sim_params  # noqa: PLC0415
     from groundstation.sweep.params import with_mission_params, with_values  # noqa: PLC0415
     from sim.params import SimParams  # noqa: PLC0415
     from sim.reduced import ReducedParams  # noqa: PLC0415

@@ -69,8 +69,8 @@ def with_mission_params(params: SimParams, mission_params: dict[str, float]) -> 
     """`params` with a mission's [params] (MAVLink names) set as the simulated vehicle's
     parameter protocol sets them, with its types and bounds; a name it does not have, or a
     value it refuses, raises `ParamError`."""
+    from autopilot.parameters import ParameterTable  # noqa: PLC0415
     from common.mavlink.param_codec import REAL32  # noqa: PLC0415
-    from sim.mavlink.parameters import ParameterTable  # noqa: PLC0415
 
     table = ParameterTable(params, {})
     for name, value in mission_params.items():

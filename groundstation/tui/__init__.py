@@ -1,2 +1,2 @@
 """The terminal UI (Textual): the operator's console on the field. Only this package imports
-textual; it draws what `groundstation.operator.Operator` knows and calls its actions."""
+textual; it draws what `groundstation.console.operator.Operator` knows and calls its actions."""

@@ -9,7 +9,7 @@ action line: done, or refused with the reason (which the operator has logged alr
 screen redraws ten times a second from one `OperatorApi.state()` snapshot, which brings
 only the track rows and message lines it has not seen (it keeps its own copy of the track);
 the setpoints are not the screen's business (their thread streams on its own, in the
-operator's process: `groundstation.operator_host`).
+operator's process: `groundstation.console.host`).
 """
 
 from __future__ import annotations
@@ -25,10 +25,10 @@ from textual.screen import Screen
 from textual.widgets import Footer, Input, Label, Static, TabbedContent, TabPane, Tabs
 
 from common.mavlink.dialect import LandedState, Severity
-from groundstation.link import LinkState
-from groundstation.messages import LogKind
-from groundstation.operator_api import OperatorApi, OperatorState, Refused
-from groundstation.track import Track
+from groundstation.console.api import OperatorApi, OperatorState, Refused
+from groundstation.console.message_log import LogKind
+from groundstation.console.track import Track
+from groundstation.link.vehicle_link import LinkState
 from groundstation.tui.screens.confirm import ConfirmScreen
 from groundstation.tui.screens.help import HelpScreen
 from groundstation.tui.screens.param import ParamScreen

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from groundstation.telemetry import VehicleTelemetry
+from groundstation.link.telemetry import VehicleTelemetry
 
 
 def num(value: float, fmt: str = "6.2f", missing: str = "-") -> str:

@@ -17,10 +17,14 @@ import numpy as np
 import pytest
 
 from groundstation.analysis.flight_data import LogError, load_flight
+from groundstation.analysis.flight_identification import TABLES, identify_log
 from groundstation.analysis.identification import fit_fopdt, simulate_fopdt
-from groundstation.analysis.identify import TABLES, identify_log
 from groundstation.analysis.report import analyse
-from groundstation.analysis.tune import (
+from groundstation.flight.session import open_session
+from groundstation.link.vehicle_link import CommandError
+from groundstation.mission.schema import MissionError, parse_mission
+from groundstation.trajectories import Excite
+from groundstation.tune.experiment import (
     ExperimentRunner,
     Kicks,
     RelayPlan,
@@ -30,7 +34,7 @@ from groundstation.analysis.tune import (
     analyse_sweep,
     tune_mission,
 )
-from groundstation.analysis.tuning import (
+from groundstation.tune.rules import (
     Decay,
     Gains,
     Oscillation,
@@ -42,11 +46,7 @@ from groundstation.analysis.tuning import (
     relay_oscillation,
     ultimate_from_sweep,
 )
-from groundstation.link import CommandError
-from groundstation.mission.schema import MissionError, parse_mission
-from groundstation.session import open_session
-from groundstation.trajectories import Excite
-from sim.mavlink.server import ServerConfig
+from sim.server import ServerConfig
 
 ROOT = Path(__file__).resolve().parents[2]
 SYNTHETIC = ROOT / "tests/data/synthetic_flight.tlog"

@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import pytest
 
 from common.mavlink.px4 import LOCKSTEP_COMMAND
-from groundstation.clock import GRANT_RESEND, GRANT_RESEND_MIN, LockstepClock
+from groundstation.flight.clock import GRANT_RESEND, GRANT_RESEND_MIN, LockstepClock
 
 
 class FakeLink:

@@ -11,7 +11,7 @@ from groundstation.flight.driver import TimeDriver
 from groundstation.flight.fence import Geofence
 from groundstation.flight.offboard import enter_offboard
 from groundstation.flight.player import TrajectoryPlayer
-from groundstation.telemetry import VehicleTelemetry
+from groundstation.link.telemetry import VehicleTelemetry
 from groundstation.trajectories import GoTo
 
 HOME = np.array([10.0, -5.0, 1.0])

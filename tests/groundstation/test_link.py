@@ -15,8 +15,9 @@ import pytest
 from common.mavlink.dialect import mavlink, mavutil
 from common.mavlink.impair import parse_impairment
 from common.mavlink.px4 import Px4Mode
-from groundstation.clock import session_clock
-from groundstation.link import (
+from groundstation.flight.clock import session_clock
+from groundstation.link.param_client import ParameterClient
+from groundstation.link.vehicle_link import (
     COMMAND_RETRIES,
     COMMAND_TIMEOUT,
     HEARTBEAT_TIMEOUT,
@@ -25,8 +26,7 @@ from groundstation.link import (
     LinkState,
     VehicleLink,
 )
-from groundstation.param_client import ParameterClient
-from sim.mavlink.server import InProcessVehicle, ServerConfig
+from sim.server import InProcessVehicle, ServerConfig
 
 M = mavlink
 PATIENCE = 5.0

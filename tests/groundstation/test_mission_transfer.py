@@ -10,13 +10,13 @@ import pytest
 
 from common.mavlink.dialect import mavlink
 from common.mavlink.impair import parse_impairment
-from groundstation.mission_transfer import (
+from groundstation.flight.session import open_session
+from groundstation.link.mission_transfer import (
     MissionTransferError,
     PlanItem,
     download_plan,
     upload_plan,
 )
-from groundstation.session import open_session
 
 HOME = (47.397742, 8.545594)  # the simulated vehicle's origin (PX4 SITL's)
 

@@ -12,15 +12,15 @@ import time
 import numpy as np
 import pytest
 
-import groundstation.operator as operator_module
+import groundstation.console.operator as operator_module
 from common.mavlink.dialect import LandedState
 from common.mavlink.px4 import Px4Mode
-from groundstation.messages import LogKind
-from groundstation.operator import Operator
-from groundstation.operator_api import API, OperatorApi, Refused
-from groundstation.operator_host import EXPOSED, RemoteOperator
+from groundstation.console.api import API, OperatorApi, Refused
+from groundstation.console.host import EXPOSED, RemoteOperator
+from groundstation.console.message_log import LogKind
+from groundstation.console.operator import Operator
 from groundstation.trajectories import GoTo
-from sim.mavlink.server import ServerConfig
+from sim.server import ServerConfig
 
 
 def test_the_operator_and_its_remote_proxy_expose_the_whole_api():

@@ -17,14 +17,14 @@ from common.mavlink.dialect import LandedState, mavlink, mavutil
 from common.mavlink.px4 import Px4Mode
 from common.mavlink.tlog import RECEIVED, SENT, TlogReader
 from groundstation.cli import main
-from groundstation.console import summary_table
+from groundstation.commands.fly_progress import summary_table
 from groundstation.flight.result import FlightResult, Outcome
+from groundstation.flight.session import open_session
 from groundstation.mission.runner import MissionRunner, Phase
 from groundstation.mission.schema import parse_mission
-from groundstation.session import open_session
 from sim.gains import CommanderParams
-from sim.mavlink.server import ServerConfig
 from sim.params import BatteryParams, SimParams
+from sim.server import ServerConfig
 
 ROOT = Path(__file__).resolve().parents[2]
 LONG = """
@@ -337,7 +337,7 @@ def test_fly_exit_status_2_on_a_bad_mission(tmp_path, capsys):
 
 
 def test_fly_exit_status_3_without_a_vehicle(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr("groundstation.session.CONNECT_TIMEOUT", 1.5)
+    monkeypatch.setattr("groundstation.flight.session.CONNECT_TIMEOUT", 1.5)
     status = main(
         [
             "fly",

@@ -8,7 +8,7 @@ import threading
 import pytest
 
 from common.frames import ned_to_enu
-from groundstation.streamer import SetpointStreamer, setpoint_message
+from groundstation.flight.streamer import SetpointStreamer, setpoint_message
 from groundstation.trajectories import GoTo, Hover
 
 

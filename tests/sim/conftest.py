@@ -1,5 +1,4 @@
-"""Shared fixtures for the simulator's tests: quiet parameters, raw physics records, and
-scripted vehicle states for the endpoint's parts (commander, navigator)."""
+"""Shared fixtures for the simulator's tests: quiet parameters and raw physics records."""
 
 import dataclasses
 import math
@@ -8,9 +7,7 @@ import numpy as np
 import pytest
 
 from common.param_schema import to_record
-from sim.battery import BatteryState
 from sim.dynamics.rigid_body import NX, ON_GROUND, POS, QUAT, ROTOR
-from sim.mavlink.vehicle_backend import GpsReport, VehicleState
 from sim.params import EnvironmentParams, SensorParams, SimParams
 from sim.rotation import quat_from_euler
 
@@ -50,27 +47,3 @@ def state(pos=(0.0, 0.0, 3.0), euler=(0.0, 0.0, 0.0), rotor=0.0, on_ground=False
     x[ROTOR : ROTOR + 4] = rotor
     x[ON_GROUND] = 1.0 if on_ground else 0.0
     return x
-
-
-def vehicle_state(
-    t: float, pos=(0.0, 0.0, 0.0), landed: bool = False, charge: float = 0.9, yaw: float = 0.0
-) -> VehicleState:
-    """What a backend would report: at `pos` (world ENU), still, level, heading `yaw`."""
-    p = np.array(pos, dtype=float)
-    return VehicleState(
-        time=t,
-        pos_enu=p,
-        vel_enu=np.zeros(3),
-        q_enu_flu=quat_from_euler(0.0, 0.0, yaw),
-        euler_enu=(0.0, 0.0, yaw),
-        omega_flu=np.zeros(3),
-        baro_height=p[2],
-        gps=GpsReport(p.copy(), np.zeros(3), 3, 10, 0.8, 1),
-        battery=BatteryState(12.0, 2.0, charge, 100.0),
-        armed=True,
-        landed=landed,
-        estimator_ok=True,
-        thrust=0.3,
-        vel_sp_enu=np.full(3, math.nan),
-        att_sp_enu=(0.0, 0.0, yaw),
-    )

@@ -19,7 +19,7 @@ import pytest
 from common.mavlink.impair import parse_impairment
 from common.mavlink.tlog import RECEIVED, SENT, TlogReader
 from groundstation.cli import main
-from groundstation.session import open_session
+from groundstation.flight.session import open_session
 
 SMOKE = str(Path(__file__).resolve().parents[2] / "missions" / "smoke.toml")
 

@@ -15,11 +15,11 @@ from pathlib import Path
 import pytest
 
 from groundstation.flight.result import Outcome
+from groundstation.flight.session import open_session, sim_params
 from groundstation.mission.runner import MissionRunner
 from groundstation.mission.schema import load_mission
-from groundstation.session import open_session, sim_params
-from sim.mavlink.server import ServerConfig
 from sim.params import EnvironmentParams, SensorParams, SimParams
+from sim.server import ServerConfig
 
 MISSIONS = sorted((Path(__file__).resolve().parents[2] / "missions").glob("*.toml"))
 

@@ -15,11 +15,11 @@ from common.mavlink.dialect import mavlink
 from common.mavlink.impair import parse_impairment
 from common.mavlink.tlog import RECEIVED, SENT, TlogReader, TlogWriter
 from groundstation.flight.result import Outcome
+from groundstation.flight.session import open_session
 from groundstation.mission.runner import MissionRunner, Phase
 from groundstation.mission.schema import parse_mission
-from groundstation.session import open_session
-from sim.mavlink.server import ServerConfig
 from sim.params import BatteryParams, SimParams
+from sim.server import ServerConfig
 
 SOAK = """
 name = "soak"

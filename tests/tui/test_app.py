@@ -17,15 +17,15 @@ from textual.widgets import Input, Select
 from common.mavlink.dialect import LandedState, Severity
 from common.mavlink.impair import parse_impairment
 from common.mavlink.px4 import Px4Mode
-from groundstation.messages import LogKind
-from groundstation.operator import Operator
+from groundstation.console.message_log import LogKind
+from groundstation.console.operator import Operator
 from groundstation.tui.app import HummingbirdApp
 from groundstation.tui.screens.confirm import ConfirmScreen
 from groundstation.tui.screens.help import HelpScreen
 from groundstation.tui.screens.param import ParamScreen
 from groundstation.tui.widgets.status_bar import StatusBar
 from groundstation.tui.widgets.trajectory_form import TrajectoryForm
-from sim.mavlink.server import InProcessVehicle, ServerConfig
+from sim.server import InProcessVehicle, ServerConfig
 from tests.tui.conftest import Relay, plain, wait_for
 
 

@@ -15,12 +15,12 @@ import pytest
 
 from common.mavlink.dialect import LandedState
 from common.mavlink.px4 import Px4Mode
-from groundstation.link import LinkState, LinkStatus
-from groundstation.messages import LogKind, LogLine
-from groundstation.operator import Operator
-from groundstation.operator_api import OperatorState
-from groundstation.streamer import StreamStats
-from groundstation.telemetry import VehicleTelemetry
+from groundstation.console.api import OperatorState
+from groundstation.console.message_log import LogKind, LogLine
+from groundstation.console.operator import Operator
+from groundstation.flight.streamer import StreamStats
+from groundstation.link.telemetry import VehicleTelemetry
+from groundstation.link.vehicle_link import LinkState, LinkStatus
 from groundstation.trajectories import Rectangle
 from groundstation.tui.app import HummingbirdApp
 

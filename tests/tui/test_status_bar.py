@@ -12,10 +12,10 @@ from textual.geometry import Region
 
 from common.mavlink.dialect import LandedState
 from common.mavlink.px4 import Px4Mode
-from groundstation.link import LinkState, LinkStatus
+from groundstation.console.api import OperatorState
+from groundstation.link.telemetry import VehicleTelemetry
+from groundstation.link.vehicle_link import LinkState, LinkStatus
 from groundstation.mission.runner import Phase
-from groundstation.operator_api import OperatorState
-from groundstation.telemetry import VehicleTelemetry
 from groundstation.tui.widgets.status_bar import StatusBar
 
 CSS = Path(__file__).resolve().parents[2] / "groundstation" / "tui" / "app.tcss"

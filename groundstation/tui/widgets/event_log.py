@@ -10,7 +10,7 @@ from rich.text import Text
 from textual.events import Resize
 from textual.widgets import RichLog
 
-from groundstation.messages import LogKind, LogLine
+from groundstation.console.message_log import LogKind, LogLine
 
 KIND_MARK = {
     LogKind.VEHICLE: "VEH",

@@ -1,6 +1,6 @@
 """Live plots: the x-y track against the reference path, height against time, and the
 tracking error against time (textual-plotext). They redraw from the screen's copy of the
-operator's bounded track (`groundstation.track`) at the screen's refresh (10 Hz), decimated
+operator's bounded track (`groundstation.console.track`) at the screen's refresh (10 Hz), decimated
 so a long flight costs the same."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 from textual_plotext import PlotextPlot
 
-from groundstation.operator_api import OperatorState
+from groundstation.console.api import OperatorState
 
 POINTS = 300
 """At most this many points per line."""
@@ -57,7 +57,7 @@ class TrackPlot(_Plot):
     preview: np.ndarray | None = None
 
     def show(self, st: OperatorState, track: np.ndarray) -> None:
-        """Draw the track (rows of `groundstation.track`)."""
+        """Draw the track (rows of `groundstation.console.track`)."""
         plt = self._start()
         home = st.home
         path = (

@@ -7,8 +7,8 @@ from __future__ import annotations
 from rich.text import Text
 from textual.widgets import Static
 
-from groundstation.link import LinkState
-from groundstation.operator_api import OperatorState
+from groundstation.console.api import OperatorState
+from groundstation.link.vehicle_link import LinkState
 from groundstation.tui.format import GPS_FIX, clock, mode_text, num
 
 

@@ -9,7 +9,7 @@ from rich.table import Table
 from rich.text import Text
 from textual.widgets import Static
 
-from groundstation.operator_api import OperatorState
+from groundstation.console.api import OperatorState
 from groundstation.tui.format import num
 
 

@@ -1,0 +1,3 @@
+"""The emulated AscTec LLP: the simulated Hummingbird behind the stock low-level processor's
+serial protocol (`llp`), on a pseudo-terminal or a TCP port paced at the baud rate
+(`serial_server`); the codec is `asctec`."""

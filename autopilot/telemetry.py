@@ -1,0 +1,453 @@
+"""Telemetry: the messages a PX4 quadrotor streams, built from a `VehicleState`, and the
+per-link schedule of their rates (SET_MESSAGE_INTERVAL, REQUEST_MESSAGE).
+
+Frames change here and nowhere else on the way out: the state is world ENU / body FLU
+(`common.frames`), MAVLink is local NED / body FRD. Default rates follow PX4's "normal" mode for
+ground-station links and its "onboard" mode for the offboard-API link (14540).
+
+Why one module of 400 lines: one short builder per message a PX4 quadrotor streams, and
+the schedule that says when each is due; splitting them would scatter the one frame change.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from autopilot.commander import Commander
+from autopilot.vehicle_backend import VehicleState
+from common.frames import (
+    enu_to_ned,
+    enu_to_ned_floats,
+    euler_enu_to_ned,
+    local_to_geodetic,
+    quat_enu_flu_to_ned_frd,
+    rates_flu_to_frd,
+    yaw_enu_to_ned,
+)
+from common.mavlink.dialect import IGNORE_YAW, IGNORE_YAW_RATE, VECTOR_BITS, Message, mavlink
+from common.mavlink.px4 import Px4Mode
+from sim.rotation import quat_from_euler
+from sim.setpoint import empty_setpoint
+
+__all__ = ["DEFAULT_RATES", "StreamSchedule", "TelemetryBuilder"]
+
+M = mavlink
+# message id -> (normal rate, onboard rate) [Hz]
+DEFAULT_RATES: dict[int, tuple[float, float]] = {
+    M.MAVLINK_MSG_ID_HEARTBEAT: (1.0, 1.0),
+    M.MAVLINK_MSG_ID_SYS_STATUS: (1.0, 5.0),
+    M.MAVLINK_MSG_ID_SYSTEM_TIME: (1.0, 1.0),
+    M.MAVLINK_MSG_ID_GPS_RAW_INT: (1.0, 5.0),
+    M.MAVLINK_MSG_ID_ATTITUDE: (15.0, 50.0),
+    M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: (10.0, 50.0),
+    M.MAVLINK_MSG_ID_ATTITUDE_TARGET: (0.0, 0.0),
+    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: (1.0, 30.0),
+    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: (5.0, 50.0),
+    M.MAVLINK_MSG_ID_MISSION_CURRENT: (1.0, 1.0),
+    M.MAVLINK_MSG_ID_VFR_HUD: (4.0, 10.0),
+    M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: (1.5, 10.0),
+    M.MAVLINK_MSG_ID_ALTITUDE: (1.0, 10.0),
+    M.MAVLINK_MSG_ID_BATTERY_STATUS: (0.5, 0.5),
+    M.MAVLINK_MSG_ID_HOME_POSITION: (0.5, 0.5),
+    M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: (1.0, 5.0),
+}
+ONE_SHOT = {M.MAVLINK_MSG_ID_AUTOPILOT_VERSION}
+"""Messages sent only when asked for (REQUEST_MESSAGE), never streamed."""
+
+PX4_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255
+"""AUTOPILOT_VERSION.flight_sw_version: the PX4 release whose MAVLink behaviour this follows
+(1.15.0, official); QGroundControl warns below 1.4.1."""
+CAPABILITIES = (
+    M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+    | M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+    | M.MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION
+    | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+)
+"""What this vehicle really does (no fence or rally plans, no FTP, no terrain)."""
+
+SENSORS = (
+    M.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | M.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    | M.MAV_SYS_STATUS_SENSOR_GPS
+    | M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+    | M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | M.MAV_SYS_STATUS_SENSOR_YAW_POSITION
+    | M.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+    | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+    | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    | M.MAV_SYS_STATUS_AHRS
+    | M.MAV_SYS_STATUS_SENSOR_BATTERY
+)
+ALWAYS_HEALTHY = SENSORS & ~(
+    M.MAV_SYS_STATUS_SENSOR_GPS
+    | M.MAV_SYS_STATUS_AHRS
+    | M.MAV_SYS_STATUS_SENSOR_BATTERY
+    | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+)
+
+
+@dataclass
+class LinkCounters:
+    """What went wrong on the links, reported in SYS_STATUS."""
+
+    bad_packets: int = 0  # garbage, bad CRC, truncated, unknown ids, bad signatures
+    bad_signatures: int = 0  # with signing on: unsigned, wrongly signed or replayed
+    refused: int = 0  # setpoints and commands refused as invalid (NaN, absurd)
+    other_system: int = 0  # messages addressed to another system
+    faults: int = 0  # messages whose handling failed (a bug: logged with its traceback)
+    received: int = 0
+    setpoints: int = 0  # offboard setpoints that came (duplicates too)
+    setpoints_applied: int = 0  # of those, given to the commander
+    setpoints_refused: int = 0  # of those, refused as invalid (also in `refused`)
+
+
+class StreamSchedule:
+    """Which messages one link streams, at what interval, and when each is next due."""
+
+    def __init__(self, onboard: bool, now: float) -> None:
+        self.onboard = onboard
+        self.interval: dict[int, float] = {}
+        self.next_due: dict[int, float] = {}
+        for msg_id in DEFAULT_RATES:
+            self.set_rate(msg_id, 0, now)
+
+    def default_interval(self, msg_id: int) -> float:
+        """The default interval [s] of a streamable message."""
+        normal, onboard = DEFAULT_RATES[msg_id]
+        rate = onboard if self.onboard else normal
+        return 1.0 / rate if rate > 0 else math.inf  # 0: streamed only when asked for
+
+    def set_rate(self, msg_id: int, interval_us: float, now: float) -> bool:
+        """SET_MESSAGE_INTERVAL: interval [us], 0 the default, -1 off. False if not streamable."""
+        if msg_id not in DEFAULT_RATES:
+            return False
+        if interval_us < 0 or (interval_us == 0 and math.isinf(self.default_interval(msg_id))):
+            self.interval.pop(msg_id, None)
+            self.next_due.pop(msg_id, None)
+            return True
+        seconds = self.default_interval(msg_id) if interval_us == 0 else interval_us * 1e-6
+        self.interval[msg_id] = max(seconds, 1e-3)
+        self.next_due[msg_id] = now
+        return True
+
+    def due(self, now: float) -> list[int]:
+        """Messages due at `now`; their next time is advanced by whole intervals (no drift)."""
+        out = []
+        for msg_id, t in self.next_due.items():
+            if t <= now + 1e-9:
+                out.append(msg_id)
+                step = self.interval[msg_id]
+                n = max(1, math.floor((now - t) / step) + 1)
+                self.next_due[msg_id] = t + n * step
+        return out
+
+
+@dataclass
+class TelemetryBuilder:
+    """Builds every streamed or requested message for one vehicle."""
+
+    sysid: int
+    origin: tuple[float, float, float]
+    commander: Commander
+    counters: LinkCounters
+    epoch: float = 0.0  # wall time [s since 1970] at the vehicle's boot
+    battery_cells: int = 3
+    setpoint: np.ndarray = field(default_factory=empty_setpoint)
+    """The setpoint record being flown (the endpoint sets it every tick)."""
+
+    def __post_init__(self) -> None:
+        if not self.epoch:
+            self.epoch = time.time()
+        self._builders: dict[int, Callable[[VehicleState], Message]] = {
+            M.MAVLINK_MSG_ID_HEARTBEAT: self.heartbeat,
+            M.MAVLINK_MSG_ID_SYS_STATUS: self.sys_status,
+            M.MAVLINK_MSG_ID_SYSTEM_TIME: self.system_time,
+            M.MAVLINK_MSG_ID_GPS_RAW_INT: self.gps_raw_int,
+            M.MAVLINK_MSG_ID_ATTITUDE: self.attitude,
+            M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: self.attitude_quaternion,
+            M.MAVLINK_MSG_ID_ATTITUDE_TARGET: self.attitude_target,
+            M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: self.local_position_ned,
+            M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self.global_position_int,
+            M.MAVLINK_MSG_ID_MISSION_CURRENT: self.mission_current,
+            M.MAVLINK_MSG_ID_VFR_HUD: self.vfr_hud,
+            M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: self.position_target_local_ned,
+            M.MAVLINK_MSG_ID_ALTITUDE: self.altitude,
+            M.MAVLINK_MSG_ID_BATTERY_STATUS: self.battery_status,
+            M.MAVLINK_MSG_ID_HOME_POSITION: self.home_position,
+            M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: self.extended_sys_state,
+            M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self.autopilot_version,
+        }
+
+    def can_build(self, msg_id: int) -> bool:
+        """This message can be streamed or requested."""
+        return msg_id in self._builders
+
+    def build(self, msg_id: int, st: VehicleState) -> Message:
+        """The message `msg_id` for state `st`."""
+        return self._builders[msg_id](st)
+
+    # -- helpers ------------------------------------------------------------------------
+
+    @staticmethod
+    def _ms(st: VehicleState) -> int:
+        return int(st.time * 1000) & 0xFFFFFFFF
+
+    def _lla(self, pos_enu: np.ndarray) -> tuple[float, float, float]:
+        return local_to_geodetic(pos_enu, self.origin)
+
+    # -- messages -----------------------------------------------------------------------
+
+    def heartbeat(self, st: VehicleState) -> Message:
+        """HEARTBEAT as a PX4 quadrotor: custom-mode flag always, armed flag when armed."""
+        c = self.commander
+        base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        if c.armed:
+            base |= M.MAV_MODE_FLAG_SAFETY_ARMED
+        if c.mode in (Px4Mode.POSCTL,):
+            base |= M.MAV_MODE_FLAG_STABILIZE_ENABLED | M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+        elif c.mode == Px4Mode.OFFBOARD or c.mode.is_auto:
+            base |= (
+                M.MAV_MODE_FLAG_AUTO_ENABLED
+                | M.MAV_MODE_FLAG_GUIDED_ENABLED
+                | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+            )
+        return M.MAVLink_heartbeat_message(
+            M.MAV_TYPE_QUADROTOR,
+            M.MAV_AUTOPILOT_PX4,
+            base,
+            c.mode.custom_mode,
+            c.system_status(),
+            3,
+        )
+
+    def sensor_health(self, st: VehicleState) -> int:
+        """SYS_STATUS health bits, with the pre-arm bit when arming would pass its checks."""
+        health = ALWAYS_HEALTHY
+        if st.gps.fix_type >= 3:
+            health |= M.MAV_SYS_STATUS_SENSOR_GPS
+        if st.position_ok:
+            health |= M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+        if st.rc_ok:
+            health |= M.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
+        if st.estimator_ok:
+            health |= M.MAV_SYS_STATUS_AHRS
+        if st.battery.remaining >= self.commander.params.battery_critical:
+            health |= M.MAV_SYS_STATUS_SENSOR_BATTERY
+        if self.commander.preflight_problem(st) is None:
+            health |= M.MAV_SYS_STATUS_PREARM_CHECK
+        return health
+
+    def sys_status(self, st: VehicleState) -> Message:
+        """SYS_STATUS: sensors, battery, and the link error counters."""
+        b = st.battery
+        n = self.counters
+        drop = int(10000 * n.bad_packets / max(1, n.received + n.bad_packets))
+        present = SENSORS | M.MAV_SYS_STATUS_PREARM_CHECK
+        if st.rc_ok is not None:  # the bridge: the R/C and its serial switch
+            present |= M.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
+        return M.MAVLink_sys_status_message(
+            present,
+            present,
+            self.sensor_health(st),
+            100,
+            int(b.voltage * 1000),
+            int(b.current * 100),
+            int(round(b.remaining * 100)),
+            min(drop, 10000),
+            min(n.bad_packets, 65535),
+            min(n.refused, 65535),
+            min(n.other_system, 65535),
+            min(st.link_errors, 65535),
+            min(n.faults, 65535),
+        )
+
+    def system_time(self, st: VehicleState) -> Message:
+        """SYSTEM_TIME: wall time of boot plus the vehicle's time."""
+        return M.MAVLink_system_time_message(int((self.epoch + st.time) * 1e6), self._ms(st))
+
+    def gps_raw_int(self, st: VehicleState) -> Message:
+        """GPS_RAW_INT of the receiver's latest fix."""
+        g = st.gps
+        lat, lon, alt = self._lla(g.pos_enu)
+        speed = math.hypot(g.vel_enu[0], g.vel_enu[1])
+        cog = (math.degrees(yaw_enu_to_ned(math.atan2(g.vel_enu[1], g.vel_enu[0]))) + 360) % 360
+        return M.MAVLink_gps_raw_int_message(
+            int(st.time * 1e6),
+            g.fix_type,
+            round(lat * 1e7),
+            round(lon * 1e7),
+            round(alt * 1000),
+            int(g.hdop * 100),
+            int(g.hdop * 150),
+            int(speed * 100),
+            int(cog * 100) if speed > 0.2 else 65535,
+            g.satellites,
+        )
+
+    def attitude(self, st: VehicleState) -> Message:
+        """ATTITUDE (NED/FRD)."""
+        roll, pitch, yaw = euler_enu_to_ned(*st.euler_enu)
+        w = st.omega_flu  # FLU -> FRD as plain floats (50 Hz: no array to build)
+        return M.MAVLink_attitude_message(
+            self._ms(st), roll, pitch, yaw, float(w[0]), -float(w[1]), -float(w[2])
+        )
+
+    def attitude_quaternion(self, st: VehicleState) -> Message:
+        """ATTITUDE_QUATERNION (FRD in NED)."""
+        q = quat_enu_flu_to_ned_frd(st.q_enu_flu)
+        w = rates_flu_to_frd(st.omega_flu)
+        return M.MAVLink_attitude_quaternion_message(
+            self._ms(st), q[0], q[1], q[2], q[3], w[0], w[1], w[2], (0, 0, 0, 0)
+        )
+
+    def attitude_target(self, st: VehicleState) -> Message:
+        """ATTITUDE_TARGET: the attitude and body-rate setpoints the loops are given (for
+        identifying the rate loop from a log)."""
+        roll, pitch, yaw = st.att_sp_enu
+        q = quat_enu_flu_to_ned_frd(quat_from_euler(roll, pitch, yaw))
+        w = rates_flu_to_frd(np.nan_to_num(st.rate_sp_flu))
+        return M.MAVLink_attitude_target_message(
+            self._ms(st), 0, q.tolist(), w[0], w[1], w[2], min(1.0, max(0.0, st.thrust))
+        )
+
+    def local_position_ned(self, st: VehicleState) -> Message:
+        """LOCAL_POSITION_NED of the estimate."""
+        p, v = enu_to_ned_floats(st.pos_enu), enu_to_ned_floats(st.vel_enu)  # 50 Hz
+        return M.MAVLink_local_position_ned_message(
+            self._ms(st), p[0], p[1], p[2], v[0], v[1], v[2]
+        )
+
+    def global_position_int(self, st: VehicleState) -> Message:
+        """GLOBAL_POSITION_INT from the estimate and the local origin."""
+        lat, lon, alt = self._lla(st.pos_enu)
+        v = enu_to_ned(st.vel_enu)
+        rel = st.pos_enu[2] - self.commander.home_enu[2]
+        hdg = (math.degrees(yaw_enu_to_ned(st.euler_enu[2])) + 360.0) % 360.0
+        return M.MAVLink_global_position_int_message(
+            self._ms(st),
+            round(lat * 1e7),
+            round(lon * 1e7),
+            round(alt * 1000),
+            round(rel * 1000),
+            int(v[0] * 100),
+            int(v[1] * 100),
+            int(v[2] * 100),
+            int(hdg * 100) % 36000,
+        )
+
+    def mission_current(self, st: VehicleState) -> Message:
+        """MISSION_CURRENT: the item flown (or next) and the plan's size."""
+        nav = self.commander.nav
+        return M.MAVLink_mission_current_message(
+            nav.mission_seq, len(nav.mission), nav.mission_state, 0
+        )
+
+    def vfr_hud(self, st: VehicleState) -> Message:
+        """VFR_HUD: speeds, heading, throttle, altitude, climb."""
+        ground = math.hypot(st.vel_enu[0], st.vel_enu[1])
+        hdg = int((math.degrees(yaw_enu_to_ned(st.euler_enu[2])) + 360.0) % 360.0)
+        return M.MAVLink_vfr_hud_message(
+            ground,
+            ground,
+            hdg,
+            int(round(st.thrust * 100)),
+            self.origin[2] + st.pos_enu[2],
+            st.vel_enu[2],
+        )
+
+    def position_target_local_ned(self, st: VehicleState) -> Message:
+        """POSITION_TARGET_LOCAL_NED: the setpoint in use (unset fields NaN and masked)."""
+        sp = self.setpoint[0]
+        mask = 0
+        pos = enu_to_ned(sp["pos"])
+        vel = enu_to_ned(sp["vel"])
+        acc = enu_to_ned(sp["acc"])
+        for vector, bits in zip((pos, vel, acc), VECTOR_BITS, strict=True):
+            for i in range(3):
+                mask |= bits[i] if not math.isfinite(vector[i]) else 0
+        yaw = yaw_enu_to_ned(sp["yaw"]) if math.isfinite(sp["yaw"]) else math.nan
+        mask |= IGNORE_YAW if not math.isfinite(yaw) else 0
+        mask |= IGNORE_YAW_RATE
+        return M.MAVLink_position_target_local_ned_message(
+            self._ms(st), M.MAV_FRAME_LOCAL_NED, int(mask), *pos, *vel, *acc, yaw, math.nan
+        )
+
+    def altitude(self, st: VehicleState) -> Message:
+        """ALTITUDE: AMSL, local, relative to home."""
+        amsl = self.origin[2] + st.pos_enu[2]
+        rel = st.pos_enu[2] - self.commander.home_enu[2]
+        return M.MAVLink_altitude_message(
+            int(st.time * 1e6), amsl, amsl, st.pos_enu[2], rel, math.nan, max(0.0, rel)
+        )
+
+    def battery_status(self, st: VehicleState) -> Message:
+        """BATTERY_STATUS of the flight pack (cell voltages as the pack's average)."""
+        b = st.battery
+        cells = self.battery_cells
+        volts = [int(b.voltage / cells * 1000)] * cells + [65535] * (10 - cells)
+        remaining_s = int(b.remaining * 1200) if b.current > 1.0 else 0
+        return M.MAVLink_battery_status_message(
+            0,
+            M.MAV_BATTERY_FUNCTION_ALL,
+            M.MAV_BATTERY_TYPE_LIPO,
+            32767,
+            volts,
+            int(b.current * 100),
+            int(b.consumed_mah),
+            -1,
+            int(round(b.remaining * 100)),
+            remaining_s,
+        )
+
+    def home_position(self, st: VehicleState) -> Message:
+        """HOME_POSITION: where the vehicle was armed (or booted)."""
+        home = self.commander.home_enu
+        lat, lon, alt = self._lla(home)
+        h = enu_to_ned(home)
+        return M.MAVLink_home_position_message(
+            round(lat * 1e7),
+            round(lon * 1e7),
+            round(alt * 1000),
+            h[0],
+            h[1],
+            h[2],
+            (1.0, 0.0, 0.0, 0.0),
+            0.0,
+            0.0,
+            0.0,
+            int(st.time * 1e6),
+        )
+
+    def extended_sys_state(self, st: VehicleState) -> Message:
+        """EXTENDED_SYS_STATE: multicopter, and the landed state."""
+        return M.MAVLink_extended_sys_state_message(
+            M.MAV_VTOL_STATE_MC, self.commander.landed_state(st)
+        )
+
+    def autopilot_version(self, st: VehicleState) -> Message:
+        """AUTOPILOT_VERSION with honest capability bits."""
+        custom = list(b"hbgcs\0\0\0")
+        return M.MAVLink_autopilot_version_message(
+            CAPABILITIES,
+            PX4_VERSION,
+            0,
+            0,
+            0,
+            custom,
+            [0] * 8,
+            [0] * 8,
+            0,
+            0,
+            0x4842_0000_0000 | self.sysid,
+        )

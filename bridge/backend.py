@@ -1,0 +1,555 @@
+"""The real Hummingbird as a `VehicleBackend`: the paper's outer loops on the bridge, the
+LLP's attitude and rate loops on the vehicle.
+
+Each serial cycle (at the rate `PollSchedule` chose for the baud) the bridge polls
+(`poll()`) and, as soon as the IMU reply is in (`control()`), updates its estimate, runs
+the same cascade kernel as the simulated vehicle (`sim.control.cascade`: position PID,
+speed PID, altitude sliding mode, land detector) on the setpoint the endpoint gave, and
+sends the result as a CTRL_INPUT: roll and pitch as tilt sticks, the heading hold as a
+yaw-rate stick kept below the motor gesture, the collective as thrust counts through the
+thrust per count estimated in flight (`bridge.hover`). A body-rates setpoint is
+integrated into an attitude, since the LLP's sticks are attitude.
+
+Who has the vehicle: the bridge commands only motors it started (`bridge.motor_switch`)
+or took over (a forced arm with `allow_takeover`, ramping from the pilot's throttle); motors
+the R/C started are the pilot's, reported as not landed. It lets go to the R/C (every ctrl
+bit clear; the endpoint is told by `take_release` and disarms without a kill, and a new arm
+is needed) when the serial link is lost, LL_STATUS shows the serial switch off, another
+flight mode or an emergency (`bridge.llp_mode`), IMU frames stop, the motors stop under
+it, or its loop stalls (`hands_off`). Arming needs the LLP in acc mode with the serial
+switch on, and a passed bench check of this vehicle (`bridge.check_file`) unless run
+`unchecked`.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from asctec import units
+from asctec.gesture import Gesture
+from asctec.packets import CTRL_ALL, CtrlInput, GpsData, ImuCalcData, LLStatus, RcData
+from asctec.protocol import encode_ctrl_input, encode_poll
+from autopilot.vehicle_backend import VehicleState
+from bridge.check_file import CheckFile
+from bridge.estimator import BridgeEstimator
+from bridge.hover import ThrustRatio
+from bridge.llp_link import LlpLink
+from bridge.llp_mode import ACC, EMERGENCY, MODE_MASK, describe, mode_problem
+from bridge.motor_switch import STATUS_LAG, MotorSwitch
+from bridge.schedule import FixTracker, PollSchedule
+from common.mavlink.dialect import Severity
+from common.param_schema import to_record
+from sim.battery import BatteryState, charge_from_voltage
+from sim.control.cascade import CTRL_DTYPE, cascade_reset, cascade_update, thrust_max
+from sim.control.control_math import limit_norm2
+from sim.estimator import EST_DTYPE
+from sim.jit import kernel_records
+from sim.params import SimParams
+from sim.rotation import wrap_pi
+from sim.setpoint import KIND_RATES, as_setpoint, empty_setpoint
+
+__all__ = ["BridgeBackend", "BridgeSafety"]
+
+log = logging.getLogger("hummingbird.bridge")
+
+YAW_LIMIT = 1700
+"""Largest yaw stick in flight: well below the motor start/stop gesture (ETH clamps here)."""
+YAW_LIMIT_LOW = 1000
+"""Largest yaw stick while the thrust is below `LOW_THRUST` (near the gesture's minimum
+thrust), unless the bench check measured what is safe at zero thrust."""
+LOW_THRUST = 400
+"""Thrust counts below which the yaw stick is held to the low limit."""
+STATUS_STALE = 1.5
+"""LL_STATUS older than this [s] says nothing: the motors count as stopped."""
+STATUS_OVERDUE = 0.6
+"""[s] LL_STATUS older than this (its 2 Hz reply missed) is polled at 10 Hz until one comes:
+the ten polls before `STATUS_STALE` would all have to be lost."""
+IMU_STALE = 0.25
+"""Seconds without IMU_CALCDATA after which the bridge lets go (other frames may still come)."""
+AIRBORNE = 0.3
+"""Height [m] above the ground reference above which the vehicle is in the air: the land
+detector's verdict is not taken there, and the thrust estimate learns."""
+LANDED_PERSIST = 3.0
+"""Seconds the land detector must hold its verdict above `AIRBORNE` before it is taken."""
+TAKEOVER_RAMP = 1.0
+"""Seconds over which a take-over blends the pilot's throttle into the cascade's."""
+HANDS_OFF = CtrlInput.make(0, 0, 0, 0, 0)
+
+
+@dataclass(frozen=True)
+class BridgeSafety:
+    """What the bridge may do with the vehicle beyond its own start and stop."""
+
+    check: CheckFile | None = None
+    """The vehicle's bench check; None: arming is refused unless `unchecked`."""
+    unchecked: bool = False
+    """Fly without a bench check (loud: the bridge says so on every arm)."""
+    allow_takeover: bool = False
+    """A forced arm over motors the R/C started takes over at the current height."""
+
+
+class BridgeBackend:
+    """The vehicle on the other end of an `LlpLink`; `poll()` then `control()` once per
+    serial cycle. Computing the command on a fresh IMU sample matters: at 57600 baud the
+    reply takes most of a 25 ms cycle, and a command computed on a sample that is sometimes
+    new and sometimes not makes the speed loop's derivative ring at the cycle rate."""
+
+    def __init__(
+        self,
+        link: LlpLink,
+        schedule: PollSchedule,
+        params: SimParams,
+        axes: units.Axes = "ned",
+        gesture: Gesture = "sdk",
+        origin: tuple[float, float, float] | None = None,
+        clock: Callable[[], float] = time.monotonic,
+        safety: BridgeSafety | None = None,
+    ) -> None:
+        self.link = link
+        self.schedule = schedule
+        self.axes = axes
+        self.clock = clock
+        self.safety = safety or BridgeSafety()
+        self._t0 = clock()
+        self.estimator = BridgeEstimator(axes, params.estimator, origin)
+        self.ctrl = np.zeros(1, CTRL_DTYPE)
+        self.ctrl[0]["landed"] = 1.0
+        self.est = np.zeros(1, EST_DTYPE)
+        self.setpoint = empty_setpoint()
+        self.update_params(params)
+        check = self.safety.check.vehicle if self.safety.check else None
+        self.switch = MotorSwitch(gesture, clock, check.status_lag if check else STATUS_LAG)
+        self.yaw_limit_low = (
+            max(0, min(YAW_LIMIT, check.zero_thrust_yaw - 200)) if check else YAW_LIMIT_LOW
+        )
+        ratio = 1.0
+        if check and check.hover_thrust:
+            ratio = self._hover_counts() / check.hover_thrust
+        self.thrust_ratio = ThrustRatio(self._hover, ratio)
+        self.cycles = 0
+        self.last_command = CtrlInput()
+        self._armed_wanted = False  # the endpoint wants the motors on
+        self._in_command = False  # the bridge flies them (started or taken over)
+        self._ground = 0.0  # height of the ground [m, estimator z]
+        self._takeover: tuple[float, float] | None = None  # (when, pilot's throttle counts)
+        self._release: str | None = None  # why the bridge let go, for the endpoint (once)
+        self._stalled: str | None = None  # set by `hands_off` from another thread
+        self._notices: list[tuple[Severity, str]] = []
+        self._lock = threading.Lock()
+        self._flight_mode: int | None = None
+        self._last_motors = False  # what the last fresh LL_STATUS said
+        self._landed_claim = 0.0  # [s] the land detector claiming ground in the air
+        self._ratio_before_claim = self.thrust_ratio.snapshot()
+        self._switch_problem: str | None = None
+        self._gps_seen: float | None = None
+        self._rates_att = np.zeros(2)  # attitude a body-rates setpoint has reached
+        self.fixes = FixTracker(1.0 / schedule.rate)
+        self.last_write = -math.inf  # clock time of the last CTRL_INPUT written
+
+    # -- the VehicleBackend protocol -----------------------------------------------------
+
+    @property
+    def time(self) -> float:
+        """Seconds since the bridge started."""
+        return self.clock() - self._t0
+
+    def update_params(self, params: SimParams) -> None:
+        """New gains and limits from the parameter table."""
+        self.params = params
+        self._cg = kernel_records(to_record(params.controller))
+        self._vp = kernel_records(to_record(params.vehicle))
+        self._u1_max = float(thrust_max(self._vp[0]))
+        v = params.vehicle
+        self._mass = v.mass + v.payload_mass
+        self._hover = self._mass * params.environment.gravity
+
+    def _hover_counts(self) -> float:
+        """Thrust counts of a hover by the model."""
+        return self._hover / self._u1_max * units.THRUST_MAX
+
+    def arm(self) -> None:
+        """Start the motors with the stick gesture, or take over motors the R/C started
+        (once per request: the endpoint asks again every tick until the motors turn)."""
+        if self._armed_wanted:
+            return
+        why = self.arm_problem()
+        if why is None and self.motors_on and not self.safety.allow_takeover:
+            why = "the R/C pilot has the motors (take-over needs bridge --allow-takeover)"
+        if why is None and self.motors_on and not self.estimator.position_ok(self.clock()):
+            why = "no position estimate to take over with"
+        if why is not None:
+            self._release = why
+            return
+        if self.safety.unchecked:
+            self.notice(Severity.WARNING, "Arming WITHOUT a bench check of this vehicle")
+        self._armed_wanted = True
+        if self.motors_on:
+            self._take_over()
+        else:
+            self.switch.start()
+
+    def disarm(self) -> None:
+        """Stop the motors: thrust to zero at once, and the stop gesture (in the air, a
+        kill). Until LL_STATUS shows them stopped, the thrust stays at zero."""
+        self._armed_wanted = self._in_command = False
+        if self.switch.busy or self._motors() is True or self._last_motors:
+            self.switch.stop()
+
+    def release(self) -> None:
+        """Hand the vehicle to the R/C pilot: every ctrl bit clear from the next command."""
+        self._armed_wanted = self._in_command = False
+
+    def take_release(self) -> str | None:
+        """Why the bridge let go since last asked (an arm refused or a start that came to
+        nothing, or control handed to the R/C), once; None if it did not."""
+        failed = self.switch.take_failed_start()
+        if failed:
+            self._armed_wanted = False
+            return failed
+        why, self._release = self._release, None
+        return why
+
+    def take_notices(self) -> list[tuple[Severity, str]]:
+        """What the operator should hear (STATUSTEXT) since last asked."""
+        with self._lock:
+            out, self._notices = self._notices, []
+        return out
+
+    def set_setpoint(self, sp: np.ndarray) -> None:
+        """Fly to a `sim.setpoint` record from the next cycle on."""
+        self.setpoint[0] = as_setpoint(sp)
+
+    def state(self) -> VehicleState:
+        """The vehicle as the bridge sees it."""
+        e, c = self.estimator, self.ctrl[0]
+        now = self.clock()
+        status = self.link.latest(LLStatus)
+        volts = status[1].battery_voltage_1 * 1e-3 if status else 0.0
+        cells = self.params.battery.cells
+        battery = BatteryState(
+            volts, 0.0, charge_from_voltage(volts / cells) if volts else 0.0, 0.0
+        )
+        position_ok = e.position_ok(now)
+        ready = not self.link.lost and e.initialized and e.heading_ok and position_ok
+        known = self._motors()
+        motors = known if known is not None else self._last_motors  # stale: as last seen
+        ours = self._in_command or self._armed_wanted
+        rc_ok = (
+            status is not None
+            and now - status[0] < STATUS_STALE
+            and not status[1].flight_mode & EMERGENCY
+        )
+        return VehicleState(
+            time=self.time,
+            pos_enu=e.pos.copy(),
+            vel_enu=e.vel.copy(),
+            q_enu_flu=e.q.copy(),
+            euler_enu=e.euler,
+            omega_flu=e.omega.copy(),
+            baro_height=e.baro_height,
+            gps=e.gps,
+            battery=battery,
+            armed=motors,
+            landed=not motors or (ours and bool(c["landed"])),
+            estimator_ok=ready,
+            thrust=float(c["thrust"]) / self._u1_max,
+            vel_sp_enu=c["vel_sp"].copy(),
+            att_sp_enu=tuple(c["att_sp"].tolist()),
+            link_errors=self.link.errors,
+            position_ok=position_ok,
+            vehicle_problem=self.arm_problem(),
+            rc_ok=rc_ok,
+            pilot=motors and not ours and not self.switch.stopping,
+        )
+
+    # -- what the LLP says ----------------------------------------------------------------
+
+    def _motors(self) -> bool | None:
+        """LL_STATUS says the motors turn, or not; None when there is no fresh one."""
+        status = self.link.latest(LLStatus)
+        if status is None or self.clock() - status[0] >= STATUS_STALE:
+            return None
+        return bool(status[1].motors_on)
+
+    @property
+    def motors_on(self) -> bool:
+        """A fresh LL_STATUS says the motors turn."""
+        return self._motors() is True
+
+    def arm_problem(self) -> str | None:
+        """Why the bridge may not arm now (None: it may)."""
+        if self.link.lost:
+            return "no serial link to the LLP"
+        status = self.link.latest(LLStatus)
+        if status is None or self.clock() - status[0] >= STATUS_STALE:
+            return "no LL_STATUS from the LLP"
+        problem = mode_problem(status[1].flight_mode)
+        if problem is not None:
+            return problem
+        check = self.safety.check
+        if check is None:
+            if self.safety.unchecked:
+                return None
+            return "no bench check of this vehicle (bridge --check-file, or --unchecked)"
+        return check.problem() or check.mismatch(self.link.ack_code, status[1].flight_mode)
+
+    def notice(self, severity: Severity, text: str) -> None:
+        """Something for the operator (logged, and sent as STATUSTEXT)."""
+        log.log(logging.WARNING if severity <= Severity.WARNING else logging.INFO, "%s", text)
+        with self._lock:
+            self._notices.append((severity, text))
+
+    def _watch_status(self) -> None:
+        """Tell the operator when flightMode changes (the serial switch, the mode, an
+        emergency), and what the motor switch found."""
+        status = self.link.latest(LLStatus)
+        if status is not None:
+            bits = status[1].flight_mode & 0xFFFF & ~0x40  # "active" follows the commands
+            if bits != self._flight_mode:
+                self._flight_mode = bits
+                bad = mode_problem(bits) is not None
+                sev = Severity.WARNING if bad else Severity.INFO
+                self.notice(sev, f"LLP: {describe(bits)}")
+        if self.switch.problem != self._switch_problem:
+            self._switch_problem = self.switch.problem
+            if self.switch.problem:
+                self.notice(Severity.WARNING, self.switch.problem)
+
+    # -- who has the vehicle --------------------------------------------------------------
+
+    def _take_over(self) -> None:
+        """Fly motors the R/C started, from the current height, ramping from the throttle."""
+        rc = self.link.latest(RcData)
+        throttle = float(rc[1].out2) if rc is not None else self._hover_counts() / self.ratio
+        self._takeover = (self.clock(), throttle)
+        self._start_command(ground=0.0, landed=False)
+        self.notice(Severity.CRITICAL, f"Taking over from the R/C at {throttle:.0f} counts")
+
+    def _start_command(self, ground: float, landed: bool) -> None:
+        c = self.ctrl[0]
+        cascade_reset(c, self.estimator.euler[2])
+        c["landed"] = 1.0 if landed else 0.0
+        c["land_timer"] = 0.0
+        self._ground = ground
+        self._in_command = True
+
+    def _let_go(self, why: str) -> None:
+        """Hands off (ctrl bits clear) from this command on; the endpoint hears why."""
+        if self._in_command or self._armed_wanted:
+            log.warning("released to the R/C: %s", why)
+            self._release = why
+        self._armed_wanted = self._in_command = False
+        self._takeover = None
+
+    def hands_off(self, why: str) -> None:
+        """Let go at once, from any thread (the watchdog, the exit path): a command with
+        every ctrl bit clear goes out now, and the next cycle lets go for good."""
+        self._stalled = why
+        self.link.write(encode_ctrl_input(HANDS_OFF), "di")
+
+    @property
+    def commanding(self) -> bool:
+        """The bridge flies the vehicle (motors it started or took over)."""
+        return self._in_command
+
+    @property
+    def ratio(self) -> float:
+        """Thrust per count against the model's (estimated in flight)."""
+        return self.thrust_ratio.value
+
+    # -- the cycle ------------------------------------------------------------------------
+
+    def poll(self) -> None:
+        """The first half of a serial cycle: ask for this cycle's packets."""
+        self.link.imu_fresh.clear()
+        now = self.clock()
+        gps = self.fixes.wanted(now)
+        status = self.link.latest(LLStatus)
+        # a reply overdue (lost on the line) is asked for again at the fast rate at once:
+        # at 2 Hz, three lost in a row would leave it stale and let a flying vehicle go
+        overdue = status is None or now - status[0] > STATUS_OVERDUE
+        mask = self.schedule.mask(
+            self.cycles,
+            gps,
+            status_fast=self.switch.busy or overdue,
+            rc=self._pilot_flies(),
+        )
+        self.link.write(encode_poll(mask), "p")
+        self.cycles += 1
+
+    def _pilot_flies(self) -> bool:
+        return self.motors_on and not self._in_command
+
+    def control(self) -> CtrlInput:
+        """The second half, once the IMU reply is in (or the cycle is nearly over):
+        estimate, control, command. Returns the command sent."""
+        lost = self.link.check_health()
+        gps = self.link.latest(GpsData)
+        if gps is not None and gps[0] != self._gps_seen:
+            self._gps_seen = gps[0]
+            self.fixes.seen(gps[1])
+            self.estimator.take_fix(gps[1], gps[0])
+        imu = self.link.latest(ImuCalcData)
+        dt = None  # no new sample
+        if imu is not None and imu[0] != self.estimator.imu_time:
+            nominal = 1.0 / self.schedule.rate
+            dt = min(max(self.estimator.take_imu(*imu), 0.5 * nominal), 3.0 * nominal)
+        self._watch_status()
+        cmd = self._command(lost, dt)
+        self.link.write(encode_ctrl_input(cmd), "di")
+        self.last_write = self.clock()
+        self.last_command = cmd
+        return cmd
+
+    def cycle(self) -> CtrlInput:
+        """A whole cycle without waiting for the reply (before the endpoint is up)."""
+        self.poll()
+        return self.control()
+
+    def _command_problem(self) -> str | None:
+        """Why the bridge must let go now, while it commands (None: it may go on)."""
+        status = self.link.latest(LLStatus)
+        problem = mode_problem(status[1].flight_mode) if status is not None else None
+        if problem is not None:
+            return problem
+        imu_time = self.estimator.imu_time
+        if imu_time is None or self.clock() - imu_time > IMU_STALE:
+            return f"no IMU_CALCDATA for {IMU_STALE:g} s"
+        return None
+
+    def _command(self, lost: bool, dt: float | None) -> CtrlInput:
+        """The command of this cycle; `dt`: the time since the last IMU sample, None when
+        no new one came."""
+        if self._stalled is not None:
+            why, self._stalled = self._stalled, None
+            self._let_go(why)
+        motors = self._take_estimate(lost)
+        if lost:
+            self.switch.abandon("the serial link to the LLP is lost")
+            self._let_go("serial link to the LLP lost")
+            return HANDS_OFF  # the R/C has it
+        status = self.link.latest(LLStatus)
+        problem = mode_problem(status[1].flight_mode) if status is not None else None
+        if problem is not None and self.switch.stopping:
+            self.switch.abandon(problem)
+        gesture = self.switch.command(motors, status[0] if status else -math.inf)
+        if gesture is not None:
+            return gesture
+        if motors is None:
+            if self._in_command:
+                self._let_go(f"no LL_STATUS for {STATUS_STALE:g} s: the motors cannot be seen")
+            return HANDS_OFF
+        if not motors:
+            if self._in_command:
+                self._let_go("the motors stopped")
+            return HANDS_OFF
+        if not self._in_command:
+            if not self._armed_wanted:
+                self._learn_from_pilot(status, dt)
+                return HANDS_OFF  # motors the R/C started: the pilot's
+            self._start_command(ground=float(self.estimator.pos[2]), landed=True)  # it worked
+        problem = self._command_problem()
+        if problem is not None:
+            self._let_go(problem)
+            return HANDS_OFF
+        return self._fly(dt)
+
+    def _take_estimate(self, lost: bool) -> bool | None:
+        """The estimate into the cascade's record; what LL_STATUS says of the motors."""
+        c, e, est = self.ctrl[0], self.est[0], self.estimator
+        e["q"], e["euler"], e["omega"] = est.q, est.euler, est.omega
+        e["pos"], e["vel"] = est.pos, est.vel
+        motors = None if lost else self._motors()
+        if motors is not None:
+            self._last_motors = motors
+        c["armed"] = 1.0 if motors else 0.0
+        return motors
+
+    def _learn_from_pilot(self, status: tuple[float, LLStatus] | None, dt: float | None) -> None:
+        """The pilot's hover teaches the thrust estimate too (RC_DATA's throttle), in acc
+        mode only: elsewhere the stick is a climb rate."""
+        rc = self.link.latest(RcData)
+        acc_mode = status is not None and status[1].flight_mode & MODE_MASK == ACC
+        if rc is not None and acc_mode:
+            self._learn(rc[1].out2, dt)
+
+    def _fly(self, dt: float | None) -> CtrlInput:
+        """The cascade on a new sample (the last command again without one)."""
+        if dt is None:
+            if self.last_command.ctrl == CTRL_ALL:
+                return self.last_command  # no new sample: the loops wait for one
+            return self._sticks(0.0)
+        c = self.ctrl[0]
+        g = self.params.environment.gravity
+        cascade_update(c, self.setpoint[0], self.est[0], self._cg[0], self._vp[0], g, dt)
+        self._doubt_landing(dt)
+        if not c["landed"]:
+            self._learn(self.last_command.thrust, dt)
+        return self._sticks(dt)
+
+    def _doubt_landing(self, dt: float) -> None:
+        """The land detector's verdict in the air (more than `AIRBORNE` above the ground
+        reference) is taken only once it has held `LANDED_PERSIST` seconds, still: a vehicle
+        that hovers low on a wrong hover thrust must not have its thrust cut, but a height
+        that drifted must not keep a vehicle on the ground from being landed."""
+        c, est = self.ctrl[0], self.estimator
+        claimed = c["landed"] or c["contact"]
+        high = est.pos[2] - self._ground > AIRBORNE
+        if not (claimed and high) or abs(est.vel[2]) > 0.2:
+            self._landed_claim = 0.0
+            return
+        if self._landed_claim == 0.0:  # what is learned from here may be the ground's push
+            self._ratio_before_claim = self.thrust_ratio.snapshot()
+        self._landed_claim += dt
+        if not c["landed"]:
+            return
+        if self._landed_claim < LANDED_PERSIST:
+            c["landed"] = 0.0
+            c["land_timer"] = 0.0
+        else:  # on the ground after all (the height drifted): unlearn the claim's samples
+            self.thrust_ratio.restore(self._ratio_before_claim)
+
+    def _learn(self, counts: float, dt: float | None) -> None:
+        """One sample for the thrust-per-count estimate, if the vehicle is in the air with
+        the thrust well above idle: `counts` of thrust were flying it for `dt`."""
+        modelled = counts / units.THRUST_MAX * self._u1_max  # what they give by the model
+        high = self.estimator.pos[2] - self._ground > AIRBORNE
+        if dt and high and modelled > 0.3 * self._hover:
+            given = self._mass * float(self.estimator.specific_force[2])
+            self.thrust_ratio.update(given, modelled, dt)
+
+    def _sticks(self, dt: float) -> CtrlInput:
+        """The cascade's output as a CTRL_INPUT."""
+        c, cg, est = self.ctrl[0], self._cg[0], self.estimator
+        roll, pitch, yaw_sp = (float(v) for v in c["att_sp"])
+        ymax = math.radians(cg["yaw_rate_max_deg"])
+        yaw_rate = min(ymax, max(-ymax, cg["yaw_p"] * wrap_pi(yaw_sp - est.euler[2])))
+        if self.setpoint[0]["kind"] == KIND_RATES:
+            # the LLP takes an attitude: body rates are integrated into one (small angles)
+            tilt = math.radians(cg["tilt_max_deg"])
+            r, p = self._rates_att + c["rate_sp"][:2] * dt
+            self._rates_att = np.array(limit_norm2(float(r), float(p), tilt))
+            roll, pitch = (float(v) for v in self._rates_att)
+            yaw_rate = float(c["rate_sp"][2])
+        else:
+            self._rates_att = np.array([roll, pitch])
+        counts = float(c["thrust"]) / (self.ratio * self._u1_max) * units.THRUST_MAX
+        if self._takeover is not None:
+            since, throttle = self._takeover
+            a = (self.clock() - since) / TAKEOVER_RAMP
+            if a >= 1.0:
+                self._takeover = None
+            else:
+                counts = throttle + a * (counts - throttle)
+        thrust = max(0, min(units.THRUST_MAX, round(counts)))
+        limit = YAW_LIMIT if thrust >= LOW_THRUST else self.yaw_limit_low
+        pitch_stick, roll_stick = units.sticks_from_tilt(roll, pitch, self.axes)
+        yaw_stick = units.yaw_rate_to_stick(yaw_rate, self.axes, limit)
+        return CtrlInput.make(pitch_stick, roll_stick, yaw_stick, thrust, CTRL_ALL)
