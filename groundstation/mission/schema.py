@@ -61,13 +61,14 @@ names the file, the line and the key (e.g. "missions/x.toml:14: segment 2 (recta
 speed: must be a positive number of m/s up to 30, not -1"). Unknown keys are refused with the
 nearest known one suggested. Used by `groundstation check` and `fly`, and the UI.
 
-Why one module of 530 lines: the format's documentation (above) and its strict reader,
-with an error for every way a file can be wrong, belong together.
+This module reads the file and its top-level keys and tables; each segment is
+`groundstation.mission.segments`'s, the errors' wording and lines
+`groundstation.mission.errors`'s (`MissionError`, `TomlLines` and `SegmentSpec` are
+importable from here too).
 """
 
 from __future__ import annotations
 
-import difflib
 import math
 import re
 import tomllib
@@ -77,20 +78,11 @@ from typing import Any
 
 from common.param_schema import ParamError, from_table, read_text
 from groundstation.flight.fence import Geofence
-from groundstation.mission.checks import MOVE_CHECKS, Checks
+from groundstation.mission.errors import MissionError, TomlLines, fail, key_named, unknown_key
+from groundstation.mission.segments import SegmentSpec, parse_segment
 from groundstation.mission.settings import LinkSettings, Safety, VehicleSettings
-from groundstation.trajectories import (
-    AltitudeStep,
-    Circle,
-    Excite,
-    GoTo,
-    Hover,
-    Path,
-    Rectangle,
-    Trajectory,
-    TrajectoryError,
-)
-from groundstation.trajectories.base import MAX_ANGLE, MAX_DURATION, MIN_HEIGHT
+from groundstation.trajectories import Path, TrajectoryError
+from groundstation.trajectories.base import MAX_DURATION, MIN_HEIGHT
 
 __all__ = ["Mission", "MissionError", "SegmentSpec", "TomlLines", "load_mission", "parse_mission"]
 
@@ -101,59 +93,6 @@ PARAM_NAME = re.compile(r"[A-Z0-9_]{1,16}")
 """A MAVLink parameter id: up to 16 characters (PX4's are upper case)."""
 FLOAT32_MAX = 3.4028234663852886e38
 INT32_MAX = 2**31 - 1
-SEGMENT_KEYS = {
-    "hover": ("duration", "yaw_deg"),
-    "goto": ("to", "speed", "accel", "hold", "yaw_deg"),
-    "altitude_step": ("height", "duration", "yaw_deg"),
-    "rectangle": (
-        "length",
-        "width",
-        "speed",
-        "laps",
-        "corners",
-        "corner_radius",
-        "direction",
-        "heading_deg",
-        "accel",
-        "yaw_deg",
-    ),
-    "circle": (
-        "radius",
-        "speed",
-        "period",
-        "laps",
-        "direction",
-        "start_angle_deg",
-        "accel",
-        "yaw_deg",
-    ),
-}
-SEGMENT_KEYS["excite"] = ("axis", "signal", "amplitude", "period", "duration", "yaw_deg")
-REQUIRED = {
-    "excite": ("axis", "signal", "amplitude", "period", "duration"),
-    "hover": ("duration",),
-    "goto": ("to", "speed"),
-    "altitude_step": ("height", "duration"),
-    "rectangle": ("length", "width", "speed"),
-    "circle": ("radius",),
-}
-COMMON_KEYS = ("type", "name", "checks")
-
-
-class MissionError(ValueError):
-    """A mission file is invalid; the message names the file, line and key, in one line."""
-
-
-@dataclass(frozen=True)
-class SegmentSpec:
-    """One segment as written, and the trajectory it became."""
-
-    index: int
-    kind: str
-    name: str
-    trajectory: Trajectory
-    checks: Checks
-    line: int
 
 
 @dataclass(frozen=True)
@@ -178,57 +117,6 @@ class Mission:
         return self.path.duration
 
 
-class TomlLines:
-    """Finds the line of a table or key in the file text (tomllib gives no positions)."""
-
-    def __init__(self, text: str) -> None:
-        self.lines = text.splitlines()
-
-    def _headers(self, name: str) -> list[int]:
-        pattern = re.compile(rf"^\s*\[\[?\s*{re.escape(name)}\s*\]\]?\s*(#.*)?$")
-        return [i for i, ln in enumerate(self.lines) if pattern.match(ln)]
-
-    def _header(self, name: str, nth: int = 0) -> int:
-        """0-based line of the nth `name` header; for `parent.sub`, of the `sub` table inside
-        the nth [[parent]] (not every segment has its [segment.checks])."""
-        parent, dot, _ = name.partition(".")
-        starts = self._headers(parent if dot else name)
-        if nth >= len(starts):
-            return -1
-        if not dot:
-            return starts[nth]
-        end = starts[nth + 1] if nth + 1 < len(starts) else len(self.lines)
-        inside = [i for i in self._headers(name) if starts[nth] < i < end]
-        return inside[0] if inside else -1
-
-    def find(self, table: str | None, key: str | None, nth: int = 0) -> int:
-        """1-based line of `key` in the nth `table` (None: top level); 0 if unknown."""
-        start = self._header(table, nth) if table else -1
-        if table and start < 0:
-            return 0
-        if key is None:
-            return start + 1
-        k = re.escape(key)
-        key_re = re.compile(rf"""^\s*(?:{k}|"{k}"|'{k}')\s*=""")  # bare or quoted
-        for i in range(start + 1, len(self.lines)):
-            ln = self.lines[i]
-            if re.match(r"^\s*\[", ln) and not (table and ln.strip().startswith(f"[{table}.")):
-                break
-            if key_re.match(ln):
-                return i + 1
-        return start + 1 if table else 0
-
-
-def _fail(source: str, line: int, where: str, message: str) -> MissionError:
-    loc = f"{source}:{line}" if line else source
-    return MissionError(f"{loc}: {where}: {message}")
-
-
-def _unknown(key: str, known: tuple[str, ...] | list[str]) -> str:
-    near = difflib.get_close_matches(key, list(known), n=1)
-    return f"unknown key '{key}'" + (f" (did you mean '{near[0]}'?)" if near else "")
-
-
 def load_mission(path: str | FilePath) -> Mission:
     """Read and validate a mission file."""
     try:
@@ -244,25 +132,25 @@ def parse_mission(text: str, source: str = "<mission>") -> Mission:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         line = re.search(r"line (\d+)", str(exc))
-        raise _fail(source, int(line.group(1)) if line else 0, "not valid TOML", str(exc)) from None
+        raise fail(source, int(line.group(1)) if line else 0, "not valid TOML", str(exc)) from None
     lines = TomlLines(text)
     name, description, height = _header(data, source, lines)
     tables = _tables(data, height, source, lines)
     raw_segments = data.get("segment")
     if not isinstance(raw_segments, list) or not raw_segments:
-        raise _fail(source, 0, "segment", "a mission needs at least one [[segment]]")
+        raise fail(source, 0, "segment", "a mission needs at least one [[segment]]")
     segments = []
     position = (0.0, 0.0, float(height))
     for i, raw in enumerate(raw_segments):
-        seg = _segment(raw, i, position, source, lines)
+        seg = parse_segment(raw, i, position, source, lines)
         segments.append(seg)
         position = tuple(seg.trajectory.sample(seg.trajectory.duration).pos.tolist())
     try:
         path = Path(tuple((s.name, s.trajectory) for s in segments))
     except TrajectoryError as exc:
-        raise _fail(source, 0, "segments", str(exc)) from None
+        raise fail(source, 0, "segments", str(exc)) from None
     if path.duration > MAX_DURATION:
-        raise _fail(
+        raise fail(
             source,
             0,
             "segments",
@@ -289,19 +177,19 @@ def _header(data: dict[str, Any], source: str, lines: TomlLines) -> tuple[str, s
     for key, value in data.items():
         if key not in TOP_KEYS:
             table = key if isinstance(value, dict) else None
-            raise _fail(
+            raise fail(
                 source,
                 lines.find(table, None if table else key),
                 "mission",
-                _unknown(key, TOP_KEYS),
+                unknown_key(key, TOP_KEYS),
             )
     name = data.get("name", FilePath(source).stem[:MAX_NAME])
     description = data.get("description", "")
     for key, value in (("name", name), ("description", description)):
         if not isinstance(value, str):
-            raise _fail(source, lines.find(None, key), key, "must be text")
+            raise fail(source, lines.find(None, key), key, "must be text")
     if not 0 < len(name) <= MAX_NAME:  # it names the flight's log directory
-        raise _fail(source, lines.find(None, "name"), "name", f"must be 1 to {MAX_NAME} characters")
+        raise fail(source, lines.find(None, "name"), "name", f"must be 1 to {MAX_NAME} characters")
     height = data.get("height", 3.0)
     if (
         isinstance(height, bool)
@@ -309,7 +197,7 @@ def _header(data: dict[str, Any], source: str, lines: TomlLines) -> tuple[str, s
         or not math.isfinite(height)
         or not 0.5 <= height <= 100
     ):
-        raise _fail(
+        raise fail(
             source,
             lines.find(None, "height"),
             "height",
@@ -324,16 +212,14 @@ def _tables(data: dict[str, Any], height: float, source: str, lines: TomlLines) 
     for cls in (VehicleSettings, LinkSettings, Safety):
         raw = data.get(cls.SECTION, {})
         if not isinstance(raw, dict):
-            raise _fail(source, lines.find(None, cls.SECTION), cls.SECTION, "must be a table")
+            raise fail(source, lines.find(None, cls.SECTION), cls.SECTION, "must be a table")
         try:
             tables[cls.SECTION] = from_table(cls, raw, f"[{cls.SECTION}]")
         except ParamError as exc:
-            text = str(exc)
-            found = re.search(r"(?:key '|\.)(\w+)", text)
-            at = lines.find(cls.SECTION, found.group(1) if found else None)
-            raise MissionError(f"{source}:{at}: {text}") from None
+            at = lines.find(cls.SECTION, key_named(exc))
+            raise MissionError(f"{source}:{at}: {exc}") from None
     if tables["safety"].geofence_height < height:
-        raise _fail(
+        raise fail(
             source,
             lines.find("safety", "geofence_height"),
             "safety.geofence_height",
@@ -346,176 +232,21 @@ def _params(raw: Any, source: str, lines: TomlLines) -> dict[str, float]:
     """The [params] table: MAVLink parameter names and numbers that fit the wire (the
     vehicle checks the names and its own ranges when they are set)."""
     if not isinstance(raw, dict):
-        raise _fail(source, lines.find(None, "params"), "params", "must be a table")
+        raise fail(source, lines.find(None, "params"), "params", "must be a table")
     out = {}
     for name, value in raw.items():
         at, where = lines.find("params", name), f"params.{name}"
         if not PARAM_NAME.fullmatch(name):
-            raise _fail(source, at, where, "is not a parameter name (1-16 of A-Z, 0-9, _)")
+            raise fail(source, at, where, "is not a parameter name (1-16 of A-Z, 0-9, _)")
         if name == "MIS_TAKEOFF_ALT":
-            raise _fail(source, at, where, "is set by the mission's height")
+            raise fail(source, at, where, "is set by the mission's height")
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise _fail(source, at, where, f"must be a number, not {value!r}")
+            raise fail(source, at, where, f"must be a number, not {value!r}")
         limit = INT32_MAX if isinstance(value, int) else FLOAT32_MAX
         if not (isinstance(value, int) or math.isfinite(value)) or abs(value) > limit:
-            raise _fail(source, at, where, f"is out of range (a number within +-{limit:g})")
+            raise fail(source, at, where, f"is out of range (a number within +-{limit:g})")
         out[name] = float(value)
     return out
-
-
-def _segment(
-    raw: Any, i: int, start: tuple[float, float, float], source: str, lines: TomlLines
-) -> SegmentSpec:
-    line = lines.find("segment", None, i)
-    kind = _kind_of(raw, i, source, lines)
-    where = f"segment {i + 1} ({kind})"
-    name = raw.get("name", f"{i + 1}:{kind}")
-    if not isinstance(name, str):
-        raise _fail(source, lines.find("segment", "name", i), where, "name must be text")
-    args = {k: v for k, v in raw.items() if k not in COMMON_KEYS}
-    yaw_deg = args.pop("yaw_deg", 0.0)
-    if (
-        isinstance(yaw_deg, bool)
-        or not isinstance(yaw_deg, int | float)
-        or not abs(yaw_deg) <= MAX_ANGLE
-    ):
-        raise _fail(
-            source,
-            lines.find("segment", "yaw_deg", i),
-            where,
-            f"yaw_deg must be a number from {-MAX_ANGLE:g} to {MAX_ANGLE:g}, not {yaw_deg!r}",
-        )
-    try:
-        trajectory = _build(kind, args, start, math.radians(yaw_deg))
-    except TrajectoryError as exc:
-        key = exc.field if exc.field in raw else ("to" if exc.field == "end" else exc.field)
-        raise _fail(source, lines.find("segment", key, i), f"{where}: {key}", exc.reason) from None
-    except TypeError as exc:
-        raise _fail(source, line, where, f"bad value ({exc})") from None
-    checks = _checks_of(raw, kind, trajectory, i, source, lines)
-    return SegmentSpec(i, kind, name, trajectory, checks, line)
-
-
-def _kind_of(raw: Any, i: int, source: str, lines: TomlLines) -> str:
-    """A segment's type, once its keys are known, complete and consistent."""
-    where = f"segment {i + 1}"
-    line = lines.find("segment", None, i)
-    if not isinstance(raw, dict):
-        raise _fail(source, line, where, "must be a table ([[segment]])")
-    kind = raw.get("type")
-    if not isinstance(kind, str) or kind not in SEGMENT_KEYS:
-        near = difflib.get_close_matches(str(kind), list(SEGMENT_KEYS), n=1)
-        hint = f" (did you mean '{near[0]}'?)" if near else ""
-        raise _fail(
-            source,
-            lines.find("segment", "type", i),
-            f"{where}: type",
-            f"{kind!r} is not one of {', '.join(SEGMENT_KEYS)}{hint}",
-        )
-    where = f"segment {i + 1} ({kind})"
-    allowed = SEGMENT_KEYS[kind] + COMMON_KEYS
-    for key in raw:
-        if key not in allowed:
-            raise _fail(source, lines.find("segment", key, i), where, _unknown(key, allowed))
-    for key in REQUIRED[kind]:
-        if key not in raw:
-            raise _fail(source, line, where, f"missing '{key}'")
-    if kind == "circle" and ("speed" in raw) == ("period" in raw):
-        raise _fail(source, line, where, "give either 'speed' or 'period'")
-    return kind
-
-
-def _checks_of(
-    raw: dict[str, Any], kind: str, trajectory: Trajectory, i: int, source: str, lines: TomlLines
-) -> Checks:
-    """A segment's [segment.checks], each of them possible on this kind of segment."""
-    where = f"segment {i + 1} ({kind})"
-    checks_raw = raw.get("checks", {})
-    if not isinstance(checks_raw, dict):
-        raise _fail(
-            source,
-            lines.find("segment", "checks", i),
-            where,
-            "checks must be a table ([segment.checks])",
-        )
-    try:
-        checks: Checks = from_table(Checks, checks_raw, f"{where}: [checks]")
-    except ParamError as exc:
-        key = re.search(r"(?:key '|\.)(\w+)", str(exc))
-        line = lines.find("segment.checks", key.group(1) if key else None, i)
-        raise MissionError(f"{source}:{line}: {exc}") from None
-    for check in MOVE_CHECKS:
-        if getattr(checks, check) is not None and kind not in ("goto", "altitude_step"):
-            raise _fail(
-                source,
-                lines.find("segment.checks", check, i),
-                f"{where}: checks",
-                f"{check} needs a move to a target (goto or altitude_step)",
-            )
-    if checks.steady_error is not None and checks.settle > trajectory.duration:
-        raise _fail(
-            source,
-            lines.find("segment.checks", "settle", i),
-            f"{where}: checks",
-            f"settle ({checks.settle:g} s) is longer than the segment "
-            f"({trajectory.duration:.1f} s)",
-        )
-    return checks
-
-
-def _build(kind: str, args: dict, start: tuple[float, float, float], yaw: float) -> Trajectory:
-    for key, value in args.items():
-        if isinstance(value, bool) or (
-            key not in ("to", "corners", "direction", "axis", "signal")
-            and not isinstance(value, int | float)
-        ):
-            raise TrajectoryError(key, f"must be a number, not {value!r}")
-    if kind == "hover":
-        return Hover(start, args["duration"], yaw)
-    if kind == "goto":
-        return GoTo(
-            start, args["to"], args["speed"], args.get("accel", 1.0), args.get("hold", 0.0), yaw
-        )
-    if kind == "altitude_step":
-        return AltitudeStep(start, args["height"], args["duration"], yaw)
-    if kind == "excite":
-        return Excite(
-            start,
-            args["axis"],
-            args["signal"],
-            args["amplitude"],
-            args["period"],
-            args["duration"],
-            yaw,
-        )
-    if kind == "rectangle":
-        laps = args.get("laps", 1)
-        if isinstance(laps, float) and laps.is_integer():
-            laps = int(laps)
-        return Rectangle(
-            start,
-            args["length"],
-            args["width"],
-            args["speed"],
-            laps,
-            args.get("corners", "stop"),
-            args.get("corner_radius", 0.5),
-            args.get("direction", "ccw"),
-            args.get("heading_deg", 0.0),
-            args.get("accel", 1.0),
-            yaw,
-        )
-    return Circle(
-        start,
-        args["radius"],
-        args.get("laps", 1.0),
-        args.get("speed"),
-        args.get("period"),
-        args.get("direction", "ccw"),
-        args.get("start_angle_deg", 0.0),
-        args.get("accel", 1.0),
-        yaw,
-    )
 
 
 def _check_fence(path: Path, safety: Safety, source: str) -> None:
@@ -530,12 +261,12 @@ def _check_fence(path: Path, safety: Safety, source: str) -> None:
         seg = path.segments[path.segment_at(t)][0]
         breach = fence.breach(sp.pos)
         if breach is not None:
-            raise _fail(
+            raise fail(
                 source, 0, f"segment {seg}", f"leaves the geofence at t = {t:.1f} s: {breach}"
             )
         lowest = min(lowest, (float(sp.pos[2]), t, seg))
         if math.hypot(sp.vel[0], sp.vel[1]) > safety.max_speed:
-            raise _fail(
+            raise fail(
                 source,
                 0,
                 f"segment {seg}",
@@ -543,7 +274,7 @@ def _check_fence(path: Path, safety: Safety, source: str) -> None:
             )
     z, t, seg = lowest
     if z < MIN_HEIGHT - 1e-9:
-        raise _fail(
+        raise fail(
             source,
             0,
             f"segment {seg}",
