@@ -3,12 +3,17 @@ link loss and recovery, packet loss and latency, reconnection, bad URLs. Against
 fake vehicle (raw pymavlink) where the behaviour must be controlled, and against the
 simulated vehicle where the real answers matter. The link's wall clock is the test's
 (`FakeWall`): what the link does on time (its heartbeat, TIMESYNC, declaring the link lost)
-happens when the test moves the clock, and the tests wait for messages, never for time."""
+happens when the test moves the clock, and moving it returns once the link has looked at the
+new time. The tests wait for messages, never for time; that something did not happen is
+read after a mark sent behind it has arrived (one socket to another on loopback keeps the
+order)."""
 
 import math
+import queue
 import socket
 import threading
 import time
+from collections.abc import Callable
 
 import pytest
 
@@ -31,19 +36,52 @@ from sim.server import InProcessVehicle, ServerConfig
 M = mavlink
 PATIENCE = 5.0
 """[s of real time] The longest a message may take on loopback before a test fails."""
+JUST = 1e-6
+"""[s of wall time] Just short of a moment the link acts at."""
 
 
 class FakeWall:
-    """Monotonic seconds that move only when the test says."""
+    """Monotonic seconds that move only when the test says. Once `drive` has given it the
+    link, moving it returns only when the link's housekeeping (its heartbeat, TIMESYNC and
+    loss check, the link's work on the wall clock) has run at the new time."""
 
     def __init__(self) -> None:
         self.t = 1000.0
+        self._driven = False
+        self._passes = 0
+        self._passed = threading.Condition()
 
     def __call__(self) -> float:
         return self.t
 
+    def drive(self, link: VehicleLink) -> None:
+        """Count `link`'s housekeeping passes, so that moving the clock can wait for one."""
+        housekeeping = link._housekeeping
+
+        def counted() -> None:
+            housekeeping()
+            with self._passed:
+                self._passes += 1
+                self._passed.notify_all()
+
+        link._housekeeping = counted
+        self._driven = True
+
+    def to(self, t: float) -> None:
+        """Move to `t`."""
+        self.t = t
+        if not self._driven:
+            return
+        with self._passed:
+            # the pass under way may have read the clock before it moved: the one after it
+            # is the first sure to see the new time, and done once counted
+            target = self._passes + 2
+            if not self._passed.wait_for(lambda: self._passes >= target, PATIENCE):
+                raise AssertionError(f"the link's housekeeping did not run within {PATIENCE} s")
+
     def advance(self, seconds: float) -> None:
-        self.t += seconds
+        """Move `seconds` on."""
+        self.to(self.t + seconds)
 
 
 def eventually(condition, what: str, patience: float = PATIENCE) -> None:
@@ -56,7 +94,9 @@ def eventually(condition, what: str, patience: float = PATIENCE) -> None:
 
 
 class FakeVehicle:
-    """A PX4-looking vehicle on a UDP port whose behaviour the test scripts."""
+    """A PX4-looking vehicle on a UDP port whose behaviour the test scripts. What it sends
+    other than its heartbeat and answers goes out from its own thread (`soon`), in order
+    with them."""
 
     def __init__(self):
         self.conn = mavutil.mavlink_connection(
@@ -76,6 +116,9 @@ class FakeVehicle:
         self.gcs_heartbeats = []
         self.timesyncs = []
         self.commands = []
+        self.marks: list[int] = []  # the marks heard from the link
+        self._marks = 0
+        self._soon: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
@@ -86,43 +129,74 @@ class FakeVehicle:
             now = time.monotonic()
             if self.beating and now >= next_beat and self.conn.mav is not None:
                 next_beat = now + self.beat_period
-                if self.seq_jumps:
-                    self.conn.mav.seq = (self.conn.mav.seq + self.seq_jumps) % 256
-                    self.seq_jumps = 0
-                self.conn.mav.heartbeat_send(
-                    M.MAV_TYPE_QUADROTOR,
-                    M.MAV_AUTOPILOT_PX4,
-                    M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-                    | (M.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0),
-                    Px4Mode.POSCTL.custom_mode,
-                    M.MAV_STATE_STANDBY,
-                )
+                self._beat()
+            while not self._soon.empty():
+                self._soon.get()()
             m = self.conn.recv_match(blocking=True, timeout=0.01)
-            if m is None:
-                continue
-            kind = m.get_type()
-            if kind == "HEARTBEAT":
-                self.gcs_heartbeats.append(m)
-            elif kind == "COMMAND_LONG":
-                self.commands.append(m)
-                if self.drop_commands > 0:
-                    self.drop_commands -= 1
-                    continue
-                if m.command == M.MAV_CMD_COMPONENT_ARM_DISARM:
-                    self.armed = m.param1 == 1
-                if self.answer != M.MAV_RESULT_ACCEPTED:
-                    self.conn.mav.statustext_send(
-                        M.MAV_SEVERITY_CRITICAL, b"Arming denied: testing"
-                    )
-                src = (m.get_srcSystem(), m.get_srcComponent())
-                if self.in_progress_first:
-                    self.conn.mav.command_ack_send(m.command, M.MAV_RESULT_IN_PROGRESS, 50, 0, *src)
-                    time.sleep(self.final_after)
-                self.conn.mav.command_ack_send(m.command, self.answer, 0, 0, *src)
-            elif kind == "TIMESYNC" and m.tc1 == 0:
-                self.timesyncs.append(m)
-                self.answer_timesync.wait(PATIENCE)
-                self.conn.mav.timesync_send(123, m.ts1)
+            if m is not None:
+                self._take(m)
+
+    def _beat(self):
+        if self.seq_jumps:
+            self.conn.mav.seq = (self.conn.mav.seq + self.seq_jumps) % 256
+            self.seq_jumps = 0
+        self.conn.mav.heartbeat_send(
+            M.MAV_TYPE_QUADROTOR,
+            M.MAV_AUTOPILOT_PX4,
+            M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+            | (M.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0),
+            Px4Mode.POSCTL.custom_mode,
+            M.MAV_STATE_STANDBY,
+        )
+
+    def _take(self, m):
+        kind = m.get_type()
+        if kind == "HEARTBEAT":
+            self.gcs_heartbeats.append(m)
+        elif kind == "NAMED_VALUE_INT" and m.name == "mark":
+            self.marks.append(m.value)
+        elif kind == "COMMAND_LONG":
+            self.commands.append(m)
+            if self.drop_commands > 0:
+                self.drop_commands -= 1
+                return
+            if m.command == M.MAV_CMD_COMPONENT_ARM_DISARM:
+                self.armed = m.param1 == 1
+            if self.answer != M.MAV_RESULT_ACCEPTED:
+                self.conn.mav.statustext_send(M.MAV_SEVERITY_CRITICAL, b"Arming denied: testing")
+            src = (m.get_srcSystem(), m.get_srcComponent())
+            if self.in_progress_first:
+                self.conn.mav.command_ack_send(m.command, M.MAV_RESULT_IN_PROGRESS, 50, 0, *src)
+                time.sleep(self.final_after)  # the vehicle at work: scripted, not a wait
+            self.conn.mav.command_ack_send(m.command, self.answer, 0, 0, *src)
+        elif kind == "TIMESYNC" and m.tc1 == 0:
+            self.timesyncs.append(m)
+            self.answer_timesync.wait(PATIENCE)
+            self.conn.mav.timesync_send(123, m.ts1)
+
+    def soon(self, send: Callable[[], None]) -> None:
+        """Have the vehicle's thread call `send` next, after its heartbeat if one is due."""
+        self._soon.put(send)
+
+    def _mark(self) -> int:
+        self._marks += 1
+        return self._marks
+
+    def hears_all_from(self, link: VehicleLink) -> None:
+        """Wait until this vehicle has taken in all that `link` has sent so far."""
+        mark = self._mark()
+        link.send(M.MAVLink_named_value_int_message(0, b"mark", mark))
+        eventually(lambda: mark in self.marks, "the link's mark")
+
+    def heard_by(self, link: VehicleLink) -> None:
+        """Wait until `link` has handled all that this vehicle has sent so far (and all that
+        `soon` has queued)."""
+        mark = self._mark()
+        waiter = link.expect(
+            lambda m: m.get_type() == "NAMED_VALUE_INT" and m.name == "mark" and m.value == mark
+        )
+        self.soon(lambda: self.conn.mav.named_value_int_send(0, b"mark", mark))
+        assert link.wait(waiter, PATIENCE) is not None, f"the vehicle's mark: not in {PATIENCE} s"
 
     def close(self):
         self._stop.set()
@@ -136,6 +210,7 @@ def fake():
     v = FakeVehicle()
     wall = FakeWall()
     link = VehicleLink(v.url, wall=wall)
+    wall.drive(link)
     link.wait_connected(PATIENCE)
     yield v, link, wall
     link.close()
@@ -147,30 +222,36 @@ def test_discovery_and_the_ground_station_heartbeat_once_a_second(fake):
     assert link.target == (1, 1)
     assert link.state == LinkState.CONNECTED
     eventually(lambda: len(v.gcs_heartbeats) == 1, "the first heartbeat")
-    wall.advance(0.6)
-    time.sleep(0.2)  # the reader looks at the clock every 50 ms at the latest
-    assert len(v.gcs_heartbeats) == 1  # not due yet
+    start = wall()  # the first went out as the link started, the clock unmoved since
     for n in (2, 3):
-        wall.advance(0.4 if n == 2 else 1.0)
-        eventually(lambda n=n: len(v.gcs_heartbeats) == n, f"heartbeat {n}")
+        due = start + (n - 1) * 1.0
+        wall.to(due - JUST)
+        v.hears_all_from(link)
+        assert len(v.gcs_heartbeats) == n - 1  # not due yet
+        wall.to(due)
+        v.hears_all_from(link)
+        assert len(v.gcs_heartbeats) == n
     assert all(m.type == M.MAV_TYPE_GCS and m.get_srcSystem() == 255 for m in v.gcs_heartbeats)
 
 
 def test_another_components_heartbeat_does_not_change_the_vehicles_mode_or_arming(fake):
     v, link, _ = fake
     eventually(lambda: link.telemetry.mode == Px4Mode.POSCTL, "the autopilot's mode")
-    v.beating = False  # the camera's heartbeats are the last the link hears
     camera = M.MAVLink(v.conn, srcSystem=1, srcComponent=M.MAV_COMP_ID_CAMERA)
-    for _ in range(5):
-        camera.heartbeat_send(
-            M.MAV_TYPE_CAMERA,
-            M.MAV_AUTOPILOT_INVALID,
-            M.MAV_MODE_FLAG_SAFETY_ARMED | M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-            Px4Mode.OFFBOARD.custom_mode,
-            M.MAV_STATE_ACTIVE,
-        )
-        time.sleep(0.05)
-    time.sleep(0.2)
+
+    def camera_beats():
+        for _ in range(5):
+            camera.heartbeat_send(
+                M.MAV_TYPE_CAMERA,
+                M.MAV_AUTOPILOT_INVALID,
+                M.MAV_MODE_FLAG_SAFETY_ARMED | M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                Px4Mode.OFFBOARD.custom_mode,
+                M.MAV_STATE_ACTIVE,
+            )
+
+    v.beating = False  # the camera's heartbeats are the last the link hears
+    v.soon(camera_beats)
+    v.heard_by(link)
     assert link.telemetry.mode == Px4Mode.POSCTL and not link.telemetry.armed
     assert link.target == (1, 1)
 
@@ -208,6 +289,7 @@ def test_no_answer_is_a_clear_error(fake):
     with pytest.raises(CommandError, match="arm: no answer") as info:
         link.arm()
     assert info.value.result is None
+    v.hears_all_from(link)
     assert len(v.commands) == 1 + COMMAND_RETRIES  # the first and the retries
 
 
@@ -224,12 +306,14 @@ def test_a_refusal_carries_the_vehicles_reason(fake):
 def test_link_loss_shows_and_recovers(fake):
     v, link, wall = fake
     v.beating = False
-    time.sleep(0.2)  # the last heartbeat in flight is in
-    wall.advance(HEARTBEAT_TIMEOUT - 0.1)
-    time.sleep(0.2)
-    assert link.state == LinkState.CONNECTED  # not yet
-    wall.advance(1.0)  # the link looks once a second
-    eventually(lambda: link.state == LinkState.LOST, "the link lost")
+    v.heard_by(link)  # the last heartbeat is in, heard at the clock's time now
+    assert link.status().heartbeat_age == 0.0
+    last = wall()
+    wall.to(last + HEARTBEAT_TIMEOUT)  # the link looks (its last look was at `last`)
+    assert link.state == LinkState.CONNECTED  # silent for the timeout, not more: not yet
+    assert link.status().heartbeat_age == HEARTBEAT_TIMEOUT
+    wall.to(last + HEARTBEAT_TIMEOUT + 1.0)  # its next look, a second on
+    assert link.state == LinkState.LOST
     assert link.status().heartbeat_age > HEARTBEAT_TIMEOUT
     v.beating = True
     eventually(lambda: link.state == LinkState.CONNECTED, "the link back")
@@ -281,8 +365,8 @@ def test_an_arm_waiting_when_a_kill_goes_out_fails_and_is_never_sent_again(fake)
     eventually(lambda: v.commands, "the ARM")
     link.kill()
     t.join(PATIENCE)
-    assert failed
-    time.sleep(1.5 * COMMAND_TIMEOUT)  # when a retry would have gone
+    assert failed  # the arm has returned: whatever it sent is on its way
+    v.hears_all_from(link)
     assert [m.param1 for m in v.commands] == [1, 0, 0, 0]
     assert link.telemetry.armed_at_enu is None  # no home taken: not armed
 
@@ -294,6 +378,7 @@ def test_a_kill_is_sent_again_until_the_heartbeat_says_disarmed(fake):
     v.drop_commands = 3  # a dropout swallows the first three copies
     link.kill()
     assert link.confirm_kill()
+    v.hears_all_from(link)
     # the three lost, then sent again (once more, if the heartbeat came late under load)
     assert not link.telemetry.armed and len(v.commands) in (6, 9)
 
@@ -325,35 +410,41 @@ def free_tcp_port() -> int:
 def test_tcp_link_reconnects_after_the_vehicle_restarts():
     port = free_tcp_port()
 
-    def serve(seconds: float):
+    def serve(listening: threading.Event, stop: threading.Event):
         conn = mavutil.mavlink_connection(
             f"tcpin:127.0.0.1:{port}", source_system=1, source_component=1
         )
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
+        listening.set()
+        while not stop.is_set():
             conn.mav.heartbeat_send(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4, 1, 0, 3)
             conn.recv_match(blocking=True, timeout=0.1)
         conn.close()
 
-    server = threading.Thread(target=serve, args=(1.5,), daemon=True)
-    server.start()
-    time.sleep(0.2)
+    def start_vehicle() -> tuple[threading.Thread, threading.Event]:
+        listening, stop = threading.Event(), threading.Event()
+        thread = threading.Thread(target=serve, args=(listening, stop), daemon=True)
+        thread.start()
+        assert listening.wait(PATIENCE), "the vehicle's TCP port: not open"
+        return thread, stop
+
+    server, stop = start_vehicle()
     link = VehicleLink(f"tcp:127.0.0.1:{port}")
+    states: list[LinkState] = []
+    link.add_listener(lambda item: isinstance(item, LinkState) and states.append(item))
     try:
-        link.wait_connected(3.0)
-        server.join()
-        restarted = threading.Thread(target=serve, args=(6.0,), daemon=True)
-        restarted.start()
-        deadline = time.monotonic() + 6.0
-        seen_lost = False
-        while time.monotonic() < deadline:
-            seen_lost |= link.state == LinkState.LOST
-            if seen_lost and link.state == LinkState.CONNECTED:
-                break
-            time.sleep(0.05)
-        assert seen_lost and link.state == LinkState.CONNECTED
+        link.wait_connected(PATIENCE)
+        stop.set()  # the vehicle goes away
+        server.join(PATIENCE)
+        server, stop = start_vehicle()  # and comes back
+        # reopened after 0.5 s, then 1, 2, 4 s while the port is closed
+        eventually(
+            lambda: LinkState.LOST in states and states[-1] == LinkState.CONNECTED,
+            "the link lost, then back",
+            patience=3 * PATIENCE,
+        )
     finally:
         link.close()
+        stop.set()
 
 
 def test_against_the_simulated_vehicle():
