@@ -1,4 +1,4 @@
-"""The ground station's mission protocol (#12): a plan goes up and comes back whole over a
+"""The ground station's mission protocol: a plan goes up and comes back whole over a
 radio losing a fifth of everything both ways, with the messages sent again counted; a
 refused item says why."""
 

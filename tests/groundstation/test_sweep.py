@@ -89,14 +89,14 @@ def test_the_example_sweeps_are_valid():
             ":4: grid.vehicle.rotor_speed_idle: vehicle.rotor_speed_idle = 500.0: must be below",
         ),
         ('runs_per_task = 101\n[grid]\n"vehicle.mass" = [0.5]\n', ":3: runs_per_task: must be"),
-        ("[grid]\nruns = [1, 2]\n", ":4: grid.runs: unknown key 'runs'"),  # was an IndexError
+        ("[grid]\nruns = [1, 2]\n", ":4: grid.runs: unknown key 'runs'"),  # a key of monte_carlo
         (
             '[monte_carlo]\nruns = 2\n"vehicle.mass" = {uniform = [-1e308, 1e308]}\n',
-            "a finite range apart",  # numpy's OverflowError before
+            "a finite range apart",  # hi - lo overflows: refused, not drawn from
         ),
         (
             '[grid]\n"vehicle.mass" = {from = -1e308, to = 1e308, steps = 3}\n',
-            "and so their difference",  # numpy's RuntimeWarnings, then NaN
+            "and so their difference",  # to - from overflows: refused, not spaced
         ),
     ],
 )
@@ -210,6 +210,35 @@ def test_the_command_writes_the_tables_and_the_plot(small: Path, tmp_path: Path,
     assert (out / "runs.csv").read_bytes() == before
 
 
+def pool_workers(pid: int) -> list[int]:
+    """The process pool's workers among the children of process `pid` that are up: each
+    has run the pool's initializer, which ignores SIGINT (Ctrl-C is the parent's to take).
+    Read from Linux's /proc."""
+    sigint = 1 << (signal.SIGINT - 1)
+    up = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        for child in (task / "children").read_text().split():
+            try:
+                command = Path(f"/proc/{child}/cmdline").read_bytes()
+                status = Path(f"/proc/{child}/status").read_text()
+            except OSError:
+                continue  # gone meanwhile
+            fields = dict(ln.split(":", 1) for ln in status.splitlines() if ":" in ln)
+            ignored = int(fields["SigIgn"], 16)
+            if b"--multiprocessing-fork" in command and ignored & sigint:
+                up.append(int(child))
+    return up
+
+
+def wait_for_pool(pid: int, workers: int, patience: float = 60.0) -> None:
+    """Wait until process `pid` has `workers` pool workers up."""
+    end = time.monotonic() + patience
+    while len(pool_workers(pid)) < workers:
+        if time.monotonic() > end:
+            raise AssertionError(f"{workers} pool workers: not up within {patience:g} s")
+        time.sleep(0.05)
+
+
 def test_ctrl_c_stops_the_workers_with_one_line(tmp_path: Path):
     path = tmp_path / "long.toml"
     path.write_text(
@@ -226,7 +255,7 @@ def test_ctrl_c_stops_the_workers_with_one_line(tmp_path: Path):
     )
     assert proc.stdout is not None
     assert "400 runs in 400 tasks" in proc.stdout.readline()
-    time.sleep(3.0)  # the workers are flying (the 400 runs take 15 s or more)
+    wait_for_pool(proc.pid, 2)  # up: Ctrl-C comes while the runs (15 s or more) go on
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 130
