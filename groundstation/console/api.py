@@ -16,14 +16,19 @@ from typing import Protocol
 import numpy as np
 
 from groundstation.console.message_log import LogKind, LogLine
+from groundstation.flight.fence import Geofence
 from groundstation.flight.result import FlightResult
 from groundstation.flight.streamer import StreamStats
 from groundstation.link.telemetry import VehicleTelemetry
 from groundstation.link.vehicle_link import LinkStatus
 from groundstation.mission.runner import Phase
+from groundstation.mission.settings import Safety
 from groundstation.trajectories import Setpoint
+from groundstation.trajectories.catalog import Plan
 
 __all__ = ["OperatorApi", "OperatorState", "Refused"]
+
+_SAFETY = Safety()
 
 
 class Refused(Exception):
@@ -39,18 +44,18 @@ class OperatorState:
     """Everything the screen shows, as one consistent snapshot."""
 
     connected: bool
-    link: LinkStatus | None
-    telemetry: VehicleTelemetry
-    reference: Setpoint | None
-    stream: StreamStats | None
-    streaming: bool
-    trajectory: str | None  # name of the trajectory being flown
-    paused: bool
-    flight_time: float  # [s] since arming (0 when disarmed)
-    clock: float  # the flight clock [s]
-    mission: str | None  # mission running, if any
-    mission_phase: Phase | None
-    mission_result: FlightResult | None
+    link: LinkStatus | None = None
+    telemetry: VehicleTelemetry = field(default_factory=VehicleTelemetry)
+    reference: Setpoint | None = None
+    stream: StreamStats | None = None
+    streaming: bool = False
+    trajectory: str | None = None  # name of the trajectory being flown
+    paused: bool = False
+    flight_time: float = 0.0  # [s] since arming (0 when disarmed)
+    clock: float = 0.0  # the flight clock [s]
+    mission: str | None = None  # mission running, if any
+    mission_phase: Phase | None = None
+    mission_result: FlightResult | None = None
     track: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))
     """The track rows recorded since the count asked for (`groundstation.console.track`)."""
     track_count: int = 0
@@ -62,6 +67,11 @@ class OperatorState:
     home: np.ndarray = field(default_factory=lambda: np.zeros(3))  # world ENU
     progress: tuple[float, float] | None = None  # trajectory (elapsed, duration) [s]
     planned: np.ndarray | None = None  # the trajectory's whole path, world ENU
+    start_point: tuple[float, float, float] = (0.0, 0.0, 3.0)
+    """Where a trajectory started now would begin, relative to home (the form plans from it)."""
+    fence: Geofence = field(default_factory=lambda: _SAFETY.fence)
+    max_speed: float = field(default_factory=lambda: _SAFETY.max_speed)
+    """The console's limits a plan is checked against (the geofence, [m/s])."""
 
 
 class OperatorApi(Protocol):
@@ -74,14 +84,8 @@ class OperatorApi(Protocol):
     def note(self, kind: LogKind, text: str, severity: int = ...) -> None:
         """Add a line to the message log (the screen's own refusals)."""
 
-    def start_point(self) -> tuple[float, float, float]:
-        """Where a trajectory started now begins, relative to home."""
-
-    def plan_choice(self, key: str, values: dict[str, str]) -> tuple[float, np.ndarray]:
-        """A trajectory of the menu from its form's values: its duration and checked path."""
-
-    def start_choice(self, key: str, values: dict[str, str]) -> str:
-        """Fly a trajectory of the menu from its form's values."""
+    def start_plan(self, plan: Plan) -> str:
+        """Fly a trajectory the form planned, from where it begins."""
 
     def connect(self) -> str:
         """Open the session (blocking)."""

@@ -32,3 +32,9 @@ class TimeDriver:
             self.streamer.advance(self.clock.now() + self.tick)
         else:
             self.clock.sleep_until(self.clock.now() + self.tick)
+
+    def pass_time(self, seconds: float) -> None:
+        """Let `seconds` of flight time pass, in whole ticks (counted, so that the number of
+        steps does not depend on how the clock's time rounds)."""
+        for _ in range(round(seconds / self.tick)):
+            self.step()

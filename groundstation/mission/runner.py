@@ -30,11 +30,11 @@ import numpy as np
 from common.mavlink.dialect import LandedState, mavlink
 from common.mavlink.px4 import Px4Mode
 from groundstation.flight.driver import TimeDriver
-from groundstation.flight.fence import Geofence
-from groundstation.flight.offboard import enter_offboard, mode_to_arm
+from groundstation.flight.offboard import LEAD_IN, enter_offboard, mode_to_arm
 from groundstation.flight.player import TrajectoryPlayer
 from groundstation.flight.result import FlightResult, Outcome
 from groundstation.flight.session import Session
+from groundstation.flight.watch import Concern, FlightWatch
 from groundstation.link.telemetry import Position
 from groundstation.link.vehicle_link import CommandError, LinkLost, LinkState
 from groundstation.mission.checks import evaluate
@@ -49,11 +49,6 @@ TICK = 0.1
 LOCKSTEP_TICK = 0.2
 """[s] The step in lockstep: the vehicle is granted this much time at once, with the
 setpoints for it stamped ahead (a round trip per grant is the cost of fast mode)."""
-LEAD_IN = 1.0
-"""[s] Setpoints at the path's start streamed before the path begins (offboard entry)."""
-LEAD_TICKS = 5
-"""Ticks of setpoints at the path's start before the switch to offboard (PX4's proof of
-life)."""
 PREFLIGHT_TIMEOUT = 30.0
 TELEMETRY = (M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, M.MAVLINK_MSG_ID_ATTITUDE)
 """Streamed at the mission's telemetry rate (the paper logged at 50 Hz)."""
@@ -106,9 +101,11 @@ class MissionRunner:
             self.clock, self.streamer, LOCKSTEP_TICK if self.clock.lockstep else TICK
         )
         self.progress = progress or (lambda *a: None)
-        self.fence = Geofence(mission.safety.geofence_radius, mission.safety.geofence_height)
+        self.fence = mission.safety.fence
         self.phase = Phase.PREFLIGHT
         self.player: TrajectoryPlayer | None = None
+        self.watch = FlightWatch(self.fence, mission.safety.max_speed, np.zeros(3))
+        """The watch of the segments, from where the vehicle armed (made as they start)."""
         self._abort_reason: str | None = None
         self._samples: list[Position] = []
         self._samples_lock = threading.Lock()
@@ -307,35 +304,24 @@ class MissionRunner:
             self.mission.path, self._home, self.clock.now() + LEAD_IN, self.mission.name
         )
         self.player = player
-
-        def settle() -> None:
-            for _ in range(LEAD_TICKS):
-                self.driver.step()
-
-        enter_offboard(self.link, self.streamer, player.reference, settle)
+        self.watch = FlightWatch(self.fence, self.mission.safety.max_speed, self._home)
+        enter_offboard(self.link, self.streamer, player.reference, self.driver.pass_time)
         self._wait(lambda: tel.mode == Px4Mode.OFFBOARD, 3.0, "OFFBOARD in the heartbeat")
         return player
 
     def check_flight(self) -> None:
-        """Between two steps in offboard: abort (hold, then land) on the operator's word, a
-        vehicle that left offboard, the geofence or the speed limit; a lost link, or a
-        vehicle that disarmed (or let go to its R/C pilot), fails."""
-        tel = self.link.telemetry
-        safety = self.mission.safety
+        """Between two steps in offboard: abort (hold, then land) on the operator's word, or
+        on the flight watch's concern (the vehicle left offboard, the geofence, the speed
+        limit); a lost link, or a vehicle that disarmed (or let go to its R/C pilot), fails."""
         self._check_abort()
-        if self.link.state == LinkState.LOST:
+        verdict = self.watch.check(self.link.telemetry, self.link.state)
+        if verdict is None:
+            return
+        if verdict.concern == Concern.LINK_LOST:
             raise LinkLost("link lost during the segments")
-        if not tel.armed or tel.mode != Px4Mode.OFFBOARD:
-            why = tel.texts[-1].text if tel.texts else "no reason given"
-            if not tel.armed:
-                raise LetGo(f"the vehicle disarmed in flight ({why})")
-            raise Abort(f"the vehicle left offboard ({tel.mode.label if tel.mode else '?'}: {why})")
-        breach = self.fence.breach(tel.pos_enu - self._home)
-        if breach is not None:
-            raise Abort(f"geofence: {breach}")
-        speed = math.hypot(tel.vel_enu[0], tel.vel_enu[1])
-        if speed > safety.max_speed:
-            raise Abort(f"speed {speed:.1f} m/s over the limit ({safety.max_speed:g} m/s)")
+        if verdict.concern == Concern.DISARMED:
+            raise LetGo(verdict.reason)
+        raise Abort(verdict.reason)
 
     def _fly_segments(self, player: TrajectoryPlayer) -> None:
         self._set_phase(Phase.FLYING)

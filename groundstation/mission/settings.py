@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from common.param_schema import param, validate
+from groundstation.flight.fence import Geofence
 
 __all__ = ["LinkSettings", "Safety", "VehicleSettings"]
 
@@ -73,3 +74,8 @@ class Safety:
 
     def __post_init__(self) -> None:
         validate(self)
+
+    @property
+    def fence(self) -> Geofence:
+        """The geofence these limits draw."""
+        return Geofence(self.geofence_radius, self.geofence_height)

@@ -4,7 +4,9 @@ and ranges) and how each is built from where the vehicle is.
 A `Choice` is one menu entry; `Choice.build(values, start)` turns the form's text values
 into a `Trajectory` starting at `start` (x, y, height from home), or raises
 `TrajectoryError` naming the field that is wrong and why, so the form can show the reason
-next to it. `check_path` refuses a path that would leave the geofence before it is flown.
+next to it. `plan` builds it once and checks its path before it is flown (the geofence,
+the minimum height, the speed limit): the form plans as it is typed, with no round trip to
+the operator, and hands the `Plan` to the operator to fly.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from groundstation.trajectories.circle import Circle
 from groundstation.trajectories.rectangle import Rectangle
 from groundstation.trajectories.simple import AltitudeStep, GoTo, Hover
 
-__all__ = ["CATALOG", "Choice", "Field", "check_path", "choice_of", "sample_path"]
+__all__ = ["CATALOG", "Choice", "Field", "Plan", "check_path", "choice_of", "plan", "sample_path"]
 
 
 @dataclass(frozen=True)
@@ -182,18 +184,65 @@ def choice_of(key: str) -> Choice:
     )
 
 
-def sample_path(traj: Trajectory, points: int = 400) -> np.ndarray:
-    """`points` positions along the trajectory, evenly in time (n x 3)."""
-    ts = np.linspace(0.0, max(traj.duration, 0.0), points)
-    return np.array([traj.sample(float(t)).pos for t in ts])
+def sample_path(traj: Trajectory, points: int = 400) -> tuple[np.ndarray, np.ndarray]:
+    """(positions n x 3, horizontal speeds n) of `points` samples along the trajectory,
+    evenly in time."""
+    samples = [traj.sample(float(t)) for t in np.linspace(0.0, max(traj.duration, 0.0), points)]
+    pos = np.array([sp.pos for sp in samples])
+    speeds = np.array([math.hypot(sp.vel[0], sp.vel[1]) for sp in samples])
+    return pos, speeds
 
 
-def check_path(path: np.ndarray, fence: Geofence) -> None:
+def check_path(path: np.ndarray, speeds: np.ndarray, fence: Geofence, max_speed: float) -> None:
     """TrajectoryError if a point of `path` (relative to home) leaves the geofence or goes
-    below the minimum height."""
+    below the minimum height, or its speed exceeds `max_speed` [m/s]."""
     breach = fence.first_breach(path)
     if breach is not None:
         raise TrajectoryError("path", f"leaves the geofence: {breach[1]}")
     low = float(np.min(path[:, 2]))
     if low < MIN_HEIGHT - 1e-9:
         raise TrajectoryError("path", f"goes down to {low:.1f} m, below {MIN_HEIGHT:g} m")
+    fastest = float(np.max(speeds))
+    if fastest > max_speed + 1e-9:
+        raise TrajectoryError(
+            "path", f"asks for {fastest:.1f} m/s, above the speed limit ({max_speed:g} m/s)"
+        )
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A trajectory of the menu built from where it begins and checked: what the operator
+    flies (a plain value: it crosses to the operator's process whole)."""
+
+    key: str
+    title: str
+    trajectory: Trajectory
+    start: tuple[float, float, float]
+    """Where it begins, relative to home."""
+    path: np.ndarray
+    """Its positions relative to home (n x 3), for the preview and the plots."""
+    fence: Geofence
+    max_speed: float
+    """The limits it was checked against [m/s]."""
+
+    @property
+    def duration(self) -> float:
+        """How long it flies [s]."""
+        return self.trajectory.duration
+
+
+def plan(
+    key: str,
+    values: Mapping[str, str],
+    start: tuple[float, float, float],
+    fence: Geofence,
+    max_speed: float,
+) -> Plan:
+    """The trajectory `key` of the menu from the form's text `values`, beginning at `start`
+    (relative to home), its path checked (`check_path`); TrajectoryError names what is
+    wrong."""
+    choice = choice_of(key)
+    traj = choice.build(values, start)
+    path, speeds = sample_path(traj)
+    check_path(path, speeds, fence, max_speed)
+    return Plan(key, choice.title, traj, start, path, fence, max_speed)

@@ -115,7 +115,7 @@ class HummingbirdApp(App[None]):
             HeightPlot(id="plot-height"),
             ErrorPlot(id="plot-error"),
         )
-        self.form = TrajectoryForm(self.operator.plan_choice, id="form")
+        self.form = TrajectoryForm(id="form")
         self.preview = TrackPlot(id="plot-preview")
         self.missions = MissionPanel(self.missions_dir, id="missions")
         self.message_log = EventLog(id="log")
@@ -184,7 +184,8 @@ class HummingbirdApp(App[None]):
             for i, plot in enumerate(self.plots):
                 if not narrow or i == self._plot:
                     plot.show(st, track)
-        elif tab == "trajectory":
+        self.form.follow(st.start_point, st.fence, st.max_speed, shown=tab == "trajectory")
+        if tab == "trajectory":
             self.preview.show(st, track)
         self.missions.show_result(st.mission_result)
 
@@ -292,15 +293,13 @@ class HummingbirdApp(App[None]):
         if st.trajectory is not None and st.streaming and not finished:
             self.act("pause", self.operator.toggle_pause)
             return
-        plan = self.form.validate()
+        plan = self.form.current()
         if plan is None:
             self.say(
                 f"start: the trajectory form is not valid: {self.form.error} (tab 2)", True, True
             )
             return
-        self.act(
-            f"start {plan.choice.title}", self.operator.start_choice, plan.choice.key, plan.values
-        )
+        self.act(f"start {plan.title}", self.operator.start_plan, plan)
 
     def action_hold(self) -> None:
         """Hold where the vehicle is."""

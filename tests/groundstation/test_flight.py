@@ -9,7 +9,7 @@ import pytest
 from common.mavlink.px4 import Px4Mode
 from groundstation.flight.driver import TimeDriver
 from groundstation.flight.fence import Geofence
-from groundstation.flight.offboard import enter_offboard
+from groundstation.flight.offboard import LEAD_IN, enter_offboard
 from groundstation.flight.player import TrajectoryPlayer
 from groundstation.link.telemetry import VehicleTelemetry
 from groundstation.trajectories import GoTo
@@ -117,18 +117,18 @@ def test_offboard_is_asked_for_only_after_the_setpoints_started():
     link, streamer = FakeLink(Px4Mode.LOITER), FakeStreamer(FakeClock(True))
     order: list[str] = []
 
-    def settle() -> None:
+    def lead_in(seconds: float) -> None:
         assert streamer.source is source  # streaming already
-        order.append("settled")
+        order.append(f"led in {seconds:g} s")
 
     def source(t: float):  # the setpoints
         raise AssertionError("not sampled here")
 
-    assert enter_offboard(link, streamer, source, settle)
-    assert order == ["settled"] and link.modes == [Px4Mode.OFFBOARD]
+    assert enter_offboard(link, streamer, source, lead_in)
+    assert order == [f"led in {LEAD_IN:g} s"] and link.modes == [Px4Mode.OFFBOARD]
 
 
 def test_in_offboard_already_the_new_source_just_flies():
     link, streamer = FakeLink(Px4Mode.OFFBOARD), FakeStreamer(FakeClock(True))
-    assert not enter_offboard(link, streamer, lambda t: None, lambda: pytest.fail("no wait"))
+    assert not enter_offboard(link, streamer, lambda t: None, lambda s: pytest.fail("no wait"))
     assert link.modes == [] and streamer.source is not None

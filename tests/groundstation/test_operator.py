@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-import groundstation.console.operator as operator_module
+import groundstation.console.actions as actions_module
 from common.mavlink.dialect import LandedState
 from common.mavlink.px4 import Px4Mode
 from groundstation.console.api import API, OperatorApi, Refused
@@ -20,6 +20,7 @@ from groundstation.console.host import EXPOSED, RemoteOperator
 from groundstation.console.message_log import LogKind
 from groundstation.console.operator import Operator
 from groundstation.trajectories import GoTo
+from groundstation.trajectories.catalog import plan
 from sim.server import ServerConfig
 
 
@@ -31,6 +32,12 @@ def test_the_operator_and_its_remote_proxy_expose_the_whole_api():
         assert list(ours.parameters) == list(theirs.parameters), name
 
 
+def hover(op: Operator, duration: str):
+    """The form's plan of a hover where the vehicle is."""
+    st = op.state()
+    return plan("hover", {"duration": duration}, st.start_point, st.fence, st.max_speed)
+
+
 def refusals(op: Operator) -> list[str]:
     return [m.text for m in op.state().messages if m.kind == LogKind.REFUSED]
 
@@ -39,8 +46,8 @@ def test_a_refusal_is_logged_once_by_the_operator():
     op = Operator(log_dir=None)
     with pytest.raises(Refused, match="not connected"):
         op.arm()
-    with pytest.raises(Refused):  # start_trajectory inside start_choice: one line
-        op.start_choice("hover", {"duration": "10"})
+    with pytest.raises(Refused):  # the trajectory part's refusal: one line
+        op.start_plan(hover(op, "10"))
     assert refusals(op) == ["arm: not connected (press c)", "start: not connected (press c)"]
 
 
@@ -116,13 +123,12 @@ def cross_the_arm(op: Operator, then) -> None:
 
 def test_pause_holds_the_point_and_resume_goes_on(flying):
     op = flying
-    ramps = []
-
-    def build(start):
-        ramps.append(GoTo(start, (6.0, 0.0, 3.0), 0.5, hold=2.0))
-        return ramps[-1]
-
-    op.start_trajectory("ramp", build)
+    st = op.state()
+    values = {"x": "6", "y": "0", "height": "3", "speed": "0.5", "hold": "2"}
+    ramp = plan("goto", values, st.start_point, st.fence, st.max_speed)
+    assert isinstance(ramp.trajectory, GoTo)
+    ramps = [ramp.trajectory]
+    op.start_plan(ramp)
     wait("the ramp's middle", lambda: (p := op.state().progress) and p[0] > 4.0)
     assert op.toggle_pause() == "paused"
     st = op.state()
@@ -138,7 +144,7 @@ def test_pause_holds_the_point_and_resume_goes_on(flying):
     end = op.state()
     assert not end.paused and end.reference.pos[0] - end.home[0] == pytest.approx(6.0)
     texts = [m.text for m in end.messages]
-    assert "ramp paused" in texts and "ramp resumed" in texts
+    assert "go-to paused" in texts and "go-to resumed" in texts
     assert op.hold() == "hold: accepted"
 
 
@@ -163,11 +169,11 @@ def test_a_start_right_after_land_is_refused_and_a_landing_from_offboard_arms_ag
     # OFFBOARD would cancel the landing; then, landed in OFFBOARD (PX4 keeps the mode), an
     # arm would be denied for want of offboard setpoints
     op = flying
-    op.start_choice("hover", {"duration": "30"})
+    op.start_plan(hover(op, "30"))
     wait("offboard", lambda: op.state().telemetry.mode == Px4Mode.OFFBOARD)
     assert op.land() == "land: accepted"
     with pytest.raises(Refused, match="landing: hold first"):
-        op.start_choice("hover", {"duration": "10"})
+        op.start_plan(hover(op, "10"))
 
     def down() -> bool:
         tel = op.state().telemetry
@@ -184,14 +190,14 @@ def test_a_kill_before_the_arm_goes_out_stops_the_take_off_action(grounded, monk
     # the kill comes while the action switches the mode to arm in (a round trip): it must
     # not be "confirmed" on a disarmed vehicle that the action then arms
     op = grounded
-    switch = operator_module.mode_to_arm
+    switch = actions_module.mode_to_arm
 
     def switch_then_killed(link):
         switched = switch(link)
         op.kill()
         return switched
 
-    monkeypatch.setattr(operator_module, "mode_to_arm", switch_then_killed)
+    monkeypatch.setattr(actions_module, "mode_to_arm", switch_then_killed)
     with pytest.raises(Refused, match="kill was sent meanwhile"):
         op.takeoff(3.0)
     assert op.session is not None

@@ -110,7 +110,7 @@ async def test_fly_a_rectangle_from_the_keyboard(fast):
         form.set_value("length", "4")
         form.set_value("width", "3")
         await pilot.pause()
-        assert form.plan is not None and form.plan.choice.key == "rectangle"
+        assert form.plan is not None and form.plan.key == "rectangle"
         await pilot.press("1", "s")
         await wait_for(
             pilot,
@@ -144,7 +144,7 @@ async def test_fly_a_rectangle_from_the_keyboard(fast):
         await pilot.press("l")
         await wait_for(pilot, lambda: not tel(op).armed, 120, "landing and disarming")
         assert tel(op).pos_enu[2] - st.home[2] < 0.3
-        await wait_for(pilot, lambda: op._flight_log is None, 10, "the log's end")
+        await wait_for(pilot, lambda: op.record.log is None, 10, "the log's end")
     logs = list((op.log_dir).glob("*-console"))
     assert len(logs) == 1
     summary = json.loads((logs[0] / "summary.json").read_text())
@@ -381,7 +381,7 @@ async def test_a_mission_from_the_mission_panel(fast):
         await pilot.pause(0.3)
         view = plain(app.query_one("#mission-view").content)
         assert "checks passed" in view and result.checks[0].check in view
-        await wait_for(pilot, lambda: op._flight_log is None, 20, "the log's end")
+        await wait_for(pilot, lambda: op.record.log is None, 20, "the log's end")
     logs = list(op.log_dir.glob(f"*-{mission.name}"))
     summary = json.loads((logs[0] / "summary.json").read_text())
     assert summary["status"] == "completed" and len(summary["checks"]) == len(result.checks)

@@ -1,12 +1,14 @@
 """The trajectory form: pick hover, go-to, altitude step, rectangle or circle, edit its
-fields, see the path before flying it. Every edit is validated at once: a value the
-trajectory refuses marks its field and shows the reason under the form, and only a valid
-form can be flown (the app's `s`)."""
+fields, see the path before flying it. Every edit is planned at once, here (`catalog.plan`:
+built from where the vehicle is and checked against the console's limits, no round trip to
+the operator): a value the trajectory refuses marks its field and shows the reason under
+the form, and only a valid plan can be flown (the app's `s` hands it to the operator). The
+plan flown begins where the vehicle is: planned again when the vehicle has moved, as it is
+flown (`current`) and while the form is shown (`follow`)."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
+import math
 
 import numpy as np
 from textual.app import ComposeResult
@@ -14,22 +16,13 @@ from textual.containers import Horizontal, Vertical, VerticalScroll
 from textual.message import Message
 from textual.widgets import Input, Label, Select, Static
 
+from groundstation.flight.fence import Geofence
+from groundstation.mission.settings import Safety
 from groundstation.trajectories import TrajectoryError
-from groundstation.trajectories.catalog import CATALOG, Choice, Field
+from groundstation.trajectories.catalog import CATALOG, Choice, Field, Plan, plan
 
-
-@dataclass(frozen=True)
-class Plan:
-    """A valid form: what to fly, and its path (relative to home) for the preview."""
-
-    choice: Choice
-    values: dict[str, str]
-    duration: float
-    path: np.ndarray
-
-
-Planner = Callable[[str, dict[str, str]], tuple[float, np.ndarray]]
-"""(trajectory key, the form's values) -> (duration, path), or TrajectoryError."""
+REPLAN = 0.1
+"""[m] The vehicle moved this far from where the plan begins: plan again."""
 
 
 class TrajectoryForm(Vertical):
@@ -42,11 +35,13 @@ class TrajectoryForm(Vertical):
             super().__init__()
             self.plan = plan
 
-    def __init__(self, planner: Planner, *, id: str | None = None) -> None:
-        """`planner(key, values)` returns (duration, path) or raises TrajectoryError (the
-        operator's `plan_choice`, which knows where the vehicle is and the geofence)."""
+    def __init__(self, *, id: str | None = None) -> None:
         super().__init__(id=id)
-        self.planner = planner
+        safety = Safety()
+        self.start: tuple[float, float, float] = (0.0, 0.0, 3.0)
+        """Where a trajectory would begin (relative to home), as the operator last said."""
+        self.fence: Geofence = safety.fence
+        self.max_speed = safety.max_speed
         self.choice = CATALOG[0]
         self.plan: Plan | None = None
         self.error: str = ""
@@ -114,17 +109,37 @@ class TrajectoryForm(Vertical):
         """Type `text` into a field of the chosen trajectory (validates)."""
         self._editors[self.choice.key, name].value = text
 
+    def follow(
+        self, start: tuple[float, float, float], fence: Geofence, max_speed: float, shown: bool
+    ) -> None:
+        """Where a trajectory would begin and the limits, from the operator's state; while
+        the form is `shown`, it plans again once the vehicle moved `REPLAN` from where its
+        plan begins, or the limits changed (so that the preview is where it would fly)."""
+        self.start, self.fence, self.max_speed = start, fence, max_speed
+        if shown and self.is_mounted and self.stale():
+            self.validate()
+
+    def stale(self) -> bool:
+        """The plan begins elsewhere than the vehicle now, or was checked with other limits."""
+        p = self.plan
+        return p is not None and (
+            math.dist(p.start, self.start) > REPLAN
+            or (p.fence, p.max_speed) != (self.fence, self.max_speed)
+        )
+
+    def current(self) -> Plan | None:
+        """The plan to fly now: planned again first if it is stale."""
+        return self.validate() if self.plan is None or self.stale() else self.plan
+
     def validate(self) -> Plan | None:
-        """Check the form; mark the bad field and say why, or show the plan's summary."""
+        """Plan the form; mark the bad field and say why, or show the plan's summary."""
         values = self.values()
         bad = None
         try:
-            duration, path = self.planner(self.choice.key, values)
+            self.plan = plan(self.choice.key, values, self.start, self.fence, self.max_speed)
+            self.error = ""
         except TrajectoryError as exc:
             self.plan, self.error, bad = None, str(exc), exc.field
-        else:
-            self.plan = Plan(self.choice, values, duration, path)
-            self.error = ""
         for f in self.choice.fields:
             self.query_one(f"#{self.choice.key}-{f.name}").set_class(f.name == bad, "-invalid")
         status = self.query_one("#traj-status", Label)
@@ -134,7 +149,7 @@ class TrajectoryForm(Vertical):
         else:
             length = float(np.sum(np.linalg.norm(np.diff(self.plan.path, axis=0), axis=1)))
             status.update(
-                f"✓ {self.choice.title}: {self.plan.duration:.0f} s, "
+                f"✓ {self.plan.title}: {self.plan.duration:.0f} s, "
                 f"{length:.1f} m of path. s flies it"
             )
         self.post_message(self.Changed(self.plan))
