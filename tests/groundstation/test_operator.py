@@ -8,6 +8,7 @@ import contextlib
 import inspect
 import math
 import time
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -16,9 +17,17 @@ import groundstation.console.actions as actions_module
 from common.mavlink.dialect import LandedState
 from common.mavlink.px4 import Px4Mode
 from groundstation.console.api import API, OperatorApi, Refused
+from groundstation.console.context import ConsoleContext
 from groundstation.console.host import EXPOSED, RemoteOperator
 from groundstation.console.message_log import LogKind
+from groundstation.console.modes import Mode
 from groundstation.console.operator import Operator
+from groundstation.console.trajectory import TrajectoryControl
+from groundstation.flight.player import TrajectoryPlayer
+from groundstation.flight.watch import FlightWatch
+from groundstation.link.telemetry import VehicleTelemetry
+from groundstation.link.vehicle_link import LinkState
+from groundstation.mission.settings import Safety
 from groundstation.trajectories import GoTo
 from groundstation.trajectories.catalog import plan
 from sim.server import ServerConfig
@@ -220,3 +229,68 @@ def test_a_hold_pressed_as_the_take_off_arms_cancels_its_climb(grounded):
         op.takeoff(3.0)
     wait("flight time", lambda: op.state().clock > 3.0)
     assert op.state().telemetry.pos_enu[2] - op.home()[2] < 0.3  # no climb
+
+
+def test_a_plan_flies_only_from_where_it_begins(flying):
+    # the form plans as the vehicle moves; a plan from elsewhere would jump the setpoint
+    op = flying
+    st = op.state()
+    x, y, z = st.start_point
+    elsewhere = plan("hover", {"duration": "10"}, (x + 2.0, y, z), st.fence, st.max_speed)
+    with pytest.raises(Refused, match=r"the vehicle is 2\.0 m from where hover was planned"):
+        op.start_plan(elsewhere)
+    assert op.mode == Mode.READY and op.state().trajectory is None
+    assert op.start_plan(hover(op, "10")) == "flying hover"
+    assert op.mode == Mode.TRAJECTORY
+
+
+class _Link:
+    def __init__(self, tel) -> None:
+        self.telemetry, self.state = tel, LinkState.CONNECTED
+
+
+class _Streamer:
+    source: object = None
+
+    def set_source(self, source) -> None:
+        self.source = source
+
+
+def _flying_trajectory(**changes):
+    """GIVEN a console's trajectory part flying a hover in offboard (no vehicle: fakes)."""
+    tel = VehicleTelemetry(mode=Px4Mode.OFFBOARD, armed=True, landed=LandedState.IN_AIR)
+    tel.pos_enu, tel.vel_enu = np.array([0.0, 0.0, 3.0]), np.zeros(3)
+    ctx = ConsoleContext(Safety())
+    session = SimpleNamespace(link=_Link(tel), streamer=_Streamer())
+    ctx.session = session  # type: ignore[assignment]
+    ctx.modes._mode = Mode.TRAJECTORY
+    holds = []
+    control = TrajectoryControl(ctx, lambda: holds.append(1))
+    p = plan("hover", {"duration": "10"}, (0.0, 0.0, 3.0), ctx.fence, ctx.safety.max_speed)
+    control.player = TrajectoryPlayer(p.trajectory, np.zeros(3), 0.0, "hover")
+    control.watch = FlightWatch(p.fence, p.max_speed, np.zeros(3))
+    session.streamer.source = control.player.reference
+    control.tick(session, 1.0)  # seen in offboard
+    for name, value in changes.items():
+        setattr(tel, name, value)
+    return ctx, session, control, holds
+
+
+def test_a_vehicle_that_disarms_in_flight_stops_the_consoles_stream():
+    ctx, session, control, holds = _flying_trajectory(armed=False)
+    control.tick(session, 2.0)
+    assert control.player is None and session.streamer.source is None
+    assert ctx.modes.mode == Mode.READY and not holds
+    assert "the vehicle disarmed in flight (no reason given): hover stopped" in [
+        m.text for m in ctx.messages.since(0)[1]
+    ]
+
+
+def test_the_speed_limit_makes_the_console_hold_once():
+    ctx, session, control, holds = _flying_trajectory(vel_enu=np.array([4.5, 0.0, 0.0]))
+    for t in (2.0, 2.1, 2.2):  # the hold's own thread takes a while: one hold asked for
+        control.tick(session, t)
+    wait("the hold", lambda: holds == [1], 5.0)
+    assert control.player is not None  # the hold's switch stops the stream, not the watch
+    texts = [m.text for m in ctx.messages.since(0)[1]]
+    assert texts == ["speed 4.5 m/s over the limit (4 m/s): holding"]

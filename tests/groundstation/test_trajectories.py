@@ -2,6 +2,7 @@
 forward matching the motion, and refusals of impossible parameters."""
 
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -9,6 +10,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import groundstation.trajectories as traj
+from groundstation.flight.fence import Geofence
 from groundstation.trajectories import (
     AltitudeStep,
     Circle,
@@ -22,6 +24,7 @@ from groundstation.trajectories import (
     Takeoff,
     TrajectoryError,
 )
+from groundstation.trajectories.catalog import plan
 
 EXAMPLES = {
     "Hover": lambda: Hover((1, 2, 3), 5.0),
@@ -194,3 +197,18 @@ def test_impossible_parameters_are_refused_with_the_field(make, field):
     with pytest.raises(TrajectoryError) as info:
         make()
     assert info.value.field == field
+
+
+def test_a_plan_is_built_from_where_it_begins_and_checked_against_the_limits():
+    fence = Geofence(radius=20.0, height=10.0)
+    values = {"x": "5", "y": "0", "height": "3", "speed": "1.5", "hold": "2"}
+    p = plan("goto", values, (1.0, 2.0, 3.0), fence, max_speed=2.0)
+    assert p.title == "go-to" and p.start == (1.0, 2.0, 3.0)
+    assert p.path[0] == pytest.approx([1.0, 2.0, 3.0]) and p.path[-1] == pytest.approx([5, 0, 3])
+    assert p.duration == p.trajectory.duration and pickle.loads(pickle.dumps(p)).key == "goto"
+    with pytest.raises(TrajectoryError, match=r"asks for 1\.5 m/s, above the speed limit"):
+        plan("goto", values, (1.0, 2.0, 3.0), fence, max_speed=1.0)
+    with pytest.raises(TrajectoryError, match="leaves the geofence"):
+        plan("goto", values | {"x": "25"}, (1.0, 2.0, 3.0), fence, max_speed=2.0)
+    with pytest.raises(TrajectoryError, match="type: no trajectory 'spiral'"):
+        plan("spiral", {}, (0.0, 0.0, 3.0), fence, max_speed=2.0)
