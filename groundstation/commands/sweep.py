@@ -18,7 +18,8 @@ import sys
 import time
 from pathlib import Path
 
-from groundstation.cli import EXIT_LINK, EXIT_OK, UsageError, compile_simulator
+from groundstation.commands.args import EXIT_LINK, EXIT_OK, UsageError
+from groundstation.commands.fly import compile_simulator
 
 __all__ = ["add_sweep_parser", "run_sweep"]
 

@@ -14,19 +14,19 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from groundstation.cli import (
+from groundstation.commands.args import (
     EXIT_CHECK_FAILED,
     EXIT_LINK,
     EXIT_OK,
     UsageError,
     add_link_options,
-    compile_simulator,
     link_argument,
     link_failure_status,
     seed_argument,
     speed_argument,
     tlog_argument,
 )
+from groundstation.commands.fly import compile_simulator
 
 if TYPE_CHECKING:
     from sim.params import SimParams

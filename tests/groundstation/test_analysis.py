@@ -24,16 +24,8 @@ from groundstation.flight.session import open_session
 from groundstation.link.vehicle_link import CommandError
 from groundstation.mission.schema import MissionError, parse_mission
 from groundstation.trajectories import Excite
-from groundstation.tune.experiment import (
-    ExperimentRunner,
-    Kicks,
-    RelayPlan,
-    RelayRunner,
-    SweepPlan,
-    SweepRunner,
-    analyse_sweep,
-    tune_mission,
-)
+from groundstation.tune.plans import RelayPlan, SweepPlan, tune_mission
+from groundstation.tune.results import analyse_sweep
 from groundstation.tune.rules import (
     Decay,
     Gains,
@@ -46,6 +38,8 @@ from groundstation.tune.rules import (
     relay_oscillation,
     ultimate_from_sweep,
 )
+from groundstation.tune.runners import ExperimentRunner, RelayRunner, SweepRunner
+from groundstation.tune.sources import Kicks
 from sim.server import ServerConfig
 
 ROOT = Path(__file__).resolve().parents[2]

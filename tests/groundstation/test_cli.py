@@ -6,7 +6,8 @@ import sys
 
 import pytest
 
-from groundstation.cli import build_parser, main, parse_speed
+from groundstation.cli import build_parser, main
+from groundstation.commands.args import parse_speed
 
 
 def test_help_lists_only_built_subcommands(capsys):
