@@ -29,6 +29,7 @@ from groundstation.console.api import OperatorApi, OperatorState, Refused
 from groundstation.console.message_log import LogKind
 from groundstation.console.track import Track
 from groundstation.link.vehicle_link import LinkState
+from groundstation.tui.screens import confirm
 from groundstation.tui.screens.confirm import ConfirmScreen
 from groundstation.tui.screens.help import HelpScreen
 from groundstation.tui.screens.param import ParamScreen
@@ -261,12 +262,7 @@ class HummingbirdApp(App[None]):
             else:
                 self.say(f"{what} cancelled")
 
-        self.push_screen(
-            ConfirmScreen(
-                question, f"The motors start: props clear? {key} or y: yes.", also_yes=key
-            ),
-            answered,
-        )
+        self.push_screen(confirm.motors_start(question, key), answered)
 
     def action_arm(self) -> None:
         """Arm the vehicle (asking first)."""
@@ -326,17 +322,7 @@ class HummingbirdApp(App[None]):
             else:
                 self.say("kill cancelled")
 
-        self.push_screen(
-            ConfirmScreen(
-                "KILL the motors now?",
-                "The vehicle falls wherever it is. k or y: kill. h, l, r: hold, land, "
-                "return instead.",
-                also_yes="k",
-                danger=True,
-                instead={"h": "hold", "l": "land", "r": "return"},
-            ),
-            answered,
-        )
+        self.push_screen(confirm.kill(), answered)
 
     def action_param(self) -> None:
         """Set a vehicle parameter."""
@@ -404,14 +390,7 @@ class HummingbirdApp(App[None]):
             else:
                 self.say("quit cancelled")
 
-        self.push_screen(
-            ConfirmScreen(
-                "The vehicle is ARMED or in the air. Quit anyway?",
-                "Setpoints stop: the vehicle's failsafe holds, then lands.",
-                danger=True,
-            ),
-            answered,
-        )
+        self.push_screen(confirm.quit_armed(), answered)
 
     def bindings(self) -> list[Binding]:
         """The app's key bindings (all declared as `Binding`)."""

@@ -1,5 +1,6 @@
-"""A yes/no question that must be answered before something irreversible (kill, quitting
-while armed). `y` (or the action's own key pressed again) confirms; Esc or `n` cancels."""
+"""A yes/no question that must be answered before something irreversible (starting the
+motors, a kill, quitting while armed), and the console's three questions. `y` (or the
+action's own key pressed again) confirms; Esc or `n` cancels."""
 
 from __future__ import annotations
 
@@ -51,3 +52,29 @@ class ConfirmScreen(ModalScreen[bool | str]):
     def action_instead(self, action: str) -> None:
         """Close, asking for `action` instead."""
         self.dismiss(action)
+
+
+def motors_start(question: str, key: str) -> ConfirmScreen:
+    """Before an action that would start the motors of a disarmed vehicle (`key` again, or
+    y: yes): a stray key must not spin the props."""
+    return ConfirmScreen(question, f"The motors start: props clear? {key} or y: yes.", also_yes=key)
+
+
+def kill() -> ConfirmScreen:
+    """Before a kill (k again, or y); h, l or r hold, land or return instead."""
+    return ConfirmScreen(
+        "KILL the motors now?",
+        "The vehicle falls wherever it is. k or y: kill. h, l, r: hold, land, return instead.",
+        also_yes="k",
+        danger=True,
+        instead={"h": "hold", "l": "land", "r": "return"},
+    )
+
+
+def quit_armed() -> ConfirmScreen:
+    """Before quitting while the vehicle is armed or in the air."""
+    return ConfirmScreen(
+        "The vehicle is ARMED or in the air. Quit anyway?",
+        "Setpoints stop: the vehicle's failsafe holds, then lands.",
+        danger=True,
+    )
