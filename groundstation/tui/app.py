@@ -29,6 +29,7 @@ from groundstation.console.api import OperatorApi, OperatorState, Refused
 from groundstation.console.message_log import LogKind
 from groundstation.console.track import Track
 from groundstation.link.vehicle_link import LinkState
+from groundstation.tui.screens import confirm
 from groundstation.tui.screens.confirm import ConfirmScreen
 from groundstation.tui.screens.help import HelpScreen
 from groundstation.tui.screens.param import ParamScreen
@@ -115,7 +116,7 @@ class HummingbirdApp(App[None]):
             HeightPlot(id="plot-height"),
             ErrorPlot(id="plot-error"),
         )
-        self.form = TrajectoryForm(self.operator.plan_choice, id="form")
+        self.form = TrajectoryForm(id="form")
         self.preview = TrackPlot(id="plot-preview")
         self.missions = MissionPanel(self.missions_dir, id="missions")
         self.message_log = EventLog(id="log")
@@ -184,7 +185,8 @@ class HummingbirdApp(App[None]):
             for i, plot in enumerate(self.plots):
                 if not narrow or i == self._plot:
                     plot.show(st, track)
-        elif tab == "trajectory":
+        self.form.follow(st.start_point, st.fence, st.max_speed, shown=tab == "trajectory")
+        if tab == "trajectory":
             self.preview.show(st, track)
         self.missions.show_result(st.mission_result)
 
@@ -260,12 +262,7 @@ class HummingbirdApp(App[None]):
             else:
                 self.say(f"{what} cancelled")
 
-        self.push_screen(
-            ConfirmScreen(
-                question, f"The motors start: props clear? {key} or y: yes.", also_yes=key
-            ),
-            answered,
-        )
+        self.push_screen(confirm.motors_start(question, key), answered)
 
     def action_arm(self) -> None:
         """Arm the vehicle (asking first)."""
@@ -292,15 +289,13 @@ class HummingbirdApp(App[None]):
         if st.trajectory is not None and st.streaming and not finished:
             self.act("pause", self.operator.toggle_pause)
             return
-        plan = self.form.validate()
+        plan = self.form.current()
         if plan is None:
             self.say(
                 f"start: the trajectory form is not valid: {self.form.error} (tab 2)", True, True
             )
             return
-        self.act(
-            f"start {plan.choice.title}", self.operator.start_choice, plan.choice.key, plan.values
-        )
+        self.act(f"start {plan.title}", self.operator.start_plan, plan)
 
     def action_hold(self) -> None:
         """Hold where the vehicle is."""
@@ -327,17 +322,7 @@ class HummingbirdApp(App[None]):
             else:
                 self.say("kill cancelled")
 
-        self.push_screen(
-            ConfirmScreen(
-                "KILL the motors now?",
-                "The vehicle falls wherever it is. k or y: kill. h, l, r: hold, land, "
-                "return instead.",
-                also_yes="k",
-                danger=True,
-                instead={"h": "hold", "l": "land", "r": "return"},
-            ),
-            answered,
-        )
+        self.push_screen(confirm.kill(), answered)
 
     def action_param(self) -> None:
         """Set a vehicle parameter."""
@@ -405,14 +390,7 @@ class HummingbirdApp(App[None]):
             else:
                 self.say("quit cancelled")
 
-        self.push_screen(
-            ConfirmScreen(
-                "The vehicle is ARMED or in the air. Quit anyway?",
-                "Setpoints stop: the vehicle's failsafe holds, then lands.",
-                danger=True,
-            ),
-            answered,
-        )
+        self.push_screen(confirm.quit_armed(), answered)
 
     def bindings(self) -> list[Binding]:
         """The app's key bindings (all declared as `Binding`)."""
