@@ -1,10 +1,10 @@
 """Many simulated Hummingbirds stepped together: one state array per kind, N rows.
 
 `VehicleBatch(vehicles)` stacks N `SimVehicle`s (each with its own parameters, wind and
-seed, set up by `SimVehicle` itself) into arrays with a leading vehicle axis, and `step(n)`
+seed, set up by `SimVehicle` itself) into one `sim.step.StepArrays` of N rows, and `step(n)`
 advances all of them by n control steps in one compiled call, the vehicles spread over the
 cores. Each vehicle is stepped by the single vehicle's kernel, `sim.step.run_steps`, on its
-own rows, so the model, the controllers and the noise are those of `SimVehicle` (one source
+own row, so the model, the controllers and the noise are those of `SimVehicle` (one source
 of truth; tests/sim/test_batch.py checks a batch against the same vehicles run one by one,
 bit for bit).
 
@@ -24,10 +24,10 @@ import numba
 import numpy as np
 
 from sim.jit import parallel_kernel
-from sim.noise import BLOCK, STREAMS
+from sim.noise import BLOCK, STREAMS, NoiseRows
 from sim.setpoint import as_setpoint
-from sim.step import run_steps
-from sim.vehicle import DT, SimVehicle, kernel_state
+from sim.step import StepArrays, run_steps
+from sim.vehicle import DT, SimVehicle
 
 __all__ = ["VehicleBatch"]
 
@@ -42,60 +42,13 @@ def run_batch(
     dt: float,
     substeps: int,
     reduced: bool,
-    x: np.ndarray,
-    s: np.ndarray,
-    e: np.ndarray,
-    c: np.ndarray,
-    sp: np.ndarray,
-    vp: np.ndarray,
-    snp: np.ndarray,
-    env: np.ndarray,
-    cg: np.ndarray,
-    eg: np.ndarray,
-    rstate: np.ndarray,
-    rdelay: np.ndarray,
-    rp: np.ndarray,
-    gust: np.ndarray,
-    wind: np.ndarray,
-    rotor_cmd: np.ndarray,
-    n_imu: np.ndarray,
-    n_baro: np.ndarray,
-    n_mag: np.ndarray,
-    n_gps: np.ndarray,
-    n_wind: np.ndarray,
+    arrays: tuple[np.ndarray, ...],
+    noise: tuple[np.ndarray, ...],
     at: int,
 ) -> int:
-    """`run_steps` for every vehicle (row) of the batch; noise rows from `at` in each block."""
-    for i in numba.prange(x.shape[0]):
-        j = slice(i, i + 1)
-        run_steps(
-            n,
-            k0,
-            dt,
-            substeps,
-            reduced,
-            x[i],
-            s[j],
-            e[j],
-            c[j],
-            sp[j],
-            vp[j],
-            snp[j],
-            env[j],
-            cg[j],
-            eg[j],
-            rstate[i],
-            rdelay[i],
-            rp[j],
-            gust[i],
-            wind[i],
-            rotor_cmd[i],
-            n_imu[i, at : at + n],
-            n_baro[i, at : at + n],
-            n_mag[i, at : at + n],
-            n_gps[i, at : at + n],
-            n_wind[i, at : at + n],
-        )
+    """`run_steps` for every vehicle (row) of the batch, with the same arguments."""
+    for i in numba.prange(StepArrays(*arrays).x.shape[0]):
+        run_steps(n, k0, dt, substeps, reduced, arrays, noise, at, i)
     return k0 + n
 
 
@@ -129,22 +82,17 @@ class VehicleBatch:
         self.substeps = first.substeps
         self.step_index = 0
 
-        def stack(name: str) -> np.ndarray:
-            return np.ascontiguousarray(np.concatenate([getattr(v, name)[None] for v in vehicles]))
-
-        def records(name: str) -> np.ndarray:
-            return np.concatenate([getattr(v, name) for v in vehicles])
-
-        self.x = stack("x")
-        self.rstate, self.rdelay = stack("rstate"), stack("rdelay")
-        self.gust, self.wind = stack("gust"), stack("wind")
-        self.rotor_cmd = stack("rotor_cmd")
-        self.sensors, self.est, self.ctrl = records("sensors"), records("est"), records("ctrl")
-        self.setpoint = records("setpoint")
-        self._vp, self._snp, self._env = records("_vp"), records("_snp"), records("_env")
-        self._cg, self._eg, self._rp = records("_cg"), records("_eg"), records("_rp")
-        self._streams = [[v._streams[name] for v in vehicles] for name in STREAMS]
-        self._noise = [np.zeros((self.size, BLOCK, width)) for _, width in STREAMS.values()]
+        rows = zip(*(v.arrays for v in vehicles), strict=True)
+        self.arrays = StepArrays._make(np.concatenate(row) for row in rows)
+        """The kernel's arrays, a row per vehicle in the order given."""
+        a = self.arrays
+        self.x, self.sensors, self.est, self.ctrl = a.x, a.sensors, a.est, a.ctrl
+        self.setpoint = a.setpoint
+        names = NoiseRows._fields
+        self._streams = [[v._streams[name] for v in vehicles] for name in names]
+        self._noise = NoiseRows._make(
+            np.zeros((self.size, BLOCK, STREAMS[name][1])) for name in names
+        )
         self._at = BLOCK  # rows of the current block used: draw a block first
 
     @property
@@ -172,24 +120,20 @@ class VehicleBatch:
 
     def step(self, n: int = 1) -> None:
         """Advance every vehicle by `n` control steps (n ms)."""
-        imu, baro, mag, gps, wind = self._noise
         numba.set_num_threads(self.threads)
         while n > 0:
             if self._at == BLOCK:
                 self._draw()
             m = min(n, BLOCK - self._at)
+            reduced = self.model == "reduced"
             self.step_index = run_batch(
                 m,
                 self.step_index,
                 DT,
                 self.substeps,
-                self.model == "reduced",
-                *kernel_state(self),
-                imu,
-                baro,
-                mag,
-                gps,
-                wind,
+                reduced,
+                tuple(self.arrays),
+                tuple(self._noise),
                 self._at,
             )
             self._at += m

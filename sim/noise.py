@@ -8,6 +8,8 @@ depend on how the caller chunks the simulation: a seed gives bit-identical runs.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 STREAMS: dict[str, tuple[int, int]] = {
@@ -17,8 +19,20 @@ STREAMS: dict[str, tuple[int, int]] = {
     "gps": (3, 8),  # position 3, velocity 3, drift 2
     "wind": (4, 3),
 }
-"""Stream name -> (fixed index in the seed tree, normals per control step), in the order
-`sim.step.run_steps` takes their rows."""
+"""Stream name -> (fixed index in the seed tree, normals per control step); the names are
+`NoiseRows`' fields."""
+
+
+class NoiseRows(NamedTuple):
+    """The rows of standard normals one kernel call uses, an array of shape (vehicles, rows,
+    width) per stream of `STREAMS`, by its name."""
+
+    imu: np.ndarray
+    baro: np.ndarray
+    mag: np.ndarray
+    gps: np.ndarray
+    wind: np.ndarray
+
 
 BLOCK = 1024
 """Rows drawn at a time."""

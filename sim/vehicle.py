@@ -1,11 +1,11 @@
 """One simulated AscTec Hummingbird: its arrays, its noise streams, and stepping them.
 
-`SimVehicle` owns every array the 1 kHz kernel (`sim.step.run_steps`) works on and exposes what
-a caller needs: arm and disarm, a setpoint, stepping by n control steps, the estimate (what
-the vehicle believes; what MAVLink reports) and the truth (for tests and analysis), and
-parameter changes in flight. It has no clock: time is the step count times `DT`; pacing to
-the wall clock is `sim.clock`'s job. Who uses it: the MAVLink vehicle endpoint, the offline
-harness `sim.offline`, tests and benchmarks.
+`SimVehicle` owns every array the 1 kHz kernel (`sim.step.run_steps`) works on, the one row
+of a `sim.step.StepArrays`, and exposes what a caller needs: arm and disarm, a setpoint,
+stepping by n control steps, the estimate (what the vehicle believes; what MAVLink reports)
+and the truth (for tests and analysis), and parameter changes in flight. It has no clock:
+time is the step count times `DT`; pacing to the wall clock is `sim.clock`'s job. Who uses
+it: the MAVLink vehicle endpoint, the offline harness `sim.offline`, tests and benchmarks.
 """
 
 from __future__ import annotations
@@ -23,16 +23,16 @@ from sim.control.cascade import CTRL_DTYPE, thrust_max
 from sim.dynamics.rigid_body import NX, OMEGA, ON_GROUND, POS, QUAT, ROTOR, VEL
 from sim.estimator import EST_DTYPE
 from sim.jit import Record, cache_ready, kernel_records
-from sim.noise import STREAMS, NoiseStream
+from sim.noise import NoiseRows, NoiseStream
 from sim.params import SimParams
 from sim.reduced import DELAY_LEN, NR, R_ATT, R_GROUND, R_POS, ReducedParams
 from sim.rotation import euler_from_quat, quat_from_euler
 from sim.sensors.delay import history_fill
 from sim.sensors.readings import SENSOR_DTYPE
 from sim.setpoint import as_setpoint, empty_setpoint
-from sim.step import run_steps
+from sim.step import StepArrays, run_steps
 
-__all__ = ["DT", "STATE_ARRAYS", "SimVehicle", "TrueState", "compile_kernels", "kernel_state"]
+__all__ = ["DT", "SimVehicle", "TrueState", "compile_kernels"]
 
 DT = 0.001
 """Control step [s]: every onboard loop runs at 1 kHz (paper Sec. V)."""
@@ -40,18 +40,6 @@ SUBSTEPS = 4
 """Physics sub-steps per control step (RK4 at 0.25 ms, a quarter of the motor lag)."""
 
 Model = Literal["full", "reduced"]
-
-STATE_ARRAYS = (
-    *("x", "sensors", "est", "ctrl", "setpoint", "_vp", "_snp", "_env", "_cg", "_eg"),
-    *("rstate", "rdelay", "_rp", "gust", "wind", "rotor_cmd"),
-)
-"""The arrays `sim.step.run_steps` works on, in its arguments' order, by their names in a
-`SimVehicle` (and in a `sim.batch.VehicleBatch`, with a vehicle axis in front)."""
-
-
-def kernel_state(holder: object) -> tuple[np.ndarray, ...]:
-    """`holder`'s `STATE_ARRAYS`, in order (the kernel's arguments after the step's)."""
-    return tuple(getattr(holder, name) for name in STATE_ARRAYS)
 
 
 @dataclass(frozen=True)
@@ -105,7 +93,6 @@ class SimVehicle:
         self.seed = int(seed)
         self.substeps = int(substeps)
         self.reduced_params = reduced_params or ReducedParams()
-        self._load_records()
         self.step_index = 0
         sens = self.params.sensors
         env = self.params.environment
@@ -116,33 +103,43 @@ class SimVehicle:
             "gps": NoiseStream("gps", seed, sens.gps_noise),
             "wind": NoiseStream("wind", seed, env.wind),
         }
-        self.x = np.zeros(NX)
-        self.sensors = kernel_records(np.zeros(1, SENSOR_DTYPE))
-        self.est = kernel_records(np.zeros(1, EST_DTYPE))
-        self.ctrl = kernel_records(np.zeros(1, CTRL_DTYPE))
-        self.setpoint = kernel_records(empty_setpoint())
-        self.rstate = np.zeros(NR)
-        self.rdelay = np.zeros((DELAY_LEN, 2))
-        self.gust = np.zeros(3)
-        self.wind = np.array(env.wind_mean) if env.wind else np.zeros(3)
-        self.rotor_cmd = np.zeros(4)
+        self.arrays = StepArrays(
+            x=np.zeros((1, NX)),
+            sensors=kernel_records(np.zeros(1, SENSOR_DTYPE)),
+            est=kernel_records(np.zeros(1, EST_DTYPE)),
+            ctrl=kernel_records(np.zeros(1, CTRL_DTYPE)),
+            setpoint=kernel_records(empty_setpoint()),
+            rstate=np.zeros((1, NR)),
+            rdelay=np.zeros((1, DELAY_LEN, 2)),
+            gust=np.zeros((1, 3)),
+            wind=np.array([env.wind_mean if env.wind else (0.0, 0.0, 0.0)], dtype=float),
+            rotor_cmd=np.zeros((1, 4)),
+            **self._param_records(),
+        )
+        """The kernel's arrays, this vehicle their one row."""
+        self._kernel_arrays = tuple(self.arrays)
+        a = self.arrays  # the row's own arrays, views (`update_params` replaces only records)
+        self.x, self.rstate = a.x[0], a.rstate[0]
+        self.sensors, self.est, self.ctrl, self.setpoint = a.sensors, a.est, a.ctrl, a.setpoint
         bias = self._streams["imu"].initial(6)
         self.sensors[0]["gyro_bias"] = bias[:3] * sens.gyro_bias_std
         self.sensors[0]["accel_bias"] = bias[3:] * sens.accel_bias_std
         self._place(np.asarray(position, dtype=float), float(yaw), airborne)
-        self._noise_order = [self._streams[name] for name in STREAMS]  # the kernel's order
-        self._kernel_args = kernel_state(self)
+        self._noise_order = [self._streams[name] for name in NoiseRows._fields]
 
     # -- set-up -------------------------------------------------------------------------
 
-    def _load_records(self) -> None:
+    def _param_records(self) -> dict[str, np.ndarray]:
+        """The parameters' records, by their `StepArrays` names."""
         p = self.params
-        self._vp = kernel_records(to_record(p.vehicle))
-        self._snp = kernel_records(to_record(p.sensors))
-        self._env = kernel_records(to_record(p.environment))
-        self._cg = kernel_records(to_record(p.controller))
-        self._eg = kernel_records(to_record(p.estimator))
-        self._rp = kernel_records(to_record(self.reduced_params))
+        return {
+            "vehicle_params": kernel_records(to_record(p.vehicle)),
+            "sensor_params": kernel_records(to_record(p.sensors)),
+            "environment": kernel_records(to_record(p.environment)),
+            "controller_gains": kernel_records(to_record(p.controller)),
+            "estimator_gains": kernel_records(to_record(p.estimator)),
+            "reduced_params": kernel_records(to_record(self.reduced_params)),
+        }
 
     def _place(self, pos: np.ndarray, yaw: float, airborne: bool) -> None:
         x = self.x
@@ -181,8 +178,8 @@ class SimVehicle:
         A parameter that switches a noise stream on or off takes effect on the next vehicle.
         """
         self.params = params
-        self._load_records()
-        self._kernel_args = kernel_state(self)
+        self.arrays = self.arrays._replace(**self._param_records())
+        self._kernel_arrays = tuple(self.arrays)
 
     # -- commands -----------------------------------------------------------------------
 
@@ -218,10 +215,10 @@ class SimVehicle:
     def _run(self, n: int) -> None:
         # at 50 Hz the Python around the kernel costs half as much as its physics: nothing
         # here that can be done once
-        noise = [stream.take(n) for stream in self._noise_order]
+        noise = tuple([stream.take(n)[None] for stream in self._noise_order])
         reduced = self.model == "reduced"
         self.step_index = run_steps(
-            n, self.step_index, DT, self.substeps, reduced, *self._kernel_args, *noise
+            n, self.step_index, DT, self.substeps, reduced, self._kernel_arrays, noise, 0, 0
         )
 
     def step(self, n: int = 1) -> None:
@@ -275,7 +272,7 @@ class SimVehicle:
     @property
     def thrust_max(self) -> float:
         """Largest collective thrust [N]."""
-        return float(thrust_max(self._vp[0]))
+        return float(thrust_max(self.arrays.vehicle_params[0]))
 
 
 def compile_kernels(say: Callable[[str], None]) -> None:
