@@ -16,7 +16,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from autopilot.commander import Event, Outcome
+from autopilot.outcomes import Event, Outcome
 from common.frames import yaw_ned_to_enu
 from common.mavlink.dialect import Message, Severity, mavlink
 from common.mavlink.links import Link

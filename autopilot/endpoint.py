@@ -18,12 +18,13 @@ import math
 import struct
 from collections.abc import Callable
 
-from autopilot.commander import Commander, EventKind
+from autopilot.commander import Commander
 from autopilot.commands import CommandArgs, CommandHandlers
 from autopilot.limits import SetpointLimits
 from autopilot.lockstep import StampedSetpoints
 from autopilot.mission import MissionTransfer
 from autopilot.offboard import decode_setpoint
+from autopilot.outcomes import EventKind
 from autopilot.parameters import ParameterProtocol, ParameterTable
 from autopilot.telemetry import LinkCounters, StreamSchedule, TelemetryBuilder
 from autopilot.vehicle_backend import VehicleBackend, VehicleState

@@ -24,10 +24,10 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from autopilot.commander import Outcome
 from autopilot.commands import CommandArgs
 from autopilot.host import DEFAULT_LINKS, EndpointHost
 from autopilot.lockstep import Grant
+from autopilot.outcomes import Outcome
 from common.mavlink.dialect import mavlink
 from common.mavlink.impair import Impairment
 from common.mavlink.links import Link
