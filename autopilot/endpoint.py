@@ -2,10 +2,10 @@
 
 `Px4Endpoint` fronts any `VehicleBackend` (the simulated Hummingbird, or the Hummingbird
 bridge). It routes every message it receives: commands to `commands.CommandHandlers` (each
-answered with a COMMAND_ACK), offboard setpoints through `offboard.decode_setpoint` to the
-commander (in lockstep, those stamped for later wait in `lockstep.StampedSetpoints`), the
-parameter protocol to `parameters.ParameterProtocol`, the mission protocol to
-`mission.MissionTransfer`; and streams telemetry at each link's rates. Whoever owns the
+answered with a COMMAND_ACK), offboard setpoints to `setpoint_intake.SetpointIntake` (on
+their way to the commander), the parameter protocol to `parameters.ParameterProtocol`, the
+mission protocol to `mission.MissionTransfer`; and streams telemetry (`telemetry`) at each
+link's rates (`streams`). Whoever owns the
 loop (`autopilot.host`) calls `poll()` whenever a link has data and `tick()` as the
 vehicle's time advances; neither blocks. Malformed input is dropped and counted (SYS_STATUS
 errors, a log line), never fatal. docs/px4-compat.md lists the behaviour copied from PX4.
@@ -20,13 +20,13 @@ from collections.abc import Callable
 
 from autopilot.commander import Commander
 from autopilot.commands import CommandArgs, CommandHandlers
-from autopilot.limits import SetpointLimits
 from autopilot.lockstep import StampedSetpoints
 from autopilot.mission import MissionTransfer
-from autopilot.offboard import decode_setpoint
 from autopilot.outcomes import EventKind
 from autopilot.parameters import ParameterProtocol, ParameterTable
-from autopilot.telemetry import LinkCounters, StreamSchedule, TelemetryBuilder
+from autopilot.setpoint_intake import SETPOINTS, SetpointIntake
+from autopilot.streams import StreamSchedule
+from autopilot.telemetry import LinkCounters, TelemetryBuilder
 from autopilot.vehicle_backend import VehicleBackend, VehicleState
 from common.mavlink.dialect import Message, mavlink, saturate
 from common.mavlink.links import Link
@@ -58,11 +58,6 @@ IGNORED = (
     "FILE_TRANSFER_PROTOCOL",
 )
 """Messages a ground station sends that need no answer here."""
-SETPOINTS = (
-    "SET_POSITION_TARGET_LOCAL_NED",
-    "SET_POSITION_TARGET_GLOBAL_INT",
-    "SET_ATTITUDE_TARGET",
-)
 PARAMETERS = ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET")
 STATUSTEXT_CHUNK = 50
 """Bytes of text in one STATUSTEXT; a longer text goes in chunks sharing an id."""
@@ -102,7 +97,7 @@ class Px4Endpoint:
         self.mission = MissionTransfer(self.commander.set_mission)
         self.commands = CommandHandlers(self)
         self.counters = LinkCounters()
-        self.limits = SetpointLimits()
+        self.setpoints = SetpointIntake(self)
         self._text_id = 0  # the last long STATUSTEXT's chunk id
         self.telemetry = TelemetryBuilder(
             sysid, origin, self.commander, self.counters, battery_cells=backend.params.battery.cells
@@ -111,8 +106,6 @@ class Px4Endpoint:
             id(link): StreamSchedule(i in (onboard or set()), now)
             for i, link in enumerate(self.links)
         }
-        self.stamped: StampedSetpoints | None = None
-        """In lockstep (`serve_stamped()`): setpoints stamped ahead of the vehicle's time."""
         self._one_shots: list[tuple[int, Link]] = []
         self._greeted: set[tuple[int, object, int, int]] = set()
         """(link, address, system, component) of every peer whose first heartbeat was
@@ -129,13 +122,13 @@ class Px4Endpoint:
             "PING": self._on_ping,
             "MISSION_SET_CURRENT": self._on_mission_set_current,
         }
-        self._routes.update(dict.fromkeys(SETPOINTS, self._on_setpoint))
+        self._routes.update(dict.fromkeys(SETPOINTS, self.setpoints.receive))
         self._routes.update(dict.fromkeys(PARAMETERS, self.parameters.handle))
         """What each received message goes to (mission messages: the mission protocol)."""
 
     def serve_stamped(self) -> None:
         """Lockstep: hold setpoints stamped after the vehicle's time until that time."""
-        self.stamped = StampedSetpoints()
+        self.setpoints.serve_stamped()
 
     # -- sending ------------------------------------------------------------------------
 
@@ -293,32 +286,15 @@ class Px4Endpoint:
         self.commander.set_mode(mode, self.state)
         self._announce()
 
-    def _on_setpoint(self, msg: Message, link: Link) -> None:
-        """An offboard setpoint: at once, or in lockstep at the time it is stamped with."""
-        self.counters.setpoints += 1
-        if self.stamped is not None and self.stamped.hold(msg, link, self.now_ms):
-            return
-        self._apply_setpoint(msg)
-
-    def _apply_setpoint(self, msg: Message) -> None:
-        sp = decode_setpoint(msg, self.state, self.origin, self.commander.home_alt_amsl)
-        if isinstance(sp, str):
-            self.counters.refused += 1
-            self.counters.setpoints_refused += 1
-            self.complain(f"{msg.get_type()} {sp}")
-            return
-        if self.commander.mode == Px4Mode.OFFBOARD:  # what is flown, not what is primed
-            cg = self.backend.params.controller
-            for notice in self.limits.check(sp, cg, self.state.time):
-                log.warning("%s", notice)
-                self.statustext(M.MAV_SEVERITY_WARNING, notice)
-        self.commander.offboard_input(sp, self.state.time)
-        self.counters.setpoints_applied += 1
+    @property
+    def stamped(self) -> StampedSetpoints | None:
+        """In lockstep (`serve_stamped()`): setpoints stamped ahead of the vehicle's time."""
+        return self.setpoints.stamped
 
     @property
     def setpoints_pending(self) -> int:
         """Setpoints held for a later instant (lockstep), not yet applied or refused."""
-        return len(self.stamped) if self.stamped is not None else 0
+        return self.setpoints.pending
 
     def apply_params(self, params: SimParams) -> None:
         """New parameters for the vehicle and the commander (a PARAM_SET taken)."""
@@ -353,9 +329,7 @@ class Px4Endpoint:
         """Run the commander on the current state and queue what is due; send it unless
         `flush` is False (in lockstep the server sends once per grant)."""
         st = self.refresh()
-        if self.stamped:
-            for msg, _ in self.stamped.due(self.now_ms):
-                self._apply_setpoint(msg)
+        self.setpoints.apply_due()
         armed, sp = self.commander.update(st)
         why = self.backend.take_release()  # every tick: a stale reason must not stop an arm
         if armed:
@@ -404,17 +378,7 @@ class Px4Endpoint:
 
     def close(self) -> None:
         """Close links and log (saying what became of the offboard setpoints)."""
-        n = self.counters
-        if n.setpoints:
-            log.info(
-                "offboard setpoints: %d came, %d applied, %d refused, %d pending; "
-                "%d beyond a limit",
-                n.setpoints,
-                n.setpoints_applied,
-                n.setpoints_refused,
-                self.setpoints_pending,
-                self.limits.violations,
-            )
+        self.setpoints.log_summary()
         for link in self.links:
             link.close()
         if self.tlog is not None:
