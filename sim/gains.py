@@ -7,8 +7,7 @@ endpoint (every field with a `px4_name` is a MAVLink parameter) and the Hummingb
 which runs the same outer loops. Values are the paper's where it gives them; the choices for
 what it leaves open are explained field by field and in `docs/calibration.md`.
 
-Why one module of 500 lines: it is data, one declaration per parameter with its unit,
-bounds and source (the parameter files' and the MAVLink parameters' one source of truth).
+A parameter table: one declaration per parameter, with its unit, bounds and source.
 """
 
 from __future__ import annotations

@@ -1,0 +1,2 @@
+"""The full model's physics: rigid body, rotors and mixer, aerodynamics and wind, and their
+fixed-step integration."""

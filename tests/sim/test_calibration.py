@@ -1,6 +1,6 @@
 """Calibration to the paper: the simulated vehicle identifies like the real one (Tables I, II).
 
-The unpublished parameters (rotor drag, GPS latency) were chosen so that these fits land
+The unpublished parameters (rotor drag, GPS latency) are set so that these fits land
 inside the paper's ranges; docs/calibration.md tells how. The experiments mimic the paper's:
 a time-varying attitude at a held height, logged and fitted."""
 

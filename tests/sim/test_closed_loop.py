@@ -1,5 +1,6 @@
-"""The whole vehicle in closed loop on the full model: the issue's flights and the paper's
-bounds, determinism, and the reduced model as an option.
+"""The whole vehicle in closed loop on the full model: take-off, hover and ramp, an altitude
+step, the rectangle and the circle in wind within the paper's bounds, a kill and a landing;
+determinism, and the reduced model as an option.
 
 Tracking figures are taken on the vehicle's own estimate, as the paper's were (its Figs. 6-11
 plot logged GPS and pressure height); the truth is checked too, with the GPS's slow wander
