@@ -1,12 +1,15 @@
-"""Scripted vehicle states for the autopilot's parts (commander, navigator)."""
+"""Scripted vehicle states for the autopilot's parts (commander, navigator), and the
+simulated vehicle in lockstep with a client for the endpoint's tests (`sim`)."""
 
 import math
 
 import numpy as np
+import pytest
 
 from autopilot.vehicle_backend import GpsReport, VehicleState
 from sim.battery import BatteryState
 from sim.rotation import quat_from_euler
+from tests.autopilot.endpoint_harness import start
 
 
 def vehicle_state(
@@ -31,3 +34,12 @@ def vehicle_state(
         vel_sp_enu=np.full(3, math.nan),
         att_sp_enu=(0.0, 0.0, yaw),
     )
+
+
+@pytest.fixture
+def sim():
+    vehicle, client = start()
+    client.run(2.0)  # let the estimator settle and the GPS get its first fixes
+    yield vehicle, client
+    client.close()
+    vehicle.stop()
