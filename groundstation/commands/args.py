@@ -19,6 +19,7 @@ __all__ = [
     "EXIT_LINK",
     "EXIT_OK",
     "UsageError",
+    "add_flight_options",
     "add_link_options",
     "impair_argument",
     "key_argument",
@@ -132,6 +133,39 @@ def add_link_options(parser: argparse._ActionsContainer) -> None:
         "cut=30s+2s,seed=N; add ',both' to impair what this end receives instead of the "
         "in-process vehicle's end, or a real vehicle's downlink (udpout and serial links)",
     )
+
+
+def add_flight_options(
+    parser: argparse._ActionsContainer,
+    seed_default: int | None = 0,
+    seed_help: str = "the simulated vehicle's seed",
+) -> None:
+    """--connect, --speed, --log-dir and --seed, the same on every command that flies
+    (`fly`, `tune`, the terminal UI), then the link options."""
+    parser.add_argument(
+        "--connect",
+        type=link_argument,
+        metavar="URL",
+        help="the vehicle: udpin:0.0.0.0:14550, udpout:HOST:PORT, tcp:HOST:PORT, "
+        "DEVICE:BAUD (default: the simulated vehicle, in process)",
+    )
+    parser.add_argument(
+        "--speed",
+        type=speed_argument,
+        default=1.0,
+        metavar="1|N|max",
+        help="real time, N times real time, or max (lockstep with the simulated vehicle: "
+        "a 140 s mission in seconds)",
+    )
+    parser.add_argument(
+        "--log-dir",
+        type=Path,
+        default=Path("logs"),
+        metavar="DIR",
+        help="where flight logs go (default: ./logs)",
+    )
+    parser.add_argument("--seed", type=seed_argument, default=seed_default, help=seed_help)
+    add_link_options(parser)
 
 
 def link_argument(text: str) -> str:

@@ -19,11 +19,8 @@ from groundstation.commands.args import (
     EXIT_LINK,
     EXIT_OK,
     UsageError,
-    add_link_options,
-    link_argument,
+    add_flight_options,
     link_failure_status,
-    seed_argument,
-    speed_argument,
 )
 
 if TYPE_CHECKING:
@@ -50,37 +47,14 @@ def add_fly_parsers(sub: argparse._SubParsersAction) -> None:
         "vehicle failure.",
     )
     fly.add_argument("mission", type=Path, help="mission file (TOML)")
-    fly.add_argument(
-        "--connect",
-        type=link_argument,
-        metavar="URL",
-        help="the vehicle: udpin:0.0.0.0:14550, udpout:HOST:PORT, tcp:HOST:PORT, "
-        "DEVICE:BAUD (default: the simulated vehicle, in process)",
-    )
-    fly.add_argument(
-        "--speed",
-        type=speed_argument,
-        default=1.0,
-        metavar="1|N|max",
-        help="real time, N times real time, or max (lockstep with the simulated "
-        "vehicle: a 140 s mission in seconds)",
-    )
-    fly.add_argument(
-        "--log-dir",
-        type=Path,
-        default=Path("logs"),
-        metavar="DIR",
-        help="where flight logs go (default: ./logs)",
-    )
-    fly.add_argument(
-        "--seed", type=seed_argument, help="the simulated vehicle's seed (default: the mission's)"
+    add_flight_options(
+        fly, seed_default=None, seed_help="the simulated vehicle's seed (default: the mission's)"
     )
     fly.add_argument(
         "--model",
         choices=("full", "reduced"),
         help="the simulated vehicle's model (default: the mission's)",
     )
-    add_link_options(fly)
     fly.add_argument("-v", "--verbose", action="store_true", help="log what happens")
     fly.set_defaults(run=run_fly)
 

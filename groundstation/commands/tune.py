@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 from groundstation.commands.args import (
@@ -17,10 +16,7 @@ from groundstation.commands.args import (
     EXIT_LINK,
     EXIT_OK,
     UsageError,
-    add_link_options,
-    link_argument,
-    seed_argument,
-    speed_argument,
+    add_flight_options,
 )
 from groundstation.commands.fly import fly_mission
 
@@ -80,13 +76,7 @@ def add_tune_parser(sub: argparse._SubParsersAction) -> None:
         "position (default 0.3)",
     )
     tune.add_argument("--duration", type=float, help="seconds of relay (default 40)")
-    tune.add_argument(
-        "--connect", type=link_argument, metavar="URL", help="the vehicle (default: simulated)"
-    )
-    add_link_options(tune)
-    tune.add_argument("--speed", type=speed_argument, default=1.0, metavar="1|N|max")
-    tune.add_argument("--seed", type=seed_argument, default=0, help="the simulated vehicle's seed")
-    tune.add_argument("--log-dir", type=Path, default=Path("logs"), metavar="DIR")
+    add_flight_options(tune)
     tune.set_defaults(run=run_tune)
 
 

@@ -13,10 +13,7 @@ from pathlib import Path
 from groundstation.commands.args import (
     EXIT_OK,
     UsageError,
-    add_link_options,
-    link_argument,
-    seed_argument,
-    speed_argument,
+    add_flight_options,
 )
 from groundstation.commands.fly import compile_simulator
 
@@ -30,27 +27,7 @@ def add_ui_options(parser: argparse.ArgumentParser) -> None:
         "with no COMMAND, the operator's console opens: on the simulated "
         "vehicle in this process, or on --connect URL",
     )
-    ui.add_argument(
-        "--connect",
-        type=link_argument,
-        metavar="URL",
-        help="the vehicle: udpin:0.0.0.0:14550, udpout:HOST:PORT, tcp:HOST:PORT, "
-        "DEVICE:BAUD (default: the simulated vehicle, in process)",
-    )
-    ui.add_argument(
-        "--speed",
-        type=speed_argument,
-        default=1.0,
-        metavar="1|N|max",
-        help="the simulated vehicle's pace: real time, N times, or max (lockstep)",
-    )
-    ui.add_argument(
-        "--log-dir",
-        type=Path,
-        default=Path("logs"),
-        metavar="DIR",
-        help="where flight logs go (default: ./logs)",
-    )
+    add_flight_options(ui)
     ui.add_argument(
         "--missions",
         type=Path,
@@ -58,8 +35,6 @@ def add_ui_options(parser: argparse.ArgumentParser) -> None:
         metavar="DIR",
         help="the mission files offered (default: ./missions)",
     )
-    ui.add_argument("--seed", type=seed_argument, default=0, help="the simulated vehicle's seed")
-    add_link_options(ui)
     ui.add_argument(
         "--model", choices=("full", "reduced"), default="full", help="the simulated vehicle's model"
     )
