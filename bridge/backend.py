@@ -5,20 +5,18 @@ Each serial cycle (at the rate `PollSchedule` chose for the baud) the bridge pol
 (`poll()`) and, as soon as the IMU reply is in (`control()`), updates its estimate, runs
 the same cascade kernel as the simulated vehicle (`sim.control.cascade`: position PID,
 speed PID, altitude sliding mode, land detector) on the setpoint the endpoint gave, and
-sends the result as a CTRL_INPUT: roll and pitch as tilt sticks, the heading hold as a
-yaw-rate stick kept below the motor gesture, the collective as thrust counts through the
-thrust per count estimated in flight (`bridge.hover`). A body-rates setpoint is
-integrated into an attitude, since the LLP's sticks are attitude.
+sends the result as a CTRL_INPUT (`bridge.sticks`), the collective through the thrust per
+count estimated in flight (`bridge.hover`).
 
-Who has the vehicle: the bridge commands only motors it started (`bridge.motor_switch`)
-or took over (a forced arm with `allow_takeover`, ramping from the pilot's throttle); motors
-the R/C started are the pilot's, reported as not landed. It lets go to the R/C (every ctrl
-bit clear; the endpoint is told by `take_release` and disarms without a kill, and a new arm
-is needed) when the serial link is lost, LL_STATUS shows the serial switch off, another
-flight mode or an emergency (`bridge.llp_mode`), IMU frames stop, the motors stop under
-it, or its loop stalls (`hands_off`). Arming needs the LLP in acc mode with the serial
-switch on, and a passed bench check of this vehicle (`bridge.check_file`) unless run
-`unchecked`.
+Who has the vehicle is `bridge.ownership`'s: the bridge commands only motors it started
+(`bridge.motor_switch`) or took over (a forced arm with `allow_takeover`, ramping from the
+pilot's throttle); motors the R/C started are the pilot's, reported as not landed. It lets
+go to the R/C (every ctrl bit clear; the endpoint is told by `take_release` and disarms
+without a kill, and a new arm is needed) when the serial link is lost, LL_STATUS shows the
+serial switch off, another flight mode or an emergency (`bridge.llp_mode`), IMU frames
+stop, the motors stop under it, or its loop stalls (`hands_off`). Arming needs the LLP in
+acc mode with the serial switch on, and a passed props-off check of this vehicle
+(`bridge.check_file`) unless run `unchecked`.
 """
 
 from __future__ import annotations
@@ -39,33 +37,26 @@ from asctec.protocol import encode_ctrl_input, encode_poll
 from autopilot.vehicle_backend import VehicleState
 from bridge.check_file import CheckFile
 from bridge.estimator import BridgeEstimator
-from bridge.hover import ThrustRatio
+from bridge.hover import HoverLearning, ThrustRatio
 from bridge.llp_link import LlpLink
 from bridge.llp_mode import ACC, EMERGENCY, MODE_MASK, describe, mode_problem
 from bridge.motor_switch import STATUS_LAG, MotorSwitch
+from bridge.ownership import Event, Owner, Ownership
 from bridge.schedule import FixTracker, PollSchedule
+from bridge.sticks import Sticks, low_thrust_yaw_limit
 from common.mavlink.dialect import Severity
 from common.param_schema import to_record
 from sim.battery import BatteryState, charge_from_voltage
 from sim.control.cascade import CTRL_DTYPE, cascade_reset, cascade_update, thrust_max
-from sim.control.control_math import limit_norm2
 from sim.estimator import EST_DTYPE
 from sim.jit import kernel_records
 from sim.params import SimParams
-from sim.rotation import wrap_pi
-from sim.setpoint import KIND_RATES, as_setpoint, empty_setpoint
+from sim.setpoint import as_setpoint, empty_setpoint
 
 __all__ = ["BridgeBackend", "BridgeSafety"]
 
 log = logging.getLogger("hummingbird.bridge")
 
-YAW_LIMIT = 1700
-"""Largest yaw stick in flight: well below the motor start/stop gesture (ETH clamps here)."""
-YAW_LIMIT_LOW = 1000
-"""Largest yaw stick while the thrust is below `LOW_THRUST` (near the gesture's minimum
-thrust), unless the bench check measured what is safe at zero thrust."""
-LOW_THRUST = 400
-"""Thrust counts below which the yaw stick is held to the low limit."""
 STATUS_STALE = 1.5
 """LL_STATUS older than this [s] says nothing: the motors count as stopped."""
 STATUS_OVERDUE = 0.6
@@ -73,11 +64,6 @@ STATUS_OVERDUE = 0.6
 the ten polls before `STATUS_STALE` would all have to be lost."""
 IMU_STALE = 0.25
 """Seconds without IMU_CALCDATA after which the bridge lets go (other frames may still come)."""
-AIRBORNE = 0.3
-"""Height [m] above the ground reference above which the vehicle is in the air: the land
-detector's verdict is not taken there, and the thrust estimate learns."""
-LANDED_PERSIST = 3.0
-"""Seconds the land detector must hold its verdict above `AIRBORNE` before it is taken."""
 TAKEOVER_RAMP = 1.0
 """Seconds over which a take-over blends the pilot's throttle into the cascade's."""
 HANDS_OFF = CtrlInput.make(0, 0, 0, 0, 0)
@@ -88,9 +74,9 @@ class BridgeSafety:
     """What the bridge may do with the vehicle beyond its own start and stop."""
 
     check: CheckFile | None = None
-    """The vehicle's bench check; None: arming is refused unless `unchecked`."""
+    """The vehicle's props-off check; None: arming is refused unless `unchecked`."""
     unchecked: bool = False
-    """Fly without a bench check (loud: the bridge says so on every arm)."""
+    """Fly without a props-off check (loud: the bridge says so on every arm)."""
     allow_takeover: bool = False
     """A forced arm over motors the R/C started takes over at the current height."""
 
@@ -126,30 +112,21 @@ class BridgeBackend:
         self.update_params(params)
         check = self.safety.check.vehicle if self.safety.check else None
         self.switch = MotorSwitch(gesture, clock, check.status_lag if check else STATUS_LAG)
-        self.yaw_limit_low = (
-            max(0, min(YAW_LIMIT, check.zero_thrust_yaw - 200)) if check else YAW_LIMIT_LOW
-        )
+        self.sticks = Sticks(axes, low_thrust_yaw_limit(check))
         ratio = 1.0
         if check and check.hover_thrust:
             ratio = self._hover_counts() / check.hover_thrust
         self.thrust_ratio = ThrustRatio(self._hover, ratio)
+        self.hover = HoverLearning(self.thrust_ratio)
+        self.ownership = Ownership()
         self.cycles = 0
         self.last_command = CtrlInput()
-        self._armed_wanted = False  # the endpoint wants the motors on
-        self._in_command = False  # the bridge flies them (started or taken over)
-        self._ground = 0.0  # height of the ground [m, estimator z]
-        self._takeover: tuple[float, float] | None = None  # (when, pilot's throttle counts)
-        self._release: str | None = None  # why the bridge let go, for the endpoint (once)
-        self._stalled: str | None = None  # set by `hands_off` from another thread
         self._notices: list[tuple[Severity, str]] = []
         self._lock = threading.Lock()
         self._flight_mode: int | None = None
         self._last_motors = False  # what the last fresh LL_STATUS said
-        self._landed_claim = 0.0  # [s] the land detector claiming ground in the air
-        self._ratio_before_claim = self.thrust_ratio.snapshot()
         self._switch_problem: str | None = None
         self._gps_seen: float | None = None
-        self._rates_att = np.zeros(2)  # attitude a body-rates setpoint has reached
         self.fixes = FixTracker(1.0 / schedule.rate)
         self.last_write = -math.inf  # clock time of the last CTRL_INPUT written
 
@@ -177,44 +154,43 @@ class BridgeBackend:
     def arm(self) -> None:
         """Start the motors with the stick gesture, or take over motors the R/C started
         (once per request: the endpoint asks again every tick until the motors turn)."""
-        if self._armed_wanted:
+        if self.ownership.ours:
             return
+        take_over = self.motors_on
         why = self.arm_problem()
-        if why is None and self.motors_on and not self.safety.allow_takeover:
+        if why is None and take_over and not self.safety.allow_takeover:
             why = "the R/C pilot has the motors (take-over needs bridge --allow-takeover)"
-        if why is None and self.motors_on and not self.estimator.position_ok(self.clock()):
+        if why is None and take_over and not self.estimator.position_ok(self.clock()):
             why = "no position estimate to take over with"
         if why is not None:
-            self._release = why
+            self.ownership.update(Event.TAKE_OVER if take_over else Event.START, problem=why)
             return
         if self.safety.unchecked:
-            self.notice(Severity.WARNING, "Arming WITHOUT a bench check of this vehicle")
-        self._armed_wanted = True
-        if self.motors_on:
+            self.notice(Severity.WARNING, "Arming WITHOUT a props-off check of this vehicle")
+        if take_over:
             self._take_over()
-        else:
+        elif self.ownership.update(Event.START):
             self.switch.start()
 
     def disarm(self) -> None:
         """Stop the motors: thrust to zero at once, and the stop gesture (in the air, a
         kill). Until LL_STATUS shows them stopped, the thrust stays at zero."""
-        self._armed_wanted = self._in_command = False
+        self.ownership.update(Event.DISARM)
         if self.switch.busy or self._motors() is True or self._last_motors:
             self.switch.stop()
 
     def release(self) -> None:
         """Hand the vehicle to the R/C pilot: every ctrl bit clear from the next command."""
-        self._armed_wanted = self._in_command = False
+        self.ownership.update(Event.RELEASE)
 
     def take_release(self) -> str | None:
         """Why the bridge let go since last asked (an arm refused or a start that came to
         nothing, or control handed to the R/C), once; None if it did not."""
         failed = self.switch.take_failed_start()
         if failed:
-            self._armed_wanted = False
+            self.ownership.update(Event.START_FAILED)
             return failed
-        why, self._release = self._release, None
-        return why
+        return self.ownership.take_reason()
 
     def take_notices(self) -> list[tuple[Severity, str]]:
         """What the operator should hear (STATUSTEXT) since last asked."""
@@ -240,7 +216,7 @@ class BridgeBackend:
         ready = not self.link.lost and e.initialized and e.heading_ok and position_ok
         known = self._motors()
         motors = known if known is not None else self._last_motors  # stale: as last seen
-        ours = self._in_command or self._armed_wanted
+        ours = self.ownership.ours
         rc_ok = (
             status is not None
             and now - status[0] < STATUS_STALE
@@ -297,7 +273,7 @@ class BridgeBackend:
         if check is None:
             if self.safety.unchecked:
                 return None
-            return "no bench check of this vehicle (bridge --check-file, or --unchecked)"
+            return "no props-off check of this vehicle (bridge --check-file, or --unchecked)"
         return check.problem() or check.mismatch(self.link.ack_code, status[1].flight_mode)
 
     def notice(self, severity: Severity, text: str) -> None:
@@ -328,36 +304,29 @@ class BridgeBackend:
         """Fly motors the R/C started, from the current height, ramping from the throttle."""
         rc = self.link.latest(RcData)
         throttle = float(rc[1].out2) if rc is not None else self._hover_counts() / self.ratio
-        self._takeover = (self.clock(), throttle)
-        self._start_command(ground=0.0, landed=False)
-        self.notice(Severity.CRITICAL, f"Taking over from the R/C at {throttle:.0f} counts")
+        if self.ownership.update(Event.TAKE_OVER, ramp=(self.clock(), throttle)):
+            self._start_command(ground=0.0, landed=False)
+            self.notice(Severity.CRITICAL, f"Taking over from the R/C at {throttle:.0f} counts")
 
     def _start_command(self, ground: float, landed: bool) -> None:
+        """The cascade from rest, on motors the bridge now flies from `ground` [m]."""
         c = self.ctrl[0]
         cascade_reset(c, self.estimator.euler[2])
         c["landed"] = 1.0 if landed else 0.0
         c["land_timer"] = 0.0
-        self._ground = ground
-        self._in_command = True
-
-    def _let_go(self, why: str) -> None:
-        """Hands off (ctrl bits clear) from this command on; the endpoint hears why."""
-        if self._in_command or self._armed_wanted:
-            log.warning("released to the R/C: %s", why)
-            self._release = why
-        self._armed_wanted = self._in_command = False
-        self._takeover = None
+        self.hover.ground = ground
 
     def hands_off(self, why: str) -> None:
         """Let go at once, from any thread (the watchdog, the exit path): a command with
         every ctrl bit clear goes out now, and the next cycle lets go for good."""
-        self._stalled = why
+        self.ownership.update(Event.HANDS_OFF, why)
         self.link.write(encode_ctrl_input(HANDS_OFF), "di")
 
     @property
     def commanding(self) -> bool:
-        """The bridge flies the vehicle (motors it started or took over)."""
-        return self._in_command
+        """The bridge's cycle flies the vehicle (motors it started or took over), or has a
+        hands-off from another thread still to take."""
+        return self.ownership.commanding
 
     @property
     def ratio(self) -> float:
@@ -385,7 +354,7 @@ class BridgeBackend:
         self.cycles += 1
 
     def _pilot_flies(self) -> bool:
-        return self.motors_on and not self._in_command
+        return self.motors_on and not self.ownership.commanding
 
     def control(self) -> CtrlInput:
         """The second half, once the IMU reply is in (or the cycle is nearly over):
@@ -427,13 +396,13 @@ class BridgeBackend:
     def _command(self, lost: bool, dt: float | None) -> CtrlInput:
         """The command of this cycle; `dt`: the time since the last IMU sample, None when
         no new one came."""
-        if self._stalled is not None:
-            why, self._stalled = self._stalled, None
-            self._let_go(why)
+        own = self.ownership
+        if own.state is Owner.LETTING_GO:
+            own.update(Event.HANDED_OVER)
         motors = self._take_estimate(lost)
         if lost:
             self.switch.abandon("the serial link to the LLP is lost")
-            self._let_go("serial link to the LLP lost")
+            own.update(Event.LET_GO, "serial link to the LLP lost")
             return HANDS_OFF  # the R/C has it
         status = self.link.latest(LLStatus)
         problem = mode_problem(status[1].flight_mode) if status is not None else None
@@ -443,21 +412,23 @@ class BridgeBackend:
         if gesture is not None:
             return gesture
         if motors is None:
-            if self._in_command:
-                self._let_go(f"no LL_STATUS for {STATUS_STALE:g} s: the motors cannot be seen")
+            if own.commanding:
+                why = f"no LL_STATUS for {STATUS_STALE:g} s: the motors cannot be seen"
+                own.update(Event.LET_GO, why)
             return HANDS_OFF
         if not motors:
-            if self._in_command:
-                self._let_go("the motors stopped")
+            if own.commanding:
+                own.update(Event.LET_GO, "the motors stopped")
             return HANDS_OFF
-        if not self._in_command:
-            if not self._armed_wanted:
+        if not own.commanding:
+            if own.state is Owner.PILOT:
                 self._learn_from_pilot(status, dt)
                 return HANDS_OFF  # motors the R/C started: the pilot's
-            self._start_command(ground=float(self.estimator.pos[2]), landed=True)  # it worked
+            own.update(Event.STARTED)  # the start worked
+            self._start_command(ground=float(self.estimator.pos[2]), landed=True)
         problem = self._command_problem()
         if problem is not None:
-            self._let_go(problem)
+            own.update(Event.LET_GO, problem)
             return HANDS_OFF
         return self._fly(dt)
 
@@ -489,67 +460,34 @@ class BridgeBackend:
         c = self.ctrl[0]
         g = self.params.environment.gravity
         cascade_update(c, self.setpoint[0], self.est[0], self._cg[0], self._vp[0], g, dt)
-        self._doubt_landing(dt)
+        est = self.estimator
+        height, climb = float(est.pos[2]), float(est.vel[2])
+        if self.hover.landing_doubted(bool(c["landed"]), bool(c["contact"]), height, climb, dt):
+            c["landed"] = 0.0
+            c["land_timer"] = 0.0
         if not c["landed"]:
             self._learn(self.last_command.thrust, dt)
         return self._sticks(dt)
 
-    def _doubt_landing(self, dt: float) -> None:
-        """The land detector's verdict in the air (more than `AIRBORNE` above the ground
-        reference) is taken only once it has held `LANDED_PERSIST` seconds, still: a vehicle
-        that hovers low on a wrong hover thrust must not have its thrust cut, but a height
-        that drifted must not keep a vehicle on the ground from being landed."""
-        c, est = self.ctrl[0], self.estimator
-        claimed = c["landed"] or c["contact"]
-        high = est.pos[2] - self._ground > AIRBORNE
-        if not (claimed and high) or abs(est.vel[2]) > 0.2:
-            self._landed_claim = 0.0
-            return
-        if self._landed_claim == 0.0:  # what is learned from here may be the ground's push
-            self._ratio_before_claim = self.thrust_ratio.snapshot()
-        self._landed_claim += dt
-        if not c["landed"]:
-            return
-        if self._landed_claim < LANDED_PERSIST:
-            c["landed"] = 0.0
-            c["land_timer"] = 0.0
-        else:  # on the ground after all (the height drifted): unlearn the claim's samples
-            self.thrust_ratio.restore(self._ratio_before_claim)
-
     def _learn(self, counts: float, dt: float | None) -> None:
-        """One sample for the thrust-per-count estimate, if the vehicle is in the air with
-        the thrust well above idle: `counts` of thrust were flying it for `dt`."""
+        """`counts` of thrust flew the vehicle for `dt`: a sample for the thrust estimate."""
         modelled = counts / units.THRUST_MAX * self._u1_max  # what they give by the model
-        high = self.estimator.pos[2] - self._ground > AIRBORNE
-        if dt and high and modelled > 0.3 * self._hover:
-            given = self._mass * float(self.estimator.specific_force[2])
-            self.thrust_ratio.update(given, modelled, dt)
+        given = self._mass * float(self.estimator.specific_force[2])
+        self.hover.learn(modelled, given, self._hover, float(self.estimator.pos[2]), dt)
 
     def _sticks(self, dt: float) -> CtrlInput:
-        """The cascade's output as a CTRL_INPUT."""
-        c, cg, est = self.ctrl[0], self._cg[0], self.estimator
-        roll, pitch, yaw_sp = (float(v) for v in c["att_sp"])
-        ymax = math.radians(cg["yaw_rate_max_deg"])
-        yaw_rate = min(ymax, max(-ymax, cg["yaw_p"] * wrap_pi(yaw_sp - est.euler[2])))
-        if self.setpoint[0]["kind"] == KIND_RATES:
-            # the LLP takes an attitude: body rates are integrated into one (small angles)
-            tilt = math.radians(cg["tilt_max_deg"])
-            r, p = self._rates_att + c["rate_sp"][:2] * dt
-            self._rates_att = np.array(limit_norm2(float(r), float(p), tilt))
-            roll, pitch = (float(v) for v in self._rates_att)
-            yaw_rate = float(c["rate_sp"][2])
-        else:
-            self._rates_att = np.array([roll, pitch])
+        """The cascade's output as a CTRL_INPUT, a take-over's thrust ramping."""
+        c = self.ctrl[0]
+        kind = int(self.setpoint[0]["kind"])
+        yaw = self.estimator.euler[2]
+        roll, pitch, yaw_rate = self.sticks.attitude(c, self._cg[0], yaw, kind, dt)
         counts = float(c["thrust"]) / (self.ratio * self._u1_max) * units.THRUST_MAX
-        if self._takeover is not None:
-            since, throttle = self._takeover
+        ramp = self.ownership.ramp
+        if ramp is not None:
+            since, throttle = ramp
             a = (self.clock() - since) / TAKEOVER_RAMP
             if a >= 1.0:
-                self._takeover = None
+                self.ownership.update(Event.RAMPED)
             else:
                 counts = throttle + a * (counts - throttle)
-        thrust = max(0, min(units.THRUST_MAX, round(counts)))
-        limit = YAW_LIMIT if thrust >= LOW_THRUST else self.yaw_limit_low
-        pitch_stick, roll_stick = units.sticks_from_tilt(roll, pitch, self.axes)
-        yaw_stick = units.yaw_rate_to_stick(yaw_rate, self.axes, limit)
-        return CtrlInput.make(pitch_stick, roll_stick, yaw_stick, thrust, CTRL_ALL)
+        return self.sticks.command(roll, pitch, yaw_rate, counts)

@@ -24,11 +24,12 @@ from asctec.emulator.serial_server import LlpSerialServer
 from asctec.packets import GpsData, LLStatus
 from asctec.protocol import encode_packet
 from autopilot.endpoint import Px4Endpoint
-from bridge.backend import YAW_LIMIT, BridgeBackend, BridgeSafety
+from bridge.backend import BridgeBackend, BridgeSafety
 from bridge.check_file import load_check
 from bridge.llp_link import BridgeError, LlpLink, open_serial, parse_serial_spec
 from bridge.schedule import LOAD_LIMIT, FixTracker, PollSchedule
 from bridge.server import CONTROL_BY
+from bridge.sticks import YAW_LIMIT
 from groundstation.trajectories.rectangle import Rectangle
 from sim.backend import SimBackend
 from sim.params import SimParams

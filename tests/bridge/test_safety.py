@@ -16,9 +16,10 @@ import pytest
 
 from asctec.packets import ACK_DESCRIPTOR, CTRL_ALL, ImuCalcData, LLStatus
 from autopilot.endpoint import Px4Endpoint
-from bridge.backend import LOW_THRUST, YAW_LIMIT_LOW, BridgeSafety
+from bridge.backend import BridgeSafety
 from bridge.check_file import CheckFile, StepResult, VehicleCheck
 from bridge.server import watchdog_check
+from bridge.sticks import LOW_THRUST, YAW_LIMIT_LOW
 from common.mavlink.dialect import LandedState
 from common.mavlink.px4 import Px4Mode
 from common.param_schema import to_record
