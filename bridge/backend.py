@@ -1,22 +1,20 @@
-"""The real Hummingbird as a `VehicleBackend`: the paper's outer loops on the bridge, the
-LLP's attitude and rate loops on the vehicle.
+"""The real Hummingbird as a `VehicleBackend`: the serial cycle that reads the LLP and
+commands it, with the paper's outer loops on the bridge and the LLP's attitude and rate
+loops on the vehicle.
 
 Each serial cycle (at the rate `PollSchedule` chose for the baud) the bridge polls
-(`poll()`) and, as soon as the IMU reply is in (`control()`), updates its estimate, runs
-the same cascade kernel as the simulated vehicle (`sim.control.cascade`: position PID,
-speed PID, altitude sliding mode, land detector) on the setpoint the endpoint gave, and
-sends the result as a CTRL_INPUT (`bridge.sticks`), the collective through the thrust per
-count estimated in flight (`bridge.hover`).
+(`poll()`) and, as soon as the IMU reply is in (`control()`), updates its estimate and
+commands: the outer loops' CTRL_INPUT (`bridge.outer_loops`) when it flies the vehicle, the
+motor switch's gesture (`bridge.motor_switch`) while it starts or stops the motors, hands
+off (every ctrl bit clear) otherwise.
 
-Who has the vehicle is `bridge.ownership`'s: the bridge commands only motors it started
-(`bridge.motor_switch`) or took over (a forced arm with `allow_takeover`, ramping from the
-pilot's throttle); motors the R/C started are the pilot's, reported as not landed. It lets
-go to the R/C (every ctrl bit clear; the endpoint is told by `take_release` and disarms
-without a kill, and a new arm is needed) when the serial link is lost, LL_STATUS shows the
-serial switch off, another flight mode or an emergency (`bridge.llp_mode`), IMU frames
-stop, the motors stop under it, or its loop stalls (`hands_off`). Arming needs the LLP in
-acc mode with the serial switch on, and a passed props-off check of this vehicle
-(`bridge.check_file`) unless run `unchecked`.
+Who flies is `bridge.ownership`'s: the bridge commands only motors it started or took over
+(a forced arm with `allow_takeover`, ramping from the pilot's throttle); motors the R/C
+started are the pilot's, reported as not landed. It lets go to the R/C (the endpoint is
+told by `take_release` and disarms without a kill; a new arm is needed) when the serial
+link is lost, LL_STATUS (`bridge.llp_status`) shows the serial switch off, another flight
+mode or an emergency, IMU frames stop, the motors stop under it, or its loop stalls
+(`hands_off`). What an arm needs is `bridge.safety`'s.
 """
 
 from __future__ import annotations
@@ -26,59 +24,35 @@ import math
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
 from asctec import units
 from asctec.gesture import Gesture
-from asctec.packets import CTRL_ALL, CtrlInput, GpsData, ImuCalcData, LLStatus, RcData
+from asctec.packets import CTRL_ALL, CtrlInput, GpsData, ImuCalcData, RcData
 from asctec.protocol import encode_ctrl_input, encode_poll
 from autopilot.vehicle_backend import VehicleState
-from bridge.check_file import CheckFile
 from bridge.estimator import BridgeEstimator
-from bridge.hover import HoverLearning, ThrustRatio
 from bridge.llp_link import LlpLink
-from bridge.llp_mode import ACC, EMERGENCY, MODE_MASK, describe, mode_problem
+from bridge.llp_status import STATUS_STALE, LlpStatus
 from bridge.motor_switch import STATUS_LAG, MotorSwitch
+from bridge.outer_loops import OuterLoops
 from bridge.ownership import Event, Owner, Ownership
+from bridge.safety import BridgeSafety
 from bridge.schedule import FixTracker, PollSchedule
-from bridge.sticks import Sticks, low_thrust_yaw_limit
 from common.mavlink.dialect import Severity
-from common.param_schema import to_record
 from sim.battery import BatteryState, charge_from_voltage
-from sim.control.cascade import CTRL_DTYPE, cascade_reset, cascade_update, thrust_max
-from sim.estimator import EST_DTYPE
-from sim.jit import kernel_records
 from sim.params import SimParams
-from sim.setpoint import as_setpoint, empty_setpoint
 
-__all__ = ["BridgeBackend", "BridgeSafety"]
+__all__ = ["BridgeBackend"]
 
 log = logging.getLogger("hummingbird.bridge")
 
-STATUS_STALE = 1.5
-"""LL_STATUS older than this [s] says nothing: the motors count as stopped."""
-STATUS_OVERDUE = 0.6
-"""[s] LL_STATUS older than this (its 2 Hz reply missed) is polled at 10 Hz until one comes:
-the ten polls before `STATUS_STALE` would all have to be lost."""
 IMU_STALE = 0.25
 """Seconds without IMU_CALCDATA after which the bridge lets go (other frames may still come)."""
 TAKEOVER_RAMP = 1.0
 """Seconds over which a take-over blends the pilot's throttle into the cascade's."""
 HANDS_OFF = CtrlInput.make(0, 0, 0, 0, 0)
-
-
-@dataclass(frozen=True)
-class BridgeSafety:
-    """What the bridge may do with the vehicle beyond its own start and stop."""
-
-    check: CheckFile | None = None
-    """The vehicle's props-off check; None: arming is refused unless `unchecked`."""
-    unchecked: bool = False
-    """Fly without a props-off check (loud: the bridge says so on every arm)."""
-    allow_takeover: bool = False
-    """A forced arm over motors the R/C started takes over at the current height."""
 
 
 class BridgeBackend:
@@ -105,25 +79,16 @@ class BridgeBackend:
         self.safety = safety or BridgeSafety()
         self._t0 = clock()
         self.estimator = BridgeEstimator(axes, params.estimator, origin)
-        self.ctrl = np.zeros(1, CTRL_DTYPE)
-        self.ctrl[0]["landed"] = 1.0
-        self.est = np.zeros(1, EST_DTYPE)
-        self.setpoint = empty_setpoint()
-        self.update_params(params)
         check = self.safety.check.vehicle if self.safety.check else None
+        self.params = params
+        self.loops = OuterLoops(params, axes, check)
         self.switch = MotorSwitch(gesture, clock, check.status_lag if check else STATUS_LAG)
-        self.sticks = Sticks(axes, low_thrust_yaw_limit(check))
-        ratio = 1.0
-        if check and check.hover_thrust:
-            ratio = self._hover_counts() / check.hover_thrust
-        self.thrust_ratio = ThrustRatio(self._hover, ratio)
-        self.hover = HoverLearning(self.thrust_ratio)
+        self.status = LlpStatus(link, clock)
         self.ownership = Ownership()
         self.cycles = 0
         self.last_command = CtrlInput()
         self._notices: list[tuple[Severity, str]] = []
         self._lock = threading.Lock()
-        self._flight_mode: int | None = None
         self._last_motors = False  # what the last fresh LL_STATUS said
         self._switch_problem: str | None = None
         self._gps_seen: float | None = None
@@ -140,16 +105,7 @@ class BridgeBackend:
     def update_params(self, params: SimParams) -> None:
         """New gains and limits from the parameter table."""
         self.params = params
-        self._cg = kernel_records(to_record(params.controller))
-        self._vp = kernel_records(to_record(params.vehicle))
-        self._u1_max = float(thrust_max(self._vp[0]))
-        v = params.vehicle
-        self._mass = v.mass + v.payload_mass
-        self._hover = self._mass * params.environment.gravity
-
-    def _hover_counts(self) -> float:
-        """Thrust counts of a hover by the model."""
-        return self._hover / self._u1_max * units.THRUST_MAX
+        self.loops.update_params(params)
 
     def arm(self) -> None:
         """Start the motors with the stick gesture, or take over motors the R/C started
@@ -158,10 +114,8 @@ class BridgeBackend:
             return
         take_over = self.motors_on
         why = self.arm_problem()
-        if why is None and take_over and not self.safety.allow_takeover:
-            why = "the R/C pilot has the motors (take-over needs bridge --allow-takeover)"
-        if why is None and take_over and not self.estimator.position_ok(self.clock()):
-            why = "no position estimate to take over with"
+        if why is None and take_over:
+            why = self.safety.takeover_problem(self.estimator.position_ok(self.clock()))
         if why is not None:
             self.ownership.update(Event.TAKE_OVER if take_over else Event.START, problem=why)
             return
@@ -176,7 +130,7 @@ class BridgeBackend:
         """Stop the motors: thrust to zero at once, and the stop gesture (in the air, a
         kill). Until LL_STATUS shows them stopped, the thrust stays at zero."""
         self.ownership.update(Event.DISARM)
-        if self.switch.busy or self._motors() is True or self._last_motors:
+        if self.switch.busy or self.status.motors() is True or self._last_motors:
             self.switch.stop()
 
     def release(self) -> None:
@@ -200,28 +154,22 @@ class BridgeBackend:
 
     def set_setpoint(self, sp: np.ndarray) -> None:
         """Fly to a `sim.setpoint` record from the next cycle on."""
-        self.setpoint[0] = as_setpoint(sp)
+        self.loops.set_setpoint(sp)
 
     def state(self) -> VehicleState:
         """The vehicle as the bridge sees it."""
-        e, c = self.estimator, self.ctrl[0]
+        e, c = self.estimator, self.loops.ctrl[0]
         now = self.clock()
-        status = self.link.latest(LLStatus)
-        volts = status[1].battery_voltage_1 * 1e-3 if status else 0.0
+        volts = self.status.volts()
         cells = self.params.battery.cells
         battery = BatteryState(
             volts, 0.0, charge_from_voltage(volts / cells) if volts else 0.0, 0.0
         )
         position_ok = e.position_ok(now)
         ready = not self.link.lost and e.initialized and e.heading_ok and position_ok
-        known = self._motors()
+        known = self.status.motors()
         motors = known if known is not None else self._last_motors  # stale: as last seen
         ours = self.ownership.ours
-        rc_ok = (
-            status is not None
-            and now - status[0] < STATUS_STALE
-            and not status[1].flight_mode & EMERGENCY
-        )
         return VehicleState(
             time=self.time,
             pos_enu=e.pos.copy(),
@@ -235,46 +183,26 @@ class BridgeBackend:
             armed=motors,
             landed=not motors or (ours and bool(c["landed"])),
             estimator_ok=ready,
-            thrust=float(c["thrust"]) / self._u1_max,
+            thrust=float(c["thrust"]) / self.loops.u1_max,
             vel_sp_enu=c["vel_sp"].copy(),
             att_sp_enu=tuple(c["att_sp"].tolist()),
             link_errors=self.link.errors,
             position_ok=position_ok,
             vehicle_problem=self.arm_problem(),
-            rc_ok=rc_ok,
+            rc_ok=self.status.rc_ok(now),
             pilot=motors and not ours and not self.switch.stopping,
         )
 
     # -- what the LLP says ----------------------------------------------------------------
 
-    def _motors(self) -> bool | None:
-        """LL_STATUS says the motors turn, or not; None when there is no fresh one."""
-        status = self.link.latest(LLStatus)
-        if status is None or self.clock() - status[0] >= STATUS_STALE:
-            return None
-        return bool(status[1].motors_on)
-
     @property
     def motors_on(self) -> bool:
         """A fresh LL_STATUS says the motors turn."""
-        return self._motors() is True
+        return self.status.motors() is True
 
     def arm_problem(self) -> str | None:
         """Why the bridge may not arm now (None: it may)."""
-        if self.link.lost:
-            return "no serial link to the LLP"
-        status = self.link.latest(LLStatus)
-        if status is None or self.clock() - status[0] >= STATUS_STALE:
-            return "no LL_STATUS from the LLP"
-        problem = mode_problem(status[1].flight_mode)
-        if problem is not None:
-            return problem
-        check = self.safety.check
-        if check is None:
-            if self.safety.unchecked:
-                return None
-            return "no props-off check of this vehicle (bridge --check-file, or --unchecked)"
-        return check.problem() or check.mismatch(self.link.ack_code, status[1].flight_mode)
+        return self.safety.arm_problem(self.link.lost, self.status.fresh(), self.link.ack_code)
 
     def notice(self, severity: Severity, text: str) -> None:
         """Something for the operator (logged, and sent as STATUSTEXT)."""
@@ -285,14 +213,10 @@ class BridgeBackend:
     def _watch_status(self) -> None:
         """Tell the operator when flightMode changes (the serial switch, the mode, an
         emergency), and what the motor switch found."""
-        status = self.link.latest(LLStatus)
-        if status is not None:
-            bits = status[1].flight_mode & 0xFFFF & ~0x40  # "active" follows the commands
-            if bits != self._flight_mode:
-                self._flight_mode = bits
-                bad = mode_problem(bits) is not None
-                sev = Severity.WARNING if bad else Severity.INFO
-                self.notice(sev, f"LLP: {describe(bits)}")
+        news = self.status.mode_news()
+        if news is not None:
+            bad, text = news
+            self.notice(Severity.WARNING if bad else Severity.INFO, text)
         if self.switch.problem != self._switch_problem:
             self._switch_problem = self.switch.problem
             if self.switch.problem:
@@ -303,18 +227,11 @@ class BridgeBackend:
     def _take_over(self) -> None:
         """Fly motors the R/C started, from the current height, ramping from the throttle."""
         rc = self.link.latest(RcData)
-        throttle = float(rc[1].out2) if rc is not None else self._hover_counts() / self.ratio
+        loops = self.loops
+        throttle = float(rc[1].out2) if rc is not None else loops.hover_counts() / loops.ratio
         if self.ownership.update(Event.TAKE_OVER, ramp=(self.clock(), throttle)):
-            self._start_command(ground=0.0, landed=False)
+            loops.start(self.estimator.euler[2], ground=0.0, landed=False)
             self.notice(Severity.CRITICAL, f"Taking over from the R/C at {throttle:.0f} counts")
-
-    def _start_command(self, ground: float, landed: bool) -> None:
-        """The cascade from rest, on motors the bridge now flies from `ground` [m]."""
-        c = self.ctrl[0]
-        cascade_reset(c, self.estimator.euler[2])
-        c["landed"] = 1.0 if landed else 0.0
-        c["land_timer"] = 0.0
-        self.hover.ground = ground
 
     def hands_off(self, why: str) -> None:
         """Let go at once, from any thread (the watchdog, the exit path): a command with
@@ -331,7 +248,7 @@ class BridgeBackend:
     @property
     def ratio(self) -> float:
         """Thrust per count against the model's (estimated in flight)."""
-        return self.thrust_ratio.value
+        return self.loops.ratio
 
     # -- the cycle ------------------------------------------------------------------------
 
@@ -340,14 +257,12 @@ class BridgeBackend:
         self.link.imu_fresh.clear()
         now = self.clock()
         gps = self.fixes.wanted(now)
-        status = self.link.latest(LLStatus)
         # a reply overdue (lost on the line) is asked for again at the fast rate at once:
         # at 2 Hz, three lost in a row would leave it stale and let a flying vehicle go
-        overdue = status is None or now - status[0] > STATUS_OVERDUE
         mask = self.schedule.mask(
             self.cycles,
             gps,
-            status_fast=self.switch.busy or overdue,
+            status_fast=self.switch.busy or self.status.overdue(now),
             rc=self._pilot_flies(),
         )
         self.link.write(encode_poll(mask), "p")
@@ -384,8 +299,7 @@ class BridgeBackend:
 
     def _command_problem(self) -> str | None:
         """Why the bridge must let go now, while it commands (None: it may go on)."""
-        status = self.link.latest(LLStatus)
-        problem = mode_problem(status[1].flight_mode) if status is not None else None
+        problem = self.status.mode_problem()
         if problem is not None:
             return problem
         imu_time = self.estimator.imu_time
@@ -404,10 +318,10 @@ class BridgeBackend:
             self.switch.abandon("the serial link to the LLP is lost")
             own.update(Event.LET_GO, "serial link to the LLP lost")
             return HANDS_OFF  # the R/C has it
-        status = self.link.latest(LLStatus)
-        problem = mode_problem(status[1].flight_mode) if status is not None else None
+        problem = self.status.mode_problem()
         if problem is not None and self.switch.stopping:
             self.switch.abandon(problem)
+        status = self.status.newest()
         gesture = self.switch.command(motors, status[0] if status else -math.inf)
         if gesture is not None:
             return gesture
@@ -422,10 +336,11 @@ class BridgeBackend:
             return HANDS_OFF
         if not own.commanding:
             if own.state is Owner.PILOT:
-                self._learn_from_pilot(status, dt)
+                self._learn_from_pilot(dt)
                 return HANDS_OFF  # motors the R/C started: the pilot's
             own.update(Event.STARTED)  # the start worked
-            self._start_command(ground=float(self.estimator.pos[2]), landed=True)
+            est = self.estimator
+            self.loops.start(est.euler[2], ground=float(est.pos[2]), landed=True)
         problem = self._command_problem()
         if problem is not None:
             own.update(Event.LET_GO, problem)
@@ -433,55 +348,32 @@ class BridgeBackend:
         return self._fly(dt)
 
     def _take_estimate(self, lost: bool) -> bool | None:
-        """The estimate into the cascade's record; what LL_STATUS says of the motors."""
-        c, e, est = self.ctrl[0], self.est[0], self.estimator
-        e["q"], e["euler"], e["omega"] = est.q, est.euler, est.omega
-        e["pos"], e["vel"] = est.pos, est.vel
-        motors = None if lost else self._motors()
+        """The estimate into the outer loops; what LL_STATUS says of the motors."""
+        motors = None if lost else self.status.motors()
         if motors is not None:
             self._last_motors = motors
-        c["armed"] = 1.0 if motors else 0.0
+        self.loops.take_estimate(self.estimator, bool(motors))
         return motors
 
-    def _learn_from_pilot(self, status: tuple[float, LLStatus] | None, dt: float | None) -> None:
+    def _learn_from_pilot(self, dt: float | None) -> None:
         """The pilot's hover teaches the thrust estimate too (RC_DATA's throttle), in acc
         mode only: elsewhere the stick is a climb rate."""
         rc = self.link.latest(RcData)
-        acc_mode = status is not None and status[1].flight_mode & MODE_MASK == ACC
-        if rc is not None and acc_mode:
-            self._learn(rc[1].out2, dt)
+        if rc is not None and self.status.acc_mode():
+            self.loops.learn(rc[1].out2, self.estimator, dt)
 
     def _fly(self, dt: float | None) -> CtrlInput:
-        """The cascade on a new sample (the last command again without one)."""
+        """The outer loops on a new sample (the last command again without one)."""
         if dt is None:
             if self.last_command.ctrl == CTRL_ALL:
                 return self.last_command  # no new sample: the loops wait for one
             return self._sticks(0.0)
-        c = self.ctrl[0]
-        g = self.params.environment.gravity
-        cascade_update(c, self.setpoint[0], self.est[0], self._cg[0], self._vp[0], g, dt)
-        est = self.estimator
-        height, climb = float(est.pos[2]), float(est.vel[2])
-        if self.hover.landing_doubted(bool(c["landed"]), bool(c["contact"]), height, climb, dt):
-            c["landed"] = 0.0
-            c["land_timer"] = 0.0
-        if not c["landed"]:
-            self._learn(self.last_command.thrust, dt)
+        self.loops.step(self.estimator, self.last_command.thrust, dt)
         return self._sticks(dt)
 
-    def _learn(self, counts: float, dt: float | None) -> None:
-        """`counts` of thrust flew the vehicle for `dt`: a sample for the thrust estimate."""
-        modelled = counts / units.THRUST_MAX * self._u1_max  # what they give by the model
-        given = self._mass * float(self.estimator.specific_force[2])
-        self.hover.learn(modelled, given, self._hover, float(self.estimator.pos[2]), dt)
-
     def _sticks(self, dt: float) -> CtrlInput:
-        """The cascade's output as a CTRL_INPUT, a take-over's thrust ramping."""
-        c = self.ctrl[0]
-        kind = int(self.setpoint[0]["kind"])
-        yaw = self.estimator.euler[2]
-        roll, pitch, yaw_rate = self.sticks.attitude(c, self._cg[0], yaw, kind, dt)
-        counts = float(c["thrust"]) / (self.ratio * self._u1_max) * units.THRUST_MAX
+        """The outer loops' command, a take-over's thrust ramping from the pilot's."""
+        counts = self.loops.thrust_counts()
         ramp = self.ownership.ramp
         if ramp is not None:
             since, throttle = ramp
@@ -490,4 +382,4 @@ class BridgeBackend:
                 self.ownership.update(Event.RAMPED)
             else:
                 counts = throttle + a * (counts - throttle)
-        return self.sticks.command(roll, pitch, yaw_rate, counts)
+        return self.loops.command(self.estimator.euler[2], counts, dt)

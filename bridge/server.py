@@ -26,9 +26,10 @@ from asctec import units
 from asctec.gesture import Gesture
 from autopilot.endpoint import Px4Endpoint
 from autopilot.host import DEFAULT_LINKS, EndpointHost
-from bridge.backend import BridgeBackend, BridgeSafety
+from bridge.backend import BridgeBackend
 from bridge.check_file import CheckFile
 from bridge.llp_link import BridgeError, LlpLink, open_serial
+from bridge.safety import BridgeSafety
 from bridge.schedule import PollSchedule
 from common.mavlink.dialect import Severity
 from common.mavlink.impair import Impairment

@@ -16,8 +16,9 @@ import numpy as np
 
 from asctec.emulator.llp import EmulatedLlp, LlpConfig
 from asctec.protocol import HostStreamParser
-from bridge.backend import BridgeBackend, BridgeSafety
+from bridge.backend import BridgeBackend
 from bridge.llp_link import LlpLink
+from bridge.safety import BridgeSafety
 from bridge.schedule import PollSchedule
 from bridge.server import CONTROL_BY
 from sim.backend import SimBackend

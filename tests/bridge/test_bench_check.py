@@ -12,9 +12,9 @@ import math
 import pytest
 
 from asctec.packets import ACK_DESCRIPTOR
-from bridge.backend import BridgeSafety
 from bridge.bench_check import Action, BenchRig, run_bench_check
 from bridge.check_file import CheckFile, load_check, save_check
+from bridge.safety import BridgeSafety
 from common.param_schema import ParamError
 from tests.bridge.bridge_line import ModelledLine
 

@@ -24,9 +24,10 @@ from asctec.emulator.serial_server import LlpSerialServer
 from asctec.packets import GpsData, LLStatus
 from asctec.protocol import encode_packet
 from autopilot.endpoint import Px4Endpoint
-from bridge.backend import BridgeBackend, BridgeSafety
+from bridge.backend import BridgeBackend
 from bridge.check_file import load_check
 from bridge.llp_link import BridgeError, LlpLink, open_serial, parse_serial_spec
+from bridge.safety import BridgeSafety
 from bridge.schedule import LOAD_LIMIT, FixTracker, PollSchedule
 from bridge.server import CONTROL_BY
 from bridge.sticks import YAW_LIMIT

@@ -16,8 +16,8 @@ import pytest
 
 from asctec.packets import ACK_DESCRIPTOR, CTRL_ALL, ImuCalcData, LLStatus
 from autopilot.endpoint import Px4Endpoint
-from bridge.backend import BridgeSafety
 from bridge.check_file import CheckFile, StepResult, VehicleCheck
+from bridge.safety import BridgeSafety
 from bridge.server import watchdog_check
 from bridge.sticks import LOW_THRUST, YAW_LIMIT_LOW
 from common.mavlink.dialect import LandedState
@@ -421,12 +421,12 @@ def test_the_yaw_stick_stays_far_from_the_gesture_at_low_thrust(flights):
     f = flights()
     f.take_off()
     b = f.backend
-    c = b.ctrl[0]
-    c["thrust"] = 0.02 * b._u1_max  # a thrust near the gesture's minimum
+    c = b.loops.ctrl[0]
+    c["thrust"] = 0.02 * b.loops.u1_max  # a thrust near the gesture's minimum
     c["att_sp"][2] = b.estimator.euler[2] + 1.5  # and a large heading error
     cmd = b._sticks(0.025)
     assert cmd.thrust < LOW_THRUST and abs(cmd.yaw) <= YAW_LIMIT_LOW
-    c["thrust"] = 0.5 * b._u1_max
+    c["thrust"] = 0.5 * b.loops.u1_max
     cmd = b._sticks(0.025)
     ymax = b.params.controller.yaw_rate_max_deg
     assert abs(cmd.yaw) <= round(ymax * 1000 / 120.0) + 1  # capped at MPC_YAWRAUTO_MAX
