@@ -1,5 +1,5 @@
-"""The bench check's record of one vehicle (`groundstation bridge --bench-check` writes it,
-the bridge loads it): what the real LLP was measured to do, and each step's verdict.
+"""The props-off check's record of one vehicle (`groundstation bridge --props-off-check`
+writes it, the bridge loads it): what the real LLP was measured to do, and each step's verdict.
 
 A TOML file: a `[vehicle]` table of measured values (`VehicleCheck`, validated like every
 parameter set: bounds, types, unknown keys named) and one `[[step]]` table per step of the
@@ -23,12 +23,12 @@ from common.param_schema import ParamError, from_table, param, read_toml, to_tab
 
 __all__ = ["CheckFile", "StepResult", "VehicleCheck", "load_check", "save_check"]
 
-MEASURED = "measured by the bench check"
+MEASURED = "measured by the props-off check"
 
 
 @dataclass(frozen=True)
 class VehicleCheck:
-    """What the bench check measured on one vehicle."""
+    """What the props-off check measured on one vehicle."""
 
     SECTION = "vehicle"
 
@@ -87,7 +87,7 @@ class StepResult:
 
 @dataclass
 class CheckFile:
-    """A vehicle's bench check."""
+    """A vehicle's props-off check."""
 
     vehicle: VehicleCheck
     steps: list[StepResult] = field(default_factory=list)
@@ -100,10 +100,10 @@ class CheckFile:
     def problem(self) -> str | None:
         """Why a flight may not use this check (None: it may)."""
         if not self.steps:
-            return "the bench check has no steps"
+            return "the props-off check has no steps"
         bad = self.failed
         if bad:
-            return f"bench check failed at '{bad[0].name}': {bad[0].note}"
+            return f"props-off check failed at '{bad[0].name}': {bad[0].note}"
         return None
 
     def mismatch(self, ack_code: int | None, flight_mode: int | None) -> str | None:
@@ -112,7 +112,7 @@ class CheckFile:
         if ack_code is not None and ack_code != v.ack_code:
             return (
                 f"the LLP acknowledges with {ack_code:#04x}, the checked one with "
-                f"{v.ack_code:#04x}: another vehicle or firmware? run the bench check"
+                f"{v.ack_code:#04x}: another vehicle or firmware? run the props-off check"
             )
         static = 0xFFFF & ~0x40  # serial active comes and goes with the commands
         if flight_mode is not None and (flight_mode & static) not in (
@@ -142,7 +142,7 @@ def load_check(path: str | Path) -> CheckFile:
     unknown = set(doc) - {"vehicle", "step"}
     if unknown or not isinstance(doc.get("vehicle"), dict):
         what = f"unknown table [{sorted(unknown)[0]}]" if unknown else "no [vehicle] table"
-        raise ParamError(f"{path}: {what}: not a bench-check file")
+        raise ParamError(f"{path}: {what}: not a props-off check file")
     vehicle = from_table(VehicleCheck, doc["vehicle"], f"{path}: [vehicle]")
     steps = []
     for i, raw in enumerate(doc.get("step", [])):

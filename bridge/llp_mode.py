@@ -5,7 +5,7 @@ interface enabled by the R/C's switch. In height or GPS mode the same sticks mea
 rate and speeds (a hover thrust would be a descent at about 0.75 m/s); with the switch off
 the LLP ignores the commands while the bridge's integrators would wind up; in emergency (R/C
 link lost) or with a calibration error the vehicle must not be armed. docs/asctec-protocol.md
-§1.6 has the bits (documented for the SPI copy; the bench check confirms them on the
+§1.6 has the bits (documented for the SPI copy; the props-off check confirms them on the
 vehicle).
 """
 

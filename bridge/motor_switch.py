@@ -4,7 +4,7 @@ LLP's flags do late or twice.
 A start or a stop is the gesture of `asctec.gesture` (thrust at minimum, yaw at full
 deflection) held until LL_STATUS shows the motors changed, at most `HOLD_MAX` seconds, then
 neutral sticks. The LLP reports the motors only in LL_STATUS, polled at a few hertz, and its
-flags may lag the motors (the bench check measures by how much: `status_lag`). So:
+flags may lag the motors (the props-off check measures by how much: `status_lag`). So:
 - a gesture that shows nothing within `HOLD_MAX` is judged on a status that arrived
   `status_lag` after it ended; a start still not shown then is given up and reported, and
   if the motors start anyway within `LATE_WATCH` seconds, they are stopped (the operator
@@ -34,7 +34,7 @@ NEUTRAL_AFTER = 0.2
 LATE_WATCH = 5.0
 """Seconds after a start given up during which motors that start anyway are stopped."""
 STATUS_LAG = 1.0
-"""How late LL_STATUS may show the motors [s] when no bench check measured it."""
+"""How late LL_STATUS may show the motors [s] when no props-off check measured it."""
 RETRY_AFTER = 2.0
 """Shortest time between two stop gestures [s]."""
 JUDGE_MAX = 3.0

@@ -74,7 +74,7 @@ class BridgeConfig:
     home: tuple[float, float, float] | None = None
     """The local origin (lat, lon, alt); None: the vehicle's first GPS fix."""
     check: CheckFile | None = None
-    """The vehicle's bench check (its axes and gesture win over `axes` and `gesture`)."""
+    """The vehicle's props-off check (its axes and gesture win over `axes` and `gesture`)."""
     unchecked: bool = False
     allow_takeover: bool = False
 

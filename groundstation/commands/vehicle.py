@@ -68,7 +68,7 @@ def _firmware_options(
     group: argparse._ActionsContainer, prefix: str, default: str | None = "the default"
 ) -> None:
     """What differs between LLP firmwares: the axes and the motor gesture (`default`
-    None: no default, the bench check's file decides)."""
+    None: no default, the props-off check's file decides)."""
     group.add_argument(
         f"{prefix}axes",
         choices=("ned", "ccny"),
@@ -210,29 +210,29 @@ def add_vehicle_parsers(sub: argparse._SubParsersAction) -> None:
     bridge.add_argument("-v", "--verbose", action="store_true", help="log what the bridge does")
     safety = bridge.add_argument_group(
         "first flight",
-        "The bridge arms only a vehicle whose props-off bench check passed (docs/bridge.md).",
+        "The bridge arms only a vehicle whose props-off check passed (docs/bridge.md).",
     )
     safety.add_argument(
         "--check-file",
         type=Path,
         metavar="FILE",
-        help="the vehicle's bench check (written by --bench-check, loaded otherwise)",
+        help="the vehicle's props-off check (written by --props-off-check, loaded otherwise)",
     )
     safety.add_argument(
-        "--bench-check",
+        "--props-off-check",
         action="store_true",
-        help="run the guided props-off bench check, write --check-file, and exit",
+        help="run the guided props-off check, write --check-file, and exit",
     )
     safety.add_argument(
         "--yes",
         action="store_true",
-        help="with --bench-check: nobody at the frame (steps that need hands fail)",
+        help="with --props-off-check: nobody at the frame (steps that need hands fail)",
     )
-    safety.add_argument("--name", help="with --bench-check: the vehicle's name")
+    safety.add_argument("--name", help="with --props-off-check: the vehicle's name")
     safety.add_argument(
         "--no-hover",
         action="store_true",
-        help="with --bench-check: skip the last step (an R/C hover, props on)",
+        help="with --props-off-check: skip the last step (an R/C hover, props on)",
     )
     safety.add_argument(
         "--allow-takeover",
@@ -242,7 +242,7 @@ def add_vehicle_parsers(sub: argparse._SubParsersAction) -> None:
     safety.add_argument(
         "--unchecked",
         action="store_true",
-        help="DANGER: arm without a bench check of this vehicle (said on every arm)",
+        help="DANGER: arm without a props-off check of this vehicle (said on every arm)",
     )
     bridge.set_defaults(run=run_bridge)
 
@@ -354,10 +354,10 @@ def run_bridge(args: argparse.Namespace) -> int:
         url, baud = parse_serial_spec(args.serial, args.baud)
     except (ParamError, BridgeError) as exc:
         raise UsageError(str(exc)) from None
-    if args.bench_check:
-        return _run_bench_check(args, url, baud)
+    if args.props_off_check:
+        return _run_props_off_check(args, url, baud)
     if args.yes or args.name or args.no_hover:
-        raise UsageError("--yes, --name and --no-hover go with --bench-check")
+        raise UsageError("--yes, --name and --no-hover go with --props-off-check")
     if args.check_file and args.unchecked:
         raise UsageError("--check-file and --unchecked: one or the other")
     check = None
@@ -370,12 +370,12 @@ def run_bridge(args: argparse.Namespace) -> int:
             given, checked = getattr(args, name), getattr(check.vehicle, name)
             if given is not None and given != checked:
                 raise UsageError(
-                    f"--{name} {given}: the bench check found {checked} on this vehicle"
+                    f"--{name} {given}: the props-off check found {checked} on this vehicle"
                 )
     if args.unchecked:
         print(
             "groundstation bridge: WARNING: --unchecked: this vehicle's axes, gesture and "
-            "timeouts were never checked on the bench",
+            "timeouts were never checked with the props off",
             file=sys.stderr,
         )
     config = BridgeConfig(
@@ -417,27 +417,30 @@ def run_bridge(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _run_bench_check(args: argparse.Namespace, url: str, baud: int) -> int:
-    """`groundstation bridge --bench-check`: the guided procedure, its file, its verdict."""
-    from bridge.bench_check import AbsentPerson, BenchRig, TerminalPerson, run_bench_check
+def _run_props_off_check(args: argparse.Namespace, url: str, baud: int) -> int:
+    """`groundstation bridge --props-off-check`: the guided procedure, its file, its
+    verdict."""
     from bridge.check_file import save_check
     from bridge.llp_link import BridgeError, LlpLink, open_serial
+    from bridge.props_off_check import run_props_off_check
+    from bridge.props_off_person import AbsentPerson, TerminalPerson
+    from bridge.props_off_rig import PropsOffRig
 
     if not args.check_file:
-        raise UsageError("--bench-check needs --check-file FILE: where to write the result")
+        raise UsageError("--props-off-check needs --check-file FILE: where to write the result")
     if args.unchecked or args.allow_takeover or args.mavlink or args.tlog:
-        raise UsageError("--bench-check talks to the vehicle only: no MAVLink options")
+        raise UsageError("--props-off-check talks to the vehicle only: no MAVLink options")
     try:
         link = LlpLink(open_serial(url, baud))
     except BridgeError as exc:
         print(f"groundstation bridge: {exc}", file=sys.stderr)
         return EXIT_LINK
-    rig = BenchRig(link)
+    rig = PropsOffRig(link)
     thread = rig.run_thread()
     person = AbsentPerson() if args.yes else TerminalPerson()
-    print(f"Bench check of the vehicle on {url} at {baud} baud: props OFF.", flush=True)
+    print(f"Props-off check of the vehicle on {url} at {baud} baud: props OFF.", flush=True)
     try:
-        check = run_bench_check(
+        check = run_props_off_check(
             rig,
             person,
             name=args.name or url,

@@ -64,7 +64,7 @@ class ModelledLine:
         **config: object,
     ) -> None:
         """`config`: the emulated LLP's `LlpConfig`; `safety`: the bridge's (default: no
-        bench check needed)."""
+        props-off check needed)."""
         self.now = 0.0
         self.vehicle = SimVehicle(params, seed=seed)
         self.llp = EmulatedLlp(SimBackend(self.vehicle), HOME, LlpConfig(**config))

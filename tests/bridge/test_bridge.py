@@ -549,8 +549,8 @@ def test_mavsdk_sees_the_bridge_as_the_simulated_vehicle():
     assert 11.0 < battery.voltage_v < 12.7
 
 
-def test_the_bench_check_unattended_on_the_command_line(tmp_path):
-    """`--bench-check --yes` with nobody at the frame: what needs no hands is measured, what
+def test_the_props_off_check_unattended_on_the_command_line(tmp_path):
+    """`--props-off-check --yes` with nobody at the frame: what needs no hands is measured, what
     needs them fails, and the bridge then refuses to arm with that file."""
     llp, line = start(["sim", "--asctec-serial", "pty", "--seed", "5"])
     pty = line.split(" on ")[1].split()[0]
@@ -564,7 +564,7 @@ def test_the_bench_check_unattended_on_the_command_line(tmp_path):
                 "bridge",
                 "--serial",
                 f"{pty}:57600",
-                "--bench-check",
+                "--props-off-check",
                 "--yes",
                 "--no-hover",
                 "--check-file",
@@ -586,13 +586,13 @@ def test_the_bench_check_unattended_on_the_command_line(tmp_path):
     assert check.vehicle.gesture == "sdk" and check.vehicle.command_timeout == pytest.approx(
         0.5, abs=0.15
     )
-    assert f"{path}: bench check failed at 'switch'" in done.stdout
+    assert f"{path}: props-off check failed at 'switch'" in done.stdout
     # the bridge with this file: a one-line refusal reason, and bad files named
     bad = tmp_path / "bad.toml"
     bad.write_text("[vehicle]\nbaud = 1\n")
     for args, code, text in (
         (["--check-file", str(bad)], 2, "bad.toml: vehicle.baud = 1: must be >= 9600"),
-        (["--check-file", str(path), "--axes", "ccny"], 2, "--axes ccny: the bench check"),
+        (["--check-file", str(path), "--axes", "ccny"], 2, "--axes ccny: the props-off check"),
         (["--check-file", str(path), "--unchecked"], 2, "one or the other"),
     ):
         done = subprocess.run(

@@ -381,7 +381,7 @@ def test_lost_status_replies_are_asked_for_again_not_let_go(flights):
 
 
 def check_with(**found: object) -> CheckFile:
-    """A passed bench check of the emulated vehicle, with `found` measured."""
+    """A passed props-off check of the emulated vehicle, with `found` measured."""
     seen = {"ack_code": ACK_DESCRIPTOR, "flight_mode_on": 0x21, "flight_mode_off": 0x01}
     return CheckFile(VehicleCheck(**(seen | found)), [StepResult("all", True, "")])
 

@@ -1,4 +1,4 @@
-"""The props-off bench check against the emulated LLP, unattended: a scripted person moves
+"""The props-off check against the emulated LLP, unattended: a scripted person moves
 the emulated frame and flips its switches as the prompts say. A vehicle like the model
 passes every step, and the check file it writes is what the bridge loads; each way a real
 vehicle may differ from what the bridge assumes (a flipped axis, a compass off, the other
@@ -12,8 +12,10 @@ import math
 import pytest
 
 from asctec.packets import ACK_DESCRIPTOR
-from bridge.bench_check import Action, BenchRig, run_bench_check
 from bridge.check_file import CheckFile, load_check, save_check
+from bridge.props_off_check import run_props_off_check
+from bridge.props_off_person import Action
+from bridge.props_off_rig import PropsOffRig
 from bridge.safety import BridgeSafety
 from common.param_schema import ParamError
 from tests.bridge.bridge_line import ModelledLine
@@ -67,14 +69,16 @@ class ScriptedPerson:
         self.said.append(text)
 
 
-def bench_check(told_gesture: str = "sdk", told_axes: str = "ned", **config: object) -> CheckFile:
+def props_off_check(
+    told_gesture: str = "sdk", told_axes: str = "ned", **config: object
+) -> CheckFile:
     """The check as the bridge, told a gesture and axes, runs it on an emulated LLP
     (`config`: the emulator's `LlpConfig`)."""
     line = ModelledLine(**config)
     try:
-        rig = BenchRig(line.link, wait=line.run, clock=lambda: line.now)
+        rig = PropsOffRig(line.link, wait=line.run, clock=lambda: line.now)
         line.attach(rig, 20.0)
-        return run_bench_check(
+        return run_props_off_check(
             rig,
             ScriptedPerson(line),
             name="emulated",
@@ -91,7 +95,7 @@ def steps(check: CheckFile) -> dict[str, tuple[bool, str]]:
 
 
 def test_a_vehicle_like_the_model_passes_and_its_file_loads(tmp_path):
-    check = bench_check()
+    check = props_off_check()
     assert check.problem() is None, steps(check)
     names = list(steps(check))
     assert names == [
@@ -120,7 +124,7 @@ def test_a_vehicle_like_the_model_passes_and_its_file_loads(tmp_path):
 
 
 def test_each_way_a_vehicle_differs_is_found():
-    check = bench_check(
+    check = props_off_check(
         told_gesture="sdk",
         flip="roll",
         heading_offset_deg=25.0,
@@ -138,15 +142,15 @@ def test_each_way_a_vehicle_differs_is_found():
     assert check.vehicle.command_timeout is None
     # 14 % more thrust per count: the pilot's hover takes 1/1.14 of the model's counts
     assert check.vehicle.hover_thrust == pytest.approx(0.31 * 4095 / 1.14, rel=0.05)
-    assert "bench check failed at 'axes'" in check.problem()
+    assert "props-off check failed at 'axes'" in check.problem()
 
 
 def test_a_serial_switch_that_stays_off_stops_the_check():
-    check = bench_check(serial_switch=False)
+    check = props_off_check(serial_switch=False)
     found = steps(check)
     assert not found["switch"][0] and "serial switch off" in found["switch"][1]
     assert list(found) == ["link", "switch"] and "check stopped" in found["switch"][1]
-    assert check.problem().startswith("bench check failed at 'switch'")
+    assert check.problem().startswith("props-off check failed at 'switch'")
 
 
 def test_a_bad_check_file_is_named_in_one_line(tmp_path):
@@ -162,14 +166,14 @@ def test_a_bad_check_file_is_named_in_one_line(tmp_path):
         load_check(bad)
 
 
-def test_a_failed_bench_check_refuses_the_arm():
-    check = bench_check(serial_switch=False)
+def test_a_failed_props_off_check_refuses_the_arm():
+    check = props_off_check(serial_switch=False)
     line = ModelledLine(safety=BridgeSafety(check))
     try:
         assert line.run(10, lambda: line.backend.estimator.initialized)
         line.run(1)
         problem = line.backend.state().vehicle_problem
-        assert problem.startswith("bench check failed at 'switch'")
+        assert problem.startswith("props-off check failed at 'switch'")
     finally:
         line.close()
 
@@ -188,9 +192,9 @@ class PilotWithSwitchOn(ScriptedPerson):
 def test_the_hover_needs_the_serial_switch_off_and_sends_no_gesture():
     line = ModelledLine()
     try:
-        rig = BenchRig(line.link, wait=line.run, clock=lambda: line.now)
+        rig = PropsOffRig(line.link, wait=line.run, clock=lambda: line.now)
         line.attach(rig, 20.0)
-        check = run_bench_check(rig, PilotWithSwitchOn(line), name="emulated", baud=57600)
+        check = run_props_off_check(rig, PilotWithSwitchOn(line), name="emulated", baud=57600)
         found = steps(check)
         assert not found["hover"][0] and "serial switch was on" in found["hover"][1]
         assert line.llp.cmd.ctrl == 0  # hands off to the end: no stop gesture in the air
