@@ -17,16 +17,14 @@ from groundstation.cli import (
     EXIT_LINK,
     EXIT_OK,
     UsageError,
-    add_link_options,
     link_argument,
     link_failure_status,
     tlog_argument,
 )
 from groundstation.commands.vehicle_options import (
-    GCS_SYSID_HELP,
     firmware_options,
     home_argument,
-    sysid_argument,
+    mavlink_options,
     until_signal,
 )
 
@@ -60,9 +58,7 @@ def add_bridge_parser(sub: argparse._SubParsersAction) -> None:
         action="append",
         help="as for sim (default: udpout to 14540 and 14550)",
     )
-    bridge.add_argument("--sysid", type=sysid_argument, default=1, help="MAVLink system id (1-254)")
-    bridge.add_argument("--gcs-sysid", type=sysid_argument, metavar="N", help=GCS_SYSID_HELP)
-    add_link_options(bridge)
+    mavlink_options(bridge)
     firmware_options(bridge, "--", default=None)
     bridge.add_argument(
         "--params",

@@ -16,7 +16,6 @@ from typing import TYPE_CHECKING
 from groundstation.cli import (
     EXIT_OK,
     UsageError,
-    add_link_options,
     compile_simulator,
     link_argument,
     link_failure_status,
@@ -25,10 +24,9 @@ from groundstation.cli import (
     tlog_argument,
 )
 from groundstation.commands.vehicle_options import (
-    GCS_SYSID_HELP,
     firmware_options,
     home_argument,
-    sysid_argument,
+    mavlink_options,
     until_signal,
 )
 
@@ -67,9 +65,7 @@ def add_sim_parser(sub: argparse._SubParsersAction) -> None:
     )
     sim.add_argument("--params", type=Path, metavar="FILE", help="parameter file (TOML)")
     sim.add_argument("--seed", type=seed_argument, default=0, help="seed of every random stream")
-    sim.add_argument("--sysid", type=sysid_argument, default=1, help="MAVLink system id (1-254)")
-    sim.add_argument("--gcs-sysid", type=sysid_argument, metavar="N", help=GCS_SYSID_HELP)
-    add_link_options(sim)
+    mavlink_options(sim)
     sim.add_argument(
         "--home",
         type=home_argument,

@@ -1,6 +1,6 @@
 """What the two subcommands that run a vehicle, `groundstation sim` and `groundstation
-bridge`, share on their command lines: the home position, MAVLink system ids, the LLP
-firmware's axes and gesture; and how both stop on Ctrl-C or SIGTERM.
+bridge`, share on their command lines: the home position, the vehicle's MAVLink identity
+and links, the LLP firmware's axes and gesture; and how both stop on Ctrl-C or SIGTERM.
 """
 
 from __future__ import annotations
@@ -9,16 +9,13 @@ import argparse
 import signal
 from collections.abc import Callable
 
-__all__ = [
-    "GCS_SYSID_HELP",
-    "firmware_options",
-    "home_argument",
-    "sysid_argument",
-    "until_signal",
-]
+from groundstation.cli import add_link_options
+
+__all__ = ["firmware_options", "home_argument", "mavlink_options", "until_signal"]
 
 
 def home_argument(text: str) -> tuple[float, float, float]:
+    """--home LAT,LON,ALT: degrees and metres, within range."""
     try:
         lat, lon, alt = (float(v) for v in text.split(","))
     except ValueError:
@@ -37,6 +34,7 @@ GCS_SYSID_HELP = (
 
 
 def sysid_argument(text: str) -> int:
+    """A MAVLink system id, 1-254."""
     try:
         n = int(text)
     except ValueError:
@@ -46,6 +44,13 @@ def sysid_argument(text: str) -> int:
     if not 1 <= n <= 254:
         raise argparse.ArgumentTypeError(f"system id {n} is out of range 1-254")
     return n
+
+
+def mavlink_options(parser: argparse.ArgumentParser) -> None:
+    """--sysid and --gcs-sysid, then the options of every MAVLink link (`add_link_options`)."""
+    parser.add_argument("--sysid", type=sysid_argument, default=1, help="MAVLink system id (1-254)")
+    parser.add_argument("--gcs-sysid", type=sysid_argument, metavar="N", help=GCS_SYSID_HELP)
+    add_link_options(parser)
 
 
 def firmware_options(
