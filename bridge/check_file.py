@@ -1,5 +1,6 @@
 """The props-off check's record of one vehicle (`groundstation bridge --props-off-check`
-writes it, the bridge loads it): what the real LLP was measured to do, and each step's verdict.
+writes it, the bridge loads it): what the real LLP was measured to do, and each step's
+verdict.
 
 A TOML file: a `[vehicle]` table of measured values (`VehicleCheck`, validated like every
 parameter set: bounds, types, unknown keys named) and one `[[step]]` table per step of the

@@ -42,7 +42,7 @@ log = logging.getLogger("hummingbird.bridge")
 CONTROL_BY = 0.97
 """The command goes out when the IMU reply is in, or at this fraction of the cycle. At
 57600 baud a reply behind a GPS frame and a status frame arrives 22-24 ms into a 25 ms
-cycle: with 0.9 one command in twenty was computed on the old sample, none with 0.97."""
+cycle: with 0.9 one command in twenty is computed on the old sample, with 0.97 none."""
 WAKE = 0.001
 """How often [s] the loop looks for the IMU reply while it waits on MAVLink."""
 FIRST_FIX_WAIT = 30.0
