@@ -242,7 +242,7 @@ class BridgeBackend:
     @property
     def commanding(self) -> bool:
         """The bridge's cycle flies the vehicle (motors it started or took over), or has a
-        hands-off from another thread still to take."""
+        hands-off still to take (`hands_off`)."""
         return self.ownership.commanding
 
     @property

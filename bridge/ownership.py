@@ -34,8 +34,8 @@ class Owner(Enum):
     TAKING_OVER = "taking over"
     """The bridge flies motors the R/C started, its thrust ramping from the pilot's throttle."""
     LETTING_GO = "letting go"
-    """A hands-off went out from another thread; the bridge's cycle, which may be under way
-    with a command computed in command, hands the vehicle to the pilot when it next begins."""
+    """A hands-off went out (from any thread); the bridge's cycle hands the vehicle to the
+    pilot when it next begins. A cycle under way meanwhile still flies (it commands)."""
 
 
 class Event(Enum):
@@ -52,7 +52,8 @@ class Event(Enum):
     RAMPED = "ramped"
     """The take-over's ramp from the pilot's throttle is done."""
     HANDS_OFF = "hands off"
-    """A command with every ctrl bit clear went out, from any thread."""
+    """A command with every ctrl bit clear went out at once, from any thread (the watchdog,
+    a cycle that woke late, the exit path)."""
     HANDED_OVER = "handed over"
     """The cycle begins after a hands-off."""
     LET_GO = "let go"
