@@ -26,9 +26,10 @@ from asctec import units
 from asctec.gesture import Gesture
 from autopilot.endpoint import Px4Endpoint
 from autopilot.host import DEFAULT_LINKS, EndpointHost
-from bridge.backend import BridgeBackend, BridgeSafety
+from bridge.backend import BridgeBackend
 from bridge.check_file import CheckFile
 from bridge.llp_link import BridgeError, LlpLink, open_serial
+from bridge.safety import BridgeSafety
 from bridge.schedule import PollSchedule
 from common.mavlink.dialect import Severity
 from common.mavlink.impair import Impairment
@@ -41,7 +42,7 @@ log = logging.getLogger("hummingbird.bridge")
 CONTROL_BY = 0.97
 """The command goes out when the IMU reply is in, or at this fraction of the cycle. At
 57600 baud a reply behind a GPS frame and a status frame arrives 22-24 ms into a 25 ms
-cycle: with 0.9 one command in twenty was computed on the old sample, none with 0.97."""
+cycle: with 0.9 one command in twenty is computed on the old sample, with 0.97 none."""
 WAKE = 0.001
 """How often [s] the loop looks for the IMU reply while it waits on MAVLink."""
 FIRST_FIX_WAIT = 30.0
@@ -73,7 +74,7 @@ class BridgeConfig:
     home: tuple[float, float, float] | None = None
     """The local origin (lat, lon, alt); None: the vehicle's first GPS fix."""
     check: CheckFile | None = None
-    """The vehicle's bench check (its axes and gesture win over `axes` and `gesture`)."""
+    """The vehicle's props-off check (its axes and gesture win over `axes` and `gesture`)."""
     unchecked: bool = False
     allow_takeover: bool = False
 

@@ -29,12 +29,13 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand that exists."""
     from groundstation.commands.analysis import add_analysis_parsers
+    from groundstation.commands.bridge import add_bridge_parser
     from groundstation.commands.fly import add_fly_parsers
     from groundstation.commands.keygen import add_keygen_parser
+    from groundstation.commands.sim import add_sim_parser
     from groundstation.commands.sweep import add_sweep_parser
     from groundstation.commands.tune import add_tune_parser
     from groundstation.commands.ui import add_ui_options
-    from groundstation.commands.vehicle import add_vehicle_parsers
 
     parser = _Parser(
         prog="groundstation",
@@ -47,7 +48,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_ui_options(parser)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    add_vehicle_parsers(sub)
+    add_sim_parser(sub)
+    add_bridge_parser(sub)
     add_analysis_parsers(sub)
     add_tune_parser(sub)
     add_sweep_parser(sub)

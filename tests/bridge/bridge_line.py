@@ -16,8 +16,9 @@ import numpy as np
 
 from asctec.emulator.llp import EmulatedLlp, LlpConfig
 from asctec.protocol import HostStreamParser
-from bridge.backend import BridgeBackend, BridgeSafety
+from bridge.backend import BridgeBackend
 from bridge.llp_link import LlpLink
+from bridge.safety import BridgeSafety
 from bridge.schedule import PollSchedule
 from bridge.server import CONTROL_BY
 from sim.backend import SimBackend
@@ -63,7 +64,7 @@ class ModelledLine:
         **config: object,
     ) -> None:
         """`config`: the emulated LLP's `LlpConfig`; `safety`: the bridge's (default: no
-        bench check needed)."""
+        props-off check needed)."""
         self.now = 0.0
         self.vehicle = SimVehicle(params, seed=seed)
         self.llp = EmulatedLlp(SimBackend(self.vehicle), HOME, LlpConfig(**config))
