@@ -1,16 +1,24 @@
-"""Helpers of the terminal UI's tests: waiting on the operator's state while the app runs,
-and a UDP relay that can cut the link."""
+"""Helpers of the terminal UI's tests: apps on the embedded simulated vehicle or not
+connected, the operator's state, waiting on it while the app runs, and a UDP relay that can
+cut the link."""
 
 from __future__ import annotations
 
 import asyncio
 import io
+import math
 import socket
 import threading
 import time
 
 import pytest
 from rich.console import Console
+
+from common.mavlink.dialect import LandedState
+from common.mavlink.px4 import Px4Mode
+from groundstation.console.operator import Operator
+from groundstation.tui.app import HummingbirdApp
+from sim.server import ServerConfig
 
 
 @pytest.fixture(autouse=True)
@@ -93,3 +101,41 @@ class Relay:
             t.join(1.0)
         self.gcs_side.close()
         self.vehicle_side.close()
+
+
+@pytest.fixture
+def fast(tmp_path):
+    """An app on the embedded simulated vehicle in fast mode, logging under tmp_path."""
+    op = Operator(speed=math.inf, log_dir=tmp_path / "logs", sim=ServerConfig(seed=3))
+    yield HummingbirdApp(op), op
+    op.close()
+
+
+@pytest.fixture
+def offline():
+    """An app that has not connected."""
+    op = Operator(log_dir=None)
+    yield HummingbirdApp(op, autoconnect=False), op
+    op.close()
+
+
+def tel(op):
+    return op.state().telemetry
+
+
+async def connected(pilot, op):
+    await wait_for(pilot, lambda: op.connected and tel(op).mode is not None, 60, "connection")
+
+
+async def airborne(pilot, op):
+    await pilot.press("t", "t")  # the second confirms: the motors start
+    await wait_for(
+        pilot,
+        lambda: (
+            tel(op).landed == LandedState.IN_AIR
+            and tel(op).mode == Px4Mode.LOITER
+            and tel(op).pos_enu[2] > 2.5
+        ),
+        60,
+        "the take-off",
+    )
