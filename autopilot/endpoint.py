@@ -346,6 +346,7 @@ class Px4Endpoint:
             else:
                 self.backend.disarm()
         self._commander_armed = armed
+        self.parameters.watch_flight(armed, self.commander.actions.taken)
         self.backend.set_setpoint(sp)
         self.telemetry.setpoint = sp
         self.mission.tick(st.time)

@@ -32,6 +32,8 @@ class FailsafeActions:
         self.c = commander
         self.position_lost = False
         """The position estimate went in flight and is not back yet (acted on once)."""
+        self.taken = 0
+        """Failsafe actions taken (a hold, a return, a landing, a hand-over, motors off)."""
 
     def armed(self) -> None:
         """A new flight: a position lost before it is forgotten."""
@@ -40,6 +42,7 @@ class FailsafeActions:
     def hold(self, st: VehicleState, why: Failsafe) -> None:
         """Start failsafe `why`: hold here (AUTO.LOITER), level if there is no position."""
         c = self.c
+        self.taken += 1
         c.failsafe.start(why, st.time)
         c.modes.enter(Px4Mode.LOITER)
         c.nav.hold(st)  # level, without a position
@@ -60,6 +63,7 @@ class FailsafeActions:
         if self.position_lost or not flying:
             return
         self.position_lost = True
+        self.taken += 1
         act = PositionLossAction(c.params.position_loss_action)
         if act == PositionLossAction.RC and st.rc_ok:
             c.release(st, "position estimate lost")
@@ -75,6 +79,8 @@ class FailsafeActions:
             return
         c = self.c
         c.say(alarm.severity, alarm.text)
+        if alarm.response is not None:
+            self.taken += 1
         if alarm.response == Response.RETURN:
             c.rtl(st)
         elif alarm.response == Response.LAND:

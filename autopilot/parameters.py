@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, get_type_hints
 
 import numpy as np
 
+from autopilot.flight_gains import FlightGains
 from common.mavlink.dialect import Message, mavlink
 from common.mavlink.param_codec import INT32, INT_TYPES, REAL32, decode_value, encode_value
 from common.param_schema import ParamError, ParamSpec, specs
@@ -82,6 +83,16 @@ class ParameterTable:
         v = getattr(getattr(self.params, entry.section), entry.field)
         return int(v) if entry.param_type == INT32 else float(v)
 
+    def differ(self, old: SimParams, new: SimParams) -> list[int]:
+        """The indices of the parameters whose values differ between `old` and `new`."""
+        return [
+            i
+            for i, e in enumerate(self.entries)
+            if e.section is not None
+            and getattr(getattr(old, e.section), e.field)
+            != getattr(getattr(new, e.section), e.field)
+        ]
+
     def message(self, index: int) -> Message:
         """PARAM_VALUE for the parameter at `index`."""
         e = self.entries[index]
@@ -126,6 +137,33 @@ class ParameterProtocol:
     def __init__(self, endpoint: Px4Endpoint, table: ParameterTable) -> None:
         self.ep = endpoint
         self.table = table
+        self.flight = FlightGains()
+        self._failsafes = 0
+
+    def watch_flight(self, armed: bool, failsafes: int) -> None:
+        """Once per tick, with the commander's arm and the count of failsafe actions it has
+        taken: the loops' parameters kept as a flight arms, put back as a failsafe takes over
+        and as the flight ends (`autopilot.flight_gains`)."""
+        failsafe, self._failsafes = failsafes != self._failsafes, failsafes
+        if armed and not self.flight.flying:
+            self.flight.armed(self.table.params)
+        elif failsafe or not armed:
+            restored = self.flight.restored(self.table.params, ended=not armed)
+            if restored is not None:
+                self._restore(restored, "failsafe" if armed else "flight over")
+
+    def _restore(self, params: SimParams, why: str) -> None:
+        changed = self.table.differ(self.table.params, params)
+        self.ep.apply_params(params)
+        self.table.params = params
+        names = [self.table.entries[i].name for i in changed]
+        log.warning("%s: parameters set in flight put back: %s", why, ", ".join(names))
+        self.ep.statustext(
+            mavlink.MAV_SEVERITY_WARNING,
+            f"Gains set in flight restored ({why}): {', '.join(names)}",
+        )
+        for i in changed:
+            self.ep.send(self.table.message(i))
 
     def handle(self, msg: Message, link: Link) -> None:
         """PARAM_REQUEST_LIST, PARAM_REQUEST_READ or PARAM_SET."""

@@ -103,9 +103,11 @@ class BridgeBackend:
         return self.clock() - self._t0
 
     def update_params(self, params: SimParams) -> None:
-        """New gains and limits from the parameter table."""
+        """New gains and limits from the parameter table: the outer loops' and the
+        estimator's."""
         self.params = params
         self.loops.update_params(params)
+        self.estimator.gains = params.estimator
 
     def arm(self) -> None:
         """Start the motors with the stick gesture, or take over motors the R/C started

@@ -1,7 +1,8 @@
 """`groundstation tune`'s experiments flown: mission runners that fly the experiment in place
 of the tune mission's hold, watch it for divergence (a tilt, a swing, an excursion beyond the
 plan's limits: hold, then land, as Ctrl-C does) on top of every mission's checks, work out the
-gains (`results`) and, asked to, set them by the parameter protocol, read back.
+gains (`results`) and, asked to, set them by the parameter protocol once the vehicle has
+landed, read back. None starts while the speed loop has a sweep's gains.
 
 The sweep's gains go back before the vehicle lands, however the flight ends while the link
 holds: K_p first, after a calm under P alone, the integral limit last; a gain not put back
@@ -17,9 +18,10 @@ import math
 import numpy as np
 
 from groundstation.flight.player import TrajectoryPlayer
+from groundstation.flight.result import FlightResult, Outcome
 from groundstation.flight.session import Session
 from groundstation.link.vehicle_link import CommandError, LinkLost, LinkState
-from groundstation.mission.runner import Abort, MissionRunner, Phase, Progress
+from groundstation.mission.runner import SWEPT_TI, Abort, MissionRunner, Phase, Progress
 from groundstation.mission.schema import Mission
 from groundstation.tune.plans import PARAMS, RelayPlan, SweepPlan
 from groundstation.tune.results import TuneResult, analyse_relay, analyse_sweep
@@ -47,8 +49,6 @@ putting its T_i back does not release what the P loop's steady error had summed.
 CALM = 3.0
 """[s] The sweep ends at the loop's own K_p, still proportional, this long before the rest of
 its PID is put back: near K_cr the gusts keep it swinging, and the PID would brake that hard."""
-TI_OFF = 1e4
-"""[s] The integral time that leaves a PID proportional: its parameters' maximum."""
 
 
 class ExperimentRunner(MissionRunner):
@@ -74,6 +74,10 @@ class ExperimentRunner(MissionRunner):
         self.applied: dict[str, float] = {}
         self.refused = ""
         """Why the gains found were not applied (`apply`), if they were not."""
+
+    def _preflight(self) -> None:
+        super()._preflight()
+        self.refuse_swept_gains()
 
     def _watch(self, center: np.ndarray, label: str, t0: float) -> None:
         """One step of flight time, after the checks: the mission's, the tilt, the
@@ -106,6 +110,17 @@ class ExperimentRunner(MissionRunner):
         """The hold watched by the experiment's limits until the trim has faded out."""
         self._watch_until(hand_back.t0 + HAND_BACK + 1.0, center, label, t0)
 
+    def run(self) -> FlightResult:
+        """The flight, then (`apply`) the gains found set on the landed vehicle: set in the
+        air they would last for that flight only (`autopilot.flight_gains`)."""
+        result = super().run()
+        if result.outcome == Outcome.COMPLETED and not self.link.telemetry.armed:
+            try:
+                self._apply_gains()
+            except (Abort, CommandError, LinkLost) as exc:
+                self.refused = f"not applied: {exc}"
+        return result
+
     def _apply_gains(self) -> None:
         """The rule's gains set on the vehicle, each read back; none at or above the ultimate
         gain (a model fitted badly can ask for that), and none once the operator aborted."""
@@ -124,7 +139,7 @@ class ExperimentRunner(MissionRunner):
 
 
 class RelayRunner(ExperimentRunner):
-    """The relay experiment; the gains are applied in the air, after it."""
+    """The relay experiment."""
 
     plan: RelayPlan
     relay: Relay | None = None
@@ -142,8 +157,6 @@ class RelayRunner(ExperimentRunner):
             self.found = analyse_relay(relay)
         except ValueError as exc:
             self.problem = str(exc)
-            return
-        self._apply_gains()
 
 
 class SweepRunner(ExperimentRunner):
@@ -215,7 +228,6 @@ class SweepRunner(ExperimentRunner):
             self.problem = str(exc)
             return
         self.problem = ""
-        self._apply_gains()
 
     def _sweep(self, center: np.ndarray, trim: tuple[float, float], t0: float) -> bool:
         """The P loop kicked at rising gains until its oscillation barely dies out; False
@@ -223,7 +235,7 @@ class SweepRunner(ExperimentRunner):
         plan = self.plan
         kp, ti, td, limit = self.swept
         self.params.set(limit, 0.0)
-        self.params.set(ti, TI_OFF)
+        self.params.set(ti, SWEPT_TI)
         self.params.set(td, 0.0)
         gain = plan.start
         for _ in range(plan.max_gains):
