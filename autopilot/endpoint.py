@@ -346,11 +346,11 @@ class Px4Endpoint:
             else:
                 self.backend.disarm()
         self._commander_armed = armed
-        self.parameters.watch_flight(armed, self.commander.actions.taken)
         self.backend.set_setpoint(sp)
         self.telemetry.setpoint = sp
         self.mission.tick(st.time)
         self._announce()
+        self.parameters.watch_flight(armed, self.commander.actions.taken)
         for link in self.links:
             for msg_id in self.schedule(link).due(st.time):
                 self._send_telemetry(msg_id, st, link)

@@ -109,9 +109,10 @@ def run_tune(args: argparse.Namespace) -> int:
     if result is None or runner is None:
         return status
     if isinstance(runner, SweepRunner) and result.params_kept:
-        said = ", ".join(f"{n} (was {runner.own[n]:g})" for n in result.params_kept)
+        said = ", ".join(f"{n} (its own {runner.own[n]:g})" for n in result.params_kept)
         print(
-            f"groundstation tune: the vehicle still has the sweep's {said}: set them back "
+            f"groundstation tune: the sweep's {said} could not be put back from here; the "
+            "vehicle puts its own back itself in a failsafe and as it disarms: read them "
             "before it flies again",
             file=sys.stderr,
         )

@@ -278,15 +278,18 @@ class MissionRunner:
 
     def _restore_params(self, result: FlightResult) -> None:
         """Put back what the mission's [params] changed; what could not be (a lost link, a
-        refusal) is named in the result: the vehicle keeps the mission's value."""
+        refusal) is named in the result: the vehicle keeps the mission's value. Once a set
+        goes unanswered, the rest are not tried (the uplink is gone: each would wait as long)."""
+        answered = True
         for name, old in self._previous.items():
             try:
-                if self.link.state == LinkState.LOST:
-                    raise LinkLost("link lost")
+                if self.link.state == LinkState.LOST or not answered:
+                    raise LinkLost("link lost" if answered else "an earlier set went unanswered")
                 self.params.set(name, old, isinstance(old, int))
             except (LinkLost, CommandError) as exc:
                 log.warning("parameter %s not restored to %g: %s", name, old, exc)
                 result.params_kept.append(name)
+                answered = answered and not (isinstance(exc, CommandError) and exc.result is None)
         result.params_set = {
             n: self.mission.params[n] for n in self._previous if n in self.mission.params
         }

@@ -157,6 +157,7 @@ class RelayRunner(ExperimentRunner):
             self.found = analyse_relay(relay)
         except ValueError as exc:
             self.problem = str(exc)
+        self._check_abort()  # the operator's word while the gains were worked out
 
 
 class SweepRunner(ExperimentRunner):
@@ -228,6 +229,7 @@ class SweepRunner(ExperimentRunner):
             self.problem = str(exc)
             return
         self.problem = ""
+        self._check_abort()  # the operator's word while the gains were worked out
 
     def _sweep(self, center: np.ndarray, trim: tuple[float, float], t0: float) -> bool:
         """The P loop kicked at rising gains until its oscillation barely dies out; False

@@ -262,6 +262,22 @@ def test_a_param_the_vehicle_lacks_or_refuses_stops_the_flight_before_take_off(l
         session.close()
 
 
+def test_a_mission_with_hummingbird_params_does_not_start_over_a_sweeps_gains():
+    # read as the loop's own, the sweep's gains would be put back after the flight
+    mission, session = runner_for(SHORT_WITH_PARAMS)
+    try:
+        session.params.set("HB_VEL_TI", 1e4)
+        session.params.set("HB_VEL_IMAX", 0.0)
+        result = MissionRunner(mission, session).run()
+        assert result.outcome == Outcome.FAILED and not session.link.telemetry.armed
+        assert "the speed loop has a gain sweep's gains (HB_VEL_TI 10000, HB_VEL_IMAX 0)" in (
+            result.reason
+        )
+        assert session.params.get("HB_POS_TI") == pytest.approx(2.3)  # nothing was set
+    finally:
+        session.close()
+
+
 def test_a_lockstep_session_keeps_to_one_core_and_gives_the_others_back():
     """Ground station and vehicle take turns in lockstep: on one core (docs/performance.md);
     the thread that opened the session has its cores back when it closes."""

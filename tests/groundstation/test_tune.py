@@ -255,3 +255,24 @@ def test_tune_refuses_bad_plans_in_one_line(args, named):
     done = groundstation("tune", *loop, *args, timeout=60)
     assert done.returncode == 2 and named in done.stderr, done.stderr
     assert len(done.stderr.strip().splitlines()) == 1 and "Traceback" not in done.stderr
+
+
+@pytest.mark.parametrize("method", ["sweep", "relay"])
+def test_no_tune_starts_over_a_sweeps_gains(method):
+    # a sweep's gains left on the vehicle would be read as the loop's own and put back
+    session = open_session(None, math.inf, sim=ServerConfig(seed=1))
+    try:
+        session.params.set("HB_VEL_TI", 1e4)
+        session.params.set("HB_VEL_IMAX", 0.0)
+        plan = SweepPlan("speed", "x") if method == "sweep" else RelayPlan("speed", "x")
+        runner = (SweepRunner if method == "sweep" else RelayRunner)(
+            tune_mission(plan, 1), session, lambda *a: None, plan
+        )
+        result = runner.run()
+        armed = session.link.telemetry.armed
+    finally:
+        session.close()
+    assert result.outcome.value == "failed" and not armed and not result.params_set
+    assert "the speed loop has a gain sweep's gains (HB_VEL_TI 10000, HB_VEL_IMAX 0)" in (
+        result.reason
+    )

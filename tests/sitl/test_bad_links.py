@@ -1,10 +1,11 @@
-"""Flights over a bad radio (#12, `--impair`): the smoke mission passes its checks with a
+"""Flights over a bad radio (`--impair`): the smoke mission passes its checks with a
 tenth of everything lost both ways, duplicates and reordering, in lockstep (the vehicle's
 end impairing what it sends, or the ground station impairing both ways, `both`); and
 paced, with 50 +- 20 ms of delay on top; the whole parameter list arrives with a fifth
 lost both ways; a 2 s cut of the setpoints in offboard makes the vehicle fail safe within
 COM_OF_LOSS_T + 0.2 s, the ground station sees it, and what it sends once the link is back
-is obeyed. (The rectangle at the same impairments: `docs/reliability.md`.)"""
+is obeyed; a ground station gone silent mid-sweep leaves the vehicle landing on its own
+gains. (The rectangle at the same impairments: `docs/reliability.md`.)"""
 
 from __future__ import annotations
 
@@ -12,10 +13,12 @@ import math
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
 
+from common.mavlink.dialect import mavlink, mavutil
 from common.mavlink.impair import parse_impairment
 from common.mavlink.tlog import RECEIVED, SENT, TlogReader
 from groundstation.cli import main
@@ -120,3 +123,85 @@ def test_a_two_second_cut_in_offboard_fails_safe_and_the_ground_station_takes_ov
     assert failsafe is not None, "no failsafe"
     gap = failsafe - setpoints[-1]  # the vehicle's time: its tlog is stamped with it
     assert 1.0 <= gap <= 1.0 + 0.2, gap  # COM_OF_LOSS_T = 1 s
+
+
+def _read_params(port: int, names: tuple[str, ...]) -> dict[str, float]:
+    """The vehicle's values of `names`, read over MAVLink by a client of its own."""
+    conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=254)
+    try:
+        conn.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        out: dict[str, float] = {}
+        end = time.monotonic() + 10.0
+        while len(out) < len(names) and time.monotonic() < end:
+            for name in names:
+                if name not in out:
+                    conn.mav.param_request_read_send(1, 1, name.encode(), -1)
+            m = conn.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.5)
+            if m is not None and m.param_id in names:
+                out[m.param_id] = m.param_value
+        return out
+    finally:
+        conn.close()
+
+
+def test_a_ground_station_silent_mid_sweep_leaves_the_vehicle_its_own_gains(tmp_path):
+    # GIVEN a gain sweep flying the speed loop as P alone near its ultimate gain
+    # WHEN the ground station's uplink goes silent for good (6 s into the flight at 4x: the
+    #   first gain's kicks)
+    # THEN the vehicle's failsafe holds and lands on the loop's own gains, which it put
+    #   back itself, and says so; tune names what it could not put back
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    tlog = tmp_path / "vehicle.tlog"
+    gs = [sys.executable, "-m", "groundstation"]
+    vehicle = subprocess.Popen(
+        [*gs, "sim", "--speed", "4", "--mavlink", f"udpin:127.0.0.1:{port}", "--tlog", str(tlog)],
+        stdout=subprocess.DEVNULL,
+    )
+    try:
+        tune = subprocess.run(
+            [
+                *gs,
+                "tune",
+                "--loop",
+                "speed",
+                "--connect",
+                f"udpout:127.0.0.1:{port}",
+                "--speed",
+                "4",
+                "--impair",
+                "cut=6s+60s",  # for good: longer than tune waits
+                "--log-dir",
+                str(tmp_path / "logs"),
+            ],
+            check=False,
+            capture_output=True,
+            text=True,
+            timeout=180,
+        )
+        after = _read_params(port, SWEPT)
+    finally:
+        vehicle.terminate()
+        vehicle.wait(10)
+    assert tune.returncode == 3, tune.stdout + tune.stderr
+    assert "could not be put back from here" in tune.stderr and "HB_VEL_P" in tune.stderr
+    assert after == pytest.approx(dict(zip(SWEPT, (0.24, 1.25, 0.31, 12.0), strict=True)))
+    sweep, restored, landed = None, None, None
+    for r in TlogReader(tlog):
+        msg = r.msg
+        if (
+            r.direction == RECEIVED
+            and msg.get_type() == "PARAM_SET"
+            and msg.param_id == "HB_VEL_TI"
+        ):
+            sweep = sweep or (msg.param_value == pytest.approx(1e4) and r.time)
+        elif r.direction == SENT and msg.get_type() == "STATUSTEXT":
+            if msg.text.startswith("Gains set in flight restored (failsafe)"):
+                restored = restored or r.time
+            elif msg.text.startswith("Disarmed"):
+                landed = r.time
+    assert sweep and restored and landed and sweep < restored < landed, (sweep, restored, landed)
+
+
+SWEPT = ("HB_VEL_P", "HB_VEL_TI", "HB_VEL_TD", "HB_VEL_IMAX")
