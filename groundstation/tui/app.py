@@ -289,6 +289,7 @@ class HummingbirdApp(App[None]):
         if st.trajectory is not None and st.streaming and not finished:
             self.act("pause", self.operator.toggle_pause)
             return
+        self.form.follow(st.start_point, st.fence, st.max_speed, shown=False)  # where it is now
         plan = self.form.current()
         if plan is None:
             self.say(
