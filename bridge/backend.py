@@ -264,7 +264,7 @@ class BridgeBackend:
         mask = self.schedule.mask(
             self.cycles,
             gps,
-            status_fast=self.switch.busy or self.status.overdue(now),
+            status_fast=self.switch.busy or self.ownership.commanding or self.status.overdue(now),
             rc=self._pilot_flies(),
         )
         self.link.write(encode_poll(mask), "p")

@@ -3,13 +3,14 @@ the replies fit the baud rate.
 
 Each cycle sends a CTRL_INPUT (17 bytes, answered by a 5-byte acknowledge) and one poll (6
 bytes). The replies: IMU_CALCDATA (103 bytes) every cycle, GPS_DATA (55) once per fix of the
-5 Hz receiver, LL_STATUS (27) at 2 Hz, 10 Hz while the motors are being started or stopped
-or while a reply is overdue (lost on the line), and RC_DATA (45) with it while the R/C pilot
-flies (1.6 % of 57600 baud).
+5 Hz receiver, LL_STATUS (27) at 2 Hz on the ground, and at `STATUS_FAST_HZ` or more while
+the bridge flies the vehicle (a serial switch flicked off for 0.1 s is seen: the bridge lets
+go), while the motors are being started or stopped, or while a reply is overdue (lost on
+the line); RC_DATA (45) with it while the R/C pilot flies (1.6 % of 57600 baud).
 8N1 carries baud/10 bytes a second; the cycle rate is the fastest of `RATES` whose
-vehicle-to-host load stays under `LOAD_LIMIT` (headroom for jitter and a radio's overhead):
-40 Hz at 57600 baud (82 %), 50 Hz at 115200 (51 %) (the ground station's setpoint rate; faster would
-only send the same setpoint twice).
+vehicle-to-host load in flight stays under `LOAD_LIMIT` (headroom for jitter): 40 Hz at
+57600 baud (87 %), 50 Hz at 115200 (53 %) (the ground station's setpoint rate; faster
+would only send the same setpoint twice).
 
 GPS_DATA is asked for when a fix is due (`FixTracker`), not on a fixed 5 Hz phase: polled
 blindly, a fix can wait up to 200 ms in the LLP before it is read, on top of the receiver's
@@ -30,12 +31,14 @@ from asctec.packets import GpsData, ImuCalcData, LLStatus, Packet, RcData
 __all__ = ["LOAD_LIMIT", "FixTracker", "PollSchedule", "frame_bytes"]
 
 RATES = (50, 40, 25, 20, 10)
-LOAD_LIMIT = 0.85
+LOAD_LIMIT = 0.9
 ACK_BYTES = 5
 GPS_HZ = 5.0
 GPS_POLLS_PER_FIX = 1.25  # locked: one per fix, and a drift probe every fifth
 STATUS_HZ = 2.0
-STATUS_FAST_HZ = 10.0
+STATUS_FAST_HZ = 12.5
+"""[Hz] The least LL_STATUS rate in flight: its period (80 ms or less) fits inside a 0.1 s
+flick of the serial switch, whatever its phase."""
 
 
 def frame_bytes(cls: type[Packet]) -> int:
@@ -43,10 +46,16 @@ def frame_bytes(cls: type[Packet]) -> int:
     return cls.size() + 11
 
 
-def downlink_load(rate: float, baud: int, status_hz: float = STATUS_HZ) -> float:
-    """Fraction of the vehicle-to-host bandwidth used at a cycle rate in flight (the
-    motor gesture's 10 Hz status adds 4 % at 57600 baud for a second or two, on the
-    ground)."""
+def status_every(rate: float) -> int:
+    """Cycles between LL_STATUS polls in flight at a cycle `rate`: `STATUS_FAST_HZ` or
+    more."""
+    return max(1, math.floor(rate / STATUS_FAST_HZ))
+
+
+def downlink_load(rate: float, baud: int, status_hz: float | None = None) -> float:
+    """Fraction of the vehicle-to-host bandwidth used at a cycle rate in flight (with
+    LL_STATUS every `status_every` cycles, unless `status_hz` is given)."""
+    status_hz = rate / status_every(rate) if status_hz is None else status_hz
     per_s = (
         rate * (frame_bytes(ImuCalcData) + ACK_BYTES)
         + GPS_POLLS_PER_FIX * GPS_HZ * frame_bytes(GpsData)
@@ -73,7 +82,7 @@ class PollSchedule:
                 )
             self.rate = float(fitting[0])
         self._status_every = max(1, round(self.rate / STATUS_HZ))
-        self._status_fast_every = max(1, round(self.rate / STATUS_FAST_HZ))
+        self._status_fast_every = status_every(self.rate)
 
     @property
     def load(self) -> float:

@@ -1,7 +1,7 @@
 """The bridge letting go to the R/C pilot, on the modelled serial line through the endpoint:
 a stalled loop and its watchdog, a hands-off from any thread, IMU frames or LL_STATUS
 replies that stop while others come, a start that fails, a release in flight and a
-take-over after it."""
+take-over after it, a flick of the serial switch."""
 
 from __future__ import annotations
 
@@ -9,8 +9,9 @@ import math
 import random
 
 import numpy as np
+import pytest
 
-from asctec.packets import ImuCalcData, LLStatus
+from asctec.packets import CTRL_ALL, ImuCalcData, LLStatus
 from bridge.safety import BridgeSafety
 from bridge.server import watchdog_check
 from common.mavlink.dialect import LandedState
@@ -144,3 +145,21 @@ def test_an_ll_status_gap_in_flight_is_not_a_landing(flights):
     assert not any("Landing detected" in t for t in f.texts)
     assert any("no LL_STATUS" in t for t in f.texts)  # let go to the R/C, said so
     assert f.line.vehicle.armed and f.height() > 2.0
+
+
+@pytest.mark.parametrize("phase", [0.0, 0.025, 0.05])
+@pytest.mark.parametrize("off", [0.1, 0.2, 0.4])
+def test_a_flick_of_the_serial_switch_lets_go_for_good(flights, off, phase):
+    # the pilot flicks the switch off and on again: the LLP obeys the bridge again at once,
+    # but the bridge must have seen it and let go (a new arm, not the old flight, goes on)
+    f = flights()
+    f.take_off()
+    f.run(phase)
+    f.line.llp.config.serial_switch = False
+    f.run(off)
+    f.line.llp.config.serial_switch = True
+    f.sent.clear()
+    f.run(2)
+    assert not f.commander.armed and f.commander.released, f.texts
+    assert any("Released to the R/C pilot" in t and "serial switch off" in t for t in f.texts)
+    assert not any(c.ctrl == CTRL_ALL for c in f.sent[-40:])  # hands off after the flick

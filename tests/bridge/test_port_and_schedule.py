@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import time
 
+import numpy as np
 import pytest
 import serial
 
@@ -137,7 +138,8 @@ def test_the_schedule_fits_the_baud():
     masks = [slow.mask(k, gps=False) for k in range(40)]
     assert all(m & 0x0004 for m in masks)  # IMU_CALCDATA every cycle
     assert sum(bool(m & 0x0001) for m in masks) == 2  # LL_STATUS at 2 Hz
-    assert sum(bool(slow.mask(k, False, status_fast=True) & 1) for k in range(40)) == 10
+    fast_polls = [k for k in range(40) if slow.mask(k, False, status_fast=True) & 1]
+    assert len(fast_polls) == 14 and max(np.diff(fast_polls)) == 3  # 75 ms apart, in flight
     assert slow.mask(3, gps=True) & 0x0080
     with pytest.raises(ValueError, match="too slow"):
         PollSchedule(9600)
