@@ -33,6 +33,7 @@ from asctec.packets import CTRL_ALL, CtrlInput, GpsData, ImuCalcData, RcData
 from asctec.protocol import encode_ctrl_input, encode_poll
 from autopilot.vehicle_backend import VehicleState
 from bridge.estimator import BridgeEstimator
+from bridge.kernels import kernels_ready
 from bridge.llp_link import LlpLink
 from bridge.llp_status import STATUS_STALE, LlpStatus
 from bridge.motor_switch import STATUS_LAG, MotorSwitch
@@ -204,6 +205,8 @@ class BridgeBackend:
 
     def arm_problem(self) -> str | None:
         """Why the bridge may not arm now (None: it may)."""
+        if not kernels_ready():  # compiled in the first commanded cycle: a stall
+            return "the bridge's kernels are not compiled yet"
         return self.safety.arm_problem(self.link.lost, self.status.fresh(), self.link.ack_code)
 
     def notice(self, severity: Severity, text: str) -> None:

@@ -6,6 +6,10 @@ setpoint is taken the moment it arrives and flown from the next cycle. The endpo
 simulated vehicle's (`autopilot.endpoint.Px4Endpoint`): the same telemetry, commands,
 parameters, modes and failsafes, with the backend in place of the simulator.
 
+The kernels the bridge's cycle calls are compiled (or loaded from the cache) before the
+serial port opens (`bridge.kernels`): compiled in the first commanded cycle they would stall
+the loop.
+
 Letting go is never left to chance: a watchdog thread sends a hands-off command (every ctrl
 bit clear) when the loop has not commanded for `WATCHDOG` seconds, the loop lets go when it
 wakes `LAG_LIMIT` late, and every exit (Ctrl-C, SIGTERM, an exception) sends one and drains
@@ -28,6 +32,7 @@ from autopilot.endpoint import Px4Endpoint
 from autopilot.host import DEFAULT_LINKS, EndpointHost
 from bridge.backend import BridgeBackend
 from bridge.check_file import CheckFile
+from bridge.kernels import prepare_kernels
 from bridge.llp_link import BridgeError, LlpLink, open_serial
 from bridge.safety import BridgeSafety
 from bridge.schedule import PollSchedule
@@ -87,18 +92,21 @@ class BridgeServer:
             raise BridgeError(f"system id {config.sysid} is out of range 1-254")
         self.config = config
         self.schedule = PollSchedule(config.baud)
+        check = config.check.vehicle if config.check else None
+        axes = cast(units.Axes, check.axes) if check else config.axes  # validated by the file
+        self.kernels_time = prepare_kernels(config.params, axes)  # before any command
+        log.info("kernels ready in %.1f s", self.kernels_time)
         self.host = EndpointHost.of(config)
         try:
             self.link = LlpLink(open_serial(config.serial_url, config.baud))
         except BridgeError:
             self.host.close()
             raise
-        check = config.check.vehicle if config.check else None
         self.backend = BridgeBackend(
             self.link,
             self.schedule,
             config.params,
-            cast(units.Axes, check.axes) if check else config.axes,  # validated by the file
+            axes,
             cast(Gesture, check.gesture) if check else config.gesture,
             config.home,
             safety=BridgeSafety(config.check, config.unchecked, config.allow_takeover),

@@ -166,6 +166,12 @@ def run_bridge(args: argparse.Namespace) -> int:
         unchecked=args.unchecked,
         allow_takeover=args.allow_takeover,
     )
+    print(
+        "groundstation bridge: compiling or loading its kernels before the serial port opens "
+        "(the first run after an install compiles them)",
+        file=sys.stderr,
+        flush=True,
+    )
     try:
         server = BridgeServer(config)
     except (BridgeError, LinkError) as exc:
@@ -174,7 +180,8 @@ def run_bridge(args: argparse.Namespace) -> int:
     until_signal(server.stop)
     print(
         f"Hummingbird bridge: {url} at {baud} baud, {server.schedule.rate:g} Hz cycle; "
-        f"MAVLink on {', '.join(config.links)}; waiting for the vehicle's GPS fix",
+        f"MAVLink on {', '.join(config.links)}; kernels ready in {server.kernels_time:.1f} s; "
+        "waiting for the vehicle's GPS fix",
         flush=True,
     )
     try:

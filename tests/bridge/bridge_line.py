@@ -17,6 +17,7 @@ import numpy as np
 from asctec.emulator.llp import EmulatedLlp, LlpConfig
 from asctec.protocol import HostStreamParser
 from bridge.backend import BridgeBackend
+from bridge.kernels import prepare_kernels
 from bridge.llp_link import LlpLink
 from bridge.safety import BridgeSafety
 from bridge.schedule import PollSchedule
@@ -65,6 +66,7 @@ class ModelledLine:
     ) -> None:
         """`config`: the emulated LLP's `LlpConfig`; `safety`: the bridge's (default: no
         props-off check needed)."""
+        prepare_kernels(params or SimParams(), "ned")  # as the bridge's server does first
         self.now = 0.0
         self.vehicle = SimVehicle(params, seed=seed)
         self.llp = EmulatedLlp(SimBackend(self.vehicle), HOME, LlpConfig(**config))

@@ -16,6 +16,7 @@ from asctec.emulator.llp import EmulatedLlp, LlpConfig
 from asctec.emulator.serial_server import LlpSerialServer
 from autopilot.endpoint import Px4Endpoint
 from bridge.backend import BridgeBackend
+from bridge.kernels import prepare_kernels
 from bridge.llp_link import LlpLink, open_serial
 from bridge.safety import BridgeSafety
 from bridge.schedule import PollSchedule
@@ -83,6 +84,7 @@ class PtyRig:
         self.thread = threading.Thread(target=self.server.run, daemon=True)
         self.thread.start()
         self.link = LlpLink(open_serial(self.server.address, 57600))
+        prepare_kernels(SimParams(), "ned")  # as the bridge's server does first
         self.backend = BridgeBackend(
             self.link,
             PollSchedule(57600),
