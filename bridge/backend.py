@@ -38,6 +38,7 @@ from bridge.llp_link import LlpLink
 from bridge.llp_status import STATUS_STALE, LlpStatus
 from bridge.motor_switch import STATUS_LAG, MotorSwitch
 from bridge.outer_loops import OuterLoops
+from bridge.param_file import ParamFile
 from bridge.ownership import Event, Owner, Ownership
 from bridge.safety import BridgeSafety
 from bridge.schedule import FixTracker, PollSchedule
@@ -72,12 +73,15 @@ class BridgeBackend:
         origin: tuple[float, float, float] | None = None,
         clock: Callable[[], float] = time.monotonic,
         safety: BridgeSafety | None = None,
+        param_file: ParamFile | None = None,
     ) -> None:
         self.link = link
         self.schedule = schedule
         self.axes = axes
         self.clock = clock
         self.safety = safety or BridgeSafety()
+        self.param_file = param_file
+        """Where every change of the parameters is kept (None: in memory only)."""
         self._t0 = clock()
         self.estimator = BridgeEstimator(axes, params.estimator, origin)
         check = self.safety.check.vehicle if self.safety.check else None
@@ -105,10 +109,15 @@ class BridgeBackend:
 
     def update_params(self, params: SimParams) -> None:
         """New gains and limits from the parameter table: the outer loops' and the
-        estimator's."""
+        estimator's, kept in the parameter file."""
         self.params = params
         self.loops.update_params(params)
         self.estimator.gains = params.estimator
+        if self.param_file is not None:
+            try:
+                self.param_file.save(params)
+            except OSError as exc:
+                self.notice(Severity.WARNING, f"Parameters not saved: {exc.strerror or exc}")
 
     def arm(self) -> None:
         """Start the motors with the stick gesture, or take over motors the R/C started

@@ -6,8 +6,8 @@ setpoint is taken the moment it arrives and flown from the next cycle. The endpo
 simulated vehicle's (`autopilot.endpoint.Px4Endpoint`): the same telemetry, commands,
 parameters, modes and failsafes, with the backend in place of the simulator.
 
-The kernels the bridge's cycle calls are compiled (or loaded from the cache) before the
-serial port opens (`bridge.kernels`): compiled in the first commanded cycle they would stall
+The kernels the bridge's cycle calls are compiled (or loaded from the cache) before the first
+command goes out (`bridge.kernels`): compiled in the first commanded cycle they would stall
 the loop.
 
 Letting go is never left to chance: a watchdog thread sends a hands-off command (every ctrl
@@ -34,6 +34,7 @@ from bridge.backend import BridgeBackend
 from bridge.check_file import CheckFile
 from bridge.kernels import prepare_kernels
 from bridge.llp_link import BridgeError, LlpLink, open_serial
+from bridge.param_file import ParamFile
 from bridge.safety import BridgeSafety
 from bridge.schedule import PollSchedule
 from common.mavlink.dialect import Severity
@@ -82,6 +83,9 @@ class BridgeConfig:
     """The vehicle's props-off check (its axes and gesture win over `axes` and `gesture`)."""
     unchecked: bool = False
     allow_takeover: bool = False
+    param_file: Path | None = None
+    """Where the parameters are kept across restarts (None: in memory only); `params` is
+    what it held at start."""
 
 
 class BridgeServer:
@@ -92,16 +96,16 @@ class BridgeServer:
             raise BridgeError(f"system id {config.sysid} is out of range 1-254")
         self.config = config
         self.schedule = PollSchedule(config.baud)
-        check = config.check.vehicle if config.check else None
-        axes = cast(units.Axes, check.axes) if check else config.axes  # validated by the file
-        self.kernels_time = prepare_kernels(config.params, axes)  # before any command
-        log.info("kernels ready in %.1f s", self.kernels_time)
         self.host = EndpointHost.of(config)
         try:
             self.link = LlpLink(open_serial(config.serial_url, config.baud))
         except BridgeError:
             self.host.close()
             raise
+        check = config.check.vehicle if config.check else None
+        axes = cast(units.Axes, check.axes) if check else config.axes  # validated by the file
+        self.kernels_time = prepare_kernels(config.params, axes)  # before any command
+        log.info("kernels ready in %.1f s", self.kernels_time)
         self.backend = BridgeBackend(
             self.link,
             self.schedule,
@@ -110,6 +114,7 @@ class BridgeServer:
             cast(Gesture, check.gesture) if check else config.gesture,
             config.home,
             safety=BridgeSafety(config.check, config.unchecked, config.allow_takeover),
+            param_file=ParamFile(config.param_file) if config.param_file else None,
         )
         self._watch_stop = threading.Event()
         self._watchdog = threading.Thread(target=self._watch, name="bridge watchdog", daemon=True)

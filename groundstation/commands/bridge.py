@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from groundstation.commands.args import (
     EXIT_CHECK_FAILED,
@@ -24,6 +25,10 @@ from groundstation.commands.vehicle_options import (
     mavlink_options,
     until_signal,
 )
+
+if TYPE_CHECKING:
+    from bridge.check_file import CheckFile
+    from sim.params import SimParams
 
 __all__ = ["add_bridge_parser", "run_bridge"]
 
@@ -61,7 +66,13 @@ def add_bridge_parser(sub: argparse._SubParsersAction) -> None:
         "--params",
         type=Path,
         metavar="FILE",
-        help="parameter file (TOML): gains, limits, commander settings",
+        help="the bridge's parameter file (TOML, as sim --params takes): read at start, "
+        "written on every change (default: beside --check-file, NAME.params.toml)",
+    )
+    bridge.add_argument(
+        "--reset-params",
+        action="store_true",
+        help="start from the default parameters, emptying the parameter file",
     )
     bridge.add_argument(
         "--home",
@@ -110,20 +121,63 @@ def add_bridge_parser(sub: argparse._SubParsersAction) -> None:
     bridge.set_defaults(run=run_bridge)
 
 
-def run_bridge(args: argparse.Namespace) -> int:
-    """`groundstation bridge`: a real Hummingbird on MAVLink until Ctrl-C or SIGTERM."""
-    from autopilot.host import DEFAULT_LINKS
+def _check(args: argparse.Namespace) -> CheckFile | None:
+    """The vehicle's props-off check (--check-file), agreeing with --axes and --gesture."""
     from bridge.check_file import load_check
-    from bridge.llp_link import BridgeError, parse_serial_spec
-    from bridge.server import BridgeConfig, BridgeServer
-    from common.mavlink.links import LinkError
+    from common.param_schema import ParamError
+
+    if not args.check_file:
+        return None
+    try:
+        check = load_check(args.check_file)
+    except ParamError as exc:
+        raise UsageError(str(exc)) from None
+    for name in ("axes", "gesture"):
+        given, checked = getattr(args, name), getattr(check.vehicle, name)
+        if given is not None and given != checked:
+            raise UsageError(
+                f"--{name} {given}: the props-off check found {checked} on this vehicle"
+            )
+    return check
+
+
+def _parameters(args: argparse.Namespace) -> tuple[SimParams, Path | None, str]:
+    """The parameters in force at start, the file that keeps them (--params, or beside
+    --check-file; None: in memory only), and what to say of them."""
+    from bridge.param_file import ParamFile
     from common.param_schema import ParamError
     from sim.params import SimParams
 
+    path = args.params or (
+        args.check_file.with_name(args.check_file.stem + ".params.toml")
+        if args.check_file
+        else None
+    )
+    params, said = SimParams(), "defaults, not kept (no --params file)"
+    if path is not None:
+        param_file = ParamFile(path)
+        try:
+            params = param_file.defaults if args.reset_params else param_file.load()
+            if args.reset_params:
+                param_file.save(params)
+        except ParamError as exc:
+            raise UsageError(str(exc)) from None
+        except OSError as exc:
+            raise UsageError(f"--params {path}: {exc.strerror or exc}") from None
+        said = f"{param_file.describe(params)} (kept in {path})"
+    return params, path, said
+
+
+def run_bridge(args: argparse.Namespace) -> int:
+    """`groundstation bridge`: a real Hummingbird on MAVLink until Ctrl-C or SIGTERM."""
+    from autopilot.host import DEFAULT_LINKS
+    from bridge.llp_link import BridgeError, parse_serial_spec
+    from bridge.server import BridgeConfig, BridgeServer
+    from common.mavlink.links import LinkError
+
     try:
-        params = SimParams.load(args.params) if args.params else SimParams()
         url, baud = parse_serial_spec(args.serial, args.baud)
-    except (ParamError, BridgeError) as exc:
+    except BridgeError as exc:
         raise UsageError(str(exc)) from None
     if args.props_off_check:
         return _run_props_off_check(args, url, baud)
@@ -131,18 +185,8 @@ def run_bridge(args: argparse.Namespace) -> int:
         raise UsageError("--yes, --name and --no-hover go with --props-off-check")
     if args.check_file and args.unchecked:
         raise UsageError("--check-file and --unchecked: one or the other")
-    check = None
-    if args.check_file:
-        try:
-            check = load_check(args.check_file)
-        except ParamError as exc:
-            raise UsageError(str(exc)) from None
-        for name in ("axes", "gesture"):
-            given, checked = getattr(args, name), getattr(check.vehicle, name)
-            if given is not None and given != checked:
-                raise UsageError(
-                    f"--{name} {given}: the props-off check found {checked} on this vehicle"
-                )
+    check = _check(args)
+    params, param_path, params_said = _parameters(args)
     if args.unchecked:
         print(
             "groundstation bridge: WARNING: --unchecked: this vehicle's axes, gesture and "
@@ -160,17 +204,12 @@ def run_bridge(args: argparse.Namespace) -> int:
         axes=args.axes or "ned",
         gesture=args.gesture or "sdk",
         params=params,
+        param_file=param_path,
         tlog=args.tlog,
         home=args.home,
         check=check,
         unchecked=args.unchecked,
         allow_takeover=args.allow_takeover,
-    )
-    print(
-        "groundstation bridge: compiling or loading its kernels before the serial port opens "
-        "(the first run after an install compiles them)",
-        file=sys.stderr,
-        flush=True,
     )
     try:
         server = BridgeServer(config)
@@ -181,7 +220,7 @@ def run_bridge(args: argparse.Namespace) -> int:
     print(
         f"Hummingbird bridge: {url} at {baud} baud, {server.schedule.rate:g} Hz cycle; "
         f"MAVLink on {', '.join(config.links)}; kernels ready in {server.kernels_time:.1f} s; "
-        "waiting for the vehicle's GPS fix",
+        f"parameters: {params_said}; waiting for the vehicle's GPS fix",
         flush=True,
     )
     try:

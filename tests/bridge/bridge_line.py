@@ -19,6 +19,7 @@ from asctec.protocol import HostStreamParser
 from bridge.backend import BridgeBackend
 from bridge.kernels import prepare_kernels
 from bridge.llp_link import LlpLink
+from bridge.param_file import ParamFile
 from bridge.safety import BridgeSafety
 from bridge.schedule import PollSchedule
 from bridge.server import CONTROL_BY
@@ -62,6 +63,7 @@ class ModelledLine:
         seed: int = 4,
         params: SimParams | None = None,
         safety: BridgeSafety | None = None,
+        param_file: ParamFile | None = None,
         **config: object,
     ) -> None:
         """`config`: the emulated LLP's `LlpConfig`; `safety`: the bridge's (default: no
@@ -84,6 +86,7 @@ class ModelledLine:
             str(config.get("gesture", "sdk")),  # type: ignore[arg-type]
             clock=lambda: self.now,
             safety=safety or BridgeSafety(unchecked=True),
+            param_file=param_file,
         )
         self._period_ms = round(1000.0 / self.backend.schedule.rate)
         self._ms = 0
