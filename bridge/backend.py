@@ -38,8 +38,8 @@ from bridge.llp_link import LlpLink
 from bridge.llp_status import STATUS_STALE, LlpStatus
 from bridge.motor_switch import STATUS_LAG, MotorSwitch
 from bridge.outer_loops import OuterLoops
-from bridge.param_file import ParamFile
 from bridge.ownership import Event, Owner, Ownership
+from bridge.param_file import ParamFile
 from bridge.safety import BridgeSafety
 from bridge.schedule import FixTracker, PollSchedule
 from common.mavlink.dialect import Severity
