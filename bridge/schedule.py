@@ -8,9 +8,11 @@ the bridge flies the vehicle (a serial switch flicked off for 0.1 s is seen: the
 go), while the motors are being started or stopped, or while a reply is overdue (lost on
 the line); RC_DATA (45) with it while the R/C pilot flies (1.6 % of 57600 baud).
 8N1 carries baud/10 bytes a second; the cycle rate is the fastest of `RATES` whose
-vehicle-to-host load in flight stays under `LOAD_LIMIT` (headroom for jitter): 40 Hz at
-57600 baud (87 %), 50 Hz at 115200 (53 %) (the ground station's setpoint rate; faster
-would only send the same setpoint twice).
+vehicle-to-host load in flight stays under `LOAD_LIMIT` (headroom for jitter and a radio's
+overhead): 25 Hz at 57600 baud (59 %; 40 Hz would need 87 %: on a pty paced at the baud
+the IMU replies then came late behind the status and GPS frames, the commands fell on old
+samples and a climb failed), 50 Hz at 115200 (53 %) (the ground station's setpoint rate;
+faster would only send the same setpoint twice).
 
 GPS_DATA is asked for when a fix is due (`FixTracker`), not on a fixed 5 Hz phase: polled
 blindly, a fix can wait up to 200 ms in the LLP before it is read, on top of the receiver's
@@ -31,7 +33,7 @@ from asctec.packets import GpsData, ImuCalcData, LLStatus, Packet, RcData
 __all__ = ["LOAD_LIMIT", "FixTracker", "PollSchedule", "frame_bytes"]
 
 RATES = (50, 40, 25, 20, 10)
-LOAD_LIMIT = 0.9
+LOAD_LIMIT = 0.85
 ACK_BYTES = 5
 GPS_HZ = 5.0
 GPS_POLLS_PER_FIX = 1.25  # locked: one per fix, and a drift probe every fifth

@@ -133,13 +133,15 @@ def test_a_run_of_bad_crcs_loses_the_link_and_good_frames_find_it_again():
 
 def test_the_schedule_fits_the_baud():
     slow, fast = PollSchedule(57600), PollSchedule(115200)
-    assert slow.rate == 40 and slow.load <= LOAD_LIMIT
+    assert slow.rate == 25 and slow.load <= LOAD_LIMIT  # 40 Hz would need 87 % in flight
     assert fast.rate == 50 and fast.load < 0.6
-    masks = [slow.mask(k, gps=False) for k in range(40)]
+    masks = [slow.mask(k, gps=False) for k in range(50)]
     assert all(m & 0x0004 for m in masks)  # IMU_CALCDATA every cycle
-    assert sum(bool(m & 0x0001) for m in masks) == 2  # LL_STATUS at 2 Hz
-    fast_polls = [k for k in range(40) if slow.mask(k, False, status_fast=True) & 1]
-    assert len(fast_polls) == 14 and max(np.diff(fast_polls)) == 3  # 75 ms apart, in flight
+    ground = [k for k, m in enumerate(masks) if m & 0x0001]
+    assert set(np.diff(ground)) == {12}  # LL_STATUS at 2 Hz on the ground
+    for schedule in (slow, fast):  # in flight: a 0.1 s flick of the switch falls between none
+        flying = [k for k in range(50) if schedule.mask(k, False, status_fast=True) & 1]
+        assert max(np.diff(flying)) / schedule.rate <= 0.08
     assert slow.mask(3, gps=True) & 0x0080
     with pytest.raises(ValueError, match="too slow"):
         PollSchedule(9600)
