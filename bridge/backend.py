@@ -33,6 +33,7 @@ from asctec.packets import CTRL_ALL, CtrlInput, GpsData, ImuCalcData, RcData
 from asctec.protocol import encode_ctrl_input, encode_poll
 from autopilot.vehicle_backend import VehicleState
 from bridge.estimator import BridgeEstimator
+from bridge.hover import at_rest_problem
 from bridge.kernels import kernels_ready
 from bridge.llp_link import LlpLink
 from bridge.llp_status import STATUS_STALE, LlpStatus
@@ -216,7 +217,10 @@ class BridgeBackend:
         """Why the bridge may not arm now (None: it may)."""
         if not kernels_ready():  # compiled in the first commanded cycle: a stall
             return "the bridge's kernels are not compiled yet"
-        return self.safety.arm_problem(self.link.lost, self.status.fresh(), self.link.ack_code)
+        problem = self.safety.arm_problem(self.link.lost, self.status.fresh(), self.link.ack_code)
+        if problem is None and self.estimator.imu_time is not None and not self.motors_on:
+            problem = at_rest_problem(self.estimator.specific_force)  # still, on the ground
+        return problem
 
     def notice(self, severity: Severity, text: str) -> None:
         """Something for the operator (logged, and sent as STATUSTEXT)."""
@@ -319,7 +323,7 @@ class BridgeBackend:
         imu_time = self.estimator.imu_time
         if imu_time is None or self.clock() - imu_time > IMU_STALE:
             return f"no IMU_CALCDATA for {IMU_STALE:g} s"
-        return None
+        return self.loops.fault
 
     def _command(self, lost: bool, dt: float | None) -> CtrlInput:
         """The command of this cycle; `dt`: the time since the last IMU sample, None when

@@ -5,8 +5,8 @@ verdict.
 A TOML file: a `[vehicle]` table of measured values (`VehicleCheck`, validated like every
 parameter set: bounds, types, unknown keys named) and one `[[step]]` table per step of the
 procedure (`StepResult`). The bridge takes its axis convention, gesture, status lag, yaw
-limit at zero thrust and hover thrust from it, and refuses to arm when a step failed or the
-live LLP does not match it (`mismatch`).
+limit at zero thrust, tilt per stick count and hover thrust from it, and refuses to arm
+when a step failed or the live LLP does not match it (`mismatch`).
 """
 
 from __future__ import annotations
@@ -71,6 +71,14 @@ class VehicleCheck:
     )
     heading_offset_deg: float = param(
         0.0, "deg", "compass heading minus true heading", min=-180, max=180, source=MEASURED
+    )
+    stick_scale: float = param(
+        1.0,
+        "1",
+        "tilt per roll or pitch stick count against 25 mdeg (the firmware's K_stick)",
+        min=0.1,
+        max=10,
+        source=MEASURED,
     )
 
     def __post_init__(self) -> None:

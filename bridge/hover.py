@@ -16,11 +16,32 @@ the land detector's verdict there only once it has held `LANDED_PERSIST` seconds
 vehicle hovering low on a wrong estimate must not have its thrust cut, but a height that
 drifted must not keep a vehicle on the ground from being landed. What was learned while the
 verdict was doubted is then forgotten: it may have been the ground's push.
+
+An accelerometer reading outside `FLYING_G` along the thrust for `IMPLAUSIBLE` seconds in
+the air, an estimate held at one of its bounds for `PINNED` seconds, or a climb faster than
+`CLIMB` for as long on less than the hover thrust, is no vehicle the bridge can fly: an
+accelerometer read with another sign or scale than the bridge assumes does that (the
+estimate pinned at 0.6, the vehicle climbing away), and `fault` says so, for the bridge to
+let go to the pilot. On the ground, an accelerometer that does not read about 1 g up
+(`at_rest_problem`) refuses the arm.
 """
 
 from __future__ import annotations
 
-__all__ = ["AIRBORNE", "BOUNDS", "LANDED_PERSIST", "HoverLearning", "ThrustRatio"]
+import math
+
+import numpy as np
+
+from asctec.units import G
+
+__all__ = [
+    "AIRBORNE",
+    "BOUNDS",
+    "LANDED_PERSIST",
+    "HoverLearning",
+    "ThrustRatio",
+    "at_rest_problem",
+]
 
 TAU = 2.0
 """Time constant [s] of the estimate: slow against the altitude loop, fast against a flight."""
@@ -37,6 +58,20 @@ the weight by the model (well above idle)."""
 STILL = 0.2
 """Climb rate [m/s] up to which the vehicle is still: the land detector's verdict is
 doubted only then."""
+PINNED = 3.0
+"""Seconds the estimate may stay at a bound (or the vehicle climb on less than hover)."""
+CLIMB = 0.5
+"""[m/s] A climb this fast on less than the hover thrust is not the vehicle modelled."""
+UNDER_HOVER = 0.9
+"""Thrust below this share of the hover thrust is "less than hover"."""
+AT_REST = (0.8, 1.2)
+"""[g] What the accelerometer of a vehicle on the ground may read; it must point up within
+`AT_REST_TILT` degrees."""
+AT_REST_TILT = 30.0
+FLYING_G = (0.3, 2.5)
+"""[g] The specific force along the thrust of a vehicle flying on thrust well above idle."""
+IMPLAUSIBLE = 1.0
+"""Seconds the accelerometer may read outside `FLYING_G` in the air."""
 
 
 class ThrustRatio:
@@ -85,6 +120,9 @@ class HoverLearning:
         """Height of the ground [m, the estimator's z]: where the bridge started the motors."""
         self._claim = 0.0  # [s] the land detector claiming ground in the air
         self._before_claim = ratio.snapshot()
+        self._pinned = 0.0  # [s] the estimate at a bound
+        self._climbing = 0.0  # [s] climbing on less than hover thrust
+        self._implausible = 0.0  # [s] the accelerometer outside FLYING_G
 
     def airborne(self, height: float) -> bool:
         """`height` [m, the estimator's z] is in the air."""
@@ -118,3 +156,50 @@ class HoverLearning:
             return True
         self.ratio.restore(self._before_claim)  # on the ground after all: the height drifted
         return False
+
+    def watch_from_rest(self) -> None:
+        """A new flight: the fault watch starts afresh."""
+        self._pinned = self._climbing = self._implausible = 0.0
+
+    def fault(
+        self, counts: float, hover_counts: float, climb: float, along: float, dt: float
+    ) -> str | None:
+        """Why this vehicle cannot be flown on the estimate (None: it can), after a cycle of
+        `dt` [s] in the air that sent `counts` of thrust, `hover_counts` being a hover's, the
+        vehicle climbing at `climb` [m/s], the accelerometer reading `along` [g] along the
+        thrust."""
+        value = self.ratio.value
+        strange = counts > IDLE_SHARE * hover_counts and not FLYING_G[0] <= along <= FLYING_G[1]
+        self._implausible = self._implausible + dt if strange else 0.0
+        if self._implausible >= IMPLAUSIBLE:
+            return (
+                f"the accelerometer reads {along:.2f} g along the thrust in the air: its sign "
+                "or scale is not what the bridge assumes"
+            )
+        at_bound = value in BOUNDS
+        self._pinned = self._pinned + dt if at_bound else 0.0
+        climbing = climb > CLIMB and counts < UNDER_HOVER * hover_counts
+        self._climbing = self._climbing + dt if climbing else 0.0
+        if self._pinned >= PINNED:
+            return (
+                f"thrust per count held at its bound {value:.2f} for {PINNED:g} s: the "
+                "accelerometer's sign or scale is not what the bridge assumes"
+            )
+        if self._climbing >= PINNED:
+            return f"climbing at {climb:.1f} m/s on less than the hover thrust"
+        return None
+
+
+def at_rest_problem(specific_force: np.ndarray) -> str | None:
+    """Why the accelerometer of a vehicle still on the ground is not what the bridge
+    assumes (None: about 1 g, up)."""
+    size = float(np.linalg.norm(specific_force)) / G
+    tilt = math.degrees(
+        math.acos(max(-1.0, min(1.0, float(specific_force[2]) / max(size * G, 1e-9))))
+    )
+    if AT_REST[0] <= size <= AT_REST[1] and tilt <= AT_REST_TILT:
+        return None
+    return (
+        f"the accelerometer reads {size:.2f} g, {tilt:.0f} deg from up, at rest: not 1 g up "
+        "(its scale or sign; the props-off check's accelerometer step)"
+    )

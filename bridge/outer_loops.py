@@ -5,7 +5,8 @@ LLP's sticks (`bridge.sticks`).
 
 The collective U1 [N] becomes thrust counts through the model's maximum thrust and the
 thrust per count learned in flight (`bridge.hover`), which also doubts the land detector's
-verdict in the air. Whether the bridge flies at all is the backend's (`bridge.backend`).
+verdict in the air and says when the vehicle cannot be flown on it (`fault`). Whether the
+bridge flies at all is the backend's (`bridge.backend`).
 """
 
 from __future__ import annotations
@@ -38,11 +39,15 @@ class OuterLoops:
         self.est = np.zeros(1, EST_DTYPE)
         self.setpoint = empty_setpoint()
         self.update_params(params)
-        self.sticks = Sticks(axes, low_thrust_yaw_limit(check))
+        self.sticks = Sticks(axes, low_thrust_yaw_limit(check), check.stick_scale if check else 1.0)
         ratio = 1.0
         if check and check.hover_thrust:
             ratio = self.hover_counts() / check.hover_thrust
         self.hover = HoverLearning(ThrustRatio(self.weight, ratio))
+        self.hover_reference = check.hover_thrust if check and check.hover_thrust else None
+        """Thrust counts of a hover measured by the props-off check (None: the model's)."""
+        self.fault: str | None = None
+        """Why this vehicle cannot be flown on the hover estimate (`HoverLearning.fault`)."""
 
     def update_params(self, params: SimParams) -> None:
         """New gains and limits from the parameter table."""
@@ -84,6 +89,8 @@ class OuterLoops:
         c["landed"] = 1.0 if landed else 0.0
         c["land_timer"] = 0.0
         self.hover.ground = ground
+        self.hover.watch_from_rest()
+        self.fault = None
 
     def step(self, est: BridgeEstimator, last_thrust: float, dt: float) -> None:
         """The cascade on a new sample `dt` after the last, the land detector's verdict
@@ -96,6 +103,10 @@ class OuterLoops:
             c["land_timer"] = 0.0
         if not c["landed"]:
             self.learn(last_thrust, est, dt)
+            if self.hover.airborne(height):
+                hover = self.hover_reference or self.hover_counts()
+                along = float(est.specific_force[2]) / units.G
+                self.fault = self.fault or self.hover.fault(last_thrust, hover, climb, along, dt)
 
     def learn(self, counts: float, est: BridgeEstimator, dt: float | None) -> None:
         """`counts` of thrust flew the vehicle for `dt`: a sample for the hover estimate."""

@@ -9,17 +9,21 @@ measures what the LLP reports through the `rig` (`bridge.props_off_rig`):
 - switch: flightMode with the serial switch on (acc mode), off, and in GPS mode;
 - axes: the signs of roll, pitch and yaw against hand tilts, which give the firmware's axis
   convention (or none: a firmware that matches neither is refused);
+- accelerometer: about 1 g, pointing up as the attitude says, level and tilted (its scale
+  and signs);
 - heading: the compass at four headings;
 - gesture: which stick gesture starts and stops the motors, how long `motors_on` and
   `flying` take to show it, and whether a gesture held on toggles again;
 - zero-thrust yaw: thrust 0 with yaw at 1700, 1800, 1900 keeps the motors running?
-- controller: a 5-degree command moves CONTROLLER_OUTPUT the way a hand tilt the other way
-  does (the stick signs, which the IMU signs cannot show);
+- controller: a stick command moves CONTROLLER_OUTPUT the way a hand tilt the other way
+  does (the stick signs, which the IMU signs cannot show), the command that levels the
+  output under a hand tilt gives the tilt per stick count (K_stick), and the serial yaw
+  stick moves it the way the R/C's does (its sign);
 - command stop: what the LLP does when commands stop (the process stalls), and when the
   TX wire is pulled (the person watches);
 - hover (props on, optional): the thrust of an R/C hover, from RC_DATA while the pilot
   hovers and the bridge only listens.
-The first four turn no motor (`bridge.props_off_steps`), the rest do
+The first five turn no motor (`bridge.props_off_steps`), the rest do
 (`bridge.props_off_motors`).
 """
 
@@ -44,6 +48,7 @@ STEPS = (
     steps.link,
     steps.switch,
     steps.axes,
+    steps.accelerometer,
     steps.heading,
     motors.gesture,
     motors.zero_thrust_yaw,

@@ -1,7 +1,7 @@
 """The props-off check's steps that turn the motors, props off: which stick gesture starts
 and stops them and how late LL_STATUS shows it, the yaw that is safe at zero thrust, the
-stick signs of the LLP's controller, what the LLP does when commands stop; and the last,
-props on: the thrust of the pilot's R/C hover, the bridge only listening.
+stick signs and scale of the LLP's controller, what the LLP does when commands stop; and
+the last, props on: the thrust of the pilot's R/C hover, the bridge only listening.
 """
 
 from __future__ import annotations
@@ -42,6 +42,12 @@ PROPS_OFF_THRUST = 800
 """Thrust counts commanded with the props off, to see the LLP take a command."""
 GESTURE_WAIT = HOLD_MAX + 1.0
 """Seconds a gesture is held before it counts as doing nothing."""
+SCALE_STEPS = 8
+"""Halvings of the interval (1/4 to 4 times the hand tilt) that find the levelling
+command: to within 0.6 % of it."""
+STICK_SCALE = (0.7, 2.0)
+"""The tilt per stick count (against the bridge's 25 mdeg) the bridge flies: below, a full
+stick no longer reaches the tilt limit; above, a count is too coarse."""
 
 
 def _hold(
@@ -151,39 +157,105 @@ def zero_thrust_yaw(c: CheckRun) -> None:
 
 
 def _output(c: CheckRun, index: int) -> float:
+    """CONTROLLER_OUTPUT's roll (0), pitch (1) or yaw (2), settled."""
     c.rig.wait(0.5)
     out = c.rig.latest(ControllerOutput)
     if out is None:
         raise CheckAbort("no CONTROLLER_OUTPUT from the LLP")
-    return float((out.roll, out.nick)[index])
+    return float((out.roll, out.nick, out.yaw)[index])
+
+
+def _tilt_command(c: CheckRun, index: int, tilt: float) -> CtrlInput:
+    """A CTRL_INPUT asking for `tilt` [rad] of roll (`index` 0) or pitch (1), as the bridge
+    makes it (25 mdeg a count)."""
+    roll, pitch = (tilt, 0.0) if index == 0 else (0.0, tilt)
+    return CtrlInput.make(*units.sticks_from_tilt(roll, pitch, c.axes), 0, 0, CTRL_ALL)
+
+
+def _level_under_hand(c: CheckRun, index: int, hand: float, base: float) -> float | None:
+    """The tilt the bridge must ask for [rad, as it thinks of it] to level CONTROLLER_OUTPUT
+    while the frame is held at `hand` [rad]: where the firmware's commanded tilt meets the
+    one it sees (found by halving the interval); None if no command in 1/4 to 4 times the
+    hand tilt levels it (a stick scale far off, or the stick's sign)."""
+    lo, hi = hand / 4.0, hand * 4.0  # same sign as the hand: the output falls through base
+    c.rig.command = _tilt_command(c, index, lo)
+    below = _output(c, index) - base
+    c.rig.command = _tilt_command(c, index, hi)
+    if (_output(c, index) - base) * below >= 0:
+        return None
+    for _ in range(SCALE_STEPS):
+        mid = math.sqrt(lo * hi) if lo > 0 else -math.sqrt(lo * hi)
+        c.rig.command = _tilt_command(c, index, mid)
+        if (_output(c, index) - base) * below > 0:
+            lo = mid
+        else:
+            hi = mid
+    return math.sqrt(lo * hi) if lo > 0 else -math.sqrt(lo * hi)
 
 
 def controller(c: CheckRun) -> None:
-    """A 5-degree command moves CONTROLLER_OUTPUT the way a hand tilt the other way does
-    (the stick signs, which the IMU's signs cannot show)."""
+    """The LLP's controller against the sticks (what the IMU's signs cannot show): a
+    command moves CONTROLLER_OUTPUT the way a hand tilt the other way does (the stick
+    signs); the command that levels the output under the hand tilt gives the tilt per stick
+    count against the bridge's 25 mdeg (the firmware's K_stick), kept as `stick_scale`; the
+    serial yaw stick moves the output the way the pilot's R/C yaw stick does (its sign)."""
     rig = c.rig
     _start_motors(c)
-    problems = []
+    problems, scales = [], []
     for index, (name, hand) in enumerate((("roll", Action.LEFT_DOWN), ("pitch", Action.NOSE_DOWN))):
         c.person.do(Action.LEVEL)
         rig.command = CtrlInput.make(0, 0, 0, 0, CTRL_ALL)
         base = _output(c, index)
         tilt = math.radians(5.0)
-        roll, pitch = (tilt, 0.0) if index == 0 else (0.0, -tilt)  # right down, nose up
-        rig.command = CtrlInput.make(*units.sticks_from_tilt(roll, pitch, c.axes), 0, 0, CTRL_ALL)
+        rig.command = _tilt_command(c, index, tilt if index == 0 else -tilt)  # right down, nose up
         commanded = _output(c, index) - base
         rig.command = CtrlInput.make(0, 0, 0, 0, CTRL_ALL)
         c.person.do(hand)  # tilted the other way by hand: the loop pushes the same way
         by_hand = _output(c, index) - base
-        c.person.do(Action.LEVEL)
+        held = math.radians(c.attitude()[index])
         if commanded == 0 or by_hand == 0 or (commanded > 0) != (by_hand > 0):
             problems.append(f"{name}: command {commanded:+.0f}, hand tilt {by_hand:+.0f}")
+        else:
+            asked = _level_under_hand(c, index, held, base)
+            if asked is None:
+                problems.append(
+                    f"{name}: no command levels the output at {math.degrees(held):+.0f} deg"
+                )
+            else:
+                scales.append(held / asked)
+        c.person.do(Action.LEVEL)
+    yaw = _yaw_sign(c)
+    if yaw:
+        problems.append(yaw)
     rig.command = NEUTRAL
-    c.result(
-        "controller",
-        not problems,
-        "; ".join(problems) or "a command moves CONTROLLER_OUTPUT as the hand tilt does",
-    )
+    note = "; ".join(problems)
+    if scales:
+        scale = statistics.fmean(scales)
+        c.found["stick_scale"] = round(scale, 3)
+        said = f"tilt per stick count {scale:.2f} times the bridge's 25 mdeg"
+        if not STICK_SCALE[0] <= scale <= STICK_SCALE[1]:
+            problems.append(f"{said}: outside {STICK_SCALE[0]}-{STICK_SCALE[1]}, not flown")
+        note = "; ".join(problems) or f"the stick signs and the yaw stick's agree; {said}"
+    c.result("controller", not problems, note)
+
+
+def _yaw_sign(c: CheckRun) -> str:
+    """The serial yaw stick against the pilot's (right: clockwise) on CONTROLLER_OUTPUT's
+    yaw: "" if they agree, else what was seen."""
+    rig = c.rig
+    not_yaw = CTRL_ALL & ~CTRL_YAW  # the R/C keeps the yaw
+    rig.command = CtrlInput.make(0, 0, 0, 0, not_yaw)
+    base = _output(c, 2)
+    c.person.do(Action.RC_YAW_RIGHT)
+    by_rc = _output(c, 2) - base
+    c.person.do(Action.RC_YAW_CENTRE)
+    clockwise = units.yaw_rate_to_stick(-math.radians(30.0), c.axes)  # as the bridge does
+    rig.command = CtrlInput.make(0, 0, clockwise, 0, CTRL_ALL)
+    by_serial = _output(c, 2) - base
+    rig.command = CtrlInput.make(0, 0, 0, 0, CTRL_ALL)
+    if by_rc == 0 or by_serial == 0 or (by_rc > 0) != (by_serial > 0):
+        return f"yaw: R/C right {by_rc:+.0f}, the bridge's clockwise {by_serial:+.0f}"
+    return ""
 
 
 def command_stop(c: CheckRun) -> None:

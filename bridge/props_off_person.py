@@ -27,6 +27,8 @@ class Action(Enum):
     RIGHT_DOWN = "Tilt the frame RIGHT SIDE DOWN by about 20 degrees and hold it."
     LEFT_DOWN = "Tilt the frame LEFT SIDE DOWN by about 10 degrees and hold it."
     TURN_CW = "Turn the frame CLOCKWISE (seen from above) by about 90 degrees, level."
+    RC_YAW_RIGHT = "R/C: hold the YAW stick half way to the RIGHT (clockwise) until told."
+    RC_YAW_CENTRE = "R/C: let the YAW stick go back to the centre."
     NORTH = "Point the nose NORTH (by a compass), level."
     EAST = "Point the nose EAST, level."
     SOUTH = "Point the nose SOUTH, level."

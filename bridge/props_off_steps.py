@@ -1,5 +1,6 @@
 """The props-off check's run (`CheckRun`: what its steps found so far) and its steps that
-turn no motor: the link, the serial and flight-mode switches, the IMU's axes, the compass.
+turn no motor: the link, the serial and flight-mode switches, the IMU's axes, the
+accelerometer, the compass.
 """
 
 from __future__ import annotations
@@ -9,6 +10,8 @@ import statistics
 from dataclasses import dataclass, field
 from typing import cast
 
+import numpy as np
+
 from asctec import units
 from asctec.gesture import Gesture
 from asctec.packets import ImuCalcData, LLStatus
@@ -16,14 +19,19 @@ from bridge.check_file import StepResult
 from bridge.llp_mode import SERIAL_ENABLED, describe, mode_problem
 from bridge.props_off_person import Action, Person
 from bridge.props_off_rig import CheckAbort, PropsOffRig
+from sim.rotation import rot_from_euler
 
-__all__ = ["CheckRun", "axes", "heading", "link", "switch"]
+__all__ = ["CheckRun", "accelerometer", "axes", "heading", "link", "switch"]
 
 TILT_SEEN = 10.0
 """Degrees a hand tilt (asked for about 20) must show."""
 HEADING_TOLERANCE = 10.0
 """Degrees of compass error the check accepts."""
 HEADINGS = {Action.NORTH: 0.0, Action.EAST: 90.0, Action.SOUTH: 180.0, Action.WEST: 270.0}
+ACC_SIZE = (0.8, 1.2)
+"""[g] The specific force a frame held still may read: its scale."""
+ACC_ANGLE = 15.0
+"""Degrees the specific force may point away from up as the attitude reports it: its signs."""
 
 
 @dataclass
@@ -140,6 +148,34 @@ def axes(c: CheckRun) -> None:
         note += f"; detected {found}, not {c.axes} as given"
     c.axes = found
     c.result("axes", True, note)
+
+
+def accelerometer(c: CheckRun) -> None:
+    """The accelerometer held still, level and in the two tilt poses: about 1 g, pointing up
+    as the IMU's attitude says (acc_z near -1 g level, acc_x and acc_y with the tilt). A
+    wrong sign or scale would teach the hover thrust estimate a wrong thrust: a climb."""
+    problems, seen = [], []
+    for action in (Action.LEVEL, Action.NOSE_DOWN, Action.RIGHT_DOWN):
+        c.person.do(action)
+        c.rig.wait(0.5)
+        p = c.rig.latest(ImuCalcData)
+        if p is None:
+            raise CheckAbort("no IMU_CALCDATA from the LLP")
+        f = units.specific_force_from_llp(p.acc_x_calib, p.acc_y_calib, p.acc_z_calib, c.axes)
+        att = units.attitude_from_llp(p.angle_nick, p.angle_roll, p.angle_yaw, c.axes)
+        up = rot_from_euler(*att).T @ np.array([0.0, 0.0, 1.0])  # up, in the body frame
+        size = float(np.linalg.norm(f)) / units.G
+        off = math.degrees(
+            math.acos(max(-1.0, min(1.0, float(f @ up) / max(size * units.G, 1e-9))))
+        )
+        what = action.name.lower().replace("_", " ")
+        seen.append(f"{what} {size:.2f} g, {off:.0f} deg off")
+        if not ACC_SIZE[0] <= size <= ACC_SIZE[1]:
+            problems.append(f"{what}: {size:.2f} g, not about 1 g (a scale not 10000 a g?)")
+        elif off > ACC_ANGLE:
+            problems.append(f"{what}: {off:.0f} deg from up (an axis with the other sign?)")
+    c.person.do(Action.LEVEL)
+    c.result("accelerometer", not problems, "; ".join(problems) or ", ".join(seen))
 
 
 def heading(c: CheckRun) -> None:

@@ -43,11 +43,16 @@ def low_thrust_yaw_limit(check: VehicleCheck | None) -> int:
 
 class Sticks:
     """Turns the cascade's attitude, rates and thrust into a CTRL_INPUT, in the firmware's
-    `axes`; keeps the attitude a body-rates setpoint has reached."""
+    `axes` and at its tilt per stick count; keeps the attitude a body-rates setpoint has
+    reached."""
 
-    def __init__(self, axes: units.Axes, yaw_limit_low: int = YAW_LIMIT_LOW) -> None:
+    def __init__(
+        self, axes: units.Axes, yaw_limit_low: int = YAW_LIMIT_LOW, stick_scale: float = 1.0
+    ) -> None:
         self.axes = axes
         self.yaw_limit_low = yaw_limit_low
+        self.stick_scale = stick_scale
+        """The firmware's tilt per stick count against 25 mdeg (the props-off check's)."""
         self._rates_att = np.zeros(2)  # attitude a body-rates setpoint has reached
 
     def attitude(
@@ -73,6 +78,7 @@ class Sticks:
         ctrl bit set."""
         thrust = max(0, min(units.THRUST_MAX, round(counts)))
         limit = YAW_LIMIT if thrust >= LOW_THRUST else self.yaw_limit_low
-        pitch_stick, roll_stick = units.sticks_from_tilt(roll, pitch, self.axes)
+        scale = self.stick_scale
+        pitch_stick, roll_stick = units.sticks_from_tilt(roll / scale, pitch / scale, self.axes)
         yaw_stick = units.yaw_rate_to_stick(yaw_rate, self.axes, limit)
         return CtrlInput.make(pitch_stick, roll_stick, yaw_stick, thrust, CTRL_ALL)

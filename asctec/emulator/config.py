@@ -66,6 +66,18 @@ class LlpConfig:
     flight_mode: Literal["acc", "gps"] = "acc"
     """The R/C's flight-mode switch: "acc" (attitude + thrust) or "gps" (GPS + height)."""
     ack_code: int = ACK_DESCRIPTOR
+    stick_scale: float = 1.0
+    """Tilt per roll or pitch stick count against the 25 mdeg the bridge assumes (the
+    firmware's K_stick, which the AscTec tools can change)."""
+    yaw_stick_reversed: bool = False
+    """The serial yaw stick turns the other way from what the bridge assumes."""
+    rc_yaw: int = 0
+    """The pilot's R/C yaw stick [counts from the centre; + right: clockwise], which has the
+    yaw while the serial interface's yaw bit is clear."""
+    acc_scale: float = 1.0
+    """acc_*_calib counts per g against the 10000 the bridge assumes (0.1: 1000 a g)."""
+    acc_flip: Literal["", "z", "xy"] = ""
+    """Accelerometer axes the firmware reports with the other sign."""
 
     def __post_init__(self) -> None:
         if self.axes not in units.AXES:
@@ -82,6 +94,10 @@ class LlpConfig:
             raise ValueError("thrust_scale must be within 0.5-2")
         if self.status_lag < 0:
             raise ValueError("status_lag must be >= 0")
+        if not (0.1 <= self.stick_scale <= 10 and 0.01 <= self.acc_scale <= 10):
+            raise ValueError("stick_scale must be within 0.1-10, acc_scale within 0.01-10")
+        if self.acc_flip not in ("", "z", "xy"):
+            raise ValueError(f"acc_flip must be z or xy, not {self.acc_flip!r}")
 
     def flipped(self, roll: float, pitch: float, yaw: float) -> tuple[float, float, float]:
         """An ENU/FLU triple (angles or rates) with the `flip` axis negated."""

@@ -33,6 +33,7 @@ from asctec.emulator.reports import (
     imu_raw,
     ll_status,
     rc_data,
+    rc_yaw_rate,
 )
 from asctec.gesture import GESTURE_THRUST, GESTURE_YAW, gesture_yaw
 from asctec.packets import (
@@ -65,7 +66,7 @@ from asctec.protocol import Command, encode_ack, encode_packet
 from autopilot.vehicle_backend import VehicleState
 from common.frames import geodetic_to_local
 from sim.backend import SimBackend
-from sim.rotation import quat_from_euler, wrap_pi
+from sim.rotation import quat_from_euler, rot_from_euler, wrap_pi
 from sim.setpoint import attitude_setpoint, empty_setpoint, local_setpoint
 
 __all__ = ["EmulatedLlp", "LlpConfig"]  # LlpConfig: `config`'s, the settings it takes
@@ -255,10 +256,9 @@ class EmulatedLlp:
             if self._rc_hold is not None:
                 return local_setpoint(pos=self._rc_hold, yaw=yaw)
             return local_setpoint(vel=(0.0, 0.0, 0.0))  # the R/C pilot holds
-        c, axes = self.cmd, self.config.axes
+        c = self.cmd
         if c.ctrl & CTRL_YAW and abs(c.yaw) < GESTURE_YAW:
-            rate = self.config.flipped(0.0, 0.0, units.yaw_rate_from_stick(c.yaw, axes))[2]
-            self._yaw_target = wrap_pi(self._yaw_target + rate * dt)
+            self._yaw_target = wrap_pi(self._yaw_target + self._serial_yaw_rate() * dt)
         pitch_stick = c.pitch if c.ctrl & CTRL_PITCH else 0
         roll_stick = c.roll if c.ctrl & CTRL_ROLL else 0
         if self.config.flight_mode == "gps":
@@ -268,7 +268,7 @@ class EmulatedLlp:
             vn = forward * math.sin(yaw) - right * math.cos(yaw)
             climb = units.climb_from_stick(c.thrust) if c.ctrl & CTRL_THRUST else 0.0
             return local_setpoint(vel=(ve, vn, climb), yaw=self._yaw_target)
-        tilt = units.tilt_from_sticks(pitch_stick, roll_stick, axes)
+        tilt = self._tilt_from_sticks(pitch_stick, roll_stick)
         roll, pitch = self.config.flipped(*tilt, 0.0)[:2]
         thrust = c.thrust / units.THRUST_MAX if c.ctrl & CTRL_THRUST else 0.0
         thrust = min(1.0, thrust * self.config.thrust_scale)
@@ -319,7 +319,8 @@ class EmulatedLlp:
             up = int(self.time - self._motors_since) if v.armed else 0
             return ll_status(s, self._motors_reported(), v.landed, self.flight_mode_bits(), up)
         if cls is ImuCalcData:
-            return imu_calc(s, self._seen_attitude(s), config, self._accel, self._height_zero)
+            seen = self._seen_attitude(s)
+            return imu_calc(s, seen, config, self._held_accel(s), self._height_zero)
         if cls is ImuRawData:
             return imu_raw(s, v.sensors[0], config.axes)
         if cls is RcData:
@@ -349,14 +350,39 @@ class EmulatedLlp:
             return np.clip(np.asarray(v.controller["u"]), -1.0, 1.0)
         c = self.cmd
         sp = (0.0, 0.0)
+        rate = rc_yaw_rate(self.config)
         if self.serial_active:
             pitch_stick = c.pitch if c.ctrl & CTRL_PITCH else 0
             roll_stick = c.roll if c.ctrl & CTRL_ROLL else 0
-            sp = units.tilt_from_sticks(pitch_stick, roll_stick, self.config.axes)
+            sp = self._tilt_from_sticks(pitch_stick, roll_stick)
+            if c.ctrl & CTRL_YAW and abs(c.yaw) < GESTURE_YAW:
+                rate = self._serial_yaw_rate()
         want = self.config.flipped(sp[0], sp[1], 0.0)
         seen = self._seen_attitude(s)
-        err = np.array([want[0] - seen[0], want[1] - seen[1], 0.0])
-        return np.clip(self.backend.params.controller.att_p * err, -1.0, 1.0)
+        gain = self.backend.params.controller.att_p
+        err = np.array([gain * (want[0] - seen[0]), gain * (want[1] - seen[1]), rate])
+        return np.clip(err, -1.0, 1.0)  # the frame cannot turn: the yaw rate is all error
+
+    def _tilt_from_sticks(self, pitch_stick: int, roll_stick: int) -> tuple[float, float]:
+        """The tilt the firmware makes of the sticks (its K_stick, `stick_scale`)."""
+        roll, pitch = units.tilt_from_sticks(pitch_stick, roll_stick, self.config.axes)
+        return roll * self.config.stick_scale, pitch * self.config.stick_scale
+
+    def _serial_yaw_rate(self) -> float:
+        """The yaw rate [rad/s, ENU] the firmware makes of the serial yaw stick."""
+        rate = units.yaw_rate_from_stick(self.cmd.yaw, self.config.axes)
+        rate = -rate if self.config.yaw_stick_reversed else rate
+        return self.config.flipped(0.0, 0.0, rate)[2]
+
+    def _held_accel(self, s: VehicleState) -> np.ndarray:
+        """The low-passed specific force [m/s^2, FLU], turned with the frame the hands hold
+        on the ground (the accelerometers tilt with it)."""
+        if not (self.backend.vehicle.landed and any(self.hand)):
+            return self._accel
+        r, p, y = s.euler_enu
+        world = rot_from_euler(r, p, y) @ self._accel
+        held = np.add(s.euler_enu, self.hand)
+        return np.asarray(rot_from_euler(*(float(a) for a in held)).T @ world)
 
     def _seen_attitude(self, s: VehicleState) -> tuple[float, float, float]:
         """The attitude as the firmware sees it: hands on the frame, the flipped axis."""

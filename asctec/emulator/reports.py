@@ -85,7 +85,11 @@ def imu_calc(
     y -= math.radians(config.heading_offset_deg)
     nick, roll, yaw = units.attitude_to_llp(r, p, y, axes)
     wn, wr, wy = units.rates_to_llp(np.array(config.flipped(*s.omega_flu)), axes)
-    ax, ay, az = units.specific_force_to_llp(accel, axes)
+    ax, ay, az = (round(v * config.acc_scale) for v in units.specific_force_to_llp(accel, axes))
+    if config.acc_flip == "z":
+        az = -az
+    elif config.acc_flip == "xy":
+        ax, ay = -ax, -ay
     return ImuCalcData(
         angle_nick=nick,
         angle_roll=roll,
@@ -114,6 +118,11 @@ def rc_data(config: LlpConfig, throttle: int) -> RcData:
     mode = 0 if config.flight_mode == "acc" else 4095
     sticks = (2047, 2047, throttle, 2047, switch, mode, 0, 0)
     return RcData(*sticks, *sticks, 1)
+
+
+def rc_yaw_rate(config: LlpConfig) -> float:
+    """The yaw rate [rad/s, ENU] the pilot's R/C yaw stick asks for (right: clockwise)."""
+    return -math.radians(config.rc_yaw * units.K_STICK_YAW / 1000.0)
 
 
 def controller_output(u: np.ndarray, thrust: float) -> ControllerOutput:

@@ -3,95 +3,22 @@ the emulated frame and flips its switches as the prompts say. A vehicle like the
 passes every step, and the check file it writes is what the bridge loads; each way a real
 vehicle may differ from what the bridge assumes (a flipped axis, a compass off, the other
 gesture, more thrust per count, no command timeout, a serial switch that stays off) is
-found by the step that looks for it."""
+found by the step that looks for it, as are an accelerometer of another scale or sign, a
+tilt per stick count other than the assumed, and a reversed yaw stick."""
 
 from __future__ import annotations
-
-import math
 
 import pytest
 
 from asctec.packets import ACK_DESCRIPTOR
-from bridge.check_file import CheckFile, load_check, save_check
+from bridge.check_file import load_check, save_check
 from bridge.props_off_check import run_props_off_check
 from bridge.props_off_person import Action
 from bridge.props_off_rig import PropsOffRig
 from bridge.safety import BridgeSafety
 from common.param_schema import ParamError
 from tests.bridge.bridge_line import ModelledLine
-
-HEADING_DEG = {Action.NORTH: 0.0, Action.EAST: 90.0, Action.SOUTH: 180.0, Action.WEST: 270.0}
-TILTS = {
-    Action.LEVEL: (0.0, 0.0),
-    Action.NOSE_DOWN: (0.0, 20.0),
-    Action.RIGHT_DOWN: (20.0, 0.0),
-    Action.LEFT_DOWN: (-10.0, 0.0),
-}
-
-
-class ScriptedPerson:
-    """Does what the prompts say to the emulated vehicle. A serial switch that was off when
-    the person arrived is one that stays off (a broken switch or the wrong channel)."""
-
-    def __init__(self, line: ModelledLine) -> None:
-        self.llp = line.llp
-        self.stuck_off = not self.llp.config.serial_switch
-        self.actions: list[Action] = []
-        self.said: list[str] = []
-
-    def do(self, action: Action) -> None:
-        self.actions.append(action)
-        llp, cfg = self.llp, self.llp.config
-        if action in (Action.SERIAL_ON, Action.MODE_GPS):
-            cfg.serial_switch = not self.stuck_off
-            cfg.flight_mode = "gps" if action == Action.MODE_GPS else "acc"
-        elif action == Action.SERIAL_OFF:
-            cfg.serial_switch = False
-        elif action in TILTS:
-            roll, pitch = TILTS[action]
-            llp.hand = (math.radians(roll), math.radians(pitch), 0.0)
-        elif action == Action.TURN_CW:
-            llp.hand = (0.0, 0.0, math.radians(-90.0))
-        elif action in HEADING_DEG:
-            true_yaw = llp.backend.state().euler_enu[2]
-            llp.hand = (0.0, 0.0, math.radians(90.0 - HEADING_DEG[action]) - true_yaw)
-        elif action == Action.PILOT_HOVER:
-            cfg.serial_switch = False  # the pilot flies: the serial interface is off
-            llp.pilot_takeoff(1.5)
-        elif action == Action.PILOT_LAND:
-            llp.pilot_land()
-
-    def ask(self, question: str) -> bool | None:
-        assert "TX wire" in question
-        return not self.llp.serial_active  # the motors went back to the R/C (idle)
-
-    def say(self, text: str) -> None:
-        self.said.append(text)
-
-
-def props_off_check(
-    told_gesture: str = "sdk", told_axes: str = "ned", **config: object
-) -> CheckFile:
-    """The check as the bridge, told a gesture and axes, runs it on an emulated LLP
-    (`config`: the emulator's `LlpConfig`)."""
-    line = ModelledLine(**config)
-    try:
-        rig = PropsOffRig(line.link, wait=line.run, clock=lambda: line.now)
-        line.attach(rig, 20.0)
-        return run_props_off_check(
-            rig,
-            ScriptedPerson(line),
-            name="emulated",
-            baud=57600,
-            axes=told_axes,
-            gesture=told_gesture,
-        )
-    finally:
-        line.close()
-
-
-def steps(check: CheckFile) -> dict[str, tuple[bool, str]]:
-    return {s.name: (s.passed, s.note) for s in check.steps}
+from tests.bridge.scripted_check import ScriptedPerson, props_off_check, steps
 
 
 def test_a_vehicle_like_the_model_passes_and_its_file_loads(tmp_path):
@@ -102,6 +29,7 @@ def test_a_vehicle_like_the_model_passes_and_its_file_loads(tmp_path):
         "link",
         "switch",
         "axes",
+        "accelerometer",
         "heading",
         "gesture",
         "zero-thrust yaw",
@@ -143,6 +71,35 @@ def test_each_way_a_vehicle_differs_is_found():
     # 14 % more thrust per count: the pilot's hover takes 1/1.14 of the model's counts
     assert check.vehicle.hover_thrust == pytest.approx(0.31 * 4095 / 1.14, rel=0.05)
     assert "props-off check failed at 'axes'" in check.problem()
+
+
+@pytest.mark.parametrize(
+    ("config", "seen"),
+    [
+        ({"acc_scale": 0.1}, "level: 0.10 g, not about 1 g"),  # 1000 counts a g
+        ({"acc_flip": "z"}, "level: 180 deg from up"),
+        ({"acc_flip": "xy"}, "nose down: 40 deg from up"),
+    ],
+    ids=["scale", "z-sign", "xy-signs"],
+)
+def test_an_accelerometer_with_another_scale_or_sign_is_found(config, seen):
+    # read as the bridge assumes, it would pin the hover estimate and climb away
+    found = steps(props_off_check(**config))
+    assert not found["accelerometer"][0] and seen in found["accelerometer"][1]
+
+
+@pytest.mark.parametrize(("scale", "passed"), [(1.5, True), (0.5, False), (2.5, False)])
+def test_the_tilt_per_stick_count_is_measured_and_kept(scale, passed):
+    check = props_off_check(stick_scale=scale)
+    ok, note = steps(check)["controller"]
+    assert ok == passed, note
+    assert check.vehicle.stick_scale == pytest.approx(scale, rel=0.02)
+    assert f"tilt per stick count {scale:.2f} times" in note
+
+
+def test_a_reversed_yaw_stick_is_found():
+    ok, note = steps(props_off_check(yaw_stick_reversed=True))["controller"]
+    assert not ok and "yaw: R/C right" in note
 
 
 def test_a_serial_switch_that_stays_off_stops_the_check():

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 
 import numpy as np
 import pytest
@@ -24,6 +25,7 @@ from sim.params import SimParams
 from sim.rotation import quat_from_euler
 from sim.setpoint import attitude_setpoint
 from tests.bridge.bridge_line import HOME
+from tests.bridge.scripted_check import props_off_check
 
 # -- 1. motors the R/C started -----------------------------------------------------------
 
@@ -243,3 +245,38 @@ def test_a_height_zeroed_at_motor_start_keeps_the_flight_and_the_landing(flights
     f.commander.land(f.ep.state)
     assert f.run(20, lambda: not f.commander.armed), "the landing was not detected"
     assert f.height() < 0.1
+
+
+# -- 6. what only the props-off check can see: the accelerometer, the stick scale --------
+
+
+@pytest.mark.parametrize("config", [{"acc_scale": 0.1}, {"acc_flip": "z"}], ids=["mg", "z-sign"])
+def test_an_accelerometer_not_reading_1_g_up_refuses_the_arm(flights, config):
+    f = flights(**config)
+    f.ready()
+    assert not f.commander.arm(f.ep.state).ok or not f.run(3, lambda: f.ep.state.armed)
+    assert "the accelerometer reads" in (f.backend.arm_problem() or ""), f.texts
+    assert not f.line.vehicle.armed  # the motors never started
+
+
+def test_an_accelerometer_gone_wrong_in_flight_lets_go_before_the_vehicle_climbs_away(flights):
+    f = flights()
+    f.take_off()
+    f.line.llp.config.acc_scale = 0.1  # read as 1/1000 g from here: the estimate falls to 0.6
+    f.run(15, lambda: not f.commander.armed)
+    assert f.commander.released, f.texts
+    assert any(re.search(r"accelerometer reads 0\.1\d g along the thrust", t) for t in f.texts)
+    f.run(5)  # the pilot holds where the bridge let go
+    assert f.height() < 2.5 + 1.0  # no climb away (24 m in 20 s when the bridge flew on)
+
+
+def test_a_vehicle_with_another_tilt_per_stick_count_holds_on_the_one_measured(flights):
+    check = props_off_check(stick_scale=1.5)
+    assert check.problem() is None and check.vehicle.stick_scale == pytest.approx(1.5, rel=0.02)
+    f = flights(safety=BridgeSafety(check), stick_scale=1.5)
+    f.take_off()
+    tilts = []
+    for _ in range(200):  # a 20 s hold in the default wind
+        f.run(0.1)
+        tilts.append(f.tilt_deg())
+    assert f.commander.armed and max(tilts) < 15.0, max(tilts)  # 34 deg at the limit unscaled
