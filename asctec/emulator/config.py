@@ -40,8 +40,13 @@ class LlpConfig:
     serial_switch: bool = True
     """The R/C's serial-interface switch (channel 5)."""
     rc_throttle: Literal["hover", "low"] = "hover"
-    """The pilot's throttle when the R/C has the vehicle: "hover" (the pilot holds it where
-    it is) or "low" (left at minimum: the thrust drops to the stick's)."""
+    """The pilot's throttle stick when the R/C gets the vehicle: "hover" (at the hover
+    thrust) or "low" (left at minimum: the thrust drops to the stick's)."""
+    rc_reaction: float | None = None
+    """The pilot's reaction time [s] once the R/C has the vehicle: until then the sticks stay
+    where they are (level, the throttle as `rc_throttle` says), then the pilot, in attitude
+    mode, stops the vehicle and holds its height. None: a pilot who at once holds it where
+    it was let go (or, with the throttle low, never reacts)."""
     rc_takeoff: float = 0.0
     """The pilot takes off with the R/C to this height [m] when the LLP starts, and hovers
     there (0: the vehicle stays on the ground)."""
@@ -94,6 +99,8 @@ class LlpConfig:
             raise ValueError("thrust_scale must be within 0.5-2")
         if self.status_lag < 0:
             raise ValueError("status_lag must be >= 0")
+        if self.rc_reaction is not None and not 0 <= self.rc_reaction <= 10:
+            raise ValueError("rc_reaction must be within 0-10 s")
         if not (0.1 <= self.stick_scale <= 10 and 0.01 <= self.acc_scale <= 10):
             raise ValueError("stick_scale must be within 0.1-10, acc_scale within 0.01-10")
         if self.acc_flip not in ("", "z", "xy"):

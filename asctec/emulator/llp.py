@@ -66,6 +66,7 @@ from asctec.protocol import Command, encode_ack, encode_packet
 from autopilot.vehicle_backend import VehicleState
 from common.frames import geodetic_to_local
 from sim.backend import SimBackend
+from sim.jit import Record
 from sim.rotation import quat_from_euler, rot_from_euler, wrap_pi
 from sim.setpoint import attitude_setpoint, empty_setpoint, local_setpoint
 
@@ -103,6 +104,8 @@ class EmulatedLlp:
         self._rc_hold: np.ndarray | None = None  # where the pilot holds the vehicle
         self._rc_flown = False  # the pilot's take-off is done
         self._was_active = False
+        self._rc_since = 0.0  # when the R/C last got the vehicle
+        self._rc_height: float | None = None  # the height the reacting pilot holds
         self._height_zero = -self.config.baro_drift  # the true height reported as zero
         self.hand = (0.0, 0.0, 0.0)
         """A person's hands on the frame on the ground: roll, pitch, yaw [rad] added to the
@@ -166,8 +169,10 @@ class EmulatedLlp:
         active = self.serial_active
         if self.config.rc_takeoff > 0 and not self._rc_flown and not v.armed and v.landed:
             self.pilot_takeoff(self.config.rc_takeoff)
-        if self._was_active and not active and self._rc_hold is not None and not v.landed:
-            self._rc_hold = np.array(v.estimate["pos"])
+        if self._was_active and not active:
+            self._rc_since, self._rc_height = self.time, None
+            if self._rc_hold is not None and not v.landed:
+                self._rc_hold = np.array(v.estimate["pos"])
         self._was_active = active
 
     def pilot_takeoff(self, height: float) -> None:
@@ -251,6 +256,8 @@ class EmulatedLlp:
             return self._navigate(est["pos"])
         if not self.serial_active:
             self._yaw_target = yaw
+            if self.config.rc_reaction is not None:
+                return self._reacting_pilot(est, yaw)
             if self.config.rc_throttle == "low":  # level, the thrust the stick says
                 return attitude_setpoint(quat_from_euler(0.0, 0.0, yaw), RC_LOW_THRUST)
             if self._rc_hold is not None:
@@ -273,6 +280,19 @@ class EmulatedLlp:
         thrust = c.thrust / units.THRUST_MAX if c.ctrl & CTRL_THRUST else 0.0
         thrust = min(1.0, thrust * self.config.thrust_scale)
         return attitude_setpoint(quat_from_euler(roll, pitch, self._yaw_target), thrust)
+
+    def _reacting_pilot(self, est: Record, yaw: float) -> np.ndarray:
+        """A pilot with a reaction time: the sticks as they were (level, the throttle low or
+        at the hover thrust), then, in attitude mode, the vehicle stopped at its height."""
+        if self.time - self._rc_since < (self.config.rc_reaction or 0.0):
+            v = self.backend.vehicle
+            weight = v.params.vehicle.total_mass * v.params.environment.gravity
+            thrust = RC_LOW_THRUST if self.config.rc_throttle == "low" else weight / v.thrust_max
+            return attitude_setpoint(quat_from_euler(0.0, 0.0, yaw), thrust)
+        if self._rc_height is None:
+            self._rc_height = float(est["pos"][2])
+        nan = math.nan
+        return local_setpoint(pos=(nan, nan, self._rc_height), vel=(0.0, 0.0, nan), yaw=yaw)
 
     def _navigate(self, p: np.ndarray) -> np.ndarray:
         if self._landing:

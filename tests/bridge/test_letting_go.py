@@ -163,3 +163,58 @@ def test_a_flick_of_the_serial_switch_lets_go_for_good(flights, off, phase):
     assert not f.commander.armed and f.commander.released, f.texts
     assert any("Released to the R/C pilot" in t and "serial switch off" in t for t in f.texts)
     assert not any(c.ctrl == CTRL_ALL for c in f.sent[-40:])  # hands off after the flick
+
+
+def _downlink_gap(f, seconds: float) -> None:
+    """A radio dropout of the downlink: the bridge hears nothing and lets go."""
+    receive = f.line.link.receive
+    f.line.link.receive = lambda chunk: None
+    f.run(seconds)
+    f.line.link.receive = receive
+
+
+def test_released_in_the_air_with_the_throttle_low_the_vehicle_drops(flights):
+    # GIVEN a pilot who left the throttle low and reacts after 0.7 s
+    # WHEN a 0.6 s dropout makes the bridge let go at 2.5 m
+    # THEN it falls for the pilot's reaction time: the checklist's throttle at hover, at 1 m
+    f = flights(rc_throttle="low", rc_reaction=0.7)
+    f.take_off()
+    before = f.height()
+    _downlink_gap(f, 0.6)
+    heights = []
+    for _ in range(20):
+        f.run(0.1)
+        heights.append(f.height())
+    assert not f.commander.armed and f.commander.released, f.texts
+    assert before - min(heights) > 1.5, (before, min(heights))
+
+
+def test_released_in_the_air_at_hover_throttle_a_pilot_who_reacts_holds_it(flights):
+    # GIVEN a pilot with the throttle at hover who reacts after 0.7 s, in attitude mode
+    # WHEN the bridge lets go at 2.5 m
+    # THEN the height holds within 0.5 m, and the wind carries it less than 2 m
+    f = flights(rc_throttle="hover", rc_reaction=0.7)
+    f.take_off()
+    before, start = f.height(), f.line.truth_xy()[:2].copy()
+    _downlink_gap(f, 0.6)
+    heights, drift = [], []
+    for _ in range(50):
+        f.run(0.1)
+        heights.append(f.height())
+        drift.append(float(np.hypot(*(f.line.truth_xy()[:2] - start))))
+    assert f.commander.released, f.texts
+    assert max(abs(h - before) for h in heights) < 0.5 and max(drift) < 2.0, (heights, drift)
+
+
+def test_released_on_the_ground_with_the_throttle_low_the_vehicle_stays(flights):
+    # GIVEN the motors idling on the ground and the pilot's throttle low, as the checklist
+    #   has it until 1 m
+    # WHEN the bridge lets go (the pilot flicks the serial switch off)
+    # THEN the vehicle stays on the ground
+    f = flights(rc_throttle="low", rc_reaction=0.7)
+    f.ready()
+    assert f.commander.arm(f.ep.state).ok
+    assert f.run(3, lambda: f.ep.state.armed)
+    f.line.llp.config.serial_switch = False
+    f.run(5)
+    assert f.commander.released and f.height() < 0.05, f.texts
