@@ -77,6 +77,7 @@ def measure(baud: int, seconds: float) -> dict[str, float]:
             f"{server.address}:{baud}",
             "--mavlink",
             f"udpin:127.0.0.1:{port}",
+            "--unchecked",  # the emulator: no props-off check to load
         ],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,

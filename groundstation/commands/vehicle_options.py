@@ -28,28 +28,38 @@ def home_argument(text: str) -> tuple[float, float, float]:
 
 
 GCS_SYSID_HELP = (
-    "obey only the ground station with this MAVLink system id: what others send that "
-    "would change anything is ignored and counted (default: any)"
+    "obey only the ground station with this MAVLink system id (255: this ground station's, "
+    "QGroundControl's and MAVProxy's): what others send that would change anything is "
+    "ignored and counted (default: any). A system id is no authentication: sign too"
 )
 
 
-def sysid_argument(text: str) -> int:
-    """A MAVLink system id, 1-254."""
+def _system_id(text: str, highest: int) -> int:
     try:
         n = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(
             f"system id must be a whole number, not {text!r}"
         ) from None
-    if not 1 <= n <= 254:
-        raise argparse.ArgumentTypeError(f"system id {n} is out of range 1-254")
+    if not 1 <= n <= highest:
+        raise argparse.ArgumentTypeError(f"system id {n} is out of range 1-{highest}")
     return n
+
+
+def sysid_argument(text: str) -> int:
+    """A vehicle's MAVLink system id, 1-254."""
+    return _system_id(text, 254)
+
+
+def gcs_sysid_argument(text: str) -> int:
+    """A ground station's MAVLink system id, 1-255 (255 is the ground stations' usual)."""
+    return _system_id(text, 255)
 
 
 def mavlink_options(parser: argparse.ArgumentParser) -> None:
     """--sysid and --gcs-sysid, then the options of every MAVLink link (`add_link_options`)."""
     parser.add_argument("--sysid", type=sysid_argument, default=1, help="MAVLink system id (1-254)")
-    parser.add_argument("--gcs-sysid", type=sysid_argument, metavar="N", help=GCS_SYSID_HELP)
+    parser.add_argument("--gcs-sysid", type=gcs_sysid_argument, metavar="N", help=GCS_SYSID_HELP)
     add_link_options(parser)
 
 

@@ -51,3 +51,16 @@ def test_parse_speed(text, value):
 def test_parse_speed_refuses_nonsense(text):
     with pytest.raises(ValueError, match="speed"):
         parse_speed(text)
+
+
+@pytest.mark.parametrize("command", ["sim", "bridge"])
+def test_a_vehicle_may_be_locked_to_the_ground_stations_system_id_255(command, capsys):
+    # fly, tune and the UI are system 255, as QGroundControl and MAVProxy are
+    serial = ["--serial", "/dev/null"] if command == "bridge" else []
+    args = build_parser().parse_args([command, *serial, "--gcs-sysid", "255"])
+    assert args.gcs_sysid == 255
+    for bad in ("0", "256"):
+        with pytest.raises(SystemExit) as exit_:
+            build_parser().parse_args([command, *serial, "--gcs-sysid", bad])
+        assert exit_.value.code == 2
+    assert "out of range 1-255" in capsys.readouterr().err
