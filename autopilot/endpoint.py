@@ -29,9 +29,9 @@ from autopilot.streams import StreamSchedule
 from autopilot.telemetry import LinkCounters, TelemetryBuilder
 from autopilot.vehicle_backend import VehicleBackend, VehicleState
 from common.mavlink.dialect import Message, mavlink, saturate
-from common.mavlink.links import Link
+from common.mavlink.links import PEER_MAX, Link
 from common.mavlink.px4 import Px4Mode
-from common.mavlink.signing import rejected, sign, stamp_now
+from common.mavlink.signing import ReplayTable, rejected, sign, stamp_now
 from common.mavlink.tlog import RECEIVED, SENT, TlogWriter
 from sim.params import SimParams
 from sim.setpoint import local_setpoint
@@ -40,6 +40,8 @@ __all__ = ["Px4Endpoint"]
 
 log = logging.getLogger("hummingbird.vehicle")
 M = mavlink
+GREETED_MAX = 256
+"""Peers remembered as greeted (more: the memory starts again)."""
 READ_ONLY = {
     "PARAM_REQUEST_LIST",
     "PARAM_REQUEST_READ",
@@ -78,18 +80,21 @@ class Px4Endpoint:
         now: float = 0.0,
         gcs_sysid: int | None = None,
         signing_key: bytes | None = None,
+        replays: ReplayTable | None = None,
     ) -> None:
         self.backend = backend
         self.links = list(links)
         self.sysid = sysid
         self.gcs_sysid = gcs_sysid
         """Locked to this ground station: what others send that would change anything is
-        ignored (counted with the messages for another system); None: anyone commands."""
+        ignored (counted with the messages for another system); None: anyone commands. With
+        signing, the lock is the first signed stream (link id) of that system id."""
+        self._gcs_stream: int | None = None
         self.origin = origin
         self.tlog = tlog
         self.encoder = M.MAVLink(None, srcSystem=sysid, srcComponent=1)
         if signing_key is not None:  # packed once for every link: the encoder signs
-            sign(self.encoder, signing_key)
+            sign(self.encoder, signing_key, replays)
         self.commander = Commander(backend.params.commander, origin)
         self.parameters = ParameterProtocol(
             self, ParameterTable(backend.params, {"SYS_AUTOSTART": 4001, "MAV_SYS_ID": sysid})
@@ -136,17 +141,19 @@ class Px4Endpoint:
         if self.tlog is not None:
             self.tlog.write(packet, direction, self.telemetry.epoch + self.state.time)
 
-    def send(self, msg: Message, link: Link | None = None) -> None:
-        """Pack once and queue on `link`, or on every link (sent by `flush()`); a value
-        beyond its field's range goes as the nearest one it has (a vehicle reporting absurd
-        data still reports)."""
+    def send(
+        self, msg: Message, link: Link | None = None, to: tuple[str, int] | None = None
+    ) -> None:
+        """Pack once and queue on `link` (to its peer `to` alone, if given), or on every
+        link (sent by `flush()`); a value beyond its field's range goes as the nearest one
+        it has (a vehicle reporting absurd data still reports)."""
         stamp_now(self.encoder)
         try:
             packet = msg.pack(self.encoder)
         except struct.error:
             packet = saturate(msg).pack(self.encoder)
         for ln in self.links if link is None else (link,):
-            ln.queue(packet)
+            ln.queue(packet, to)
         self._log_packet(packet, SENT)
 
     def flush(self) -> None:
@@ -190,6 +197,7 @@ class Px4Endpoint:
         n = 0
         for link in self.links:
             before, unsigned = link.bad_packets, rejected(link.conn.mav)
+            refused = link.peers_refused
             for msg in link.read():
                 self._log_packet(msg.get_msgbuf(), RECEIVED)
                 self.handle(msg, link)
@@ -203,6 +211,9 @@ class Px4Endpoint:
                     if unsigned
                     else f"{link.name}: dropped {link.bad_packets - before} bad packet(s)"
                 )
+            if link.peers_refused > refused:
+                self.counters.bad_packets += link.peers_refused - refused
+                self.complain(f"{link.name}: a peer refused: {PEER_MAX} peers already")
         self.flush()
         return n
 
@@ -212,14 +223,15 @@ class Px4Endpoint:
         if ts not in (0, self.sysid) or tc not in (0, 1):
             self.counters.other_system += 1
             return False
-        if (
-            self.gcs_sysid is not None
-            and msg.get_srcSystem() != self.gcs_sysid
-            and msg.get_type() not in READ_ONLY
-        ):
-            self.counters.other_system += 1
-            self.complain(f"{msg.get_type()} from system {msg.get_srcSystem()} ignored")
-            return False
+        if self.gcs_sysid is not None and msg.get_type() not in READ_ONLY:
+            other = msg.get_srcSystem() != self.gcs_sysid
+            if not other and getattr(msg, "_signed", False):  # the lock is the signed stream's
+                self._gcs_stream = msg._link_id if self._gcs_stream is None else self._gcs_stream
+                other = msg._link_id != self._gcs_stream
+            if other:
+                self.counters.other_system += 1
+                self.complain(f"{msg.get_type()} from system {msg.get_srcSystem()} ignored")
+                return False
         return True
 
     def handle(self, msg: Message, link: Link) -> None:
@@ -250,9 +262,11 @@ class Px4Endpoint:
         """A peer's first heartbeat gets ours at once, not at the next of our 1 Hz: a ground
         station connects as soon as it is heard (on udpin, our heartbeats before it had
         reached nobody)."""
-        address = getattr(link.conn, "last_address", None)  # UDP; None on serial and TCP
+        address = getattr(msg, "_peer", None)  # a udpin's; None on serial, TCP and udpout
         peer = (id(link), address, msg.get_srcSystem(), msg.get_srcComponent())
         if peer not in self._greeted:
+            if len(self._greeted) >= GREETED_MAX:  # a flood of new ports: greet afresh
+                self._greeted.clear()
             self._greeted.add(peer)
             self.send(self.telemetry.heartbeat(self.state), link)
 

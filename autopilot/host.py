@@ -11,6 +11,7 @@ which handles every message the moment it arrives.
 
 from __future__ import annotations
 
+import logging
 import select
 import threading
 import time
@@ -21,14 +22,19 @@ from autopilot.endpoint import Px4Endpoint
 from autopilot.vehicle_backend import VehicleBackend
 from common.mavlink.impair import Impairment
 from common.mavlink.links import Link, LinkError, parse_link
+from common.mavlink.signing import ReplayTable
 from common.mavlink.tlog import TlogWriter
 
 __all__ = ["DEFAULT_LINKS", "ONBOARD_PORT", "EndpointHost"]
+
+log = logging.getLogger("hummingbird.vehicle")
 
 DEFAULT_LINKS = ("udpout:127.0.0.1:14540", "udpout:127.0.0.1:14550")
 """Where a vehicle sends when told nothing: PX4 SITL's offboard-API and ground-station ports."""
 ONBOARD_PORT = 14540
 """Links to this port stream at PX4's onboard rates (it is the offboard-API port)."""
+SAVE_EVERY = 10.0
+"""[s] How often the signed streams' timestamps are written down (and at the end)."""
 
 
 class HostConfig(Protocol):
@@ -64,11 +70,14 @@ class EndpointHost:
         self.tlog_path = tlog
         self.gcs_sysid = gcs_sysid
         self.signing_key = signing_key
+        self.replays = ReplayTable.kept_for(signing_key, sysid) if signing_key else None
+        """The signed streams' newest timestamps, shared by the links, kept across restarts."""
+        self._saved = time.monotonic()
         self.links: list[Link] = []
         self.endpoint: Px4Endpoint | None = None  # before the links: close() reads it
         try:
             for url in urls:
-                self.links.append(Link(url, sysid, 1, signing_key, impairment))
+                self.links.append(Link(url, sysid, 1, signing_key, impairment, self.replays))
         except LinkError:
             self.close()
             raise
@@ -103,6 +112,7 @@ class EndpointHost:
             now=now,
             gcs_sysid=self.gcs_sysid,
             signing_key=self.signing_key,
+            replays=self.replays,
         )
         return self.endpoint
 
@@ -127,10 +137,22 @@ class EndpointHost:
         if ready and self.endpoint is not None:
             self.endpoint.refresh()
             self.endpoint.poll()
+        if self.replays is not None and time.monotonic() - self._saved > SAVE_EVERY:
+            self._save_replays()
         return bool(ready)
 
+    def _save_replays(self) -> None:
+        self._saved = time.monotonic()
+        if self.replays is None:
+            return
+        try:
+            self.replays.save()
+        except OSError as exc:  # replays within a minute of a restart would then pass
+            log.warning("signing timestamps not kept: %s", exc)
+
     def close(self) -> None:
-        """Close the links and the tlog."""
+        """Close the links and the tlog; keep the signing timestamps."""
+        self._save_replays()
         if self.endpoint is not None:
             self.endpoint.close()
             return

@@ -7,7 +7,10 @@ REAL32; integers and booleans are INT32 sent bytewise in the float field, as PX4
 (MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE). The list is sorted by name; that order is
 the parameter index. A set out of range is refused and the old value echoed.
 `ParameterProtocol` answers PARAM_REQUEST_LIST, PARAM_REQUEST_READ and PARAM_SET for the
-endpoint.
+endpoint. Reads are open to anyone (a vehicle locked to one ground station too), so their
+replies go to the requester alone, a list at most once every `LIST_EVERY` seconds per
+requester (another request meanwhile is the same list, still going out) and at most
+`READS_PER_S` reads a second: a flood of requests cannot drown the radio in PARAM_VALUEs.
 """
 
 from __future__ import annotations
@@ -15,8 +18,9 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, get_type_hints
+from typing import TYPE_CHECKING, TypeVar, get_type_hints
 
 import numpy as np
 
@@ -31,8 +35,16 @@ if TYPE_CHECKING:
     from common.mavlink.links import Link
 
 log = logging.getLogger("hummingbird.vehicle")
+T = TypeVar("T")
 
-__all__ = ["ParamEntry", "ParameterProtocol", "ParameterTable"]
+__all__ = ["LIST_EVERY", "READS_PER_S", "ParamEntry", "ParameterProtocol", "ParameterTable"]
+
+LIST_EVERY = 1.0
+"""[s] One parameter list per requester this often at most."""
+READS_PER_S = 200
+"""Parameter reads answered per requester per second at most."""
+REQUESTERS_KEPT = 64
+"""Requesters remembered for the limits (more: the memory starts again)."""
 
 
 @dataclass(frozen=True)
@@ -139,6 +151,8 @@ class ParameterProtocol:
         self.table = table
         self.flight = FlightGains()
         self._failsafes = 0
+        self._lists: dict[tuple[object, ...], float] = {}  # requester: its last list
+        self._reads: dict[tuple[object, ...], tuple[float, int]] = {}  # (second, reads)
 
     def watch_flight(self, armed: bool, failsafes: int) -> None:
         """Once per tick, with the commander's arm and the count of failsafe actions it has
@@ -168,15 +182,38 @@ class ParameterProtocol:
     def handle(self, msg: Message, link: Link) -> None:
         """PARAM_REQUEST_LIST, PARAM_REQUEST_READ or PARAM_SET."""
         kind = msg.get_type()
+        to = getattr(msg, "_peer", None)  # a udpin's requester
+        requester = (id(link), to, msg.get_srcSystem(), msg.get_srcComponent())
         if kind == "PARAM_REQUEST_LIST":
+            now = time.monotonic()
+            if now - self._lists.get(requester, -math.inf) < LIST_EVERY:
+                self.ep.counters.refused += 1  # the same list, going out
+                return
+            self._remember(self._lists)[requester] = now
             for i in range(len(self.table)):
-                self.ep.send(self.table.message(i), link)
+                self.ep.send(self.table.message(i), link, to)
         elif kind == "PARAM_REQUEST_READ":
-            self._read(msg, link)
+            if self._read_allowed(requester):
+                self._read(msg, link, to)
+            else:
+                self.ep.counters.refused += 1
         else:
             self._set(msg)
 
-    def _read(self, msg: Message, link: Link) -> None:
+    def _remember(self, kept: dict[tuple[object, ...], T]) -> dict[tuple[object, ...], T]:
+        """`kept`, emptied first if it holds `REQUESTERS_KEPT` requesters."""
+        if len(kept) >= REQUESTERS_KEPT:
+            kept.clear()
+        return kept
+
+    def _read_allowed(self, requester: tuple[object, ...]) -> bool:
+        second = math.floor(time.monotonic())
+        start, count = self._reads.get(requester, (second, 0))
+        count = count + 1 if start == second else 1
+        self._remember(self._reads)[requester] = (second, count)
+        return count <= READS_PER_S
+
+    def _read(self, msg: Message, link: Link, to: tuple[str, int] | None) -> None:
         if msg.param_index >= 0:
             index = msg.param_index if msg.param_index < len(self.table) else None
         else:
@@ -184,7 +221,7 @@ class ParameterProtocol:
         if index is None:
             self.ep.complain(f"PARAM_REQUEST_READ: no parameter {param_name(msg.param_id)!r}")
             return
-        self.ep.send(self.table.message(index), link)
+        self.ep.send(self.table.message(index), link, to)
 
     def _set(self, msg: Message) -> None:
         name = param_name(msg.param_id)

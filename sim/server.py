@@ -27,7 +27,7 @@ from pathlib import Path
 from autopilot.commands import CommandArgs
 from autopilot.host import DEFAULT_LINKS, EndpointHost
 from autopilot.lockstep import Grant
-from autopilot.outcomes import Outcome
+from autopilot.outcomes import DENIED, Outcome
 from common.mavlink.dialect import mavlink
 from common.mavlink.impair import Impairment
 from common.mavlink.links import Link
@@ -51,6 +51,12 @@ SHANGHAI = (31.0252, 121.4337, 5.0)
 """Default home (latitude, longitude, altitude AMSL): Shanghai Jiao Tong University."""
 WAIT = 0.05
 """[s] Longest wait on the links before looking at the clock (and `stop()`) again."""
+GRANT_MAX_MS = 60_000
+"""The longest span a lockstep grant may ask for [ms of vehicle time]: the ground station's
+are 100-200 ms, a test client's up to a minute; one of 2^31 ms would run the vehicle for
+weeks of its time."""
+GRANT_POLL_MS = 1_000
+"""[ms of vehicle time] Within a long grant, the links are read this often."""
 
 
 @dataclass
@@ -97,6 +103,8 @@ class VehicleServer:
             self.endpoint.serve_stamped()
         self._grant: Grant | None = None
         self._granted_once = False
+        self._granter: tuple[int, tuple[int, int]] | None = None
+        """(link, system and component) of the lockstep client: the first to grant."""
 
     # -- control ------------------------------------------------------------------------
 
@@ -142,8 +150,15 @@ class VehicleServer:
             self.endpoint.poll()
 
     def _on_grant(self, args: CommandArgs, link: Link) -> Outcome | None:
-        target_ms = int(args.params[4]) if args.is_int else int(args.p(1))
-        self._grant = Grant(max(target_ms, self.vehicle.step_index), args.src, link)
+        granter = (id(link), args.src)
+        if self._granter is not None and granter != self._granter:
+            return Outcome(DENIED, "lockstep: another client grants the time")
+        value = args.params[4] if args.is_int else args.p(1)
+        now = self.vehicle.step_index
+        if not (math.isfinite(value) and value <= now + GRANT_MAX_MS):
+            return Outcome(DENIED, f"lockstep: a grant of at most {GRANT_MAX_MS} ms")
+        self._granter = granter
+        self._grant = Grant(max(int(value), now), args.src, link)
         return None  # acknowledged when reached (at once if it is already there)
 
     def _lockstep_loop(self) -> None:
@@ -162,7 +177,11 @@ class VehicleServer:
                 continue
             self._granted_once = True
             grant, self._grant = self._grant, None
+            polled = self.vehicle.step_index
             while self.vehicle.step_index < grant.target_ms and not self.stopping:
+                if self.vehicle.step_index - polled >= GRANT_POLL_MS:  # not deaf for long
+                    polled = self.vehicle.step_index
+                    ep.poll()
                 k = self.vehicle.step_index
                 tick = min(LOCKSTEP_TICK_STEPS, max(1, ep.fastest_interval_ms()))
                 end = (k // tick + 1) * tick

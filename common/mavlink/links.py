@@ -2,12 +2,21 @@
 
     udpin:HOST:PORT   listen (replies go to every peer that sent valid MAVLink), e.g.
                       udpin:0.0.0.0:14550
-    udpout:HOST:PORT  send to a listener, e.g. udpout:127.0.0.1:14540 (PX4 SITL's default)
+    udpout:HOST:PORT  send to a listener, e.g. udpout:127.0.0.1:14540 (PX4 SITL's default);
+                      only what that address sends is read
     tcp:HOST:PORT     connect to a TCP server;  tcpin:HOST:PORT  serve one TCP client
     DEVICE:BAUD       a serial port, e.g. /dev/ttyUSB0:57600 (also serial:DEVICE:BAUD)
 
 A `Link` reads whatever bytes are waiting, parses every complete packet among them (a
 datagram may carry several; a serial or TCP stream splits them) and counts what is garbage.
+
+A udpin port is bound without SO_REUSEADDR, so no other program (nor a second vehicle) can
+bind it too and take its traffic. Its peers, the addresses it sends to, are those that sent a
+valid message from another system (a validly signed one, when the link signs): not an
+unsigned RADIO_STATUS, not the vehicle's own packets sent back. At most `PEER_MAX` at once;
+one quiet for `PEER_IDLE` seconds is dropped; a newcomer beyond the cap is refused and counted
+(`peers_refused`). A udpout socket is connected to its address, so the kernel drops what
+anybody else sends to it.
 """
 
 from __future__ import annotations
@@ -17,13 +26,16 @@ import errno
 import os
 import re
 import select
+import socket
 import stat
 import threading
+import time
 from dataclasses import dataclass
+from typing import Any
 
 from common.mavlink.dialect import Message, mavlink, mavutil
 from common.mavlink.impair import ImpairedReceiver, ImpairedSender, Impairment
-from common.mavlink.signing import sign
+from common.mavlink.signing import ReplayTable, sign
 
 __all__ = ["Link", "LinkError", "LinkSpec", "parse_link"]
 
@@ -32,6 +44,11 @@ READ_CHUNK = 65536
 DATAGRAM_MAX = 1200
 """Queued packets go out together, in datagrams of at most this many bytes (under the
 Ethernet MTU; every MAVLink parser handles several packets per datagram, PX4 sends so)."""
+PEER_MAX = 8
+"""Addresses a udpin link sends to at once."""
+PEER_IDLE = 10.0
+"""[s] A udpin peer that sent nothing valid for this long is no longer sent to (a ground
+station sends its heartbeat every second)."""
 
 
 class LinkError(ValueError):
@@ -100,6 +117,34 @@ def _check_serial_device(path: str) -> None:
         raise LinkError(f"{path}: not a serial device", usage=True)
 
 
+def _bind_alone(conn: Any) -> None:
+    """Bind a udpin socket again, without SO_REUSEADDR (pymavlink sets it): a second socket
+    on the port fails with EADDRINUSE instead of sharing its datagrams."""
+    old = conn.port
+    address = old.getsockname()
+    old.close()
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.bind(address)
+    except OSError:
+        sock.close()
+        raise
+    sock.setblocking(False)
+    os.set_inheritable(sock.fileno(), False)
+    conn.port = sock
+    conn.fd = sock.fileno()
+
+
+def _connect_to_destination(conn: Any) -> None:
+    """Connect a udpout socket: the kernel then delivers only what its destination sends
+    (sendto a connected UDP socket's own address still works)."""
+    host, port = conn.destination_addr
+    address = (socket.gethostbyname(host), port)
+    conn.port.connect(address)
+    conn.destination_addr = address
+    conn.resolved_destination_addr = address[0]
+
+
 class Link:
     """One open MAVLink connection."""
 
@@ -110,10 +155,12 @@ class Link:
         source_component: int,
         signing_key: bytes | None = None,
         impairment: Impairment | None = None,
+        replays: ReplayTable | None = None,
     ) -> None:
         """Open `spec`; with `signing_key`, what this link's parser packs is signed and what
-        it reads is accepted only if signed with the key (`common.mavlink.signing`); with
-        `impairment`, what it sends goes through a bad radio (`common.mavlink.impair`)."""
+        it reads is accepted only if signed with the key, replays judged by `replays` (the
+        end's table, shared by its links; `common.mavlink.signing`); with `impairment`, what
+        it sends goes through a bad radio (`common.mavlink.impair`)."""
         self.spec = parse_link(spec) if isinstance(spec, str) else spec
         inbound_ok = self.spec.kind in ("udpout", "serial")
         if impairment is not None and impairment.both and not inbound_ok:
@@ -124,33 +171,12 @@ class Link:
             )
         if self.spec.kind == "serial":
             _check_serial_device(self.spec.address)
-        try:
-            if self.spec.kind == "serial":
-                self.conn = mavutil.mavlink_connection(
-                    self.spec.address,
-                    baud=self.spec.port,
-                    source_system=source_system,
-                    source_component=source_component,
-                    autoreconnect=True,
-                )
-            else:
-                self.conn = mavutil.mavlink_connection(
-                    self.spec.url, source_system=source_system, source_component=source_component
-                )
-        except OSError as exc:
-            if exc.errno == errno.EADDRINUSE:
-                raise LinkError(
-                    f"cannot open {self.spec.url}: the port is in use by another program",
-                    usage=True,
-                ) from None
-            raise LinkError(f"cannot open {self.spec.url}: {exc}") from None
-        except ValueError as exc:
-            raise LinkError(f"cannot open {self.spec.url}: {exc}") from None
-        except Exception as exc:  # pyserial's SerialException and friends
-            raise LinkError(f"cannot open {self.spec.url}: {exc}") from None
+        self.conn = self._open(source_system, source_component)
+        self.source_system = source_system
         self.conn.mav.robust_parsing = True
+        self.signed = signing_key is not None
         if signing_key is not None:
-            sign(self.conn.mav, signing_key)
+            sign(self.conn.mav, signing_key, replays)
         self.bad_packets = 0
         # pymavlink's udpin adds peers as it reads and sends to them all as it writes:
         # both, and the forgetting of a garbage sender, under one lock
@@ -172,6 +198,45 @@ class Link:
             raise LinkError(f"cannot open {self.spec.url}: {exc}") from None
         self._out: list[bytes] = []
         self._queued = 0
+        self._alive: dict[tuple[str, int], float] = {}  # udpin peers: last valid message
+        self._expired_at = time.monotonic()
+        self.peers_refused = 0
+        """Addresses refused as peers for want of room (`PEER_MAX`)."""
+
+    def _open(self, source_system: int, source_component: int) -> Any:
+        """The pymavlink connection of `spec`, a udpin port bound alone and a udpout socket
+        connected; LinkError saying why not."""
+        url = self.spec.url
+        conn = None
+        try:
+            if self.spec.kind == "serial":
+                conn = mavutil.mavlink_connection(
+                    self.spec.address,
+                    baud=self.spec.port,
+                    source_system=source_system,
+                    source_component=source_component,
+                    autoreconnect=True,
+                )
+            else:
+                conn = mavutil.mavlink_connection(
+                    url, source_system=source_system, source_component=source_component
+                )
+            if self.spec.kind == "udpin":
+                _bind_alone(conn)
+            elif self.spec.kind == "udpout":
+                _connect_to_destination(conn)
+            return conn
+        except OSError as exc:
+            if conn is not None:
+                with contextlib.suppress(OSError):
+                    conn.close()
+            if exc.errno == errno.EADDRINUSE:
+                raise LinkError(
+                    f"cannot open {url}: the port is in use by another program", usage=True
+                ) from None
+            raise LinkError(f"cannot open {url}: {exc}") from None
+        except Exception as exc:  # a bad address, pyserial's SerialException and friends
+            raise LinkError(f"cannot open {url}: {exc}") from None
 
     @property
     def name(self) -> str:
@@ -206,29 +271,36 @@ class Link:
             return out  # nothing waiting (pymavlink cannot tell that from end of file)
         udpin = self.spec.kind == "udpin"
         for attempt in range(64):  # bounded: a flood cannot hold the caller
-            # only a udpin link's peer set is shared with its writers: a serial or TCP read
-            # must not hold up a setpoint going out
-            with self._peers if udpin else contextlib.nullcontext():
-                known = set(self.conn.clients) if udpin else set()
-                try:
-                    data = self.inbound.recv() if self.inbound else self.conn.recv(READ_CHUNK)
-                except OSError:
-                    if self.spec.kind == "tcp" or self.inbound is not None:
-                        raise  # the owner reopens (a serial port's error comes through here)
-                    break
-                if not data:
-                    if attempt == 0 and had_client:
-                        self._hung_up()
-                    break
-                if isinstance(data, str):
-                    data = data.encode("latin-1")
-                if not self._parse(data, out) and udpin:
-                    self._forget_new_clients(known)
+            data, address = self._receive(udpin)
+            if not data:
+                if attempt == 0 and had_client:
+                    self._hung_up()
+                break
+            if isinstance(data, str):
+                data = data.encode("latin-1")
+            first = len(out)
+            self._parse(data, out)
+            if address is not None:
+                self._hear(address, out[first:])
             if self.spec.kind.startswith("udp") and self.conn.mav.buf_len() > 0:
                 self._drop_partial_frame()
             if self.spec.kind in ("serial", "tcp", "tcpin") and len(data) < READ_CHUNK:
                 break
         return out
+
+    def _receive(self, udpin: bool) -> tuple[bytes | str, tuple[str, int] | None]:
+        """What is waiting, and the address it came from (a udpin's), or nothing."""
+        try:
+            if udpin:
+                data, address = self.conn.port.recvfrom(READ_CHUNK)
+                return data, address
+            return (self.inbound.recv() if self.inbound else self.conn.recv(READ_CHUNK)), None
+        except (BlockingIOError, InterruptedError):
+            return b"", None
+        except OSError:
+            if self.spec.kind == "tcp" or self.inbound is not None:
+                raise  # the owner reopens (a serial port's error comes through here)
+            return b"", None
 
     def _parse(self, data: bytes, out: list[Message]) -> int:
         """Add the messages in `data` to `out`, counting garbage; returns how many."""
@@ -241,11 +313,33 @@ class Link:
                 out.append(m)
         return len(out) - before
 
-    def _forget_new_clients(self, known: set[tuple[str, int]]) -> None:
-        """A udpin link sends to every address it has heard from (pymavlink keeps them all,
-        for ever): one that sent nothing valid (garbage, a wrong signature) is not taken,
-        so that a stray datagram cannot make the vehicle stream its telemetry there."""
-        for address in self.conn.clients - known:
+    def _hear(self, address: tuple[str, int], messages: list[Message]) -> None:
+        """A udpin datagram from `address` brought `messages`: a peer if one of them admits
+        it (valid, from another system, validly signed when the link signs), as room allows;
+        each message knows the address it came from (`_peer`)."""
+        admits = False
+        for m in messages:
+            m._peer = address
+            admits = admits or (
+                m.get_srcSystem() != self.source_system and (not self.signed or m._signed)
+            )
+        if not admits:
+            return
+        with self._peers:
+            clients = self.conn.clients
+            if address not in clients:
+                self._expire(time.monotonic())
+                if len(clients) >= PEER_MAX:
+                    self.peers_refused += 1
+                    return
+                clients.add(address)
+            self._alive[address] = time.monotonic()
+
+    def _expire(self, now: float) -> None:
+        """Drop the udpin peers quiet for `PEER_IDLE` (under `_peers`)."""
+        self._expired_at = now
+        for address in [a for a, t in self._alive.items() if now - t > PEER_IDLE]:
+            del self._alive[address]
             self.conn.clients.discard(address)
             self.conn.clients_last_alive.pop(address, None)
 
@@ -276,10 +370,21 @@ class Link:
 
     def _write(self, packet: bytes) -> None:
         with self._peers, contextlib.suppress(OSError):
+            if self.spec.kind == "udpin" and time.monotonic() - self._expired_at > 1.0:
+                self._expire(time.monotonic())
             self.conn.write(packet)
 
-    def queue(self, packet: bytes) -> None:
-        """Send a packet with the next `flush()` (or now, once a datagram's worth waits)."""
+    def queue(self, packet: bytes, to: tuple[str, int] | None = None) -> None:
+        """Send a packet with the next `flush()` (or now, once a datagram's worth waits);
+        `to`: to that udpin peer alone (at once), if others share the link."""
+        if to is not None and self.spec.kind == "udpin":
+            with self._peers:
+                alone = self.conn.clients == {to}
+                if not alone:
+                    if to in self.conn.clients:
+                        with contextlib.suppress(OSError):
+                            self.conn.port.sendto(packet, to)
+                    return
         self._out.append(packet)
         self._queued += len(packet)
         if self._queued >= DATAGRAM_MAX:
