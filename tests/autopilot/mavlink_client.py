@@ -26,10 +26,11 @@ class Client:
         sysid: int = 255,
         compid: int = 190,
         signing_key: bytes | None = None,
+        link_id: int = 0,
     ) -> None:
         self.conn = mavutil.mavlink_connection(url, source_system=sysid, source_component=compid)
         if signing_key is not None:
-            sign(self.conn.mav, signing_key)
+            sign(self.conn.mav, signing_key, link_id=link_id)
         self.target = target
         self.received: list = []
         self.t_ms = 0
