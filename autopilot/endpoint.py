@@ -364,6 +364,7 @@ class Px4Endpoint:
         self.telemetry.setpoint = sp
         self.mission.tick(st.time)
         self._announce()
+        self._say_full_counters(st)
         self.parameters.watch_flight(armed, self.commander.actions.taken)
         for link in self.links:
             for msg_id in self.schedule(link).due(st.time):
@@ -371,6 +372,12 @@ class Px4Endpoint:
         self._send_requested()
         if flush:
             self.flush()
+
+    def _say_full_counters(self, st: VehicleState) -> None:
+        for name in self.counters.newly_full(st.link_errors):
+            text = f"{name} past 65535: the log has the count"  # one chunk
+            log.warning("%s", text)
+            self.statustext(M.MAV_SEVERITY_WARNING, text)
 
     def _send_requested(self) -> None:
         """Messages asked for with REQUEST_MESSAGE and friends, after their ACK."""
@@ -392,8 +399,12 @@ class Px4Endpoint:
         return int(min(intervals, default=1.0) * 1000)
 
     def close(self) -> None:
-        """Close links and log (saying what became of the offboard setpoints)."""
+        """Close links and log (saying what became of the offboard setpoints, and the
+        whole error counts, which SYS_STATUS caps at 65535)."""
         self.setpoints.log_summary()
+        counts = self.counters.reported(self.state.link_errors)
+        if any(counts.values()):
+            log.info("link errors: %s", ", ".join(f"{k} {v}" for k, v in counts.items()))
         for link in self.links:
             link.close()
         if self.tlog is not None:

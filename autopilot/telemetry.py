@@ -71,6 +71,9 @@ ALWAYS_HEALTHY = SENSORS & ~(
     | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
 )
 
+COUNT_MAX = 65535
+"""The most a SYS_STATUS error counter holds (uint16)."""
+
 
 @dataclass
 class LinkCounters:
@@ -85,6 +88,25 @@ class LinkCounters:
     setpoints: int = 0  # offboard setpoints that came (duplicates too)
     setpoints_applied: int = 0  # of those, given to the commander
     setpoints_refused: int = 0  # of those, refused as invalid (also in `refused`)
+    _full: set[str] = field(default_factory=set)
+
+    def reported(self, link_errors: int) -> dict[str, int]:
+        """The counts SYS_STATUS carries, by field name (`link_errors`: the serial line's)."""
+        return {
+            "errors_comm": self.bad_packets,
+            "errors_count1": self.refused,
+            "errors_count2": self.other_system,
+            "errors_count3": link_errors,
+            "errors_count4": self.faults,
+        }
+
+    def newly_full(self, link_errors: int) -> list[str]:
+        """The SYS_STATUS fields whose count passed their 16 bits since the last call: the
+        field stays at 65535 from then on, so a reader must be told once."""
+        full = [k for k, v in self.reported(link_errors).items() if v > COUNT_MAX]
+        new = [k for k in full if k not in self._full]
+        self._full.update(new)
+        return new
 
 
 @dataclass
@@ -199,11 +221,7 @@ class TelemetryBuilder:
             int(b.current * 100),
             int(round(b.remaining * 100)),
             min(drop, 10000),
-            min(n.bad_packets, 65535),
-            min(n.refused, 65535),
-            min(n.other_system, 65535),
-            min(st.link_errors, 65535),
-            min(n.faults, 65535),
+            *(min(v, COUNT_MAX) for v in n.reported(st.link_errors).values()),
         )
 
     def system_time(self, st: VehicleState) -> Message:

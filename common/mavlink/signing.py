@@ -37,6 +37,7 @@ __all__ = [
     "KEY_BYTES",
     "ReplayTable",
     "SigningKeyError",
+    "passphrase_key",
     "read_key",
     "rejected",
     "sign",
@@ -53,6 +54,7 @@ FUTURE_LIMIT = 60_000_000
 """[10 us] How far ahead of the wall clock a timestamp may be: ten minutes (clocks of two
 machines at a field differ; a year does not)."""
 KEY_DISTINCT = 8
+PASSPHRASE_MIN = 16
 """A key with fewer different bytes than this is trivial (all zeros, one byte repeated)."""
 
 
@@ -60,12 +62,24 @@ class SigningKeyError(ValueError):
     """A key file that cannot be used; the message names it and says why, in one line."""
 
 
-def write_key(path: str | Path) -> bytes:
-    """Make a new key and write it to `path` (readable by its owner only); never over an
-    existing file."""
-    key = secrets.token_bytes(KEY_BYTES)
-    while len(set(key)) < KEY_DISTINCT:  # (one draw in 10^40)
+def passphrase_key(passphrase: str) -> bytes:
+    """The key MAVProxy derives from a passphrase (`signing key PASSPHRASE`): SHA-256 of
+    its ASCII bytes. At least `PASSPHRASE_MIN` characters: a key is as strong as its
+    passphrase."""
+    if len(passphrase) < PASSPHRASE_MIN:
+        raise SigningKeyError(f"a passphrase of at least {PASSPHRASE_MIN} characters, please")
+    if not passphrase.isascii() or not passphrase.isprintable() or " " in passphrase:
+        raise SigningKeyError("a passphrase of printable ASCII without spaces (as MAVProxy's)")
+    return hashlib.sha256(passphrase.encode("ascii")).digest()
+
+
+def write_key(path: str | Path, key: bytes | None = None) -> bytes:
+    """Write `key` (a new random one if None) to `path`, readable by its owner only; never
+    over an existing file."""
+    if key is None:
         key = secrets.token_bytes(KEY_BYTES)
+        while len(set(key)) < KEY_DISTINCT:  # (one draw in 10^40)
+            key = secrets.token_bytes(KEY_BYTES)
     try:
         fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
     except FileExistsError:

@@ -109,3 +109,16 @@ def test_with_signing_the_lock_is_the_first_signed_stream_of_its_system_id():
         other.close()
         gcs.close()
         vehicle.stop()
+
+
+def test_an_error_counter_past_its_16_bits_is_said_once():
+    vehicle, gcs = start()
+    try:
+        gcs.run(1.0)
+        vehicle.server.endpoint.counters.bad_packets = 70_000  # a long flood's count
+        texts = [m.text for m in gcs.run(3.0) if m.get_type() == "STATUSTEXT"]
+        assert texts.count("errors_comm past 65535: the log has the count") == 1
+        assert gcs.last("SYS_STATUS").errors_comm == 65535
+    finally:
+        gcs.close()
+        vehicle.stop()

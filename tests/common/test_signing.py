@@ -3,6 +3,8 @@ key, refuses replays, and is not shut out by a forged timestamp."""
 
 from __future__ import annotations
 
+import hashlib
+import io
 import stat
 
 import pytest
@@ -68,6 +70,19 @@ def test_keygen_on_the_command_line(tmp_path, capsys):
     with pytest.raises(SystemExit) as done:
         main(["fly", "missions/smoke.toml", "--signing-key", str(tmp_path / "none")])
     assert done.value.code == 2
+
+
+def test_keygen_from_a_passphrase_makes_mavproxys_key(tmp_path, capsys, monkeypatch):
+    phrase = "correct-horse-battery-staple"
+    monkeypatch.setattr("sys.stdin", io.StringIO(phrase + "\n"))
+    assert main(["keygen", str(tmp_path / "k"), "--passphrase"]) == 0
+    # MAVProxy's `signing key PASSPHRASE`: SHA-256 of the passphrase's ASCII bytes
+    assert read_key(tmp_path / "k") == hashlib.sha256(phrase.encode()).digest()
+    assert stat.S_IMODE((tmp_path / "k").stat().st_mode) == 0o600
+    monkeypatch.setattr("sys.stdin", io.StringIO("short\n"))
+    assert main(["keygen", str(tmp_path / "k2"), "--passphrase"]) == 2
+    assert "at least 16 characters" in capsys.readouterr().err
+    assert not (tmp_path / "k2").exists()
 
 
 def test_only_what_is_signed_with_the_key_is_taken_and_a_replay_is_refused():
