@@ -7,7 +7,7 @@ from the log's first record:
   ATTITUDE (angles and body rates), HIGHRES_IMU's gyros where there are any;
 - the reference: the SET_POSITION_TARGET_LOCAL_NED the ground station streamed (any system
   but the vehicle's), else the vehicle's own POSITION_TARGET_LOCAL_NED; ATTITUDE_TARGET's
-  body rates where the vehicle sends them;
+  attitude and body rates where the vehicle sends them (the command of Fig. 9);
 - the flight's course: HEARTBEAT modes and arming, STATUSTEXT, PARAM_VALUE.
 Times are the vehicle's own (`time_boot_ms`), shifted to the log's clock: a tlog written in
 lockstep stamps what it sent at the moment of the grant, not when it is due, so the streamed
@@ -29,7 +29,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from common.frames import geodetic_to_local
+from common.frames import euler_ned_to_enu, geodetic_to_local
 from common.mavlink.dialect import Message, mavlink
 from common.mavlink.px4 import Px4Mode
 from common.mavlink.tlog import TlogFrame, TlogReader
@@ -106,6 +106,7 @@ class FlightData:
     ref_pos: Series  # the reference position, ENU (NaN where not set)
     ref_vel: Series
     rate_sp: Series  # body-rate setpoints FLU [rad/s] (ATTITUDE_TARGET), may be empty
+    att_sp: Series  # attitude setpoints as `att` (ATTITUDE_TARGET's quaternion), may be empty
     modes: list[tuple[float, Px4Mode | None, bool]] = field(default_factory=list)
     """(t, mode, armed) at each change seen in the HEARTBEAT."""
     texts: list[tuple[float, str]] = field(default_factory=list)
@@ -121,6 +122,7 @@ class FlightData:
             "rates": "body rates (ATTITUDE or HIGHRES_IMU)",
             "ref_pos": "streamed reference (SET_POSITION_TARGET_LOCAL_NED)",
             "rate_sp": "rate setpoints (ATTITUDE_TARGET)",
+            "att_sp": "attitude setpoints (ATTITUDE_TARGET)",
         }
         for name in names:
             if len(getattr(self, name)) < 2:
@@ -151,7 +153,8 @@ class _Collector:
     def __init__(self) -> None:
         self.vehicle: int | None = None
         self.rows: dict[str, list[tuple[float, ...]]] = {
-            k: [] for k in ("pos", "vel", "att", "rates", "ref", "target", "rate_sp", "gyro")
+            k: []
+            for k in ("pos", "vel", "att", "rates", "ref", "target", "rate_sp", "att_sp", "gyro")
         }
         self.globals: list[tuple[float, ...]] = []
         self.modes: list[tuple[float, Px4Mode | None, bool]] = []
@@ -192,8 +195,7 @@ class _Collector:
         self.globals.append((t, boot, *row))
 
     def _attitude(self, t: float, boot: float, a: Message) -> None:
-        yaw = (math.pi / 2 - a.yaw + math.pi) % (2 * math.pi) - math.pi
-        self.rows["att"].append((t, boot, a.roll, -a.pitch, yaw))
+        self.rows["att"].append((t, boot, *euler_ned_to_enu(a.roll, a.pitch, a.yaw)))
         self.rows["rates"].append((t, boot, a.rollspeed, -a.pitchspeed, -a.yawspeed))
 
     def _imu(self, t: float, boot: float, m: Message) -> None:
@@ -205,6 +207,12 @@ class _Collector:
     def _attitude_target(self, t: float, boot: float, r: Message) -> None:
         rates = (r.body_roll_rate, -r.body_pitch_rate, -r.body_yaw_rate)
         self.rows["rate_sp"].append((t, boot, *rates))
+        w, x, y, z = r.q
+        if w * w + x * x + y * y + z * z > 0.5:  # a quaternion set (all zero: none sent)
+            roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+            pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+            yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+            self.rows["att_sp"].append((t, boot, *euler_ned_to_enu(roll, pitch, yaw)))
 
     def _text(self, t: float, boot: float, m: Message) -> None:
         self.texts.append((t, str(m.text)))
@@ -301,6 +309,7 @@ def load_flight(path: str | Path) -> FlightData:
         ref_pos=Series(ref.t, ref.v[:, :3]),
         ref_vel=Series(ref.t, ref.v[:, 3:]),
         rate_sp=_series(c.rows["rate_sp"], 3, off),
+        att_sp=_series(c.rows["att_sp"], 3, off),
         modes=c.modes,
         texts=c.texts,
         params=c.params,

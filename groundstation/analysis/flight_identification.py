@@ -10,22 +10,25 @@ flight as the paper's experiments were: only what the log holds.
 
 The stretches fitted: the mission's `excite` segments where the log has a mission, else
 every segment (or stretch flown in OFFBOARD) long enough whose input moves enough. Each row
-of the table is one stretch and one axis, with the fit and a 95 % interval per parameter.
+of the table is one stretch and one axis, with the fit, a 95 % interval per parameter
+(`intervals`), each judged against the paper's range by its interval, and the residuals'
+whiteness; `plot_rows` draws each fit against the measured output.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
 from groundstation.analysis.flight_data import FlightData, LogError, load_flight
 from groundstation.analysis.identification import fit_fopdt, fit_rate_subsystem
+from groundstation.analysis.intervals import Interval, Whiteness
 from groundstation.analysis.segments import Segment, find_segments
 
-__all__ = ["IdentRow", "identify_log", "rows_table"]
+__all__ = ["IdentRow", "identify_log", "plot_rows", "rows_table"]
 
 SPEED_AXES = ("x", "y")
 RATE_AXES = ("roll", "pitch")
@@ -43,9 +46,19 @@ TABLES = {
 """The paper's ranges (Tables II and I), for the table's comparison column."""
 
 
+UNITS = {
+    "speed": {"gain": "m/s/rad", "tau": "s", "delay": "s", "gain/tau": "m/s^2/rad", "trim": "deg"},
+    "rate": {"gain": "rad/s^2", "tau": "s"},
+}
+"""Each loop's parameters and their units (K_a's per unit of the rate loop's output)."""
+SHOWN = {"trim": math.degrees(1.0)}
+"""Parameters shown in another unit than fitted (the trim, fitted in radians)."""
+
+
 @dataclass(frozen=True)
 class IdentRow:
-    """One fit: a stretch of the log, an axis, the parameters with their 95 % intervals."""
+    """One fit: a stretch of the log, an axis, the parameters with their 95 % intervals, the
+    residuals' whiteness, and the signals (for the plot of measured against model)."""
 
     stretch: str
     loop: str
@@ -53,15 +66,35 @@ class IdentRow:
     start: float
     end: float
     params: dict[str, float]
-    ci: dict[str, float]
+    intervals: dict[str, Interval]
     fit_percent: float
     rmse: float
+    whiteness: Whiteness | None
+    t: np.ndarray
+    measured: np.ndarray
+    model: np.ndarray
+
+    def paper(self) -> dict[str, str]:
+        """Each parameter of the paper's table judged by its interval: "inside" the paper's
+        range, "outside" it, "overlaps" it, or "unidentified" (the rate loop's tau is not
+        judged: 1 ms cannot be seen in 50 Hz telemetry)."""
+        ranges = TABLES[self.loop]
+        names = ("gain",) if self.loop == "rate" else tuple(ranges)
+        return {n: self.intervals[n].judge(*ranges[n]) for n in names}
+
+    def verdict(self) -> str:
+        """The row against the paper: the worst of its parameters' verdicts."""
+        said = self.paper().values()
+        for word in ("unidentified", "outside", "overlaps"):
+            if word in said:
+                return word
+        return "inside"
 
     def as_dict(self) -> dict[str, object]:
-        """For JSON (NaN as null)."""
+        """For JSON (NaN as null); units in UNITS, the trim in radians."""
 
-        def clean(d: dict[str, float]) -> dict[str, float | None]:
-            return {k: (v if math.isfinite(v) else None) for k, v in d.items()}
+        def clean(v: float) -> float | None:
+            return v if math.isfinite(v) else None
 
         return {
             "stretch": self.stretch,
@@ -69,19 +102,13 @@ class IdentRow:
             "axis": self.axis,
             "start": self.start,
             "end": self.end,
-            "params": clean(self.params),
-            "ci95": clean(self.ci),
+            "params": {k: clean(v) for k, v in self.params.items()},
+            "ci95": {k: iv.as_list() for k, iv in self.intervals.items()},
             "fit_percent": self.fit_percent,
             "rmse": self.rmse,
-            "inside_paper": self.inside_paper(),
+            "paper": self.paper(),
+            "whiteness": asdict(self.whiteness) if self.whiteness else None,
         }
-
-    def inside_paper(self) -> bool:
-        """Every parameter inside the paper's range (the rate loop's tau excepted: 1 ms
-        cannot be seen in 50 Hz telemetry)."""
-        ranges = TABLES[self.loop]
-        names = ("gain",) if self.loop == "rate" else tuple(ranges)
-        return all(ranges[n][0] <= self.params[n] <= ranges[n][1] for n in names)
 
 
 def _grid(data: FlightData, start: float, end: float, dt: float | None = None) -> np.ndarray:
@@ -141,17 +168,21 @@ def _fit_speed(data: FlightData, seg: Segment, axis: str) -> IdentRow | None:
         return None
     t, u, y = t[ok], u[ok], y[ok]
     f = fit_fopdt(t - t[0], u, y, trim=True)
-    names = ("gain", "tau", "delay")
+    params = {"gain": f.gain, "tau": f.tau, "delay": f.delay, "gain/tau": f.gain / f.tau}
     return IdentRow(
         seg.name,
         "speed",
         axis,
         seg.start,
         seg.end,
-        dict(zip(names, (f.gain, f.tau, f.delay), strict=True)),
-        dict(zip(names, f.ci, strict=True)),
+        params | {"trim": f.trim},
+        f.intervals,
         f.fit_percent,
         f.rmse,
+        f.whiteness,
+        t,
+        y,
+        f.model,
     )
 
 
@@ -164,7 +195,8 @@ def _fit_rate(data: FlightData, seg: Segment, axis: str, k_rp: float) -> IdentRo
     ok = np.isfinite(sp) & np.isfinite(rate)
     if ok.mean() < 0.95 or np.std(sp[ok]) < MOVES["rate"]:
         return None
-    f = fit_rate_subsystem(t[ok] - t[ok][0], sp[ok], rate[ok], k_rp)
+    t, sp, rate = t[ok], sp[ok], rate[ok]
+    f = fit_rate_subsystem(t - t[0], sp, rate, k_rp)
     return IdentRow(
         seg.name,
         "rate",
@@ -172,9 +204,13 @@ def _fit_rate(data: FlightData, seg: Segment, axis: str, k_rp: float) -> IdentRo
         seg.start,
         seg.end,
         {"gain": f.gain, "tau": f.tau},
-        {"gain": f.ci[0], "tau": f.ci[1]},
+        f.intervals,
         f.fit_percent,
         f.rmse,
+        f.whiteness,
+        t,
+        rate,
+        f.model,
     )
 
 
@@ -213,27 +249,51 @@ def identify_log(
     return rows
 
 
+def _estimate(row: IdentRow, name: str) -> str:
+    """A parameter and its interval [low, high], in its shown unit."""
+    k = SHOWN.get(name, 1.0)
+    iv = row.intervals[name]
+    if not iv.identified:
+        return f"{row.params[name] * k:.3g} (not identifiable)"
+    return f"{row.params[name] * k:.3g} [{iv.low * k:.3g}, {iv.high * k:.3g}]"
+
+
 def rows_table(rows: list[IdentRow]) -> str:
-    """The fits as a table like the paper's (with its ranges for comparison)."""
+    """The fits as a table like the paper's, each parameter with its 95 % interval, judged
+    against the paper's range by that interval; then each fit's residuals."""
     loop = rows[0].loop
-    names = list(rows[0].params)
-    head = ["stretch", "axis", *names, "fit [%]", "in paper's range"]
+    names = list(UNITS[loop])
+    head = ["stretch", "axis", *(f"{n} [{UNITS[loop][n]}]" for n in names), "fit [%]", "paper"]
     lines = []
     for r in rows:
-        cells = [r.stretch, r.axis]
-        for n in names:
-            cells.append(
-                f"{r.params[n]:.3g} ± {r.ci[n]:.2g}"
-                if math.isfinite(r.ci[n])
-                else f"{r.params[n]:.3g}"
-            )
-        cells += [f"{r.fit_percent:.0f}", "yes" if r.inside_paper() else "no"]
+        cells = [r.stretch, r.axis, *(_estimate(r, n) for n in names)]
+        cells += [f"{r.fit_percent:.0f}", r.verdict()]
         lines.append(cells)
     widths = [max(len(h), *(len(c[i]) for c in lines)) for i, h in enumerate(head)]
-    out = ["  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True))]
-    out += ["  ".join(c.ljust(w) for c, w in zip(cells, widths, strict=True)) for cells in lines]
-    paper = TABLES[loop]
-    ref = ", ".join(f"{n} {lo:g}-{hi:g}" for n, (lo, hi) in paper.items())
+    out = ["  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True)).rstrip()]
+    out += [
+        "  ".join(c.ljust(w) for c, w in zip(cells, widths, strict=True)).rstrip()
+        for cells in lines
+    ]
     table = "Table II" if loop == "speed" else "Table I"
-    out.append(f"({table}: {ref})")
+    ref = ", ".join(f"{n} {lo:g}-{hi:g}" for n, (lo, hi) in TABLES[loop].items())
+    out.append(
+        f"(95 % intervals; paper: the intervals against {table}'s ranges, {ref}: inside, "
+        "overlaps, outside)"
+    )
+    out += [f"{r.stretch} {r.axis}: {r.whiteness.text()}" for r in rows if r.whiteness]
     return "\n".join(out) + "\n"
+
+
+def plot_rows(rows: list[IdentRow], out: Path) -> list[Path]:
+    """Each fit's measured output against its model's, with the residuals' autocorrelation
+    (`plots.plot_fit`), into `out`; returns the PNG files."""
+    from groundstation.analysis.plots import plot_fit  # noqa: PLC0415 - matplotlib when asked
+
+    label = {"speed": "speed along the axis [m/s]", "rate": "body rate [rad/s]"}
+    written = []
+    for r in rows:
+        name = f"identify-{r.loop}-{r.stretch}-{r.axis}".replace(" ", "_")
+        title = f"{r.loop} loop, {r.stretch}, axis {r.axis}: fit {r.fit_percent:.0f} %"
+        written.append(plot_fit(name, r.t, r.measured, r.model, label[r.loop], title, out))
+    return written

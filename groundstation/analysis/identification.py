@@ -4,22 +4,31 @@ eq. 11 (Table I) and the speed transfer function STF(s) of eq. 13 (Table II) to 
 Both are output-error fits (as Matlab's prediction-error method does for these model
 structures): the model is simulated from the logged input and its parameters minimise the
 squared difference to the logged output (scipy.optimize.least_squares, several starts). Each
-parameter has a 95 % confidence interval from the fit's Jacobian, widened for residuals that
-are correlated in time (effective samples n (1 - r) / (1 + r), r their lag-one correlation):
-closed-loop flight data is never white; the quantile is Student's t of the effective
-degrees of freedom. Pure functions on arrays; used by `groundstation
-identify` on flight logs and by the simulator's calibration tests.
+parameter has a 95 % interval that allows for residuals correlated in time, on its logarithm
+where its sign is fixed (`intervals`), and each fit says how white its residuals are. Pure
+functions on arrays; used by `groundstation identify` on flight logs, by `tune` and by the
+simulator's calibration tests.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Any, cast
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy.optimize import least_squares
-from scipy.stats import t as student_t
+from scipy.signal import lfilter
+
+from groundstation.analysis.intervals import (
+    Interval,
+    Spread,
+    Whiteness,
+    fit_intervals,
+    ratio_interval,
+    whiteness,
+)
 
 __all__ = [
     "FopdtFit",
@@ -33,7 +42,7 @@ __all__ = [
 
 @dataclass(frozen=True)
 class FopdtFit:
-    """y = K / (tau s + 1) e^(-L s) u, fitted; `rmse` in the output's unit."""
+    """y = K / (tau s + 1) e^(-L s) (u - trim), fitted; `rmse` in the output's unit."""
 
     gain: float
     tau: float
@@ -41,8 +50,14 @@ class FopdtFit:
     rmse: float
     fit_percent: float
     """Matlab's fit: 100 (1 - |y - y_hat| / |y - mean(y)|)."""
-    ci: tuple[float, float, float] = (math.nan, math.nan, math.nan)
-    """Half-widths of the 95 % confidence intervals of gain, tau and delay."""
+    trim: float = math.nan
+    """The input that holds the output still (fitted with `trim`, else NaN)."""
+    intervals: dict[str, Interval] = field(default_factory=dict)
+    """95 % intervals of gain, tau, delay, trim (when fitted) and gain/tau (K/tau, the
+    acceleration per unit input: sharp where K and tau trade along a ridge)."""
+    whiteness: Whiteness | None = None
+    model: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """The model's output at the samples, for a plot against the measured."""
 
 
 @dataclass(frozen=True)
@@ -53,42 +68,57 @@ class RateFit:
     tau: float
     rmse: float
     fit_percent: float
-    ci: tuple[float, float] = (math.nan, math.nan)
-    """Half-widths of the 95 % confidence intervals of gain and tau."""
+    intervals: dict[str, Interval] = field(default_factory=dict)
+    """95 % intervals of gain and tau."""
+    whiteness: Whiteness | None = None
+    model: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
-def _half_widths(result: object) -> tuple[float, ...]:
-    """95 % confidence half-widths of a least-squares fit's parameters (NaN: not
-    identifiable), widened for residuals correlated in time."""
-    r = cast(Any, result)
-    res, jac = np.asarray(r.fun), np.asarray(r.jac)
-    n, p = jac.shape
-    if n <= p + 1:
-        return (math.nan,) * p
-    rho = float(np.corrcoef(res[:-1], res[1:])[0, 1]) if np.std(res) > 0 else 0.0
-    rho = min(max(rho if math.isfinite(rho) else 0.0, 0.0), 0.99)
-    # at least p + 2 (a short stretch of a slow disturbance would otherwise leave none):
-    # the t quantile of so few degrees of freedom widens the interval instead
-    n_eff = max(p + 2.0, n * (1.0 - rho) / (1.0 + rho))
-    s2 = float(res @ res) / (n - p)  # the residuals' variance; their correlation is n / n_eff
-    try:
-        cov = np.linalg.inv(jac.T @ jac) * s2 * (n / n_eff)
-    except np.linalg.LinAlgError:
-        return (math.nan,) * p
-    q = float(student_t.ppf(0.975, n_eff - p))  # 1.96 for many samples, 4.3 for two
-    return tuple(float(q * math.sqrt(v)) if v >= 0 else math.nan for v in np.diag(cov))
+@dataclass(frozen=True)
+class _Fit:
+    x: np.ndarray
+    intervals: list[Interval]
+    spread: Spread | None
+    rmse: float
+    fit_percent: float
+    whiteness: Whiteness
+    model: np.ndarray
+
+
+def _best_fit(
+    residual: Callable[[np.ndarray], np.ndarray],
+    starts: list[list[float]],
+    bounds: tuple[list[float], list[float]],
+    y: np.ndarray,
+    signed: tuple[bool, ...],
+) -> _Fit:
+    """The least-squares fit from the best of `starts`, with its intervals (`signed`: which
+    parameters may take either sign) and its residuals' whiteness."""
+    best: Any = None
+    for start in starts:
+        r = least_squares(residual, start, bounds=bounds)
+        if best is None or r.cost < best.cost:
+            best = r
+    assert best is not None  # starts is never empty
+    res = np.asarray(best.fun)
+    intervals, spread = fit_intervals(best.x, best.jac, res, signed, best.active_mask != 0)
+    return _Fit(
+        best.x,
+        intervals,
+        spread,
+        float(np.sqrt(np.mean(res**2))),
+        _fit_percent(y, y + res),
+        whiteness(res),
+        y + res,
+    )
 
 
 def _first_order(u: np.ndarray, dt: float, gain: float, tau: float, y0: float) -> np.ndarray:
-    """Exact ZOH response of K / (tau s + 1) to samples u, starting at y0."""
-    a = np.exp(-dt / tau)
-    y = np.empty_like(u)
-    state = y0
-    b = gain * (1.0 - a)
-    for i, ui in enumerate(u):
-        y[i] = state
-        state = a * state + b * ui
-    return y
+    """Exact ZOH response of K / (tau s + 1) to samples u, starting at y0:
+    y[0] = y0, y[i + 1] = a y[i] + K (1 - a) u[i]."""
+    a = math.exp(-dt / tau)
+    y, _ = lfilter([0.0, gain * (1.0 - a)], [1.0, -a], u, zi=[y0])
+    return np.asarray(y)
 
 
 def simulate_fopdt(
@@ -130,28 +160,29 @@ def fit_fopdt(
         bias = p[3] if trim else 0.0
         return simulate_fopdt(t, u - bias, p[0], p[1], p[2], y[0]) - y
 
-    best = None
     scale = np.std(y) / max(np.std(u), 1e-12)
     lo, hi = [-np.inf, 1e-3, 0.0], [np.inf, max_tau, max_delay]
     if trim:
         lo, hi = [*lo, -1.0], [*hi, 1.0]
-    for tau0 in (0.3, 1.0, 3.0):
-        for delay0 in (0.1, 0.5, 1.0):
-            start = [scale, tau0, delay0] + ([float(np.mean(u))] if trim else [])
-            r = least_squares(residual, start, bounds=(lo, hi))
-            if best is None or r.cost < best.cost:
-                best = r
-    assert best is not None  # nine starts were tried
-    k, tau, delay = best.x[:3]
-    y_hat = y + best.fun
-    gain_ci, tau_ci, delay_ci = _half_widths(best)[:3]
+    starts = [
+        [scale, tau0, delay0] + ([float(np.mean(u))] if trim else [])
+        for tau0 in (0.3, 1.0, 3.0)
+        for delay0 in (0.1, 0.5, 1.0)
+    ]
+    names = ("gain", "tau", "delay", "trim")[: 4 if trim else 3]
+    f = _best_fit(residual, starts, (lo, hi), y, (False, False, False, True)[: len(names)])
+    intervals = dict(zip(names, f.intervals, strict=True))
+    intervals["gain/tau"] = ratio_interval(f.x, f.spread, 0, 1)
     return FopdtFit(
-        float(k),
-        float(tau),
-        float(delay),
-        float(np.sqrt(np.mean(best.fun**2))),
-        _fit_percent(y, y_hat),
-        (gain_ci, tau_ci, delay_ci),
+        float(f.x[0]),
+        float(f.x[1]),
+        float(f.x[2]),
+        f.rmse,
+        f.fit_percent,
+        float(f.x[3]) if trim else math.nan,
+        intervals,
+        f.whiteness,
+        f.model,
     )
 
 
@@ -195,21 +226,17 @@ def fit_rate_subsystem(
     def residual(p: np.ndarray) -> np.ndarray:
         with np.errstate(over="ignore", invalid="ignore"):
             out = simulate_rate_loop(t, rate_sp, k_rp, p[0], p[1], rate[0]) - rate
-        return np.nan_to_num(out, nan=1e6, posinf=1e6, neginf=-1e6)  # an unstable guess
+        # an unstable guess: large, but never so large that its square overflows
+        return np.clip(np.nan_to_num(out, nan=1e6), -1e6, 1e6)
 
-    best = None
-    for gain0 in (5.0, 20.0, 60.0):
-        for tau0 in (0.0005, 0.003, 0.02):
-            r = least_squares(residual, [gain0, tau0], bounds=([0.1, 1e-4], [500.0, 0.5]))
-            if best is None or r.cost < best.cost:
-                best = r
-    assert best is not None  # nine starts were tried
-    gain, tau = best.x
-    gain_ci, tau_ci = _half_widths(best)
+    starts = [[g0, tau0] for g0 in (5.0, 20.0, 60.0) for tau0 in (0.0005, 0.003, 0.02)]
+    f = _best_fit(residual, starts, ([0.1, 1e-4], [500.0, 0.5]), rate, (False, False))
     return RateFit(
-        float(gain),
-        float(tau),
-        float(np.sqrt(np.mean(best.fun**2))),
-        _fit_percent(rate, rate + best.fun),
-        (gain_ci, tau_ci),
+        float(f.x[0]),
+        float(f.x[1]),
+        f.rmse,
+        f.fit_percent,
+        dict(zip(("gain", "tau"), f.intervals, strict=True)),
+        f.whiteness,
+        f.model,
     )

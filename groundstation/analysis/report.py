@@ -1,10 +1,12 @@
 """`groundstation report`: one or more flight logs judged as the paper judges its flights.
 
-For each log: its segments (`segments`), each segment's figures (`metrics`), the mission's
-checks again where the mission is known, and where the log ends if it was cut short. Then
-the plots (`plots`, the logs overlaid), a Markdown report embedding them with the tables,
-the same tables in the terminal, and `as_json` for scripts. Nothing is written next to the
-logs but the report's own directory.
+For each log: its segments (`segments`), each segment's figures (`metrics`) and what they
+hide in words (a lead, a level leg off its height), the mission's checks (as the flight
+judged them, from its summary.json; evaluated again on the log for a mission given with
+`--mission`), and where the log ends if it was cut short. Then the plots (`plots`, the logs
+overlaid, each under its label), a Markdown report embedding them with the tables, the same
+tables in the terminal, and `as_json` for scripts. Nothing is written next to the logs but
+the report's own directory.
 """
 
 from __future__ import annotations
@@ -15,9 +17,15 @@ from pathlib import Path
 from typing import Any
 
 from groundstation.analysis.flight_data import FlightData, load_flight
-from groundstation.analysis.metrics import SegmentMetrics, mission_checks, segment_metrics
+from groundstation.analysis.metrics import (
+    SegmentMetrics,
+    delay_text,
+    mission_checks,
+    notes,
+    segment_metrics,
+)
 from groundstation.analysis.plots import Flown, plot_all
-from groundstation.analysis.segments import find_segments
+from groundstation.analysis.segments import find_segments, mission_of
 from groundstation.mission.checks import CheckResult
 
 __all__ = ["LogReport", "analyse", "as_json", "markdown", "table"]
@@ -31,10 +39,15 @@ COLUMNS = (
     ("max h [m]", "max_h", "{:.3f}"),
     ("rms 3D [m]", "rms_3d", "{:.3f}"),
     ("max 3D [m]", "max_3d", "{:.3f}"),
+    ("max dz [m]", "max_v", "{:.3f}"),
     ("steady [m]", "steady_error", "{:.3f}"),
     ("overshoot [%]", "overshoot", "{:.1f}"),
-    ("delay [s]", "delay", "{:.2f}"),
+    ("delay [s]", "delay", "{:.3f}"),
+    ("rms dv [m/s]", "rms_speed", "{:.2f}"),
+    ("max dv [m/s]", "max_speed", "{:.2f}"),
+    ("v delay [s]", "speed_delay", "{:.3f}"),
 )
+"""The table's columns: header, metric, format (delays to the millisecond, as the checks)."""
 
 
 @dataclass
@@ -46,6 +59,13 @@ class LogReport:
     metrics: list[SegmentMetrics]
     checks: list[CheckResult] = field(default_factory=list)
     flown: Flown | None = None
+    checks_from: str = ""
+    """Where the checks come from: the flight's summary or the log evaluated again."""
+
+    @property
+    def notes(self) -> list[str]:
+        """What the numbers hide, in words."""
+        return [n for m in self.metrics for n in notes(m)]
 
     @property
     def ending(self) -> str:
@@ -61,19 +81,40 @@ class LogReport:
         return text
 
 
-def analyse(paths: list[Path], mission: Path | None = None) -> list[LogReport]:
-    """Read and judge each log (`LogError`, one line, for a log that cannot be)."""
+def _flown_checks(data: FlightData) -> list[CheckResult]:
+    """The checks as the flight judged them, from the summary.json beside the log (none if
+    it has none): the numbers `fly` printed."""
+    found = mission_of(data, None)
+    rows = found[1].get("checks") if isinstance(found, tuple) else None
+    out = []
+    for c in rows if isinstance(rows, list) else []:
+        try:
+            value = math.nan if c["value"] is None else float(c["value"])
+            out.append(CheckResult(c["segment"], c["check"], float(c["limit"]), value, c["unit"]))
+        except (KeyError, TypeError, ValueError):
+            return []  # not one of ours: evaluated again instead
+    return out
+
+
+def analyse(
+    paths: list[Path], mission: Path | None = None, labels: list[str] | None = None
+) -> list[LogReport]:
+    """Read and judge each log (`LogError`, one line, for a log that cannot be); `labels`
+    name the logs in the plots (default: their flight's directory, or their file)."""
     reports = []
     for i, path in enumerate(paths):
         data = load_flight(path)
         data.require("pos")
         segments, how, placed = find_segments(data, mission)
         metrics = [segment_metrics(data, s) for s in segments]
-        checks = mission_checks(data, *placed) if placed is not None else []
-        label = path.parent.name if path.name == "flight.tlog" else path.stem
-        reports.append(
-            LogReport(data, how, metrics, checks, Flown(data, label or f"log {i + 1}", segments))
+        checks, checks_from = (_flown_checks(data), "the flight (summary.json)")
+        if placed is not None and (mission is not None or not checks):
+            checks, checks_from = mission_checks(data, *placed), "the log, evaluated again"
+        label = (
+            labels[i] if labels else path.parent.name if path.name == "flight.tlog" else path.stem
         )
+        flown = Flown(data, label or f"log {i + 1}", segments)
+        reports.append(LogReport(data, how, metrics, checks, flown, checks_from if checks else ""))
     return reports
 
 
@@ -91,6 +132,17 @@ def _rows(r: LogReport) -> list[list[str]]:
     return rows
 
 
+def _measured(c: CheckResult) -> str:
+    """A check's measured value, a delay in words (a negative one is a lead)."""
+    if not math.isfinite(c.value):
+        return "n/a"
+    return delay_text(c.value) if c.check == "delay" else f"{c.value:.3f} {c.unit}"
+
+
+def _check_text(c: CheckResult) -> str:
+    return f"{_measured(c)} (limit {c.limit:g} {c.unit}) {'pass' if c.passed else 'FAIL'}"
+
+
 def table(reports: list[LogReport]) -> str:
     """The metrics and checks of every log, as plain text for the terminal."""
     out = []
@@ -101,12 +153,10 @@ def table(reports: list[LogReport]) -> str:
         widths = [max([len(h), *(len(row[i]) for row in rows)]) for i, h in enumerate(header)]
         out.append("  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True)))
         out.extend("  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)) for row in rows)
-        for c in r.checks:
-            verdict = "pass" if c.passed else "FAIL"
-            out.append(
-                f"check {c.segment} {c.check}: {c.value:.3f} {c.unit} "
-                f"(limit {c.limit:g} {c.unit}) {verdict}"
-            )
+        if r.checks:
+            out.append(f"checks, from {r.checks_from}:")
+        out.extend(f"check {c.segment} {c.check}: {_check_text(c)}" for c in r.checks)
+        out.extend(f"note: {n}" for n in r.notes)
         out.append("")
     return "\n".join(out).rstrip() + "\n"
 
@@ -124,14 +174,18 @@ def markdown(reports: list[LogReport], images: list[Path], out: Path) -> str:
         if r.checks:
             lines += [
                 "",
+                f"Checks, from {r.checks_from}:",
+                "",
                 "| check | segment | measured | limit | verdict |",
                 "|---|---|---|---|---|",
             ]
             lines += [
-                f"| {c.check} | {c.segment} | {c.value:.3f} {c.unit} | {c.limit:g} {c.unit} "
+                f"| {c.check} | {c.segment} | {_measured(c)} | {c.limit:g} {c.unit} "
                 f"| {'pass' if c.passed else '**FAIL**'} |"
                 for c in r.checks
             ]
+        if r.notes:
+            lines += ["", *(f"- {n}" for n in r.notes)]
         lines.append("")
     for image in images:
         lines += [f"![{image.stem}]({image.relative_to(out)})", ""]
@@ -151,6 +205,8 @@ def as_json(reports: list[LogReport]) -> list[dict[str, Any]]:
             "truncated": r.data.truncated,
             "segments_from": r.segments_from,
             "segments": [{k: clean(v) for k, v in m.row().items()} for m in r.metrics],
+            "notes": r.notes,
+            "checks_from": r.checks_from,
             "checks": [
                 {
                     "segment": c.segment,
@@ -167,10 +223,11 @@ def as_json(reports: list[LogReport]) -> list[dict[str, Any]]:
     ]
 
 
-def write_report(reports: list[LogReport], out: Path) -> Path:
-    """Plots and report.md into `out`; returns the Markdown file."""
+def write_report(reports: list[LogReport], out: Path, figure_numbers: bool = False) -> Path:
+    """Plots (PNG and PDF; `figure_numbers`: the paper's in their titles) and report.md into
+    `out`; returns the Markdown file."""
     flown = [r.flown for r in reports if r.flown is not None]
-    images = plot_all(flown, out) if flown else []
+    images = plot_all(flown, out, figure_numbers) if flown else []
     path = out / "report.md"
     path.write_text(markdown(reports, images, out), encoding="utf-8")
     return path

@@ -24,8 +24,8 @@ def add_analysis_parsers(sub: argparse._SubParsersAction) -> None:
         description="Judge flight logs (tlogs of this ground station, MAVProxy or "
         "QGroundControl) as the paper judges its flights: per segment the steady error, "
         "overshoot, delay and tracking error, the mission's checks again, plots like "
-        "Figs. 5-11 (several logs overlaid) and report.md. Segments come from the "
-        "flight's summary.json or --mission, else from the setpoints alone.",
+        "Figs. 5-11 (several logs overlaid; PNG and PDF) and report.md. Segments come from "
+        "the flight's summary.json or --mission, else from the setpoints alone.",
     )
     report.add_argument("logs", type=Path, nargs="+", metavar="LOG", help="tlog files")
     report.add_argument("--mission", type=Path, metavar="FILE", help="the mission flown")
@@ -35,6 +35,18 @@ def add_analysis_parsers(sub: argparse._SubParsersAction) -> None:
         metavar="DIR",
         help="where the plots and report.md go (default: report/ beside the first log)",
     )
+    report.add_argument(
+        "--label",
+        action="append",
+        metavar="NAME",
+        help="the name of a log in the plots' legends, once per log in their order "
+        "(default: the flight's directory, or the file's name)",
+    )
+    report.add_argument(
+        "--figure-numbers",
+        action="store_true",
+        help="name the paper's figure in each plot's title (Fig. 6 ...)",
+    )
     report.add_argument("--json", action="store_true", help="print JSON instead of the table")
     report.set_defaults(run=run_report)
 
@@ -43,7 +55,8 @@ def add_analysis_parsers(sub: argparse._SubParsersAction) -> None:
         help="fit the paper's loop models to a flight log (Tables I and II)",
         description="Fit the speed loop STF = K/(tau s + 1) e^(-L s) from attitude to "
         "speed (Table II) or the rate loop C = K_a/(tau s + 1) (Table I) to a flight log, "
-        "by output error, per excitation stretch and axis, with 95 % intervals. Fly "
+        "by output error, per excitation stretch and axis, with 95 % intervals that allow "
+        "for correlated residuals, judged against the paper's ranges. Fly "
         "missions/identify_speed.toml (or identify_rate.toml) to collect the data.",
     )
     identify.add_argument("log", type=Path, metavar="LOG", help="a tlog")
@@ -53,6 +66,13 @@ def add_analysis_parsers(sub: argparse._SubParsersAction) -> None:
     )
     identify.add_argument("--mission", type=Path, metavar="FILE", help="the mission flown")
     identify.add_argument("--k-rp", type=float, help="the rate loop's P gain, if not logged")
+    identify.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="also plot each fit, measured against model with the residuals' "
+        "autocorrelation, into DIR (PNG and PDF)",
+    )
     identify.add_argument("--json", action="store_true", help="print JSON instead of the table")
     identify.set_defaults(run=run_identify)
 
@@ -63,13 +83,17 @@ def run_report(args: argparse.Namespace) -> int:
     from groundstation.analysis.report import analyse, as_json, table, write_report
 
     started = time.perf_counter()
+    if args.label and len(args.label) != len(args.logs):
+        raise UsageError(
+            f"--label: {len(args.label)} given for {len(args.logs)} logs (one per log)"
+        )
     try:
-        reports = analyse(list(args.logs), args.mission)
+        reports = analyse(list(args.logs), args.mission, args.label)
     except LogError as exc:
         raise UsageError(str(exc)) from None
     out = args.out or args.logs[0].parent / "report"
     try:
-        path = write_report(reports, out)
+        path = write_report(reports, out, args.figure_numbers)
     except OSError as exc:
         raise UsageError(f"--out {out}: {exc.strerror or exc}") from None
     if args.json:
@@ -87,6 +111,7 @@ def run_identify(args: argparse.Namespace) -> int:
         RATE_AXES,
         SPEED_AXES,
         identify_log,
+        plot_rows,
         rows_table,
     )
 
@@ -99,8 +124,15 @@ def run_identify(args: argparse.Namespace) -> int:
         rows = identify_log(args.log, args.loop, args.axis, args.mission, args.k_rp)
     except LogError as exc:
         raise UsageError(str(exc)) from None
+    if args.out is not None:
+        try:
+            plots = plot_rows(rows, args.out)
+        except OSError as exc:
+            raise UsageError(f"--out {args.out}: {exc.strerror or exc}") from None
     if args.json:
         print(json.dumps([r.as_dict() for r in rows], indent=2))
     else:
         sys.stdout.write(rows_table(rows))
+        if args.out is not None:
+            print(f"plots: {', '.join(str(p) for p in plots)}")
     return EXIT_OK

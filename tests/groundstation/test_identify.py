@@ -7,53 +7,75 @@ from __future__ import annotations
 
 import json
 import math
+import time
 
 import numpy as np
 import pytest
 
 from groundstation.analysis.flight_identification import TABLES, identify_log
 from groundstation.analysis.identification import fit_fopdt, simulate_fopdt
+from groundstation.analysis.intervals import Interval, fit_intervals
 from groundstation.mission.schema import MissionError, parse_mission
 from groundstation.trajectories import Excite
 from tests.groundstation.analysis_helpers import ROOT, SYNTHETIC, groundstation
 
 
-def test_a_known_fopdt_is_recovered_with_intervals_that_hold_it():
-    """Over 20 noisy experiments the 95 % intervals hold the truth about 19 times."""
-    true = (12.0, 1.5, 0.6)
-    held = np.zeros(3)
-    for seed in range(20):
-        rng = np.random.default_rng(seed)
-        t = np.arange(0.0, 60.0, 0.1)
-        u = np.repeat(rng.choice([-0.1, 0.0, 0.1], size=len(t) // 50 + 1), 50)[: len(t)] + 0.02
-        y = simulate_fopdt(t, u - 0.02, *true) + rng.normal(0.0, 0.02, len(t))
-        f = fit_fopdt(t, u, y, trim=True)  # with a trim to find (wind)
-        held += [
-            abs(v - x) <= c for v, x, c in zip((f.gain, f.tau, f.delay), true, f.ci, strict=True)
-        ]
-        assert max(c / x for c, x in zip(f.ci, true, strict=True)) < 0.05
-        assert f.fit_percent > 90
-    assert np.all(held >= 17), held
+def _chirp_experiment(seed: int, rho: float, sd: float) -> tuple[np.ndarray, ...]:
+    """A flight's chirp stretch, synthetic: 48 s at 10 Hz from 1/32 to 1/4 Hz through a
+    known FOPDT with a trim, in AR(1) noise of lag-one correlation `rho`."""
+    t = np.arange(0.0, 48.0, 0.1)
+    phase = 2 * np.pi * (t / 32 + (1 / 4 - 1 / 32) * t**2 / (2 * t[-1]))
+    u = 0.08 * np.sin(phase) + TRUE["trim"]
+    rng = np.random.default_rng(seed)
+    w = rng.normal(0.0, sd, len(t) + 500)
+    noise = np.zeros(len(w))
+    for i in range(1, len(w)):
+        noise[i] = rho * noise[i - 1] + w[i]
+    y = simulate_fopdt(t, u - TRUE["trim"], TRUE["gain"], TRUE["tau"], TRUE["delay"])
+    return t, u, y + noise[500:]
 
 
-def test_intervals_in_correlated_noise_hold_the_truth_and_are_not_inflated_twice():
-    """Closed-loop residuals are strongly correlated (AR(1), r = 0.95 here): the intervals
-    widen by the effective sample count once. Counted twice, the gain's was 6x as wide."""
-    true = (12.0, 1.5, 0.6)
-    held, widths = np.zeros(3), []
-    for seed in range(20):
-        rng = np.random.default_rng(seed)
-        t = np.arange(0.0, 60.0, 0.02)
-        u = np.repeat(rng.choice([-0.1, 0.0, 0.1], size=len(t) // 250 + 1), 250)[: len(t)]
-        noise = np.zeros(len(t))
-        for i, w in enumerate(rng.normal(0.0, 0.02, len(t))[1:], start=1):
-            noise[i] = 0.95 * noise[i - 1] + w
-        f = fit_fopdt(t, u, simulate_fopdt(t, u, *true) + noise)
-        fitted = (f.gain, f.tau, f.delay)
-        held += [abs(v - x) <= c for v, x, c in zip(fitted, true, f.ci, strict=True)]
-        widths.append([c / x for c, x in zip(f.ci, true, strict=True)])
-    assert np.all(held >= 18), held
-    assert np.median(widths, axis=0)[0] < 0.06, np.median(widths, axis=0)
+TRUE = {"gain": 10.0, "tau": 1.0, "delay": 0.65, "trim": 0.02, "gain/tau": 10.0}
+
+
+@pytest.mark.parametrize(("rho", "sd"), [(0.97, 0.02), (0.0, 0.2)])
+def test_the_95_percent_intervals_hold_the_truth_about_95_times_in_100(rho, sd):
+    """The calibration of `identify`'s one method: 100 seeded synthetic chirps, correlated
+    noise as on a flight (fit about 84 %) and white (57 %). Measured: 93, 93, 94 and 97 %
+    for gain, tau, delay and K/tau in correlated noise; 94, 95, 92, 94 % in white (400
+    seeds: 91-96 %); the trim's 87 % in correlated noise, a constant being the least
+    sharp direction, is not asserted."""
+    started = time.perf_counter()
+    held = dict.fromkeys(("gain", "tau", "delay", "gain/tau"), 0)
+    for seed in range(100):
+        f = fit_fopdt(*_chirp_experiment(seed, rho, sd), trim=True)
+        for name in held:
+            held[name] += f.intervals[name].holds(TRUE[name])
+            assert not f.intervals[name].identified or f.intervals[name].low > 0
+    print(f"coverage in {rho} AR(1) noise: {held}")
+    assert all(88 <= n <= 99 for n in held.values()), held
+    assert time.perf_counter() - started < 30.0
+
+
+def test_an_interval_stays_positive_and_an_unfixed_parameter_says_so():
+    t, u, y = _chirp_experiment(0, 0.99, 0.05)  # a noisy stretch: wide, yet above zero
+    f = fit_fopdt(t, u, y, trim=True)
+    for name in ("gain", "tau", "delay"):
+        iv = f.intervals[name]
+        assert not iv.identified or 0 < iv.low < iv.high
+    jac = np.column_stack([np.ones(50), np.ones(50) * (1 + 1e-14)])  # two columns alike
+    found, _ = fit_intervals(
+        np.array([1.0, 2.0]),
+        jac,
+        np.random.default_rng(0).normal(size=50),
+        (False, False),
+        np.zeros(2, bool),
+    )
+    assert not any(iv.identified for iv in found)
+    assert Interval(1.0, 3.0).judge(0.5, 4.0) == "inside"
+    assert Interval(1.0, 3.0).judge(2.0, 4.0) == "overlaps"
+    assert Interval(1.0, 3.0).judge(4.0, 5.0) == "outside"
+    assert Interval(math.nan, math.nan).judge(0.0, 1.0) == "unidentified"
 
 
 def test_identify_recovers_the_synthetic_logs_model():
@@ -62,6 +84,24 @@ def test_identify_recovers_the_synthetic_logs_model():
     assert row.params["gain"] == pytest.approx(12.0, rel=1e-3)
     assert row.params["tau"] == pytest.approx(1.5, rel=1e-3)
     assert row.params["delay"] == pytest.approx(0.6, abs=1e-3)
+    assert row.params["gain/tau"] == pytest.approx(8.0, rel=1e-3)
+    assert row.params["trim"] == pytest.approx(0.0, abs=1e-3)  # the trim is returned
+
+
+def test_identify_prints_units_k_over_tau_and_the_residuals_and_plots_the_fit(tmp_path):
+    done = groundstation("identify", str(SYNTHETIC), "--loop", "speed", "--out", str(tmp_path))
+    assert done.returncode == 0, done.stderr
+    head = done.stdout.splitlines()[0]
+    for column in ("gain [m/s/rad]", "tau [s]", "delay [s]", "gain/tau [m/s^2/rad]", "trim [deg]"):
+        assert column in head
+    assert "Ljung-Box" in done.stdout and "Warning" not in done.stderr
+    assert (tmp_path / "identify-speed-step_4-x.pdf").stat().st_size > 5_000
+    (row,) = json.loads(
+        groundstation("identify", str(SYNTHETIC), "--loop", "speed", "--json").stdout
+    )
+    assert set(row["paper"]) == {"gain", "tau", "delay"} and row["whiteness"]["order"] >= 0
+    lo, hi = row["ci95"]["gain"]
+    assert lo <= row["params"]["gain"] <= hi
 
 
 def test_the_simulated_vehicle_identifies_inside_table_ii(flown):
@@ -91,6 +131,7 @@ def test_a_chirp_identifies_inside_table_ii_with_a_fit_of_70_percent(tmp_path):
     for r in rows:
         for name, (lo, hi) in TABLES["speed"].items():
             assert lo <= r["params"][name] <= hi, (name, r)
+            assert r["paper"][name] in ("inside", "overlaps", "unidentified"), r
         assert r["fit_percent"] >= 70.0, r
 
 
