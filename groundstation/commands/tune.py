@@ -1,14 +1,18 @@
 """`groundstation tune`: the Ziegler-Nichols experiment flown on a vehicle (`groundstation.
-tune`: the gain sweep or the relay, flown as a mission), the gains each rule gives, and with
---apply the rule's gains set on the vehicle. Exit status 0 gains found, 1 found but not
-applied, 2 bad input, 3 no result (no oscillation, a diverging vehicle, a gain not put back,
-a link failure).
+tune`: the gain sweep or the relay, flown as a mission), the gains each rule gives (a
+table, or `--json`; kept in the flight's summary.json, plotted beside it), with
+`--write-params` the rule's gains as a parameter file, and with --apply set on the vehicle.
+Exit status 0 gains found, 1 found but not applied, 2 bad input, 3 no result (no
+oscillation, a diverging vehicle, a gain not put back, a link failure).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import json
 import sys
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from groundstation.commands.args import (
@@ -24,6 +28,7 @@ if TYPE_CHECKING:
     from groundstation.flight.session import Session
     from groundstation.mission.runner import Progress
     from groundstation.mission.schema import Mission
+    from groundstation.tune.runners import ExperimentRunner
 
 RULE_NAMES = ("zn", "tyreus-luyben", "simc")
 """`groundstation.tune.rules.RULES`, named here so the parser needs no scipy."""
@@ -76,6 +81,18 @@ def add_tune_parser(sub: argparse._SubParsersAction) -> None:
         "position (default 0.3)",
     )
     tune.add_argument("--duration", type=float, help="seconds of relay (default 40)")
+    tune.add_argument(
+        "--json",
+        action="store_true",
+        help="print the result as JSON (the flight's own lines go to stderr)",
+    )
+    tune.add_argument(
+        "--write-params",
+        type=Path,
+        metavar="FILE",
+        help="write the rule's gains to FILE: a [controller] table for `sim --params`, and "
+        "the same as a mission's [params] lines",
+    )
     add_flight_options(tune)
     tune.set_defaults(run=run_tune)
 
@@ -83,8 +100,7 @@ def add_tune_parser(sub: argparse._SubParsersAction) -> None:
 def run_tune(args: argparse.Namespace) -> int:
     """`groundstation tune`: fly the sweep or the relay, compute the gains, maybe apply them."""
     from groundstation.tune.plans import SweepPlan, tune_mission, tune_plan
-    from groundstation.tune.results import tune_table
-    from groundstation.tune.runners import ExperimentRunner, RelayRunner, SweepRunner
+    from groundstation.tune.runners import RelayRunner, SweepRunner
 
     try:
         plan = tune_plan(
@@ -92,6 +108,10 @@ def run_tune(args: argparse.Namespace) -> int:
         )
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+    target = args.write_params
+    if target is not None and (target.is_dir() or not target.parent.is_dir()):
+        where = "is a directory" if target.is_dir() else "has no such directory"
+        raise UsageError(f"--write-params {target}: {where}")
     mission = tune_mission(plan, args.seed)
     runners: list[ExperimentRunner] = []
 
@@ -104,7 +124,8 @@ def run_tune(args: argparse.Namespace) -> int:
         runners.append(runner)
         return runner
 
-    status, result = fly_mission(args, mission, f"# tune {plan}\n", "<tune>", make)
+    with contextlib.redirect_stdout(sys.stderr) if args.json else contextlib.nullcontext():
+        status, result = fly_mission(args, mission, f"# tune {plan}\n", "<tune>", make)
     runner = runners[0] if runners else None
     if result is None or runner is None:
         return status
@@ -121,8 +142,38 @@ def run_tune(args: argparse.Namespace) -> int:
         why = result.reason or runner.problem or "the experiment was not flown"
         print(f"groundstation tune: {why}", file=sys.stderr)
         return EXIT_LINK
-    print(tune_table(runner.found, args.rule, args.loop, runner.applied))
+    _report(args, runner)
     if runner.refused:
         print(f"groundstation tune: {runner.refused}", file=sys.stderr)
         return EXIT_CHECK_FAILED
     return EXIT_OK if result.outcome.value == "completed" else EXIT_LINK
+
+
+def _report(args: argparse.Namespace, runner: ExperimentRunner) -> None:
+    """What was found: the table (or JSON), the plots beside the flight's log, and the
+    parameter file asked for."""
+    from groundstation.tune.param_file import write_param_file
+    from groundstation.tune.plots import plot_tune
+    from groundstation.tune.results import as_json, tune_table
+
+    found = runner.found
+    assert found is not None  # the caller returned otherwise
+    if args.json:
+        print(json.dumps(as_json(found, args.rule, args.loop, runner.applied), indent=2))
+    else:
+        print(tune_table(found, args.rule, args.loop, runner.applied))
+    said = print if not args.json else lambda line: print(line, file=sys.stderr)
+    tlog = runner.link.tlog
+    if tlog is not None:
+        try:
+            plots = plot_tune(found, args.loop, tlog.path.parent)
+            said(f"plots: {', '.join(str(p) for p in plots)}")
+        except OSError as exc:
+            print(f"groundstation tune: plots not written: {exc}", file=sys.stderr)
+    if args.write_params is not None:
+        gains = found.gains[args.rule]
+        try:
+            write_param_file(args.write_params, args.loop, args.rule, gains, found.oscillation)
+        except OSError as exc:
+            raise UsageError(f"--write-params {args.write_params}: {exc.strerror or exc}") from None
+        said(f"gains ({args.rule}) written to {args.write_params}")

@@ -102,6 +102,8 @@ class FlightLog:
                 mission_params=result.params_set,
                 mission_params_not_restored=result.params_kept,
             )
+            if result.experiment:
+                fields.update(experiment=result.experiment)
         self.finish(status=status, stream=self.record(stream) if stream else None, **fields)
 
     @staticmethod

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import Any
 
 import numpy as np
 
@@ -47,6 +48,9 @@ class FlightResult:
     params_kept: list[str] = field(default_factory=list)
     """The parameters not put back afterwards, the mission's or those an experiment set (a
     lost link, a refusal): the vehicle still has the flight's value."""
+    experiment: dict[str, Any] = field(default_factory=dict)
+    """What an experiment flown in the mission's place found (`tune`'s result, as JSON),
+    for the summary; empty for a mission."""
 
     @property
     def passed(self) -> bool:

@@ -1,12 +1,14 @@
 """What `groundstation tune` found: the ultimate gain and period from the experiment's record,
 the loop's first-order-plus-delay model fitted to it, every rule's gains and their predicted
-step (`rules`), and the table printed in the terminal.
+step (`rules`), and the table printed in the terminal or, for scripts and the flight's
+summary.json, the same as JSON (`as_json`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
+import math
+from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -28,7 +30,7 @@ from groundstation.tune.sources import Relay
 if TYPE_CHECKING:
     from groundstation.tune.runners import SweepRunner
 
-__all__ = ["TuneResult", "analyse_relay", "analyse_sweep", "tune_table"]
+__all__ = ["TuneResult", "analyse_relay", "analyse_sweep", "as_json", "tune_table"]
 
 REACH = 1.1
 """The sweep's K_cr is taken only this far past the highest gain flown, unless that gain's
@@ -113,17 +115,22 @@ def tune_table(
     """What the experiment found, each rule's gains and predicted step, in the terminal."""
     o = found.oscillation
     k, tau, delay = found.model
+    spread = (
+        f"K_cr +- {o.k_cr_sd:.3f}, T_cr +- {o.t_cr_sd:.2f} s (1 sd)"
+        if math.isfinite(o.k_cr_sd)
+        else f"T_cr +- {o.t_cr_sd:.2f} s (1 sd; K_cr's needs three gains)"
+    )
     if found.decays:
         lines = [
-            f"sweep: K_cr {o.k_cr:.3f}, T_cr {o.t_cr:.2f} s (from {o.periods} gains)",
+            f"sweep: K_cr {o.k_cr:.3f}, T_cr {o.t_cr:.2f} s (from {o.periods} gains); {spread}",
             "  gain " + " ".join(f"{d.gain:>6.3f}" for d in found.decays),
             "  decay" + " ".join(f"{-d.rate:>6.3f}" for d in found.decays) + "  [1/s]",
             "  T    " + " ".join(f"{d.period:>6.2f}" for d in found.decays) + "  [s]",
         ]
     else:
         lines = [
-            f"relay: K_cr {o.k_cr:.3f}, T_cr {o.t_cr:.2f} s ({o.periods} periods, spread "
-            f"{o.spread:.0%}, amplitude {o.amplitude:.3f})",
+            f"relay: K_cr {o.k_cr:.3f}, T_cr {o.t_cr:.2f} s ({o.periods} periods, amplitude "
+            f"{o.amplitude:.3f}); {spread}",
         ]
     if loop in PAPER:
         kp, tp = PAPER[loop]
@@ -147,3 +154,40 @@ def tune_table(
             "applied (read back): " + ", ".join(f"{n} = {v:.4g}" for n, v in applied.items())
         )
     return "\n".join(lines)
+
+
+def as_json(
+    found: TuneResult, rule: str, loop: str, applied: dict[str, float] | None = None
+) -> dict[str, Any]:
+    """What `tune_table` shows, for scripts and the summary (NaN and infinity as null)."""
+
+    def clean(v: Any) -> Any:
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, list | tuple):
+            return [clean(x) for x in v]
+        return v
+
+    k, tau, delay = found.model
+    steps = {
+        name: {"overshoot": s.overshoot, "rise_time": s.rise_time, "settling_time": s.settling_time}
+        for name, s in found.steps.items()
+    }
+    return clean(
+        {
+            "loop": loop,
+            "method": "sweep" if found.decays else "relay",
+            "rule": rule,
+            "ultimate": asdict(found.oscillation),
+            "paper": dict(zip(("k_cr", "t_cr"), PAPER[loop], strict=True))
+            if loop in PAPER
+            else None,
+            "model": {"gain": k, "tau": tau, "delay": delay, "fit_percent": found.model_fit},
+            "decays": [asdict(d) for d in found.decays],
+            "gains": {name: asdict(g) for name, g in found.gains.items()},
+            "steps": steps,
+            "applied": applied or {},
+        }
+    )

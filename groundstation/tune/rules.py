@@ -58,6 +58,12 @@ class Oscillation:
     spread: float
     """The standard deviation of the periods over their mean: the relay's cycles', or the
     sweep's last gains'."""
+    k_cr_sd: float = math.nan
+    """[same unit as K_cr] K_cr's standard deviation: from the relay's cycles' amplitudes, or
+    the sweep's line through its decay rates (NaN for a line through two gains)."""
+    t_cr_sd: float = math.nan
+    """[s] T_cr's: the periods' standard deviation (the relay's cycles, the sweep's last
+    gains)."""
 
 
 @dataclass(frozen=True)
@@ -109,12 +115,11 @@ def relay_oscillation(
     if a <= eps:
         raise ValueError("the oscillation is inside the relay's hysteresis")
     t_cr = float(np.median(periods))
+    k_cr = 4.0 * d / (math.pi * math.sqrt(a * a - eps * eps))
+    # dK/da = -K a / (a^2 - eps^2): the cycles' amplitudes spread into K_cr
+    k_sd = k_cr * a / (a * a - eps * eps) * float(np.std(amps))
     return Oscillation(
-        4.0 * d / (math.pi * math.sqrt(a * a - eps * eps)),
-        t_cr,
-        a,
-        len(periods),
-        float(np.std(periods) / t_cr),
+        k_cr, t_cr, a, len(periods), float(np.std(periods) / t_cr), k_sd, float(np.std(periods))
     )
 
 
@@ -152,7 +157,8 @@ def ultimate_from_sweep(decays: list[Decay]) -> Oscillation:
     if len(decays) < 2:
         raise ValueError("the sweep needs two gains at least")
     k = np.array([d.gain for d in decays])
-    slope = float(np.polyfit(k, [d.rate for d in decays], 1)[0])
+    rates = np.array([d.rate for d in decays])
+    slope, intercept = (float(c) for c in np.polyfit(k, rates, 1))
     if not slope > 0:
         raise ValueError(
             f"the oscillation did not die out more slowly at gain {k[-1]:g} than at "
@@ -166,7 +172,22 @@ def ultimate_from_sweep(decays: list[Decay]) -> Oscillation:
         last.amplitude,
         len(decays),
         float(np.std(periods) / np.mean(periods)),
+        _k_cr_sd(k, rates, slope, intercept, last.rate),
+        float(np.std(periods)),
     )
+
+
+def _k_cr_sd(
+    k: np.ndarray, rates: np.ndarray, slope: float, intercept: float, last: float
+) -> float:
+    """The standard deviation of K_cr = k_last - rate_last / slope: the scatter of the rates
+    about their line, in the last rate and in the slope (NaN with two gains, no scatter to
+    see)."""
+    if len(k) < 3:
+        return math.nan
+    s2 = float(np.sum((rates - (slope * k + intercept)) ** 2)) / (len(k) - 2)
+    var_slope = s2 / float(np.sum((k - k.mean()) ** 2))
+    return math.sqrt(s2 / slope**2 + (last / slope**2) ** 2 * var_slope)
 
 
 def fit_p_loop(

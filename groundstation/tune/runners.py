@@ -1,8 +1,9 @@
 """`groundstation tune`'s experiments flown: mission runners that fly the experiment in place
 of the tune mission's hold, watch it for divergence (a tilt, a swing, an excursion beyond the
 plan's limits: hold, then land, as Ctrl-C does) on top of every mission's checks, work out the
-gains (`results`) and, asked to, set them by the parameter protocol once the vehicle has
-landed, read back. None starts while the speed loop has a sweep's gains.
+gains (`results`, also kept in the flight's summary) and, asked to, set them by the
+parameter protocol once the vehicle has landed, read back. None starts while the speed loop
+has a sweep's gains.
 
 The sweep's gains go back before the vehicle lands, however the flight ends while the link
 holds: K_p first, after a calm under P alone, the integral limit last; a gain not put back
@@ -24,7 +25,7 @@ from groundstation.link.vehicle_link import CommandError, LinkLost, LinkState
 from groundstation.mission.runner import SWEPT_TI, Abort, MissionRunner, Phase, Progress
 from groundstation.mission.schema import Mission
 from groundstation.tune.plans import PARAMS, RelayPlan, SweepPlan
-from groundstation.tune.results import TuneResult, analyse_relay, analyse_sweep
+from groundstation.tune.results import TuneResult, analyse_relay, analyse_sweep, as_json
 from groundstation.tune.rules import Decay, next_sweep_gain
 from groundstation.tune.sources import (
     HAND_BACK,
@@ -119,6 +120,8 @@ class ExperimentRunner(MissionRunner):
                 self._apply_gains()
             except (Abort, CommandError, LinkLost) as exc:
                 self.refused = f"not applied: {exc}"
+        if self.found is not None:
+            result.experiment = as_json(self.found, self.rule, self.plan.loop, self.applied)
         return result
 
     def _apply_gains(self) -> None:

@@ -1,22 +1,29 @@
 """`tune` flown on the simulated vehicle: the sweep finds the paper's speed loop and applies
 it, puts the loop's gains back (also when it diverges, gives up, is aborted or a gain is not
-put back) and hands the loop back gently; the relay ends holding where the vehicle is and
-finds less; bad plans are refused in one line."""
+put back) and hands the loop back gently; its result persists (JSON, the summary, plots, a
+parameter file that the simulator's and the mission's loaders read back); the relay ends
+holding where the vehicle is and finds less; bad plans are refused in one line."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
 import pytest
 
+from common.param_schema import specs
 from groundstation.analysis.flight_data import load_flight
 from groundstation.flight.session import open_session
 from groundstation.link.vehicle_link import CommandError
+from groundstation.mission.schema import parse_mission
+from groundstation.tune.param_file import SIM_KEYS
 from groundstation.tune.plans import RelayPlan, SweepPlan, tune_mission
 from groundstation.tune.runners import RelayRunner, SweepRunner
+from sim.gains import ControllerGains
+from sim.params import SimParams
 from sim.server import ServerConfig
-from tests.groundstation.analysis_helpers import groundstation
+from tests.groundstation.analysis_helpers import ROOT, groundstation
 
 
 def _tune_line(stdout: str, method: str) -> tuple[float, float]:
@@ -39,15 +46,46 @@ def test_tune_finds_the_papers_speed_loop_and_applies_it(tmp_path):
     assert data.params["HB_VEL_P"] == pytest.approx(0.6 * k_cr, rel=1e-3)  # Z-N, applied
 
 
-def test_the_sweep_puts_the_loops_gains_back(tmp_path):
+def test_the_sweep_puts_the_loops_gains_back_and_its_result_persists(tmp_path):
+    params = tmp_path / "gains.toml"
     done = groundstation(
-        "tune", "--loop", "speed", "--speed", "max", "--seed", "2", "--log-dir", str(tmp_path)
-    )
+        "tune", "--loop", "speed", "--speed", "max", "--seed", "2", "--log-dir", str(tmp_path),
+        "--json", "--write-params", str(params),
+    )  # fmt: skip
     assert done.returncode == 0, done.stdout + done.stderr
-    data = load_flight(next(tmp_path.glob("*/flight.tlog")))
+    log = next(tmp_path.glob("*/flight.tlog"))
+    data = load_flight(log)
     # the last values the vehicle reported: the paper's speed PID, not the sweep's P alone
     assert (data.params["HB_VEL_P"], data.params["HB_VEL_TI"]) == pytest.approx((0.24, 1.25))
     assert data.params["HB_VEL_TD"] == pytest.approx(0.31)
+    # --json on stdout alone, and the same in the flight's summary
+    found = json.loads(done.stdout)
+    summary = json.loads((log.parent / "summary.json").read_text())
+    assert summary["experiment"] == found
+    ultimate = found["ultimate"]
+    assert 0 < ultimate["k_cr_sd"] < 0.3 * ultimate["k_cr"] and ultimate["t_cr_sd"] >= 0
+    assert len(found["decays"]) >= 3 and set(found["gains"]) == {"zn", "tyreus-luyben", "simc"}
+    for name in ("tune-decay", "tune-steps"):
+        assert (log.parent / f"{name}.pdf").stat().st_size > 5_000
+    # the file, read back by the simulator's loader and, as a mission's [params], by the
+    # mission's
+    zn = found["gains"]["zn"]
+    gains = SimParams.load(params).controller
+    assert (gains.vel_p, gains.vel_ti, gains.vel_td) == pytest.approx(
+        (zn["kp"], zn["ti"], zn["td"]), rel=1e-5
+    )
+    lines = [x[2:] for x in params.read_text().splitlines() if x.startswith("# HB_")]
+    text = (ROOT / "missions/smoke.toml").read_text()
+    at = text.index("[[segment]]")
+    mission = parse_mission(text[:at] + "[params]\n" + "\n".join(lines) + "\n" + text[at:], "m")
+    assert mission.params == pytest.approx(
+        {"HB_VEL_P": zn["kp"], "HB_VEL_TI": zn["ti"], "HB_VEL_TD": zn["td"]}, rel=1e-5
+    )
+
+
+def test_the_param_files_keys_are_the_simulators():
+    sim_keys = {s.px4_name: name for name, s in specs(ControllerGains).items() if s.px4_name}
+    assert {k: sim_keys[k] for k in SIM_KEYS} == SIM_KEYS
 
 
 SWEPT = ("HB_VEL_P", "HB_VEL_TI", "HB_VEL_TD", "HB_VEL_IMAX")

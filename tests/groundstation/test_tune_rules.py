@@ -192,3 +192,14 @@ def test_the_kicks_end_with_their_last_and_record_only_their_gain():
     assert max(east) == pytest.approx(0.3) and min(east) == pytest.approx(-0.3)
     assert not any(east[i] for i in range(len(times)) if times[i] > plan.rung_time)
     assert kicks.t[-1] <= plan.rung_time and len(kicks.t) == len(kicks.kick)
+
+
+def test_k_cr_and_t_cr_come_with_their_spread():
+    line = [
+        Decay(g, -0.5 + 1.25 * g + e, 2.4 + e, 0.1)
+        for g, e in ((0.2, 0.01), (0.3, -0.02), (0.35, 0.01))
+    ]
+    osc = ultimate_from_sweep(line)
+    assert osc.k_cr == pytest.approx(0.4, abs=0.03) and 0 < osc.k_cr_sd < 0.05
+    assert osc.t_cr_sd == pytest.approx(np.std([2.41, 2.38, 2.41]))
+    assert math.isnan(ultimate_from_sweep(line[:2]).k_cr_sd)  # no scatter seen in two
