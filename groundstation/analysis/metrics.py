@@ -159,7 +159,7 @@ def segment_metrics(data: FlightData, seg: Segment) -> SegmentMetrics:
     t, pos, ref = t[ok], pos[ok], ref[ok]
     nan = math.nan
     if len(t) == 0:
-        return SegmentMetrics(seg.name, seg.kind, seg.start, seg.end, 0, *([nan] * 7))
+        return SegmentMetrics(seg.name, seg.kind, seg.start, seg.end, 0, *(nan,) * 7)
     err_h = np.linalg.norm(pos[:, :2] - ref[:, :2], axis=1)
     err_3d = np.linalg.norm(pos - ref, axis=1)
     settle = seg.checks.settle if seg.checks is not None else min(SETTLE, seg.duration / 3.0)
