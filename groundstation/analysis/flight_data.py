@@ -64,6 +64,18 @@ class Series:
             out[:, k] = np.interp(t, self.t, self.v[:, k], left=np.nan, right=np.nan)
         return out
 
+    def held(self, t: np.ndarray) -> np.ndarray:
+        """The last sample at or before each of times `t` (NaN before the first, or past
+        the last by more than a second): a setpoint, which the vehicle holds until the next."""
+        t = np.asarray(t, float)
+        out = np.full((len(t), self.v.shape[1]), np.nan)
+        if len(self.t) == 0:
+            return out
+        i = np.searchsorted(self.t, t, side="right") - 1
+        ok = (i >= 0) & (t <= self.t[-1] + 1.0)
+        out[ok] = self.v[i[ok]]
+        return out
+
     def between(self, start: float, end: float) -> Series:
         """The samples with start <= t <= end."""
         keep = (self.t >= start) & (self.t <= end)

@@ -1,7 +1,8 @@
 """How well each segment was flown: the paper's figures of merit, from reference and response.
 
 Per segment, with the response (the vehicle's reported position and velocity) against the
-reference (the setpoints it was given) at the response's samples:
+reference (the setpoints it was given, each held until the next, as the vehicle holds it;
+interpolated between them where a time shift is fitted) at the response's samples:
 - tracking error: RMS and maximum, horizontal and 3D [m];
 - vertical error: the largest height off the reference [m] (a climb on a level leg);
 - steady error [m]: the final reference against the mean position over the last seconds (the
@@ -46,6 +47,8 @@ OFF_HEIGHT = 0.3
 """[m] A level segment flown further than this off its height is noted."""
 MOVING = 0.2
 """[m or m/s] A reference that varies less than this has no delay to measure."""
+GUARD = 0.03
+"""[s] A segment's last samples left out: the next segment's reference may begin there."""
 
 
 @dataclass(frozen=True)
@@ -135,8 +138,8 @@ def _crossing(t: np.ndarray, progress: np.ndarray, level: float) -> float:
 def _speed(data: FlightData, seg: Segment) -> tuple[float, float, float]:
     """RMS and maximum horizontal speed error [m/s], and the speed delay [s]."""
     resp = data.vel.between(seg.start, seg.end)
-    ref = data.ref_vel.at(resp.t)
-    ok = np.isfinite(ref[:, :2]).all(axis=1)
+    ref = data.ref_vel.held(resp.t)
+    ok = np.isfinite(ref[:, :2]).all(axis=1) & (resp.t < seg.end - GUARD)
     if ok.sum() < 2:
         return math.nan, math.nan, math.nan
     t, vel, ref = resp.t[ok], resp.v[ok, :2], ref[ok, :2]
@@ -154,8 +157,10 @@ def segment_metrics(data: FlightData, seg: Segment) -> SegmentMetrics:
     """The figures of one segment."""
     resp = data.pos.between(seg.start, seg.end)
     t, pos = resp.t, resp.v
-    ref = data.ref_pos.at(t)
-    ok = np.isfinite(ref).all(axis=1)
+    ref = data.ref_pos.held(t)
+    # not the last samples, where the reference may already be the next segment's (a
+    # step's jump, laid on the log's clock within a sample of the boundary)
+    ok = np.isfinite(ref).all(axis=1) & (t < seg.end - GUARD)
     t, pos, ref = t[ok], pos[ok], ref[ok]
     nan = math.nan
     if len(t) == 0:
