@@ -142,3 +142,30 @@ def test_the_synthetic_log_is_what_its_generator_writes(tmp_path):
     shutil.copy(ROOT / "tests/data/make_synthetic_tlog.py", copy)
     subprocess.run([sys.executable, str(copy)], check=True, capture_output=True, timeout=60)
     assert (tmp_path / "synthetic_flight.tlog").read_bytes() == SYNTHETIC.read_bytes()
+
+
+def test_a_paper_grade_report_of_the_ramps_names_what_the_numbers_hide(tmp_path):
+    done = groundstation(
+        "fly", str(ROOT / "missions/ramps.toml"), "--speed", "max", "--log-dir", str(tmp_path)
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    log = next(tmp_path.glob("*/flight.tlog"))
+    out = tmp_path / "rep"
+    args = ("report", str(log), "--out", str(out), "--label", "full model")
+    done = groundstation(*args, "--json")
+    assert done.returncode == 0, done.stderr
+    (report,) = json.loads(done.stdout)
+    fast = next(s for s in report["segments"] if s["name"] == "fast leg")
+    assert fast["level"] and fast["max_v"] > 0.3  # the climb at 5.7 m/s
+    assert 1.0 < fast["max_speed"] < 2.0 and 0.0 < fast["speed_delay"] < 1.0  # paper: 1.4
+    assert any("fast leg" in n and "off its height" in n for n in report["notes"])
+    assert report["checks_from"] == "the flight (summary.json)"
+    summary = json.loads((log.parent / "summary.json").read_text())
+    assert [c["value"] for c in report["checks"]] == [c["value"] for c in summary["checks"]]
+    leads = [c for c in report["checks"] if c["check"] == "delay" and c["value"] < 0]
+    text = groundstation(*args, "--figure-numbers").stdout
+    assert not leads or "a lead" in text
+    for name in ("altitude", "position", "speed", "attitude", "track", "error"):
+        assert (out / f"{name}.pdf").stat().st_size > 5_000
+    (r,) = analyse([log], labels=["full model"])
+    assert r.flown is not None and r.flown.label == "full model"
