@@ -6,7 +6,11 @@ reposition, mission), its backend (a kill reaches the motors even when the comma
 not start them) and its telemetry schedules (SET_MESSAGE_INTERVAL, REQUEST_MESSAGE). A
 command without a handler is UNSUPPORTED; the owner of the loop may add its own (the
 lockstep grant). NaN parameters mean "default" everywhere, as MAVSDK sends them
-(docs/px4-compat.md).
+(docs/px4-compat.md). Every other number is checked before it is used: an infinity, a
+coordinate off the globe, an altitude beyond `limits.FARTHEST` or a speed beyond the
+vehicle's limit is refused with DENIED and said, and changes nothing
+(tests/autopilot/test_boundaries.py sends each parameter of each command at NaN, the
+infinities, the float32 extremes and +-2^31).
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from autopilot.limits import FARTHEST
 from autopilot.outcomes import Event, Outcome
 from common.frames import yaw_ned_to_enu
 from common.mavlink.dialect import Message, Severity, mavlink
@@ -108,9 +113,7 @@ class CommandHandlers:
             M.MAV_CMD_DO_REPOSITION: self._reposition,
             M.MAV_CMD_DO_CHANGE_SPEED: self._change_speed,
             M.MAV_CMD_DO_FLIGHTTERMINATION: self._terminate,
-            M.MAV_CMD_DO_SET_MISSION_CURRENT: lambda a, ln: self.ep.commander.set_mission_current(
-                int(a.p(1)), self.ep.state
-            ),
+            M.MAV_CMD_DO_SET_MISSION_CURRENT: self._mission_current,
             M.MAV_CMD_MISSION_START: self._mission_start,
         }
 
@@ -126,15 +129,20 @@ class CommandHandlers:
         return Outcome(result, text)
 
     def _arm(self, a: CommandArgs, link: Link) -> Outcome:
+        if not (math.isfinite(a.p(1)) and round(a.p(1)) in (0, 1)):  # PX4: lroundf, 0 or 1
+            return self._refuse(M.MAV_RESULT_DENIED, f"Unsupported ARM_DISARM param: {a.p(1):g}")
         force = round(a.p(2)) == FORCE_MAGIC if math.isfinite(a.p(2)) else False
-        if a.p(1) >= 0.5:
+        if round(a.p(1)) == 1:
             return self.ep.commander.arm(self.ep.state, force)
         if force:
             self.ep.backend.disarm()  # a kill acts even on motors the commander did not start
         return self.ep.commander.disarm(self.ep.state, force)
 
     def _takeoff(self, a: CommandArgs, link: Link) -> Outcome:
-        return self.ep.commander.takeoff(self.ep.state, a.p(7))
+        alt = a.p(7)
+        if math.isinf(alt) or abs(alt - self.ep.origin[2]) > FARTHEST:  # (NaN: the default)
+            return self._refuse(M.MAV_RESULT_DENIED, f"Takeoff denied: altitude {alt:g} m")
+        return self.ep.commander.takeoff(self.ep.state, alt)
 
     def _set_mode(self, a: CommandArgs, link: Link) -> Outcome:
         if not (math.isfinite(a.p(1)) and int(a.p(1)) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED):
@@ -175,8 +183,25 @@ class CommandHandlers:
         alt = a.p(7)
         if a.is_int and a.frame in RELATIVE_FRAMES and math.isfinite(alt):
             alt += commander.home_alt_amsl
+        problem = self._beyond(lat, lon, alt)
+        speed = a.p(1)  # ground speed; NaN, -1 or 0: the default
+        if problem is None and speed > self.ep.backend.params.controller.vel_xy_max:
+            problem = f"speed {speed:g} m/s"
+        if problem is not None:
+            return self._refuse(M.MAV_RESULT_DENIED, f"Reposition denied: {problem}")
         yaw = yaw_ned_to_enu(a.p(4)) if math.isfinite(a.p(4)) else math.nan
-        return commander.reposition(self.ep.state, lat, lon, alt, yaw, a.p(1))
+        return commander.reposition(self.ep.state, lat, lon, alt, yaw, speed)
+
+    def _beyond(self, lat: float, lon: float, alt_amsl: float) -> str | None:
+        """Why a target (NaN: not given) is no place for this vehicle, or None."""
+        origin = self.ep.origin
+        if math.isinf(alt_amsl) or abs(alt_amsl - origin[2]) > FARTHEST:
+            return f"altitude {alt_amsl:g} m"
+        if math.isnan(lat):
+            return None
+        if not (abs(lat) <= 90 and abs(lon) <= 180):
+            return f"no such place ({lat:g}, {lon:g})"
+        return None  # however far: PX4 takes it too (its geofence, when on, would not)
 
     def _change_speed(self, a: CommandArgs, link: Link) -> Outcome:
         speed = a.p(2)
@@ -192,6 +217,12 @@ class CommandHandlers:
             self.ep.backend.disarm()
             return self.ep.commander.terminate()
         return Outcome(M.MAV_RESULT_ACCEPTED)
+
+    def _mission_current(self, a: CommandArgs, link: Link) -> Outcome:
+        seq = a.p(1)
+        if not math.isfinite(seq):  # no item's number (it reached int() and raised: #25)
+            return self._refuse(M.MAV_RESULT_DENIED, f"Mission item {seq:g} does not exist")
+        return self.ep.commander.set_mission_current(int(seq), self.ep.state)
 
     def _mission_start(self, a: CommandArgs, link: Link) -> Outcome:
         nav = self.ep.commander.nav

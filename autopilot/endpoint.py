@@ -257,7 +257,10 @@ class Px4Endpoint:
             self.send(self.telemetry.heartbeat(self.state), link)
 
     def _on_mission_set_current(self, msg: Message, link: Link) -> None:
-        self.commander.set_mission_current(msg.seq, self.state)
+        # answered with MISSION_CURRENT (the mission protocol's answer), or why not
+        if self.commander.set_mission_current(msg.seq, self.state).ok:
+            self.send(self.telemetry.mission_current(self.state), link)
+        self._announce()
 
     def _on_timesync(self, msg: Message, link: Link) -> None:
         if msg.tc1 == 0:

@@ -23,8 +23,14 @@ from sim.gains import ControllerGains
 from sim.rotation import euler_from_quat
 from sim.setpoint import KIND_ATTITUDE, KIND_LOCAL
 
-__all__ = ["SetpointLimits"]
+__all__ = ["FARTHEST", "FASTEST", "SetpointLimits"]
 
+FARTHEST = 10_000.0
+"""[m] No target of this vehicle's is farther than this from its origin, nor higher or lower:
+an offboard setpoint, a take-off altitude, a reposition or a mission item beyond is absurd
+and refused (the ground station bounds a mission file's coordinates the same)."""
+FASTEST = 50.0
+"""[m/s] Nor is any speed asked of it faster (its own limit, MPC_XY_VEL_MAX, is 20 at most)."""
 REPEAT_AFTER = 1.0
 """The least vehicle time between two notices of the same limit [s]."""
 

@@ -7,7 +7,9 @@ re-requests one that does not come within `ITEM_TIMEOUT` (up to `RETRIES` times)
 (sequence, frame, command, coordinates) and ends with MISSION_ACK; on MISSION_REQUEST_LIST it
 answers MISSION_COUNT and then each requested item. Only the mission type 0 is stored; fence
 and rally plans are answered as empty and refused on upload (AUTOPILOT_VERSION does not claim
-them). Time is passed in (`now`), so timeouts follow the vehicle's clock.
+them). Time is passed in (`now`), so timeouts follow the vehicle's clock. An item whose
+numbers are absurd (an altitude beyond `limits.FARTHEST`, an infinite speed) is refused with
+the MAV_MISSION_RESULT naming the field.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.limits import FARTHEST, FASTEST
 from common.frames import geodetic_to_local
 from common.mavlink.dialect import Message, mavlink
 
@@ -102,13 +105,20 @@ class MissionItem:
 
         A navigation command this vehicle cannot fly is refused; other commands (camera,
         gimbal, conditions) do not change the path and are accepted, then skipped in flight.
+        An altitude beyond `limits.FARTHEST`, either way, is refused too (a waypoint
+        however far away is a plan, as PX4 takes it: the geofence is the flight's).
         """
         if self.command < NAV_LAST and self.command not in NAV_COMMANDS:
             return "unsupported command"
+        speed = self.param2  # of DO_CHANGE_SPEED; NaN, -1: no change
+        if self.command == mavlink.MAV_CMD_DO_CHANGE_SPEED and (
+            math.isinf(speed) or speed > FASTEST
+        ):
+            return "invalid speed"
         if self.command in NAV_COMMANDS and self.command != mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             if self.frame not in GLOBAL_FRAMES:
                 return "unsupported frame"
-            if not math.isfinite(self.z):
+            if not (math.isfinite(self.z) and abs(self.z) <= FARTHEST):
                 return "invalid altitude"
             lat, lon = self.x * 1e-7, self.y * 1e-7
             if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
@@ -213,6 +223,7 @@ class MissionTransfer:
             codes = {
                 "unsupported command": mavlink.MAV_MISSION_UNSUPPORTED,
                 "unsupported frame": mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
+                "invalid speed": mavlink.MAV_MISSION_INVALID_PARAM2,
                 "invalid altitude": mavlink.MAV_MISSION_INVALID_PARAM7,
                 "invalid coordinates": mavlink.MAV_MISSION_INVALID_PARAM5_X,
             }

@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from autopilot.limits import FARTHEST, FASTEST
 from autopilot.vehicle_backend import VehicleState
 from common.frames import (
     Vector,
@@ -41,9 +42,9 @@ from sim.setpoint import attitude_setpoint, local_setpoint, rates_setpoint
 __all__ = ["MAX_POSITION", "decode_setpoint"]
 
 M = mavlink
-MAX_POSITION = 10_000.0
+MAX_POSITION = FARTHEST
 """[m] A setpoint farther from the origin is absurd for this vehicle."""
-MAX_SPEED = 50.0  # [m/s]
+MAX_SPEED = FASTEST  # [m/s]
 MAX_ACCEL = 50.0  # [m/s^2]
 MAX_YAW = 4 * math.pi  # [rad]
 MAX_YAW_RATE = 20.0  # [rad/s]

@@ -30,6 +30,10 @@ SETPOINTS = (
     "SET_ATTITUDE_TARGET",
 )
 """The offboard setpoint messages."""
+AHEAD_MAX_MS = 10_000
+"""[ms] In lockstep, a setpoint stamped farther ahead of the vehicle's time is refused (a
+ground station sends a grant's worth, 200 ms, ahead; one stamped 2^32 - 1 ms would wait
+49 days, and a flood of them would fill the memory)."""
 
 
 class SetpointIntake:
@@ -53,8 +57,13 @@ class SetpointIntake:
     def receive(self, msg: Message, link: Link) -> None:
         """An offboard setpoint: at once, or in lockstep at the time it is stamped with."""
         self.ep.counters.setpoints += 1
-        if self.stamped is not None and self.stamped.hold(msg, link, self.ep.now_ms):
-            return
+        if self.stamped is not None:
+            ahead = msg.time_boot_ms - self.ep.now_ms
+            if ahead > AHEAD_MAX_MS:
+                self._refuse(msg, f"stamped {ahead / 1000:g} s ahead of the vehicle's time")
+                return
+            if self.stamped.hold(msg, link, self.ep.now_ms):
+                return
         self.apply(msg)
 
     def apply_due(self) -> None:
@@ -68,9 +77,7 @@ class SetpointIntake:
         ep = self.ep
         sp = decode_setpoint(msg, ep.state, ep.origin, ep.commander.home_alt_amsl)
         if isinstance(sp, str):
-            ep.counters.refused += 1
-            ep.counters.setpoints_refused += 1
-            ep.complain(f"{msg.get_type()} {sp}")
+            self._refuse(msg, sp)
             return
         if ep.commander.mode == Px4Mode.OFFBOARD:  # what is flown, not what is primed
             cg = ep.backend.params.controller
@@ -79,6 +86,12 @@ class SetpointIntake:
                 ep.statustext(mavlink.MAV_SEVERITY_WARNING, notice)
         ep.commander.offboard_input(sp, ep.state.time)
         ep.counters.setpoints_applied += 1
+
+    def _refuse(self, msg: Message, why: str) -> None:
+        """Count a setpoint refused and say why (at most once a second)."""
+        self.ep.counters.refused += 1
+        self.ep.counters.setpoints_refused += 1
+        self.ep.complain(f"{msg.get_type()} {why}")
 
     def log_summary(self) -> None:
         """Log what became of the setpoints that came, if any did."""

@@ -51,6 +51,10 @@ SHANGHAI = (31.0252, 121.4337, 5.0)
 """Default home (latitude, longitude, altitude AMSL): Shanghai Jiao Tong University."""
 WAIT = 0.05
 """[s] Longest wait on the links before looking at the clock (and `stop()`) again."""
+GRANT_MAX_MS = 600_000
+"""[ms] The longest span one lockstep grant may ask for (a ground station grants 200 ms at a
+time): the vehicle handles no message while it runs a grant, so a grant of 2^31 ms (24 days)
+would leave it deaf for hours. Refused (DENIED), as is a grant of no number."""
 
 
 @dataclass
@@ -142,8 +146,10 @@ class VehicleServer:
             self.endpoint.poll()
 
     def _on_grant(self, args: CommandArgs, link: Link) -> Outcome | None:
-        target_ms = int(args.params[4]) if args.is_int else int(args.p(1))
-        self._grant = Grant(max(target_ms, self.vehicle.step_index), args.src, link)
+        target = args.params[4] if args.is_int else args.p(1)
+        if not math.isfinite(target) or target - self.vehicle.step_index > GRANT_MAX_MS:
+            return Outcome(mavlink.MAV_RESULT_DENIED, f"lockstep grant to {target:g} ms refused")
+        self._grant = Grant(max(int(target), self.vehicle.step_index), args.src, link)
         return None  # acknowledged when reached (at once if it is already there)
 
     def _lockstep_loop(self) -> None:

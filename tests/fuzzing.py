@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 from asctec.packets import PACKETS, CtrlInput, Waypoint
 from asctec.protocol import START, encode_frame
 from autopilot.endpoint import Px4Endpoint
-from common.mavlink.dialect import mavlink
+from common.mavlink.dialect import Message, mavlink
 from common.mavlink.links import Link
 from sim.backend import SimBackend
 from sim.vehicle import SimVehicle
@@ -55,6 +55,8 @@ HANDLED = (
 """Messages a PX4-like vehicle acts on: the ones worth filling with absurd values."""
 CLASSES = {cls.msgname: cls for cls in mavlink.mavlink_map.values()}
 ENCODER = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+DECODER = mavlink.MAVLink(None)
+DECODER.robust_parsing = True
 
 ABSURD_FLOATS = (math.nan, math.inf, -math.inf, 0.0, -0.0, 1e38, -1e38, 3.4e38, 1e-45)
 INT_RANGES = {
@@ -211,6 +213,28 @@ class EndpointRig:
         self.line.downlink += data
         self.serial_bytes += len(data)
         self._next()
+
+    def replies(self) -> list[Message]:
+        """What the endpoint sent this rig's socket since last asked (its telemetry too)."""
+        out: list[Message] = []
+        self._sock.setblocking(False)
+        try:
+            while True:
+                try:
+                    data = self._sock.recv(65536)
+                except BlockingIOError:
+                    break
+                out += [m for m in DECODER.parse_buffer(data) or [] if m.get_type() != "BAD_DATA"]
+        finally:
+            self._sock.setblocking(True)
+        return out
+
+    def exchange(self, data: bytes) -> list[Message]:
+        """One datagram, handled as the server loop handles it; what came back."""
+        self.replies()  # what was sent before is not an answer to this
+        self._sock.sendto(data, self._to)
+        self.endpoint.poll()
+        return self.replies()
 
     def answers(self) -> bool:
         """It still acts on a good command (a fresh request for AUTOPILOT_VERSION)."""
