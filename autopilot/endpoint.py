@@ -238,7 +238,9 @@ class Px4Endpoint:
             if handler is not None:
                 handler(msg, link)
             elif kind.startswith("MISSION_"):
-                self.mission.handle(msg, lambda reply: self.send(reply, link), self.state.time)
+                self.mission.handle(
+                    msg, lambda reply: self.send(reply, link), self.state.time, link
+                )
         except Exception:
             # a message no handler foresaw must not stop the vehicle's loop: said, counted
             # (SYS_STATUS errors_count4) and logged whole, so that it gets fixed

@@ -7,9 +7,14 @@ re-requests one that does not come within `ITEM_TIMEOUT` (up to `RETRIES` times)
 (sequence, frame, command, coordinates) and ends with MISSION_ACK; on MISSION_REQUEST_LIST it
 answers MISSION_COUNT and then each requested item. Only the mission type 0 is stored; fence
 and rally plans are answered as empty and refused on upload (AUTOPILOT_VERSION does not claim
-them). Time is passed in (`now`), so timeouts follow the vehicle's clock. An item whose
-numbers are absurd (an altitude beyond `limits.FARTHEST`, an infinite speed) is refused with
-the MAV_MISSION_RESULT naming the field.
+them). Time is passed in (`now`), so timeouts follow the vehicle's clock.
+
+An upload belongs to the (link, system, component) whose MISSION_COUNT began it: items from
+anyone else are ignored and counted (`ignored`), another MISSION_COUNT or MISSION_CLEAR_ALL
+is answered busy (MAV_MISSION_ERROR) while it runs, and its requests and ACK go to its owner
+only. A plan of more than `MAX_ITEMS` is refused with MAV_MISSION_NO_SPACE, as PX4 refuses
+one beyond its storage; an item whose numbers are absurd (an altitude beyond
+`limits.FARTHEST`, an infinite speed) with the MAV_MISSION_RESULT naming the field.
 """
 
 from __future__ import annotations
@@ -24,7 +29,7 @@ from autopilot.limits import FARTHEST, FASTEST
 from common.frames import geodetic_to_local
 from common.mavlink.dialect import Message, mavlink
 
-__all__ = ["MissionItem", "MissionTransfer", "item_target_enu"]
+__all__ = ["MAX_ITEMS", "MissionItem", "MissionTransfer", "item_target_enu"]
 
 ITEM_TIMEOUT = 0.2
 """Seconds to wait for a requested item before asking again (PX4: 0.25 s,
@@ -36,6 +41,12 @@ out in bench/lossy_transfers.py; 2, each a lost final ACK, at 0.2 s)."""
 RETRIES = 25
 """Re-requests of one item before the upload is given up: 5 s without it, as PX4 gives up
 after MAVLINK_MISSION_PROTOCOL_TIMEOUT_DEFAULT (5 s) with nothing received."""
+MAX_ITEMS = 500
+"""The most items a plan may have: a MISSION_COUNT beyond is answered MAV_MISSION_NO_SPACE,
+as PX4 answers a count beyond its storage (`current_max_item_count()` in
+mavlink_mission.cpp: NUM_MISSIONS_SUPPORTED of navigation.h, 2000 items on a flight
+controller's SD card, 50 on a memory-constrained board, 65534 in its simulator). 500 waypoints
+are hours of flight for a Hummingbird; 65,535 took 40 s and 27 MiB to upload (#27)."""
 
 NAV_COMMANDS = {
     mavlink.MAV_CMD_NAV_WAYPOINT,
@@ -139,6 +150,16 @@ def item_target_enu(
 
 Send = Callable[[Message], None]
 """Sends a MAVLink message back on the link the protocol runs on."""
+Peer = tuple[object, int, int]
+"""Who sent a message: (the link it came on, its system, its component)."""
+PROBLEM_RESULTS = {
+    "unsupported command": mavlink.MAV_MISSION_UNSUPPORTED,
+    "unsupported frame": mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
+    "invalid speed": mavlink.MAV_MISSION_INVALID_PARAM2,
+    "invalid altitude": mavlink.MAV_MISSION_INVALID_PARAM7,
+    "invalid coordinates": mavlink.MAV_MISSION_INVALID_PARAM5_X,
+}
+"""The MISSION_ACK result of each reason an item is refused for."""
 
 
 def _unsent(msg: Message) -> None:
@@ -152,102 +173,119 @@ class MissionTransfer:
         self.items: list[MissionItem] = []
         self._on_new_plan = on_new_plan
         self._upload: list[MissionItem | None] | None = None
-        self._peer: tuple[int, int] = (0, 0)
-        self._send: Send = _unsent  # the uploading peer's, while an upload runs
+        self._owner: Peer = (None, 0, 0)
+        """Who began the upload under way, or the last one."""
+        self._send: Send = _unsent  # the owner's, while an upload runs
         self._asked_seq = -1
         self._asked_at = 0.0
         self._tries = 0
         self.retries = 0
         """Items asked for again after a timeout (for tests and logs)."""
+        self.ignored = 0
+        """Mission messages ignored or answered busy because they came from another peer
+        than the owner of the upload under way."""
 
     @property
     def uploading(self) -> bool:
         """An upload is in progress."""
         return self._upload is not None
 
-    def _ack(self, send: Send, peer: tuple[int, int], result: int, mission_type: int = 0) -> None:
-        send(mavlink.MAVLink_mission_ack_message(peer[0], peer[1], result, mission_type))
+    def _ack(self, send: Send, peer: Peer, result: int, mission_type: int = 0) -> None:
+        send(mavlink.MAVLink_mission_ack_message(peer[1], peer[2], result, mission_type))
 
     def _request(self, seq: int, now: float) -> None:
         self._asked_seq, self._asked_at = seq, now
         self._send(
             mavlink.MAVLink_mission_request_int_message(
-                self._peer[0], self._peer[1], seq, mavlink.MAV_MISSION_TYPE_MISSION
+                self._owner[1], self._owner[2], seq, mavlink.MAV_MISSION_TYPE_MISSION
             )
         )
 
-    def handle(self, msg: Message, send: Send, now: float) -> None:
-        """Process one mission-protocol message from the peer (src system/component)."""
+    def _busy(self, who: Peer) -> bool:
+        """An upload runs, and `who` is not its owner."""
+        if self._upload is None or who == self._owner:
+            return False
+        self.ignored += 1
+        return True
+
+    def handle(self, msg: Message, send: Send, now: float, link: object = None) -> None:
+        """Process one mission-protocol message from its sender (system/component) on `link`
+        (any object naming the link it came on: uploads are tied to it)."""
         kind = msg.get_type()
-        peer = (msg.get_srcSystem(), msg.get_srcComponent())
+        who: Peer = (link, msg.get_srcSystem(), msg.get_srcComponent())
         mission_type = getattr(msg, "mission_type", 0)
         if kind == "MISSION_COUNT":
             if mission_type != mavlink.MAV_MISSION_TYPE_MISSION:
-                self._ack(send, peer, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)
-                return
-            self._peer, self._send = peer, send
-            if msg.count == 0:
-                self._finish([], send, peer)
-                return
-            self._upload = [None] * msg.count
-            self._tries = 0
-            self._request(0, now)
+                self._ack(send, who, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)
+            elif self._busy(who):  # PX4: "WPM: REJ. CMD: Busy"
+                self._ack(send, who, mavlink.MAV_MISSION_ERROR)
+            elif msg.count > MAX_ITEMS:
+                self._upload = None
+                self._ack(send, who, mavlink.MAV_MISSION_NO_SPACE)
+            else:
+                self._owner, self._send = who, send
+                if msg.count == 0:
+                    self._finish([])
+                    return
+                self._upload = [None] * msg.count
+                self._tries = 0
+                self._request(0, now)
         elif kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
-            self._receive_item(MissionItem.from_msg(msg), send, peer, now)
+            self._receive_item(MissionItem.from_msg(msg), mission_type, send, who, now)
         elif kind == "MISSION_REQUEST_LIST":
             count = len(self.items) if mission_type == mavlink.MAV_MISSION_TYPE_MISSION else 0
-            send(mavlink.MAVLink_mission_count_message(peer[0], peer[1], count, mission_type))
+            send(mavlink.MAVLink_mission_count_message(who[1], who[2], count, mission_type))
         elif kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
-            self._send_item(msg.seq, kind == "MISSION_REQUEST_INT", send, peer, mission_type)
+            self._send_item(msg.seq, kind == "MISSION_REQUEST_INT", send, who, mission_type)
         elif kind == "MISSION_CLEAR_ALL":
+            if self._busy(who):  # PX4: "WPM: IGN CLEAR CMD: Busy"
+                self._ack(send, who, mavlink.MAV_MISSION_ERROR, mission_type)
+                return
             if mission_type == mavlink.MAV_MISSION_TYPE_MISSION:
                 self.items = []
                 self._upload = None
                 self._on_new_plan([])
-            self._ack(send, peer, mavlink.MAV_MISSION_ACCEPTED, mission_type)
+            self._ack(send, who, mavlink.MAV_MISSION_ACCEPTED, mission_type)
 
     def _receive_item(
-        self, item: MissionItem, send: Send, peer: tuple[int, int], now: float
+        self, item: MissionItem, mission_type: int, send: Send, who: Peer, now: float
     ) -> None:
-        if self._upload is None and peer == self._peer and item.seq == len(self.items) - 1:
+        if self._upload is None and who == self._owner and item.seq == len(self.items) - 1:
             # the last item again after the upload ended: the ground station missed the
             # ACK; say it again, as PX4 does (mavlink_mission.cpp, state IDLE)
-            self._ack(send, peer, mavlink.MAV_MISSION_ACCEPTED)
+            self._ack(send, who, mavlink.MAV_MISSION_ACCEPTED)
             return
-        if self._upload is None or peer != self._peer:
-            return  # not uploading, or someone else: ignore as PX4 does
+        if self._upload is None:
+            return  # not uploading: ignore as PX4 does
+        if who != self._owner:
+            self.ignored += 1  # someone else's: ignored, as PX4 does ("partner id mismatch")
+            return
+        if mission_type != mavlink.MAV_MISSION_TYPE_MISSION:  # PX4: "Unexpected mission type"
+            self._ack(self._send, who, mavlink.MAV_MISSION_ERROR, mission_type)
+            return
         if item.seq != self._asked_seq:
             return  # a duplicate or an item we did not ask for yet
         problem = item.problem()
         if problem is not None:
-            codes = {
-                "unsupported command": mavlink.MAV_MISSION_UNSUPPORTED,
-                "unsupported frame": mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
-                "invalid speed": mavlink.MAV_MISSION_INVALID_PARAM2,
-                "invalid altitude": mavlink.MAV_MISSION_INVALID_PARAM7,
-                "invalid coordinates": mavlink.MAV_MISSION_INVALID_PARAM5_X,
-            }
             self._upload = None
-            self._ack(send, peer, codes[problem])
+            self._ack(self._send, who, PROBLEM_RESULTS[problem])
             return
         self._upload[item.seq] = item
         self._tries = 0
         if item.seq + 1 < len(self._upload):
             self._request(item.seq + 1, now)
         else:
-            self._finish([it for it in self._upload if it is not None], send, peer)
+            self._finish([it for it in self._upload if it is not None])
 
-    def _finish(self, items: list[MissionItem], send: Send, peer: tuple[int, int]) -> None:
+    def _finish(self, items: list[MissionItem]) -> None:
         self._upload = None
         self.items = items
         self._on_new_plan(items)
-        self._ack(send, peer, mavlink.MAV_MISSION_ACCEPTED)
+        self._ack(self._send, self._owner, mavlink.MAV_MISSION_ACCEPTED)
 
-    def _send_item(
-        self, seq: int, as_int: bool, send: Send, peer: tuple[int, int], mission_type: int
-    ) -> None:
+    def _send_item(self, seq: int, as_int: bool, send: Send, who: Peer, mission_type: int) -> None:
         if mission_type != mavlink.MAV_MISSION_TYPE_MISSION or not 0 <= seq < len(self.items):
-            self._ack(send, peer, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)
+            self._ack(send, who, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)
             return
         it = self.items[seq]
         x: float
@@ -258,8 +296,8 @@ class MissionTransfer:
             make, x, y = mavlink.MAVLink_mission_item_message, it.x * 1e-7, it.y * 1e-7
         send(
             make(
-                peer[0],
-                peer[1],
+                who[1],
+                who[2],
                 it.seq,
                 it.frame,
                 it.command,
@@ -282,7 +320,7 @@ class MissionTransfer:
             return
         if self._tries >= RETRIES:
             self._upload = None
-            self._ack(self._send, self._peer, mavlink.MAV_MISSION_OPERATION_CANCELLED)
+            self._ack(self._send, self._owner, mavlink.MAV_MISSION_OPERATION_CANCELLED)
             return
         self._tries += 1
         self.retries += 1
