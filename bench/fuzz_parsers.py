@@ -1,9 +1,11 @@
 """Fuzz every parser with 100,000 inputs each, seeded, and print what came of them (#12).
 
-    python -m bench.fuzz_parsers [--inputs 100000] [--only sim,bridge,serial,host,tlog]
+    python -m bench.fuzz_parsers [--inputs 100000] [--seed N] [--only sim,bridge,serial,host,tlog]
 
 The inputs are `tests/fuzzing.py`'s (random datagrams, mutated frames, frames with absurd
-values; noisy serial lines; damaged tlogs), drawn by hypothesis with a fixed seed. For each
+values; noisy serial lines; damaged tlogs), drawn by hypothesis from `--seed` (a random one
+if not given; printed first either way, so that a run that finds a fault can be replayed:
+the same seed, the same inputs, with the same hypothesis). For each
 parser: inputs, what its counters rejected, faults (exceptions caught by the endpoint's
 guard: must be 0), inputs no counter saw (must be 0), wall time. Then the paced simulated
 vehicle flooded with the same datagrams for 10 s: how far its 1 kHz loop fell behind real
@@ -14,12 +16,13 @@ from __future__ import annotations
 
 import argparse
 import logging
+import random
 import socket
 import threading
 import time
 from collections.abc import Callable
 
-from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import HealthCheck, Phase, given, seed, settings
 from hypothesis import strategies as st
 
 from asctec.protocol import HostStreamParser, VehicleStreamParser
@@ -37,12 +40,15 @@ from tests.fuzzing import (
 )
 
 
-def drive(strategy: st.SearchStrategy[bytes], n: int, each: Callable[[bytes], None]) -> float:
-    """Feed `n` seeded inputs to `each`; wall seconds taken."""
+def drive(
+    strategy: st.SearchStrategy[bytes], n: int, each: Callable[[bytes], None], draws: int
+) -> float:
+    """Feed `n` inputs drawn from seed `draws` to `each`; wall seconds taken."""
 
+    @seed(draws)
     @settings(
         max_examples=n,
-        derandomize=True,
+        derandomize=False,
         database=None,
         deadline=None,
         phases=[Phase.generate],
@@ -57,8 +63,8 @@ def drive(strategy: st.SearchStrategy[bytes], n: int, each: Callable[[bytes], No
     return time.perf_counter() - t0
 
 
-def endpoint(name: str, rig: EndpointRig, n: int) -> None:
-    wall = drive(mavlink_inputs(), n, rig.feed)
+def endpoint(name: str, rig: EndpointRig, n: int, draws: int) -> None:
+    wall = drive(mavlink_inputs(), n, rig.feed, draws)
     c = rig.endpoint.counters
     print(
         f"{name:8s} {rig.inputs:7d} inputs in {wall:6.1f} s: {c.bad_packets} bad packets, "
@@ -68,9 +74,9 @@ def endpoint(name: str, rig: EndpointRig, n: int) -> None:
     rig.close()
 
 
-def serial(n: int) -> None:
+def serial(n: int, draws: int) -> None:
     rig = bridge_rig()
-    wall = drive(serial_inputs(), n, rig.feed_serial)
+    wall = drive(serial_inputs(), n, rig.feed_serial, draws)
     assert rig.line is not None
     rig.line.run(2.0 + 3.0 * rig.serial_bytes / 5760, each=lambda _: rig.endpoint.tick())
     p = rig.line.link.parser.counters
@@ -83,7 +89,7 @@ def serial(n: int) -> None:
     rig.close()
 
 
-def host(n: int) -> None:
+def host(n: int, draws: int) -> None:
     parser = HostStreamParser()
     count = [0]
 
@@ -91,7 +97,7 @@ def host(n: int) -> None:
         count[0] += 1
         parser.feed(data)
 
-    wall = drive(command_inputs(), n, feed)
+    wall = drive(command_inputs(), n, feed, draws)
     c = parser.counters
     print(
         f"LLP side {count[0]:7d} inputs in {wall:6.1f} s: {c.messages} commands, "
@@ -99,7 +105,7 @@ def host(n: int) -> None:
     )
 
 
-def tlog(n: int) -> None:
+def tlog(n: int, draws: int) -> None:
     totals = [0, 0, 0, 0, 0]
 
     def read(data: bytes) -> None:
@@ -111,17 +117,18 @@ def tlog(n: int) -> None:
         totals[4] += reader.truncated
         VehicleStreamParser().feed(data)  # and the vehicle-side serial parser, for free
 
-    wall = drive(tlog_bytes() | mutated(tlog_bytes()) | st.binary(max_size=2000), n, read)
+    inputs = tlog_bytes() | mutated(tlog_bytes()) | st.binary(max_size=2000)
+    wall = drive(inputs, n, read, draws)
     print(
         f"tlog     {totals[0]:7d} inputs in {wall:6.1f} s: {totals[1]} records read, "
         f"{totals[2]} bad packets, {totals[3]} bytes skipped, {totals[4]} logs cut short"
     )
 
 
-def pace(seconds: float = 10.0, rate: float = 2000.0) -> None:
+def pace(draws: int, seconds: float = 10.0, rate: float = 2000.0) -> None:
     """The paced vehicle's loop while bad datagrams come at `rate` a second."""
     pool: list[bytes] = []
-    drive(mavlink_inputs(), 5000, pool.append)
+    drive(mavlink_inputs(), 5000, pool.append, draws)
     server = VehicleServer(ServerConfig(links=["udpin:127.0.0.1:0"], speed=1.0))
     to = ("127.0.0.1", server.host.links[0].local_port())
     thread = threading.Thread(target=server.run, daemon=True)
@@ -149,23 +156,26 @@ def pace(seconds: float = 10.0, rate: float = 2000.0) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--inputs", type=int, default=100_000)
+    parser.add_argument("--seed", type=int, help="of the draws (default: a random one)")
     parser.add_argument("--only", default="sim,bridge,serial,host,tlog,pace")
     args = parser.parse_args()
     logging.disable(logging.WARNING)  # the endpoint's complaints: the counters say it all
+    draws = args.seed if args.seed is not None else random.SystemRandom().randrange(2**32)
+    print(f"seed {draws} (replay: python -m bench.fuzz_parsers --seed {draws} ...)", flush=True)
     only = set(args.only.split(","))
     n = args.inputs
     if "sim" in only:
-        endpoint("sim", sim_rig(), n)
+        endpoint("sim", sim_rig(), n, draws)
     if "bridge" in only:
-        endpoint("bridge", bridge_rig(), n)
+        endpoint("bridge", bridge_rig(), n, draws)
     if "serial" in only:
-        serial(n)
+        serial(n, draws)
     if "host" in only:
-        host(n)
+        host(n, draws)
     if "tlog" in only:
-        tlog(n)
+        tlog(n, draws)
     if "pace" in only:
-        pace()
+        pace(draws)
 
 
 if __name__ == "__main__":

@@ -1,12 +1,17 @@
 """Bad bytes, seeded and bounded (#12): random datagrams, mutated frames and frames with
 absurd values at the MAVLink endpoint of the simulated vehicle and of the bridge, and
 damaged tlogs at the reader. Nothing escapes, every input is counted, and the vehicle still
-answers. `python -m bench.fuzz_parsers` runs 100,000 inputs per parser."""
+answers. `python -m bench.fuzz_parsers` runs 100,000 inputs per parser, from any seed.
+
+The draws here come from one fixed seed (`CI_SEED`, whatever the profile), so that a failure
+in CI comes from the change, not from the draw (with the pinned hypothesis: another version
+draws otherwise). Boundary values are not left to the draw: tests/autopilot/test_boundaries.py
+sends them all."""
 
 from __future__ import annotations
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, given, seed, settings
 from hypothesis import strategies as st
 
 from common.mavlink.tlog import TlogReader
@@ -19,6 +24,8 @@ from tests.fuzzing import (
     tlog_bytes,
 )
 
+CI_SEED = 25
+"""The seed of every draw in CI."""
 SHORT = settings(
     max_examples=400,
     deadline=None,
@@ -31,6 +38,7 @@ def test_an_endpoint_takes_bad_bytes_counts_them_and_still_answers(make):
     rig = make()
     try:
 
+        @seed(CI_SEED)
         @SHORT
         @given(mavlink_inputs())
         def feed(data: bytes) -> None:
@@ -49,6 +57,7 @@ def test_the_bridge_takes_a_noisy_serial_line_and_still_answers():
     rig = bridge_rig()
     try:
 
+        @seed(CI_SEED)
         @SHORT
         @given(serial_inputs())
         def feed(data: bytes) -> None:
@@ -68,6 +77,7 @@ def test_the_bridge_takes_a_noisy_serial_line_and_still_answers():
         rig.close()
 
 
+@seed(CI_SEED)
 @SHORT
 @given(tlog_bytes() | mutated(tlog_bytes()) | st.binary(max_size=2000))
 def test_the_tlog_reader_reads_what_it_can_of_any_bytes(data):
