@@ -52,6 +52,24 @@ class Variant:
         return f"{self.msg.get_type()}.{self.field}={self.value!r}"
 
 
+CLASSES = {cls.msgname: cls for cls in mavlink.mavlink_map.values()}
+
+
+def make(name: str, **fields: object) -> Message:
+    """Message `name` with `fields`, every other field 0 (text empty, arrays of zeros)."""
+    cls = CLASSES[name]
+    values = []
+    for fname, kind in zip(cls.fieldnames, cls.fieldtypes, strict=True):
+        length = cls.array_lengths[cls.ordered_fieldnames.index(fname)]
+        if fname in fields:
+            values.append(fields[fname])
+        elif kind == "char":
+            values.append(b"")
+        else:
+            values.append([0] * length if length else 0)
+    return cls(*values)
+
+
 def copy_with(msg: Message, **changes: object) -> Message:
     """A new message of the same type: `msg`'s fields, some changed."""
     # a text field's raw bytes: pymavlink keeps them beside the decoded text

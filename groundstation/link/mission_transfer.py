@@ -28,6 +28,11 @@ ANSWER_TIMEOUT = 0.5
 TRIES = 10
 """Sends of one message before the transfer is given up (at a fifth lost each way a round
 trip fails 36% of the time: all 10 fail once in 30,000)."""
+ANSWERS_PER_ITEM = 30
+"""An upload is given up after this many answers per item (and one more item's worth) without
+ending: more than the vehicle's own re-requests of one item (25), so a lossy link is not
+cut short, but a vehicle that asks for the same item for ever, or acknowledges every
+MISSION_COUNT without asking for an item, does not hold the ground station for ever."""
 MISSION = M.MAV_MISSION_TYPE_MISSION
 RESULTS = {
     value: entry.name.removeprefix("MAV_MISSION_").lower().replace("_", " ")
@@ -80,7 +85,8 @@ def _exchange(
     link: VehicleLink, msg: Message, answer: Callable[[Message], bool], what: str
 ) -> tuple[Message, int]:
     """Send `msg` until an answer that `answer` accepts comes; (the answer, resends)."""
-    reply, resent = link.exchange(msg, answer, ANSWER_TIMEOUT, TRIES)
+    ours = _ours(link)
+    reply, resent = link.exchange(msg, lambda m: answer(m) and ours(m), ANSWER_TIMEOUT, TRIES)
     if reply is None:
         raise MissionTransferError(f"{what}: no answer from the vehicle after {TRIES} tries")
     return reply, resent
@@ -88,6 +94,15 @@ def _exchange(
 
 def _mission(msg: Message, *kinds: str) -> bool:
     return msg.get_type() in kinds and getattr(msg, "mission_type", 0) == MISSION
+
+
+def _ours(link: VehicleLink) -> Callable[[Message], bool]:
+    """Addressed to this ground station (or to all): the vehicle's answers to another one's
+    transfer are not answers to ours."""
+    return lambda m: (
+        getattr(m, "target_system", 0) in (0, link.sysid)
+        and getattr(m, "target_component", 0) in (0, link.compid)
+    )
 
 
 def _refused(ack: Message, what: str) -> MissionTransferError:
@@ -100,7 +115,7 @@ def upload_plan(link: VehicleLink, items: list[PlanItem]) -> int:
     target = link.vehicle_id()
     msg: Message = M.MAVLink_mission_count_message(*target, len(items), MISSION)
     resent = 0
-    while True:
+    for _ in range(ANSWERS_PER_ITEM * (len(items) + 1)):
         reply, again = _exchange(
             link,
             msg,
@@ -117,6 +132,9 @@ def upload_plan(link: VehicleLink, items: list[PlanItem]) -> int:
         if not 0 <= reply.seq < len(items):
             raise MissionTransferError(f"mission upload: the vehicle asked for item {reply.seq}")
         msg = items[reply.seq].message(target, reply.seq)
+    raise MissionTransferError(
+        f"mission upload: no end after {ANSWERS_PER_ITEM * (len(items) + 1)} answers"
+    )
 
 
 def download_plan(link: VehicleLink) -> tuple[list[PlanItem], int]:

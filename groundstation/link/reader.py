@@ -100,6 +100,10 @@ class LinkReader:
         self._last_housekeeping = -math.inf
         self._packets = PacketCount()
         self.rtt_ms = math.nan
+        self.faults = 0
+        """Messages whose handling raised (a bug: logged with its traceback, the reader goes
+        on; before, a ValueError made a serial or TCP link reopen, anything else ended the
+        reader)."""
         self._reopen_delay = REOPEN_FIRST
         self._thread = threading.Thread(target=self._run, name="mavlink link", daemon=True)
         self._thread.start()
@@ -240,7 +244,7 @@ class LinkReader:
                 ready, _, _ = select.select([self._link.fileno()], [], [], SELECT_TIMEOUT)
                 if ready:
                     for msg in self._link.read():
-                        self._handle(msg)
+                        self._take(msg)
             except (OSError, ValueError) as exc:
                 self._reopen(exc)
             self._housekeeping()
@@ -291,6 +295,15 @@ class LinkReader:
             and now - self._last_heartbeat > HEARTBEAT_TIMEOUT
         ):
             self._set_state(LinkState.LOST)
+
+    def _take(self, msg: Message) -> None:
+        """Handle one message; one that no handler foresaw is counted and logged, and the
+        reader reads on (the endpoint does the same on the vehicle's side)."""
+        try:
+            self._handle(msg)
+        except Exception:
+            self.faults += 1
+            log.exception("%s from the vehicle: not handled", msg.get_type())
 
     def _stamp(self, msg: Message) -> float:
         clock = self.clock

@@ -6,6 +6,14 @@ link's reader thread, one message at a time. Frames change here, at the one boun
 the ground station's side: LOCAL_POSITION_NED, ATTITUDE and friends arrive NED/FRD and are
 kept as world ENU / body FLU (`common.frames`), like the trajectories they are compared with.
 Readers on other threads take `snapshot()`, a consistent copy.
+
+A vehicle can send any number (PX4's NaN, a bad radio's, a buggy one's): what cannot be taken
+is not, and is counted (`ignored`): a LOCAL_POSITION_NED or HOME_POSITION that is not a
+place (a NaN or infinity in it, a home off the globe) leaves the last good one in place, so
+that a watch judging the position is not blinded by a NaN; MAVLink's "unknown" values stay
+unknown (a battery at -1 % or above 100 %, a voltage of UINT16_MAX, a landed state this
+dialect does not have). tests/groundstation/test_telemetry_boundaries.py sends every field
+of every message decoded here at the extremes of its type.
 """
 
 from __future__ import annotations
@@ -27,6 +35,9 @@ __all__ = ["Position", "StatusText", "VehicleTelemetry"]
 
 M = mavlink
 TEXTS_KEPT = 200
+UNKNOWN_VOLTAGE = 2**16 - 1
+"""SYS_STATUS.voltage_battery when the vehicle does not know it (MAVLink: UINT16_MAX)."""
+LANDED_STATES = frozenset(s.value for s in LandedState)
 
 
 @dataclass(frozen=True)
@@ -75,6 +86,9 @@ class VehicleTelemetry:
     origin_lla: tuple[float, float, float] | None = None
     mission_current: int = -1
     mission_state: int = 0
+    ignored: int = 0
+    """Messages whose values could not be taken (a position of no number, a home off the
+    globe): the last good values stay."""
     position_time: float = math.nan  # when pos_enu was sampled (ground clock)
     heartbeat_time: float = math.nan
     texts: deque = field(default_factory=lambda: deque(maxlen=TEXTS_KEPT))
@@ -143,7 +157,10 @@ class VehicleTelemetry:
         self.armed = armed
         self.system_status = msg.system_status
 
-    def _on_local_position(self, msg: Message, now: float) -> Position:
+    def _on_local_position(self, msg: Message, now: float) -> Position | None:
+        if not all(map(math.isfinite, (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz))):
+            self.ignored += 1  # not a position: the last one stays
+            return None
         self.pos_enu = ned_to_enu((msg.x, msg.y, msg.z))
         self.vel_enu = ned_to_enu((msg.vx, msg.vy, msg.vz))
         self.position_time = now
@@ -158,26 +175,35 @@ class VehicleTelemetry:
         self.target_enu = ned_to_enu((msg.x, msg.y, msg.z))
 
     def _on_extended_state(self, msg: Message, now: float) -> None:
-        self.landed = LandedState(msg.landed_state)
+        known = msg.landed_state in LANDED_STATES
+        self.landed = LandedState(msg.landed_state) if known else LandedState.UNDEFINED
 
     def _on_gps(self, msg: Message, now: float) -> None:
         self.gps_fix = msg.fix_type
         self.satellites = msg.satellites_visible
 
     def _on_sys_status(self, msg: Message, now: float) -> None:
-        self.battery_voltage = msg.voltage_battery / 1000.0
-        if msg.battery_remaining >= 0:
-            self.battery_remaining = msg.battery_remaining / 100.0
+        volts = msg.voltage_battery
+        self.battery_voltage = math.nan if volts == UNKNOWN_VOLTAGE else volts / 1000.0
+        self._take_remaining(msg.battery_remaining)
         self.prearm_ok = bool(msg.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK)
 
     def _on_battery(self, msg: Message, now: float) -> None:
-        if msg.battery_remaining >= 0:
-            self.battery_remaining = msg.battery_remaining / 100.0
+        self._take_remaining(msg.battery_remaining)
+
+    def _take_remaining(self, percent: int) -> None:
+        """A battery's charge [%]: -1 is unknown, and so is anything beyond 0-100."""
+        if 0 <= percent <= 100:
+            self.battery_remaining = percent / 100.0
 
     def _on_home(self, msg: Message, now: float) -> None:
-        self.home_lla = (msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
-        self.home_enu = ned_to_enu((msg.x, msg.y, msg.z))
-        self.origin_lla = _origin_of(self.home_lla, self.home_enu)
+        lla = (msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
+        enu = ned_to_enu((msg.x, msg.y, msg.z))
+        origin = _origin_of(lla, enu) if np.all(np.isfinite(enu)) else (math.nan,) * 3
+        if not (_on_the_globe(lla) and _on_the_globe(origin)):
+            self.ignored += 1  # no home (nor origin): the last one stays
+            return
+        self.home_lla, self.home_enu, self.origin_lla = lla, enu, origin
 
     def _on_mission_current(self, msg: Message, now: float) -> None:
         self.mission_current = msg.seq
@@ -207,6 +233,11 @@ _DECODERS = {
     "STATUSTEXT": VehicleTelemetry._on_statustext,
 }
 """What each message updates (others are not kept)."""
+
+
+def _on_the_globe(lla: tuple[float, float, float]) -> bool:
+    """A latitude, longitude and altitude of a place (NaN: none)."""
+    return abs(lla[0]) <= 90 and abs(lla[1]) <= 180 and math.isfinite(lla[2])
 
 
 def _origin_of(
