@@ -5,6 +5,11 @@ with the natural ARM alignment made explicit (`x` pad bytes), so `pack()` gives 
 bytes the LLP sends and `unpack()` reads them back. Layouts, units and sizes are those of
 docs/asctec-protocol.md §1.6 and §1.8 (the manual's appendix, the CCNY copy).
 Used by the frame codec (`asctec.protocol`), the emulated LLP and the bridge.
+
+A field the bridge flies on has a plausible range (`Packet.PLAUSIBLE`: its documented range,
+or what the vehicle can physically report, with a wide margin); a packet with a field beyond
+it is no reading of the vehicle's, however right its CRC (a bit error the CRC missed, a
+firmware fault), and `implausible()` says which (the bridge drops it: `bridge.llp_link`).
 """
 
 from __future__ import annotations
@@ -66,6 +71,16 @@ class Packet:
     LAYOUT: ClassVar[str] = ""
     DESCRIPTOR: ClassVar[int] = 0
     REQUEST: ClassVar[int] = 0
+    PLAUSIBLE: ClassVar[dict[str, tuple[int, int]]] = {}
+    """(least, most) a field may read; fields not named: their whole C range."""
+
+    def implausible(self) -> str | None:
+        """Which field is beyond its plausible range, or None."""
+        for name, (lo, hi) in self.PLAUSIBLE.items():
+            value = getattr(self, name)
+            if not lo <= value <= hi:
+                return f"{type(self).__name__}.{name} = {value} (plausible {lo}..{hi})"
+        return None
 
     @classmethod
     def size(cls) -> int:
@@ -110,6 +125,9 @@ class LLStatus(Packet):
     LAYOUT: ClassVar[str] = "<hhhhbbbbhh"
     DESCRIPTOR: ClassVar[int] = 0x02
     REQUEST: ClassVar[int] = 0x0001
+    PLAUSIBLE: ClassVar[dict[str, tuple[int, int]]] = {
+        "battery_voltage_1": (0, 30_000),  # [mV]: no pack is negative, a 6S one is 25.2 V
+    }
     battery_voltage_1: int = 0  # [mV]
     battery_voltage_2: int = 0
     status: int = 0
@@ -151,6 +169,22 @@ class ImuCalcData(Packet):
     LAYOUT: ClassVar[str] = "<" + "i" * 6 + "h" * 6 + "i" * 14
     DESCRIPTOR: ClassVar[int] = 0x03
     REQUEST: ClassVar[int] = 0x0004
+    PLAUSIBLE: ClassVar[dict[str, tuple[int, int]]] = {
+        # documented -90000..90000 and 0..360000 [1/1000 deg]: a turn either way allowed
+        "angle_nick": (-180_000, 180_000),
+        "angle_roll": (-180_000, 180_000),
+        "angle_yaw": (-360_000, 360_000),
+        # raw 16-bit gyro counts (+-32768: +-506 deg/s), with margin
+        "angvel_nick": (-100_000, 100_000),
+        "angvel_roll": (-100_000, 100_000),
+        "angvel_yaw": (-100_000, 100_000),
+        "height": (-10_000_000, 10_000_000),  # [mm]: 10 km
+        "height_reference": (-10_000_000, 10_000_000),
+        # [mm/s]: 20 m/s, beyond any climb or sink of a Hummingbird (a fall from 10 m ends
+        # at 14 m/s); a climb rate beyond made the bridge's height absorb 84 km (#25)
+        "dheight": (-20_000, 20_000),
+        "dheight_reference": (-20_000, 20_000),
+    }
     angle_nick: int = 0
     angle_roll: int = 0
     angle_yaw: int = 0
@@ -187,6 +221,9 @@ class RcData(Packet):
     LAYOUT: ClassVar[str] = "<" + "H" * 16 + "Bx"
     DESCRIPTOR: ClassVar[int] = 0x15
     REQUEST: ClassVar[int] = 0x0008
+    PLAUSIBLE: ClassVar[dict[str, tuple[int, int]]] = {  # scaled 0..4095, with margin
+        f"out{i}": (0, 8191) for i in range(8)
+    }
     in0: int = 0
     in1: int = 0
     in2: int = 0
@@ -233,6 +270,13 @@ class GpsData(Packet):
     LAYOUT: ClassVar[str] = "<iiiiiiIIIIi"
     DESCRIPTOR: ClassVar[int] = 0x23
     REQUEST: ClassVar[int] = 0x0080
+    PLAUSIBLE: ClassVar[dict[str, tuple[int, int]]] = {
+        "latitude": (-900_000_000, 900_000_000),  # [deg 1e7]: on the globe
+        "longitude": (-1_800_000_000, 1_800_000_000),
+        "height": (-10_000_000, 10_000_000),  # [mm]: 10 km
+        "speed_x": (-50_000, 50_000),  # [mm/s]: 50 m/s
+        "speed_y": (-50_000, 50_000),
+    }
     latitude: int = 0
     longitude: int = 0
     height: int = 0

@@ -5,7 +5,10 @@ writing commands, and every error counted.
 (absent, busy, not a serial device). `LlpLink` keeps the latest packet of each kind with
 its arrival time; the link is lost when no good frame has come for `LOST_AFTER` seconds or
 `CRC_RUN` frames in a row failed their CRC, and found again after `FOUND_AFTER` seconds of
-good frames.
+good frames. A packet with a field beyond its plausible range (`Packet.implausible`: a
+climb rate of 2,000 km/s, a fix off the globe) is not kept: counted, said at most once a
+second, and the one before stays the latest (the line itself is fine: it still counts as a
+good frame).
 """
 
 from __future__ import annotations
@@ -103,10 +106,12 @@ class SerialCounters:
     write_errors: int = 0
     losses: int = 0
     reopens: int = 0
+    implausible: int = 0  # packets with a field beyond its plausible range, dropped
 
     def errors(self, parser: VehicleStreamParser) -> int:
-        """Every serial error: CRC and length errors, write errors, losses."""
-        return parser.counters.errors + self.write_errors + self.losses
+        """Every serial error: CRC and length errors, implausible packets, write errors,
+        losses."""
+        return parser.counters.errors + self.implausible + self.write_errors + self.losses
 
 
 class LlpLink:
@@ -127,6 +132,7 @@ class LlpLink:
         self._good_since: float | None = None
         self._crc_run = 0
         self._crc_seen = 0
+        self._said_implausible = -1e9
         self.lost = True
         self.imu_fresh = threading.Event()  # set when an IMU_CALCDATA arrives
         self._stop = threading.Event()
@@ -189,13 +195,24 @@ class LlpLink:
                     self._last_good = now
                     if self._good_since is None:
                         self._good_since = now
-                    if m.packet is not None:
+                    if m.packet is not None and self._plausible(m.packet, now):
                         self._latest[type(m.packet)] = (now, m.packet)
                         if isinstance(m.packet, ImuCalcData):
                             self.imu_fresh.set()
                 elif isinstance(m, Ack):
                     self.counters.acks += 1
                     self.ack_code = m.code
+
+    def _plausible(self, packet: Packet, now: float) -> bool:
+        """False (counted, said at most once a second) for a packet that is no reading."""
+        why = packet.implausible()
+        if why is None:
+            return True
+        self.counters.implausible += 1
+        if now - self._said_implausible >= 1.0:
+            self._said_implausible = now
+            log.warning("LLP packet dropped: %s (%d so far)", why, self.counters.implausible)
+        return False
 
     def latest(self, cls: type[P]) -> tuple[float, P] | None:
         """(arrival time, packet) of the newest packet of a kind, or None."""
@@ -236,8 +253,8 @@ class LlpLink:
             return (
                 f"{n.frames} frames, {n.acks} acks in; {n.commands} commands, {n.polls} "
                 f"polls out; {p.crc_errors} CRC errors, {p.length_errors} length errors, "
-                f"{p.garbage_bytes} bytes skipped, {n.write_errors} write errors, "
-                f"{n.losses} losses"
+                f"{p.garbage_bytes} bytes skipped, {n.implausible} implausible packets, "
+                f"{n.write_errors} write errors, {n.losses} losses"
             )
 
     @property

@@ -15,6 +15,7 @@ the vehicle's time moves only between groups of inputs, once per field.
 from __future__ import annotations
 
 import math
+import pickle
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
@@ -53,12 +54,12 @@ RATES_ONLY = 0x80
 # -- what the vehicle is, and what it takes -----------------------------------------------
 
 
-def snapshot(rig: EndpointRig) -> str:
-    """Everything an input could change, as text (NaN equals NaN there)."""
+def snapshot(rig: EndpointRig) -> bytes:
+    """Everything an input could change, as bytes (NaN equals NaN there)."""
     ep = rig.endpoint
     c = ep.commander
     nav = c.nav
-    return repr(
+    return pickle.dumps(
         (
             c.mode,
             c.arming.state,
