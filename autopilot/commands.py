@@ -129,10 +129,11 @@ class CommandHandlers:
         return Outcome(result, text)
 
     def _arm(self, a: CommandArgs, link: Link) -> Outcome:
-        if not (math.isfinite(a.p(1)) and round(a.p(1)) in (0, 1)):  # PX4: lroundf, 0 or 1
-            return self._refuse(M.MAV_RESULT_DENIED, f"Unsupported ARM_DISARM param: {a.p(1):g}")
+        action = a.p(1)  # PX4: lroundf(param1), 0 or 1 (0.5 arms, as it did here)
+        if not (math.isfinite(action) and -0.5 < action < 1.5):
+            return self._refuse(M.MAV_RESULT_DENIED, f"Unsupported ARM_DISARM param: {action:g}")
         force = round(a.p(2)) == FORCE_MAGIC if math.isfinite(a.p(2)) else False
-        if round(a.p(1)) == 1:
+        if action >= 0.5:
             return self.ep.commander.arm(self.ep.state, force)
         if force:
             self.ep.backend.disarm()  # a kill acts even on motors the commander did not start
