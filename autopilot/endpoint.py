@@ -250,7 +250,9 @@ class Px4Endpoint:
             if handler is not None:
                 handler(msg, link)
             elif kind.startswith("MISSION_"):
-                self.mission.handle(msg, lambda reply: self.send(reply, link), self.state.time)
+                self.mission.handle(
+                    msg, lambda reply: self.send(reply, link), self.state.time, link
+                )
         except Exception:
             # a message no handler foresaw must not stop the vehicle's loop: said, counted
             # (SYS_STATUS errors_count4) and logged whole, so that it gets fixed
@@ -271,7 +273,10 @@ class Px4Endpoint:
             self.send(self.telemetry.heartbeat(self.state), link)
 
     def _on_mission_set_current(self, msg: Message, link: Link) -> None:
-        self.commander.set_mission_current(msg.seq, self.state)
+        # answered with MISSION_CURRENT (the mission protocol's answer), or why not
+        if self.commander.set_mission_current(msg.seq, self.state).ok:
+            self.send(self.telemetry.mission_current(self.state), link)
+        self._announce()
 
     def _on_timesync(self, msg: Message, link: Link) -> None:
         if msg.tc1 == 0:
