@@ -40,7 +40,7 @@ from groundstation.link.vehicle_link import CommandError, LinkLost, LinkState
 from groundstation.mission.checks import evaluate
 from groundstation.mission.schema import Mission
 
-__all__ = ["MissionRunner", "Phase"]
+__all__ = ["MissionRunner", "Phase", "takeoff_timeout"]
 
 log = logging.getLogger("hummingbird.mission")
 M = mavlink
@@ -50,6 +50,8 @@ LOCKSTEP_TICK = 0.2
 """[s] The step in lockstep: the vehicle is granted this much time at once, with the
 setpoints for it stamped ahead (a round trip per grant is the cost of fast mode)."""
 PREFLIGHT_TIMEOUT = 30.0
+TAKEOFF_TOLERANCE = 0.3
+"""[m] The take-off is done once the vehicle holds (AUTO.LOITER) this close to the height."""
 TELEMETRY = (M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, M.MAVLINK_MSG_ID_ATTITUDE)
 """Streamed at the mission's telemetry rate (the paper logged at 50 Hz)."""
 STATUS = (
@@ -65,6 +67,12 @@ SWEPT_TI = 1e4
 integral limit of 0, the mark of the speed loop's gains as a gain sweep flies them."""
 SWEPT_MARKS = (("HB_VEL_TI", SWEPT_TI), ("HB_VEL_IMAX", 0.0))
 """(parameter, value) that together say the speed loop has a sweep's gains, not its own."""
+
+
+def takeoff_timeout(height: float) -> float:
+    """[s] How long a take-off to `height` [m] may take before the flight fails: a climb at
+    half a metre a second, and a margin."""
+    return height / 0.5 + 15.0
 
 
 class Phase(Enum):
@@ -310,14 +318,13 @@ class MissionRunner:
         self._home = tel.armed_at_enu.copy()
         self._check_abort()  # (armed on the ground: the abort lands, and so disarms)
         self.link.takeoff()
-        climb_time = self.mission.height / 0.5 + 15.0
         self._wait(
             lambda: (
                 tel.mode == Px4Mode.LOITER
                 and tel.landed != LandedState.ON_GROUND
-                and abs(tel.pos_enu[2] - self._home[2] - self.mission.height) < 0.3
+                and abs(tel.pos_enu[2] - self._home[2] - self.mission.height) < TAKEOFF_TOLERANCE
             ),
-            climb_time,
+            takeoff_timeout(self.mission.height),
             "take-off to the mission height",
             abortable=True,
         )

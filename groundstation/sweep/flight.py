@@ -1,30 +1,35 @@
 """One task of a sweep: a chunk of runs flown together by the batched simulator.
 
-Each vehicle starts hovering at the mission path's start (the take-off is not the sweep's
-subject), holds it for `LEAD_IN` seconds while its estimator settles, then flies the path
-with the setpoints a ground station streams (position, velocity, acceleration and yaw at the
-mission's setpoint rate). Its reported position is sampled at that rate and judged by the
-mission's own checks (`groundstation.mission.checks`), with the tracking metrics over the
-whole path. A task is a plain picklable value and `fly_task` a plain function, so a process
-pool or a Dask worker runs it the same way; it loads the simulator when called.
+Each run flies what `groundstation fly` flies with the mission on the simulated vehicle, its
+seed and its parameters: the boot on the ground, the take-off, the lead-in and the path, with
+the setpoints at the moments `fly` streams them (`groundstation.sweep.timeline`), and its
+reported position, sampled when `fly` receives it, is judged by the mission's own checks
+(`groundstation.mission.checks`), with the tracking metrics over the whole path. A task is a
+plain picklable value and `fly_task` a plain function, so a process pool or a Dask worker
+runs it the same way; it loads the simulator when called. `fly_recorded` flies one run and
+keeps its time series, for its log (`groundstation.sweep.run_log`).
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from groundstation.mission.checks import evaluate
 from groundstation.mission.schema import Mission, parse_mission
 from groundstation.sweep.spec import Run
+from groundstation.sweep.timeline import Timeline
 
-__all__ = ["LEAD_IN", "Task", "fly_task"]
+if TYPE_CHECKING:
+    from sim.vehicle import Model
 
-LEAD_IN = 5.0
-"""[s] Hover at the path's start before it begins."""
+__all__ = ["RunRecord", "Task", "fly_recorded", "fly_task"]
+
+GAINS = {"controller": "controller_gains", "estimator": "estimator_gains"}
+"""The kernel's records that a mission's [params] can reach (MAVLink names are given to the
+gains and the commander's settings only), by their parameter sections."""
 
 
 @dataclass(frozen=True)
@@ -38,73 +43,142 @@ class Task:
     runs: tuple[Run, ...]
 
 
-def _vehicles(task: Task, mission: Mission, start: np.ndarray, yaw: float) -> list:
-    from groundstation.flight.session import sim_params  # noqa: PLC0415
-    from groundstation.sweep.params import with_mission_params, with_values  # noqa: PLC0415
-    from sim.params import SimParams  # noqa: PLC0415
-    from sim.reduced import ReducedParams  # noqa: PLC0415
-    from sim.vehicle import SimVehicle  # noqa: PLC0415
+@dataclass(frozen=True)
+class RunRecord:
+    """One run's flight as the ground station would have received it: the samples of its
+    estimate (at the telemetry rate, times in s since the boot) and its moments."""
 
-    base = sim_params(SimParams(), mission.vehicle.wind, mission.vehicle.gps_noise)
-    base = with_mission_params(base, mission.params)
-    out = []
-    for run in task.runs:
-        params, reduced = with_values(base, ReducedParams(), run.values)
-        out.append(
-            SimVehicle(
-                params,
-                seed=run.seed,
-                model="reduced" if task.model == "reduced" else "full",
-                position=(float(start[0]), float(start[1]), float(start[2])),
-                yaw=yaw,
-                airborne=True,
-                reduced_params=reduced,
-            )
+    t: np.ndarray
+    pos: np.ndarray  # world ENU [m]
+    vel: np.ndarray  # [m/s]
+    euler: np.ndarray  # roll, pitch, yaw [rad]
+    omega: np.ndarray  # body rates FLU [rad/s]
+    home: np.ndarray
+    """Where it armed; the path is relative to it."""
+    climbed: float
+    """[s] When its climb ended (AUTO.LOITER); NaN if it never did."""
+    start: float
+    """[s] When its path began (OFFBOARD); NaN if it never did."""
+
+
+class _Flight:
+    """A task's batch flown to the end of every run's path, its samples kept."""
+
+    def __init__(self, task: Task, mission: Mission, record: bool) -> None:
+        from groundstation.sweep.params import run_params  # noqa: PLC0415
+        from sim.batch import VehicleBatch  # noqa: PLC0415
+        from sim.vehicle import SimVehicle  # noqa: PLC0415
+
+        model: Model = "reduced" if task.model == "reduced" else "full"
+        params = [run_params(mission, run.values) for run in task.runs]
+        vehicles = [
+            SimVehicle(booted, seed=run.seed, model=model, reduced_params=reduced)
+            for run, (booted, _, reduced) in zip(task.runs, params, strict=True)
+        ]
+        self.params = params
+        self.batch = VehicleBatch(vehicles, threads=1)  # one task per core: the pool spreads
+        self.timeline = Timeline(mission, params[0][1].commander, len(vehicles))
+        self.fields = ("pos", "vel", "euler", "omega") if record else ("pos",)
+        self.times: list[int] = []
+        self.samples: dict[str, list[np.ndarray]] = {name: [] for name in self.fields}
+
+    def fly(self) -> None:
+        batch, timeline = self.batch, self.timeline
+        arm, now = timeline.arm_ms, 0
+        while not timeline.finished(now):
+            after = timeline.next_event(now)
+            batch.step(after - now)
+            now = after
+            est = batch.est["pos"]
+            if now > arm:
+                batch.ctrl["armed"] = 1.0  # the commander's, from its first tick after the arm
+                timeline.tick_at(now, est)
+                batch.set_setpoint(timeline.setpoints)
+            if timeline.sampled(now):
+                self.times.append(now)
+                for name in self.fields:
+                    self.samples[name].append(batch.est[name].copy())
+                timeline.latest = est.copy()
+            if now >= arm and now % timeline.look_ms == 0:
+                timeline.look(now, batch.ctrl["landed"] != 0.0)
+            if now == arm:
+                timeline.arm(est, batch.est["euler"][:, 2])
+                self._set_mission_params()
+
+    def _set_mission_params(self) -> None:
+        """The mission's [params], which `fly` sets just before it arms."""
+        from common.param_schema import to_record  # noqa: PLC0415
+
+        for i, (booted, flown, _) in enumerate(self.params):
+            for section, name in GAINS.items():
+                if getattr(booted, section) != getattr(flown, section):
+                    getattr(self.batch.arrays, name)[i] = to_record(getattr(flown, section))[0]
+
+    def stacked(self) -> None:
+        """The samples as arrays (samples, vehicles, 3), once flown."""
+        self.t = np.array(self.times) / 1000.0  # the vehicle's clock, as its messages say
+        self.columns = {name: np.stack(rows) for name, rows in self.samples.items()}
+
+    def series(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """Vehicle i's samples: time since its path began [s], position from its home."""
+        tl = self.timeline
+        return self.t - tl.starts[i], self.columns["pos"][:, i] - tl.home[i]
+
+    def record(self, i: int) -> RunRecord:
+        """Vehicle i's whole flight."""
+        tl = self.timeline
+        cols = {name: self.columns[name][:, i].copy() for name in self.fields}
+        climbed = tl.done[i] / 1000.0 if tl.done[i] >= 0 else np.nan
+        return RunRecord(
+            self.t,
+            **cols,
+            home=tl.home[i].copy(),
+            climbed=climbed,
+            start=float(tl.starts[i]),
         )
-    return out
+
+
+def _fly(task: Task, record: bool) -> tuple[_Flight, Mission]:
+    mission = parse_mission(task.mission_text, task.mission_source)
+    flight = _Flight(task, mission, record)
+    flight.fly()
+    flight.stacked()
+    return flight, mission
 
 
 def fly_task(task: Task) -> list[dict[str, Any]]:
     """Fly the task's runs; one row of metrics per run, in the task's order."""
-    from sim.batch import VehicleBatch  # noqa: PLC0415
-    from sim.setpoint import local_setpoint  # noqa: PLC0415
+    flight, mission = _fly(task, record=False)
+    return [_row(run, flight, i, mission) for i, run in enumerate(task.runs)]
 
-    mission = parse_mission(task.mission_text, task.mission_source)
-    path = mission.path
-    first = path.sample(0.0)
-    batch = VehicleBatch(
-        _vehicles(task, mission, first.pos, first.yaw),
-        threads=1,  # one task per core: the pool or the cluster spreads the tasks
-    )
-    every = max(1, round(1000.0 / mission.link.setpoint_rate))
-    period = every / 1000.0
-    lead = round(LEAD_IN / period)
-    ticks = lead + math.ceil(path.duration / period)
-    times = np.zeros(ticks)
-    est = np.zeros((ticks, batch.size, 3))
-    for k in range(ticks):
-        t = (k - lead) * period
-        s = path.sample(min(max(t, 0.0), path.duration))
-        batch.set_setpoint(local_setpoint(pos=s.pos, vel=s.vel, acc=s.acc, yaw=s.yaw))
-        batch.step(every)
-        times[k] = t + period
-        est[k] = batch.est["pos"]
-    flown = (times >= 0.0) & (times <= path.duration)
-    ref = np.array([path.sample(x).pos for x in times[flown]])
+
+def fly_recorded(task: Task) -> tuple[dict[str, Any], RunRecord]:
+    """Fly a task of one run: its row, and its flight."""
+    if len(task.runs) != 1:
+        raise ValueError("a recorded task has one run")
+    flight, mission = _fly(task, record=True)
+    return _row(task.runs[0], flight, 0, mission), flight.record(0)
+
+
+def _row(run: Run, flight: _Flight, i: int, mission: Mission) -> dict[str, Any]:
+    row: dict[str, Any] = {"run": run.index, "seed": run.seed, **_flat(run.values)}
     segments = [(seg.name, seg.checks) for seg in mission.segments]
-    return [
-        _row(run, times[flown], est[flown, i], ref, path, segments)
-        for i, run in enumerate(task.runs)
-    ]
-
-
-def _row(
-    run: Run, t: np.ndarray, pos: np.ndarray, ref: np.ndarray, path: Any, segments: list
-) -> dict[str, Any]:
+    if flight.timeline.failed[i]:
+        row["passed"] = False
+        row["failure"] = f"no take-off to {mission.height:g} m"
+        row.update(max_error=np.nan, rms_error=np.nan, final_error=np.nan)
+        for name, limits in segments:
+            row.update({f"{name}.{check}": np.nan for check in limits.limits()})
+        return row
+    t, pos = flight.series(i)
+    path = mission.path
+    flown = (t >= 0.0) & (t <= path.duration)
+    t, pos = t[flown], pos[flown]
+    ref = np.array([path.sample(x).pos for x in t])
     checks = evaluate(t, pos, path, segments, ref)
     horizontal = np.linalg.norm(pos[:, :2] - ref[:, :2], axis=1)
-    row: dict[str, Any] = {"run": run.index, "seed": run.seed, **_flat(run.values)}
     row["passed"] = all(c.passed for c in checks)
+    row["failure"] = ""
     row["max_error"] = float(horizontal.max())
     row["rms_error"] = float(np.sqrt(np.mean(horizontal**2)))
     row["final_error"] = float(np.linalg.norm(pos[-1] - ref[-1]))

@@ -14,10 +14,11 @@ from typing import TYPE_CHECKING, Any
 from common.param_schema import ParamError, from_table, to_table
 
 if TYPE_CHECKING:
+    from groundstation.mission.schema import Mission
     from sim.params import SimParams
     from sim.reduced import ReducedParams
 
-__all__ = ["check_values", "with_mission_params", "with_values"]
+__all__ = ["check_values", "noiseless", "run_params", "with_mission_params", "with_values"]
 
 REDUCED = "reduced"
 
@@ -81,3 +82,27 @@ def with_mission_params(params: SimParams, mission_params: dict[str, float]) -> 
             raise ParamError(f"params.{name}: {why}")
         table.params = updated
     return table.params
+
+
+def run_params(
+    mission: Mission, values: dict[str, Any]
+) -> tuple[SimParams, SimParams, ReducedParams]:
+    """A run's parameters: as its vehicle boots (the simulator's, the mission's wind and GPS
+    noise, the run's `values`), as it flies (the mission's [params] set too, which a key of
+    the run overrides), and its reduced model's."""
+    from groundstation.flight.session import sim_params  # noqa: PLC0415
+    from sim.params import SimParams  # noqa: PLC0415
+    from sim.reduced import ReducedParams  # noqa: PLC0415
+
+    base = sim_params(SimParams(), mission.vehicle.wind, mission.vehicle.gps_noise)
+    booted, reduced = with_values(base, ReducedParams(), values)
+    flown, _ = with_values(with_mission_params(base, mission.params), reduced, values)
+    return booted, flown, reduced
+
+
+def noiseless(params: SimParams, model: str) -> bool:
+    """Whether a run with these parameters draws no random number: the reduced model never
+    does; the full one with every sensor's noise and the wind off."""
+    sensors, env = params.sensors, params.environment
+    noises = (sensors.imu_noise, sensors.baro_noise, sensors.mag_noise, sensors.gps_noise)
+    return model == "reduced" or not (any(noises) or env.wind)

@@ -7,8 +7,12 @@ pass all its checks, which are the paper's figures (Sec. V):
 - rectangle and circle (Figs. 10, 11): trajectory error < 0.5 m;
 - rectangle_fast and circle_fast, beyond the paper (0.9 m/s): the 3-D error < 0.5 m, the
   stop at the end included, with the gains their [params] set (the position integral off).
+
+And a one-run sweep of the rectangle and the circle flies what these flights fly: its checks
+agree with theirs within `AGREEMENT` (docs/sweeps.md).
 """
 
+import functools
 import math
 from pathlib import Path
 
@@ -18,6 +22,9 @@ from groundstation.flight.result import Outcome
 from groundstation.flight.session import open_session, sim_params
 from groundstation.mission.runner import MissionRunner
 from groundstation.mission.schema import load_mission
+from groundstation.sweep import runner
+from groundstation.sweep.flight import fly_task
+from groundstation.sweep.spec import parse_sweep
 from sim.params import EnvironmentParams, SensorParams, SimParams
 from sim.server import ServerConfig
 
@@ -38,6 +45,12 @@ def fly(path: Path, model: str = "full", seed: int | None = None):
         session.close()
 
 
+@functools.cache
+def flown(path: Path, model: str = "full"):
+    """`fly(path, model)`, once a test run: the agreement test judges the same flights."""
+    return fly(path, model)
+
+
 def describe(result) -> str:
     return (
         "; ".join(
@@ -51,7 +64,7 @@ def describe(result) -> str:
 
 @pytest.mark.parametrize("path", MISSIONS, ids=[p.stem for p in MISSIONS])
 def test_mission_passes_on_the_full_model(path):
-    mission, result = fly(path)
+    mission, result = flown(path)
     assert result.outcome == Outcome.COMPLETED, result.reason
     assert result.checks or not any(s.checks.limits() for s in mission.segments)
     assert result.passed, describe(result)
@@ -60,8 +73,28 @@ def test_mission_passes_on_the_full_model(path):
 
 @pytest.mark.parametrize("path", MISSIONS, ids=[p.stem for p in MISSIONS])
 def test_mission_passes_on_the_reduced_model(path):
-    _, result = fly(path, model="reduced")
+    _, result = flown(path, "reduced")
     assert result.passed, describe(result)
+
+
+AGREEMENT = {"m": 1e-5, "%": 1e-3, "s": 1e-9}
+"""How close a sweep's run comes to `fly`, by the check's unit: the float32 of MAVLink's
+fields on the way (1e-7 m measured); a delay, counted in samples, the same."""
+
+
+@pytest.mark.parametrize("model", ["full", "reduced"])
+@pytest.mark.parametrize("stem", ["rectangle", "circle"])
+def test_a_one_run_sweep_flies_what_fly_flies(stem: str, model: str):
+    path = next(p for p in MISSIONS if p.stem == stem)
+    mission, result = flown(path, model)
+    text = f'mission = "{path}"\nmodel = "{model}"\n[list]\n"vehicle.payload_mass" = [0.0]\n'
+    (task,) = runner.tasks_of(parse_sweep(text, "one.toml"), 1)
+    (row,) = fly_task(task)
+    assert row["seed"] == mission.vehicle.seed and result.checks
+    for c in result.checks:
+        swept = row[f"{c.segment}.{c.check}"]
+        assert abs(swept - c.value) <= AGREEMENT[c.unit], (c, swept)
+    assert row["passed"] == result.passed
 
 
 def test_a_seed_gives_the_same_flight():
