@@ -3,9 +3,9 @@ machine's processes and on a two-worker Dask LocalCluster.
 
     python -m bench.sweep_speed [--runs 40]
 
-Each run is 150 s of flight (5 s of lead-in, the mission's 145 s path) with its own seed and
-speed-loop gain; the figure includes starting the workers (spawned interpreters loading the
-simulator from its cache), not compiling it.
+Each run is 145 s of flight (6 s from the boot through the take-off and the lead-in, then the
+mission's 139 s path) with its own seed and speed-loop gain; the figure includes starting the
+workers (spawned interpreters loading the simulator from its cache), not compiling it.
 """
 
 from __future__ import annotations
@@ -22,6 +22,8 @@ from groundstation.sweep import runner
 from groundstation.sweep.spec import load_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
+BEFORE_PATH = 6.0
+"""[s] A run's boot, take-off and lead-in, flown before its path."""
 
 
 def sweep_file(directory: Path, runs: int) -> Path:
@@ -40,7 +42,7 @@ def main() -> None:
     workers = os.cpu_count() or 1
     with tempfile.TemporaryDirectory() as tmp:
         sweep = load_sweep(sweep_file(Path(tmp), args.runs))
-    seconds = 150.0 * len(sweep.runs)
+    seconds = (BEFORE_PATH + sweep.mission.duration) * len(sweep.runs)
     runner.run_local(runner.tasks_of(sweep, 1)[:1], 1, lambda n: None)  # load the kernels
     for label, count in (("one process", 1), (f"{workers} local processes", workers)):
         start = time.perf_counter()

@@ -1,6 +1,7 @@
 """`groundstation sweep`: fly a sweep file's runs with the batched simulator and tabulate them.
 
     groundstation sweep SWEEP.toml [--out DIR] [--workers N] [--scheduler tcp://HOST:8786]
+                                   [--keep RUN ...]
 
 Exit status 0 when every run was flown (whether or not it passed its checks: a sweep
 measures), 2 for a bad sweep file or argument, 3 when the scheduler cannot be reached, 130
@@ -17,9 +18,13 @@ import signal
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from groundstation.commands.args import EXIT_LINK, EXIT_OK, UsageError
 from groundstation.commands.fly import compile_simulator
+
+if TYPE_CHECKING:
+    from groundstation.sweep.spec import Sweep
 
 __all__ = ["add_sweep_parser", "run_sweep"]
 
@@ -34,6 +39,16 @@ def _workers(text: str) -> int:
         n = 0
     if not 1 <= n <= 1024:
         raise argparse.ArgumentTypeError(f"must be a whole number from 1 to 1024, not {text!r}")
+    return n
+
+
+def _run_index(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"must be a run's number (0, 1, ...), not {text!r}")
     return n
 
 
@@ -75,6 +90,15 @@ def add_sweep_parser(sub: argparse._SubParsersAction) -> None:
         metavar="URL",
         help="run on the Dask cluster of this scheduler (tcp://HOST:8786)",
     )
+    sweep.add_argument(
+        "--keep",
+        type=_run_index,
+        action="append",
+        default=[],
+        metavar="RUN",
+        help="keep this run's flight as a log `report` opens, besides the worst run's "
+        "(again for more)",
+    )
     sweep.set_defaults(run=run_sweep)
 
 
@@ -109,7 +133,7 @@ def _sweep(args: argparse.Namespace, made: list[Path]) -> int:
     try:
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
-        from groundstation.sweep.results import plot, summary, write_tables
+        from groundstation.sweep.results import plot, summary, worst_run, write_tables
         from groundstation.sweep.runner import (
             SchedulerError,
             cluster_slots,
@@ -126,6 +150,7 @@ def _sweep(args: argparse.Namespace, made: list[Path]) -> int:
         sweep = load_sweep(args.sweep)
     except SweepError as exc:
         raise UsageError(str(exc)) from None
+    _check_keep(sweep, args.keep)
     out = args.out or Path("logs") / f"{time.strftime('%Y%m%d-%H%M%S')}-sweep-{sweep.name}"
     if (out / "runs.csv").exists():  # results already flown are never overwritten
         raise UsageError(f"--out {out}: holds an earlier sweep's runs.csv: give another directory")
@@ -170,7 +195,31 @@ def _sweep(args: argparse.Namespace, made: list[Path]) -> int:
     try:
         csv_path, parquet_path = write_tables(rows, out)
         figure = plot(sweep, rows, out)
+        print(f"results: {csv_path}, {parquet_path.name}, {figure.name}")
+        worst = worst_run(rows)
+        for index in dict.fromkeys([*([] if worst is None else [worst]), *args.keep]):
+            print(f"run {index}: {_keep(sweep, index, out)}")
     except OSError as exc:
         raise UsageError(f"--out {out}: cannot write the results: {exc.strerror or exc}") from None
-    print(f"results: {csv_path}, {parquet_path.name}, {figure.name}")
     return EXIT_OK
+
+
+def _check_keep(sweep: Sweep, keep: list[int]) -> None:
+    """Say the sweep file's warnings; refuse a run to keep that the sweep does not have."""
+    for warning in sweep.warnings:
+        print(f"groundstation sweep: warning: {warning}", file=sys.stderr)
+    for index in keep:
+        if index >= len(sweep.runs):
+            raise UsageError(f"--keep {index}: the sweep's runs are 0 to {len(sweep.runs) - 1}")
+
+
+def _keep(sweep: Sweep, index: int, out: Path) -> Path:
+    """Fly run `index` again here, alone (a run flies the same in any batch), and write its
+    log; its path."""
+    from groundstation.sweep.flight import Task, fly_recorded
+    from groundstation.sweep.run_log import write_run_log
+
+    compile_simulator()  # (after a cluster's sweep, this machine's cache may be cold)
+    task = Task(sweep.mission_text, str(sweep.mission_file), sweep.model, (sweep.runs[index],))
+    _, record = fly_recorded(task)
+    return write_run_log(out, sweep, index, record)

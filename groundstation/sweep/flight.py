@@ -17,7 +17,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from groundstation.mission.checks import evaluate
+from groundstation.mission.checks import CheckResult, evaluate
+from groundstation.mission.runner import takeoff_timeout
 from groundstation.mission.schema import Mission, parse_mission
 from groundstation.sweep.spec import Run
 from groundstation.sweep.timeline import Timeline
@@ -59,6 +60,8 @@ class RunRecord:
     """[s] When its climb ended (AUTO.LOITER); NaN if it never did."""
     start: float
     """[s] When its path began (OFFBOARD); NaN if it never did."""
+    checks: list[CheckResult]
+    """The mission's checks, as its row has them."""
 
 
 class _Flight:
@@ -81,6 +84,8 @@ class _Flight:
         self.fields = ("pos", "vel", "euler", "omega") if record else ("pos",)
         self.times: list[int] = []
         self.samples: dict[str, list[np.ndarray]] = {name: [] for name in self.fields}
+        self.path = mission.path
+        self._refs: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def fly(self) -> None:
         batch, timeline = self.batch, self.timeline
@@ -119,13 +124,24 @@ class _Flight:
         self.t = np.array(self.times) / 1000.0  # the vehicle's clock, as its messages say
         self.columns = {name: np.stack(rows) for name, rows in self.samples.items()}
 
-    def series(self, i: int) -> tuple[np.ndarray, np.ndarray]:
-        """Vehicle i's samples: time since its path began [s], position from its home."""
+    def series(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Vehicle i's samples on its path: time since the path began [s], position from
+        its home, and the path's position then."""
         tl = self.timeline
-        return self.t - tl.starts[i], self.columns["pos"][:, i] - tl.home[i]
+        start = float(tl.starts[i])
+        if start not in self._refs:  # the vehicles that began together share them
+            t = self.t - start
+            flown = (t >= 0.0) & (t <= self.path.duration)
+            self._refs[start] = (
+                flown,
+                t[flown],
+                np.array([self.path.sample(x).pos for x in t[flown]]),
+            )
+        flown, t, ref = self._refs[start]
+        return t, self.columns["pos"][flown, i] - tl.home[i], ref
 
-    def record(self, i: int) -> RunRecord:
-        """Vehicle i's whole flight."""
+    def record(self, i: int, checks: list[CheckResult]) -> RunRecord:
+        """Vehicle i's whole flight, with its `checks`."""
         tl = self.timeline
         cols = {name: self.columns[name][:, i].copy() for name in self.fields}
         climbed = tl.done[i] / 1000.0 if tl.done[i] >= 0 else np.nan
@@ -135,6 +151,7 @@ class _Flight:
             home=tl.home[i].copy(),
             climbed=climbed,
             start=float(tl.starts[i]),
+            checks=checks,
         )
 
 
@@ -149,7 +166,7 @@ def _fly(task: Task, record: bool) -> tuple[_Flight, Mission]:
 def fly_task(task: Task) -> list[dict[str, Any]]:
     """Fly the task's runs; one row of metrics per run, in the task's order."""
     flight, mission = _fly(task, record=False)
-    return [_row(run, flight, i, mission) for i, run in enumerate(task.runs)]
+    return [_row(run, flight, i, mission)[0] for i, run in enumerate(task.runs)]
 
 
 def fly_recorded(task: Task) -> tuple[dict[str, Any], RunRecord]:
@@ -157,25 +174,26 @@ def fly_recorded(task: Task) -> tuple[dict[str, Any], RunRecord]:
     if len(task.runs) != 1:
         raise ValueError("a recorded task has one run")
     flight, mission = _fly(task, record=True)
-    return _row(task.runs[0], flight, 0, mission), flight.record(0)
+    row, checks = _row(task.runs[0], flight, 0, mission)
+    return row, flight.record(0, checks)
 
 
-def _row(run: Run, flight: _Flight, i: int, mission: Mission) -> dict[str, Any]:
+def _row(
+    run: Run, flight: _Flight, i: int, mission: Mission
+) -> tuple[dict[str, Any], list[CheckResult]]:
+    """Run i's row, and its checks."""
     row: dict[str, Any] = {"run": run.index, "seed": run.seed, **_flat(run.values)}
     segments = [(seg.name, seg.checks) for seg in mission.segments]
     if flight.timeline.failed[i]:
         row["passed"] = False
-        row["failure"] = f"no take-off to {mission.height:g} m"
+        timeout = takeoff_timeout(mission.height)
+        row["failure"] = f"no take-off to the mission height within {timeout:g} s"  # as fly says
         row.update(max_error=np.nan, rms_error=np.nan, final_error=np.nan)
         for name, limits in segments:
             row.update({f"{name}.{check}": np.nan for check in limits.limits()})
-        return row
-    t, pos = flight.series(i)
-    path = mission.path
-    flown = (t >= 0.0) & (t <= path.duration)
-    t, pos = t[flown], pos[flown]
-    ref = np.array([path.sample(x).pos for x in t])
-    checks = evaluate(t, pos, path, segments, ref)
+        return row, []
+    t, pos, ref = flight.series(i)
+    checks = evaluate(t, pos, mission.path, segments, ref)
     horizontal = np.linalg.norm(pos[:, :2] - ref[:, :2], axis=1)
     row["passed"] = all(c.passed for c in checks)
     row["failure"] = ""
@@ -184,7 +202,7 @@ def _row(run: Run, flight: _Flight, i: int, mission: Mission) -> dict[str, Any]:
     row["final_error"] = float(np.linalg.norm(pos[-1] - ref[-1]))
     for c in checks:
         row[f"{c.segment}.{c.check}"] = c.value
-    return row
+    return row, checks
 
 
 def _flat(values: dict[str, Any]) -> dict[str, Any]:

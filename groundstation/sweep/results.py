@@ -1,10 +1,12 @@
 """A sweep's results: the table of runs (CSV and Parquet), the summary, and the plots.
 
-Columns: `run`, `seed`, each swept key, `passed` (every check of the mission), the tracking
-metrics over the whole path (`max_error`, `rms_error` horizontal, `final_error` 3-D, in
-metres), and one column per check (`segment.check`). Plots: a heat map of the largest
-tracking error for a two-key grid (the mean over repeats), the error against the key for a
-one-key grid or list, and a histogram of it otherwise (Monte Carlo).
+Columns: `run`, `seed`, each swept key (a vector one column per component), `passed` (every
+check of the mission), `failure` (why a run did not fly its path, empty if it did), the
+tracking metrics over the whole path (`max_error`, `rms_error` horizontal, `final_error`
+3-D, in metres; empty for a run not flown), and one column per check (`segment.check`).
+Plots: a heat map of the largest tracking error for a two-key grid (the mean over repeats),
+the error against the key for a one-key grid or list, and a histogram of it otherwise
+(Monte Carlo); a vector key's values are an axis of their own, one place each.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import numpy as np
 
 from groundstation.sweep.spec import Sweep
 
-__all__ = ["plot", "summary", "write_tables"]
+__all__ = ["plot", "point_of", "summary", "value_label", "worst_run", "write_tables"]
 
 METRIC = "max_error"
 """What the summary and the plots judge a run by."""
@@ -50,25 +52,62 @@ def write_tables(rows: list[dict[str, Any]], out: Path) -> tuple[Path, Path]:
     return csv_path, parquet_path
 
 
+def value_label(value: Any) -> str:
+    """A swept value as the sweep file writes it: a number, or a vector of them."""
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(value_label(v) for v in value) + "]"
+    return (
+        f"{value:g}"
+        if isinstance(value, int | float) and not isinstance(value, bool)
+        else str(value)
+    )
+
+
+def _values(sweep: Sweep, rows: list[dict[str, Any]], key: str) -> list[Any]:
+    """Each row's value of `key` (a vector whole, as its columns split it)."""
+    return [sweep.runs[r["run"]].values[key] for r in rows]
+
+
+def _metric(rows: list[dict[str, Any]]) -> np.ndarray:
+    return np.array([r[METRIC] for r in rows], dtype=float)
+
+
 def summary(sweep: Sweep, rows: list[dict[str, Any]], seconds: float) -> str:
     """Pass rate, the metric's spread and the worst run with its parameters."""
     passed = sum(1 for r in rows if r["passed"])
-    values = np.array([r[METRIC] for r in rows])
-    worst = rows[int(np.argmax(values))]
-    swept = ", ".join(f"{k} = {worst[k]:g}" for k in _scalar_keys(sweep, rows)) or "-"
     lines = [
         f"sweep {sweep.name}: {len(rows)} runs of {sweep.mission.name} ({sweep.model} model) "
         f"in {seconds:.1f} s",
         f"passed {passed} of {len(rows)} ({100.0 * passed / len(rows):.1f} %)",
-        f"largest tracking error: median {np.median(values):.3f} m, "
-        f"95th percentile {np.percentile(values, 95):.3f} m, worst {values.max():.3f} m",
-        f"worst run: {worst['run']} (seed {worst['seed']}): {swept}",
     ]
+    failed = [r for r in rows if r["failure"]]
+    if failed:
+        lines.append(
+            f"{len(failed)} of {len(rows)} runs did not fly the path (run {failed[0]['run']}: "
+            f"{failed[0]['failure']})"
+        )
+    values = _metric(rows)
+    flown = values[np.isfinite(values)]
+    if len(flown):
+        worst = rows[int(np.nanargmax(values))]
+        lines.append(
+            f"largest tracking error: median {np.median(flown):.3f} m, "
+            f"95th percentile {np.percentile(flown, 95):.3f} m, worst {flown.max():.3f} m"
+        )
+        lines.append(f"worst run: {worst['run']} (seed {worst['seed']}): {point_of(sweep, worst)}")
     return "\n".join(lines) + "\n"
 
 
-def _scalar_keys(sweep: Sweep, rows: list[dict[str, Any]]) -> list[str]:
-    return [k for k in sweep.keys if k in rows[0] and isinstance(rows[0][k], int | float)]
+def worst_run(rows: list[dict[str, Any]]) -> int | None:
+    """The run with the largest tracking error (None if none was flown)."""
+    values = _metric(rows)
+    return None if not np.isfinite(values).any() else int(rows[int(np.nanargmax(values))]["run"])
+
+
+def point_of(sweep: Sweep, row: dict[str, Any]) -> str:
+    """A row's swept values, `key = value, ...` ("-" for none)."""
+    values = sweep.runs[row["run"]].values
+    return ", ".join(f"{k} = {value_label(values[k])}" for k in sweep.keys) or "-"
 
 
 def plot(sweep: Sweep, rows: list[dict[str, Any]], out: Path) -> Path:
@@ -78,24 +117,35 @@ def plot(sweep: Sweep, rows: list[dict[str, Any]], out: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt  # noqa: PLC0415
 
-    keys = _scalar_keys(sweep, rows)
+    keys = sweep.keys
+    metric = _metric(rows)
     fig, ax = plt.subplots(figsize=(7, 5), layout="constrained")
     if sweep.kind == "grid" and len(keys) == 2:
-        _heat_map(ax, fig, rows, keys[0], keys[1])
+        _heat_map(
+            ax,
+            fig,
+            _axis(_values(sweep, rows, keys[0])),
+            _axis(_values(sweep, rows, keys[1])),
+            metric,
+        )
+        ax.set_xlabel(keys[0])
+        ax.set_ylabel(keys[1])
     elif sweep.kind == "list" and len(keys) > 1:
         points = [r["run"] // sweep.repeats + 1 for r in rows]
-        ax.plot(points, [r[METRIC] for r in rows], "o", alpha=0.7)
+        ax.plot(points, metric, "o", alpha=0.7)
         ax.set_xticks(sorted(set(points)))
         ax.set_xlabel(f"row of the list ({', '.join(keys)})")
         ax.set_ylabel("largest tracking error [m]")
     elif sweep.kind in ("grid", "list") and len(keys) == 1:
-        x = [r[keys[0]] for r in rows]
-        ax.plot(x, [r[METRIC] for r in rows], "o", alpha=0.7)
+        x, labels = _axis(_values(sweep, rows, keys[0]))
+        ax.plot(x, metric, "o", alpha=0.7)
+        if labels is not None:
+            ax.set_xticks(range(len(labels)), labels)
         ax.set_xlabel(keys[0])
         ax.set_ylabel("largest tracking error [m]")
     else:
-        values = [r[METRIC] for r in rows]
-        ax.hist(values, bins=max(5, min(50, int(math.sqrt(len(values))))))
+        flown = metric[np.isfinite(metric)]
+        ax.hist(flown, bins=max(5, min(50, int(math.sqrt(max(1, len(flown)))))))
         ax.set_xlabel("largest tracking error [m]")
         ax.set_ylabel("runs")
     ax.set_title(f"{sweep.name}: {sweep.mission.name}, {len(rows)} runs")
@@ -105,20 +155,36 @@ def plot(sweep: Sweep, rows: list[dict[str, Any]], out: Path) -> Path:
     return path
 
 
-def _heat_map(ax: Any, fig: Any, rows: list[dict[str, Any]], kx: str, ky: str) -> None:
+def _axis(values: list[Any]) -> tuple[np.ndarray, list[str] | None]:
+    """Positions of `values` along an axis, and its tick labels: the numbers themselves, or
+    for vectors (and anything else) one place per distinct value, in the order met."""
+    if all(isinstance(v, int | float) and not isinstance(v, bool) for v in values):
+        return np.array(values, dtype=float), None
+    labels = list(dict.fromkeys(value_label(v) for v in values))
+    return np.array([labels.index(value_label(v)) for v in values], dtype=float), labels
+
+
+def _heat_map(
+    ax: Any,
+    fig: Any,
+    x: tuple[np.ndarray, list[str] | None],
+    y: tuple[np.ndarray, list[str] | None],
+    metric: np.ndarray,
+) -> None:
+    """The metric's mean over each cell's flown runs (repeats), a cell for each pair."""
+    (xv, xl), (yv, yl) = x, y
+    xs, ys = sorted(set(xv.tolist())), sorted(set(yv.tolist()))
     cells: dict[tuple[float, float], list[float]] = defaultdict(list)
-    for r in rows:
-        cells[(r[kx], r[ky])].append(r[METRIC])
-    xs = sorted({x for x, _ in cells})
-    ys = sorted({y for _, y in cells})
+    for a, b, v in zip(xv, yv, metric, strict=True):
+        cells[(a, b)].append(v)
     grid = np.full((len(ys), len(xs)), np.nan)
-    for (x, y), v in cells.items():
-        grid[ys.index(y), xs.index(x)] = float(np.mean(v))
+    for (a, b), v in cells.items():
+        flown = [m for m in v if math.isfinite(m)]
+        if flown:
+            grid[ys.index(b), xs.index(a)] = float(np.mean(flown))
     image = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
-    ax.set_xticks(range(len(xs)), [f"{x:g}" for x in xs])
-    ax.set_yticks(range(len(ys)), [f"{y:g}" for y in ys])
-    ax.set_xlabel(kx)
-    ax.set_ylabel(ky)
+    ax.set_xticks(range(len(xs)), xl if xl is not None else [f"{v:g}" for v in xs])
+    ax.set_yticks(range(len(ys)), yl if yl is not None else [f"{v:g}" for v in ys])
     for (i, j), v in np.ndenumerate(grid):
         if math.isfinite(v):
             ax.text(j, i, f"{v:.2f}", ha="center", va="center", color="w", fontsize=8)

@@ -88,6 +88,9 @@ class Sweep:
     repeats: int
     runs_per_task: int | None
     """Runs flown together in one task (None: chosen from the number of workers)."""
+    warnings: tuple[str, ...] = ()
+    """What is allowed but likely not meant (repeats that fly the same flight), one line
+    each, naming the file and the line."""
 
 
 def load_sweep(path: str | Path) -> Sweep:
@@ -165,6 +168,10 @@ def parse_sweep(text: str, source: str = "<sweep>") -> Sweep:
     )
     keys = tuple(k for k in table if not (kind == "monte_carlo" and k == "runs"))
     _check_keys(keys, points, model, mission, lambda key, m: fail(kind, key, m))
+    same = _noiseless(points, model, mission) if repeats > 1 else 0
+    warnings = (
+        () if not same else (_same_flights(source, lines, same, len(points), model, repeats),)
+    )
     return Sweep(
         name,
         source,
@@ -177,7 +184,34 @@ def parse_sweep(text: str, source: str = "<sweep>") -> Sweep:
         runs,
         repeats,
         per_task,
+        warnings,
     )
+
+
+def _same_flights(
+    source: str, lines: TomlLines, same: int, points: int, model: str, repeats: int
+) -> str:
+    """The warning for repeats of `same` of the `points` that draw no random number."""
+    what = "the reduced model" if model == "reduced" else "the full model with no noise or wind"
+    where = f"{source}:{lines.find(None, 'repeats')}: repeats"
+    if same == points:
+        return (
+            f"{where}: {what} draws no random number: each point's {repeats} repeats fly "
+            "the same flight (identical rows); repeats = 1 gives the same results"
+        )
+    return (
+        f"{where}: {same} of {points} points draw no random number ({what}): their "
+        f"{repeats} repeats fly the same flight (identical rows)"
+    )
+
+
+def _noiseless(points: list[dict[str, Any]], model: str, mission: Mission) -> int:
+    """How many of `points` fly without any random draw: the same flight for every seed."""
+    from groundstation.sweep.params import noiseless, run_params  # noqa: PLC0415
+
+    if model == "reduced":
+        return len(points)  # (its parameters need not be made to know)
+    return sum(noiseless(run_params(mission, point)[1], model) for point in points)
 
 
 def _mission_path(data: dict[str, Any], source: str, fail: Any) -> Path:

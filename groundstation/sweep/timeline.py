@@ -91,17 +91,22 @@ class Timeline:
         """[ms] When each vehicle's climb ended (AUTO.LOITER), -1 before."""
         self.primed = np.full(size, -1)
         """[ms] When the ground station saw each at the height and began its stream."""
+        self.starts = np.full(size, np.nan)
+        """[s since the boot] When each vehicle's path begins (NaN until it is seen at the
+        height), as the runner takes it: its clock when the stream began, plus the lead-in."""
         self.failed = np.zeros(size, dtype=bool)
+        self.offboard = np.zeros(size, dtype=bool)
+        """In OFFBOARD, flying its path."""
+        self._climbing = list(range(size))
+        """The vehicles not in OFFBOARD yet: the commander flies them."""
+        self._streams: dict[int, np.ndarray] = {}
+        """The vehicles whose streams began at each moment [ms]: they fly the same path time."""
+        self._end: int | None = None
+        """[ms] When the last path ends, once every vehicle is on its way or failed."""
         self.setpoints = np.repeat(local_setpoint(), size)
         """What each vehicle flies (a `sim.setpoint` record each)."""
 
     # -- when ----------------------------------------------------------------------------
-
-    @property
-    def starts(self) -> np.ndarray:
-        """[s since the boot] When each vehicle's path begins (NaN until it is seen at the
-        height), as the runner takes it: its clock when the stream began, plus the lead-in."""
-        return np.where(self.primed >= 0, self.primed / 1000.0 + LEAD_IN, np.nan)
 
     def stamp(self, k: int) -> int:
         """[ms] The stamp of the stream's deadline k."""
@@ -122,10 +127,7 @@ class Timeline:
 
     def finished(self, now: int) -> bool:
         """Every vehicle has flown its whole path, or failed."""
-        if not np.all(self.failed | (self.primed >= 0)):
-            return False
-        starts = self.starts[~self.failed]
-        return not len(starts) or now > _ms(float(starts.max()) + self.mission.duration)
+        return self._end is not None and now > self._end
 
     # -- what ----------------------------------------------------------------------------
 
@@ -144,18 +146,20 @@ class Timeline:
     def tick_at(self, now: int, est: np.ndarray) -> None:
         """The endpoint's tick at `now` (after `ARM_AT`) on the estimates `est` (N, 3): the
         setpoint each vehicle flies from now on (`setpoints`), and the climbs that end."""
+        sp = self.setpoints
+        for primed, rows in self._streams.items():
+            if now > primed + self.lead_ms:  # switched to OFFBOARD then, flown from here
+                if not self.offboard[rows[0]]:
+                    self.offboard[rows] = True
+                    self._climbing = [i for i in self._climbing if not self.offboard[i]]
+                s = self.mission.path.sample(
+                    self._last_deadline(now) * self.period - self.starts[rows[0]]
+                )
+                sp["pos"][rows] = s.pos + self.home[rows]
+                sp["vel"][rows], sp["acc"][rows], sp["yaw"][rows] = s.vel, s.acc, s.yaw
         t = now * 1e-3  # the vehicle's clock: its step count times the step
-        starts = self.starts
-        # switched to OFFBOARD once the lead-in has passed, flown from the next tick
-        offboard = (self.primed >= 0) & (now > self.primed + self.lead_ms)
-        for start in np.unique(starts[offboard]):
-            s = self.mission.path.sample(self._last_deadline(now) * self.period - start)
-            rows = np.flatnonzero(offboard & (starts == start))
-            sp = self.setpoints
-            sp["pos"][rows] = s.pos + self.home[rows]
-            sp["vel"][rows], sp["acc"][rows], sp["yaw"][rows] = s.vel, s.acc, s.yaw
-        for i in np.flatnonzero(~offboard):
-            self._climb(int(i), t, est[i])
+        for i in self._climbing:
+            self._climb(i, t, est[i])
 
     def _climb(self, i: int, t: float, est: np.ndarray) -> None:
         """The commander's take-off: the climb's profile, then (once it has ended within
@@ -188,6 +192,13 @@ class Timeline:
             height = self.latest[:, 2] - self.home[:, 2] - self.mission.height
             ready = holds & (np.abs(height) < TAKEOFF_TOLERANCE)
         waiting = (self.primed < 0) & ~self.failed
-        self.primed[waiting & ready] = now
+        seen = np.flatnonzero(waiting & ready)
+        if len(seen):
+            self.primed[seen] = now
+            self.starts[seen] = now / 1000.0 + LEAD_IN  # as the runner's clock says it
+            self._streams[now] = seen
         if now >= self.give_up_ms:
             self.failed |= waiting & ~ready
+        if self._end is None and np.all(self.failed | (self.primed >= 0)):
+            last = self.starts[~self.failed]
+            self._end = _ms(float(last.max()) + self.mission.duration) if len(last) else now

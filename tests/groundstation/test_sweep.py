@@ -4,19 +4,23 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import json
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pyarrow.parquet as pq
 import pytest
 from distributed import Client, LocalCluster
 
+from groundstation.analysis.flight_data import load_flight
+from groundstation.analysis.report import analyse
 from groundstation.cli import main
-from groundstation.sweep import runner
-from groundstation.sweep.flight import fly_task
+from groundstation.sweep import results, runner
+from groundstation.sweep.flight import Task, fly_recorded, fly_task
 from groundstation.sweep.spec import SweepError, load_sweep, parse_sweep
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -193,11 +197,33 @@ def test_a_batch_task_equals_its_runs_flown_one_at_a_time(small: Path, flown_her
     assert fly_task(together) == flown_here
 
 
-def test_the_command_writes_the_tables_and_the_plot(small: Path, tmp_path: Path, capsys):
+def test_the_command_writes_the_tables_the_plot_and_the_kept_runs_logs(
+    small: Path, tmp_path: Path, capsys, flown_here
+):
     out = tmp_path / "out"
-    assert main(["sweep", str(small), "--out", str(out), "--workers", "1"]) == 0
+    assert main(["sweep", str(small), "--out", str(out), "--workers", "1", "--keep", "2"]) == 0
     printed = capsys.readouterr().out
     assert "4 runs of smoke" in printed and "passed " in printed and "worst run: " in printed
+    worst = max(flown_here, key=lambda r: r["max_error"])
+    logs = {
+        int(line.split()[1][:-1]): Path(line.split()[2])
+        for line in printed.splitlines()
+        if line.startswith("run ")
+    }
+    assert set(logs) == {worst["run"], 2}
+    mission = load_sweep(small).mission
+    for index, tlog in logs.items():  # the log holds the run's samples, where report finds them
+        data = load_flight(tlog)
+        summary = json.loads(tlog.with_name("summary.json").read_text())
+        t = data.pos.t - (summary["path_start_unix"] - data.start_unix)
+        flown = (t >= 0) & (t <= mission.duration)
+        ref = np.array([mission.path.sample(x).pos for x in t[flown]])
+        pos = data.pos.v[flown] - summary["home_enu"]
+        error = np.linalg.norm(pos[:, :2] - ref[:, :2], axis=1).max()
+        assert error == pytest.approx(flown_here[index]["max_error"], abs=1e-5)
+        (report,) = analyse([tlog])
+        assert report.segments_from == "mission 'smoke', path start recorded"
+        assert [c.check for c in report.checks] == [c["check"] for c in summary["checks"]]
     with (out / "runs.csv").open() as f:
         table = list(csv.DictReader(f))
     assert [int(r["run"]) for r in table] == [0, 1, 2, 3]
@@ -290,3 +316,79 @@ def test_a_sweep_refuses_a_mission_param_the_simulator_lacks(tmp_path: Path):
     message = str(err.value)
     assert "\n" not in message and message.startswith("bad.toml")
     assert "params.HB_NO_SUCH: the simulated vehicle has no such parameter" in message
+
+
+def test_a_kept_run_flies_as_it_did_in_its_batch(small: Path, flown_here):
+    sweep = load_sweep(small)
+    task = Task(sweep.mission_text, str(sweep.mission_file), sweep.model, (sweep.runs[3],))
+    row, record = fly_recorded(task)
+    assert row == flown_here[3]
+    assert record.t[0] < 1.0 < record.climbed < record.start < record.t[-1]
+    assert len(record.t) == len(record.pos) == len(record.euler)
+
+
+def test_a_run_that_cannot_take_off_is_a_failed_row(tmp_path: Path, capsys):
+    path = tmp_path / "slow.toml"
+    path.write_text(sweep_text('[list]\n"controller.vel_z_max_up" = [0.05]\n'))
+    assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--workers", "1"]) == 0
+    printed = capsys.readouterr().out
+    assert "1 of 1 runs did not fly the path (run 0: no take-off to the mission height" in printed
+    assert "worst run" not in printed and "\nrun 0:" not in printed  # nothing flown to keep
+    (row,) = csv.DictReader((tmp_path / "o" / "runs.csv").open())
+    assert row["passed"] == "False" and row["max_error"] == "nan"
+
+
+def test_repeats_of_a_run_without_noise_are_warned(tmp_path: Path, capsys):
+    body = 'repeats = 2\n[grid]\n"vehicle.mass" = [0.5]\n'
+    assert parse_sweep(sweep_text(body)).warnings == ()  # noise and wind: repeats differ
+    reduced = parse_sweep(sweep_text('model = "reduced"\n' + body), "r.toml")
+    (warning,) = reduced.warnings
+    assert warning.startswith("r.toml:4: repeats: the reduced model draws no random number")
+    quiet = "\n".join(
+        f'"{k}" = [false]'
+        for k in (
+            "sensors.imu_noise",
+            "sensors.baro_noise",
+            "sensors.mag_noise",
+            "sensors.gps_noise",
+        )
+    )
+    half = parse_sweep(sweep_text(f'{body}"environment.wind" = [true, false]\n{quiet}\n'))
+    assert "1 of 2 points draw no random number" in half.warnings[0]
+    path = tmp_path / "r.toml"
+    path.write_text(sweep_text('model = "reduced"\n' + body))
+    assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--keep", "9"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[0].startswith(f"groundstation sweep: warning: {path}:4: repeats: ")
+    assert err[1] == "groundstation sweep: --keep 9: the sweep's runs are 0 to 1"
+
+
+def test_a_vector_key_is_an_axis_of_the_plot_and_named_with_the_worst_run(
+    tmp_path: Path, monkeypatch
+):
+    sweep = parse_sweep(
+        sweep_text(
+            '[grid]\n"environment.wind_mean" = [[0.0, 0.0, 0.0], [1.1, 0.0, 0.0]]\n'
+            '"controller.vel_p" = [0.2, 0.3]\n'
+        )
+    )
+    rows = [
+        {"run": r.index, "seed": r.seed, "passed": True, "failure": "", "max_error": 0.1 * i}
+        for i, r in enumerate(sweep.runs)
+    ]
+    text = results.summary(sweep, rows, 1.0)
+    assert (
+        "worst run: 3 (seed 4): environment.wind_mean = [1.1, 0, 0], controller.vel_p = 0.3" in text
+    )
+    drawn = []  # the heat map's axes: (positions, tick labels) each
+    real = results._heat_map
+
+    def heat_map(ax, fig, x, y, metric):
+        drawn.append((x, y))
+        real(ax, fig, x, y, metric)
+
+    monkeypatch.setattr(results, "_heat_map", heat_map)
+    assert results.plot(sweep, rows, tmp_path).stat().st_size > 10_000
+    (((x, xl), (y, yl)),) = drawn
+    assert xl == ["[0, 0, 0]", "[1.1, 0, 0]"] and x.tolist() == [0, 0, 1, 1]
+    assert yl is None and y.tolist() == [0.2, 0.3, 0.2, 0.3]
