@@ -33,8 +33,9 @@ x east, y north, z up (height).
 
     [[segment]]
     type = "hover"                     # hover, goto, altitude_step, rectangle, circle,
-                                       # excite (axis, signal steps|doublet|chirp,
-                                       # amplitude [m/s], period [s], duration [s])
+                                       # waypoints, excite (axis, signal
+                                       # steps|doublet|chirp, amplitude [m/s], period [s],
+                                       # duration [s])
     duration = 10
 
     [[segment]]
@@ -54,6 +55,8 @@ Segment keys, by type (optional ones in brackets):
     rectangle      length width speed [laps corners corner_radius direction heading_deg
                    accel yaw_deg]
     circle         radius (speed | period) [laps direction start_angle_deg accel yaw_deg]
+    waypoints      points speed [corner_radius laps accel yaw_deg]: points [[x, y], ...]
+                   flown at the segment's height, corners rounded to corner_radius [m]
 and on every segment [name checks].
 
 `load_mission(path)` returns a `Mission` or raises `MissionError`, whose one-line message

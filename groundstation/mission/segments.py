@@ -24,6 +24,7 @@ from groundstation.trajectories import (
     Rectangle,
     Trajectory,
     TrajectoryError,
+    Waypoints,
 )
 from groundstation.trajectories.base import MAX_ANGLE
 
@@ -57,6 +58,7 @@ SEGMENT_KEYS = {
     ),
 }
 SEGMENT_KEYS["excite"] = ("axis", "signal", "amplitude", "period", "duration", "yaw_deg")
+SEGMENT_KEYS["waypoints"] = ("points", "speed", "corner_radius", "laps", "accel", "yaw_deg")
 REQUIRED = {
     "excite": ("axis", "signal", "amplitude", "period", "duration"),
     "hover": ("duration",),
@@ -64,6 +66,7 @@ REQUIRED = {
     "altitude_step": ("height", "duration"),
     "rectangle": ("length", "width", "speed"),
     "circle": ("radius",),
+    "waypoints": ("points", "speed"),
 }
 COMMON_KEYS = ("type", "name", "checks")
 
@@ -183,7 +186,7 @@ def _checks_of(
 def _build(kind: str, args: dict, start: tuple[float, float, float], yaw: float) -> Trajectory:
     for key, value in args.items():
         if isinstance(value, bool) or (
-            key not in ("to", "corners", "direction", "axis", "signal")
+            key not in ("to", "points", "corners", "direction", "axis", "signal")
             and not isinstance(value, int | float)
         ):
             raise TrajectoryError(key, f"must be a number, not {value!r}")
@@ -205,10 +208,20 @@ def _build(kind: str, args: dict, start: tuple[float, float, float], yaw: float)
             args["duration"],
             yaw,
         )
+    laps = args.get("laps", 1)
+    if kind in ("rectangle", "waypoints") and isinstance(laps, float) and laps.is_integer():
+        laps = int(laps)  # whole laps only: 2.0 is 2
+    if kind == "waypoints":
+        return Waypoints(
+            start,
+            args["points"],
+            args["speed"],
+            args.get("corner_radius", 0.5),
+            laps,
+            args.get("accel", 1.0),
+            yaw,
+        )
     if kind == "rectangle":
-        laps = args.get("laps", 1)
-        if isinstance(laps, float) and laps.is_integer():
-            laps = int(laps)
         return Rectangle(
             start,
             args["length"],

@@ -6,6 +6,7 @@ from groundstation.trajectories.excite import Excite
 from groundstation.trajectories.path import Path
 from groundstation.trajectories.rectangle import Rectangle
 from groundstation.trajectories.simple import AltitudeStep, GoTo, Hover, Landing, Takeoff
+from groundstation.trajectories.waypoints import Waypoints
 
 __all__ = [
     "AltitudeStep",
@@ -20,4 +21,5 @@ __all__ = [
     "Takeoff",
     "Trajectory",
     "TrajectoryError",
+    "Waypoints",
 ]

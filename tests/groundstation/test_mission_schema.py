@@ -40,6 +40,14 @@ BAD_FILES = {
     "param_not_a_number.toml": (4, ["params.HB_POS_TI", "must be a number, not 'off'"]),
     "param_out_of_range.toml": (3, ["params.HB_POS_TI", "out of range"]),
     "param_takeoff_alt.toml": (3, ["params.MIS_TAKEOFF_ALT", "set by the mission's height"]),
+    "waypoints_bad_point.toml": (
+        5,
+        ["segment 1 (waypoints): points", "point 2 must be two numbers [x, y]"],
+    ),
+    "waypoints_tight_corner.toml": (
+        5,
+        ["segment 1 (waypoints): corner_radius", "2 m does not fit between point 1 and point 2"],
+    ),
 }
 
 

@@ -23,7 +23,9 @@ from groundstation.trajectories import (
     Setpoint,
     Takeoff,
     TrajectoryError,
+    Waypoints,
 )
+from groundstation.trajectories.base import MAX_TURN_ACCEL
 from groundstation.trajectories.catalog import plan
 
 EXAMPLES = {
@@ -35,6 +37,7 @@ EXAMPLES = {
     "Rectangle": lambda: Rectangle((0, 0, 3), 6.0, 4.0, 0.5, laps=2),
     "Circle": lambda: Circle((0, 0, 3), 3.0, laps=2, speed=0.65),
     "Excite": lambda: Excite((0, 0, 3), "x", "chirp", 0.5, 2.0, 16.0),
+    "Waypoints": lambda: Waypoints((0, 0, 3), [[3, 0], [3, 2], [0, 0]], 0.5, laps=2),
 }
 
 
@@ -75,7 +78,9 @@ def finite_difference_error(t, dt=1e-4):
 def test_feed_forward_is_the_derivative_of_the_motion(name):
     wv, wa = finite_difference_error(EXAMPLES[name]())
     assert wv < 1e-3
-    assert wa < 5e-2 or name == "Rectangle"  # stop corners switch acceleration sharply
+    # stop corners switch the acceleration sharply, and so does an arc's centripetal part
+    # where it meets a straight leg
+    assert wa < 5e-2 or name in ("Rectangle", "Waypoints")
 
 
 def test_a_goto_to_where_it_starts_is_refused_unless_it_holds():
@@ -157,6 +162,50 @@ def test_round_corners_never_stop_on_the_way():
     assert min(speeds) == pytest.approx(0.8)
 
 
+EIGHT = [[2, 1.5], [4, 0], [2, -1.5], [0, 0], [-2, 1.5], [-4, 0], [-2, -1.5], [0, 0]]
+
+
+def test_a_figure_eight_rounds_each_corner_and_crosses_without_a_stop():
+    w = Waypoints((0.0, 0.0, 3.0), EIGHT, 0.5, corner_radius=1.0, laps=2)
+    times = np.linspace(0.0, w.duration, 20_000)
+    sp = [w.sample(float(t)) for t in times]
+    pos = np.array([s.pos for s in sp])
+    speed = np.linalg.norm([s.vel for s in sp], axis=1)
+    cruise = (times > 1.0) & (times < w.duration - 1.0)  # 0.5 s to speed up at 1 m/s^2
+    assert speed[cruise].min() == pytest.approx(0.5) and speed.max() <= 0.5 + 1e-12
+    assert np.ptp(pos[:, 2]) == 0.0 and pos[-1].tolist() == [0.0, 0.0, 3.0]
+    for p in EIGHT[:3]:  # each corner is cut by the arc: r (1 / cos(turn / 2) - 1) at most
+        gap = np.linalg.norm(pos[:, :2] - p, axis=1).min()
+        assert 0.05 < gap < 1.0 * (1 / math.cos(math.radians(106.3 / 2)) - 1) + 1e-3
+    crossing = np.linalg.norm(pos[:, :2], axis=1) < 1e-3
+    assert speed[crossing & cruise].min() == pytest.approx(0.5)  # through the middle at speed
+    turning = np.array([abs(np.cross(s.vel, s.acc)[2]) for s in sp]) / 0.5  # across the path
+    assert turning.max() == pytest.approx(0.5**2 / 1.0)  # v^2 / r: the feed-forward's part
+
+
+@given(
+    st.lists(st.tuples(st.floats(-10, 10), st.floats(-10, 10)), min_size=1, max_size=6),
+    st.floats(0.1, 2.0),
+    st.floats(0.2, 3.0),
+)
+@settings(max_examples=40, deadline=None)
+def test_waypoints_are_continuous_and_within_the_vehicles_limits(points, speed, radius):
+    try:
+        w = Waypoints((0.0, 0.0, 2.0), [list(p) for p in points], speed, corner_radius=radius)
+    except TrajectoryError:
+        assume(False)  # a corner that does not fit, a leg of no length: refused, as they must be
+    dt = w.duration / 4000
+    pos = np.array([w.sample(k * dt).pos for k in range(4001)])
+    assert np.linalg.norm(np.diff(pos, axis=0), axis=1).max() <= speed * dt + 1e-9
+    np.testing.assert_allclose(pos[-1, :2], points[-1], atol=1e-9)
+    for k in range(0, 4001, 50):
+        s = w.sample(k * dt)
+        assert np.linalg.norm(s.vel) <= speed + 1e-9
+        v = np.linalg.norm(s.vel)
+        across = abs(np.cross(s.vel, s.acc)[2]) / v if v > 0 else 0.0  # v^2 / r in a turn
+        assert across <= MAX_TURN_ACCEL + 1e-9
+
+
 def test_a_path_joins_segments_and_refuses_gaps():
     hover = Hover((0, 0, 3), 10.0)
     ramp = GoTo((0, 0, 3), (10, 0, 3), 1.0, hold=5.0)
@@ -191,6 +240,14 @@ def test_a_path_joins_segments_and_refuses_gaps():
         (lambda: AltitudeStep((0, 0, 3), 0.1, 5.0), "height"),
         (lambda: Takeoff((0, 0, 0), (1, 0, 3), 0.5), "end"),
         (lambda: Landing((0, 0, 3), (0, 0, 1), 0.5), "end"),
+        (lambda: Waypoints((0, 0, 3), [], 0.5), "points"),
+        (lambda: Waypoints((0, 0, 3), [[1, 0, 3]], 0.5), "points"),
+        (lambda: Waypoints((0, 0, 3), [[1, 0], [1, 0]], 0.5), "points"),  # no length
+        (lambda: Waypoints((0, 0, 3), [[1, 0], [0, 0]], 0.5), "points"),  # back on itself
+        (lambda: Waypoints((0, 0, 3), [[1, 0], [1, 1]], 0.5, corner_radius=2), "corner_radius"),
+        (lambda: Waypoints((0, 0, 3), [[1, 0], [1, 1]], 2.0, corner_radius=0.5), "speed"),
+        (lambda: Waypoints((0, 0, 3), [[1, 0], [1, 1]], 0.5, laps=2), "laps"),  # not closed
+        (lambda: Waypoints((0, 0, 3), [[1, 0]], 0.5, laps=1.5), "laps"),
     ],
 )
 def test_impossible_parameters_are_refused_with_the_field(make, field):

@@ -6,7 +6,8 @@ pass all its checks, which are the paper's figures (Sec. V):
 - ramps (Fig. 7): steady error < 0.5 m, overshoot < 15 %, delay < 3 s;
 - rectangle and circle (Figs. 10, 11): trajectory error < 0.5 m;
 - rectangle_fast and circle_fast, beyond the paper (0.9 m/s): the 3-D error < 0.5 m, the
-  stop at the end included, with the gains their [params] set (the position integral off).
+  stop at the end included, with the gains their [params] set (the position integral off);
+- figure_eight, a path through waypoints with rounded corners: trajectory error < 0.5 m.
 
 And a one-run sweep of the rectangle and the circle flies what these flights fly: its checks
 agree with theirs within `AGREEMENT` (docs/sweeps.md).
