@@ -7,7 +7,8 @@ imported in a fresh interpreter and sys.modules checked for what it must not loa
 - no `groundstation` module loads the simulator or numba: flying a real vehicle (`fly
   --connect`, the terminal UI with --connect) never does; only the embedded vehicle's path
   does, when it runs (`open_session` without a URL, the `sim` and `bridge` subcommands);
-- the ground station's core (all but `groundstation.tui`) never loads Textual.
+- the ground station's core (all but `groundstation.tui`) never loads Textual;
+- `hummingbird`, the Python API, loads both sides (it is their one import) but never Textual.
 
 One interpreter per package imports the third-party libraries that none of its rules ban
 (most of the cost of a module's check), then forks a child per module: each child starts from
@@ -27,6 +28,7 @@ import autopilot
 import bridge
 import common
 import groundstation
+import hummingbird
 import sim
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -38,11 +40,12 @@ FORBIDDEN = {
     "autopilot": ("groundstation", "textual"),
     "bridge": ("groundstation", "textual"),
     "groundstation": (*VEHICLE_SIDE, "numba"),
+    "hummingbird": ("textual",),
 }
 EMULATOR_FORBIDDEN = ("groundstation", "textual")
 """The LLP emulator wraps the simulated vehicle: the vehicle side's rules."""
 CORE_FORBIDDEN = ("textual", "textual_plotext")
-PACKAGES = (common, asctec, sim, autopilot, bridge, groundstation)
+PACKAGES = (common, asctec, sim, autopilot, bridge, groundstation, hummingbird)
 
 
 def modules(package: object) -> list[str]:
@@ -78,6 +81,7 @@ PRELOAD = {
     "autopilot": VEHICLE_PRELOAD,
     "bridge": VEHICLE_PRELOAD,
     "groundstation": ("numpy", "scipy.optimize", "scipy.signal", "pymavlink.mavutil"),
+    "hummingbird": VEHICLE_PRELOAD,
 }
 """Per package: third-party libraries its rules allow and that load nothing a rule bans."""
 

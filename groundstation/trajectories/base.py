@@ -120,6 +120,26 @@ def finite(value: float, field: str, most: float) -> float:
     return float(value)
 
 
+def whole_laps(value: object) -> int:
+    """A whole number of laps from 1 to `MAX_LAPS`, or TrajectoryError."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= MAX_LAPS:
+        raise TrajectoryError(
+            "laps", f"must be a whole number of laps from 1 to {MAX_LAPS}, not {value!r}"
+        )
+    return value
+
+
+def round_corner(speed: float, radius: float) -> None:
+    """TrajectoryError unless `speed` [m/s] round a corner of `radius` [m] stays within
+    `MAX_TURN_ACCEL`."""
+    if speed * speed / radius > MAX_TURN_ACCEL:
+        raise TrajectoryError(
+            "speed",
+            f"{speed:g} m/s round a {radius:g} m corner needs {speed * speed / radius:.1f} "
+            f"m/s^2, more than the vehicle's {MAX_TURN_ACCEL:.1f}",
+        )
+
+
 def one_of(value: object, field: str, options: tuple[str, ...]) -> str:
     """One of `options`, or TrajectoryError."""
     if value not in options:

@@ -21,15 +21,15 @@ from groundstation.trajectories.base import (
     MAX_ACCEL,
     MAX_ANGLE,
     MAX_DISTANCE,
-    MAX_LAPS,
     MAX_SPEED,
-    MAX_TURN_ACCEL,
     Setpoint,
     TrajectoryError,
     finite,
     one_of,
     positive,
+    round_corner,
     vec3,
+    whole_laps,
 )
 from groundstation.trajectories.curves import Arc, Curve, Line
 from groundstation.trajectories.simple import DEFAULT_ACCEL
@@ -61,14 +61,7 @@ class Rectangle:
         width = positive(self.width, "width", "m", MAX_DISTANCE)
         speed = positive(self.speed, "speed", "m/s", MAX_SPEED)
         accel = positive(self.accel, "accel", "m/s^2", MAX_ACCEL)
-        if (
-            not isinstance(self.laps, int)
-            or isinstance(self.laps, bool)
-            or not 1 <= self.laps <= MAX_LAPS
-        ):
-            raise TrajectoryError(
-                "laps", f"must be a whole number of laps from 1 to {MAX_LAPS}, not {self.laps!r}"
-            )
+        laps = whole_laps(self.laps)
         one_of(self.direction, "direction", ("ccw", "cw"))
         h = math.radians(finite(self.heading_deg, "heading_deg", MAX_ANGLE))
         yaw = finite(self.yaw, "yaw", math.tau)
@@ -81,7 +74,7 @@ class Rectangle:
         corners = [c0, c0 + length * u, c0 + length * u + width * v, c0 + width * v]
         if self.corners == "stop":
             parts: list[LineMove | Curve] = []
-            for _ in range(self.laps):
+            for _ in range(laps):
                 for i in range(4):
                     a, b = corners[i], corners[(i + 1) % 4]
                     parts.append(LineMove([a[0], a[1], p[2]], [b[0], b[1], p[2]], speed, accel))
@@ -90,15 +83,10 @@ class Rectangle:
                 raise TrajectoryError(
                     "corner_radius", f"{r:g} m does not fit a {length:g} x {width:g} m rectangle"
                 )
-            if speed * speed / r > MAX_TURN_ACCEL:
-                raise TrajectoryError(
-                    "speed",
-                    f"{speed:g} m/s round a {r:g} m corner needs "
-                    f"{speed * speed / r:.1f} m/s^2, more than the vehicle's {MAX_TURN_ACCEL:.1f}",
-                )
+            round_corner(speed, r)
             dirs = [u, v, -u, -v]
             pieces: list[Line | Arc] = []
-            for _ in range(self.laps):
+            for _ in range(laps):
                 for i in range(4):
                     d, n = dirs[i], dirs[(i + 1) % 4]
                     a = corners[i] + r * d

@@ -7,7 +7,7 @@ The path starts where the previous segment ended and flies at its height; `point
 without stopping: between laps its corner at the start is rounded as the others. What the
 vehicle cannot fly is refused when the path is built: a leg too short for its corners'
 arcs, a path that turns back on itself, a speed whose turns need more than
-`MAX_TURN_ACCEL`.
+`base.MAX_TURN_ACCEL`.
 """
 
 from __future__ import annotations
@@ -22,14 +22,14 @@ from common.frames import Vector
 from groundstation.trajectories.base import (
     MAX_ACCEL,
     MAX_DISTANCE,
-    MAX_LAPS,
     MAX_SPEED,
-    MAX_TURN_ACCEL,
     Setpoint,
     TrajectoryError,
     finite,
     positive,
+    round_corner,
     vec3,
+    whole_laps,
 )
 from groundstation.trajectories.curves import Arc, Curve, Line
 from groundstation.trajectories.simple import DEFAULT_ACCEL
@@ -89,26 +89,19 @@ class Waypoints:
         accel = positive(self.accel, "accel", "m/s^2", MAX_ACCEL)
         r = positive(self.corner_radius, "corner_radius", "m", MAX_DISTANCE)
         yaw = finite(self.yaw, "yaw", math.tau)
-        if isinstance(self.laps, bool) or not isinstance(self.laps, int):
-            raise TrajectoryError("laps", f"must be a whole number of laps, not {self.laps!r}")
-        if not 1 <= self.laps <= MAX_LAPS:
-            raise TrajectoryError("laps", f"must be from 1 to {MAX_LAPS}, not {self.laps}")
+        laps = whole_laps(self.laps)
         lap = [p[:2], *points]
         n = len(points)
-        if self.laps > 1 and np.linalg.norm(lap[-1] - lap[0]) > CLOSED:
+        if laps > 1 and np.linalg.norm(lap[-1] - lap[0]) > CLOSED:
             raise TrajectoryError(
                 "laps",
                 f"a path flown more than once must end where it starts: its last point is "
                 f"{lap[-1].tolist()}, the start {lap[0].tolist()}",
             )
-        vertices = lap[:1] + lap[1:] * self.laps
-        pieces, sharpest = self._pieces(vertices, r, n)
-        if sharpest and speed * speed / r > MAX_TURN_ACCEL:
-            raise TrajectoryError(
-                "speed",
-                f"{speed:g} m/s round a {r:g} m corner needs {speed * speed / r:.1f} m/s^2, "
-                f"more than the vehicle's {MAX_TURN_ACCEL:.1f}",
-            )
+        vertices = lap[:1] + lap[1:] * laps
+        pieces, turns = self._pieces(vertices, r, n)
+        if turns:
+            round_corner(speed, r)
         object.__setattr__(self, "_curve", Curve(pieces, float(p[2]), speed, accel, yaw))
 
     @staticmethod
