@@ -67,8 +67,9 @@ def add_sweep_parser(sub: argparse._SubParsersAction) -> None:
         help="fly a grid or Monte Carlo of vehicle and controller parameters (batched simulator)",
         description="Fly a sweep file's runs (a grid, a list or a Monte Carlo over the "
         "simulated vehicle's and controllers' parameters, docs/sweeps.md) along its mission's "
-        "path with the batched simulator, on this machine's cores or a Dask cluster; write "
-        "runs.csv, runs.parquet and a plot, and print the pass rate and the worst run.",
+        "path with the batched simulator, on this machine's cores or a Dask cluster, each as "
+        "`fly` flies it; write runs.csv, runs.parquet, a plot and the worst run's flight log, "
+        "and print the pass rate and the worst run.",
     )
     sweep.add_argument("sweep", type=Path, metavar="SWEEP", help="the sweep file (TOML)")
     sweep.add_argument(
@@ -133,7 +134,7 @@ def _sweep(args: argparse.Namespace, made: list[Path]) -> int:
     try:
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
-        from groundstation.sweep.results import plot, summary, worst_run, write_tables
+        from groundstation.sweep.results import plot, summary, worst_row, write_tables
         from groundstation.sweep.runner import (
             SchedulerError,
             cluster_slots,
@@ -150,7 +151,7 @@ def _sweep(args: argparse.Namespace, made: list[Path]) -> int:
         sweep = load_sweep(args.sweep)
     except SweepError as exc:
         raise UsageError(str(exc)) from None
-    _check_keep(sweep, args.keep)
+    _warn_and_check_keep(sweep, args.keep)
     out = args.out or Path("logs") / f"{time.strftime('%Y%m%d-%H%M%S')}-sweep-{sweep.name}"
     if (out / "runs.csv").exists():  # results already flown are never overwritten
         raise UsageError(f"--out {out}: holds an earlier sweep's runs.csv: give another directory")
@@ -196,15 +197,15 @@ def _sweep(args: argparse.Namespace, made: list[Path]) -> int:
         csv_path, parquet_path = write_tables(rows, out)
         figure = plot(sweep, rows, out)
         print(f"results: {csv_path}, {parquet_path.name}, {figure.name}")
-        worst = worst_run(rows)
-        for index in dict.fromkeys([*([] if worst is None else [worst]), *args.keep]):
+        worst = worst_row(rows)
+        for index in dict.fromkeys([*([] if worst is None else [worst["run"]]), *args.keep]):
             print(f"run {index}: {_keep(sweep, index, out)}")
     except OSError as exc:
         raise UsageError(f"--out {out}: cannot write the results: {exc.strerror or exc}") from None
     return EXIT_OK
 
 
-def _check_keep(sweep: Sweep, keep: list[int]) -> None:
+def _warn_and_check_keep(sweep: Sweep, keep: list[int]) -> None:
     """Say the sweep file's warnings; refuse a run to keep that the sweep does not have."""
     for warning in sweep.warnings:
         print(f"groundstation sweep: warning: {warning}", file=sys.stderr)

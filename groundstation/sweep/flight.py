@@ -84,10 +84,15 @@ class _Flight:
         self.fields = ("pos", "vel", "euler", "omega") if record else ("pos",)
         self.times: list[int] = []
         self.samples: dict[str, list[np.ndarray]] = {name: [] for name in self.fields}
+        self.t = np.zeros(0)
+        """[s since the boot] When each sample was taken, once flown."""
+        self.columns: dict[str, np.ndarray] = {}
+        """The samples of each field, (samples, vehicles, 3), once flown."""
         self.path = mission.path
         self._refs: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def fly(self) -> None:
+        """From the boot to the end of the last path."""
         batch, timeline = self.batch, self.timeline
         arm, now = timeline.arm_ms, 0
         while not timeline.finished(now):
@@ -109,6 +114,8 @@ class _Flight:
             if now == arm:
                 timeline.arm(est, batch.est["euler"][:, 2])
                 self._set_mission_params()
+        self.t = np.array(self.times) / 1000.0  # the vehicle's clock, as its messages say
+        self.columns = {name: np.stack(rows) for name, rows in self.samples.items()}
 
     def _set_mission_params(self) -> None:
         """The mission's [params], which `fly` sets just before it arms."""
@@ -118,11 +125,6 @@ class _Flight:
             for section, name in GAINS.items():
                 if getattr(booted, section) != getattr(flown, section):
                     getattr(self.batch.arrays, name)[i] = to_record(getattr(flown, section))[0]
-
-    def stacked(self) -> None:
-        """The samples as arrays (samples, vehicles, 3), once flown."""
-        self.t = np.array(self.times) / 1000.0  # the vehicle's clock, as its messages say
-        self.columns = {name: np.stack(rows) for name, rows in self.samples.items()}
 
     def series(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Vehicle i's samples on its path: time since the path began [s], position from
@@ -159,7 +161,6 @@ def _fly(task: Task, record: bool) -> tuple[_Flight, Mission]:
     mission = parse_mission(task.mission_text, task.mission_source)
     flight = _Flight(task, mission, record)
     flight.fly()
-    flight.stacked()
     return flight, mission
 
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from groundstation.sweep.spec import Sweep
 
-__all__ = ["plot", "point_of", "summary", "value_label", "worst_run", "write_tables"]
+__all__ = ["plot", "summary", "worst_row", "write_tables"]
 
 METRIC = "max_error"
 """What the summary and the plots judge a run by."""
@@ -52,10 +52,10 @@ def write_tables(rows: list[dict[str, Any]], out: Path) -> tuple[Path, Path]:
     return csv_path, parquet_path
 
 
-def value_label(value: Any) -> str:
+def _label(value: Any) -> str:
     """A swept value as the sweep file writes it: a number, or a vector of them."""
     if isinstance(value, list | tuple):
-        return "[" + ", ".join(value_label(v) for v in value) + "]"
+        return "[" + ", ".join(_label(v) for v in value) + "]"
     return (
         f"{value:g}"
         if isinstance(value, int | float) and not isinstance(value, bool)
@@ -86,28 +86,28 @@ def summary(sweep: Sweep, rows: list[dict[str, Any]], seconds: float) -> str:
             f"{len(failed)} of {len(rows)} runs did not fly the path (run {failed[0]['run']}: "
             f"{failed[0]['failure']})"
         )
-    values = _metric(rows)
-    flown = values[np.isfinite(values)]
-    if len(flown):
-        worst = rows[int(np.nanargmax(values))]
+    worst = worst_row(rows)
+    if worst is not None:
+        values = _metric(rows)
+        flown = values[np.isfinite(values)]
         lines.append(
             f"largest tracking error: median {np.median(flown):.3f} m, "
             f"95th percentile {np.percentile(flown, 95):.3f} m, worst {flown.max():.3f} m"
         )
-        lines.append(f"worst run: {worst['run']} (seed {worst['seed']}): {point_of(sweep, worst)}")
+        lines.append(f"worst run: {worst['run']} (seed {worst['seed']}): {_point(sweep, worst)}")
     return "\n".join(lines) + "\n"
 
 
-def worst_run(rows: list[dict[str, Any]]) -> int | None:
-    """The run with the largest tracking error (None if none was flown)."""
+def worst_row(rows: list[dict[str, Any]]) -> dict[str, Any] | None:
+    """The row of the largest tracking error (None if no run flew its path)."""
     values = _metric(rows)
-    return None if not np.isfinite(values).any() else int(rows[int(np.nanargmax(values))]["run"])
+    return rows[int(np.nanargmax(values))] if np.isfinite(values).any() else None
 
 
-def point_of(sweep: Sweep, row: dict[str, Any]) -> str:
+def _point(sweep: Sweep, row: dict[str, Any]) -> str:
     """A row's swept values, `key = value, ...` ("-" for none)."""
     values = sweep.runs[row["run"]].values
-    return ", ".join(f"{k} = {value_label(values[k])}" for k in sweep.keys) or "-"
+    return ", ".join(f"{k} = {_label(values[k])}" for k in sweep.keys) or "-"
 
 
 def plot(sweep: Sweep, rows: list[dict[str, Any]], out: Path) -> Path:
@@ -160,8 +160,8 @@ def _axis(values: list[Any]) -> tuple[np.ndarray, list[str] | None]:
     for vectors (and anything else) one place per distinct value, in the order met."""
     if all(isinstance(v, int | float) and not isinstance(v, bool) for v in values):
         return np.array(values, dtype=float), None
-    labels = list(dict.fromkeys(value_label(v) for v in values))
-    return np.array([labels.index(value_label(v)) for v in values], dtype=float), labels
+    labels = list(dict.fromkeys(_label(v) for v in values))
+    return np.array([labels.index(_label(v)) for v in values], dtype=float), labels
 
 
 def _heat_map(

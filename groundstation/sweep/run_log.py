@@ -44,21 +44,24 @@ def _mode(t: float, record: RunRecord) -> tuple[Px4Mode, bool]:
     return (Px4Mode.LOITER if t >= record.climbed else Px4Mode.TAKEOFF), True
 
 
-def write_run_log(out: Path, sweep: Sweep, index: int, record: RunRecord) -> Path:
-    """Run `index`'s flight as a log directory in `out`; returns the tlog's path."""
-    run = sweep.runs[index]
-    log = FlightLog(out, f"run-{index}")
-    boot = time.time()  # the log's clock: its flight as if it began now
-    vehicle = M.MAVLink(None, srcSystem=VEHICLE[0], srcComponent=VEHICLE[1])
-    gcs = M.MAVLink(None, srcSystem=GCS[0], srcComponent=GCS[1])
-    packets: list[tuple[float, bytes, int]] = []
+Packets = list[tuple[float, bytes, int]]
+"""(time since the boot [s], a packed message, its direction in the tlog)."""
+
+
+def _heartbeats(record: RunRecord, vehicle: mavlink.MAVLink) -> Packets:
+    out = []
     for second in range(math.ceil(record.t[-1])):
         mode, armed = _mode(float(second), record)
         base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (M.MAV_MODE_FLAG_SAFETY_ARMED * armed)
         beat = M.MAVLink_heartbeat_message(
             M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4, base, mode.custom_mode, 4, 3
         )
-        packets.append((second, beat.pack(vehicle), RECEIVED))
+        out.append((float(second), beat.pack(vehicle), RECEIVED))
+    return out
+
+
+def _telemetry(record: RunRecord, vehicle: mavlink.MAVLink) -> Packets:
+    out = []
     for t, pos, vel, euler, omega in zip(
         record.t, record.pos, record.vel, record.euler, record.omega, strict=True
     ):
@@ -68,20 +71,37 @@ def write_run_log(out: Path, sweep: Sweep, index: int, record: RunRecord) -> Pat
         roll, pitch, yaw = euler_enu_to_ned(*euler)
         w = (float(omega[0]), -float(omega[1]), -float(omega[2]))  # FLU -> FRD
         attitude = M.MAVLink_attitude_message(ms, roll, pitch, yaw, *w)
-        packets += [(t, local.pack(vehicle), RECEIVED), (t, attitude.pack(vehicle), RECEIVED)]
-    if math.isfinite(record.start):
-        player = TrajectoryPlayer(sweep.mission.path, record.home, record.start)
-        period = 1.0 / sweep.mission.link.setpoint_rate
-        streamed = round((record.start - LEAD_IN) * 1000)  # the stream's first tick: after it
-        k = int(streamed / 1000 / period)
-        while k * period <= record.t[-1]:
-            deadline = k * period
-            k += 1
-            if round(deadline * 1000) <= streamed:
-                continue
+        out += [(t, local.pack(vehicle), RECEIVED), (t, attitude.pack(vehicle), RECEIVED)]
+    return out
+
+
+def _setpoints(sweep: Sweep, record: RunRecord, gcs: mavlink.MAVLink) -> Packets:
+    """The stream from its first deadline after it began (the lead-in) to the end."""
+    if not math.isfinite(record.start):
+        return []
+    player = TrajectoryPlayer(sweep.mission.path, record.home, record.start)
+    period = 1.0 / sweep.mission.link.setpoint_rate
+    began = round((record.start - LEAD_IN) * 1000)
+    out = []
+    for k in range(int(began / 1000 / period), int(record.t[-1] / period) + 1):
+        deadline = k * period
+        if round(deadline * 1000) > began:
             sp = setpoint_message(player.reference(deadline), round(deadline * 1000), VEHICLE)
-            packets.append((deadline, sp.pack(gcs), SENT))
-    for t, packet, direction in sorted(packets, key=lambda p: p[0]):
+            out.append((deadline, sp.pack(gcs), SENT))
+    return out
+
+
+def write_run_log(out: Path, sweep: Sweep, index: int, record: RunRecord) -> Path:
+    """Run `index`'s flight as a log directory in `out`; returns the tlog's path."""
+    run = sweep.runs[index]
+    log = FlightLog(out, f"run-{index}")
+    boot = time.time()  # the log's clock: its flight as if it began now
+    vehicle = M.MAVLink(None, srcSystem=VEHICLE[0], srcComponent=VEHICLE[1])
+    gcs = M.MAVLink(None, srcSystem=GCS[0], srcComponent=GCS[1])
+    packets = _heartbeats(record, vehicle) + _telemetry(record, vehicle)
+    for t, packet, direction in sorted(
+        packets + _setpoints(sweep, record, gcs), key=lambda p: p[0]
+    ):
         log.tlog.write(packet, direction, boot + t)
     log.update(
         mission=sweep.mission.name,
@@ -94,12 +114,13 @@ def write_run_log(out: Path, sweep: Sweep, index: int, record: RunRecord) -> Pat
         sweep=sweep.source,
         swept=run.values,
     )
+    flown = math.isfinite(record.start)
     home = record.home
     result = FlightResult(
-        outcome=Outcome.COMPLETED if math.isfinite(record.start) else Outcome.FAILED,
+        outcome=Outcome.COMPLETED if flown else Outcome.FAILED,
         checks=record.checks,
         flight_time=float(record.t[-1]),
-        path_start_unix=boot + record.start if math.isfinite(record.start) else None,
+        path_start_unix=boot + record.start if flown else None,
         home_enu=(float(home[0]), float(home[1]), float(home[2])),
     )
     log.close_with(result)

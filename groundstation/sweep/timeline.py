@@ -30,6 +30,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from common.mavlink.dialect import mavlink
+from common.motion import LineMove
 from groundstation.flight.offboard import LEAD_IN
 from groundstation.mission.runner import (
     LOCKSTEP_TICK,
@@ -46,8 +48,9 @@ if TYPE_CHECKING:
 __all__ = ["ARM_AT", "Timeline"]
 
 ARM_AT = 1.0
-"""[s] When `fly` arms the simulated vehicle: its first telemetry (at the vehicle's default
-rates: GPS_RAW_INT and HOME_POSITION at 1 Hz) with a GPS fix, home and pre-arm checks."""
+"""[s] When `fly` arms the simulated vehicle: its pre-flight checks wait for a GPS fix, which
+GPS_RAW_INT (at its default 1 Hz: `fly` does not ask for more) first says at 1 s, the one
+at the boot having none yet."""
 
 
 def _ms(seconds: float) -> int:
@@ -86,7 +89,7 @@ class Timeline:
         """Where each vehicle reported it was when it armed: its path is relative to it."""
         self.latest = np.full((size, 3), np.nan)
         """The last position each reported (LOCAL_POSITION_NED)."""
-        self.climbs: list = []
+        self.climbs: list[LineMove] = []
         self.done = np.full(size, -1)
         """[ms] When each vehicle's climb ended (AUTO.LOITER), -1 before."""
         self.primed = np.full(size, -1)
@@ -108,13 +111,13 @@ class Timeline:
 
     # -- when ----------------------------------------------------------------------------
 
-    def stamp(self, k: int) -> int:
+    def _stamp(self, k: int) -> int:
         """[ms] The stamp of the stream's deadline k."""
         return _ms(k * self.period)
 
     def _last_deadline(self, now: int) -> int:
         k = int(now * 1e-3 / self.period) + 1
-        while self.stamp(k) > now:
+        while self._stamp(k) > now:
             k -= 1
         return k
 
@@ -123,7 +126,7 @@ class Timeline:
         stamp."""
         tick = (now // self.tick + 1) * self.tick
         look = (now // self.look_ms + 1) * self.look_ms
-        return min(tick, look, self.stamp(self._last_deadline(now) + 1))
+        return min(tick, look, self._stamp(self._last_deadline(now) + 1))
 
     def finished(self, now: int) -> bool:
         """Every vehicle has flown its whole path, or failed."""
@@ -134,8 +137,6 @@ class Timeline:
     def arm(self, est: np.ndarray, yaw: np.ndarray) -> None:
         """At `ARM_AT`: each vehicle's home (what it last reported) and its climb, from where
         it believes it is (`est`, (N, 3)) at its heading `yaw` (N,)."""
-        from common.motion import LineMove  # noqa: PLC0415
-
         cp, h = self.commander, self.mission.height
         self.home = self.latest.copy()
         self.climbs = [
@@ -177,8 +178,6 @@ class Timeline:
 
     def sampled(self, now: int) -> bool:
         """Whether LOCAL_POSITION_NED goes at this tick."""
-        from common.mavlink.dialect import mavlink  # noqa: PLC0415
-
         return mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED in self.schedule.due(now * 1e-3)
 
     def look(self, now: int, landed: np.ndarray) -> None:
