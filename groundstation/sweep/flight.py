@@ -94,21 +94,22 @@ class _Flight:
     def fly(self) -> None:
         """From the boot to the end of the last path."""
         batch, timeline = self.batch, self.timeline
-        arm, now = timeline.arm_ms, 0
+        arm, now, armed = timeline.arm_ms, 0, False
         while not timeline.finished(now):
             after = timeline.next_event(now)
             batch.step(after - now)
             now = after
             est = batch.est["pos"]
             if now > arm:
-                batch.ctrl["armed"] = 1.0  # the commander's, from its first tick after the arm
+                if not armed:  # the commander arms it at its first tick after the arm
+                    batch.ctrl["armed"], armed = 1.0, True
                 timeline.tick_at(now, est)
                 batch.set_setpoint(timeline.setpoints)
             if timeline.sampled(now):
                 self.times.append(now)
                 for name in self.fields:
                     self.samples[name].append(batch.est[name].copy())
-                timeline.latest = est.copy()
+                timeline.latest = self.samples["pos"][-1]
             if now >= arm and now % timeline.look_ms == 0:
                 timeline.look(now, batch.ctrl["landed"] != 0.0)
             if now == arm:

@@ -102,8 +102,11 @@ class Timeline:
         """In OFFBOARD, flying its path."""
         self._climbing = list(range(size))
         """The vehicles not in OFFBOARD yet: the commander flies them."""
-        self._streams: dict[int, np.ndarray] = {}
-        """The vehicles whose streams began at each moment [ms]: they fly the same path time."""
+        self._streams: dict[int, tuple[float, np.ndarray | slice]] = {}
+        """The path's start [s] and the vehicles whose streams began at each moment [ms]:
+        they fly the same path time."""
+        self._switched: set[int] = set()
+        """The moments of `_streams` whose vehicles are in OFFBOARD."""
         self._end: int | None = None
         """[ms] When the last path ends, once every vehicle is on its way or failed."""
         self.setpoints = np.repeat(local_setpoint(), size)
@@ -148,16 +151,16 @@ class Timeline:
         """The endpoint's tick at `now` (after `ARM_AT`) on the estimates `est` (N, 3): the
         setpoint each vehicle flies from now on (`setpoints`), and the climbs that end."""
         sp = self.setpoints
-        for primed, rows in self._streams.items():
-            if now > primed + self.lead_ms:  # switched to OFFBOARD then, flown from here
-                if not self.offboard[rows[0]]:
-                    self.offboard[rows] = True
-                    self._climbing = [i for i in self._climbing if not self.offboard[i]]
-                s = self.mission.path.sample(
-                    self._last_deadline(now) * self.period - self.starts[rows[0]]
-                )
-                sp["pos"][rows] = s.pos + self.home[rows]
-                sp["vel"][rows], sp["acc"][rows], sp["yaw"][rows] = s.vel, s.acc, s.yaw
+        for primed, (start, rows) in self._streams.items():
+            if now <= primed + self.lead_ms:
+                continue  # switched to OFFBOARD once the lead-in has passed, flown from after
+            if primed not in self._switched:
+                self._switched.add(primed)
+                self.offboard[rows] = True
+                self._climbing = [i for i in self._climbing if not self.offboard[i]]
+            s = self.mission.path.sample(self._last_deadline(now) * self.period - start)
+            sp["pos"][rows] = s.pos + self.home[rows]
+            sp["vel"][rows], sp["acc"][rows], sp["yaw"][rows] = s.vel, s.acc, s.yaw
         t = now * 1e-3  # the vehicle's clock: its step count times the step
         for i in self._climbing:
             self._climb(i, t, est[i])
@@ -195,7 +198,8 @@ class Timeline:
         if len(seen):
             self.primed[seen] = now
             self.starts[seen] = now / 1000.0 + LEAD_IN  # as the runner's clock says it
-            self._streams[now] = seen
+            everyone = len(seen) == len(self.primed)  # (a slice sets a field faster)
+            self._streams[now] = (float(self.starts[seen[0]]), slice(None) if everyone else seen)
         if now >= self.give_up_ms:
             self.failed |= waiting & ~ready
         if self._end is None and np.all(self.failed | (self.primed >= 0)):
