@@ -50,9 +50,10 @@ def main() -> int:
         )
         return 2
     fit = hb.fit_fopdt(t[known], pitch[known], speed[known], trim=True)
+    ci = fit.intervals
     print(
-        f"{args.log}: {start:.1f}-{end:.1f} s: K {fit.gain:.2f} +- {fit.ci[0]:.2f}, "
-        f"tau {fit.tau:.2f} +- {fit.ci[1]:.2f} s, L {fit.delay:.2f} +- {fit.ci[2]:.2f} s, "
+        f"{args.log}: {start:.1f}-{end:.1f} s: K {fit.gain:.2f} {ci['gain'].text()}, "
+        f"tau {fit.tau:.2f} {ci['tau'].text()} s, L {fit.delay:.2f} {ci['delay'].text()} s, "
         f"fit {fit.fit_percent:.0f} %"
     )
     return 0

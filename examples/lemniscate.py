@@ -127,9 +127,10 @@ def main() -> None:
     fit = hb.fit_fopdt(
         record.t[flown], record.est_euler[flown, 1], record.est_vel[flown, 0], trim=True
     )
+    ci = fit.intervals
     print(
-        f"speed loop from pitch to east speed: K {fit.gain:.2f} +- {fit.ci[0]:.2f}, "
-        f"tau {fit.tau:.2f} +- {fit.ci[1]:.2f} s, L {fit.delay:.2f} +- {fit.ci[2]:.2f} s, "
+        f"speed loop from pitch to east speed: K {fit.gain:.2f} {ci['gain'].text()}, "
+        f"tau {fit.tau:.2f} {ci['tau'].text()} s, L {fit.delay:.2f} {ci['delay'].text()} s, "
         f"fit {fit.fit_percent:.0f} % (Table II: K 6.1-19.6, tau 0.63-2.69 s, L 0.47-0.84 s)"
     )
 

@@ -66,6 +66,12 @@ class Interval:
             return "outside"
         return "overlaps"
 
+    def text(self, digits: int = 2) -> str:
+        """ "[low, high]" to `digits` decimals, or "[not identifiable]"."""
+        if not self.identified:
+            return "[not identifiable]"
+        return f"[{self.low:.{digits}f}, {self.high:.{digits}f}]"
+
     def as_list(self) -> list[float | None]:
         """[low, high] for JSON (None: not identifiable)."""
         return [self.low, self.high] if self.identified else [None, None]

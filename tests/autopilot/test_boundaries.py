@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
+from autopilot import parameters
 from autopilot.endpoint import Px4Endpoint
 from autopilot.mission import item_target_enu
 from autopilot.navigator import Navigator
@@ -456,7 +457,10 @@ STATES: dict[str, tuple[Callable[[], EndpointRig], Callable[[EndpointRig], None]
 
 
 @pytest.mark.parametrize("where", list(STATES))
-def test_every_command_and_message_at_its_boundaries(where):
+def test_every_command_and_message_at_its_boundaries(where, monkeypatch):
+    # A list is answered once a second per requester (tested with the parameters); here each
+    # PARAM_REQUEST_LIST, however quick after the one before, must be answered.
+    monkeypatch.setattr(parameters, "LIST_EVERY", 0.0)
     make, prepare, commands = STATES[where]
     rig = make()
     try:
