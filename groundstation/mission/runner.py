@@ -39,6 +39,7 @@ from groundstation.link.telemetry import Position
 from groundstation.link.vehicle_link import CommandError, LinkLost, LinkState
 from groundstation.mission.checks import evaluate
 from groundstation.mission.schema import Mission
+from groundstation.mission.swept_gains import refuse_swept_gains
 
 __all__ = ["MissionRunner", "Phase", "takeoff_timeout"]
 
@@ -60,13 +61,6 @@ STATUS = (
     (M.MAVLINK_MSG_ID_HOME_POSITION, 1.0),
     (M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, 10.0),
 )
-
-
-SWEPT_TI = 1e4
-"""[s] The integral time that leaves a PID proportional (the parameter's maximum): with an
-integral limit of 0, the mark of the speed loop's gains as a gain sweep flies them."""
-SWEPT_MARKS = (("HB_VEL_TI", SWEPT_TI), ("HB_VEL_IMAX", 0.0))
-"""(parameter, value) that together say the speed loop has a sweep's gains, not its own."""
 
 
 def takeoff_timeout(height: float) -> float:
@@ -258,26 +252,13 @@ class MissionRunner:
         self._set_params()
         self.params.set("MIS_TAKEOFF_ALT", float(self.mission.height))
 
-    def refuse_swept_gains(self) -> None:
-        """CommandError, before any parameter is set, if the speed loop's gains read as a
-        gain sweep's (a sweep whose gains were not put back): reading them as the loop's own,
-        the flight would put the sweep's back afterwards."""
-        values = {name: float(self.params.get(name)) for name, _ in SWEPT_MARKS}
-        if all(values[name] == mark for name, mark in SWEPT_MARKS):
-            said = ", ".join(f"{name} {value:g}" for name, value in values.items())
-            raise CommandError(
-                "pre-flight",
-                M.MAV_RESULT_DENIED,
-                f"the speed loop has a gain sweep's gains ({said}): set its own back first",
-            )
-
     def _set_params(self) -> None:
         """The mission's [params], each read first (its type, and the value to put back),
         then set and read back; a name the vehicle lacks or a value it refuses stops the
         flight before take-off, as does a speed loop left with a sweep's gains (for the
         Hummingbird's own parameters, HB_)."""
         if any(name.startswith("HB_") for name in self.mission.params):
-            self.refuse_swept_gains()
+            refuse_swept_gains(self.params)
         for name, value in self.mission.params.items():
             old, typed = self.params.read_for_set(name, value)
             self._previous[name] = old  # before the set: its echo may be lost once it is taken

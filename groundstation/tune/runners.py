@@ -22,8 +22,9 @@ from groundstation.flight.player import TrajectoryPlayer
 from groundstation.flight.result import FlightResult, Outcome
 from groundstation.flight.session import Session
 from groundstation.link.vehicle_link import CommandError, LinkLost, LinkState
-from groundstation.mission.runner import SWEPT_TI, Abort, MissionRunner, Phase, Progress
+from groundstation.mission.runner import Abort, MissionRunner, Phase, Progress
 from groundstation.mission.schema import Mission
+from groundstation.mission.swept_gains import SWEPT_TI, refuse_swept_gains
 from groundstation.tune.plans import PARAMS, RelayPlan, SweepPlan
 from groundstation.tune.results import TuneResult, analyse_relay, analyse_sweep, as_json
 from groundstation.tune.rules import Decay, next_sweep_gain
@@ -78,7 +79,7 @@ class ExperimentRunner(MissionRunner):
 
     def _preflight(self) -> None:
         super()._preflight()
-        self.refuse_swept_gains()
+        refuse_swept_gains(self.params)
 
     def _watch(self, center: np.ndarray, label: str, t0: float) -> None:
         """One step of flight time, after the checks: the mission's, the tilt, the
