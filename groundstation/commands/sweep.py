@@ -17,22 +17,33 @@ import os
 import signal
 import sys
 import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from groundstation.commands.args import EXIT_LINK, EXIT_OK, UsageError
 from groundstation.commands.fly import compile_simulator
 
 if TYPE_CHECKING:
+    from groundstation.sweep.flight import Task
     from groundstation.sweep.spec import Sweep
 
-__all__ = ["add_sweep_parser", "run_sweep"]
+__all__ = [
+    "add_sweep_parser",
+    "interrupted",
+    "out_directory",
+    "run_sweep",
+    "scheduler_address",
+    "task_runner",
+    "workers_count",
+]
 
 EXIT_INTERRUPTED = 130
 """Ctrl-C (128 + SIGINT, as a shell reports it)."""
 
 
-def _workers(text: str) -> int:
+def workers_count(text: str) -> int:
+    """`--workers`: 1 to 1024."""
     try:
         n = int(text)
     except ValueError:
@@ -52,7 +63,8 @@ def _run_index(text: str) -> int:
     return n
 
 
-def _scheduler(text: str) -> str:
+def scheduler_address(text: str) -> str:
+    """`--scheduler`: a Dask scheduler's address."""
     if not text.startswith(("tcp://", "tls://", "inproc://", "ucx://")) or text[-3:] == "://":
         raise argparse.ArgumentTypeError(
             f"must be a Dask scheduler address (tcp://HOST:8786), not {text!r}"
@@ -81,13 +93,13 @@ def add_sweep_parser(sub: argparse._SubParsersAction) -> None:
     where = sweep.add_mutually_exclusive_group()
     where.add_argument(
         "--workers",
-        type=_workers,
+        type=workers_count,
         metavar="N",
         help=f"processes on this machine (default: every core, {os.cpu_count()})",
     )
     where.add_argument(
         "--scheduler",
-        type=_scheduler,
+        type=scheduler_address,
         metavar="URL",
         help="run on the Dask cluster of this scheduler (tcp://HOST:8786)",
     )
@@ -106,14 +118,14 @@ def add_sweep_parser(sub: argparse._SubParsersAction) -> None:
 def run_sweep(args: argparse.Namespace) -> int:
     """Load, fly, write, summarise; Ctrl-C at any point stops it at once, in one line."""
     made: list[Path] = []
-    previous = signal.signal(signal.SIGINT, lambda *_: _interrupted(made))
+    previous = signal.signal(signal.SIGINT, lambda *_: interrupted("sweep", made))
     try:
         return _sweep(args, made)
     finally:
         signal.signal(signal.SIGINT, previous)
 
 
-def _interrupted(made: list[Path]) -> None:
+def interrupted(command: str, made: list[Path]) -> None:
     """Ctrl-C: stop the workers and leave now. Not through KeyboardInterrupt: a process
     pool interrupted while it starts or while its queue is full can hang in its own
     clean-up at exit (seen in CI), and a sweep has nothing to save until it is done."""
@@ -125,7 +137,7 @@ def _interrupted(made: list[Path]) -> None:
     if sys.stdout.isatty():
         sys.stdout.write("\x1b[?25h")  # the progress bar hid the cursor
     sys.stdout.flush()
-    sys.stderr.write("groundstation sweep: interrupted; nothing written\n")
+    sys.stderr.write(f"groundstation {command}: interrupted; nothing written\n")
     sys.stderr.flush()
     os._exit(EXIT_INTERRUPTED)
 
@@ -135,14 +147,7 @@ def _sweep(args: argparse.Namespace, made: list[Path]) -> int:
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
         from groundstation.sweep.results import plot, summary, worst_row, write_tables
-        from groundstation.sweep.runner import (
-            SchedulerError,
-            cluster_slots,
-            connect,
-            run_local,
-            run_on_cluster,
-            tasks_of,
-        )
+        from groundstation.sweep.runner import SchedulerError, tasks_of
     except ImportError as exc:
         raise UsageError(f"sweeps need {exc.name}: pip install 'hummingbird-gcs[sweep]'") from None
     from groundstation.sweep.spec import SweepError, load_sweep
@@ -152,45 +157,30 @@ def _sweep(args: argparse.Namespace, made: list[Path]) -> int:
     except SweepError as exc:
         raise UsageError(str(exc)) from None
     _warn_and_check_keep(sweep, args.keep)
-    out = args.out or Path("logs") / f"{time.strftime('%Y%m%d-%H%M%S')}-sweep-{sweep.name}"
-    if (out / "runs.csv").exists():  # results already flown are never overwritten
-        raise UsageError(f"--out {out}: holds an earlier sweep's runs.csv: give another directory")
+    out = out_directory(args.out, "sweep", sweep.name, "runs.csv", made)
     try:
-        if not out.exists():
-            made.append(out)
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UsageError(f"--out {out}: {exc.strerror or exc}") from None
-    try:
-        client = connect(args.scheduler) if args.scheduler else None
+        with task_runner(args.scheduler, args.workers) as runner:
+            tasks = tasks_of(sweep, runner.workers)
+            print(
+                f"sweep {sweep.name}: {len(sweep.runs)} runs in {len(tasks)} tasks on "
+                f"{runner.where}; {out}"
+            )
+            started = time.perf_counter()
+            with Progress(
+                *Progress.get_default_columns()[:1],
+                BarColumn(),
+                MofNCompleteColumn(),
+                TimeRemainingColumn(),
+            ) as progress:
+                bar = progress.add_task("runs", total=len(sweep.runs))
+
+                def done(n: int) -> None:
+                    progress.advance(bar, n)
+
+                rows = runner.fly(tasks, done)
     except SchedulerError as exc:
         print(f"groundstation sweep: {exc}", file=sys.stderr)
         return EXIT_LINK
-    if client is None:
-        compile_simulator()  # here, before the workers start (a cluster's compile there)
-    try:
-        workers = cluster_slots(client) if client else args.workers or os.cpu_count() or 1
-        tasks = tasks_of(sweep, workers)
-        where = f"the cluster at {args.scheduler}" if client else f"{workers} local processes"
-        print(f"sweep {sweep.name}: {len(sweep.runs)} runs in {len(tasks)} tasks on {where}; {out}")
-        started = time.perf_counter()
-        with Progress(
-            *Progress.get_default_columns()[:1],
-            BarColumn(),
-            MofNCompleteColumn(),
-            TimeRemainingColumn(),
-        ) as progress:
-            bar = progress.add_task("runs", total=len(sweep.runs))
-
-            def done(n: int) -> None:
-                progress.advance(bar, n)
-
-            rows = (
-                run_on_cluster(tasks, client, done) if client else run_local(tasks, workers, done)
-            )
-    finally:
-        if client is not None:
-            client.close()
     seconds = time.perf_counter() - started
     print(summary(sweep, rows, seconds), end="")  # first: a full disk loses no verdict
     try:
@@ -203,6 +193,60 @@ def _sweep(args: argparse.Namespace, made: list[Path]) -> int:
     except OSError as exc:
         raise UsageError(f"--out {out}: cannot write the results: {exc.strerror or exc}") from None
     return EXIT_OK
+
+
+class TaskRunner(NamedTuple):
+    """Where a command's tasks fly, and how many at once."""
+
+    fly: Callable[[list[Task], Callable[[int], None]], list[dict[str, Any]]]
+    """Flies tasks, calling back with each one's number of runs; rows in the tasks' order."""
+    workers: int
+    where: str
+
+
+@contextlib.contextmanager
+def task_runner(scheduler: str | None, workers: int | None) -> Iterator[TaskRunner]:
+    """The Dask cluster of `scheduler` (`SchedulerError` if it cannot be reached), or
+    `workers` processes of this machine (default: every core) with the simulator compiled
+    here first."""
+    from groundstation.sweep.runner import (
+        cluster_slots,
+        connect,
+        run_local,
+        run_on_cluster,
+    )
+
+    client = connect(scheduler) if scheduler else None
+    try:
+        if client is None:
+            compile_simulator()  # here, before the workers start (a cluster's compile there)
+            n = workers or os.cpu_count() or 1
+            yield TaskRunner(lambda t, done: run_local(t, n, done), n, f"{n} local processes")
+        else:
+            n = cluster_slots(client)
+            yield TaskRunner(
+                lambda t, done: run_on_cluster(t, client, done), n, f"the cluster at {scheduler}"
+            )
+    finally:
+        if client is not None:
+            client.close()
+
+
+def out_directory(out: Path | None, command: str, name: str, marker: str, made: list[Path]) -> Path:
+    """`out` (default logs/TIME-COMMAND-NAME), made; refused if it holds an earlier run's
+    `marker` file (results are never overwritten). A directory made is added to `made`."""
+    out = out or Path("logs") / f"{time.strftime('%Y%m%d-%H%M%S')}-{command}-{name}"
+    if (out / marker).exists():
+        raise UsageError(
+            f"--out {out}: holds an earlier {command}'s {marker}: give another directory"
+        )
+    try:
+        if not out.exists():
+            made.append(out)
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"--out {out}: {exc.strerror or exc}") from None
+    return out
 
 
 def _warn_and_check_keep(sweep: Sweep, keep: list[int]) -> None:

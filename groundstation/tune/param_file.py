@@ -11,7 +11,7 @@ from pathlib import Path
 from groundstation.tune.plans import PARAMS
 from groundstation.tune.rules import Gains, Oscillation
 
-__all__ = ["SIM_KEYS", "param_file_text", "write_param_file"]
+__all__ = ["SIM_KEYS", "gains_file_text", "param_file_text", "write_param_file"]
 
 SIM_KEYS = {
     "HB_VEL_P": "vel_p",
@@ -31,12 +31,10 @@ def _number(v: float) -> str:
     return text if any(c in text for c in ".en") else text + ".0"
 
 
-def param_file_text(loop: str, rule: str, gains: Gains, osc: Oscillation) -> str:
-    """The file's text for the gains of `rule` on `loop`."""
-    values = dict(zip(PARAMS[loop], (gains.kp, gains.ti, gains.td), strict=True))
+def gains_file_text(comments: list[str], values: dict[str, float]) -> str:
+    """A parameter file of gains by their MAVLink names (`SIM_KEYS`), under `comments`."""
     lines = [
-        f"# groundstation tune --loop {loop}: rule {rule}, from K_cr {osc.k_cr:.4g} and "
-        f"T_cr {osc.t_cr:.4g} s",
+        *(f"# {c}" for c in comments),
         "# for `groundstation sim --params FILE` (the simulated vehicle's gains):",
         "[controller]",
         *(f"{SIM_KEYS[name]} = {_number(v)}" for name, v in values.items()),
@@ -46,6 +44,13 @@ def param_file_text(loop: str, rule: str, gains: Gains, osc: Oscillation) -> str
         *(f"# {name} = {_number(v)}" for name, v in values.items()),
     ]
     return "\n".join(lines) + "\n"
+
+
+def param_file_text(loop: str, rule: str, gains: Gains, osc: Oscillation) -> str:
+    """The file's text for the gains of `rule` on `loop`."""
+    values = dict(zip(PARAMS[loop], (gains.kp, gains.ti, gains.td), strict=True))
+    why = f"groundstation tune --loop {loop}: rule {rule}, from K_cr {osc.k_cr:.4g} and "
+    return gains_file_text([why + f"T_cr {osc.t_cr:.4g} s"], values)
 
 
 def write_param_file(path: Path, loop: str, rule: str, gains: Gains, osc: Oscillation) -> None:
