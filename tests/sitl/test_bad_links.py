@@ -9,11 +9,13 @@ gains. (The rectangle at the same impairments: `docs/reliability.md`.)"""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import socket
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -74,39 +76,64 @@ def test_the_full_parameter_list_arrives_at_a_fifth_lost_both_ways():
         session.close()
 
 
-def test_a_two_second_cut_in_offboard_fails_safe_and_the_ground_station_takes_over(tmp_path):
+@contextlib.contextmanager
+def _vehicle(tmp_path: Path, speed: int) -> Iterator[tuple[int, Path]]:
+    """`groundstation sim` on a udpin port of its own, paced at `speed`: (port, its tlog)."""
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     tlog = tmp_path / "vehicle.tlog"
-    gs = [sys.executable, "-m", "groundstation"]
     vehicle = subprocess.Popen(
-        [*gs, "sim", "--speed", "2", "--mavlink", f"udpin:127.0.0.1:{port}", "--tlog", str(tlog)],
+        [
+            *GS,
+            "sim",
+            "--speed",
+            str(speed),
+            "--mavlink",
+            f"udpin:127.0.0.1:{port}",
+            "--tlog",
+            str(tlog),
+        ],
         stdout=subprocess.DEVNULL,
     )
     try:
-        fly = subprocess.run(
-            [
-                *gs,
-                "fly",
-                SMOKE,
-                "--connect",
-                f"udpout:127.0.0.1:{port}",
-                "--speed",
-                "2",
-                "--impair",
-                "cut=7s+2s",  # what the ground station sends, 7 s after it connects
-                "--log-dir",
-                str(tmp_path / "logs"),
-            ],
-            check=False,
-            capture_output=True,
-            text=True,
-            timeout=120,
-        )
+        yield port, tlog
     finally:
         vehicle.terminate()
         vehicle.wait(10)
+
+
+def _ground_station(
+    command: list[str], port: int, speed: int, cut: str, tmp_path: Path, timeout: float
+) -> subprocess.CompletedProcess[str]:
+    """`groundstation COMMAND` connected to the vehicle at `port`, its uplink cut as `cut`."""
+    return subprocess.run(
+        [
+            *GS,
+            *command,
+            "--connect",
+            f"udpout:127.0.0.1:{port}",
+            "--speed",
+            str(speed),
+            "--impair",
+            f"cut={cut}",
+            "--log-dir",
+            str(tmp_path / "logs"),
+        ],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+GS = [sys.executable, "-m", "groundstation"]
+
+
+def test_a_two_second_cut_in_offboard_fails_safe_and_the_ground_station_takes_over(tmp_path):
+    with _vehicle(tmp_path, 2) as (port, tlog):
+        # what the ground station sends is cut 7 s after it connects
+        fly = _ground_station(["fly", SMOKE], port, 2, "7s+2s", tmp_path, 120)
     assert fly.returncode == 1, fly.stdout + fly.stderr
     assert "outcome: aborted" in fly.stdout and "offboard" in fly.stdout  # it saw it
     assert "landing" in fly.stdout.split("outcome:")[0]  # its hold and landing were obeyed
@@ -150,40 +177,10 @@ def test_a_ground_station_silent_mid_sweep_leaves_the_vehicle_its_own_gains(tmp_
     #   first gain's kicks)
     # THEN the vehicle's failsafe holds and lands on the loop's own gains, which it put
     #   back itself, and says so; tune names what it could not put back
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    tlog = tmp_path / "vehicle.tlog"
-    gs = [sys.executable, "-m", "groundstation"]
-    vehicle = subprocess.Popen(
-        [*gs, "sim", "--speed", "4", "--mavlink", f"udpin:127.0.0.1:{port}", "--tlog", str(tlog)],
-        stdout=subprocess.DEVNULL,
-    )
-    try:
-        tune = subprocess.run(
-            [
-                *gs,
-                "tune",
-                "--loop",
-                "speed",
-                "--connect",
-                f"udpout:127.0.0.1:{port}",
-                "--speed",
-                "4",
-                "--impair",
-                "cut=6s+60s",  # for good: longer than tune waits
-                "--log-dir",
-                str(tmp_path / "logs"),
-            ],
-            check=False,
-            capture_output=True,
-            text=True,
-            timeout=180,
-        )
+    with _vehicle(tmp_path, 4) as (port, tlog):
+        # cut for good: longer than tune waits
+        tune = _ground_station(["tune", "--loop", "speed"], port, 4, "6s+60s", tmp_path, 180)
         after = _read_params(port, SWEPT)
-    finally:
-        vehicle.terminate()
-        vehicle.wait(10)
     assert tune.returncode == 3, tune.stdout + tune.stderr
     assert "could not be put back from here" in tune.stderr and "HB_VEL_P" in tune.stderr
     assert after == pytest.approx(dict(zip(SWEPT, (0.24, 1.25, 0.31, 12.0), strict=True)))
