@@ -15,6 +15,8 @@ import numpy as np
 import pytest
 
 from asctec.packets import CTRL_ALL
+from asctec.units import G
+from bridge.hover import BOUNDS, CLIMB, FLYING_G, PINNED, UNDER_HOVER
 from bridge.safety import BridgeSafety
 from common.mavlink.px4 import Px4Mode
 from common.param_schema import to_record
@@ -250,7 +252,16 @@ def test_a_height_zeroed_at_motor_start_keeps_the_flight_and_the_landing(flights
 # -- 6. what only the props-off check can see: the accelerometer, the stick scale --------
 
 
-@pytest.mark.parametrize("config", [{"acc_scale": 0.1}, {"acc_flip": "z"}], ids=["mg", "z-sign"])
+@pytest.mark.parametrize(
+    "config",
+    [
+        {"acc_scale": 0.1},
+        {"acc_flip": "z"},
+        {"acc_scale": 0.5},  # what pins the estimate at 0.60 in flight (below)
+        {"acc_scale": 0.67, "thrust_scale": 1.5},  # what climbs on less than hover (below)
+    ],
+    ids=["mg", "z-sign", "half", "two-thirds"],
+)
 def test_an_accelerometer_not_reading_1_g_up_refuses_the_arm(flights, config):
     f = flights(**config)
     f.ready()
@@ -268,6 +279,95 @@ def test_an_accelerometer_gone_wrong_in_flight_lets_go_before_the_vehicle_climbs
     assert any(re.search(r"accelerometer reads 0\.1\d g along the thrust", t) for t in f.texts)
     f.run(5)  # the pilot holds where the bridge let go
     assert f.height() < 2.5 + 1.0  # no climb away (24 m in 20 s when the bridge flew on)
+
+
+def _fly_until_released(f, seconds: float) -> list[tuple[float, float, float, float, float]]:
+    """Fly serial cycle by serial cycle until the bridge lets go: each cycle's (time,
+    thrust estimate, thrust counts sent, estimated climb [m/s], accelerometer along the
+    thrust [g]) while it commands."""
+    period = f.line._period_ms * 1e-3
+    b, seen = f.backend, []
+    for _ in range(round(seconds / period)):
+        if not b.commanding:
+            break
+        est = b.estimator
+        along = float(est.specific_force[2]) / G
+        seen.append((b.time, b.ratio, b.last_command.thrust, float(est.vel[2]), along))
+        f.run(period)
+    return seen
+
+
+def _streak_start(seen, condition) -> float:
+    """When the last unbroken run of cycles meeting `condition` began."""
+    start = math.nan
+    for row in seen:
+        if not condition(row):
+            start = math.nan
+        elif math.isnan(start):
+            start = row[0]
+    return start
+
+
+@pytest.mark.parametrize(
+    ("config", "bound"),
+    [({"acc_scale": 0.5}, BOUNDS[0]), ({"thrust_scale": 1.7}, BOUNDS[1])],
+    ids=["acc-half-0.60", "thrust-1.7-1.60"],
+)
+def test_a_thrust_estimate_held_at_its_bound_in_flight_lets_go_to_the_pilot(flights, config, bound):
+    # GIVEN a hover at 2.5 m, then a vehicle the estimate cannot follow within its bounds:
+    #   an accelerometer read at half its scale (0.5 g along the thrust: plausible, so the
+    #   accelerometer-range trigger stays quiet; the estimate falls to 0.60 and the vehicle
+    #   climbs), or 1.7 times the thrust per count (the estimate rises to 1.60)
+    # WHEN the estimate has stayed at its bound for PINNED (3) s
+    # THEN the bridge lets go to the pilot then, not before, and says why in a STATUSTEXT
+    f = flights()
+    f.take_off()
+    for key, value in config.items():
+        setattr(f.line.llp.config, key, value)
+    seen = _fly_until_released(f, 20)
+    released = f.backend.time
+    assert not f.backend.commanding, f"never let go: the estimate {f.backend.ratio:.2f}"
+    pinned = _streak_start(seen, lambda row: row[1] == bound)
+    assert not math.isnan(pinned), "the estimate never reached its bound"
+    assert PINNED - 0.05 <= released - pinned <= PINNED + 0.1, (pinned, released)
+    assert all(FLYING_G[0] <= row[4] <= FLYING_G[1] for row in seen)  # not the range trigger
+    f.run(0.5)
+    assert not f.commander.armed and f.commander.released, f.texts
+    text = (
+        f"Released to the R/C pilot: thrust per count held at its bound {bound:.2f} "
+        f"for {PINNED:g} s"
+    )
+    assert any(t.startswith(text) for t in f.texts), f.texts
+    assert all(c.ctrl == 0 for c in f.sent[-10:])  # hands off: the R/C has it
+
+
+def test_a_climb_on_less_than_the_hover_thrust_lets_go_to_the_pilot(flights):
+    # GIVEN a hover at 2.5 m, then a vehicle with 1.5 times the thrust per count whose
+    #   accelerometer reads two thirds of its scale: the estimate stays near 1 (neither at a
+    #   bound nor implausible) and the vehicle climbs at about 0.85 m/s on two thirds of the
+    #   hover thrust
+    # WHEN it has climbed faster than CLIMB on less than UNDER_HOVER of the hover for PINNED s
+    # THEN the bridge lets go to the pilot then, not before, and says so in a STATUSTEXT
+    f = flights()
+    f.take_off()
+    f.line.llp.config.thrust_scale = 1.5
+    f.line.llp.config.acc_scale = 0.67
+    hover = f.backend.loops.hover_counts()
+    seen = _fly_until_released(f, 20)
+    released = f.backend.time
+    assert not f.backend.commanding, "never let go"
+    assert all(BOUNDS[0] < row[1] < BOUNDS[1] for row in seen)  # not the estimate's bound
+    assert all(FLYING_G[0] <= row[4] <= FLYING_G[1] for row in seen)  # nor the range's
+    climbing = _streak_start(seen, lambda row: row[3] > CLIMB and row[2] < UNDER_HOVER * hover)
+    assert not math.isnan(climbing), "it never climbed on less than the hover thrust"
+    assert PINNED - 0.05 <= released - climbing <= PINNED + 0.1, (climbing, released)
+    f.run(0.5)
+    assert not f.commander.armed and f.commander.released, f.texts
+    assert any(
+        re.match(r"Released to the R/C pilot: climbing at \d\.\d m/s on less than the hover", t)
+        for t in f.texts
+    ), f.texts
+    assert all(c.ctrl == 0 for c in f.sent[-10:])
 
 
 def test_a_vehicle_with_another_tilt_per_stick_count_holds_on_the_one_measured(flights):
