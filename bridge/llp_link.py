@@ -158,8 +158,9 @@ class LlpLink:
 
     def _try_reopen(self) -> None:
         """Close the failing port and open it again, once reads have failed for
-        `REOPEN_EVERY` s (a lone read error is not an unplugged adapter), then that often."""
-        now = time.monotonic()
+        `REOPEN_EVERY` s (a lone read error is not an unplugged adapter), then that often,
+        on the link's clock."""
+        now = self.clock()
         if self._reopen_at is None:
             self._reopen_at = now
         if now - self._reopen_at < REOPEN_EVERY or self._stop.is_set():

@@ -13,7 +13,7 @@ import serial
 
 from asctec.packets import GpsData, LLStatus
 from asctec.protocol import encode_packet
-from bridge.llp_link import BridgeError, LlpLink, open_serial, parse_serial_spec
+from bridge.llp_link import REOPEN_EVERY, BridgeError, LlpLink, open_serial, parse_serial_spec
 from bridge.schedule import LOAD_LIMIT, FixTracker, PollSchedule
 
 
@@ -65,15 +65,19 @@ class _QuietPort:
 
 
 class _UnpluggedPort(_QuietPort):
-    """A USB adapter pulled out (every read and open fails) until `plugged` again."""
+    """A USB adapter pulled out (every read and open fails) until `plugged` again; counts
+    the reads that failed and the opens tried."""
 
     def __init__(self) -> None:
         self.plugged = True
         self.is_open = True
+        self.failed_reads = 0
+        self.tries = 0
         self.opens = 0
 
     def read(self, n: int) -> bytes:
         if not (self.plugged and self.is_open):
+            self.failed_reads += 1
             time.sleep(0.001)
             raise serial.SerialException("device reports readiness to read but returned no data")
         return super().read(n)
@@ -82,24 +86,53 @@ class _UnpluggedPort(_QuietPort):
         self.is_open = False
 
     def open(self) -> None:
+        self.tries += 1
         if not self.plugged:
             raise serial.SerialException("[Errno 2] could not open port /dev/ttyUSB0")
         self.is_open = True
         self.opens += 1
 
 
+def _eventually(condition, what: str, patience: float = 5.0) -> None:
+    """Wait (real time) for the link's reader thread to do something."""
+    end = time.monotonic() + patience
+    while not condition():
+        if time.monotonic() > end:
+            raise AssertionError(f"{what}: not within {patience:g} s")
+        time.sleep(0.001)
+
+
 def test_an_adapter_plugged_back_is_opened_again():
+    # GIVEN an adapter pulled out: every read fails, from the clock's 100.0 s on
+    # THEN the link tries to open it again once reads have failed for REOPEN_EVERY s on its
+    #   clock, not before; that try fails while it is out; plugged back, the next try a
+    #   REOPEN_EVERY later opens it
+    wall = [100.0]
     port = _UnpluggedPort()
-    link = LlpLink(port)
+    link = LlpLink(port, clock=lambda: wall[0])
+
+    def reader_looked() -> None:
+        """Wait until the reader has failed a read after one of its looks at the clock as it
+        is now (the read after next: the next may follow a look before the clock moved)."""
+        seen = port.failed_reads
+        _eventually(lambda: port.failed_reads >= seen + 2, "two more failed reads")
+
     try:
         port.plugged = False
-        time.sleep(1.5)  # tries to open it meanwhile fail
-        assert port.opens == 0 and not port.is_open
+        reader_looked()  # reads failing since 100.0 s
+        wall[0] = 100.0 + REOPEN_EVERY - 0.01
+        reader_looked()
+        assert port.tries == 0  # not yet
+        wall[0] = 100.0 + REOPEN_EVERY
+        _eventually(lambda: port.tries == 1, "a try to open it again")
+        reader_looked()
+        assert port.opens == 0 and not port.is_open and link.counters.reopens == 0
         port.plugged = True
-        end = time.monotonic() + 5.0
-        while not link.counters.reopens and time.monotonic() < end:
-            time.sleep(0.05)
-        assert port.opens == 1 and link.counters.reopens == 1
+        reader_looked()
+        assert port.tries == 1  # the next try is a REOPEN_EVERY after the last
+        wall[0] = 100.0 + 2 * REOPEN_EVERY
+        _eventually(lambda: link.counters.reopens == 1, "the port opened again")
+        assert port.tries == 2 and port.opens == 1 and port.is_open
     finally:
         link.close()
 
