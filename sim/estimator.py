@@ -19,7 +19,7 @@ import math
 import numpy as np
 
 from sim.jit import Record, kernel
-from sim.rotation import euler_from_quat, quat_from_euler, quat_normalize, rot_from_quat
+from sim.rotation import euler_from_quat, quat_from_euler, quat_normalize, rot_rows
 from sim.sensors.mag import field_W
 
 EST_DTYPE = np.dtype(
@@ -47,9 +47,9 @@ def estimator_init(e: Record, s: Record, env: Record) -> None:
     roll = math.atan2(ay, az)
     pitch = math.atan2(-ax, math.sqrt(ay * ay + az * az))
     q0 = quat_from_euler(roll, pitch, 0.0)
-    R = rot_from_quat(q0)
-    mx = R[0, 0] * s.mag[0] + R[0, 1] * s.mag[1] + R[0, 2] * s.mag[2]
-    my = R[1, 0] * s.mag[0] + R[1, 1] * s.mag[1] + R[1, 2] * s.mag[2]
+    R = rot_rows(q0)
+    mx = R[0][0] * s.mag[0] + R[0][1] * s.mag[1] + R[0][2] * s.mag[2]
+    my = R[1][0] * s.mag[0] + R[1][1] * s.mag[1] + R[1][2] * s.mag[2]
     rx, ry, _ = field_W(env)
     yaw = math.atan2(ry, rx) - math.atan2(my, mx)
     e.q[:] = quat_from_euler(roll, pitch, yaw)
@@ -70,7 +70,7 @@ def estimator_init(e: Record, s: Record, env: Record) -> None:
 
 @kernel
 def _attitude_update(e: Record, s: Record, eg: Record, env: Record, dt: float) -> None:
-    R = rot_from_quat(e.q)
+    R = rot_rows(e.q)  # tuples: no array made
     ex = ey = ez = 0.0  # direction errors, body frame, each weighted by its gain
     bx = by = bz = 0.0  # the same, unweighted, for the bias integral
     ax, ay, az = s.accel[0], s.accel[1], s.accel[2]
@@ -78,24 +78,24 @@ def _attitude_update(e: Record, s: Record, eg: Record, env: Record, dt: float) -
     if 0.5 * env.gravity < an < 1.5 * env.gravity:
         # measured "up" in the body against the estimate's R^T e_z
         ux, uy, uz = ax / an, ay / an, az / an
-        vx, vy, vz = R[2, 0], R[2, 1], R[2, 2]
+        vx, vy, vz = R[2][0], R[2][1], R[2][2]
         cx, cy, cz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
         ex, ey, ez = eg.att_acc_gain * cx, eg.att_acc_gain * cy, eg.att_acc_gain * cz
         bx, by, bz = cx, cy, cz
-    mwx = R[0, 0] * s.mag[0] + R[0, 1] * s.mag[1] + R[0, 2] * s.mag[2]
-    mwy = R[1, 0] * s.mag[0] + R[1, 1] * s.mag[1] + R[1, 2] * s.mag[2]
+    mwx = R[0][0] * s.mag[0] + R[0][1] * s.mag[1] + R[0][2] * s.mag[2]
+    mwy = R[1][0] * s.mag[0] + R[1][1] * s.mag[1] + R[1][2] * s.mag[2]
     rx, ry, _ = field_W(env)
     nm = math.sqrt(mwx * mwx + mwy * mwy)
     nr = math.sqrt(rx * rx + ry * ry)
     if nm > 1e-6 and nr > 1e-6:
         # heading error about world z, taken into the body frame
         hz = (mwx * ry - mwy * rx) / (nm * nr)
-        ex += eg.att_mag_gain * R[2, 0] * hz
-        ey += eg.att_mag_gain * R[2, 1] * hz
-        ez += eg.att_mag_gain * R[2, 2] * hz
-        bx += R[2, 0] * hz
-        by += R[2, 1] * hz
-        bz += R[2, 2] * hz
+        ex += eg.att_mag_gain * R[2][0] * hz
+        ey += eg.att_mag_gain * R[2][1] * hz
+        ez += eg.att_mag_gain * R[2][2] * hz
+        bx += R[2][0] * hz
+        by += R[2][1] * hz
+        bz += R[2][2] * hz
     e.gyro_bias[0] -= eg.gyro_bias_gain * bx * dt
     e.gyro_bias[1] -= eg.gyro_bias_gain * by * dt
     e.gyro_bias[2] -= eg.gyro_bias_gain * bz * dt
@@ -120,12 +120,12 @@ def estimator_update(e: Record, s: Record, eg: Record, env: Record, dt: float) -
         estimator_init(e, s, env)
         return
     _attitude_update(e, s, eg, env, dt)
-    R = rot_from_quat(e.q)
+    R = rot_rows(e.q)
     ax, ay, az = s.accel[0], s.accel[1], s.accel[2]
     acc_W = (
-        R[0, 0] * ax + R[0, 1] * ay + R[0, 2] * az,
-        R[1, 0] * ax + R[1, 1] * ay + R[1, 2] * az,
-        R[2, 0] * ax + R[2, 1] * ay + R[2, 2] * az - env.gravity,
+        R[0][0] * ax + R[0][1] * ay + R[0][2] * az,
+        R[1][0] * ax + R[1][1] * ay + R[1][2] * az,
+        R[2][0] * ax + R[2][1] * ay + R[2][2] * az - env.gravity,
     )
     # height: barometer (held between samples) against vertical acceleration
     e.baro_height = s.baro_height

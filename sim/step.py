@@ -1,18 +1,19 @@
-"""The 1 kHz lockstep loop of the simulated vehicle: sensors -> estimator -> cascade -> plant.
+"""The 1 kHz lockstep loop of the simulated vehicles: sensors -> estimator -> cascade -> plant.
 
-`run_steps` advances one vehicle by n control steps: row i of every array of a `StepArrays`,
-the one declaration of what the step reads and writes. A `SimVehicle` is row 0 of its own
-arrays; a `VehicleBatch` runs the same kernel on each of its rows (`sim.batch.run_batch`,
-which takes the same arguments but the row). Noise comes in as pre-drawn standard normals
-(`sim.noise.NoiseRows`, one row per step per stream), drawn outside from each stream's own
-seeded generator, so runs are bit-identical for a seed whatever the chunking.
+`run_steps` advances one tile of vehicles (up to `LANES`, `sim.dynamics.integrate`) by n
+control steps: their rows of every array of a `StepArrays`, the one declaration of what the
+step reads and writes. A `SimVehicle` is a batch of one, its own arrays with one tile; a
+`VehicleBatch` runs the same kernel on each of its tiles (`sim.batch.run_batch`). Each
+vehicle's noise is drawn in the kernel from its own seeded streams (`sim.noise`), a row per
+stream per step, so runs are bit-identical for a seed whatever the chunking or the batching.
 
-Per step k (time k dt): the sensors due at k sample the true state (the IMU every step, the
-others at their rates, late by their latencies); the estimator updates; the cascade computes
-the rate commands u and thrust U1 from the setpoint; the low-level processor maps u to
-torques K_a I u (eq. 12's K_a, the nominal inertia); the mixer makes rotor commands, held
-for the step while the physics integrates (full model), or the identified loop steps
-(reduced model); the wind advances.
+Per step k (time k dt), vehicle by vehicle: the sensors due at k sample the true state (the
+IMU every step, the others at their rates, late by their latencies); the estimator updates;
+the cascade computes the rate commands u and thrust U1 from the setpoint; the low-level
+processor maps u to torques K_a I u (eq. 12's K_a, the nominal inertia); the mixer makes
+rotor commands, held for the step; or the identified loop steps (reduced model). Then, for
+the tile's vehicles together (full model), the physics integrates the step and the wind
+advances.
 """
 
 from __future__ import annotations
@@ -23,11 +24,11 @@ import numpy as np
 
 from sim.control.cascade import cascade_update
 from sim.dynamics.aero import wind_step
-from sim.dynamics.integrate import step_physics
+from sim.dynamics.integrate import GUST_W, LANES, ROTOR_CMD, TILE_ROWS, WIND_W, step_physics
 from sim.dynamics.motors import mix
 from sim.estimator import estimator_update
 from sim.jit import Record, kernel
-from sim.noise import NoiseRows
+from sim.noise import draw
 from sim.reduced import reduced_step
 from sim.sensors.baro import baro_sample
 from sim.sensors.delay import history_push
@@ -38,12 +39,14 @@ from sim.sensors.mag import mag_sample
 
 class StepArrays(NamedTuple):
     """Every array the 1 kHz kernel reads or writes, one row per vehicle (a `SimVehicle`
-    has one row, a `VehicleBatch` one per vehicle). The one declaration of the kernel's
-    state: the vehicle and the batch build it by these names, the kernel reads it by them.
-    Records are structured arrays of shape (N,), the rest float64 arrays of shape (N, ...)."""
+    has one row, a `VehicleBatch` one per vehicle), but `x`, one row per tile. The one
+    declaration of the kernel's state: the vehicle and the batch build it by these names,
+    the kernel reads it by them. Records are structured arrays of shape (N,), the rest
+    float64 arrays of shape (N, ...)."""
 
     x: np.ndarray
-    """The full model's true state (`sim.dynamics.rigid_body`'s layout)."""
+    """The full model's true state and the physics' inputs, a tile of `LANES` vehicles per
+    row (`sim.dynamics.integrate`'s layout), (tiles, TILE_ROWS * LANES)."""
     sensors: np.ndarray
     """The sensors' readings and internal state (`sim.sensors.readings`)."""
     est: np.ndarray
@@ -56,12 +59,8 @@ class StepArrays(NamedTuple):
     """The reduced model's state (`sim.reduced`'s layout)."""
     rdelay: np.ndarray
     """The reduced model's speed delay line, (N, DELAY_LEN, 2)."""
-    gust: np.ndarray
-    """The wind's gust filter state, (N, 3)."""
-    wind: np.ndarray
-    """The wind now [m/s, world ENU], (N, 3)."""
-    rotor_cmd: np.ndarray
-    """The mixer's rotor speed commands held over the step [rad/s], (N, 4)."""
+    noise: np.ndarray
+    """The noise streams' generators and rows (`sim.noise`'s record)."""
     vehicle_params: np.ndarray
     """The airframe (`sim.params.VehicleParams`' record)."""
     sensor_params: np.ndarray
@@ -108,6 +107,70 @@ def sample_sensors(
 
 
 @kernel
+def _control_step(
+    k: int,
+    x: np.ndarray,
+    rotor_cmd: np.ndarray,
+    s: Record,
+    e: Record,
+    c: Record,
+    sp: Record,
+    noise: Record,
+    vp: Record,
+    snp: Record,
+    env: Record,
+    cg: Record,
+    eg: Record,
+    dt: float,
+) -> None:
+    """Step k of one vehicle of the full model up to its rotor commands: its noise, sensors,
+    estimator, cascade and mixer; `x` is its rows of its tile, the rest its records."""
+    draw(noise)
+    sample_sensors(k, x, s, snp, env, dt, noise.imu, noise.baro, noise.mag, noise.gps)
+    estimator_update(e, s, eg, env, dt)
+    cascade_update(c, sp, e, cg, vp, env.gravity, dt)
+    if c.armed != 0.0:
+        ka = cg.rate_effectiveness
+        mix(
+            c.thrust,
+            ka * vp.ixx * c.u[0],
+            ka * vp.iyy * c.u[1],
+            ka * vp.izz * c.u[2],
+            vp,
+            rotor_cmd,
+        )
+    else:
+        rotor_cmd[:] = 0.0
+
+
+@kernel
+def _reduced_steps(n: int, a: StepArrays, i: int, dt: float) -> None:
+    """n steps of vehicle i of the reduced model: its cascade and its identified loop."""
+    e, c, sp, cg = a.est[i], a.ctrl[i], a.setpoint[i], a.controller_gains[i]
+    vp, rp = a.vehicle_params[i], a.reduced_params[i]
+    g = a.environment[i].gravity
+    mass = vp.mass + vp.payload_mass
+    rstate, rdelay = a.rstate[i], a.rdelay[i]
+    for _ in range(n):
+        cascade_update(c, sp, e, cg, vp, g, dt)
+        reduced_step(rstate, rdelay, c.u, c.thrust, c.armed != 0.0, rp, mass, g, dt, e)
+
+
+@kernel
+def _load(x: np.ndarray, X: np.ndarray, lane: int) -> None:
+    """Lane `lane` of tile `X` into `x`."""
+    for f in range(TILE_ROWS):
+        x[f] = X[f * LANES + lane]
+
+
+@kernel
+def _store(x: np.ndarray, X: np.ndarray, lane: int, first: int, rows: int) -> None:
+    """Rows `first` to `first + rows` of `x` back into lane `lane` of tile `X`."""
+    for f in range(first, first + rows):
+        X[f * LANES + lane] = x[f]
+
+
+@kernel
 def run_steps(
     n: int,
     k0: int,
@@ -115,49 +178,58 @@ def run_steps(
     substeps: int,
     reduced: bool,
     arrays: tuple[np.ndarray, ...],
-    noise: tuple[np.ndarray, ...],
-    at: int,
-    i: int,
+    tile: int,
 ) -> int:
-    """Advance vehicle `i` (row i of every array) by `n` control steps from step index `k0`,
-    with the noise rows from `at` on; returns the next step index.
+    """Advance the vehicles of tile `tile` (vehicles tile * LANES on, their rows of every
+    array) by `n` control steps from step index `k0`; returns the next step index.
 
-    `arrays` is a `StepArrays`, `noise` a `NoiseRows`, each as a plain tuple: numba
-    dispatches on a plain tuple in half the time it takes on a named one, and a single
-    vehicle at 50 Hz pays that at every call."""
-    a, z = StepArrays(*arrays), NoiseRows(*noise)
-    x, s, e, c, sp = a.x[i], a.sensors[i], a.est[i], a.ctrl[i], a.setpoint[i]
-    vp, snp, env = a.vehicle_params[i], a.sensor_params[i], a.environment[i]
-    cg, eg, rp = a.controller_gains[i], a.estimator_gains[i], a.reduced_params[i]
-    rstate, rdelay, gust, wind = a.rstate[i], a.rdelay[i], a.gust[i], a.wind[i]
-    rotor_cmd = a.rotor_cmd[i]
-    g = env.gravity
-    mass = vp.mass + vp.payload_mass
+    `arrays` is a `StepArrays` as a plain tuple: numba dispatches on a plain tuple in half
+    the time it takes on a named one, and a single vehicle at 50 Hz pays that at every
+    call."""
+    a = StepArrays(*arrays)
+    first = tile * LANES
+    count = min(LANES, a.est.shape[0] - first)
+    if reduced:  # no physics to share: each vehicle on its own
+        for lane in range(count):
+            _reduced_steps(n, a, first + lane, dt)
+        return k0 + n
+    # One vehicle's rows at a time in a scratch array made once: a view made in the loop
+    # costs a reference count, more than copying the rows in and out.
+    X, sensors, est, ctrl, noise = a.x[tile], a.sensors, a.est, a.ctrl, a.noise
+    setpoint = a.setpoint
+    vparams, sparams, envs = a.vehicle_params, a.sensor_params, a.environment
+    cgains, egains = a.controller_gains, a.estimator_gains
+    x = np.empty(TILE_ROWS)
+    rotor_cmd, wind = x[ROTOR_CMD : ROTOR_CMD + 4], x[WIND_W : WIND_W + 3]
+    gust = x[GUST_W : GUST_W + 3]
     for j in range(n):
         k = k0 + j
-        row = at + j
-        if not reduced:
-            imu, baro, mag, gps = z.imu[i, row], z.baro[i, row], z.mag[i, row], z.gps[i, row]
-            sample_sensors(k, x, s, snp, env, dt, imu, baro, mag, gps)
-            estimator_update(e, s, eg, env, dt)
-        cascade_update(c, sp, e, cg, vp, g, dt)
-        armed = c.armed != 0.0
-        if reduced:
-            reduced_step(rstate, rdelay, c.u, c.thrust, armed, rp, mass, g, dt, e)
-            continue
-        if armed:
-            ka = cg.rate_effectiveness
-            mix(
-                c.thrust,
-                ka * vp.ixx * c.u[0],
-                ka * vp.iyy * c.u[1],
-                ka * vp.izz * c.u[2],
-                vp,
+        for lane in range(count):
+            _load(x, X, lane)
+            i = first + lane
+            _control_step(
+                k,
+                x,
                 rotor_cmd,
+                sensors[i],
+                est[i],
+                ctrl[i],
+                setpoint[i],
+                noise[i],
+                vparams[i],
+                sparams[i],
+                envs[i],
+                cgains[i],
+                egains[i],
+                dt,
             )
-        else:
-            rotor_cmd[:] = 0.0
-        step_physics(x, rotor_cmd, wind, vp, env, dt, substeps)
-        wind_step(gust, env, z.wind[i, row], dt, wind)
-        history_push(s, x)
+            _store(x, X, lane, ROTOR_CMD, 4)
+        for lane in range(count):
+            i = first + lane
+            _load(x, X, lane)
+            env = envs[i]
+            step_physics(x, rotor_cmd, wind, vparams[i], env, dt, substeps)
+            wind_step(gust, env, noise[i].wind, dt, wind)
+            history_push(sensors[i], x)
+            _store(x, X, lane, 0, TILE_ROWS)
     return k0 + n

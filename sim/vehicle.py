@@ -1,11 +1,11 @@
 """One simulated AscTec Hummingbird: its arrays, its noise streams, and stepping them.
 
 `SimVehicle` owns every array the 1 kHz kernel (`sim.step.run_steps`) works on, the one row
-of a `sim.step.StepArrays`, and exposes what a caller needs: arm and disarm, a setpoint,
-stepping by n control steps, the estimate (what the vehicle believes; what MAVLink reports)
-and the truth (for tests and analysis), and parameter changes in flight. It has no clock:
-time is the step count times `DT`; pacing to the wall clock is `sim.clock`'s job. Who uses
-it: the MAVLink vehicle endpoint, the offline harness `sim.offline`, tests and benchmarks.
+(and one tile) of a `sim.step.StepArrays`, and exposes what a caller needs: arm and disarm, a
+setpoint, stepping by n control steps, the estimate (what the vehicle believes; what MAVLink
+reports) and the truth (for tests and analysis), and parameter changes in flight. It has no
+clock: time is the step count times `DT`; pacing to the wall clock is `sim.clock`'s job. Who
+uses it: the MAVLink vehicle endpoint, the offline harness `sim.offline`, tests and benchmarks.
 """
 
 from __future__ import annotations
@@ -20,10 +20,11 @@ import numpy as np
 
 from common.param_schema import to_record
 from sim.control.cascade import CTRL_DTYPE, thrust_max
+from sim.dynamics.integrate import LANES, TILE_ROWS, WIND_W
 from sim.dynamics.rigid_body import NX, OMEGA, ON_GROUND, POS, QUAT, ROTOR, VEL
 from sim.estimator import EST_DTYPE
 from sim.jit import Record, cache_ready, kernel_records
-from sim.noise import NoiseRows, NoiseStream
+from sim.noise import NOISE_DTYPE, STREAMS, NoiseStream
 from sim.params import SimParams
 from sim.reduced import DELAY_LEN, NR, R_ATT, R_GROUND, R_POS, ReducedParams
 from sim.rotation import euler_from_quat, quat_from_euler
@@ -96,36 +97,39 @@ class SimVehicle:
         self.step_index = 0
         sens = self.params.sensors
         env = self.params.environment
-        self._streams = {
-            "imu": NoiseStream("imu", seed, sens.imu_noise),
-            "baro": NoiseStream("baro", seed, sens.baro_noise),
-            "mag": NoiseStream("mag", seed, sens.mag_noise),
-            "gps": NoiseStream("gps", seed, sens.gps_noise),
-            "wind": NoiseStream("wind", seed, env.wind),
+        on = {
+            "imu": sens.imu_noise,
+            "baro": sens.baro_noise,
+            "mag": sens.mag_noise,
+            "gps": sens.gps_noise,
+            "wind": env.wind,
         }
+        streams = {name: NoiseStream(name, seed, on[name]) for name in STREAMS}
+        bias = streams["imu"].initial(6)  # before the kernel takes the streams over
         self.arrays = StepArrays(
-            x=np.zeros((1, NX)),
+            x=np.zeros((1, TILE_ROWS * LANES)),
             sensors=kernel_records(np.zeros(1, SENSOR_DTYPE)),
             est=kernel_records(np.zeros(1, EST_DTYPE)),
             ctrl=kernel_records(np.zeros(1, CTRL_DTYPE)),
             setpoint=kernel_records(empty_setpoint()),
             rstate=np.zeros((1, NR)),
             rdelay=np.zeros((1, DELAY_LEN, 2)),
-            gust=np.zeros((1, 3)),
-            wind=np.array([env.wind_mean if env.wind else (0.0, 0.0, 0.0)], dtype=float),
-            rotor_cmd=np.zeros((1, 4)),
+            noise=kernel_records(np.zeros(1, NOISE_DTYPE)),
             **self._param_records(),
         )
-        """The kernel's arrays, this vehicle their one row."""
+        """The kernel's arrays, this vehicle their one row (and the first lane of one tile)."""
         self._kernel_arrays = tuple(self.arrays)
         a = self.arrays  # the row's own arrays, views (`update_params` replaces only records)
-        self.x, self.rstate = a.x[0], a.rstate[0]
+        self._rows = a.x[0].reshape(TILE_ROWS, LANES)[:, 0]
+        """The vehicle's rows of its tile: the state, then the physics' inputs."""
+        self.x, self.rstate = self._rows[:NX], a.rstate[0]
         self.sensors, self.est, self.ctrl, self.setpoint = a.sensors, a.est, a.ctrl, a.setpoint
-        bias = self._streams["imu"].initial(6)
+        a.noise[0]["state"] = [streams[name].kernel_state() for name in STREAMS]
+        if env.wind:
+            self._rows[WIND_W : WIND_W + 3] = env.wind_mean
         self.sensors[0]["gyro_bias"] = bias[:3] * sens.gyro_bias_std
         self.sensors[0]["accel_bias"] = bias[3:] * sens.accel_bias_std
         self._place(np.asarray(position, dtype=float), float(yaw), airborne)
-        self._noise_order = [self._streams[name] for name in NoiseRows._fields]
 
     # -- set-up -------------------------------------------------------------------------
 
@@ -213,12 +217,11 @@ class SimVehicle:
         return self.step_index * DT
 
     def _run(self, n: int) -> None:
-        # at 50 Hz the Python around the kernel costs half as much as its physics: nothing
+        # at 50 Hz the Python around the kernel costs as much as a third of its work: nothing
         # here that can be done once
-        noise = tuple([stream.take(n)[None] for stream in self._noise_order])
         reduced = self.model == "reduced"
         self.step_index = run_steps(
-            n, self.step_index, DT, self.substeps, reduced, self._kernel_arrays, noise, 0, 0
+            n, self.step_index, DT, self.substeps, reduced, self._kernel_arrays, 0
         )
 
     def step(self, n: int = 1) -> None:

@@ -108,33 +108,45 @@ def _land_detector(c: Record, e: Record, hover: float, dt: float) -> None:
 
 
 @kernel
+def _speed_sp(c: Record, sp: Record, e: Record, cg: Record, i: int, dt: float) -> float:
+    """The speed setpoint [m/s] along world axis i: the position loop's with the setpoint's
+    velocity added, or the setpoint's velocity alone (NaN if unset)."""
+    if math.isfinite(sp.pos[i]):
+        vff = sp.vel[i] if math.isfinite(sp.vel[i]) else 0.0
+        v = position_axis(c.pid_pos[i], sp.pos[i], e.pos[i], vff, cg, dt) + vff
+    else:
+        pid_reset(c.pid_pos[i])
+        v = sp.vel[i]
+    return v if sp.kind == KIND_LOCAL else 0.0
+
+
+@kernel
+def _tilt_sp(
+    c: Record, sp: Record, e: Record, cg: Record, i: int, vel_sp: float, g: float, dt: float
+) -> float:
+    """The tilt towards world axis i: the speed loop's for speed setpoint `vel_sp` (none if
+    NaN) plus the acceleration feed-forward; records the speed setpoint in use."""
+    ff = sp.acc[i] / g if (sp.kind == KIND_LOCAL and math.isfinite(sp.acc[i])) else 0.0
+    if math.isfinite(vel_sp):
+        tilt = speed_axis(c.pid_vel[i], vel_sp, e.vel[i], cg, dt) + ff
+    else:
+        pid_reset(c.pid_vel[i])
+        tilt = ff
+    c.vel_sp[i] = vel_sp
+    return tilt
+
+
+@kernel
 def _local(c: Record, sp: Record, e: Record, cg: Record, mass: float, g: float, dt: float) -> None:
     """Position / velocity / acceleration control, per axis by what the setpoint sets."""
-    tilt = np.zeros(2)
-    vel_sp = np.zeros(2)
-    for i in range(2):
-        if math.isfinite(sp.pos[i]):
-            vff = sp.vel[i] if math.isfinite(sp.vel[i]) else 0.0
-            vel_sp[i] = position_axis(c.pid_pos[i], sp.pos[i], e.pos[i], vff, cg, dt) + vff
-        else:
-            pid_reset(c.pid_pos[i])
-            vel_sp[i] = sp.vel[i]
-        if sp.kind != KIND_LOCAL:
-            vel_sp[i] = 0.0
-    vx, vy = limit_norm2(vel_sp[0], vel_sp[1], cg.vel_xy_max)
+    v0, v1 = _speed_sp(c, sp, e, cg, 0, dt), _speed_sp(c, sp, e, cg, 1, dt)
+    vx, vy = limit_norm2(v0, v1, cg.vel_xy_max)
     if math.isfinite(vx):
-        vel_sp[0] = vx
+        v0 = vx
     if math.isfinite(vy):
-        vel_sp[1] = vy
-    for i in range(2):
-        ff = sp.acc[i] / g if (sp.kind == KIND_LOCAL and math.isfinite(sp.acc[i])) else 0.0
-        if math.isfinite(vel_sp[i]):
-            tilt[i] = speed_axis(c.pid_vel[i], vel_sp[i], e.vel[i], cg, dt) + ff
-        else:
-            pid_reset(c.pid_vel[i])
-            tilt[i] = ff
-        c.vel_sp[i] = vel_sp[i]
-    tx, ty = limit_norm2(tilt[0], tilt[1], math.tan(math.radians(cg.tilt_max_deg)))
+        v1 = vy
+    tilt_x, tilt_y = _tilt_sp(c, sp, e, cg, 0, v0, g, dt), _tilt_sp(c, sp, e, cg, 1, v1, g, dt)
+    tx, ty = limit_norm2(tilt_x, tilt_y, math.tan(math.radians(cg.tilt_max_deg)))
     if c.contact != 0.0:  # touching down: stay level, forget the horizontal integrals
         tx = ty = 0.0
         for i in range(2):

@@ -22,6 +22,7 @@ from sim.dynamics.rigid_body import (
     ACC,
     IMPACT,
     N_ODE,
+    NX,
     OMEGA,
     ON_GROUND,
     POS,
@@ -33,6 +34,17 @@ from sim.dynamics.rigid_body import (
 )
 from sim.jit import Record, kernel
 from sim.rotation import quat_normalize
+
+LANES = 8
+"""Vehicles per tile: the physics' arrays hold a tile's vehicles side by side, each row of
+the layout below `LANES` wide, so that the same arithmetic runs on all of them at once."""
+ROTOR_CMD = NX
+"""The rotor speed commands held over the step [rad/s], 4 rows after the state's."""
+WIND_W = NX + 4
+"""The wind now [m/s, world ENU], 3 rows."""
+GUST_W = NX + 7
+"""The wind's gust filter state [m/s, world ENU], 3 rows."""
+TILE_ROWS = NX + 10
 
 
 @kernel

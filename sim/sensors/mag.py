@@ -8,7 +8,7 @@ import numpy as np
 
 from sim.dynamics.rigid_body import QUAT
 from sim.jit import Record, kernel
-from sim.rotation import rot_from_quat
+from sim.rotation import rot_rows
 
 
 @kernel
@@ -22,9 +22,9 @@ def field_W(env: Record) -> tuple[float, float, float]:
 @kernel
 def mag_sample(s: Record, x: np.ndarray, sp: Record, env: Record, noise: np.ndarray) -> None:
     """Take one magnetometer sample; `noise` holds three standard normal draws."""
-    R = rot_from_quat(x[QUAT : QUAT + 4])
+    R = rot_rows((x[QUAT], x[QUAT + 1], x[QUAT + 2], x[QUAT + 3]))  # no array made
     mx, my, mz = field_W(env)
     on = sp.mag_noise
     for i in range(3):
-        s.mag[i] = R[0, i] * mx + R[1, i] * my + R[2, i] * mz + on * sp.mag_noise_std * noise[i]
+        s.mag[i] = R[0][i] * mx + R[1][i] * my + R[2][i] * mz + on * sp.mag_noise_std * noise[i]
     s.mag_seq += 1.0

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from common.param_schema import to_record
-from sim.noise import NoiseStream
+from sim.noise import GPS, NOISE_DTYPE, STREAMS, NoiseStream, draw
 from sim.params import SimParams
 from sim.rotation import rot_from_quat
 from sim.sensors.mag import field_W
@@ -93,13 +93,31 @@ def test_each_stream_is_independent_of_the_others_off_switch():
     assert np.std(a[:, 0]) > 0.01
 
 
-def test_noise_streams_do_not_depend_on_chunking():
-    a, b = NoiseStream("gps", 3, True), NoiseStream("gps", 3, True)
-    whole = a.take(3000)
-    parts = np.concatenate([b.take(n) for n in (1, 999, 1024, 976)])
-    assert np.array_equal(whole, parts)
-    off = NoiseStream("gps", 3, False)
-    assert not off.take(10).any()
+def test_the_kernel_draws_numpys_normals():
+    """Each stream is numpy's PCG64 with numpy's ziggurat, drawn in the kernel: the same
+    numbers numpy's generator gives (200,000 draws: the ziggurat's wedges and tail too)."""
+    stream, numpys = NoiseStream("gps", 3, True), NoiseStream("gps", 3, True)
+    stream.initial(4)
+    np.testing.assert_array_equal(numpys.initial(4), NoiseStream("gps", 3, True).initial(4))
+    n = np.zeros(1, NOISE_DTYPE)[0]
+    n["state"][GPS] = stream.kernel_state()
+    draws = []
+    for _ in range(25_000):
+        draw(n)
+        draws.append(n["gps"].copy())
+    expected = np.random.Generator(numpys._bits).standard_normal((25_000, STREAMS["gps"][1]))
+    np.testing.assert_array_equal(np.array(draws), expected)
+    assert not n["imu"].any(), "a stream with no generator (off) gives zeros"
+
+
+def test_noise_does_not_depend_on_chunking():
+    def flown(chunks: list[int]) -> np.ndarray:
+        v = hovering(SimParams(), seed=4)
+        for k in chunks:
+            v.step(k)
+        return np.concatenate([v.x, v.est.view(np.float64)])
+
+    np.testing.assert_array_equal(flown([3000]), flown([1, 999, 1024, 976]))
 
 
 def test_estimator_converges_to_the_truth_in_hover():
