@@ -25,10 +25,10 @@ import sys
 import tempfile
 from pathlib import Path
 
+from bench.revision import ROOT, checkout
 from common.mavlink.px4 import LOCKSTEP_COMMAND
 from common.mavlink.tlog import SENT, TlogReader
 
-ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = ("smoke", "altitude_steps", "ramps", "rectangle", "circle")
 
 Entry = tuple[int, int, int, str, tuple]
@@ -127,33 +127,20 @@ def main() -> int:
     parser.add_argument("--models", nargs="+", default=["full", "reduced"])
     args = parser.parse_args()
     differ = 0
-    with tempfile.TemporaryDirectory() as tmp:
-        base = Path(tmp) / "base"
-        subprocess.run(
-            ["git", "-C", str(ROOT), "worktree", "add", "--detach", str(base), args.base],
-            check=True,
-            capture_output=True,
-        )
-        try:
-            for name in args.missions:
-                for model in args.models:
-                    mission = Path("missions") / f"{name}.toml"
-                    old = fly(base, mission, model, Path(tmp) / f"old-{name}-{model}")
-                    new = fly(ROOT, mission, model, Path(tmp) / f"new-{name}-{model}")
-                    counts = {d: len(v) for d, v in normalised(new).items()}
-                    why = compare(old, new)
-                    differ += bool(why)
-                    print(
-                        f"{name:15} {model:8} {counts[0]:6} received, {counts[SENT]:5} sent: "
-                        + (f"DIFFERENT: {why}" if why else "identical"),
-                        flush=True,
-                    )
-        finally:
-            subprocess.run(
-                ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(base)],
-                check=False,
-                capture_output=True,
-            )
+    with tempfile.TemporaryDirectory() as tmp, checkout(args.base) as base:
+        for name in args.missions:
+            for model in args.models:
+                mission = Path("missions") / f"{name}.toml"
+                old = fly(base, mission, model, Path(tmp) / f"old-{name}-{model}")
+                new = fly(ROOT, mission, model, Path(tmp) / f"new-{name}-{model}")
+                counts = {d: len(v) for d, v in normalised(new).items()}
+                why = compare(old, new)
+                differ += bool(why)
+                print(
+                    f"{name:15} {model:8} {counts[0]:6} received, {counts[SENT]:5} sent: "
+                    + (f"DIFFERENT: {why}" if why else "identical"),
+                    flush=True,
+                )
     return 1 if differ else 0
 
 
