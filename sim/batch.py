@@ -34,19 +34,18 @@ def run_batch(
     n: int,
     k0: int,
     dt: float,
-    substeps: int,
     reduced: bool,
     arrays: tuple[np.ndarray, ...],
 ) -> int:
     """`run_steps` for every tile of the batch, with the same arguments."""
     for tile in numba.prange(StepArrays(*arrays).x.shape[0]):
-        run_steps(n, k0, dt, substeps, reduced, arrays, tile)
+        run_steps(n, k0, dt, reduced, arrays, tile)
     return k0 + n
 
 
 class VehicleBatch:
     """N simulated vehicles in shared arrays, stepped together in lockstep (all the same
-    model, substeps and step index).
+    model and step index).
 
     `vehicles`: new `SimVehicle`s, stacked in this order (their arrays are copied, the
     vehicles themselves are left as they were).
@@ -59,13 +58,12 @@ class VehicleBatch:
             raise ValueError("a batch needs at least one vehicle")
         first = vehicles[0]
         for v in vehicles:
-            if (v.model, v.substeps, v.step_index) != (first.model, first.substeps, 0):
-                raise ValueError("a batch's vehicles share a model and substeps, and are new")
+            if (v.model, v.step_index) != (first.model, 0):
+                raise ValueError("a batch's vehicles share a model, and are new")
         self.size = len(vehicles)
         most = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
         self.threads = min(most, threads or max(1, self.size // PER_THREAD))
         self.model = first.model
-        self.substeps = first.substeps
         self.step_index = 0
 
         tiles = -(-self.size // LANES)
@@ -103,7 +101,6 @@ class VehicleBatch:
         if n <= 0:
             return
         numba.set_num_threads(self.threads)
+        numba.set_parallel_chunksize(1)
         reduced = self.model == "reduced"
-        self.step_index = run_batch(
-            n, self.step_index, DT, self.substeps, reduced, tuple(self.arrays)
-        )
+        self.step_index = run_batch(n, self.step_index, DT, reduced, tuple(self.arrays))

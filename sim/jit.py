@@ -48,6 +48,12 @@ if "NUMBA_CACHE_DIR" not in os.environ:
 kernel = numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
 """Decorator for a compiled kernel: deterministic IEEE arithmetic, no GIL, disk cache."""
 
+inline_kernel = numba.njit(
+    cache=True, nogil=True, fastmath=False, error_model="numpy", inline="always"
+)
+"""The same, for a kernel that numba inlines where it is called, so that a loop that calls
+it can be compiled to vector instructions (the physics' loop over a tile's vehicles)."""
+
 parallel_kernel: Any = numba.njit(  # numba's types for parallel dispatchers are too narrow
     cache=True, nogil=True, fastmath=False, error_model="numpy", parallel=True
 )

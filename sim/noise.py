@@ -29,7 +29,7 @@ from numba.np.random._constants import (
     ziggurat_nor_r,
 )
 
-from sim.jit import Record, kernel
+from sim.jit import Record, inline_kernel, kernel
 
 STREAMS: dict[str, tuple[int, int]] = {
     "imu": (0, 6),  # gyro 3, accelerometer 3
@@ -135,7 +135,7 @@ _pcg64_step: Any = (
 )
 
 
-@kernel
+@inline_kernel
 def _next_uint64(state: np.ndarray, stream: int) -> np.uint64:
     hi, lo, bits = _pcg64_step(
         state[stream, STATE_HI],
@@ -148,26 +148,39 @@ def _next_uint64(state: np.ndarray, stream: int) -> np.uint64:
     return bits
 
 
-@kernel
+@inline_kernel
 def _next_double(state: np.ndarray, stream: int) -> float:
     return (_next_uint64(state, stream) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
-@kernel
+@inline_kernel
+def _candidate(state: np.ndarray, stream: int) -> tuple[np.uint64, np.uint64, float]:
+    """The ziggurat's next candidate: its layer, its 52 random bits, and the normal it is."""
+    r = _next_uint64(state, stream)
+    idx = r & 0xFF
+    r >>= 8
+    rabs = (r >> 1) & 0x000FFFFFFFFFFFFF
+    x = rabs * wi_double[idx]
+    return idx, rabs, -x if r & 0x1 else x
+
+
+@inline_kernel
 def normal(state: np.ndarray, stream: int) -> float:
     """One standard normal from generator `state[stream]`: numpy's ziggurat
     (`random_standard_normal` in numpy's distributions.c) step for step, so the draws are
     numpy's to the bit."""
+    idx, rabs, x = _candidate(state, stream)
+    if rabs < ki_double[idx]:
+        return x  # 99.3 % of the draws
+    return _normal_rare(state, stream, idx, rabs, x)
+
+
+@kernel
+def _normal_rare(
+    state: np.ndarray, stream: int, idx: np.uint64, rabs: np.uint64, x: float
+) -> float:
+    """The rest of `normal`, out of the draws' loops: the tail and the wedges."""
     while True:
-        r = _next_uint64(state, stream)
-        idx = r & 0xFF
-        r >>= 8
-        rabs = (r >> 1) & 0x000FFFFFFFFFFFFF
-        x = rabs * wi_double[idx]
-        if r & 0x1:
-            x = -x
-        if rabs < ki_double[idx]:
-            return x  # 99.3 % of the draws
         if idx == 0:  # the tail
             while True:
                 xx = -ziggurat_nor_inv_r * math.log1p(-_next_double(state, stream))
@@ -180,6 +193,9 @@ def normal(state: np.ndarray, stream: int) -> float:
             u = _next_double(state, stream)
             if (fi_double[idx - 1] - fi_double[idx]) * u + fi_double[idx] < math.exp(-0.5 * x * x):
                 return x
+        idx, rabs, x = _candidate(state, stream)
+        if rabs < ki_double[idx]:
+            return x
 
 
 @kernel
@@ -193,7 +209,7 @@ def draw(n: Record) -> None:
     _draw(n.state, WIND, n.wind)
 
 
-@kernel
+@inline_kernel
 def _draw(state: np.ndarray, stream: int, out: np.ndarray) -> None:
     if state[stream, ENABLED] == 0:
         out[:] = 0.0

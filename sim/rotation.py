@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from sim.jit import kernel
+from sim.jit import inline_kernel, kernel
 
 __all__ = [
     "euler_from_quat",
@@ -63,7 +63,7 @@ def rot_from_quat(q: np.ndarray) -> np.ndarray:
     return R
 
 
-@kernel
+@inline_kernel
 def rot_rows(
     q: np.ndarray | tuple[float, float, float, float],
 ) -> tuple[tuple[float, float, float], ...]:

@@ -24,10 +24,19 @@ import numpy as np
 
 from sim.control.cascade import cascade_update
 from sim.dynamics.aero import wind_step
-from sim.dynamics.integrate import GUST_W, LANES, ROTOR_CMD, TILE_ROWS, WIND_W, step_physics
+from sim.dynamics.integrate import (
+    GUST_W,
+    LANES,
+    ROTOR_CMD,
+    TILE_ROWS,
+    WIND_W,
+    load_constants,
+    step_tile,
+)
 from sim.dynamics.motors import mix
+from sim.dynamics.rigid_body import NX, POS
 from sim.estimator import estimator_update
-from sim.jit import Record, kernel
+from sim.jit import Record, inline_kernel, kernel
 from sim.noise import draw
 from sim.reduced import reduced_step
 from sim.sensors.baro import baro_sample
@@ -81,7 +90,7 @@ def period_steps(rate_hz: float, dt: float) -> int:
     return max(1, int(round(1.0 / (rate_hz * dt))))
 
 
-@kernel
+@inline_kernel
 def sample_sensors(
     k: int,
     x: np.ndarray,
@@ -157,9 +166,9 @@ def _reduced_steps(n: int, a: StepArrays, i: int, dt: float) -> None:
 
 
 @kernel
-def _load(x: np.ndarray, X: np.ndarray, lane: int) -> None:
-    """Lane `lane` of tile `X` into `x`."""
-    for f in range(TILE_ROWS):
+def _load(x: np.ndarray, X: np.ndarray, lane: int, first: int, rows: int) -> None:
+    """Rows `first` to `first + rows` of lane `lane` of tile `X` into `x`."""
+    for f in range(first, first + rows):
         x[f] = X[f * LANES + lane]
 
 
@@ -175,7 +184,6 @@ def run_steps(
     n: int,
     k0: int,
     dt: float,
-    substeps: int,
     reduced: bool,
     arrays: tuple[np.ndarray, ...],
     tile: int,
@@ -202,10 +210,12 @@ def run_steps(
     x = np.empty(TILE_ROWS)
     rotor_cmd, wind = x[ROTOR_CMD : ROTOR_CMD + 4], x[WIND_W : WIND_W + 3]
     gust = x[GUST_W : GUST_W + 3]
+    for lane in range(count):
+        load_constants(X, lane, vparams[first + lane], envs[first + lane], dt)
     for j in range(n):
         k = k0 + j
         for lane in range(count):
-            _load(x, X, lane)
+            _load(x, X, lane, 0, NX)
             i = first + lane
             _control_step(
                 k,
@@ -224,12 +234,12 @@ def run_steps(
                 dt,
             )
             _store(x, X, lane, ROTOR_CMD, 4)
+        step_tile(X, count, dt)
         for lane in range(count):
             i = first + lane
-            _load(x, X, lane)
-            env = envs[i]
-            step_physics(x, rotor_cmd, wind, vparams[i], env, dt, substeps)
-            wind_step(gust, env, noise[i].wind, dt, wind)
+            _load(x, X, lane, POS, 6)  # for the history
+            _load(x, X, lane, WIND_W, 6)  # and the wind's rows
+            wind_step(gust, envs[i], noise[i].wind, dt, wind)
             history_push(sensors[i], x)
-            _store(x, X, lane, 0, TILE_ROWS)
+            _store(x, X, lane, WIND_W, 6)
     return k0 + n

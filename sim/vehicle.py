@@ -20,7 +20,7 @@ import numpy as np
 
 from common.param_schema import to_record
 from sim.control.cascade import CTRL_DTYPE, thrust_max
-from sim.dynamics.integrate import LANES, TILE_ROWS, WIND_W
+from sim.dynamics.integrate import LANES, ROTOR_CMD, TILE_ROWS, WIND_W
 from sim.dynamics.rigid_body import NX, OMEGA, ON_GROUND, POS, QUAT, ROTOR, VEL
 from sim.estimator import EST_DTYPE
 from sim.jit import Record, cache_ready, kernel_records
@@ -37,8 +37,6 @@ __all__ = ["DT", "SimVehicle", "TrueState", "compile_kernels"]
 
 DT = 0.001
 """Control step [s]: every onboard loop runs at 1 kHz (paper Sec. V)."""
-SUBSTEPS = 4
-"""Physics sub-steps per control step (RK4 at 0.25 ms, a quarter of the motor lag)."""
 
 Model = Literal["full", "reduced"]
 
@@ -70,7 +68,6 @@ class SimVehicle:
     position, yaw : where it starts [m, world ENU] and its heading [rad].
     airborne : start hovering (rotors at hover speed, armed, not landed) instead of resting
         on the ground, disarmed.
-    substeps : physics sub-steps per control step.
     """
 
     def __init__(
@@ -82,17 +79,13 @@ class SimVehicle:
         position: tuple[float, float, float] = (0.0, 0.0, 0.0),
         yaw: float = 0.0,
         airborne: bool = False,
-        substeps: int = SUBSTEPS,
         reduced_params: ReducedParams | None = None,
     ) -> None:
         if model not in ("full", "reduced"):
             raise ValueError(f"model must be 'full' or 'reduced', not {model!r}")
-        if substeps < 1:
-            raise ValueError("substeps must be at least 1")
         self.params = params or SimParams()
         self.model: Model = model
         self.seed = int(seed)
-        self.substeps = int(substeps)
         self.reduced_params = reduced_params or ReducedParams()
         self.step_index = 0
         sens = self.params.sensors
@@ -220,9 +213,7 @@ class SimVehicle:
         # at 50 Hz the Python around the kernel costs as much as a third of its work: nothing
         # here that can be done once
         reduced = self.model == "reduced"
-        self.step_index = run_steps(
-            n, self.step_index, DT, self.substeps, reduced, self._kernel_arrays, 0
-        )
+        self.step_index = run_steps(n, self.step_index, DT, reduced, self._kernel_arrays, 0)
 
     def step(self, n: int = 1) -> None:
         """Advance `n` control steps (n ms)."""
@@ -271,6 +262,11 @@ class SimVehicle:
             x[ROTOR : ROTOR + 4].copy(),
             bool(x[ON_GROUND]),
         )
+
+    @property
+    def rotor_cmd(self) -> np.ndarray:
+        """The rotor speed commands the mixer held over the last step [rad/s] (a view)."""
+        return self._rows[ROTOR_CMD : ROTOR_CMD + 4]
 
     @property
     def thrust_max(self) -> float:

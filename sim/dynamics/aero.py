@@ -17,10 +17,10 @@ import math
 
 import numpy as np
 
-from sim.jit import Record, kernel
+from sim.jit import Record, inline_kernel
 
 
-@kernel
+@inline_kernel
 def drag_force_W(
     vx: float,
     vy: float,
@@ -33,14 +33,16 @@ def drag_force_W(
     """Total drag force in the world frame [N] for airspeed (vx, vy, vz) (vehicle minus wind,
     world frame); `R_WB[i][j]` a 3x3 array or `sim.rotation.rot_rows`' tuples."""
     speed = math.sqrt(vx * vx + vy * vy + vz * vz)
-    fx = fy = fz = 0.0
-    if speed > 1e-9:
-        # sin(alpha): component of the flow direction along the body z axis (rotor-plane normal)
-        sin_a = abs(vx * R_WB[0][2] + vy * R_WB[1][2] + vz * R_WB[2][2]) / speed
-        cos_a = math.sqrt(max(0.0, 1.0 - sin_a * sin_a))
-        area = vp.area_top * sin_a + vp.area_side * cos_a
-        k = 0.5 * vp.drag_coefficient * air_density * area * speed
-        fx, fy, fz = -k * vx, -k * vy, -k * vz
+    # sin(alpha): component of the flow direction along the body z axis (rotor-plane normal),
+    # any in still air (the drag is zero). No branches, no calls (`max` is one): the loop
+    # over a tile's vehicles vectorizes.
+    flow = abs(vx * R_WB[0][2] + vy * R_WB[1][2] + vz * R_WB[2][2])
+    sin_a = flow / (speed if speed > 1e-9 else 1e-9)
+    cos2_a = 1.0 - sin_a * sin_a
+    cos_a = math.sqrt(cos2_a if cos2_a > 0.0 else 0.0)
+    area = vp.area_top * sin_a + vp.area_side * cos_a
+    k = 0.5 * vp.drag_coefficient * air_density * area * speed
+    fx, fy, fz = -k * vx, -k * vy, -k * vz
     # rotor drag acts on the airspeed's components in the rotor plane (body x and y)
     vbx = R_WB[0][0] * vx + R_WB[1][0] * vy + R_WB[2][0] * vz
     vby = R_WB[0][1] * vx + R_WB[1][1] * vy + R_WB[2][1] * vz
@@ -51,7 +53,7 @@ def drag_force_W(
     return fx, fy, fz
 
 
-@kernel
+@inline_kernel
 def wind_step(
     gust_W: np.ndarray, env: Record, noise: np.ndarray, dt: float, wind_W: np.ndarray
 ) -> None:

@@ -4,7 +4,7 @@ Rotor i gives thrust F_i = k_T w_i^2 and drag moment M_i = k_M w_i^2 (eq. 6). Th
 a collective thrust U1 [N] and body torques (U2 roll, U3 pitch, U4 yaw) [N m] into rotor speed
 commands. When a command cannot be met, roll and pitch keep priority over collective thrust,
 and yaw gets what is left (a vehicle that keeps its attitude can still recover its height).
-The motors' own first-order lag (eq. 5 reduced) lives in the state derivative.
+The motors' own first-order lag (eq. 5 reduced) is solved exactly by `sim.dynamics.integrate`.
 Called by the 1 kHz loop (`sim.step`).
 """
 
@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from sim.jit import Record, kernel
+from sim.jit import Record, inline_kernel, kernel
 
 
 @kernel
@@ -60,12 +60,20 @@ def mix(
     rotor_cmd[3] = math.sqrt(max(0.0, f4 - y) / vp.k_thrust)
 
 
-@kernel
+@inline_kernel
 def rotor_wrench(
     w: np.ndarray | tuple[float, float, float, float], vp: Record
 ) -> tuple[float, float, float, float]:
     """(U1, U2, U3, U4) of eq. 2 for rotor speeds `w` [rad/s] (an array or a 4-tuple)."""
-    s1, s2, s3, s4 = w[0] * w[0], w[1] * w[1], w[2] * w[2], w[3] * w[3]
+    return rotor_wrench_sq((w[0] * w[0], w[1] * w[1], w[2] * w[2], w[3] * w[3]), vp)
+
+
+@inline_kernel
+def rotor_wrench_sq(
+    sq: tuple[float, float, float, float], vp: Record
+) -> tuple[float, float, float, float]:
+    """(U1, U2, U3, U4) of eq. 2 for the squares of the rotor speeds `sq` [rad^2/s^2]."""
+    s1, s2, s3, s4 = sq
     U1 = vp.k_thrust * (s1 + s2 + s3 + s4)
     U2 = vp.k_thrust * vp.arm_length * (s3 - s1)
     U3 = vp.k_thrust * vp.arm_length * (s2 - s4)

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from common.param_schema import to_record
+from sim.dynamics.integrate import LANES, ROTOR_CMD, TILE_ROWS, WIND_W, load_constants, step_tile
 from sim.dynamics.rigid_body import NX, ON_GROUND, POS, QUAT, ROTOR
 from sim.params import EnvironmentParams, SensorParams, SimParams
 from sim.rotation import quat_from_euler
@@ -37,6 +38,19 @@ def physics(params: SimParams | None = None, **vehicle_changes):
 def hover_speed(vp, env) -> float:
     """Rotor speed at which four rotors carry the vehicle [rad/s]."""
     return math.sqrt((vp.mass + vp.payload_mass) * env.gravity / (4 * vp.k_thrust))
+
+
+def step(x: np.ndarray, cmd: np.ndarray, vp, env, dt: float, wind=(0.0, 0.0, 0.0)) -> None:
+    """One physics step of the state vector `x` (in place) with rotor commands `cmd` held:
+    the vehicle alone in the first lane of a tile."""
+    X = np.zeros(TILE_ROWS * LANES)
+    rows = X.reshape(TILE_ROWS, LANES)
+    rows[:NX, 0] = x
+    rows[ROTOR_CMD : ROTOR_CMD + 4, 0] = cmd
+    rows[WIND_W : WIND_W + 3, 0] = wind
+    load_constants(X, 0, vp, env, dt)
+    step_tile(X, 1, dt)
+    x[:] = rows[:NX, 0]
 
 
 def state(pos=(0.0, 0.0, 3.0), euler=(0.0, 0.0, 0.0), rotor=0.0, on_ground=False) -> np.ndarray:

@@ -6,26 +6,25 @@ import numpy as np
 import pytest
 
 from sim.dynamics.aero import drag_force_W
-from sim.dynamics.integrate import step_physics
 from sim.dynamics.motors import mix, rotor_wrench
-from sim.dynamics.rigid_body import IMPACT, N_ODE, OMEGA, ON_GROUND, POS, QUAT, ROTOR, VEL
+from sim.dynamics.rigid_body import IMPACT, OMEGA, ON_GROUND, POS, QUAT, ROTOR, VEL
 from sim.rotation import euler_from_quat, rot_from_euler, rot_from_quat
-from tests.sim.conftest import hover_speed, physics, state
+from tests.sim.conftest import hover_speed, physics, state, step
 
 DT = 0.001
 STILL = np.zeros(3)
 
 
-def run(x, cmd, vp, env, seconds, *, substeps=4, wind=STILL):
+def run(x, cmd, vp, env, seconds, *, wind=STILL):
     for _ in range(round(seconds / DT)):
-        step_physics(x, cmd, wind, vp, env, DT, substeps)
+        step(x, cmd, vp, env, DT, wind)
     return x
 
 
 def test_all_zero_case_falls_at_g():
     vp, env = physics(drag_coefficient=0.0)
     x = state(pos=(0, 0, 10))
-    run(x, np.zeros(4), vp, env, DT, substeps=1)
+    run(x, np.zeros(4), vp, env, DT)
     assert x[VEL + 2] == pytest.approx(-env.gravity * DT, rel=1e-12)
     assert x[VEL] == 0.0 and x[VEL + 1] == 0.0
 
@@ -36,7 +35,7 @@ def test_hover_equilibrium_holds_to_1e_6():
     x = state(pos=(1.0, -2.0, 3.0), euler=(0, 0, 0.7), rotor=w)
     x0 = x.copy()
     run(x, np.full(4, w), vp, env, 10.0)
-    np.testing.assert_allclose(x[:N_ODE], x0[:N_ODE], atol=1e-6)
+    np.testing.assert_allclose(x[:ON_GROUND], x0[:ON_GROUND], atol=1e-6)
 
 
 def test_free_fall_without_drag():
@@ -146,7 +145,7 @@ def test_touchdown_without_bounce():
     x = state(pos=(0, 0, 0.5), euler=(0.1, -0.05, 0.4))
     landed_at = None
     for k in range(2000):
-        step_physics(x, np.zeros(4), STILL, vp, env, DT, 4)
+        step(x, np.zeros(4), vp, env, DT)
         if x[ON_GROUND] and landed_at is None:
             landed_at = k
         if landed_at is not None:
