@@ -4,6 +4,8 @@ working tree, and compares the two tlogs message by message.
 
     python -m bench.compare_tlogs [--base REV] [--models full reduced] [MISSION ...]
 
+The base is `BASE` unless given: the last revision meant to change the flights.
+
 What may differ between two runs of the same code is left out of the comparison, and only
 that: the wall-clock start (times are compared from the first lockstep grant's answer on,
 and what was logged before it, stamped with the wall clock, is left out),
@@ -29,6 +31,11 @@ from bench.revision import ROOT, checkout
 from common.mavlink.px4 import LOCKSTEP_COMMAND
 from common.mavlink.tlog import SENT, TlogReader
 
+BASE = "0a2a6971ab0fae41f8784a7aa9abd6f6b6e57ec2"
+"""The revision compared with by default: the last commit that changed the tlogs on
+purpose, #23's integrator (the motors' lag solved exactly, one RK4 step per ms), which
+changed every full-model tlog once. A later change that means to change the flights
+moves it, in a commit of its own after that change (a commit cannot name itself)."""
 MISSIONS = ("smoke", "altitude_steps", "ramps", "rectangle", "circle")
 
 Entry = tuple[int, int, int, str, tuple]
@@ -123,7 +130,7 @@ def compare(a: Path, b: Path) -> str:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("missions", nargs="*", default=list(MISSIONS))
-    parser.add_argument("--base", default="HEAD", help="the revision to compare with")
+    parser.add_argument("--base", default=BASE, help="the revision to compare with")
     parser.add_argument("--models", nargs="+", default=["full", "reduced"])
     args = parser.parse_args()
     differ = 0
