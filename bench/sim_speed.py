@@ -2,7 +2,7 @@
 same run: one full-model vehicle (sensors, estimator and every onboard loop at 1 kHz, its
 setpoints at 50 Hz), and a batch of 1000 such vehicles on all the cores, with its memory.
 
-    python -m bench.sim_speed [--base 53abfd3] [--rounds 3] [--seconds 60] [--sizes 1000]
+    python -m bench.sim_speed [--base 53abfd3] [--rounds 3] [--seconds 300] [--sizes 1000]
 
 The base revision is checked out beside the working tree; every figure is taken in a fresh
 interpreter, the working tree's and the base's in turn, round after round, so that both see
@@ -90,7 +90,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--base", default="53abfd3", help="the revision to compare with")
     parser.add_argument("--rounds", type=int, default=3)
-    parser.add_argument("--seconds", type=float, default=60.0, help="simulated, per vehicle")
+    parser.add_argument("--seconds", type=float, default=300.0, help="simulated, one vehicle")
     parser.add_argument("--sizes", type=int, nargs="*", default=[1000], help="batches")
     parser.add_argument("--measure", help=argparse.SUPPRESS)  # the worker's own
     args = parser.parse_args()
