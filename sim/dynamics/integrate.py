@@ -10,14 +10,15 @@ whose own motion is far slower than a step, to one classical RK4 step.
 That step's stages see the rotors through their speeds (momentum and rotor drag) and the
 squares of their speeds (thrusts and moments). Given the exact w(t) at the stages' times,
 RK4 would weigh the forcing as Simpson's rule does, which misses the exponential's mean over
-a step as long as tau_m by 3e-4 of the jump, enough for 23 mm over a 10 s flight. Instead,
+a step as long as tau_m by 2e-4 of the jump, enough for 23 mm over a 10 s flight. Instead,
 each stage gets the value of w and of w^2 that makes the step exact for a body whose
 attitude is frozen: the mid stages' (both the same) and the last one's are chosen so that
 RK4's weights give the exact mean of the forcing over the step (the velocity's and the
 rates' change) and its exact mean weighted by the time left (the position's and the
-attitude's). The values are c + (w0 - c) beta with `BETA`'s factors, which tend to
-exp(-t / tau_m) at the stages' times t as the step shrinks. tests/sim/test_integrate.py
-measures the error against a tight reference solution.
+attitude's). The values are c + (w0 - c) beta for w and c^2 + 2 c (w0 - c) beta +
+(w0 - c)^2 beta2 for w^2, with `BETA`'s factors for exp(-t / tau_m) and exp(-2 t / tau_m),
+which tend to those exponentials at the stages' times t as the step shrinks.
+tests/sim/test_integrate.py measures the error against a tight reference solution.
 
 The vehicles of a tile lie side by side: each row of the layout below is `LANES` wide, one
 entry per vehicle, so the loop over them runs the same arithmetic on consecutive memory and
