@@ -4,9 +4,12 @@ Columns: `run`, `seed`, each swept key (a vector one column per component), `pas
 check of the mission), `failure` (why a run did not fly its path, empty if it did), the
 tracking metrics over the whole path (`max_error`, `rms_error` horizontal, `final_error`
 3-D, in metres; empty for a run not flown), and one column per check (`segment.check`).
-Plots: a heat map of the largest tracking error for a two-key grid (the mean over repeats),
-the error against the key for a one-key grid or list, and a histogram of it otherwise
-(Monte Carlo); a vector key's values are an axis of their own, one place each.
+Plots: a heat map of the largest tracking error for a two-key grid (the mean over repeats,
+a cell with a failing run framed), the error against the key for a one-key grid or a list
+whose rows change one key (the swept values as the ticks), against the row for a list whose
+rows change several, and a histogram of it otherwise (Monte Carlo); a vector key's values
+are an axis of their own, one place each. Passing and failing runs are drawn in two colours,
+the mission's `tracking_error` limits as dashed lines, a point's repeats side by side.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ import numpy as np
 
 from groundstation.sweep.spec import Sweep
 
-__all__ = ["plot", "summary", "worst_row", "write_tables"]
+__all__ = ["figure", "plot", "summary", "worst_row", "write_tables"]
 
 METRIC = "max_error"
 """What the summary and the plots judge a run by."""
@@ -110,8 +113,79 @@ def _point(sweep: Sweep, row: dict[str, Any]) -> str:
     return ", ".join(f"{k} = {_label(values[k])}" for k in sweep.keys) or "-"
 
 
+PASS_COLOUR, FAIL_COLOUR = "tab:green", "tab:red"
+"""A run that passed every check of the mission, and one that did not."""
+DODGE = 0.3
+"""How far apart a point's repeats are drawn, as a fraction of the axis' spacing."""
+MAX_TICKS = 20
+"""A numeric swept key with more distinct values than this keeps matplotlib's ticks."""
+
+
+def limits(sweep: Sweep) -> dict[float, list[str]]:
+    """The mission's `tracking_error` limits (horizontal, as `max_error`), each with the
+    segments that have it."""
+    out: dict[float, list[str]] = defaultdict(list)
+    for seg in sweep.mission.segments:
+        if seg.checks.tracking_error is not None:
+            out[seg.checks.tracking_error].append(seg.name)
+    return dict(sorted(out.items()))
+
+
+def single_key(sweep: Sweep, rows: list[dict[str, Any]]) -> str | None:
+    """The one swept key whose value changes from point to point (None: none, or several:
+    a list whose rows change several keys at once)."""
+    if len(sweep.keys) == 1:
+        return sweep.keys[0]
+    changing = [k for k in sweep.keys if len({_label(v) for v in _values(sweep, rows, k)}) > 1]
+    return changing[0] if len(changing) == 1 and sweep.kind == "list" else None
+
+
+def dodged(x: np.ndarray, rows: list[dict[str, Any]], repeats: int) -> np.ndarray:
+    """`x` with each point's repeats side by side (run = point * repeats + repeat),
+    spread over `DODGE` of the smallest spacing between points."""
+    if repeats <= 1:
+        return x
+    distinct = np.unique(x[np.isfinite(x)])
+    step = float(np.diff(distinct).min()) if len(distinct) > 1 else 1.0
+    repeat = np.array([r["run"] % repeats for r in rows], dtype=float)
+    return x + (repeat / (repeats - 1) - 0.5) * DODGE * step
+
+
+def _scatter(ax: Any, x: np.ndarray, rows: list[dict[str, Any]], metric: np.ndarray) -> None:
+    """The runs flown, passing and failing in two colours (the legend counts them)."""
+    passed = np.array([bool(r["passed"]) for r in rows])
+    flown = np.isfinite(metric)
+    for mask, colour, word in ((passed, PASS_COLOUR, "passed"), (~passed, FAIL_COLOUR, "failed")):
+        pick = mask & flown
+        if pick.any():
+            ax.plot(
+                x[pick], metric[pick], "o", color=colour, alpha=0.8, label=f"{word} ({pick.sum()})"
+            )
+
+
+def _limit_lines(ax: Any, sweep: Sweep, vertical: bool = False) -> None:
+    """The mission's limits, dashed, each named."""
+    for limit, segments in limits(sweep).items():
+        label = f"limit {limit:g} m ({', '.join(segments)})"
+        line = ax.axvline if vertical else ax.axhline
+        line(limit, color="black", linestyle="--", linewidth=1, label=label)
+
+
 def plot(sweep: Sweep, rows: list[dict[str, Any]], out: Path) -> Path:
     """The sweep's figure as a PNG in `out`; returns its path."""
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    fig = figure(sweep, rows)
+    path = out / f"{METRIC}.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def figure(sweep: Sweep, rows: list[dict[str, Any]]) -> Any:
+    """The sweep's figure (matplotlib, not yet saved): the largest tracking error of each
+    run against the swept key, the mission's limit dashed, passing and failing runs in two
+    colours, a point's repeats side by side (or a heat map, or a histogram; module doc)."""
     import matplotlib  # noqa: PLC0415
 
     matplotlib.use("Agg")
@@ -119,6 +193,7 @@ def plot(sweep: Sweep, rows: list[dict[str, Any]], out: Path) -> Path:
 
     keys = sweep.keys
     metric = _metric(rows)
+    key = single_key(sweep, rows) if sweep.kind in ("grid", "list") else None
     fig, ax = plt.subplots(figsize=(7, 5), layout="constrained")
     if sweep.kind == "grid" and len(keys) == 2:
         _heat_map(
@@ -127,32 +202,48 @@ def plot(sweep: Sweep, rows: list[dict[str, Any]], out: Path) -> Path:
             _axis(_values(sweep, rows, keys[0])),
             _axis(_values(sweep, rows, keys[1])),
             metric,
+            np.array([bool(r["passed"]) for r in rows]),
+            limits(sweep),
         )
         ax.set_xlabel(keys[0])
         ax.set_ylabel(keys[1])
-    elif sweep.kind == "list" and len(keys) > 1:
-        points = [r["run"] // sweep.repeats + 1 for r in rows]
-        ax.plot(points, metric, "o", alpha=0.7)
-        ax.set_xticks(sorted(set(points)))
-        ax.set_xlabel(f"row of the list ({', '.join(keys)})")
-        ax.set_ylabel("largest tracking error [m]")
-    elif sweep.kind in ("grid", "list") and len(keys) == 1:
-        x, labels = _axis(_values(sweep, rows, keys[0]))
-        ax.plot(x, metric, "o", alpha=0.7)
+    elif key is not None:
+        x, labels = _axis(_values(sweep, rows, key))
+        _scatter(ax, dodged(x, rows, sweep.repeats), rows, metric)
         if labels is not None:
             ax.set_xticks(range(len(labels)), labels)
-        ax.set_xlabel(keys[0])
-        ax.set_ylabel("largest tracking error [m]")
+        elif len(set(x.tolist())) <= MAX_TICKS:
+            ticks = sorted(set(x.tolist()))
+            ax.set_xticks(ticks, [_label(v) for v in ticks])
+        ax.set_xlabel(key)
+    elif sweep.kind == "list":
+        points = np.array([r["run"] // sweep.repeats + 1 for r in rows], dtype=float)
+        _scatter(ax, dodged(points, rows, sweep.repeats), rows, metric)
+        ax.set_xticks(sorted(set(points.tolist())), [f"{p:g}" for p in sorted(set(points))])
+        ax.set_xlabel(f"row of the list ({', '.join(keys)})")
     else:
-        flown = metric[np.isfinite(metric)]
-        ax.hist(flown, bins=max(5, min(50, int(math.sqrt(max(1, len(flown)))))))
+        passed = np.array([bool(r["passed"]) for r in rows])
+        flown = np.isfinite(metric)
+        groups = [metric[flown & passed], metric[flown & ~passed]]
+        bins = max(5, min(50, int(math.sqrt(max(1, flown.sum())))))
+        ax.hist(
+            groups,
+            bins=bins,
+            stacked=True,
+            color=[PASS_COLOUR, FAIL_COLOUR],
+            label=[f"passed ({len(groups[0])})", f"failed ({len(groups[1])})"],
+        )
+        _limit_lines(ax, sweep, vertical=True)
         ax.set_xlabel("largest tracking error [m]")
         ax.set_ylabel("runs")
-    ax.set_title(f"{sweep.name}: {sweep.mission.name}, {len(rows)} runs")
-    path = out / f"{METRIC}.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+        ax.legend(loc="best", fontsize=8)
+    if not (sweep.kind == "grid" and len(keys) == 2) and sweep.kind in ("grid", "list"):
+        _limit_lines(ax, sweep)
+        ax.set_ylabel("largest tracking error [m]")
+        ax.legend(loc="best", fontsize=8)
+    repeats = f", {sweep.repeats} repeats side by side" if sweep.repeats > 1 else ""
+    ax.set_title(f"{sweep.name}: {sweep.mission.name}, {len(rows)} runs{repeats}")
+    return fig
 
 
 def _axis(values: list[Any]) -> tuple[np.ndarray, list[str] | None]:
@@ -170,13 +261,19 @@ def _heat_map(
     x: tuple[np.ndarray, list[str] | None],
     y: tuple[np.ndarray, list[str] | None],
     metric: np.ndarray,
+    passed: np.ndarray,
+    limit: dict[float, list[str]],
 ) -> None:
-    """The metric's mean over each cell's flown runs (repeats), a cell for each pair."""
+    """The metric's mean over each cell's flown runs (repeats), a cell for each pair; a
+    cell with a failing run framed in the failing colour and its count written; the
+    mission's limits marked on the colour bar."""
     (xv, xl), (yv, yl) = x, y
     xs, ys = sorted(set(xv.tolist())), sorted(set(yv.tolist()))
     cells: dict[tuple[float, float], list[float]] = defaultdict(list)
-    for a, b, v in zip(xv, yv, metric, strict=True):
+    failed: dict[tuple[float, float], int] = defaultdict(int)
+    for a, b, v, ok in zip(xv, yv, metric, passed, strict=True):
         cells[(a, b)].append(v)
+        failed[(a, b)] += not ok
     grid = np.full((len(ys), len(xs)), np.nan)
     for (a, b), v in cells.items():
         flown = [m for m in v if math.isfinite(m)]
@@ -185,7 +282,21 @@ def _heat_map(
     image = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
     ax.set_xticks(range(len(xs)), xl if xl is not None else [f"{v:g}" for v in xs])
     ax.set_yticks(range(len(ys)), yl if yl is not None else [f"{v:g}" for v in ys])
-    for (i, j), v in np.ndenumerate(grid):
-        if math.isfinite(v):
-            ax.text(j, i, f"{v:.2f}", ha="center", va="center", color="w", fontsize=8)
-    fig.colorbar(image, ax=ax, label="largest tracking error [m] (mean over repeats)")
+    for (a, b), n in failed.items():
+        i, j = ys.index(b), xs.index(a)
+        text = f"{grid[i, j]:.2f}" if math.isfinite(grid[i, j]) else "-"
+        if n:
+            text += f"\n{n} of {len(cells[(a, b)])} failed"
+            frame = (j - 0.5, i - 0.5)
+            ax.add_patch(_rectangle(frame, edgecolor=FAIL_COLOUR))
+        ax.text(j, i, text, ha="center", va="center", color="w", fontsize=8)
+    bar = fig.colorbar(image, ax=ax, label="largest tracking error [m] (mean over repeats)")
+    for value in limit:
+        bar.ax.axhline(value, color="black", linestyle="--", linewidth=1.5)
+
+
+def _rectangle(corner: tuple[float, float], edgecolor: str) -> Any:
+    """A cell's frame (1 x 1 from its lower left corner)."""
+    from matplotlib.patches import Rectangle  # noqa: PLC0415
+
+    return Rectangle(corner, 1, 1, fill=False, edgecolor=edgecolor, linewidth=2)
