@@ -31,7 +31,9 @@ __all__ = [
     "LandingWatch",
     "Response",
     "failsafe_alarm",
+    "fence_configured",
     "offboard_loss_alarm",
+    "outside_fence",
 ]
 
 LEAVING = (Px4Mode.RTL, Px4Mode.LAND)
@@ -111,6 +113,19 @@ class BatteryWatch:
         )
 
 
+def fence_configured(params: CommanderParams) -> bool:
+    """A fence is kept: GF_MAX_HOR_DIST or GF_MAX_VER_DIST is set (0: that limit is off)."""
+    return params.geofence_radius > 0 or params.geofence_height > 0
+
+
+def outside_fence(offset_enu: np.ndarray, params: CommanderParams) -> bool:
+    """`offset_enu` (from home) is past GF_MAX_HOR_DIST or GF_MAX_VER_DIST (0: off)."""
+    p = params
+    return (
+        p.geofence_radius > 0 and math.hypot(offset_enu[0], offset_enu[1]) > p.geofence_radius
+    ) or (p.geofence_height > 0 and offset_enu[2] > p.geofence_height)
+
+
 class FenceWatch:
     """GF_MAX_HOR_DIST and GF_MAX_VER_DIST from home (0: off); a breach returns, once per
     excursion."""
@@ -122,10 +137,7 @@ class FenceWatch:
         self, offset_enu: np.ndarray, params: CommanderParams, mode: Px4Mode
     ) -> Alarm | None:
         """The alarm of a breach that starts now, if any (`offset_enu`: from home)."""
-        p = params
-        out = (
-            p.geofence_radius > 0 and math.hypot(offset_enu[0], offset_enu[1]) > p.geofence_radius
-        ) or (p.geofence_height > 0 and offset_enu[2] > p.geofence_height)
+        out = outside_fence(offset_enu, params)
         if out and not self.breached and mode not in LEAVING:
             self.breached = True
             return Alarm(Severity.CRITICAL, "Geofence breached: returning", Response.RETURN)
