@@ -208,7 +208,7 @@ class TelemetryBuilder:
         the pre-arm bit present, enabled and healthy when arming would pass its checks and
         the vehicle is inside the fence (docs/px4-compat.md)."""
         p = self.commander.params
-        present, failing = ON_BOARD, 0
+        present, failing = ON_BOARD, st.sensor_faults & ON_BOARD
         if st.estimator_ok and st.position_ok:  # PX4: present while the EKF fuses GPS
             present |= GPS
         if st.gps.fix_type < 3:

@@ -58,6 +58,7 @@ class VehicleState:
     position_ok: bool = True  # the horizontal estimate is fresh and trusted (a good fix)
     vehicle_problem: str | None = None  # why the vehicle itself may not be armed now
     rc_ok: bool | None = None  # the R/C link and its safety pilot (None: no R/C at all)
+    sensor_faults: int = 0  # SYS_STATUS sensor bits the vehicle itself says are failing
     pilot: bool = False  # the R/C pilot flies it (motors the endpoint did not start)
     rate_sp_flu: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     """The body-rate setpoint the rate loop is given [rad/s] (NaN: not known)."""

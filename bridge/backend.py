@@ -36,6 +36,7 @@ from bridge.estimator import BridgeEstimator
 from bridge.hover import at_rest_problem
 from bridge.kernels import kernels_ready
 from bridge.llp_link import LlpLink
+from bridge.llp_mode import IMU_SENSORS
 from bridge.llp_status import STATUS_STALE, LlpStatus
 from bridge.motor_switch import STATUS_LAG, MotorSwitch
 from bridge.outer_loops import OuterLoops
@@ -183,6 +184,10 @@ class BridgeBackend:
         known = self.status.motors()
         motors = known if known is not None else self._last_motors  # stale: as last seen
         ours = self.ownership.ours
+        faults = self.status.sensor_faults()
+        imu_time = e.imu_time
+        if imu_time is None or now - imu_time > IMU_STALE:  # PX4: no data, unhealthy
+            faults |= IMU_SENSORS
         return VehicleState(
             time=self.time,
             pos_enu=e.pos.copy(),
@@ -203,6 +208,7 @@ class BridgeBackend:
             position_ok=position_ok,
             vehicle_problem=self.arm_problem(),
             rc_ok=self.status.rc_ok(now),
+            sensor_faults=faults,
             pilot=motors and not ours and not self.switch.stopping,
         )
 

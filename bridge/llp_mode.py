@@ -11,7 +11,11 @@ vehicle).
 
 from __future__ import annotations
 
-__all__ = ["MODE_MASK", "describe", "mode_problem"]
+from common.mavlink.dialect import mavlink
+
+M = mavlink
+
+__all__ = ["IMU_SENSORS", "MODE_MASK", "describe", "mode_problem", "sensor_faults"]
 
 ACC, HEIGHT, POS = 0x01, 0x02, 0x04
 MODE_MASK = 0x0F
@@ -27,6 +31,29 @@ ERRORS = {
     0x4000: "magnetic field strength error",
     0x8000: "magnetic inclination error",
 }
+IMU_SENSORS = (
+    M.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | M.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+)
+"""The SYS_STATUS sensors whose data comes in IMU_CALCDATA (rates, accelerations, the
+magnetometer, the pressure height)."""
+SENSOR_ERRORS = {
+    0x10: M.MAV_SYS_STATUS_SENSOR_3D_MAG,
+    0x100: M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL,
+    0x200: M.MAV_SYS_STATUS_SENSOR_3D_GYRO,
+    0x400: M.MAV_SYS_STATUS_SENSOR_3D_ACCEL,
+    0x800: M.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE,
+    0x4000: M.MAV_SYS_STATUS_SENSOR_3D_MAG,
+    0x8000: M.MAV_SYS_STATUS_SENSOR_3D_MAG,
+}
+"""The SYS_STATUS sensors each error bit says is failing: the compass's three on the
+magnetometer, the calibration errors on the IMU (the general one on both its gyros and
+accelerometers), the ADC start-up error on what the ADC reads (the analog gyros,
+accelerometers and pressure sensor)."""
 MODES = {ACC: "acc", ACC | HEIGHT: "height", ACC | HEIGHT | POS: "GPS"}
 
 
@@ -60,3 +87,12 @@ def mode_problem(bits: int) -> str | None:
     if bits & MODE_MASK != ACC:
         return f"LLP in {_mode(bits)} mode: the bridge commands acc mode"
     return None
+
+
+def sensor_faults(bits: int) -> int:
+    """The SYS_STATUS sensor bits flightMode's error bits say are failing."""
+    out = 0
+    for bit, sensors in SENSOR_ERRORS.items():
+        if bits & bit:
+            out |= sensors
+    return out

@@ -12,7 +12,15 @@ from collections.abc import Callable
 
 from asctec.packets import LLStatus
 from bridge.llp_link import LlpLink
-from bridge.llp_mode import ACC, EMERGENCY, MODE_MASK, SERIAL_ACTIVE, describe, mode_problem
+from bridge.llp_mode import (
+    ACC,
+    EMERGENCY,
+    MODE_MASK,
+    SERIAL_ACTIVE,
+    describe,
+    mode_problem,
+    sensor_faults,
+)
 
 __all__ = ["STATUS_OVERDUE", "STATUS_STALE", "LlpStatus"]
 
@@ -65,6 +73,12 @@ class LlpStatus:
         """Why the newest flightMode forbids commanding (None: it does not, or no status)."""
         status = self.newest()
         return mode_problem(status[1].flight_mode) if status is not None else None
+
+    def sensor_faults(self) -> int:
+        """The SYS_STATUS sensor bits the newest flightMode says are failing (0: none, or
+        no status)."""
+        status = self.newest()
+        return sensor_faults(status[1].flight_mode & 0xFFFF) if status is not None else 0
 
     def acc_mode(self) -> bool:
         """The newest status says acc mode (its thrust stick is a thrust)."""
