@@ -236,10 +236,10 @@ def figure(sweep: Sweep, rows: list[dict[str, Any]]) -> Any:
         _limit_lines(ax, sweep, vertical=True)
         ax.set_xlabel("largest tracking error [m]")
         ax.set_ylabel("runs")
-        ax.legend(loc="best", fontsize=8)
     if not (sweep.kind == "grid" and len(keys) == 2) and sweep.kind in ("grid", "list"):
         _limit_lines(ax, sweep)
         ax.set_ylabel("largest tracking error [m]")
+    if ax.get_legend_handles_labels()[0]:  # nothing flown, no limit: no legend
         ax.legend(loc="best", fontsize=8)
     repeats = f", {sweep.repeats} repeats side by side" if sweep.repeats > 1 else ""
     ax.set_title(f"{sweep.name}: {sweep.mission.name}, {len(rows)} runs{repeats}")
