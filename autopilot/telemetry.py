@@ -65,10 +65,10 @@ PX4_MAPPED = (
     | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
     | M.MAV_SYS_STATUS_LOGGING
 )
-"""The bits PX4's SYS_STATUS stream fills from its health report (`SYS_STATUS.hpp`): one no
-check reports present and none fails reads present 0, enabled 0, health 1. The others (rate,
-altitude and yaw control, terrain, flow, ...) PX4 leaves 0, and so does this vehicle; the
-geofence and the pre-arm bit are this vehicle's own (docs/px4-compat.md)."""
+"""The bits PX4's SYS_STATUS stream fills from its health report (`SYS_STATUS.hpp`): a bit
+that no check reports present and none fails reads present 0, enabled 0, health 1. The
+others (rate, altitude and yaw control, terrain, flow, ...) PX4 leaves 0, and so does this
+vehicle; the geofence and the pre-arm bit are this vehicle's own (docs/px4-compat.md)."""
 ON_BOARD = (
     M.MAV_SYS_STATUS_SENSOR_3D_GYRO
     | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
@@ -78,7 +78,8 @@ ON_BOARD = (
     | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
 )
 """Present on both vehicles: the IMU, magnetometer and barometer (`sim.sensors`; on the real
-one the LLP's), the position estimate, the motors."""
+one the LLP's), the position estimate, the motors (PX4 only with ESC telemetry; without it
+MAVProxy would show a safety switch on, which this vehicle does not have)."""
 GPS = M.MAV_SYS_STATUS_SENSOR_GPS
 ATTITUDE = M.MAV_SYS_STATUS_AHRS | M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
 """PX4's `attitude_estimate`: never present; unhealthy while there is no attitude estimate."""
