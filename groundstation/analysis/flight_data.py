@@ -29,7 +29,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from common.frames import euler_ned_to_enu, geodetic_to_local
+from common.frames import euler_ned_to_enu, geodetic_to_local, yaw_ned_to_enu
 from common.mavlink.dialect import Message, mavlink
 from common.mavlink.px4 import Px4Mode
 from common.mavlink.tlog import TlogFrame, TlogReader
@@ -38,6 +38,8 @@ __all__ = ["FlightData", "LogError", "Series", "load_flight"]
 
 POSITION_MASK_IGNORE = 0x0007
 VELOCITY_MASK_IGNORE = 0x0038
+ACCEL_MASK_IGNORE = 0x01C0
+YAW_MASK_IGNORE = 0x0400
 
 
 class LogError(ValueError):
@@ -117,6 +119,8 @@ class FlightData:
     rates: Series  # body rates FLU [rad/s]
     ref_pos: Series  # the reference position, ENU (NaN where not set)
     ref_vel: Series
+    ref_acc: Series  # the acceleration feed-forward, ENU [m/s^2] (NaN where not set)
+    ref_yaw: Series  # the heading asked for, ENU [rad] (NaN where not set)
     rate_sp: Series  # body-rate setpoints FLU [rad/s] (ATTITUDE_TARGET), may be empty
     att_sp: Series  # attitude setpoints as `att` (ATTITUDE_TARGET's quaternion), may be empty
     modes: list[tuple[float, Px4Mode | None, bool]] = field(default_factory=list)
@@ -124,6 +128,10 @@ class FlightData:
     texts: list[tuple[float, str]] = field(default_factory=list)
     params: dict[str, float] = field(default_factory=dict)
     reference_source: str = ""
+    vehicle_type: int = 2
+    """The vehicle's MAV_TYPE in its HEARTBEAT (2: a quadrotor)."""
+    boot: float = math.nan
+    """[s] The log's clock minus the vehicle's (its messages' time_boot_ms); NaN if none."""
 
     def require(self, *names: str) -> None:
         """Raise `LogError` naming the first of `names` (series) the log has no samples of."""
@@ -164,6 +172,7 @@ class _Collector:
 
     def __init__(self) -> None:
         self.vehicle: int | None = None
+        self.vehicle_type = 2
         self.rows: dict[str, list[tuple[float, ...]]] = {
             k: []
             for k in ("pos", "vel", "att", "rates", "ref", "target", "rate_sp", "att_sp", "gyro")
@@ -191,7 +200,7 @@ class _Collector:
         if m.type == 6 or m.autopilot == 8:  # a ground station's, or no autopilot's
             return
         if self.vehicle is None:
-            self.vehicle = src
+            self.vehicle, self.vehicle_type = src, int(m.type)
         if src == self.vehicle:
             mode = Px4Mode.from_custom_mode(m.custom_mode)
             armed = bool(m.base_mode & 128)
@@ -254,9 +263,9 @@ class _Collector:
         vehicle's time (within a second of their records), else by their records."""
         rows = self.rows[key]
         if offset is None or not rows:
-            return _series(rows, 6)
+            return _series(rows, 10)
         lag = np.median([r[0] - (r[1] + offset) for r in rows])
-        return _series(rows, 6, offset if abs(lag) < 1.0 else None)
+        return _series(rows, 10, offset if abs(lag) < 1.0 else None)
 
     def _target(self, key: str, t: float, boot: float, m: Message) -> None:
         mask = m.type_mask
@@ -265,7 +274,9 @@ class _Collector:
         nan = math.nan
         pos = _ned(m.x, m.y, m.z) if not mask & POSITION_MASK_IGNORE else (nan, nan, nan)
         vel = _ned(m.vx, m.vy, m.vz) if not mask & VELOCITY_MASK_IGNORE else (nan, nan, nan)
-        self.rows[key].append((t, boot, *pos, *vel))
+        acc = _ned(m.afx, m.afy, m.afz) if not mask & ACCEL_MASK_IGNORE else (nan, nan, nan)
+        yaw = yaw_ned_to_enu(m.yaw) if not mask & YAW_MASK_IGNORE else nan
+        self.rows[key].append((t, boot, *pos, *vel, *acc, yaw))
 
 
 def load_flight(path: str | Path) -> FlightData:
@@ -319,13 +330,17 @@ def load_flight(path: str | Path) -> FlightData:
         att=_series(c.rows["att"], 3, off),
         rates=rates,
         ref_pos=Series(ref.t, ref.v[:, :3]),
-        ref_vel=Series(ref.t, ref.v[:, 3:]),
+        ref_vel=Series(ref.t, ref.v[:, 3:6]),
+        ref_acc=Series(ref.t, ref.v[:, 6:9]),
+        ref_yaw=Series(ref.t, ref.v[:, 9:]),
         rate_sp=_series(c.rows["rate_sp"], 3, off),
         att_sp=_series(c.rows["att_sp"], 3, off),
         modes=c.modes,
         texts=c.texts,
         params=c.params,
         reference_source=source if len(ref) else "",
+        vehicle_type=c.vehicle_type,
+        boot=math.nan if off is None else off,
     )
 
 
