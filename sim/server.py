@@ -35,6 +35,7 @@ from common.mavlink.px4 import LOCKSTEP_COMMAND
 from sim.backend import SimBackend
 from sim.clock import Pacer
 from sim.params import SimParams
+from sim.reduced import ReducedParams
 from sim.vehicle import Model, SimVehicle
 
 __all__ = ["SHANGHAI", "InProcessVehicle", "ServerConfig", "VehicleServer"]
@@ -76,6 +77,8 @@ class ServerConfig:
     home: tuple[float, float, float] = SHANGHAI
     params: SimParams = field(default_factory=SimParams)
     model: Model = "full"
+    reduced_params: ReducedParams | None = None
+    """The reduced model's loops (None: the paper's, eq. 14)."""
     tlog: Path | None = None
 
     @property
@@ -91,7 +94,12 @@ class VehicleServer:
         self.config = config
         self.host = EndpointHost.of(config)
         try:
-            self.vehicle = SimVehicle(config.params, seed=config.seed, model=config.model)
+            self.vehicle = SimVehicle(
+                config.params,
+                seed=config.seed,
+                model=config.model,
+                reduced_params=config.reduced_params,
+            )
             self.vehicle.warm_up()
         except BaseException:
             self.host.close()

@@ -29,6 +29,7 @@ from groundstation.commands.vehicle_options import (
 
 if TYPE_CHECKING:
     from sim.params import SimParams
+    from sim.reduced import ReducedParams
 
 __all__ = ["add_sim_parser", "run_sim"]
 
@@ -60,7 +61,13 @@ def add_sim_parser(sub: argparse._SubParsersAction) -> None:
         help="real time (1), N times real time, or max: lockstep with a ground "
         "station in fast mode (time stands still until it is granted)",
     )
-    sim.add_argument("--params", type=Path, metavar="FILE", help="parameter file (TOML)")
+    sim.add_argument(
+        "--params",
+        type=Path,
+        metavar="FILE",
+        help="parameter file (TOML: sim.params' tables, and [reduced] for --model reduced, "
+        "as `identify --write-params` writes it)",
+    )
     sim.add_argument("--seed", type=seed_argument, default=0, help="seed of every random stream")
     mavlink_options(sim)
     sim.add_argument(
@@ -117,16 +124,18 @@ def run_sim(args: argparse.Namespace) -> int:
     from autopilot.host import DEFAULT_LINKS
     from common.mavlink.links import LinkError
     from common.param_schema import ParamError
+    from sim.param_file import load_param_file
     from sim.params import SimParams
+    from sim.reduced import ReducedParams
     from sim.server import SHANGHAI, ServerConfig, VehicleServer
 
     try:
-        params = SimParams.load(args.params) if args.params else SimParams()
+        params, reduced = load_param_file(args.params) if args.params else (SimParams(), None)
     except ParamError as exc:
         raise UsageError(str(exc)) from None
     compile_simulator()
     if args.asctec_serial:
-        return _serve_llp(args, params)
+        return _serve_llp(args, params, reduced or ReducedParams())
     config = ServerConfig(
         links=args.mavlink or list(DEFAULT_LINKS),
         speed=args.speed,
@@ -138,6 +147,7 @@ def run_sim(args: argparse.Namespace) -> int:
         home=args.home or SHANGHAI,
         params=params,
         model=args.model,
+        reduced_params=reduced,
         tlog=args.tlog,
     )
     try:
@@ -158,7 +168,7 @@ def run_sim(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _serve_llp(args: argparse.Namespace, params: SimParams) -> int:
+def _serve_llp(args: argparse.Namespace, params: SimParams, reduced: ReducedParams) -> int:
     """`groundstation sim --asctec-serial`: the emulated LLP on a pty or a TCP port."""
     from asctec.emulator.llp import EmulatedLlp, LlpConfig
     from asctec.emulator.serial_server import LlpSerialServer
@@ -179,7 +189,7 @@ def _serve_llp(args: argparse.Namespace, params: SimParams) -> int:
         serial_switch=args.rc_serial_switch == "on",
         flight_mode=args.rc_mode,
     )
-    vehicle = SimVehicle(params, seed=args.seed, model=args.model)
+    vehicle = SimVehicle(params, seed=args.seed, model=args.model, reduced_params=reduced)
     vehicle.warm_up()
     llp = EmulatedLlp(SimBackend(vehicle), args.home or SHANGHAI, config)
     try:
