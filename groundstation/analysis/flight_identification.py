@@ -28,7 +28,7 @@ from groundstation.analysis.identification import fit_fopdt, fit_rate_subsystem
 from groundstation.analysis.intervals import Interval, Whiteness
 from groundstation.analysis.segments import Segment, find_segments
 
-__all__ = ["IdentRow", "identify_log", "plot_rows", "rows_table"]
+__all__ = ["IdentRow", "identify_data", "identify_log", "plot_rows", "rows_table", "twin_params"]
 
 SPEED_AXES = ("x", "y")
 RATE_AXES = ("roll", "pitch")
@@ -224,7 +224,18 @@ def identify_log(
     """Every fit of `loop` ("speed" or "rate") on the log, per stretch and axis; a
     `LogError` (one line) when the log lacks what the loop needs or no stretch has enough
     excitation."""
-    data = load_flight(path)
+    return identify_data(load_flight(path), loop, axis, mission, k_rp)
+
+
+def identify_data(
+    data: FlightData,
+    loop: str,
+    axis: str | None = None,
+    mission: Path | None = None,
+    k_rp: float | None = None,
+) -> list[IdentRow]:
+    """`identify_log` on a log already read (or a flight replayed, `replay`)."""
+    path = data.path
     axes = (axis,) if axis else (SPEED_AXES if loop == "speed" else RATE_AXES)
     if loop == "speed":
         data.require("att", "vel")
@@ -247,6 +258,31 @@ def identify_log(
             f"{path}: no stretch to fit the {loop} loop on ({need}): fly an excite mission"
         )
     return rows
+
+
+REDUCED_KEYS = {"gain": "speed_gain", "tau": "speed_tau", "delay": "speed_delay"}
+"""The speed loop's parameters by their names in the reduced model's [reduced] table
+(`sim.reduced.ReducedParams`, which the ground station does not import: a test holds the
+two together)."""
+
+
+def twin_params(rows: list[IdentRow]) -> dict[str, float]:
+    """The reduced model's speed loop from the speed fits: each parameter's mean over the
+    fits whose gain, time constant and delay are all identified (as the paper's eq. 14 is
+    the mean of Table II), by the [reduced] table's names; `ValueError` (one line) when no
+    fit is."""
+    good = [
+        r
+        for r in rows
+        if r.loop == "speed"
+        and all(r.intervals[n].identified and r.params[n] > 0 for n in REDUCED_KEYS)
+    ]
+    if not good:
+        raise ValueError(
+            f"none of the {len(rows)} fits identifies gain, tau and delay together: "
+            "no model to write (fly an excite mission, identify_speed_chirp.toml)"
+        )
+    return {key: float(np.mean([r.params[n] for r in good])) for n, key in REDUCED_KEYS.items()}
 
 
 def _estimate(row: IdentRow, name: str) -> str:

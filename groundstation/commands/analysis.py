@@ -10,8 +10,12 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from groundstation.commands.args import EXIT_OK, UsageError
+from groundstation.commands.args import EXIT_LINK, EXIT_OK, UsageError, writable
+
+if TYPE_CHECKING:
+    from groundstation.analysis.flight_identification import IdentRow
 
 __all__ = ["add_analysis_parsers", "run_identify", "run_report"]
 
@@ -74,6 +78,13 @@ def add_analysis_parsers(sub: argparse._SubParsersAction) -> None:
         "autocorrelation, into DIR (PNG and PDF)",
     )
     identify.add_argument("--json", action="store_true", help="print JSON instead of the table")
+    identify.add_argument(
+        "--write-params",
+        type=Path,
+        metavar="FILE",
+        help="write the fitted speed loop (the mean of the identified fits) as the reduced "
+        "model's [reduced] table, which `sim --params` and `replay --params` read",
+    )
     identify.set_defaults(run=run_identify)
 
 
@@ -120,6 +131,11 @@ def run_identify(args: argparse.Namespace) -> int:
         raise UsageError(f"--axis {args.axis}: the {args.loop} loop's axes are {', '.join(axes)}")
     if args.k_rp is not None and not 0 < args.k_rp < 1e4:
         raise UsageError(f"--k-rp {args.k_rp:g}: must be a positive gain")
+    target = args.write_params
+    if target is not None:
+        if args.loop != "speed":
+            raise UsageError("--write-params: the speed loop's fit only (--loop speed)")
+        writable(target, "--write-params")
     try:
         rows = identify_log(args.log, args.loop, args.axis, args.mission, args.k_rp)
     except LogError as exc:
@@ -135,4 +151,33 @@ def run_identify(args: argparse.Namespace) -> int:
         sys.stdout.write(rows_table(rows))
         if args.out is not None:
             print(f"plots: {', '.join(str(p) for p in plots)}")
+    if target is not None:
+        return _write_twin(args.log, rows, target, args.json)
+    return EXIT_OK
+
+
+def _write_twin(log: Path, rows: list[IdentRow], target: Path, quiet: bool) -> int:
+    """`identify --write-params`: the fitted speed loop as a [reduced] table; exit status 3
+    when no fit identifies it."""
+    from groundstation.analysis.flight_identification import twin_params
+    from groundstation.tune.param_file import table_text
+
+    try:
+        values = twin_params(rows)
+    except ValueError as exc:
+        print(f"groundstation identify: --write-params: {exc}", file=sys.stderr)
+        return EXIT_LINK
+    used = [f"{r.stretch} {r.axis}" for r in rows if r.loop == "speed"]
+    comments = [
+        f"groundstation identify {log} --loop speed: the reduced model's speed loop, "
+        "the mean of the identified fits",
+        f"(fits: {', '.join(used)}); for `groundstation sim --params FILE --model reduced` "
+        "and `groundstation replay LOG --params FILE --model reduced`",
+    ]
+    try:
+        target.write_text(table_text(comments, "reduced", values), encoding="utf-8")
+    except OSError as exc:
+        raise UsageError(f"--write-params {target}: {exc.strerror or exc}") from None
+    said = ", ".join(f"{k} {v:.4g}" for k, v in values.items())
+    print(f"reduced model ({said}) written to {target}", file=sys.stderr if quiet else sys.stdout)
     return EXIT_OK

@@ -29,6 +29,7 @@ __all__ = [
     "seed_argument",
     "speed_argument",
     "tlog_argument",
+    "writable",
 ]
 
 EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_LINK = 0, 1, 2, 3
@@ -86,6 +87,14 @@ def tlog_argument(text: str) -> Path:
     if not os.access(path if path.exists() else ancestor, os.W_OK):
         raise argparse.ArgumentTypeError(f"{text}: permission denied")
     return path
+
+
+def writable(path: Path, option: str) -> None:
+    """A file an option will write once the work is done, checked now: a `UsageError` if
+    it is a directory or its directory does not exist."""
+    if path.is_dir() or not path.parent.is_dir():
+        where = "is a directory" if path.is_dir() else "has no such directory"
+        raise UsageError(f"{option} {path}: {where}")
 
 
 def speed_argument(text: str) -> float:

@@ -21,6 +21,7 @@ from groundstation.commands.args import (
     EXIT_OK,
     UsageError,
     add_flight_options,
+    writable,
 )
 from groundstation.commands.fly import fly_mission
 
@@ -108,10 +109,8 @@ def run_tune(args: argparse.Namespace) -> int:
         )
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    target = args.write_params
-    if target is not None and (target.is_dir() or not target.parent.is_dir()):
-        where = "is a directory" if target.is_dir() else "has no such directory"
-        raise UsageError(f"--write-params {target}: {where}")
+    if args.write_params is not None:
+        writable(args.write_params, "--write-params")
     mission = tune_mission(plan, args.seed)
     runners: list[ExperimentRunner] = []
 

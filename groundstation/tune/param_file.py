@@ -11,7 +11,7 @@ from pathlib import Path
 from groundstation.tune.plans import PARAMS
 from groundstation.tune.rules import Gains, Oscillation
 
-__all__ = ["SIM_KEYS", "param_file_text", "write_param_file"]
+__all__ = ["SIM_KEYS", "param_file_text", "table_text", "write_param_file"]
 
 SIM_KEYS = {
     "HB_VEL_P": "vel_p",
@@ -31,16 +31,25 @@ def _number(v: float) -> str:
     return text if any(c in text for c in ".en") else text + ".0"
 
 
+def table_text(comments: list[str], section: str, values: dict[str, float]) -> str:
+    """A parameter file's `[section]` table of `values` (six significant digits) under
+    `comments` (each line a TOML comment): the form `groundstation sim --params` reads, for
+    `tune`'s gains and `identify`'s fitted loops alike."""
+    lines = [*(f"# {c}" for c in comments), f"[{section}]"]
+    lines += [f"{key} = {_number(v)}" for key, v in values.items()]
+    return "\n".join(lines) + "\n"
+
+
 def param_file_text(loop: str, rule: str, gains: Gains, osc: Oscillation) -> str:
     """The file's text for the gains of `rule` on `loop`."""
     values = dict(zip(PARAMS[loop], (gains.kp, gains.ti, gains.td), strict=True))
-    lines = [
-        f"# groundstation tune --loop {loop}: rule {rule}, from K_cr {osc.k_cr:.4g} and "
+    comments = [
+        f"groundstation tune --loop {loop}: rule {rule}, from K_cr {osc.k_cr:.4g} and "
         f"T_cr {osc.t_cr:.4g} s",
-        "# for `groundstation sim --params FILE` (the simulated vehicle's gains):",
-        "[controller]",
-        *(f"{SIM_KEYS[name]} = {_number(v)}" for name, v in values.items()),
-        "",
+        "for `groundstation sim --params FILE` (the simulated vehicle's gains):",
+    ]
+    lines = [
+        table_text(comments, "controller", {SIM_KEYS[n]: v for n, v in values.items()}),
         "# for a mission's [params] (set on any vehicle for its flight), these lines:",
         "# [params]",
         *(f"# {name} = {_number(v)}" for name, v in values.items()),
