@@ -32,6 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
     from groundstation.commands.bridge import add_bridge_parser
     from groundstation.commands.fly import add_fly_parsers
     from groundstation.commands.keygen import add_keygen_parser
+    from groundstation.commands.replay import add_replay_parser
     from groundstation.commands.sim import add_sim_parser
     from groundstation.commands.sweep import add_sweep_parser
     from groundstation.commands.tune import add_tune_parser
@@ -51,6 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_sim_parser(sub)
     add_bridge_parser(sub)
     add_analysis_parsers(sub)
+    add_replay_parser(sub)
     add_tune_parser(sub)
     add_sweep_parser(sub)
     add_fly_parsers(sub)
