@@ -4,11 +4,13 @@ The stretch replayed is the log's longest flown in OFFBOARD: there the vehicle f
 setpoints the log recorded (SET_POSITION_TARGET_LOCAL_NED: position, velocity, acceleration
 feed-forward, heading), and nothing else. The simulated vehicle (`sim`, offline, no MAVLink)
 starts airborne where the log's vehicle was when that stretch began (its position and
-heading), holds there for `SETTLE` seconds (a vehicle made airborne starts with its
-estimator and integrators empty, and its integrals must take up the wind), then flies
-each logged setpoint from its stamp, one every 20 ms as the ground station streamed them,
-held until the next, as the vehicle holds a setpoint. The take-off is not flown: a log
-need not say how its vehicle took off. What the replayed vehicle reports (its estimate) is
+heading) and holds there until its clock is the log's vehicle's then (`CLOCK`; else for
+`SETTLE` seconds): a vehicle made airborne starts with its estimator and integrators empty,
+its integrals must take up the wind, and on the same clock a simulator's log replayed with
+its seed meets the same gusts and sensor noise at the same instants. Then it flies each
+logged setpoint from its stamp, one every 20 ms as the ground station streamed them, held
+until the next, as the vehicle holds a setpoint. The take-off is not flown: a log need not
+say how its vehicle took off. What the replayed vehicle reports (its estimate) is
 put on the log's clock as a `FlightData` of its own, which `groundstation.analysis`
 compares, plots and identifies as it does a log (`replay_compare`).
 """
@@ -124,7 +126,7 @@ def _settings(
             params = with_mission_params(params, mission.params)
         except ParamError as exc:
             raise LogError(f"{data.path}: its mission's {exc}") from None
-        said.append(f"mission '{mission.name}''s wind, GPS noise and [params]")
+        said.append(f"the wind, GPS noise and [params] of mission '{mission.name}'")
     if seed is None:
         logged = summary.get("seed")
         seed = logged if isinstance(logged, int) and logged >= 0 else 0
