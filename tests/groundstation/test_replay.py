@@ -199,3 +199,12 @@ def test_no_identified_fit_writes_no_model_and_bad_targets_are_refused(flown, tm
     ]:
         done = groundstation("identify", log, *args)
         assert done.returncode == 2 and why in done.stderr, done.stderr
+
+
+def test_sim_params_reads_the_reduced_table(tmp_path):
+    """`sim --params` goes through `load_param_file` too: a bad key of [reduced] is named."""
+    bad = tmp_path / "twin.toml"
+    bad.write_text("[reduced]\nspeed_gian = 9.0\n", encoding="utf-8")
+    done = groundstation("sim", "--params", str(bad), timeout=60)
+    assert done.returncode == 2, done.stderr
+    assert "[reduced]: unknown key 'speed_gian' (did you mean 'speed_gain'?)" in done.stderr
