@@ -266,11 +266,11 @@ REDUCED_KEYS = {"gain": "speed_gain", "tau": "speed_tau", "delay": "speed_delay"
 two together)."""
 
 
-def twin_params(rows: list[IdentRow]) -> dict[str, float]:
+def twin_params(rows: list[IdentRow]) -> tuple[dict[str, float], list[IdentRow]]:
     """The reduced model's speed loop from the speed fits: each parameter's mean over the
     fits whose gain, time constant and delay are all identified (as the paper's eq. 14 is
-    the mean of Table II), by the [reduced] table's names; `ValueError` (one line) when no
-    fit is."""
+    the mean of Table II), by the [reduced] table's names, and those fits; `ValueError`
+    (one line) when no fit is."""
     good = [
         r
         for r in rows
@@ -282,7 +282,8 @@ def twin_params(rows: list[IdentRow]) -> dict[str, float]:
             f"none of the {len(rows)} fits identifies gain, tau and delay together: "
             "no model to write (fly an excite mission, identify_speed_chirp.toml)"
         )
-    return {key: float(np.mean([r.params[n] for r in good])) for n, key in REDUCED_KEYS.items()}
+    values = {key: float(np.mean([r.params[n] for r in good])) for n, key in REDUCED_KEYS.items()}
+    return values, good
 
 
 def _estimate(row: IdentRow, name: str) -> str:

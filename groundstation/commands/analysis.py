@@ -1,6 +1,6 @@
 """The `report` and `identify` subcommands: the paper's method on flight logs
-(`groundstation.analysis`). Every bad input ends in one line and exit status 2; the input
-logs are only read.
+(`groundstation.analysis`). Every bad input ends in one line and exit status 2 (and
+`identify --write-params` with no fit identified, status 3); the input logs are only read.
 """
 
 from __future__ import annotations
@@ -163,16 +163,16 @@ def _write_twin(log: Path, rows: list[IdentRow], target: Path, quiet: bool) -> i
     from groundstation.tune.param_file import table_text
 
     try:
-        values = twin_params(rows)
+        values, used = twin_params(rows)
     except ValueError as exc:
         print(f"groundstation identify: --write-params: {exc}", file=sys.stderr)
         return EXIT_LINK
-    used = [f"{r.stretch} {r.axis}" for r in rows if r.loop == "speed"]
     comments = [
         f"groundstation identify {log} --loop speed: the reduced model's speed loop, "
         "the mean of the identified fits",
-        f"(fits: {', '.join(used)}); for `groundstation sim --params FILE --model reduced` "
-        "and `groundstation replay LOG --params FILE --model reduced`",
+        f"(fits: {', '.join(f'{r.stretch} {r.axis}' for r in used)}); for `groundstation sim "
+        "--params FILE --model reduced` and `groundstation replay LOG --params FILE --model "
+        "reduced`",
     ]
     try:
         target.write_text(table_text(comments, "reduced", values), encoding="utf-8")

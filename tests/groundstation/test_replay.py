@@ -166,7 +166,9 @@ def test_identify_writes_the_fitted_speed_loop_as_a_reduced_table(flown, tmp_pat
     assert f"written to {target}" in done.stdout
     params, reduced = load_param_file(target)
     assert params == SimParams()  # the [reduced] table alone
-    expected = twin_params(identify_log(log, "speed"))
+    expected, used = twin_params(identify_log(log, "speed"))
+    names = ", ".join(f"{r.stretch} {r.axis}" for r in used)
+    assert f"(fits: {names})" in target.read_text(encoding="utf-8")
     for key, value in expected.items():
         assert getattr(reduced, key) == float(f"{value:.6g}")
     assert (reduced.rate_gain, reduced.rate_tau) == (ReducedParams().rate_gain, 0.001)
