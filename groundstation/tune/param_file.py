@@ -11,7 +11,7 @@ from pathlib import Path
 from groundstation.tune.plans import PARAMS
 from groundstation.tune.rules import Gains, Oscillation
 
-__all__ = ["SIM_KEYS", "gains_file_text", "param_file_text", "write_param_file"]
+__all__ = ["SIM_KEYS", "gains_file_text", "param_file_text", "table_text", "write_param_file"]
 
 SIM_KEYS = {
     "HB_VEL_P": "vel_p",
@@ -31,14 +31,25 @@ def _number(v: float) -> str:
     return text if any(c in text for c in ".en") else text + ".0"
 
 
+def table_text(comments: list[str], section: str, values: dict[str, float]) -> str:
+    """A parameter file's `[section]` table of `values` (six significant digits) under
+    `comments` (each line a TOML comment): the form `groundstation sim --params` reads, for
+    `tune`'s and `search`'s gains and `identify`'s fitted loops alike."""
+    lines = [*(f"# {c}" for c in comments), f"[{section}]"]
+    lines += [f"{key} = {_number(v)}" for key, v in values.items()]
+    return "\n".join(lines) + "\n"
+
+
 def gains_file_text(comments: list[str], values: dict[str, float]) -> str:
-    """A parameter file of gains by their MAVLink names (`SIM_KEYS`), under `comments`."""
+    """A parameter file of gains by their MAVLink names (`SIM_KEYS`), under `comments`: the
+    `[controller]` table, then the same gains as a mission's `[params]` lines, commented."""
+    table = table_text(
+        [*comments, "for `groundstation sim --params FILE` (the simulated vehicle's gains):"],
+        "controller",
+        {SIM_KEYS[name]: v for name, v in values.items()},
+    )
     lines = [
-        *(f"# {c}" for c in comments),
-        "# for `groundstation sim --params FILE` (the simulated vehicle's gains):",
-        "[controller]",
-        *(f"{SIM_KEYS[name]} = {_number(v)}" for name, v in values.items()),
-        "",
+        table,
         "# for a mission's [params] (set on any vehicle for its flight), these lines:",
         "# [params]",
         *(f"# {name} = {_number(v)}" for name, v in values.items()),
