@@ -117,9 +117,10 @@ def test_the_command_writes_gains_sim_reads_and_the_figures(
 
 def test_the_shipped_search_and_its_result_are_valid():
     spec = parse_search(
-        (ROOT / "sweeps" / "robust_gains.toml").read_text(), "sweeps/robust_gains.toml"
+        (ROOT / "searches" / "robust_gains.toml").read_text(),
+        str(ROOT / "searches" / "robust_gains.toml"),
     )
     assert len(spec.sweep.runs) == 12 and spec.start == pytest.approx((0.24, 1.25, 0.31, 0.7))
-    gains = SimParams.load(ROOT / "sweeps" / "robust_gains.params.toml").controller
+    gains = SimParams.load(ROOT / "searches" / "robust_gains.params.toml").controller
     for key, (lo, hi) in zip(spec.keys, spec.bounds, strict=True):
         assert lo <= getattr(gains, key.partition(".")[2]) <= hi
