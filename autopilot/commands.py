@@ -159,6 +159,8 @@ class CommandHandlers:
         msg_id, interval = a.p(1), a.p(2)
         if not (math.isfinite(msg_id) and math.isfinite(interval)):
             return Outcome(M.MAV_RESULT_DENIED)
+        if not self.ep.telemetry.can_build(int(msg_id)):  # the bridge's ground truth: none
+            return Outcome(M.MAV_RESULT_UNSUPPORTED)
         if self.ep.schedule(link).set_rate(int(msg_id), interval, self.ep.state.time):
             return Outcome(M.MAV_RESULT_ACCEPTED)
         return Outcome(M.MAV_RESULT_UNSUPPORTED)

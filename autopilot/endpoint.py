@@ -27,7 +27,7 @@ from autopilot.parameters import ParameterProtocol, ParameterTable
 from autopilot.setpoint_intake import SETPOINTS, SetpointIntake
 from autopilot.streams import StreamSchedule
 from autopilot.telemetry import LinkCounters, TelemetryBuilder
-from autopilot.vehicle_backend import VehicleBackend, VehicleState
+from autopilot.vehicle_backend import GroundTruth, VehicleBackend, VehicleState
 from common.mavlink.dialect import Message, mavlink, saturate
 from common.mavlink.links import PEER_MAX, Link
 from common.mavlink.px4 import Px4Mode
@@ -105,7 +105,12 @@ class Px4Endpoint:
         self.setpoints = SetpointIntake(self)
         self._text_id = 0  # the last long STATUSTEXT's chunk id
         self.telemetry = TelemetryBuilder(
-            sysid, origin, self.commander, self.counters, battery_cells=backend.params.battery.cells
+            sysid,
+            origin,
+            self.commander,
+            self.counters,
+            battery_cells=backend.params.battery.cells,
+            truth=backend.truth if isinstance(backend, GroundTruth) else None,
         )
         self.schedules = {
             id(link): StreamSchedule(i in (onboard or set()), now)

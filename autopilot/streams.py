@@ -3,7 +3,8 @@ rates and SET_MESSAGE_INTERVAL.
 
 Default rates follow PX4's "normal" mode for ground-station links and its "onboard" mode
 for the offboard-API link (14540). A message not in `DEFAULT_RATES` is never streamed; the
-ones that can be asked for (REQUEST_MESSAGE) are those `autopilot.telemetry` builds.
+ones that can be asked for (SET_MESSAGE_INTERVAL, REQUEST_MESSAGE) are those
+`autopilot.telemetry` builds for the vehicle behind it.
 """
 
 from __future__ import annotations
@@ -33,9 +34,12 @@ DEFAULT_RATES: dict[int, tuple[float, float]] = {
     M.MAVLINK_MSG_ID_BATTERY_STATUS: (0.5, 0.5),
     M.MAVLINK_MSG_ID_HOME_POSITION: (0.5, 0.5),
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: (1.0, 5.0),
+    M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION: (0.0, 0.0),
 }
 """Message id -> (normal rate, onboard rate) [Hz]; 0: streamed only once a
-SET_MESSAGE_INTERVAL asks for it."""
+SET_MESSAGE_INTERVAL asks for it. HIL_STATE_QUATERNION is the simulator's ground truth, in
+none of PX4's default stream lists either (`mavlink_main.cpp`); a vehicle without a truth
+(the bridge) refuses it (`autopilot.commands`)."""
 
 
 class StreamSchedule:

@@ -12,6 +12,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -31,6 +32,9 @@ from common.mavlink.dialect import IGNORE_YAW, IGNORE_YAW_RATE, VECTOR_BITS, Mes
 from common.mavlink.px4 import Px4Mode
 from sim.rotation import quat_from_euler
 from sim.setpoint import empty_setpoint
+
+if TYPE_CHECKING:
+    from sim.vehicle import TrueState
 
 __all__ = ["LinkCounters", "TelemetryBuilder"]
 
@@ -136,6 +140,9 @@ class TelemetryBuilder:
     battery_cells: int = 3
     setpoint: np.ndarray = field(default_factory=empty_setpoint)
     """The setpoint record being flown (the endpoint sets it every tick)."""
+    truth: Callable[[], TrueState] | None = None
+    """The vehicle's true state, where it knows it (the simulator; not the bridge): sent as
+    HIL_STATE_QUATERNION, which only a vehicle with one can build."""
 
     def __post_init__(self) -> None:
         if not self.epoch:
@@ -159,6 +166,8 @@ class TelemetryBuilder:
             M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: self.extended_sys_state,
             M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self.autopilot_version,
         }
+        if self.truth is not None:
+            self._builders[M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION] = self.hil_state_quaternion
 
     def can_build(self, msg_id: int) -> bool:
         """This message can be streamed or requested."""
@@ -309,6 +318,38 @@ class TelemetryBuilder:
         p, v = enu_to_ned_floats(st.pos_enu), enu_to_ned_floats(st.vel_enu)  # 50 Hz
         return M.MAVLink_local_position_ned_message(
             self._ms(st), p[0], p[1], p[2], v[0], v[1], v[2]
+        )
+
+    def hil_state_quaternion(self, st: VehicleState) -> Message:
+        """HIL_STATE_QUATERNION of the simulator's true state, as PX4 SITL streams its ground
+        truth (the `vehicle_*_groundtruth` topics): stamped with the truth's own time [us
+        since boot], attitude (FRD in NED) and body rates as floats, the position geodetic
+        (1e-7 degrees, mm AMSL), the velocity NED [cm/s]; airspeeds and accelerations 0
+        (PX4 sends no airspeed either)."""
+        if self.truth is None:
+            raise ValueError("this vehicle has no ground truth")
+        tr = self.truth()
+        q = quat_enu_flu_to_ned_frd(tr.q_WB)
+        w = rates_flu_to_frd(tr.omega_B)
+        lat, lon, alt = self._lla(tr.pos_W)
+        v = enu_to_ned(tr.vel_W)
+        return M.MAVLink_hil_state_quaternion_message(
+            round(tr.time * 1e6),
+            q.tolist(),
+            w[0],
+            w[1],
+            w[2],
+            round(lat * 1e7),
+            round(lon * 1e7),
+            round(alt * 1000),
+            round(v[0] * 100),
+            round(v[1] * 100),
+            round(v[2] * 100),
+            0,
+            0,
+            0,
+            0,
+            0,
         )
 
     def global_position_int(self, st: VehicleState) -> Message:

@@ -7,20 +7,25 @@ serial link to a real one (`bridge.backend.BridgeBackend`). A backend reports a
 `VehicleState` in the model's frames (world ENU, body FLU, SI) and takes arm/disarm and
 `sim.setpoint` records. A vehicle with an R/C safety pilot (the real one) can let go
 (`take_release`): the endpoint then disarms without touching the motors, and a new arm is
-needed before it commands again.
+needed before it commands again. A simulated vehicle also knows its true state
+(`GroundTruth`), which the endpoint streams as PX4 SITL does its ground truth; a real one does
+not.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
 from sim.battery import BatteryState
 from sim.params import SimParams
 
-__all__ = ["GpsReport", "VehicleBackend", "VehicleState"]
+if TYPE_CHECKING:
+    from sim.vehicle import TrueState
+
+__all__ = ["GpsReport", "GroundTruth", "VehicleBackend", "VehicleState"]
 
 
 @dataclass(frozen=True)
@@ -90,3 +95,12 @@ class VehicleBackend(Protocol):
     def take_release(self) -> str | None:
         """Why the vehicle let go since last asked (an arm that came to nothing, or
         control handed to the R/C), once; None if it did not."""
+
+
+@runtime_checkable
+class GroundTruth(Protocol):
+    """A vehicle that knows its true state: a simulated one (the real one has its estimate
+    only)."""
+
+    def truth(self) -> TrueState:
+        """The true state now (world ENU, body FLU, SI)."""

@@ -1,6 +1,7 @@
 """The simulated Hummingbird as a `VehicleBackend`: the vehicle and its battery, advanced
 only when its owner says so (the vehicle server's loop, or the emulated LLP's), and its
-estimate reported as the endpoint's `VehicleState`.
+estimate reported as the endpoint's `VehicleState`; its true state too (`truth`, the
+endpoint's ground truth).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from sim.control.cascade import CTRL_DTYPE
 from sim.dynamics.rigid_body import ROTOR
 from sim.estimator import EST_DTYPE
 from sim.params import SimParams
-from sim.vehicle import DT, SimVehicle
+from sim.vehicle import DT, SimVehicle, TrueState
 
 __all__ = ["SimBackend"]
 
@@ -115,6 +116,10 @@ class SimBackend:
             att_sp_enu=tuple(c[C["att_sp"]].tolist()),
             rate_sp_flu=c[C["rate_sp"]],
         )
+
+    def truth(self) -> TrueState:
+        """The simulator's true state now (what HIL_STATE_QUATERNION reports)."""
+        return self.vehicle.truth()
 
     def arm(self) -> None:
         """Start the motors."""

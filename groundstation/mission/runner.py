@@ -61,6 +61,10 @@ STATUS = (
     (M.MAVLINK_MSG_ID_HOME_POSITION, 1.0),
     (M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, 10.0),
 )
+GROUND_TRUTH = M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
+"""The simulator's true state, asked for at the telemetry rate, last, so that the log has it
+beside the estimate (`groundstation report`); a vehicle without one (the bridge, a real PX4)
+refuses or ignores the request, and the flight goes on without it."""
 
 
 def takeoff_timeout(height: float) -> float:
@@ -215,6 +219,12 @@ class MissionRunner:
             link.set_rate(msg_id, self.mission.link.telemetry_rate)
         for msg_id, hz in STATUS:
             link.set_rate(msg_id, hz)
+        try:
+            link.set_rate(GROUND_TRUTH, self.mission.link.telemetry_rate)
+        except CommandError as exc:
+            if exc.result is None:
+                raise  # unanswered: the link is in trouble, as for any other rate
+            log.info("no ground truth in this flight's log: %s", exc)
         link.request(M.MAVLINK_MSG_ID_HOME_POSITION)
         if tel.armed:
             raise CommandError(
