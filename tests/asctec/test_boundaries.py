@@ -48,7 +48,7 @@ def state_problems(flight: Flight) -> list[str]:
     ]
     if not all(map(math.isfinite, st.euler_enu)):
         found.append("euler_enu")
-    for msg_id in DEFAULT_RATES:
+    for msg_id in filter(flight.ep.telemetry.can_build, DEFAULT_RATES):  # no ground truth
         try:
             flight.ep.telemetry.build(msg_id, st)
         except (ValueError, OverflowError) as exc:

@@ -172,3 +172,16 @@ def test_message_interval_off_and_back_to_default(sim):
     )
     assert rate(c.run(5.0), "ATTITUDE") == pytest.approx(15.0, rel=0.1)
     assert c.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, 9999, 1000).result == UNSUPPORTED
+
+
+def test_the_ground_truth_comes_only_when_asked_for(sim):
+    _, c = sim
+    assert rate(c.run(3.0), "HIL_STATE_QUATERNION") == 0.0  # as PX4: in no default list
+    hil = M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
+    assert c.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, hil, 20_000).result == ACCEPTED
+    truths = [m for m in c.run(5.0) if m.get_type() == "HIL_STATE_QUATERNION"]
+    seconds = (truths[-1].time_usec - truths[0].time_usec) * 1e-6  # its own stamps
+    assert (len(truths) - 1) / seconds == pytest.approx(50.0, rel=0.1)
+    truth = truths[-1]
+    q = truth.attitude_quaternion
+    assert sum(v * v for v in q) == pytest.approx(1.0, abs=1e-6) and truth.lat != 0
