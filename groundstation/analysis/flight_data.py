@@ -8,7 +8,11 @@ from the log's first record:
 - the reference: the SET_POSITION_TARGET_LOCAL_NED the ground station streamed (any system
   but the vehicle's), else the vehicle's own POSITION_TARGET_LOCAL_NED; ATTITUDE_TARGET's
   attitude and body rates where the vehicle sends them (the command of Fig. 9);
-- the flight's course: HEARTBEAT modes and arming, STATUSTEXT, PARAM_VALUE.
+- the flight's course: HEARTBEAT modes and arming, STATUSTEXT, PARAM_VALUE;
+- where the log has it, the simulator's true state (HIL_STATE_QUATERNION, the ground truth
+  PX4 SITL streams too), its position put in the estimate's local frame: the offset that
+  brings the vehicle's GLOBAL_POSITION_INT onto its LOCAL_POSITION_NED (the same estimate,
+  geodetic and local) brings the true geodetic position there.
 Times are the vehicle's own (`time_boot_ms`), shifted to the log's clock: a tlog written in
 lockstep stamps what it sent at the moment of the grant, not when it is due, so the streamed
 setpoints keep their own stamps where those are in the vehicle's time (this ground station's
@@ -84,6 +88,10 @@ class Series:
         return Series(self.t[keep], self.v[keep])
 
 
+def _empty(width: int) -> Series:
+    return Series(np.zeros(0), np.zeros((0, width)))
+
+
 def _series(rows: Sequence[tuple[float, ...]], width: int, offset: float | None = None) -> Series:
     """Rows of (record time, vehicle time or NaN, values...) as a series on the log's clock:
     the vehicle time plus `offset` where there is one (None: the record times)."""
@@ -123,6 +131,11 @@ class FlightData:
     ref_yaw: Series  # the heading asked for, ENU [rad] (NaN where not set)
     rate_sp: Series  # body-rate setpoints FLU [rad/s] (ATTITUDE_TARGET), may be empty
     att_sp: Series  # attitude setpoints as `att` (ATTITUDE_TARGET's quaternion), may be empty
+    true_pos: Series = field(default_factory=lambda: _empty(3))
+    """The simulator's true position, ENU [m] as `pos` (HIL_STATE_QUATERNION), to 1e-7 degrees
+    (about 1 cm) and 1 mm; empty in a log without it (a real vehicle's, an older one's)."""
+    true_vel: Series = field(default_factory=lambda: _empty(3))
+    """The true velocity, ENU [m/s] to 1 cm/s; empty likewise."""
     modes: list[tuple[float, Px4Mode | None, bool]] = field(default_factory=list)
     """(t, mode, armed) at each change seen in the HEARTBEAT."""
     texts: list[tuple[float, str]] = field(default_factory=list)
@@ -143,6 +156,8 @@ class FlightData:
             "ref_pos": "streamed reference (SET_POSITION_TARGET_LOCAL_NED)",
             "rate_sp": "rate setpoints (ATTITUDE_TARGET)",
             "att_sp": "attitude setpoints (ATTITUDE_TARGET)",
+            "true_pos": "true position (HIL_STATE_QUATERNION, the simulator's ground truth)",
+            "true_vel": "true velocity (HIL_STATE_QUATERNION, the simulator's ground truth)",
         }
         for name in names:
             if len(getattr(self, name)) < 2:
@@ -175,7 +190,18 @@ class _Collector:
         self.vehicle_type = 2
         self.rows: dict[str, list[tuple[float, ...]]] = {
             k: []
-            for k in ("pos", "vel", "att", "rates", "ref", "target", "rate_sp", "att_sp", "gyro")
+            for k in (
+                "pos",
+                "vel",
+                "att",
+                "rates",
+                "ref",
+                "target",
+                "rate_sp",
+                "att_sp",
+                "gyro",
+                "truth",
+            )
         }
         self.globals: list[tuple[float, ...]] = []
         self.modes: list[tuple[float, Px4Mode | None, bool]] = []
@@ -235,6 +261,11 @@ class _Collector:
             yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
             self.rows["att_sp"].append((t, boot, *euler_ned_to_enu(roll, pitch, yaw)))
 
+    def _truth(self, t: float, boot: float, m: Message) -> None:
+        # stamped with its own time [us since boot]; geodetic, NED [cm/s]
+        row = (m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3, m.vx * 1e-2, m.vy * 1e-2, m.vz * 1e-2)
+        self.rows["truth"].append((t, m.time_usec * 1e-6, *row))
+
     def _text(self, t: float, boot: float, m: Message) -> None:
         self.texts.append((t, str(m.text)))
 
@@ -248,6 +279,7 @@ class _Collector:
         "HIGHRES_IMU": _imu,
         "POSITION_TARGET_LOCAL_NED": _vehicle_target,
         "ATTITUDE_TARGET": _attitude_target,
+        "HIL_STATE_QUATERNION": _truth,
         "STATUSTEXT": _text,
         "PARAM_VALUE": _param,
     }
@@ -258,14 +290,43 @@ class _Collector:
         d = [r[0] - r[1] for r in self.rows["att"] + self.rows["pos"] if math.isfinite(r[1])]
         return float(np.median(d)) if d else None
 
-    def reference(self, key: str, offset: float | None) -> Series:
-        """The setpoints on the log's clock: by their own stamps where those are the
-        vehicle's time (within a second of their records), else by their records."""
+    def reference(self, key: str, offset: float | None, width: int = 10) -> Series:
+        """The setpoints (or the truth) on the log's clock: by their own stamps where those
+        are the vehicle's time (within a second of their records), else by their records."""
         rows = self.rows[key]
         if offset is None or not rows:
-            return _series(rows, 10)
+            return _series(rows, width)
         lag = np.median([r[0] - (r[1] + offset) for r in rows])
-        return _series(rows, 10, offset if abs(lag) < 1.0 else None)
+        return _series(rows, width, offset if abs(lag) < 1.0 else None)
+
+    def truth(self, pos: Series, offset: float | None) -> tuple[Series, Series]:
+        """The true position and velocity (ENU) in the frame of `pos`, the estimate: placed
+        by the offset between the vehicle's GLOBAL_POSITION_INT, made local, and `pos` at the
+        same instants (the median over the flight: their rounding to 1e-7 degrees cancels).
+        Empty without the truth, or without a GLOBAL_POSITION_INT to place it by."""
+        raw = self.reference("truth", offset, 6)
+        if len(raw) == 0 or not self.globals or len(pos) < 2:
+            return _empty(3), _empty(3)
+        origin = (self.globals[0][2], self.globals[0][3], self.globals[0][4])
+        fixes = _series(
+            [
+                (t, boot, *geodetic_to_local(lat, lon, alt, origin))
+                for t, boot, lat, lon, alt, *_ in self.globals
+            ],
+            3,
+            offset,
+        )
+        est = pos.at(fixes.t)
+        ok = np.isfinite(est).all(axis=1)
+        if not ok.any():
+            return _empty(3), _empty(3)
+        shift = np.median(fixes.v[ok] - est[ok], axis=0)
+        local = (
+            np.array([geodetic_to_local(lat, lon, alt, origin) for lat, lon, alt, *_ in raw.v])
+            - shift
+        )
+        vel = np.column_stack((raw.v[:, 4], raw.v[:, 3], -raw.v[:, 5]))  # NED -> ENU
+        return Series(raw.t, local), Series(raw.t.copy(), vel)
 
     def _target(self, key: str, t: float, boot: float, m: Message) -> None:
         mask = m.type_mask
@@ -318,6 +379,7 @@ def load_flight(path: str | Path) -> FlightData:
         source = "the vehicle's target (POSITION_TARGET_LOCAL_NED)"
     gyro = _series(c.rows["gyro"], 3)  # HIGHRES_IMU's clock is its own: record times
     rates = gyro if len(gyro) > len(c.rows["rates"]) else _series(c.rows["rates"], 3, off)
+    true_pos, true_vel = c.truth(pos, off)
     return FlightData(
         path=path,
         start_unix=t0,
@@ -335,6 +397,8 @@ def load_flight(path: str | Path) -> FlightData:
         ref_yaw=Series(ref.t, ref.v[:, 9:]),
         rate_sp=_series(c.rows["rate_sp"], 3, off),
         att_sp=_series(c.rows["att_sp"], 3, off),
+        true_pos=true_pos,
+        true_vel=true_vel,
         modes=c.modes,
         texts=c.texts,
         params=c.params,
@@ -351,8 +415,10 @@ FAST = (
     "GLOBAL_POSITION_INT",
     "SET_POSITION_TARGET_LOCAL_NED",
     "POSITION_TARGET_LOCAL_NED",
+    "HIL_STATE_QUATERNION",
 )
-"""The many messages, unpacked here straight from their bytes (no arrays, no strings)."""
+"""The many messages, unpacked here straight from their bytes (no strings; an array field's
+items each by its own name: `attitude_quaternion0` ...)."""
 DECODED = ("ATTITUDE_TARGET", "HIGHRES_IMU", "STATUSTEXT", "PARAM_VALUE")
 """The others an analysis reads, decoded by pymavlink."""
 
@@ -364,7 +430,12 @@ def _messages(reader: TlogReader) -> Iterator[tuple[str, TlogFrame, Message | No
     fast: dict[int, tuple[str, Any, Any]] = {}
     for name in FAST:
         cls = getattr(mavlink, f"MAVLink_{name.lower()}_message")
-        fast[cls.id] = (name, cls.unpacker, namedtuple(name.lower(), cls.ordered_fieldnames))
+        names = [
+            f"{field}{i}" if n else field
+            for field, n in zip(cls.ordered_fieldnames, cls.array_lengths, strict=True)
+            for i in range(max(n, 1))
+        ]
+        fast[cls.id] = (name, cls.unpacker, namedtuple(name.lower(), names))
     slow = {getattr(mavlink, f"MAVLINK_MSG_ID_{name}"): name for name in DECODED}
     for frame in reader.frames():
         hit = fast.get(frame.msgid)

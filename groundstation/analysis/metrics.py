@@ -16,7 +16,11 @@ interpolated between them where a time shift is fitted) at the response's sample
   +-`MAX_DELAY`; negative, the response leads;
 - speed error: RMS and maximum of the horizontal velocity off the reference's [m/s], and
   the speed delay: the time shift of the reference velocity that best fits the response's
-  (Fig. 8), where the reference velocity changes.
+  (Fig. 8), where the reference velocity changes;
+- where the log has the simulator's true position (`FlightData.true_pos`), the same tracking
+  error of the truth (`true_rms_h` ...), against the same reference: what the estimate's
+  own error leaves out (its GPS latency, docs/calibration.md). The checks judge the
+  estimate, as the paper's logged position.
 `notes` says in words what a number alone would hide: a lead, a level leg flown off its
 height. A mission's own checks are evaluated again by the mission's code
 (`groundstation.mission.checks`), so a report and a flight judge alike.
@@ -30,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from groundstation.analysis.flight_data import FlightData
+from groundstation.analysis.flight_data import FlightData, Series
 from groundstation.analysis.segments import Placement, Segment
 from groundstation.mission.checks import CheckResult, evaluate
 from groundstation.mission.schema import Mission
@@ -74,10 +78,19 @@ class SegmentMetrics:
     speed_delay: float = math.nan
     level: bool = False
     """The reference holds its height over the segment."""
+    true_rms_h: float = math.nan
+    """[m] The true position's tracking error, as `rms_h` ... (NaN: no truth in the log)."""
+    true_max_h: float = math.nan
+    true_rms_3d: float = math.nan
+    true_max_3d: float = math.nan
 
-    def row(self) -> dict[str, float | str | int | bool]:
-        """The figures as a flat mapping (for tables and JSON)."""
-        return dict(self.__dict__)
+    TRUTH = ("true_rms_h", "true_max_h", "true_rms_3d", "true_max_3d")
+    """The figures of the truth, which a log without it does not have."""
+
+    def row(self, truth: bool = True) -> dict[str, float | str | int | bool]:
+        """The figures as a flat mapping (for tables and JSON); without the truth's unless
+        `truth`."""
+        return {k: v for k, v in self.__dict__.items() if truth or k not in self.TRUTH}
 
 
 def delay_text(delay: float, digits: int = 3) -> str:
@@ -153,15 +166,33 @@ def _speed(data: FlightData, seg: Segment) -> tuple[float, float, float]:
     return float(np.sqrt(np.mean(err**2))), float(err.max()), delay
 
 
+def _tracked(
+    data: FlightData, response: Series, seg: Segment
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The times, positions and references of `response` in the segment: not the last
+    samples, where the reference may already be the next segment's (a step's jump, laid on
+    the log's clock within a sample of the boundary)."""
+    resp = response.between(seg.start, seg.end)
+    ref = data.ref_pos.held(resp.t)
+    ok = np.isfinite(ref).all(axis=1) & (resp.t < seg.end - GUARD)
+    return resp.t[ok], resp.v[ok], ref[ok]
+
+
+def _truth(data: FlightData, seg: Segment) -> tuple[float, float, float, float]:
+    """The true position's RMS and maximum tracking error, horizontal and 3D [m] (NaN
+    without the truth)."""
+    _, pos, ref = _tracked(data, data.true_pos, seg)
+    if len(pos) == 0:
+        return (math.nan,) * 4
+    err_h = np.linalg.norm(pos[:, :2] - ref[:, :2], axis=1)
+    err_3d = np.linalg.norm(pos - ref, axis=1)
+    rms = np.sqrt(np.mean(err_h**2)), np.sqrt(np.mean(err_3d**2))
+    return float(rms[0]), float(err_h.max()), float(rms[1]), float(err_3d.max())
+
+
 def segment_metrics(data: FlightData, seg: Segment) -> SegmentMetrics:
     """The figures of one segment."""
-    resp = data.pos.between(seg.start, seg.end)
-    t, pos = resp.t, resp.v
-    ref = data.ref_pos.held(t)
-    # not the last samples, where the reference may already be the next segment's (a
-    # step's jump, laid on the log's clock within a sample of the boundary)
-    ok = np.isfinite(ref).all(axis=1) & (t < seg.end - GUARD)
-    t, pos, ref = t[ok], pos[ok], ref[ok]
+    t, pos, ref = _tracked(data, data.pos, seg)
     nan = math.nan
     if len(t) == 0:
         return SegmentMetrics(seg.name, seg.kind, seg.start, seg.end, 0, *(nan,) * 7)
@@ -200,6 +231,7 @@ def segment_metrics(data: FlightData, seg: Segment) -> SegmentMetrics:
         float(np.abs(pos[:, 2] - ref[:, 2]).max()),
         *_speed(data, seg),
         float(np.ptp(ref[:, 2])) < LEVEL,
+        *_truth(data, seg),
     )
 
 

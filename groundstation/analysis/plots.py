@@ -4,7 +4,9 @@ One figure per view, every axis labelled with its unit, a legend, and the segmen
 boundaries marked with their names above the plot: altitude command and response (Fig. 6),
 position per axis (Fig. 7), speed (Fig. 8), attitude and its command where the log has
 ATTITUDE_TARGET (Fig. 9), the x-y track against the reference on equal axes (Figs. 10, 11),
-and the tracking error against time. Two or more logs overlay, each in its colour (the
+and the tracking error against time; where a log has the simulator's true position, the
+position views draw it too (dash-dot, in the log's colour: "(truth)"). Two or more logs
+overlay, each in its colour (the
 reference drawn once, from the first), as the full and the reduced model do in Fig. 5.
 Titles name the paper's figure only when asked (`figure_numbers`). And for `identify`: each
 fit's measured output against its model's, with the residuals' autocorrelation.
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -70,6 +73,14 @@ def _boundaries(ax: plt.Axes, flown: Flown, names: bool = True) -> None:
         top.tick_params(length=0, colors="0.35")
 
 
+TRUTH_STYLE: dict[str, Any] = {"lw": 0.9, "ls": "-.", "alpha": 0.8}
+"""How a log's true position is drawn beside its estimate (labelled `label (truth)`)."""
+
+
+def _truth_label(f: Flown) -> str:
+    return f"{f.label} (truth)"
+
+
 def _time_plot(
     flights: list[Flown],
     rows: list[tuple[str, str, int, float]],
@@ -77,9 +88,10 @@ def _time_plot(
     reference: str | None,
     title: str,
     ref_label: str = "reference",
+    truth: str | None = None,
 ) -> plt.Figure:
     """Stacked axes of a quantity's components against time; `rows`: (label, unit, column,
-    scale); `reference` drawn where the first log has it."""
+    scale); `reference` drawn where the first log has it, `truth` where each has it."""
     fig, axes = plt.subplots(
         len(rows), 1, sharex=True, figsize=(9, 2.4 * len(rows) + 1.4), layout="constrained"
     )
@@ -91,6 +103,15 @@ def _time_plot(
         for i, f in enumerate(flights):
             resp = _cut(getattr(f.data, response), f)
             ax.plot(resp.t, resp.v[:, col] * scale, color=f"C{i}", lw=1.2, label=f.label)
+            true = _cut(getattr(f.data, truth), f) if truth else None
+            if true is not None and len(true):
+                ax.plot(
+                    true.t,
+                    true.v[:, col] * scale,
+                    color=f"C{i}",
+                    label=_truth_label(f),
+                    **TRUTH_STYLE,
+                )
         ax.set_ylabel(f"{label} [{unit}]")
         ax.grid(alpha=0.3)
         _boundaries(ax, flights[0], names=k == 0)
@@ -107,6 +128,9 @@ def _track(flights: list[Flown], title: str) -> plt.Figure:
     for i, f in enumerate(flights):
         pos = _cut(f.data.pos, f)
         ax.plot(pos.v[:, 0], pos.v[:, 1], color=f"C{i}", lw=1.2, label=f.label)
+        true = _cut(f.data.true_pos, f)
+        if len(true):
+            ax.plot(true.v[:, 0], true.v[:, 1], color=f"C{i}", label=_truth_label(f), **TRUTH_STYLE)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (east) [m]")
     ax.set_ylabel("y (north) [m]")
@@ -125,6 +149,13 @@ def _errors(flights: list[Flown], title: str) -> plt.Figure:
         err_3d = np.linalg.norm(pos.v - ref, axis=1)
         ax.plot(pos.t, err_h, color=f"C{i}", lw=1.2, label=f"{f.label}: horizontal")
         ax.plot(pos.t, err_3d, color=f"C{i}", lw=0.8, ls=":", label=f"{f.label}: 3D")
+        true = _cut(f.data.true_pos, f)
+        if len(true):
+            ref = f.data.ref_pos.at(true.t)
+            err = np.linalg.norm(true.v[:, :2] - ref[:, :2], axis=1)
+            ax.plot(
+                true.t, err, color=f"C{i}", label=f"{_truth_label(f)}: horizontal", **TRUTH_STYLE
+            )
     ax.set_xlabel("time [s]")
     ax.set_ylabel("error [m]")
     ax.grid(alpha=0.3)
@@ -169,7 +200,12 @@ def plot_all(flights: list[Flown], out: Path, figure_numbers: bool = False) -> l
     command = "att_sp" if any(len(f.data.att_sp) for f in flights[:1]) else None
     views = {
         "altitude": lambda: _time_plot(
-            flights, [("z (up)", "m", 2, 1.0)], "pos", "ref_pos", title["altitude"]
+            flights,
+            [("z (up)", "m", 2, 1.0)],
+            "pos",
+            "ref_pos",
+            title["altitude"],
+            truth="true_pos",
         ),
         "position": lambda: _time_plot(
             flights,
@@ -177,6 +213,7 @@ def plot_all(flights: list[Flown], out: Path, figure_numbers: bool = False) -> l
             "pos",
             "ref_pos",
             title["position"],
+            truth="true_pos",
         ),
         "speed": lambda: _time_plot(
             flights,

@@ -1,7 +1,8 @@
 """`groundstation report`: one or more flight logs judged as the paper judges its flights.
 
-For each log: its segments (`segments`), each segment's figures (`metrics`) and what they
-hide in words (a lead, a level leg off its height), the mission's checks (as the flight
+For each log: its segments (`segments`), each segment's figures (`metrics`; the true
+position's tracking error beside the estimate's where the log has the simulator's truth) and
+what they hide in words (a lead, a level leg off its height), the mission's checks (as the flight
 judged them, from its summary.json; evaluated again on the log for a mission given with
 `--mission`), and where the log ends if it was cut short. Then the plots (`plots`, the logs
 overlaid, each under its label), a Markdown report embedding them with the tables, the same
@@ -48,6 +49,13 @@ COLUMNS = (
     ("v delay [s]", "speed_delay", "{:.3f}"),
 )
 """The table's columns: header, metric, format (delays to the millisecond, as the checks)."""
+TRUTH_COLUMNS = (
+    ("true rms h [m]", "true_rms_h", "{:.3f}"),
+    ("true max h [m]", "true_max_h", "{:.3f}"),
+    ("true rms 3D [m]", "true_rms_3d", "{:.3f}"),
+    ("true max 3D [m]", "true_max_3d", "{:.3f}"),
+)
+"""The true position's tracking error, beside the estimate's where the log has the truth."""
 
 
 @dataclass
@@ -61,6 +69,32 @@ class LogReport:
     flown: Flown | None = None
     checks_from: str = ""
     """Where the checks come from: the flight's summary or the log evaluated again."""
+
+    @property
+    def has_truth(self) -> bool:
+        """The log has the simulator's true position (HIL_STATE_QUATERNION)."""
+        return len(self.data.true_pos) >= 2
+
+    @property
+    def columns(self) -> tuple[tuple[str, str, str], ...]:
+        """The table's columns for this log: the truth's only where it has one."""
+        return COLUMNS + TRUTH_COLUMNS if self.has_truth else COLUMNS
+
+    @property
+    def truth_line(self) -> str:
+        """The truth against the estimate, in one line ("" without the truth)."""
+        if not self.has_truth:
+            return ""
+        pairs = [(m.max_3d, m.true_max_3d) for m in self.metrics]
+        pairs = [(e, t) for e, t in pairs if math.isfinite(e) and math.isfinite(t)]
+        if not pairs:
+            return ""
+        est, true = max(p[0] for p in pairs), max(p[1] for p in pairs)
+        return (
+            f"truth: the simulator's true position (HIL_STATE_QUATERNION) against the same "
+            f"reference, largest 3D error {true:.3f} m (the estimate's {est:.3f} m); the "
+            f"checks judge the estimate"
+        )
 
     @property
     def notes(self) -> list[str]:
@@ -128,7 +162,7 @@ def _rows(r: LogReport) -> list[list[str]]:
     rows = []
     for m in r.metrics:
         values = m.row() | {"duration": m.end - m.start}
-        rows.append([_cell(values[key], fmt) for _, key, fmt in COLUMNS])
+        rows.append([_cell(values[key], fmt) for _, key, fmt in r.columns])
     return rows
 
 
@@ -148,11 +182,13 @@ def table(reports: list[LogReport]) -> str:
     out = []
     for r in reports:
         out.append(f"{r.data.path}: {r.ending}; segments {r.segments_from}")
-        header = [c[0] for c in COLUMNS]
+        header = [c[0] for c in r.columns]
         rows = _rows(r)
         widths = [max([len(h), *(len(row[i]) for row in rows)]) for i, h in enumerate(header)]
         out.append("  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True)))
         out.extend("  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)) for row in rows)
+        if r.truth_line:
+            out.append(r.truth_line)
         if r.checks:
             out.append(f"checks, from {r.checks_from}:")
         out.extend(f"check {c.segment} {c.check}: {_check_text(c)}" for c in r.checks)
@@ -168,9 +204,11 @@ def markdown(reports: list[LogReport], images: list[Path], out: Path) -> str:
         lines += [f"## `{r.data.path}`", "", f"- {r.ending}", f"- segments {r.segments_from}"]
         if r.data.reference_source:
             lines.append(f"- reference: {r.data.reference_source}")
-        lines += ["", "| " + " | ".join(c[0] for c in COLUMNS) + " |"]
-        lines.append("|" + "---|" * len(COLUMNS))
+        lines += ["", "| " + " | ".join(c[0] for c in r.columns) + " |"]
+        lines.append("|" + "---|" * len(r.columns))
         lines += ["| " + " | ".join(row) + " |" for row in _rows(r)]
+        if r.truth_line:
+            lines += ["", r.truth_line[0].upper() + r.truth_line[1:] + "."]
         if r.checks:
             lines += [
                 "",
@@ -204,7 +242,7 @@ def as_json(reports: list[LogReport]) -> list[dict[str, Any]]:
             "end": r.data.end,
             "truncated": r.data.truncated,
             "segments_from": r.segments_from,
-            "segments": [{k: clean(v) for k, v in m.row().items()} for m in r.metrics],
+            "segments": [{k: clean(v) for k, v in m.row(r.has_truth).items()} for m in r.metrics],
             "notes": r.notes,
             "checks_from": r.checks_from,
             "checks": [
