@@ -321,10 +321,10 @@ class _Collector:
         if not ok.any():
             return _empty(3), _empty(3)
         shift = np.median(fixes.v[ok] - est[ok], axis=0)
-        local = (
-            np.array([geodetic_to_local(lat, lon, alt, origin) for lat, lon, alt, *_ in raw.v])
-            - shift
-        )
+        # geodetic_to_local is linear about its origin: its metres per degree, once
+        east, north, _ = geodetic_to_local(origin[0] + 1.0, origin[1] + 1.0, origin[2], origin)
+        lla = raw.v[:, :3] - np.array(origin)
+        local = lla[:, [1, 0, 2]] * np.array([east, north, 1.0]) - shift
         vel = np.column_stack((raw.v[:, 4], raw.v[:, 3], -raw.v[:, 5]))  # NED -> ENU
         return Series(raw.t, local), Series(raw.t.copy(), vel)
 

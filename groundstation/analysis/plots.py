@@ -6,8 +6,8 @@ position per axis (Fig. 7), speed (Fig. 8), attitude and its command where the l
 ATTITUDE_TARGET (Fig. 9), the x-y track against the reference on equal axes (Figs. 10, 11),
 and the tracking error against time; where a log has the simulator's true position, the
 position views draw it too (dash-dot, in the log's colour: "(truth)"). Two or more logs
-overlay, each in its colour (the
-reference drawn once, from the first), as the full and the reduced model do in Fig. 5.
+overlay, each in its colour (the reference drawn once, from the first), as the full and the
+reduced model do in Fig. 5.
 Titles name the paper's figure only when asked (`figure_numbers`). And for `identify`: each
 fit's measured output against its model's, with the residuals' autocorrelation.
 """

@@ -1,13 +1,13 @@
 """`groundstation report`: one or more flight logs judged as the paper judges its flights.
 
 For each log: its segments (`segments`), each segment's figures (`metrics`; the true
-position's tracking error beside the estimate's where the log has the simulator's truth) and
-what they hide in words (a lead, a level leg off its height), the mission's checks (as the flight
-judged them, from its summary.json; evaluated again on the log for a mission given with
-`--mission`), and where the log ends if it was cut short. Then the plots (`plots`, the logs
-overlaid, each under its label), a Markdown report embedding them with the tables, the same
-tables in the terminal, and `as_json` for scripts. Nothing is written next to the logs but
-the report's own directory.
+position's tracking error beside the estimate's where the log has the simulator's truth)
+and what they hide in words (a lead, a level leg off its height), the mission's checks (as
+the flight judged them, from its summary.json; evaluated again on the log for a mission
+given with `--mission`), and where the log ends if it was cut short. Then the plots
+(`plots`, the logs overlaid, each under its label), a Markdown report embedding them with
+the tables, the same tables in the terminal, and `as_json` for scripts. Nothing is written
+next to the logs but the report's own directory.
 """
 
 from __future__ import annotations
