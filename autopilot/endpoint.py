@@ -149,17 +149,23 @@ class Px4Endpoint:
     def send(
         self, msg: Message, link: Link | None = None, to: tuple[str, int] | None = None
     ) -> None:
-        """Pack once and queue on `link` (to its peer `to` alone, if given), or on every
-        link (sent by `flush()`); a value beyond its field's range goes as the nearest one
-        it has (a vehicle reporting absurd data still reports)."""
+        """Pack and queue on `link` (to its peer `to` alone, if given), or on every link
+        (sent by `flush()`); a value beyond its field's range goes as the nearest one it has
+        (a vehicle reporting absurd data still reports). Each link numbers its packets in a
+        sequence of its own, as each of PX4's MAVLink instances does: a receiver counts a
+        gap in it as lost packets, so a message for one link must leave none in another's."""
         stamp_now(self.encoder)
-        try:
-            packet = msg.pack(self.encoder)
-        except struct.error:
-            packet = saturate(msg).pack(self.encoder)
+        logged = None
         for ln in self.links if link is None else (link,):
+            self.encoder.seq = ln.next_seq()
+            try:
+                packet = msg.pack(self.encoder)
+            except struct.error:
+                packet = saturate(msg).pack(self.encoder)
             ln.queue(packet, to)
-        self._log_packet(packet, SENT)
+            logged = logged or packet
+        if logged is not None:
+            self._log_packet(logged, SENT)
 
     def flush(self) -> None:
         """Send everything queued (the loop calls this after every poll and tick)."""

@@ -198,6 +198,7 @@ class Link:
             raise LinkError(f"cannot open {self.spec.url}: {exc}") from None
         self._out: list[bytes] = []
         self._queued = 0
+        self._seq = 0
         self._alive: dict[tuple[str, int], float] = {}  # udpin peers: last valid message
         self._expired_at = time.monotonic()
         self.peers_refused = 0
@@ -360,6 +361,13 @@ class Link:
         mav.buf_index = 0
         mav.expected_length = mavlink.HEADER_LEN_V1 + 2
         self.bad_packets += 1
+
+    def next_seq(self) -> int:
+        """The sequence number of the next packet sent on this link (0-255, then again):
+        pymavlink counts only in `MAVLink.send`, and packets here are packed, then queued."""
+        seq = self._seq
+        self._seq = (seq + 1) % 256
+        return seq
 
     def write(self, packet: bytes) -> None:
         """Send raw bytes (a packed message) now; errors on a lossy link are dropped."""

@@ -179,6 +179,7 @@ class LinkReader:
         messages one by one)."""
         with self._send_lock:
             stamp_now(self._link.conn.mav)
+            self._link.conn.mav.seq = self._link.next_seq()  # `pack` alone does not count
             packet = msg.pack(self._link.conn.mav)
             if self._link.impaired is not None:
                 self._link.write(packet)
