@@ -209,7 +209,11 @@ class InProcessVehicle:
         cfg = config or ServerConfig()
         cfg.links = ["udpin:127.0.0.1:0"]
         self.server = VehicleServer(cfg)
-        port = self.server.host.links[0].local_port()
+        link = self.server.host.links[0]
+        # the ground station's reader shares this process's GIL (and, pinned, its core):
+        # a lockstep grant's telemetry goes at the grant's end, in one wake-up of the reader
+        link.hold = True
+        port = link.local_port()
         self.url = f"udpout:127.0.0.1:{port}"
         self._thread = threading.Thread(target=self.server.run, name="sim vehicle", daemon=True)
 

@@ -198,6 +198,10 @@ class Link:
             raise LinkError(f"cannot open {self.spec.url}: {exc}") from None
         self._out: list[bytes] = []
         self._queued = 0
+        self.hold = False
+        """Whether queued packets wait for `flush()` even once a datagram's worth waits
+        (split into datagrams then as ever): for a peer in this process, which cannot parse
+        while the sender runs, so that it wakes once per flush, not once per datagram."""
         self._alive: dict[tuple[str, int], float] = {}  # udpin peers: last valid message
         self._expired_at = time.monotonic()
         self.peers_refused = 0
@@ -375,7 +379,8 @@ class Link:
             self.conn.write(packet)
 
     def queue(self, packet: bytes, to: tuple[str, int] | None = None) -> None:
-        """Send a packet with the next `flush()` (or now, once a datagram's worth waits);
+        """Send a packet with the next `flush()` (or now, once a datagram's worth waits and
+        the link does not `hold`);
         `to`: to that udpin peer alone (at once), if others share the link."""
         if to is not None and self.spec.kind == "udpin":
             with self._peers:
@@ -387,7 +392,7 @@ class Link:
                     return
         self._out.append(packet)
         self._queued += len(packet)
-        if self._queued >= DATAGRAM_MAX:
+        if self._queued >= DATAGRAM_MAX and not self.hold:
             self.flush()
 
     def flush(self) -> None:
