@@ -8,6 +8,7 @@ protocol version from the MAVLINK20 environment variable when `mavutil` is first
 from __future__ import annotations
 
 import os
+import sys
 from enum import IntEnum, IntFlag
 from typing import Any, TypeAlias
 
@@ -15,7 +16,15 @@ os.environ.setdefault("MAVLINK20", "1")
 # mavutil loads this dialect on import (its default, "all", costs 40 ms at every start)
 os.environ.setdefault("MAVLINK_DIALECT", "common")
 
-from pymavlink import mavutil  # the environment must be set first
+# mavutil imports the MAVLink 1 "all" dialect for pyinstaller's sake, if it can (45 ms at
+# every start, unused: it is never read); a None in sys.modules makes that import fail,
+# which mavutil passes over, and is taken out again at once
+sys.modules.setdefault("pymavlink.dialects.v10.all", None)  # type: ignore[arg-type]
+try:
+    from pymavlink import mavutil  # the environment must be set first
+finally:
+    if sys.modules.get("pymavlink.dialects.v10.all", ...) is None:
+        del sys.modules["pymavlink.dialects.v10.all"]
 
 mavutil.set_dialect("common")
 mavlink = mavutil.mavlink
