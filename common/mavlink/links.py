@@ -200,8 +200,9 @@ class Link:
         self._queued = 0
         self.hold = False
         """Whether queued packets wait for `flush()` even once a datagram's worth waits
-        (split into datagrams then as ever): for a peer in this process, which cannot parse
-        while the sender runs, so that it wakes once per flush, not once per datagram."""
+        (then split into datagrams of at most DATAGRAM_MAX bytes): for a peer in this
+        process, which cannot parse while the sender runs, so that it wakes once per flush,
+        not once per datagram."""
         self._alive: dict[tuple[str, int], float] = {}  # udpin peers: last valid message
         self._expired_at = time.monotonic()
         self.peers_refused = 0

@@ -11,7 +11,7 @@ import socket
 from typing import Any
 
 from common.mavlink.dialect import mavlink
-from common.mavlink.links import Link
+from common.mavlink.links import DATAGRAM_MAX, Link
 from common.mavlink.signing import sign
 
 PATIENCE = 5.0
@@ -85,3 +85,44 @@ def test_with_signing_an_unsigned_stranger_is_not_a_peer():
     finally:
         link.close()
         stray.close()
+
+
+def _waiting(sock: socket.socket) -> list[bytes]:
+    """The datagrams that come to `sock` within a moment."""
+    out = []
+    while select.select([sock], [], [], 0.2)[0]:
+        out.append(sock.recv(65536))
+    return out
+
+
+def test_a_holding_link_sends_at_the_flush_alone_the_same_packets():
+    """`hold` (the in-process vehicle's link) keeps a datagram's worth and more for the
+    flush, which sends the same packets in the same order, whole in datagrams of at most
+    DATAGRAM_MAX bytes, as a link that does not hold sends them."""
+    for hold in (False, True):
+        link = Link("udpin:127.0.0.1:0", 1, 1)
+        gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            gcs.bind(("127.0.0.1", 0))
+            _heartbeat(gcs, link.local_port())
+            assert _read(link) == ["HEARTBEAT"]
+            link.hold = hold
+            packets = [
+                mavlink.MAVLink_attitude_message(i, 0.1 * i, 0.2, 0.3, 0.0, 0.0, 0.0).pack(
+                    link.conn.mav
+                )
+                for i in range(100)  # over 3,500 bytes: three datagrams' worth and more
+            ]
+            for p in packets:
+                link.queue(p)
+            early = _waiting(gcs)
+            assert (early == []) == hold
+            link.flush()
+            got = early + _waiting(gcs)
+            assert b"".join(got) == b"".join(packets)
+            assert len(got) > 1
+            assert all(len(d) <= DATAGRAM_MAX for d in got)
+            assert all(d.startswith(b"\xfd") for d in got)  # each begins with a packet
+        finally:
+            link.close()
+            gcs.close()
