@@ -43,11 +43,14 @@ from common.mavlink.dialect import mavlink
 from common.mavlink.px4 import LOCKSTEP_COMMAND
 from common.mavlink.tlog import SENT, TlogReader, TlogRecord
 
-BASE = "0a2a6971ab0fae41f8784a7aa9abd6f6b6e57ec2"
+BASE = "b2e1fb4f4f2bf59f4a3db134380824bef415f479"
 """The revision compared with by default: the last commit that changed the tlogs on
-purpose, #23's integrator (the motors' lag solved exactly, one RK4 step per ms), which
-changed every full-model tlog once. A later change that means to change the flights
-moves it, in a commit of its own after that change (a commit cannot name itself)."""
+purpose. Since #23's integrator (0a2a697, every full-model tlog changed once): SYS_STATUS's
+sensor bits as PX4 sets them (088d74f, those three fields only), the simulator's ground
+truth when asked for (f95a808, one message more, which `fly` asks for), and sequence
+numbers that count (b2e1fb4, the sequence numbers only). A later change that means to
+change the flights moves it, in a commit of its own after that change (a commit cannot name
+itself)."""
 MISSIONS = ("smoke", "altitude_steps", "ramps", "rectangle", "circle")
 
 Entry = tuple[int, int, int, str, tuple]
