@@ -33,7 +33,7 @@ from asctec.packets import CTRL_ALL, CtrlInput, GpsData, ImuCalcData, RcData
 from asctec.protocol import encode_ctrl_input, encode_poll
 from autopilot.vehicle_backend import VehicleState
 from bridge.estimator import BridgeEstimator
-from bridge.hover import at_rest_problem
+from bridge.hover import BOUNDS, at_rest_problem
 from bridge.kernels import kernels_ready
 from bridge.llp_link import LlpLink
 from bridge.llp_mode import IMU_SENSORS
@@ -226,6 +226,12 @@ class BridgeBackend:
         problem = self.safety.arm_problem(self.link.lost, self.status.fresh(), self.link.ack_code)
         if problem is None and self.estimator.imu_time is not None and not self.motors_on:
             problem = at_rest_problem(self.estimator.specific_force)  # still, on the ground
+        if problem is None and self.ratio in BOUNDS:
+            # learned so in a flight before (or started there): in the air it lets go in 3 s
+            problem = (
+                f"thrust per count at its bound {self.ratio:.2f}: not the vehicle the model "
+                "describes (its thrust scale or accelerometer); restart the bridge"
+            )
         return problem
 
     def notice(self, severity: Severity, text: str) -> None:

@@ -183,7 +183,7 @@ class HoverLearning:
         if self._pinned >= PINNED:
             return (
                 f"thrust per count held at its bound {value:.2f} for {PINNED:g} s: the "
-                "accelerometer's sign or scale is not what the bridge assumes"
+                "thrust scale or the accelerometer is not what the bridge assumes"
             )
         if self._climbing >= PINNED:
             return f"climbing at {climb:.1f} m/s on less than the hover thrust"

@@ -270,6 +270,22 @@ def test_an_accelerometer_not_reading_1_g_up_refuses_the_arm(flights, config):
     assert not f.line.vehicle.armed  # the motors never started
 
 
+def test_a_thrust_estimate_left_at_its_bound_by_a_flight_refuses_the_next_arm(flights):
+    # GIVEN a flight let go because its thrust estimate sat at its bound (1.7x thrust per
+    #   count: it learned 1.60), the pilot flying it
+    # WHEN the operator asks to arm again
+    # THEN the arm is refused, naming the bound (in the air it would let go again in 3 s);
+    #   the estimate is kept across flights, so this holds once the pilot has landed too
+    f = flights()
+    f.take_off()
+    assert f.backend.arm_problem() is None or "bound" not in f.backend.arm_problem()
+    f.line.llp.config.thrust_scale = 1.7
+    f.run(20, lambda: not f.commander.armed)
+    assert f.commander.released and f.backend.ratio == 1.6, f.texts
+    assert "thrust per count at its bound 1.60" in (f.backend.arm_problem() or ""), f.texts
+    assert not f.commander.arm(f.ep.state).ok
+
+
 def test_an_accelerometer_gone_wrong_in_flight_lets_go_before_the_vehicle_climbs_away(flights):
     f = flights()
     f.take_off()
