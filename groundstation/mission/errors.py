@@ -10,10 +10,15 @@ from __future__ import annotations
 
 import difflib
 import re
+import tomllib
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 from common.param_schema import ParamError
 
-__all__ = ["MissionError", "TomlLines", "fail", "key_named", "unknown_key"]
+__all__ = ["MissionError", "TomlLines", "fail", "key_named", "read_toml", "unknown_key"]
+
+E = TypeVar("E", bound=ValueError)
 
 
 class MissionError(ValueError):
@@ -59,6 +64,27 @@ class TomlLines:
             if key_re.match(ln):
                 return i + 1
         return start + 1 if table else 0
+
+
+def read_toml(
+    text: str, source: str, error: type[E]
+) -> tuple[dict[str, Any], Callable[[str | None, str | None, str], E]]:
+    """A file's TOML `text` (invalid TOML raised as `error`, naming its line) and its
+    `fail(table, key, message)`: the `error` "source:line: table.key: message" (the line
+    found in the text; left out when unknown)."""
+    lines = TomlLines(text)
+
+    def fail_in(table: str | None, key: str | None, message: str) -> E:
+        line = lines.find(table, key)
+        where = ".".join(p for p in (table, key) if p) or "file"
+        return error(f"{source}:{line}: {where}: {message}" if line else f"{source}: {message}")
+
+    try:
+        return tomllib.loads(text), fail_in
+    except tomllib.TOMLDecodeError as exc:
+        line = re.search(r"line (\d+)", str(exc))
+        where = f"{source}:{line.group(1)}" if line else source
+        raise error(f"{where}: not valid TOML: {exc}") from None
 
 
 def fail(source: str, line: int, where: str, message: str) -> MissionError:

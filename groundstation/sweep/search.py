@@ -15,8 +15,6 @@ as the tasks of a sweep, on this machine's cores or a Dask cluster (`groundstati
 from __future__ import annotations
 
 import math
-import re
-import tomllib
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -25,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from common.param_schema import ParamError, read_text
-from groundstation.mission.errors import TomlLines
+from groundstation.mission.errors import read_toml
 from groundstation.sweep.flight import Task
 from groundstation.sweep.params import check_values, run_params
 from groundstation.sweep.spec import Sweep, SweepError, load_sweep
@@ -102,22 +100,11 @@ def load_search(path: str | Path) -> Search:
 
 def parse_search(text: str, source: str = "<search>") -> Search:
     """Validate search text; relative sweep paths are taken from its directory."""
-    lines = TomlLines(text)
+    data, fail_at = read_toml(text, source, SearchError)
 
     def fail(key: str | None, message: str, table: str | None = None) -> SearchError:
-        line = lines.find(table, key)
-        where = ".".join(p for p in (table, key) if p) or "file"
-        return SearchError(
-            f"{source}:{line}: {where}: {message}" if line else f"{source}: {message}"
-        )
+        return fail_at(table, key, message)
 
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        line = re.search(r"line (\d+)", str(exc))
-        raise SearchError(
-            f"{source}:{line.group(1) if line else '?'}: not valid TOML: {exc}"
-        ) from None
     for key in data:
         if key not in TOP_KEYS:
             raise fail(key, f"unknown key (expected one of {', '.join(TOP_KEYS)})")

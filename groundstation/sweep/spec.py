@@ -19,8 +19,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import re
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,7 +26,8 @@ from typing import Any
 import numpy as np
 
 from common.param_schema import ParamError, read_text
-from groundstation.mission.schema import Mission, MissionError, TomlLines, parse_mission
+from groundstation.mission.errors import TomlLines, read_toml
+from groundstation.mission.schema import Mission, MissionError, parse_mission
 
 __all__ = ["Run", "Sweep", "SweepError", "load_sweep", "parse_sweep"]
 
@@ -105,21 +104,8 @@ def load_sweep(path: str | Path) -> Sweep:
 def parse_sweep(text: str, source: str = "<sweep>") -> Sweep:
     """Validate sweep text; `source` names it in errors, and relative mission paths are
     taken from its directory."""
-    lines = TomlLines(text)
-
-    def fail(table: str | None, key: str | None, message: str) -> SweepError:
-        line = lines.find(table, key)
-        where = ".".join(p for p in (table, key) if p) or "file"
-        return SweepError(
-            f"{source}:{line}: {where}: {message}" if line else f"{source}: {message}"
-        )
-
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        line = re.search(r"line (\d+)", str(exc))
-        where = f"{source}:{line.group(1)}" if line else source
-        raise SweepError(f"{where}: not valid TOML: {exc}") from None
+    data, fail = read_toml(text, source, SweepError)
+    lines = TomlLines(text)  # for warnings, which name a line too
     for key in data:
         if key not in TOP_KEYS:
             raise fail(None, key, f"unknown key (expected one of {', '.join(TOP_KEYS)})")
