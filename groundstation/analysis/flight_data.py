@@ -24,19 +24,18 @@ which (`require`).
 from __future__ import annotations
 
 import math
-import struct
-from collections import namedtuple
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
 from common.frames import euler_ned_to_enu, geodetic_to_local, yaw_ned_to_enu
-from common.mavlink.dialect import Message, mavlink
+from common.mavlink.dialect import Message
 from common.mavlink.px4 import Px4Mode
-from common.mavlink.tlog import TlogFrame, TlogReader
+from common.mavlink.tlog import TlogReader
+from groundstation.analysis.log_messages import log_messages
 
 __all__ = ["FlightData", "LogError", "Series", "load_flight"]
 
@@ -355,7 +354,7 @@ def load_flight(path: str | Path) -> FlightData:
     t0: float | None = None
     last = 0.0
     n = 0
-    for kind, frame, msg in _messages(reader):
+    for kind, frame, msg in log_messages(reader):
         if t0 is None:
             t0 = frame.time
         last = frame.time - t0
@@ -406,52 +405,6 @@ def load_flight(path: str | Path) -> FlightData:
         vehicle_type=c.vehicle_type,
         boot=math.nan if off is None else off,
     )
-
-
-FAST = (
-    "HEARTBEAT",
-    "ATTITUDE",
-    "LOCAL_POSITION_NED",
-    "GLOBAL_POSITION_INT",
-    "SET_POSITION_TARGET_LOCAL_NED",
-    "POSITION_TARGET_LOCAL_NED",
-    "HIL_STATE_QUATERNION",
-)
-"""The many messages, unpacked here straight from their bytes (no strings; an array field's
-items each by its own name: `attitude_quaternion0` ...)."""
-DECODED = ("ATTITUDE_TARGET", "HIGHRES_IMU", "STATUSTEXT", "PARAM_VALUE")
-"""The others an analysis reads, decoded by pymavlink."""
-
-
-def _messages(reader: TlogReader) -> Iterator[tuple[str, TlogFrame, Message | None]]:
-    """(message name, frame, message or None when not wanted) of every good record: the
-    wanted few decoded, quickly where they are many (a 10-minute log holds 100,000)."""
-    parser = mavlink.MAVLink(None)
-    fast: dict[int, tuple[str, Any, Any]] = {}
-    for name in FAST:
-        cls = getattr(mavlink, f"MAVLink_{name.lower()}_message")
-        names = [
-            f"{field}{i}" if n else field
-            for field, n in zip(cls.ordered_fieldnames, cls.array_lengths, strict=True)
-            for i in range(max(n, 1))
-        ]
-        fast[cls.id] = (name, cls.unpacker, namedtuple(name.lower(), names))
-    slow = {getattr(mavlink, f"MAVLINK_MSG_ID_{name}"): name for name in DECODED}
-    for frame in reader.frames():
-        hit = fast.get(frame.msgid)
-        if hit is not None:
-            kind, unpacker, record = hit
-            payload = frame.payload.ljust(unpacker.size, b"\0")  # MAVLink 2 trims zeros
-            yield kind, frame, record._make(unpacker.unpack(payload[: unpacker.size]))
-        elif frame.msgid in slow:
-            try:
-                msg = parser.decode(bytearray(frame.raw))
-            except (mavlink.MAVError, struct.error, TypeError, ValueError, IndexError):
-                reader.bad_packets += 1
-                continue
-            yield slow[frame.msgid], frame, msg
-        else:
-            yield "", frame, None
 
 
 def _local_from_global(
