@@ -16,7 +16,8 @@ depends on the machine's speed), a lockstep grant sent again when its ACK was sl
 station sent (its heartbeats shift them), and the interleaving of the two directions (each
 is written by its own thread): each direction is compared as its own sequence. Everything
 else must be equal: every message, field by field, its vehicle time, and the vehicle's
-sequence number (counted from the first grant's answer).
+sequence number (counted from the first grant's answer, less the numbers its repeated ACKs
+took).
 
 `--ignore TYPE` leaves out one message type more (repeat it for several), for a change that
 adds a message and should change nothing else: the messages of that type; the ground
@@ -123,6 +124,7 @@ def normalised(tlog: Path, ignore: tuple[str, ...] = ()) -> tuple[dict[int, list
     kept = without(records, ignore)
     left_out = sum(r.time >= t0 for r in records) - sum(r.time >= t0 for r, _ in kept)
     last_grant: dict[int, int] = {}  # by direction: the last grant's target, ACK's time
+    repeats = 0  # the vehicle's repeated grant ACKs left out: numbers they took
     for rec, skipped in kept:
         msg, kind = rec.msg, rec.msg.get_type()
         if rec.time < t0:
@@ -132,13 +134,14 @@ def normalised(tlog: Path, ignore: tuple[str, ...] = ()) -> tuple[dict[int, list
         if getattr(msg, "command", None) == LOCKSTEP_COMMAND:
             ms = msg.x if kind == "COMMAND_INT" else msg.result_param2
             if last_grant.get(rec.direction) == ms:
+                repeats += rec.direction != SENT
                 continue  # a grant sent again for want of a quick ACK, and its ACK
             last_grant[rec.direction] = ms
         fields = msg.to_dict()
         if kind == "SYSTEM_TIME":
             fields.pop("time_unix_usec")
         if rec.direction != SENT:
-            fields["(seq)"] = (msg.get_seq() - seq0 - skipped) % 256
+            fields["(seq)"] = (msg.get_seq() - seq0 - skipped - repeats) % 256
         out[rec.direction].append(
             (
                 round((rec.time - t0) * 1e3),  # lockstep stamps are whole ms
