@@ -33,13 +33,12 @@ both.
 from __future__ import annotations
 
 import argparse
-import os
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
-from bench.revision import ROOT, checkout
+from bench.revision import ROOT, checkout, environment
 from common.mavlink.dialect import mavlink
 from common.mavlink.px4 import LOCKSTEP_COMMAND
 from common.mavlink.tlog import SENT, TlogReader, TlogRecord
@@ -156,7 +155,7 @@ def normalised(tlog: Path, ignore: tuple[str, ...] = ()) -> tuple[dict[int, list
 
 def fly(code: Path, mission: Path, model: str, log_dir: Path) -> Path:
     """Fly `mission` with the code under `code`; returns its tlog."""
-    env = dict(os.environ, PYTHONPATH=str(code), PYTHONHASHSEED="0")
+    env = {**environment(code), "PYTHONHASHSEED": "0"}
     done = subprocess.run(
         [
             sys.executable,

@@ -21,7 +21,6 @@ import argparse
 import importlib
 import json
 import math
-import os
 import statistics
 import subprocess
 import sys
@@ -105,34 +104,23 @@ def ui_operator(mission_path: Path) -> dict[str, float]:
             host.shutdown()
 
 
-def _env(code: Path) -> dict[str, str]:
-    return dict(os.environ, PYTHONPATH=str(code))
-
-
 def worker(code: Path, what: str, mission: Path) -> dict[str, float]:
     """`flight_alone` or `ui_operator` in a fresh interpreter on the code under `code`."""
-    done = subprocess.run(
-        [sys.executable, str(WORKER), str(mission), "--measure", what],
-        env=_env(code),
-        cwd=code,
-        capture_output=True,
-        text=True,
-        check=False,
-        timeout=600,
-    )
-    if done.returncode:
-        raise SystemExit(f"{what} on {code}: {done.stderr.strip()[-2000:]}")
-    return dict(json.loads(done.stdout.splitlines()[-1]))
+    from bench.revision import measure  # noqa: PLC0415 (not the worker's)
+
+    return measure(code, WORKER, [str(mission), "--measure", what], timeout=600)
 
 
 def whole_command(code: Path, mission: Path) -> float:
     """Wall seconds of `groundstation fly MISSION --speed max` in a fresh interpreter."""
+    from bench.revision import environment  # noqa: PLC0415 (not the worker's)
+
     with tempfile.TemporaryDirectory() as logs:
         start = time.perf_counter()
         command = ["fly", str(mission), "--speed", "max", "--log-dir", logs]
         subprocess.run(
             [sys.executable, "-m", "groundstation", *command],
-            env=_env(code),
+            env=environment(code),
             cwd=code,
             stdout=subprocess.DEVNULL,
             check=True,

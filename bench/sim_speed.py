@@ -19,11 +19,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import resource
 import statistics
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -71,19 +68,9 @@ def measure(what: str, seconds: float) -> dict[str, float]:
 
 def run(code: Path, what: str, seconds: float) -> dict[str, float]:
     """`measure` in a fresh interpreter on the code under `code`."""
-    env = dict(os.environ, PYTHONPATH=str(code))
-    done = subprocess.run(
-        [sys.executable, str(WORKER), "--measure", what, "--seconds", str(seconds)],
-        env=env,
-        cwd=code,
-        capture_output=True,
-        text=True,
-        check=False,
-        timeout=1800,
-    )
-    if done.returncode:
-        raise SystemExit(f"{what} on {code}: {done.stderr.strip()[-2000:]}")
-    return json.loads(done.stdout.splitlines()[-1])
+    from bench.revision import measure  # noqa: PLC0415 (not the worker's)
+
+    return measure(code, WORKER, ["--measure", what, "--seconds", str(seconds)], timeout=1800)
 
 
 def main() -> None:
