@@ -256,21 +256,21 @@ class TelemetryBuilder:
             raise ValueError("this vehicle has no ground truth")
         tr = self.truth()
         q = quat_enu_flu_to_ned_frd(tr.q_WB)
-        w = rates_flu_to_frd(tr.omega_B)
+        wx, wy, wz = tr.omega_B.tolist()  # FLU -> FRD and ENU -> NED as plain floats (50 Hz)
         lat, lon, alt = self._lla(tr.pos_W)
-        v = enu_to_ned(tr.vel_W)
+        ve, vn, vu = tr.vel_W.tolist()
         return M.MAVLink_hil_state_quaternion_message(
             round(tr.time * 1e6),
             q.tolist(),
-            w[0],
-            w[1],
-            w[2],
+            wx,
+            -wy,
+            -wz,
             round(lat * 1e7),
             round(lon * 1e7),
             round(alt * 1000),
-            round(v[0] * 100),
-            round(v[1] * 100),
-            round(v[2] * 100),
+            round(vn * 100),
+            round(ve * 100),
+            round(-vu * 100),
             0,
             0,
             0,

@@ -43,9 +43,11 @@ Vector: TypeAlias = Sequence[float] | np.ndarray
 
 _SQRT_HALF = math.sqrt(0.5)
 # q_NE: rotation taking ENU coordinates to NED (a half turn about the (1, 1, 0)/sqrt2 axis)
-_Q_NED_ENU = np.array([0.0, _SQRT_HALF, _SQRT_HALF, 0.0])
-# q_FLU->FRD: a half turn about body x
-_Q_FLU_FRD = np.array([0.0, 1.0, 0.0, 0.0])
+_Q_NED_ENU = (0.0, _SQRT_HALF, _SQRT_HALF, 0.0)
+_Q_ENU_NED = (0.0, -_SQRT_HALF, -_SQRT_HALF, -0.0)  # its conjugate
+# q_FLU->FRD: a half turn about body x, and its conjugate
+_Q_FLU_FRD = (0.0, 1.0, 0.0, 0.0)
+_Q_FRD_FLU = (0.0, -1.0, -0.0, -0.0)
 
 WGS84_A = 6378137.0
 WGS84_E2 = 6.69437999014e-3
@@ -102,33 +104,38 @@ def rates_frd_to_flu(w_frd: Vector) -> np.ndarray:
     return np.array([w_frd[0], -w_frd[1], -w_frd[2]], dtype=float)
 
 
-def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.array(
-        [
-            a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
-            a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
-            a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
-            a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
-        ]
+def _qmul(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float, float]:
+    # plain floats, every product kept (a zero's sign too): numpy's arithmetic on 4-vectors
+    # gave the same numbers at five times the cost (50 Hz, several messages)
+    a0, a1, a2, a3 = a
+    b0, b1, b2, b3 = b
+    return (
+        a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
+        a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
+        a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
+        a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0,
     )
 
 
-def _canonical(q: np.ndarray) -> np.ndarray:
-    unit: np.ndarray = q / np.linalg.norm(q)
-    return -unit if unit[0] < 0 else unit
+def _canonical(q: tuple[float, float, float, float]) -> np.ndarray:
+    """The unit quaternion of `q` with w >= 0 (NaN for a zero one, as numpy divides)."""
+    norm = math.sqrt(sum(c * c for c in q))  # np.linalg.norm's sum, in the same order
+    if norm == 0.0:
+        return np.full(4, math.nan)
+    unit = [c / norm for c in q]
+    return np.array([-c for c in unit] if unit[0] < 0 else unit)
 
 
 def quat_enu_flu_to_ned_frd(q_enu_flu: Vector) -> np.ndarray:
     """Attitude (w, x, y, z) of body FLU in world ENU -> body FRD in world NED."""
-    q = np.asarray(q_enu_flu, dtype=float)
+    q = [float(c) for c in q_enu_flu]
     return _canonical(_qmul(_qmul(_Q_NED_ENU, q), _Q_FLU_FRD))
 
 
 def quat_ned_frd_to_enu_flu(q_ned_frd: Vector) -> np.ndarray:
     """Attitude (w, x, y, z) of body FRD in world NED -> body FLU in world ENU."""
-    q = np.asarray(q_ned_frd, dtype=float)
-    conj = np.array([1.0, -1.0, -1.0, -1.0])
-    return _canonical(_qmul(_qmul(_Q_NED_ENU * conj, q), _Q_FLU_FRD * conj))
+    q = [float(c) for c in q_ned_frd]
+    return _canonical(_qmul(_qmul(_Q_ENU_NED, q), _Q_FRD_FLU))
 
 
 def euler_enu_to_ned(roll: float, pitch: float, yaw: float) -> tuple[float, float, float]:
