@@ -28,6 +28,7 @@ from autopilot.setpoint_intake import SETPOINTS, SetpointIntake
 from autopilot.streams import StreamSchedule
 from autopilot.telemetry import LinkCounters, TelemetryBuilder
 from autopilot.vehicle_backend import GroundTruth, VehicleBackend, VehicleState
+from common.mavlink import fastpath
 from common.mavlink.dialect import Message, mavlink, saturate
 from common.mavlink.links import PEER_MAX, Link
 from common.mavlink.px4 import Px4Mode
@@ -159,9 +160,9 @@ class Px4Endpoint:
         for ln in self.links if link is None else (link,):
             self.encoder.seq = ln.next_seq()
             try:
-                packet = msg.pack(self.encoder)
+                packet = fastpath.pack(msg, self.encoder)
             except struct.error:
-                packet = saturate(msg).pack(self.encoder)
+                packet = fastpath.pack(saturate(msg), self.encoder)
             ln.queue(packet, to)
             logged = logged or packet
         if logged is not None:

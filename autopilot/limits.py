@@ -16,12 +16,13 @@ that are set, the vertical one, and the norm of an attitude's roll and pitch.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
 from sim.gains import ControllerGains
 from sim.rotation import euler_from_quat
-from sim.setpoint import KIND_ATTITUDE, KIND_LOCAL
+from sim.setpoint import KIND_ATTITUDE, KIND_LOCAL, SETPOINT_DTYPE
 
 __all__ = ["FARTHEST", "FASTEST", "SetpointLimits"]
 
@@ -35,14 +36,19 @@ REPEAT_AFTER = 1.0
 """The least vehicle time between two notices of the same limit [s]."""
 
 
+_FIELDS: Any = SETPOINT_DTYPE.fields  # name -> (dtype, byte offset)
+_KIND, _VEL = (_FIELDS[name][1] // 8 for name in ("kind", "vel"))
+"""Where a setpoint's kind and velocity are among its floats."""
+
+
 def _beyond(sp: np.ndarray, cg: ControllerGains) -> dict[str, str]:
     """What setpoint `sp` (a one-element array) asks beyond the limits of `cg`, by limit:
     the notice to give."""
     found: dict[str, str] = {}
-    r = sp[0]
-    kind = float(r["kind"])
+    flat = sp.view(np.float64).tolist()  # plain floats: a record's fields cost 0.3 us each
+    kind = flat[_KIND]
     if kind == KIND_LOCAL:
-        vx, vy, vz = (float(v) for v in r["vel"])
+        vx, vy, vz = flat[_VEL : _VEL + 3]
         speed = math.hypot(*(v for v in (vx, vy) if math.isfinite(v)))  # 0 if neither set
         if speed > cg.vel_xy_max:  # NaN (not set) compares False
             found["speed"] = f"Offboard speed {speed:.1f} m/s limited to {cg.vel_xy_max:g} m/s"
@@ -53,7 +59,7 @@ def _beyond(sp: np.ndarray, cg: ControllerGains) -> dict[str, str]:
                 f"Offboard descent {-vz:.1f} m/s limited to {cg.vel_z_max_down:g} m/s"
             )
     elif kind == KIND_ATTITUDE:
-        roll, pitch, _ = euler_from_quat(r["q"])
+        roll, pitch, _ = euler_from_quat(sp[0]["q"])
         tilt = math.degrees(math.hypot(roll, pitch))
         if tilt > cg.tilt_max_deg:
             found["tilt"] = f"Offboard tilt {tilt:.0f} deg limited to {cg.tilt_max_deg:g} deg"

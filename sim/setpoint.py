@@ -9,6 +9,8 @@ Filled by the MAVLink endpoint's offboard and auto modes and by tests; read by
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from common.frames import Vector
@@ -44,6 +46,9 @@ def _vec(v: Vector | None) -> tuple[float, float, float]:
     return float(v[0]), float(v[1]), float(v[2])
 
 
+_UNSET_REST = (math.nan,) * 8
+"""The fields after yaw_rate (q, rates, thrust), unset."""
+
 _EMPTY = np.zeros(1, SETPOINT_DTYPE)
 for _name in SETPOINT_DTYPE.names or ():
     _EMPTY[0][_name] = np.nan
@@ -69,19 +74,18 @@ def local_setpoint(
     yaw_rate: float | None = None,
 ) -> np.ndarray:
     """Position, velocity and/or acceleration setpoint (components may be NaN)."""
-    sp = copy_setpoint(_EMPTY)
-    sp["kind"] = KIND_LOCAL
-    if pos is not None:
-        sp["pos"] = _vec(pos)
-    if vel is not None:
-        sp["vel"] = _vec(vel)
-    if acc is not None:
-        sp["acc"] = _vec(acc)
-    if yaw is not None:
-        sp["yaw"] = yaw
-    if yaw_rate is not None:
-        sp["yaw_rate"] = yaw_rate
-    return sp
+    # the record's fields are 20 float64 in a row: one flat array, seen as the record, costs
+    # a third of setting its fields one by one (setpoints come at 50 Hz)
+    flat = [
+        KIND_LOCAL,
+        *_vec(pos),
+        *_vec(vel),
+        *_vec(acc),
+        math.nan if yaw is None else float(yaw),
+        math.nan if yaw_rate is None else float(yaw_rate),
+        *_UNSET_REST,
+    ]
+    return np.array(flat).view(SETPOINT_DTYPE)
 
 
 def attitude_setpoint(q_WB: Vector, thrust: float) -> np.ndarray:

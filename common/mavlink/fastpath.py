@@ -1,5 +1,5 @@
 """A faster pack and parse of MAVLink 2 frames for the hot telemetry and setpoint path,
-byte for byte what pymavlink does, with pymavlink kept for everything else (issue #23).
+byte for byte what pymavlink does, with pymavlink kept for everything else.
 
 Both work from pymavlink's own generated classes (their `unpacker` struct, `id`,
 `crc_extra`, `ordered_fieldnames`, `orders`, `lengths`), never from a field layout typed here,

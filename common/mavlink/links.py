@@ -33,6 +33,7 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
+from common.mavlink import fastpath
 from common.mavlink.dialect import Message, mavlink, mavutil
 from common.mavlink.impair import ImpairedReceiver, ImpairedSender, Impairment
 from common.mavlink.signing import ReplayTable, sign
@@ -311,7 +312,9 @@ class Link:
     def _parse(self, data: bytes, out: list[Message]) -> int:
         """Add the messages in `data` to `out`, counting garbage; returns how many."""
         before = len(out)
-        for m in self.conn.mav.parse_buffer(data) or []:
+        mav = self.conn.mav
+        msgs = fastpath.parse(data, mav)  # None: not whole plain frames; pymavlink's way
+        for m in (mav.parse_buffer(data) if msgs is None else msgs) or []:
             kind = m.get_type()
             if kind == "BAD_DATA" or kind.startswith("UNKNOWN"):
                 self.bad_packets += 1

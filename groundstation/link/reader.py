@@ -25,6 +25,7 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
+from common.mavlink import fastpath
 from common.mavlink.dialect import Message, Severity, mavlink
 from common.mavlink.impair import Impairment
 from common.mavlink.links import Link, LinkError, parse_link
@@ -180,7 +181,7 @@ class LinkReader:
         with self._send_lock:
             stamp_now(self._link.conn.mav)
             self._link.conn.mav.seq = self._link.next_seq()  # `pack` alone does not count
-            packet = msg.pack(self._link.conn.mav)
+            packet = fastpath.pack(msg, self._link.conn.mav)
             if self._link.impaired is not None:
                 self._link.write(packet)
             else:
