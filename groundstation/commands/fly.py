@@ -7,9 +7,11 @@ went) or only validate mission files. `fly_mission` is the flight as `fly` runs 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import gc
 import signal
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, cast
 
@@ -108,67 +110,96 @@ def fly_mission(
 ) -> tuple[int, FlightResult | None]:
     """Fly `mission` as `fly` does (log, session, runner, Ctrl-C, summary); `make_runner`
     gives another runner (`tune`'s). Returns the exit status and the result (None when the
-    vehicle could not be reached)."""
-    from groundstation.commands.fly_progress import ProgressPrinter, summary_table
-    from groundstation.flight.flight_log import FlightLog
-    from groundstation.flight.result import Outcome
-    from groundstation.flight.session import open_session
-    from groundstation.link.vehicle_link import LinkError, LinkLost
-    from groundstation.mission.runner import MissionRunner
+    vehicle could not be reached). No garbage collection until the session is open (see
+    `_start_up_uncollected`)."""
+    with _start_up_uncollected() as started:
+        from groundstation.commands.fly_progress import ProgressPrinter, summary_table
+        from groundstation.flight.flight_log import FlightLog
+        from groundstation.flight.result import Outcome
+        from groundstation.flight.session import open_session
+        from groundstation.link.vehicle_link import LinkError, LinkLost
+        from groundstation.mission.runner import MissionRunner
+
+        try:
+            log = FlightLog(args.log_dir, mission.name)
+        except OSError as exc:
+            raise UsageError(f"--log-dir {args.log_dir}: {exc.strerror or exc}") from None
+        seed = mission.vehicle.seed if args.seed is None else args.seed
+        model = getattr(args, "model", None) or mission.vehicle.model
+        log.update(
+            mission=mission.name,
+            mission_file=mission_file,
+            mission_text=mission_text,
+            vehicle=args.connect or "in-process simulated vehicle",
+            speed=None if args.speed == float("inf") else args.speed,
+            seed=seed,
+            model=model,
+        )
+        printer = ProgressPrinter()
+        print(
+            f"mission {mission.name}: {len(mission.segments)} segments, {mission.duration:.1f} s"
+            f"; log {log.dir}",
+            flush=True,
+        )
+        sim = _embedded_vehicle(mission, seed, model) if args.connect is None else None
+        try:
+            session = open_session(
+                args.connect,
+                args.speed,
+                sim=sim,
+                tlog=log.tlog,
+                setpoint_rate=mission.link.setpoint_rate,
+                signing_key=args.signing_key,
+                impairment=args.impair,
+            )
+        except (LinkError, LinkLost) as exc:
+            log.finish(status="failed", reason=str(exc))
+            print(f"groundstation {args.command}: {exc}", file=sys.stderr)
+            return link_failure_status(exc), None
+        started()
+        log.update(parameters=session.params.get_all())
+        runner = (make_runner or MissionRunner)(mission, session, printer)
+        previous = signal.signal(signal.SIGINT, lambda *a: runner.abort())
+        try:
+            result = runner.run()
+        finally:
+            signal.signal(signal.SIGINT, previous)
+            session.close()
+            printer.close()
+        print(summary_table(result))
+        status = (
+            EXIT_OK
+            if result.passed
+            else (EXIT_LINK if result.outcome == Outcome.FAILED else EXIT_CHECK_FAILED)
+        )
+        log.close_with(result, exit_status=status)
+        return status, result
+
+
+@contextlib.contextmanager
+def _start_up_uncollected() -> Iterator[Callable[[], None]]:
+    """Garbage collection paused until the function given is called (the start-up is over);
+    then what is alive is frozen out of every collection until the block ends, and
+    collection resumes. On leaving, the frozen objects are given back and collection is as
+    it was.
+
+    The start-up (the simulator's modules, numba's registries, the cached kernels) makes
+    some 190,000 objects that live as long as the process and about 1,500 that are garbage:
+    its 300 collections, two of them full, cost 50 ms and freed next to nothing."""
+    collecting = gc.isenabled()
+    gc.disable()
+
+    def started() -> None:
+        gc.freeze()
+        if collecting:
+            gc.enable()
 
     try:
-        log = FlightLog(args.log_dir, mission.name)
-    except OSError as exc:
-        raise UsageError(f"--log-dir {args.log_dir}: {exc.strerror or exc}") from None
-    seed = mission.vehicle.seed if args.seed is None else args.seed
-    model = getattr(args, "model", None) or mission.vehicle.model
-    log.update(
-        mission=mission.name,
-        mission_file=mission_file,
-        mission_text=mission_text,
-        vehicle=args.connect or "in-process simulated vehicle",
-        speed=None if args.speed == float("inf") else args.speed,
-        seed=seed,
-        model=model,
-    )
-    printer = ProgressPrinter()
-    print(
-        f"mission {mission.name}: {len(mission.segments)} segments, {mission.duration:.1f} s"
-        f"; log {log.dir}",
-        flush=True,
-    )
-    sim = _embedded_vehicle(mission, seed, model) if args.connect is None else None
-    try:
-        session = open_session(
-            args.connect,
-            args.speed,
-            sim=sim,
-            tlog=log.tlog,
-            setpoint_rate=mission.link.setpoint_rate,
-            signing_key=args.signing_key,
-            impairment=args.impair,
-        )
-    except (LinkError, LinkLost) as exc:
-        log.finish(status="failed", reason=str(exc))
-        print(f"groundstation {args.command}: {exc}", file=sys.stderr)
-        return link_failure_status(exc), None
-    log.update(parameters=session.params.get_all())
-    runner = (make_runner or MissionRunner)(mission, session, printer)
-    previous = signal.signal(signal.SIGINT, lambda *a: runner.abort())
-    try:
-        result = runner.run()
+        yield started
     finally:
-        signal.signal(signal.SIGINT, previous)
-        session.close()
-        printer.close()
-    print(summary_table(result))
-    status = (
-        EXIT_OK
-        if result.passed
-        else (EXIT_LINK if result.outcome == Outcome.FAILED else EXIT_CHECK_FAILED)
-    )
-    log.close_with(result, exit_status=status)
-    return status, result
+        gc.unfreeze()
+        if collecting:
+            gc.enable()
 
 
 def _embedded_vehicle(mission: Mission, seed: int, model: str) -> ServerConfig:

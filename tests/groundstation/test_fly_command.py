@@ -1,7 +1,8 @@
 """`groundstation fly`: its exit statuses and its log (signed both ways), a flight killed
 with SIGKILL that keeps its log, Ctrl-C that aborts safely, and the summary naming every
-parameter not restored."""
+parameter not restored; garbage collection as it was after a flight."""
 
+import gc
 import json
 import os
 import signal
@@ -15,6 +16,7 @@ import pytest
 from common.mavlink.dialect import mavlink, mavutil
 from common.mavlink.tlog import RECEIVED, SENT, TlogReader
 from groundstation.cli import main
+from groundstation.commands.fly import _start_up_uncollected
 from groundstation.commands.fly_progress import summary_table
 from groundstation.flight.result import FlightResult, Outcome
 from tests.groundstation.runner_helpers import LONG
@@ -39,6 +41,7 @@ def test_fly_exit_status_0_and_its_log_signed_both_ways(tmp_path, capsys):
     out = capsys.readouterr().out
     assert status == 0, out
     assert "4 of 4 checks passed" in out
+    assert gc.isenabled() and gc.get_freeze_count() == 0  # the start-up's pause undone
     (flight,) = logs.iterdir()
     frames = list(TlogReader(flight / "flight.tlog").frames())
     assert {f.direction for f in frames} == {RECEIVED, SENT}
@@ -92,6 +95,21 @@ def test_fly_exit_status_3_without_a_vehicle(tmp_path, capsys, monkeypatch):
     )
     assert status == 3
     assert "no vehicle heartbeat" in capsys.readouterr().err
+    assert gc.isenabled() and gc.get_freeze_count() == 0  # undone on the way out too
+
+
+@pytest.mark.parametrize("collecting", [True, False])
+def test_the_start_up_pauses_collection_then_freezes_what_it_made(collecting):
+    if not collecting:
+        gc.disable()
+    try:
+        with _start_up_uncollected() as started:
+            assert not gc.isenabled()
+            started()
+            assert gc.isenabled() == collecting and gc.get_freeze_count() > 0
+        assert gc.isenabled() == collecting and gc.get_freeze_count() == 0
+    finally:
+        gc.enable()
 
 
 def fly_circle(speed: float, log_dir: Path) -> subprocess.Popen:
