@@ -240,6 +240,10 @@ class LinkReader:
     # -- the reader thread --------------------------------------------------------------
 
     def _run(self) -> None:
+        if self.spec.kind != "udpin":
+            # our first heartbeat now, not after a select's wait: the vehicle hears of us,
+            # and answers, at once (a udpin link has no peer to send to before one is heard)
+            self._housekeeping()
         while not self._stop.is_set():
             try:
                 ready, _, _ = select.select([self._link.fileno()], [], [], SELECT_TIMEOUT)

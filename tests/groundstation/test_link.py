@@ -176,10 +176,13 @@ def test_messages_held_for_the_next_send_share_its_datagram():
             f"udpout:127.0.0.1:{rx.getsockname()[1]}", impairment=impair, wall=FakeWall()
         )
         try:
+            parser = mavutil.mavlink.MAVLink(None)
+            # its first heartbeat goes as it starts: before the sends, not flushing them
+            (beat,) = parser.parse_buffer(rx.recv(4096))
+            assert beat.get_type() == "HEARTBEAT"
             for i in range(3):
                 link.send(M.MAVLink_named_value_int_message(i, b"held", i), flush=False)
             link.send(M.MAVLink_named_value_int_message(3, b"grant", 3))
-            parser = mavutil.mavlink.MAVLink(None)
             got, count = [], 0
             while len(got) < 4:
                 data = rx.recv(4096)
