@@ -13,8 +13,7 @@ import logging
 import math
 import sys
 from collections.abc import Sequence
-from importlib.metadata import version
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from groundstation.commands.args import EXIT_BAD_INPUT, UsageError
 
@@ -24,6 +23,17 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
+class _Version(argparse._VersionAction):
+    """--version, the installed package's looked up only when asked for: importlib.metadata
+    costs every other command 13 ms to import."""
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: Any) -> None:
+        from importlib.metadata import version
+
+        self.version = f"%(prog)s {version('hummingbird-gcs')}"
+        super().__call__(parser, *args)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -45,9 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
         "Hummingbird (Dong et al., 'Modeling and Control of a Quadrotor UAV "
         "with Aerodynamic Concepts').",
     )
-    parser.add_argument(
-        "--version", action="version", version=f"%(prog)s {version('hummingbird-gcs')}"
-    )
+    parser.add_argument("--version", action=_Version)
     add_ui_options(parser)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     add_sim_parser(sub)
