@@ -9,6 +9,7 @@ user can cause ends in one line on stderr and a non-zero status, never a traceba
 from __future__ import annotations
 
 import argparse
+import gc
 import logging
 import math
 import sys
@@ -95,4 +96,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def entrypoint() -> None:
     """Console-script entry point."""
-    sys.exit(main())
+    status = main()
+    # The process ends: what is still alive goes with it. Frozen, it is out of the
+    # interpreter's last collections, which scanned and freed, one by one, the 175,000
+    # objects a flight leaves (0.1-0.2 s); atexit handlers still run and what no reference
+    # cycle holds is still freed (every file this package writes is closed before this).
+    gc.freeze()
+    sys.exit(status)
