@@ -24,6 +24,7 @@ from common.mavlink.impair import Impairment
 from common.mavlink.links import Link, LinkError, parse_link
 from common.mavlink.signing import ReplayTable
 from common.mavlink.tlog import TlogWriter
+from common.waker import Waker
 
 __all__ = ["DEFAULT_LINKS", "ONBOARD_PORT", "EndpointHost"]
 
@@ -75,6 +76,7 @@ class EndpointHost:
         self._saved = time.monotonic()
         self.links: list[Link] = []
         self.endpoint: Px4Endpoint | None = None  # before the links: close() reads it
+        self._waker = Waker()  # stop() ends a wait under way at once
         try:
             for url in urls:
                 self.links.append(Link(url, sysid, 1, signing_key, impairment, self.replays))
@@ -117,7 +119,8 @@ class EndpointHost:
         return self.endpoint
 
     def stop(self) -> None:
-        """Ask the owner's loop to end (`stopping` turns true)."""
+        """Ask the owner's loop to end (`stopping` turns true; a wait returns at once)."""
+        self._waker.wake()  # first: the loop closes the waker once it sees `stopping`
         self._stop.set()
 
     @property
@@ -129,11 +132,13 @@ class EndpointHost:
         """Wait up to `timeout` s of wall time for a message on any link; handle what came
         (a fresh snapshot of the vehicle first). True if something came."""
         fds = [ln.fileno() for ln in self.links]
+        waker = self._waker.fileno()
         try:
-            ready, _, _ = select.select(fds, [], [], max(0.0, timeout))
+            ready, _, _ = select.select([*fds, waker], [], [], max(0.0, timeout))
         except (OSError, ValueError):
             time.sleep(max(0.0, timeout))
             ready = fds
+        ready = [fd for fd in ready if fd != waker]
         if ready and self.endpoint is not None:
             self.endpoint.refresh()
             self.endpoint.poll()
@@ -152,6 +157,7 @@ class EndpointHost:
 
     def close(self) -> None:
         """Close the links and the tlog; keep the signing timestamps."""
+        self._waker.close()
         self._save_replays()
         if self.endpoint is not None:
             self.endpoint.close()

@@ -51,7 +51,7 @@ stream faster than that or a stamped setpoint; a message due within a tick goes 
 SHANGHAI = (31.0252, 121.4337, 5.0)
 """Default home (latitude, longitude, altitude AMSL): Shanghai Jiao Tong University."""
 WAIT = 0.05
-"""[s] Longest wait on the links before looking at the clock (and `stop()`) again."""
+"""[s] Longest wait on the links before looking at the clock again (`stop()` ends it)."""
 GRANT_MAX_MS = 60_000
 """The longest span a lockstep grant may ask for [ms of vehicle time]: the ground station's
 are 100-200 ms, a test client's up to a minute; one of 2^31 ms would run the vehicle for
@@ -117,7 +117,7 @@ class VehicleServer:
     # -- control ------------------------------------------------------------------------
 
     def stop(self) -> None:
-        """Ask the loop to end (it does within 50 ms of wall time)."""
+        """Ask the loop to end (it does at once)."""
         self.host.stop()
 
     @property

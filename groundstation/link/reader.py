@@ -30,6 +30,7 @@ from common.mavlink.impair import Impairment
 from common.mavlink.links import Link, LinkError, parse_link
 from common.mavlink.signing import stamp_now
 from common.mavlink.tlog import RECEIVED, SENT, TlogWriter
+from common.waker import Waker
 from groundstation.link.health import (
     HEARTBEAT_TIMEOUT,
     LinkLost,
@@ -95,6 +96,7 @@ class LinkReader:
         self._listeners: tuple[Callable[[object], None], ...] = ()
         self._texts = threading.Condition()  # notified on every STATUSTEXT
         self._stop = threading.Event()
+        self._waker = Waker()  # close() ends the reader's wait at once
         self._connected = threading.Event()
         self._last_heartbeat = -math.inf
         self._last_housekeeping = -math.inf
@@ -122,10 +124,12 @@ class LinkReader:
 
     def close(self) -> None:
         """Stop the reader and close the connection (the tlog is the owner's)."""
+        self._waker.wake()
         self._stop.set()
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(2.0)
         self._link.close()
+        self._waker.close()
 
     def wait_connected(self, timeout: float) -> tuple[int, int]:
         """Wait (wall time) for the vehicle's first heartbeat; returns (sysid, compid)."""
@@ -246,8 +250,10 @@ class LinkReader:
             self._housekeeping()
         while not self._stop.is_set():
             try:
-                ready, _, _ = select.select([self._link.fileno()], [], [], SELECT_TIMEOUT)
-                if ready:
+                link = self._link.fileno()
+                waker = self._waker.fileno()
+                ready, _, _ = select.select([link, waker], [], [], SELECT_TIMEOUT)
+                if link in ready:
                     for msg in self._link.read():
                         self._take(msg)
             except (OSError, ValueError) as exc:
