@@ -31,6 +31,7 @@ from common.mavlink.impair import Impairment
 from common.mavlink.links import Link, LinkError, parse_link
 from common.mavlink.signing import stamp_now
 from common.mavlink.tlog import RECEIVED, SENT, TlogWriter
+from common.waker import Waker
 from groundstation.link.health import (
     HEARTBEAT_TIMEOUT,
     LinkLost,
@@ -96,6 +97,7 @@ class LinkReader:
         self._listeners: tuple[Callable[[object], None], ...] = ()
         self._texts = threading.Condition()  # notified on every STATUSTEXT
         self._stop = threading.Event()
+        self._waker = Waker()  # close() ends the reader's wait at once
         self._connected = threading.Event()
         self._last_heartbeat = -math.inf
         self._last_housekeeping = -math.inf
@@ -123,10 +125,12 @@ class LinkReader:
 
     def close(self) -> None:
         """Stop the reader and close the connection (the tlog is the owner's)."""
+        self._waker.wake()
         self._stop.set()
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(2.0)
         self._link.close()
+        self._waker.close()
 
     def wait_connected(self, timeout: float) -> tuple[int, int]:
         """Wait (wall time) for the vehicle's first heartbeat; returns (sysid, compid)."""
@@ -241,10 +245,16 @@ class LinkReader:
     # -- the reader thread --------------------------------------------------------------
 
     def _run(self) -> None:
+        if self.spec.kind != "udpin":
+            # our first heartbeat now, not after a select's wait: the vehicle hears of us,
+            # and answers, at once (a udpin link has no peer to send to before one is heard)
+            self._housekeeping()
         while not self._stop.is_set():
             try:
-                ready, _, _ = select.select([self._link.fileno()], [], [], SELECT_TIMEOUT)
-                if ready:
+                link = self._link.fileno()
+                waker = self._waker.fileno()
+                ready, _, _ = select.select([link, waker], [], [], SELECT_TIMEOUT)
+                if link in ready:
                     for msg in self._link.read():
                         self._take(msg)
             except (OSError, ValueError) as exc:
