@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeAlias
 
@@ -59,6 +60,17 @@ parallel_kernel: Any = numba.njit(  # numba's types for parallel dispatchers are
 )
 """The same, for a kernel whose `numba.prange` loop is spread over the cores (each iteration
 independent, so the result does not depend on the number of threads)."""
+
+
+def entry_point(dispatcher: Any, *args: Any) -> Callable[..., Any]:
+    """The compiled function that kernel `dispatcher` runs for arguments of the types of
+    `args` (compiled, or loaded from the cache, now), to call directly: numba's dispatch
+    types every argument at every call first (for the 1 kHz loop's arrays about 0.7 µs, a
+    tenth of a single vehicle's 20 steps). It must be given arguments of those types only.
+    The kernel itself under NUMBA_DISABLE_JIT=1."""
+    if numba.config.DISABLE_JIT:  # type: ignore[attr-defined]
+        return dispatcher
+    return dispatcher.compile(tuple(dispatcher.typeof_pyval(a) for a in args))
 
 
 def kernel_records(records: np.ndarray) -> np.ndarray:

@@ -14,6 +14,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Literal
 
 import numpy as np
@@ -23,7 +24,7 @@ from sim.control.cascade import CTRL_DTYPE, thrust_max
 from sim.dynamics.integrate import LANES, ROTOR_CMD, TILE_ROWS, WIND_W
 from sim.dynamics.rigid_body import NX, OMEGA, ON_GROUND, POS, QUAT, ROTOR, VEL
 from sim.estimator import EST_DTYPE
-from sim.jit import Record, cache_ready, kernel_records
+from sim.jit import Record, cache_ready, entry_point, kernel_records
 from sim.noise import NOISE_DTYPE, STREAMS, NoiseStream
 from sim.params import SimParams
 from sim.reduced import DELAY_LEN, NR, R_ATT, R_GROUND, R_POS, ReducedParams
@@ -209,11 +210,16 @@ class SimVehicle:
         """Simulated time [s] since the vehicle was created."""
         return self.step_index * DT
 
+    @cached_property
+    def _run_steps(self) -> Callable[..., int]:
+        """`run_steps` compiled for this vehicle's arguments, called with no dispatch."""
+        return entry_point(run_steps, 0, 0, DT, False, self._kernel_arrays, 0)
+
     def _run(self, n: int) -> None:
         # at 50 Hz the Python around the kernel costs as much as a third of its work: nothing
         # here that can be done once
         reduced = self.model == "reduced"
-        self.step_index = run_steps(n, self.step_index, DT, reduced, self._kernel_arrays, 0)
+        self.step_index = self._run_steps(n, self.step_index, DT, reduced, self._kernel_arrays, 0)
 
     def step(self, n: int = 1) -> None:
         """Advance `n` control steps (n ms)."""
