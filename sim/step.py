@@ -23,7 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from sim.control.cascade import cascade_update
+from sim.control.cascade import cascade_limits, cascade_step
 from sim.dynamics.aero import wind_step
 from sim.dynamics.integrate import (
     GUST_W,
@@ -132,15 +132,16 @@ def _control_step(
     snp: Record,
     env: Record,
     cg: Record,
+    lim: tuple[float, float, float],
     eg: Record,
     dt: float,
 ) -> None:
     """Step k of one vehicle of the full model up to its rotor commands: its sensors (with
-    their noise), estimator, cascade and mixer; `x` is its rows of its tile, the rest its
-    records."""
+    their noise), estimator, cascade (`lim` its `cascade_limits`) and mixer; `x` is its rows
+    of its tile, the rest its records."""
     sample_sensors(k, x, s, snp, env, dt, noise)
     estimator_update(e, s, eg, env, dt)
-    cascade_update(c, sp, e, cg, vp, env.gravity, dt)
+    cascade_step(c, sp, e, cg, lim, vp, env.gravity, dt)
     if c.armed != 0.0:
         ka = cg.rate_effectiveness
         mix(
@@ -163,8 +164,9 @@ def _reduced_steps(n: int, a: StepArrays, i: int, dt: float) -> None:
     g = a.environment[i].gravity
     mass = vp.mass + vp.payload_mass
     rstate, rdelay = a.rstate[i], a.rdelay[i]
+    lim = cascade_limits(cg)
     for _ in range(n):
-        cascade_update(c, sp, e, cg, vp, g, dt)
+        cascade_step(c, sp, e, cg, lim, vp, g, dt)
         reduced_step(rstate, rdelay, c.u, c.thrust, c.armed != 0.0, rp, mass, g, dt, e)
 
 
@@ -213,8 +215,10 @@ def run_steps(
     x = np.empty(TILE_ROWS)
     rotor_cmd, wind = x[ROTOR_CMD : ROTOR_CMD + 4], x[WIND_W : WIND_W + 3]
     gust = x[GUST_W : GUST_W + 3]
+    limits = np.empty((count, 3))  # each vehicle's cascade_limits, once a call
     for lane in range(count):
         load_constants(X, lane, vparams[first + lane], envs[first + lane], dt)
+        limits[lane, 0], limits[lane, 1], limits[lane, 2] = cascade_limits(cgains[first + lane])
     for j in range(n):
         k = k0 + j
         for lane in range(count):
@@ -233,6 +237,7 @@ def run_steps(
                 sparams[i],
                 envs[i],
                 cgains[i],
+                (limits[lane, 0], limits[lane, 1], limits[lane, 2]),
                 egains[i],
                 dt,
             )

@@ -122,13 +122,21 @@ def _speed_sp(c: Record, sp: Record, e: Record, cg: Record, i: int, dt: float) -
 
 @kernel
 def _tilt_sp(
-    c: Record, sp: Record, e: Record, cg: Record, i: int, vel_sp: float, g: float, dt: float
+    c: Record,
+    sp: Record,
+    e: Record,
+    cg: Record,
+    lim: tuple[float, float, float],
+    i: int,
+    vel_sp: float,
+    g: float,
+    dt: float,
 ) -> float:
     """The tilt towards world axis i: the speed loop's for speed setpoint `vel_sp` (none if
     NaN) plus the acceleration feed-forward; records the speed setpoint in use."""
     ff = sp.acc[i] / g if (sp.kind == KIND_LOCAL and math.isfinite(sp.acc[i])) else 0.0
     if math.isfinite(vel_sp):
-        tilt = speed_axis(c.pid_vel[i], vel_sp, e.vel[i], cg, dt) + ff
+        tilt = speed_axis(c.pid_vel[i], vel_sp, e.vel[i], cg, lim[1], lim[0], dt) + ff
     else:
         pid_reset(c.pid_vel[i])
         tilt = ff
@@ -137,7 +145,16 @@ def _tilt_sp(
 
 
 @kernel
-def _local(c: Record, sp: Record, e: Record, cg: Record, mass: float, g: float, dt: float) -> None:
+def _local(
+    c: Record,
+    sp: Record,
+    e: Record,
+    cg: Record,
+    lim: tuple[float, float, float],
+    mass: float,
+    g: float,
+    dt: float,
+) -> None:
     """Position / velocity / acceleration control, per axis by what the setpoint sets."""
     v0, v1 = _speed_sp(c, sp, e, cg, 0, dt), _speed_sp(c, sp, e, cg, 1, dt)
     vx, vy = limit_norm2(v0, v1, cg.vel_xy_max)
@@ -145,8 +162,9 @@ def _local(c: Record, sp: Record, e: Record, cg: Record, mass: float, g: float, 
         v0 = vx
     if math.isfinite(vy):
         v1 = vy
-    tilt_x, tilt_y = _tilt_sp(c, sp, e, cg, 0, v0, g, dt), _tilt_sp(c, sp, e, cg, 1, v1, g, dt)
-    tx, ty = limit_norm2(tilt_x, tilt_y, math.tan(math.radians(cg.tilt_max_deg)))
+    tilt_x = _tilt_sp(c, sp, e, cg, lim, 0, v0, g, dt)
+    tilt_y = _tilt_sp(c, sp, e, cg, lim, 1, v1, g, dt)
+    tx, ty = limit_norm2(tilt_x, tilt_y, lim[0])
     if c.contact != 0.0:  # touching down: stay level, forget the horizontal integrals
         tx = ty = 0.0
         for i in range(2):
@@ -182,6 +200,7 @@ def _local(c: Record, sp: Record, e: Record, cg: Record, mass: float, g: float, 
             mass,
             g,
             cg,
+            lim[2],
             math.isfinite(zr),
         )
         c.thrust = u1
@@ -190,10 +209,37 @@ def _local(c: Record, sp: Record, e: Record, cg: Record, mass: float, g: float, 
 
 
 @kernel
+def cascade_limits(cg: Record) -> tuple[float, float, float]:
+    """The limits the cascade takes from its gains through trigonometry: tan of the tilt
+    limit, tan of the speed integral's, cos of the tilt limit. Taken once per call of the
+    1 kHz loop, not at every step: they were 6 of the step's transcendental functions."""
+    return (
+        math.tan(math.radians(cg.tilt_max_deg)),
+        math.tan(math.radians(cg.vel_i_max_deg)),
+        math.cos(math.radians(cg.tilt_max_deg)),
+    )
+
+
+@kernel
 def cascade_update(
     c: Record, sp: Record, e: Record, cg: Record, vp: Record, g: float, dt: float
 ) -> None:
     """One 1 kHz step of the whole cascade; writes `c.u` and `c.thrust`."""
+    cascade_step(c, sp, e, cg, cascade_limits(cg), vp, g, dt)
+
+
+@kernel
+def cascade_step(
+    c: Record,
+    sp: Record,
+    e: Record,
+    cg: Record,
+    lim: tuple[float, float, float],
+    vp: Record,
+    g: float,
+    dt: float,
+) -> None:
+    """`cascade_update` with `cg`'s `cascade_limits` given."""
     mass = vp.mass + vp.payload_mass
     hover = mass * g
     u1_max = thrust_max(vp)
@@ -235,7 +281,7 @@ def cascade_update(
         c.thrust = clamp(sp.thrust, 0.0, 1.0) * u1_max
         c.vel_sp[:] = np.nan
     else:
-        _local(c, sp, e, cg, mass, g, dt)
+        _local(c, sp, e, cg, lim, mass, g, dt)
         attitude_control(c.att_sp, e.euler, cg, c.rate_sp)
     c.thrust = clamp(c.thrust, 0.0, u1_max)
     rate_control(c.rate_sp, e.omega, cg, c.u)

@@ -16,16 +16,26 @@ from sim.jit import Record, kernel
 
 
 @kernel
-def speed_axis(st: np.ndarray, vel_sp: float, vel: float, cg: Record, dt: float) -> float:
-    """Tilt [rad] towards one world axis for a speed setpoint and estimate [m/s] on it."""
+def speed_axis(
+    st: np.ndarray,
+    vel_sp: float,
+    vel: float,
+    cg: Record,
+    tan_i_max: float,
+    tan_tilt_max: float,
+    dt: float,
+) -> float:
+    """Tilt [rad] towards one world axis for a speed setpoint and estimate [m/s] on it; the
+    integral's limit and the output's are the tangents of `cg.vel_i_max_deg` and
+    `cg.tilt_max_deg` (`sim.control.cascade.cascade_limits`)."""
     return pid_update(
         st,
         cg.vel_p,
         cg.vel_ti,
         cg.vel_td,
         cg.d_filter_n,
-        math.tan(math.radians(cg.vel_i_max_deg)),
-        math.tan(math.radians(cg.tilt_max_deg)),
+        tan_i_max,
+        tan_tilt_max,
         vel_sp,
         vel,
         math.nan,

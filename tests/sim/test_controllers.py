@@ -264,11 +264,12 @@ def test_critical_gain_of_the_full_models_speed_loop(xy_vel_gain, k_cr, t_cr):
 
 def smc_step(cg: ControllerGains, target: float, seconds: float = 15.0):
     rec = to_record(cg)[0]
+    cos_tilt_max = math.cos(math.radians(cg.tilt_max_deg))
     m, g = 0.5, 9.81
     z = zd = 0.0
     zs, us, ss = [], [], []
     for _ in range(int(seconds / DT)):
-        u1, s1 = altitude_smc(target, 0.0, 0.0, z, zd, 0.0, 0.0, m, g, rec, True)
+        u1, s1 = altitude_smc(target, 0.0, 0.0, z, zd, 0.0, 0.0, m, g, rec, cos_tilt_max, True)
         zd += DT * (u1 / m - g)
         z += DT * zd
         zs.append(z)
@@ -299,7 +300,8 @@ def test_boundary_layer_removes_the_chattering_of_sgn():
 
 def test_altitude_smc_compensates_tilt():
     rec = to_record(ControllerGains())[0]
-    level = altitude_smc(3.0, 0.0, 0.0, 3.0, 0.0, 0.0, 0.0, 0.5, 9.81, rec, True)[0]
-    tilted = altitude_smc(3.0, 0.0, 0.0, 3.0, 0.0, 0.2, 0.1, 0.5, 9.81, rec, True)[0]
+    c = math.cos(math.radians(rec.tilt_max_deg))
+    level = altitude_smc(3.0, 0.0, 0.0, 3.0, 0.0, 0.0, 0.0, 0.5, 9.81, rec, c, True)[0]
+    tilted = altitude_smc(3.0, 0.0, 0.0, 3.0, 0.0, 0.2, 0.1, 0.5, 9.81, rec, c, True)[0]
     assert level == pytest.approx(0.5 * 9.81)
     assert tilted == pytest.approx(0.5 * 9.81 / (math.cos(0.2) * math.cos(0.1)))
