@@ -24,7 +24,7 @@ from typing import NamedTuple
 import numpy as np
 
 from sim.control.cascade import cascade_limits, cascade_step
-from sim.dynamics.aero import wind_step
+from sim.dynamics.aero import gust_decay, wind_step
 from sim.dynamics.integrate import (
     GUST_W,
     LANES,
@@ -215,10 +215,13 @@ def run_steps(
     x = np.empty(TILE_ROWS)
     rotor_cmd, wind = x[ROTOR_CMD : ROTOR_CMD + 4], x[WIND_W : WIND_W + 3]
     gust = x[GUST_W : GUST_W + 3]
-    limits = np.empty((count, 3))  # each vehicle's cascade_limits, once a call
+    # what each vehicle takes from its parameters by transcendental functions, once a call
+    limits, decays = np.empty((count, 3)), np.empty((count, 2))
     for lane in range(count):
-        load_constants(X, lane, vparams[first + lane], envs[first + lane], dt)
-        limits[lane, 0], limits[lane, 1], limits[lane, 2] = cascade_limits(cgains[first + lane])
+        i = first + lane
+        load_constants(X, lane, vparams[i], envs[i], dt)
+        limits[lane, 0], limits[lane, 1], limits[lane, 2] = cascade_limits(cgains[i])
+        decays[lane, 0], decays[lane, 1] = gust_decay(envs[i], dt)
     for j in range(n):
         k = k0 + j
         for lane in range(count):
@@ -248,7 +251,7 @@ def run_steps(
             _load(x, X, lane, POS, 6)  # for the history
             _load(x, X, lane, WIND_W, 6)  # and the wind's rows
             draw(noise[i].state, WIND, noise[i].wind)
-            wind_step(gust, envs[i], noise[i].wind, dt, wind)
+            wind_step(gust, envs[i], noise[i].wind, (decays[lane, 0], decays[lane, 1]), wind)
             history_push(sensors[i], x)
             _store(x, X, lane, WIND_W, 6)
     return k0 + n

@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from sim.jit import Record, inline_kernel
+from sim.jit import Record, inline_kernel, kernel
 
 
 @inline_kernel
@@ -53,11 +53,24 @@ def drag_force_W(
     return fx, fy, fz
 
 
+@kernel
+def gust_decay(env: Record, dt: float) -> tuple[float, float]:
+    """The gusts' exact Gauss-Markov update over `dt`: (the decay a, the noise's weight
+    sqrt(1 - a^2)). Taken once per call of the 1 kHz loop, not at every step."""
+    a = math.exp(-dt / env.gust_tau)
+    return a, math.sqrt(1.0 - a * a)
+
+
 @inline_kernel
 def wind_step(
-    gust_W: np.ndarray, env: Record, noise: np.ndarray, dt: float, wind_W: np.ndarray
+    gust_W: np.ndarray,
+    env: Record,
+    noise: np.ndarray,
+    decay: tuple[float, float],
+    wind_W: np.ndarray,
 ) -> None:
-    """Advance the gusts by `dt` (exact Gauss-Markov update) and write the wind into `wind_W`.
+    """Advance the gusts by one step (`decay` its `gust_decay`) and write the wind into
+    `wind_W`.
 
     `noise` holds three standard normal draws. Vertical gusts are half the horizontal ones.
     """
@@ -65,8 +78,7 @@ def wind_step(
         wind_W[:] = 0.0
         gust_W[:] = 0.0
         return
-    a = math.exp(-dt / env.gust_tau)
-    b = math.sqrt(1.0 - a * a)
+    a, b = decay
     for i in range(3):
         std = env.gust_std if i < 2 else 0.5 * env.gust_std
         gust_W[i] = a * gust_W[i] + std * b * noise[i]
