@@ -39,9 +39,9 @@ def test_a_simulator_log_replayed_with_its_seed_and_model_matches_it(flown, tmp_
     """The replay starts in the air where OFFBOARD began, its clock the log's vehicle's (so
     the same gusts and sensor noise come at the same instants): the airborne start's
     estimator and integrals differ from the flown take-off's at first, then die out.
-    Measured on this log: the largest horizontal difference 0.112 m in the first 5 s, 8.0 mm
-    from 10 s, 0.7 mm from 20 s, 3.4 um from 60 s (float32 positions); the speed loop fits
-    of the two agree to three digits. Asserted with a margin of 1.8 to 29."""
+    Measured on this log: the largest horizontal difference 0.102 m in the first 5 s, 7.3 mm
+    from 10 s, 0.6 mm from 20 s, 3.6 um from 60 s (float32 positions); the speed loop fits
+    of the two agree to three digits. Asserted with a margin of 2 to 30."""
     data = load_flight(flown / "flight.tlog")
     replay = fly_replay(data)
     assert (replay.model, replay.seed) == ("full", 3)  # from the log's summary.json
@@ -66,9 +66,9 @@ def test_a_simulator_log_replayed_with_its_seed_and_model_matches_it(flown, tmp_
 
 def test_a_vehicle_that_differs_shows_the_difference(flown, tmp_path):
     """The same log replayed on a vehicle carrying the paper's 200 g payload, same seed:
-    measured on steps y an RMS of 0.031 m and a maximum of 0.066 m (0.00002 and 0.0003 m
-    on the same vehicle), and its speed loop's gain up by 17-21 % (K 7.91 and 10.6 against the
-    log's 6.75 and 8.75). Beware: another seed alone differs more (0.18 m RMS on the chirp
+    measured on steps y an RMS of 0.032 m and a maximum of 0.079 m (0.00001 and 0.0002 m
+    on the same vehicle), and its speed loop's gain up by 17-20 % (K 7.76 and 10.8 against the
+    log's 6.65 and 8.98). Beware: another seed alone differs more (0.19 m RMS on the chirp
     log): a difference of vehicle shows against the log's own seed."""
     params = tmp_path / "payload.toml"
     params.write_text("[vehicle]\npayload_mass = 0.2\n", encoding="utf-8")
