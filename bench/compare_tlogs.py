@@ -43,14 +43,12 @@ from common.mavlink.dialect import mavlink
 from common.mavlink.px4 import LOCKSTEP_COMMAND
 from common.mavlink.tlog import SENT, TlogReader, TlogRecord
 
-BASE = "73dbf19f2ffa981186a4f5fdb440456c0d152c83"
+BASE = "b2e1fb4f4f2bf59f4a3db134380824bef415f479"
 """The revision compared with by default: the last commit that changed the tlogs on
 purpose. Since #23's integrator (0a2a697, every full-model tlog changed once): SYS_STATUS's
 sensor bits as PX4 sets them (088d74f, those three fields only), the simulator's ground
-truth when asked for (f95a808, one message more, which `fly` asks for), sequence numbers
-that count (b2e1fb4, the sequence numbers only), and the barometer's, magnetometer's and
-GPS's noise drawn only at their samples (73dbf19, every full-model tlog; with every noise
-stream and the wind off, the flights of the commit before it). A later change that means to
+truth when asked for (f95a808, one message more, which `fly` asks for), and sequence
+numbers that count (b2e1fb4, the sequence numbers only). A later change that means to
 change the flights moves it, in a commit of its own after that change (a commit cannot name
 itself)."""
 MISSIONS = ("smoke", "altitude_steps", "ramps", "rectangle", "circle")
