@@ -4,10 +4,8 @@ Each stream is numpy's PCG64 generator, seeded from the vehicle's seed and the s
 index, so switching one stream off (or adding a new one) leaves the others' sequences
 unchanged. Its state is a row of `RNG_WIDTH` uint64 that the kernel steps itself: `normal`
 is numpy's `Generator.standard_normal` (the same PCG64 step, the same ziggurat and tables),
-so a stream gives the numbers numpy's generator would, whatever the chunking or the
-batching, with no Python per draw. A stream draws one row of `STREAMS`' width per sample of
-its sensor (the IMU's every control step, the barometer's, magnetometer's and GPS's at their
-rates) and the wind's one per control step.
+so a stream gives the numbers numpy's generator would, one row of `STREAMS`' width per
+control step, whatever the chunking or the batching, with no Python per draw.
 """
 
 from __future__ import annotations
@@ -31,7 +29,7 @@ from numba.np.random._constants import (
     ziggurat_nor_r,
 )
 
-from sim.jit import inline_kernel, kernel
+from sim.jit import Record, inline_kernel, kernel
 
 STREAMS: dict[str, tuple[int, int]] = {
     "imu": (0, 6),  # gyro 3, accelerometer 3
@@ -40,7 +38,7 @@ STREAMS: dict[str, tuple[int, int]] = {
     "gps": (3, 8),  # position 3, velocity 3, drift 2
     "wind": (4, 3),
 }
-"""Stream name -> (fixed index in the seed tree, normals per row)."""
+"""Stream name -> (fixed index in the seed tree, normals per control step)."""
 IMU, BARO, MAG, GPS, WIND = (STREAMS[name][0] for name in ("imu", "baro", "mag", "gps", "wind"))
 """Each stream's row in a vehicle's (len(STREAMS), RNG_WIDTH) array of generator states."""
 
@@ -56,8 +54,8 @@ NOISE_DTYPE = np.dtype(
     ],
     align=True,
 )
-"""A vehicle's noise: its streams' generators, and each stream's last row of normals (a
-record, so that the kernel passes it on with no reference counting)."""
+"""A vehicle's noise: its streams' generators, and each stream's row of normals for this
+step (a record, so that the kernel passes it on with no reference counting)."""
 
 _MULTIPLIER = 0x2360ED051FC65DA44385DF649FCCF645  # PCG's default 128-bit LCG multiplier
 _MASK64 = (1 << 64) - 1
@@ -200,10 +198,19 @@ def _normal_rare(
             return x
 
 
-@inline_kernel
-def draw(state: np.ndarray, stream: int, out: np.ndarray) -> None:
-    """Generator `state[stream]`'s next row into `out`: its next `len(out)` standard normals
+@kernel
+def draw(n: Record) -> None:
+    """Every stream's row for this step into noise record `n`: its next standard normals
     (zeros for a stream that is off)."""
+    _draw(n.state, IMU, n.imu)
+    _draw(n.state, BARO, n.baro)
+    _draw(n.state, MAG, n.mag)
+    _draw(n.state, GPS, n.gps)
+    _draw(n.state, WIND, n.wind)
+
+
+@inline_kernel
+def _draw(state: np.ndarray, stream: int, out: np.ndarray) -> None:
     if state[stream, ENABLED] == 0:
         out[:] = 0.0
         return

@@ -5,8 +5,7 @@ control steps: their rows of every array of a `StepArrays`, the one declaration 
 step reads and writes. A `SimVehicle` is a batch of one, its own arrays with one tile; a
 `VehicleBatch` runs the same kernel on each of its tiles (`sim.batch.run_batch`). Each
 vehicle's noise is drawn in the kernel from its own seeded streams (`sim.noise`), a row per
-sample of a sensor and one per step for the wind, so runs are bit-identical for a seed
-whatever the chunking or the batching.
+stream per step, so runs are bit-identical for a seed whatever the chunking or the batching.
 
 Per step k (time k dt), vehicle by vehicle: the sensors due at k sample the true state (the
 IMU every step, the others at their rates, late by their latencies); the estimator updates;
@@ -38,7 +37,7 @@ from sim.dynamics.motors import mix
 from sim.dynamics.rigid_body import NX, POS
 from sim.estimator import estimator_update
 from sim.jit import Record, inline_kernel, kernel
-from sim.noise import BARO, GPS, IMU, MAG, WIND, draw
+from sim.noise import draw
 from sim.reduced import reduced_step
 from sim.sensors.baro import baro_sample
 from sim.sensors.delay import history_push
@@ -99,23 +98,21 @@ def sample_sensors(
     snp: Record,
     env: Record,
     dt: float,
-    n: Record,
+    n_imu: np.ndarray,
+    n_baro: np.ndarray,
+    n_mag: np.ndarray,
+    n_gps: np.ndarray,
 ) -> None:
-    """Take the samples due at step `k`, each with its stream's next row of noise record `n`
-    (a sensor not sampled draws none)."""
-    draw(n.state, IMU, n.imu)
-    imu_sample(s, x, snp, env, n.imu)
+    """Take the samples due at step `k` (noise rows for this step)."""
+    imu_sample(s, x, snp, env, n_imu)
     baro_every = period_steps(snp.baro_rate, dt)
     if k % baro_every == 0:
-        draw(n.state, BARO, n.baro)
-        baro_sample(s, snp, baro_every * dt, int(round(snp.baro_latency / dt)), n.baro)
+        baro_sample(s, snp, baro_every * dt, int(round(snp.baro_latency / dt)), n_baro)
     if k % period_steps(snp.mag_rate, dt) == 0:
-        draw(n.state, MAG, n.mag)
-        mag_sample(s, x, snp, env, n.mag)
+        mag_sample(s, x, snp, env, n_mag)
     gps_every = period_steps(snp.gps_rate, dt)
     if k % gps_every == 0:
-        draw(n.state, GPS, n.gps)
-        gps_sample(s, snp, gps_every * dt, int(round(snp.gps_latency / dt)), n.gps)
+        gps_sample(s, snp, gps_every * dt, int(round(snp.gps_latency / dt)), n_gps)
 
 
 @kernel
@@ -139,7 +136,8 @@ def _control_step(
     """Step k of one vehicle of the full model up to its rotor commands: its sensors (with
     their noise), estimator, cascade (`lim` its `cascade_limits`) and mixer; `x` is its rows
     of its tile, the rest its records."""
-    sample_sensors(k, x, s, snp, env, dt, noise)
+    draw(noise)
+    sample_sensors(k, x, s, snp, env, dt, noise.imu, noise.baro, noise.mag, noise.gps)
     estimator_update(e, s, eg, env, dt)
     cascade_step(c, sp, e, cg, lim, vp, env.gravity, dt)
     if c.armed != 0.0:
@@ -250,7 +248,6 @@ def run_steps(
             i = first + lane
             _load(x, X, lane, POS, 6)  # for the history
             _load(x, X, lane, WIND_W, 6)  # and the wind's rows
-            draw(noise[i].state, WIND, noise[i].wind)
             wind_step(gust, envs[i], noise[i].wind, (decays[lane, 0], decays[lane, 1]), wind)
             history_push(sensors[i], x)
             _store(x, X, lane, WIND_W, 6)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from common.param_schema import to_record
-from sim.noise import GPS, IMU, RNG_WIDTH, STREAMS, NoiseStream, draw
+from sim.noise import GPS, NOISE_DTYPE, STREAMS, NoiseStream, draw
 from sim.params import SimParams
 from sim.rotation import rot_from_quat
 from sim.sensors.mag import field_W
@@ -99,41 +99,15 @@ def test_the_kernel_draws_numpys_normals():
     stream, numpys = NoiseStream("gps", 3, True), NoiseStream("gps", 3, True)
     stream.initial(4)
     np.testing.assert_array_equal(numpys.initial(4), NoiseStream("gps", 3, True).initial(4))
-    state = np.zeros((len(STREAMS), RNG_WIDTH), np.uint64)
-    state[GPS] = stream.kernel_state()
-    row, draws = np.zeros(STREAMS["gps"][1]), []
+    n = np.zeros(1, NOISE_DTYPE)[0]
+    n["state"][GPS] = stream.kernel_state()
+    draws = []
     for _ in range(25_000):
-        draw(state, GPS, row)
-        draws.append(row.copy())
+        draw(n)
+        draws.append(n["gps"].copy())
     expected = np.random.Generator(numpys._bits).standard_normal((25_000, STREAMS["gps"][1]))
     np.testing.assert_array_equal(np.array(draws), expected)
-    off = np.ones(STREAMS["imu"][1])
-    draw(state, IMU, off)
-    assert not off.any(), "a stream with no generator (off) gives zeros"
-
-
-def test_each_stream_draws_a_row_per_sample_of_its_sensor():
-    """In flight a stream is numpy's generator drawn a row per sample of its sensor (the
-    IMU's after its six turn-on biases), the wind's a row per step: its last row and its
-    generator's state are numpy's after that many rows."""
-    steps, seed = 1234, 5
-    v = hovering(SimParams(), seed=seed)
-    v.step(steps)
-    s, noise = v.sensors[0], v.arrays.noise[0]
-    rows = {
-        "imu": steps,
-        "baro": s["baro_seq"],
-        "mag": s["mag_seq"],
-        "gps": s["gps_seq"],
-        "wind": steps,
-    }
-    assert rows["baro"] == rows["mag"] == 62 and rows["gps"] == 7  # 50 Hz, 5 Hz from step 0
-    for name, (index, width) in STREAMS.items():
-        numpys = NoiseStream(name, seed, True)
-        numpys.initial(6 if name == "imu" else 0)
-        drawn = np.random.Generator(numpys._bits).standard_normal((int(rows[name]), width))
-        np.testing.assert_array_equal(noise[name], drawn[-1], err_msg=name)
-        np.testing.assert_array_equal(noise["state"][index], numpys.kernel_state(), name)
+    assert not n["imu"].any(), "a stream with no generator (off) gives zeros"
 
 
 def test_noise_does_not_depend_on_chunking():
