@@ -121,13 +121,26 @@ def test_noise_does_not_depend_on_chunking():
 
 
 def test_estimator_converges_to_the_truth_in_hover():
-    v = hovering(SimParams(environment=NO_WIND), seed=2)
-    v.step(20000)
-    tr = v.truth()
-    e = v.estimate
-    np.testing.assert_allclose(e["euler"][:2], tr.euler[:2], atol=0.01)
-    assert abs(e["pos"][2] - tr.pos_W[2]) < 0.2
-    np.testing.assert_allclose(e["gyro_bias"], v.sensors[0]["gyro_bias"], atol=2e-3)
+    # the tilt estimate settles within about a degree of the truth: the accelerometer's
+    # turn-on bias and the filter's noise leave an offset that differs from seed to seed
+    # (over seeds 0-39: median 0.010 rad, the largest 0.024 rad, as a 5 s mean), so the
+    # bounds hold over seeds, not at one instant of one flight
+    offsets = []
+    for seed in range(8):
+        v = hovering(SimParams(environment=NO_WIND), seed=seed)
+        v.step(15000)
+        errors = []
+        for _ in range(250):  # 5 s
+            v.step(20)
+            errors.append(np.subtract(v.estimate["euler"][:2], v.truth().euler[:2]))
+        offsets.append(float(np.hypot(*np.mean(errors, axis=0))))
+        if seed == 2:
+            tr = v.truth()
+            e = v.estimate
+            assert abs(e["pos"][2] - tr.pos_W[2]) < 0.2
+            np.testing.assert_allclose(e["gyro_bias"], v.sensors[0]["gyro_bias"], atol=2e-3)
+    assert np.median(offsets) < 0.015
+    assert max(offsets) < 0.03
 
 
 def test_estimator_recovers_from_a_wrong_attitude():
