@@ -129,8 +129,6 @@ def interrupted(command: str, made: list[Path]) -> None:
     """Ctrl-C: stop the workers and leave now. Not through KeyboardInterrupt: a process
     pool interrupted while it starts or while its queue is full can hang in its own
     clean-up at exit (seen in CI), and a sweep has nothing to save until it is done."""
-    for child in multiprocessing.active_children():
-        child.kill()
     for directory in made:
         with contextlib.suppress(OSError):
             directory.rmdir()  # only if nothing was written in it
@@ -139,7 +137,34 @@ def interrupted(command: str, made: list[Path]) -> None:
     sys.stdout.flush()
     sys.stderr.write(f"groundstation {command}: interrupted; nothing written\n")
     sys.stderr.flush()
+    # the pool's own thread starts a worker in place of each one that dies, and that one,
+    # its parent gone, prints a traceback on the terminal: so every worker is found while
+    # all are alive (what reads files or waits gives up the GIL to that thread), then all
+    # are killed with nothing in between that gives it up
+    from multiprocessing import resource_tracker
+
+    tracker = getattr(resource_tracker._resource_tracker, "_pid", None)
+    children = multiprocessing.active_children()
+    forked = [pid for pid in _child_pids() if pid != tracker]  # one just started, too
+    sys.setswitchinterval(60.0)
+    for child in children:
+        child.kill()
+    for pid in forked:
+        with contextlib.suppress(OSError):
+            os.kill(pid, signal.SIGKILL)
     os._exit(EXIT_INTERRUPTED)
+
+
+def _child_pids() -> list[int]:
+    """The processes this one started that are still there (Linux's /proc; none elsewhere)."""
+    me = os.getpid()
+    pids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        with contextlib.suppress(OSError, ValueError, IndexError):
+            # the fourth field, after the command name in parentheses (which may hold spaces)
+            if int(stat.read_text().rsplit(")", 1)[1].split()[1]) == me:
+                pids.append(int(stat.parent.name))
+    return pids
 
 
 def _sweep(args: argparse.Namespace, made: list[Path]) -> int:
