@@ -31,7 +31,7 @@ from sim.reduced import DELAY_LEN, NR, R_ATT, R_GROUND, R_POS, ReducedParams
 from sim.rotation import euler_from_quat, quat_from_euler
 from sim.sensors.delay import history_fill
 from sim.sensors.readings import SENSOR_DTYPE
-from sim.setpoint import as_setpoint, empty_setpoint
+from sim.setpoint import empty_setpoint, setpoint_bytes
 from sim.step import StepArrays, run_steps
 
 __all__ = ["DT", "SimVehicle", "TrueState", "compile_kernels"]
@@ -86,6 +86,7 @@ class SimVehicle:
             raise ValueError(f"model must be 'full' or 'reduced', not {model!r}")
         self.params = params or SimParams()
         self.model: Model = model
+        self._reduced = model == "reduced"
         self.seed = int(seed)
         self.reduced_params = reduced_params or ReducedParams()
         self.step_index = 0
@@ -118,6 +119,7 @@ class SimVehicle:
         """The vehicle's rows of its tile: the state, then the physics' inputs."""
         self.x, self.rstate = self._rows[:NX], a.rstate[0]
         self.sensors, self.est, self.ctrl, self.setpoint = a.sensors, a.est, a.ctrl, a.setpoint
+        self._setpoint_bytes = self.setpoint.data.cast("B")
         a.noise[0]["state"] = [streams[name].kernel_state() for name in STREAMS]
         if env.wind:
             self._rows[WIND_W : WIND_W + 3] = env.wind_mean
@@ -201,7 +203,7 @@ class SimVehicle:
 
     def set_setpoint(self, sp: np.ndarray) -> None:
         """Use setpoint `sp` (a `sim.setpoint` record array) from the next step on."""
-        self.setpoint[0] = as_setpoint(sp)
+        self._setpoint_bytes[:] = setpoint_bytes(sp)
 
     # -- stepping -----------------------------------------------------------------------
 
@@ -215,20 +217,18 @@ class SimVehicle:
         """`run_steps` compiled for this vehicle's arguments, called with no dispatch."""
         return entry_point(run_steps, 0, 0, DT, False, self._kernel_arrays, 0)
 
-    def _run(self, n: int) -> None:
-        # at 50 Hz the Python around the kernel costs as much as a third of its work: nothing
-        # here that can be done once
-        reduced = self.model == "reduced"
-        self.step_index = self._run_steps(n, self.step_index, DT, reduced, self._kernel_arrays, 0)
-
     def step(self, n: int = 1) -> None:
         """Advance `n` control steps (n ms)."""
+        # at 50 Hz the Python around the kernel costs as much as a third of its work: nothing
+        # here that can be done once, not even a call of a method of its own
         if n > 0:
-            self._run(n)
+            self.step_index = self._run_steps(
+                n, self.step_index, DT, self._reduced, self._kernel_arrays, 0
+            )
 
     def warm_up(self) -> None:
         """Compile (first run) or load the kernels now rather than at the first step."""
-        self._run(0)
+        self._run_steps(0, self.step_index, DT, self._reduced, self._kernel_arrays, 0)
 
     # -- what the vehicle believes, and the truth ---------------------------------------
 
