@@ -14,8 +14,6 @@ zero and the surface is the speed error alone.
 
 from __future__ import annotations
 
-import math
-
 from sim.control.control_math import clamp, sat, sign
 from sim.jit import Record, kernel
 
@@ -27,16 +25,16 @@ def altitude_smc(
     zdd_r: float,
     z: float,
     zd: float,
-    roll: float,
-    pitch: float,
+    tilt: float,
     mass: float,
     g: float,
     cg: Record,
     cos_tilt_max: float,
     use_height: bool,
 ) -> tuple[float, float]:
-    """(U1 [N], s1 [m/s]) for reference (z_r, z_r_dot, z_r_ddot) and estimate (z, z_dot);
-    the tilt compensation stops at `cos_tilt_max`, the cosine of `cg.tilt_max_deg`."""
+    """(U1 [N], s1 [m/s]) for reference (z_r, z_r_dot, z_r_ddot) and estimate (z, z_dot),
+    `tilt` cos(phi) cos(theta); the tilt compensation stops at `cos_tilt_max`, the cosine of
+    `cg.tilt_max_deg`."""
     e2 = zd_r - zd
     lead = 0.0
     lead_dot = 0.0
@@ -50,5 +48,4 @@ def altitude_smc(
     shape = sign(s1) if cg.alt_pure_sign != 0.0 else sat(s1 / cg.alt_phi)
     reach = cg.alt_eps * shape
     acc = clamp(lead_dot + zdd_r + reach + cg.alt_k1 * s1, -g, cg.acc_z_max)
-    tilt = max(math.cos(roll) * math.cos(pitch), cos_tilt_max)
-    return mass * (acc + g) / tilt, s1
+    return mass * (acc + g) / max(tilt, cos_tilt_max), s1

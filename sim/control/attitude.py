@@ -17,14 +17,21 @@ from sim.rotation import wrap_pi
 
 
 @kernel
-def attitude_control(att_sp: np.ndarray, att: np.ndarray, cg: Record, rate_sp: np.ndarray) -> None:
+def attitude_control(
+    att_sp: np.ndarray,
+    att: np.ndarray,
+    cr: float,
+    cp: float,
+    cg: Record,
+    rate_sp: np.ndarray,
+) -> None:
     """Write body-rate setpoints for Euler setpoint `att_sp` and estimate `att` (roll, pitch,
-    yaw) [rad]."""
+    yaw) [rad]; `cr`, `cp` are cos(roll) and cos(pitch), which the cascade takes once for
+    this loop and the altitude's."""
     droll = cg.att_p * (att_sp[0] - att[0])
     dpitch = cg.att_p * (att_sp[1] - att[1])
     dyaw = cg.yaw_p * wrap_pi(att_sp[2] - att[2])
-    sr, cr = math.sin(att[0]), math.cos(att[0])
-    sp, cp = math.sin(att[1]), math.cos(att[1])
+    sr, sp = math.sin(att[0]), math.sin(att[1])
     rmax = math.radians(cg.rate_max_deg)
     ymax = math.radians(cg.yaw_rate_max_deg)
     dyaw = clamp(dyaw, -ymax, ymax)

@@ -151,11 +151,13 @@ def _local(
     e: Record,
     cg: Record,
     lim: tuple[float, float, float],
+    tilt: float,
     mass: float,
     g: float,
     dt: float,
 ) -> None:
-    """Position / velocity / acceleration control, per axis by what the setpoint sets."""
+    """Position / velocity / acceleration control, per axis by what the setpoint sets;
+    `tilt` is cos(roll) cos(pitch) of the estimate."""
     v0, v1 = _speed_sp(c, sp, e, cg, 0, dt), _speed_sp(c, sp, e, cg, 1, dt)
     vx, vy = limit_norm2(v0, v1, cg.vel_xy_max)
     if math.isfinite(vx):
@@ -184,8 +186,7 @@ def _local(
         and not math.isfinite(sp.vel[2])
         and math.isfinite(sp.acc[2])
     ):
-        tilt_c = max(math.cos(e.euler[0]) * math.cos(e.euler[1]), 0.5)
-        c.thrust = mass * (clamp(zdd_r, -g, cg.acc_z_max) + g) / tilt_c
+        c.thrust = mass * (clamp(zdd_r, -g, cg.acc_z_max) + g) / max(tilt, 0.5)
         c.s1 = 0.0
         c.vel_sp[2] = np.nan
     else:
@@ -195,8 +196,7 @@ def _local(
             zdd_r,
             e.pos[2],
             e.vel[2],
-            e.euler[0],
-            e.euler[1],
+            tilt,
             mass,
             g,
             cg,
@@ -270,7 +270,9 @@ def cascade_step(
         c.att_sp[0], c.att_sp[1], c.att_sp[2] = r, p, y
         c.thrust = clamp(sp.thrust, 0.0, 1.0) * u1_max
         c.vel_sp[:] = np.nan
-        attitude_control(c.att_sp, e.euler, cg, c.rate_sp)
+        attitude_control(
+            c.att_sp, e.euler, math.cos(e.euler[0]), math.cos(e.euler[1]), cg, c.rate_sp
+        )
     elif sp.kind == KIND_RATES:
         rmax = math.radians(cg.rate_max_deg)
         ymax = math.radians(cg.yaw_rate_max_deg)
@@ -281,8 +283,11 @@ def cascade_step(
         c.thrust = clamp(sp.thrust, 0.0, 1.0) * u1_max
         c.vel_sp[:] = np.nan
     else:
-        _local(c, sp, e, cg, lim, mass, g, dt)
-        attitude_control(c.att_sp, e.euler, cg, c.rate_sp)
+        # the attitude's cosines, for the altitude's tilt compensation and the attitude
+        # loop's kinematics: taken once (the estimate does not change in between)
+        cr, cp = math.cos(e.euler[0]), math.cos(e.euler[1])
+        _local(c, sp, e, cg, lim, cr * cp, mass, g, dt)
+        attitude_control(c.att_sp, e.euler, cr, cp, cg, c.rate_sp)
     c.thrust = clamp(c.thrust, 0.0, u1_max)
     rate_control(c.rate_sp, e.omega, cg, c.u)
     _land_detector(c, e, hover, dt)

@@ -129,7 +129,9 @@ def test_attitude_loop_step_is_first_order_at_12_rad_s():
     a = math.exp(-DT / 0.001)
     ys = []
     for _ in range(1000):
-        attitude_control(np.array([0.1, 0.0, 0.0]), att, G, rate_sp)
+        attitude_control(
+            np.array([0.1, 0.0, 0.0]), att, math.cos(att[0]), math.cos(att[1]), G, rate_sp
+        )
         rate_control(rate_sp, rate, G, u)
         acc = 19.0 * u[0] + (acc - 19.0 * u[0]) * a
         rate[0] += acc * DT
@@ -269,7 +271,7 @@ def smc_step(cg: ControllerGains, target: float, seconds: float = 15.0):
     z = zd = 0.0
     zs, us, ss = [], [], []
     for _ in range(int(seconds / DT)):
-        u1, s1 = altitude_smc(target, 0.0, 0.0, z, zd, 0.0, 0.0, m, g, rec, cos_tilt_max, True)
+        u1, s1 = altitude_smc(target, 0.0, 0.0, z, zd, 1.0, m, g, rec, cos_tilt_max, True)
         zd += DT * (u1 / m - g)
         z += DT * zd
         zs.append(z)
@@ -301,7 +303,9 @@ def test_boundary_layer_removes_the_chattering_of_sgn():
 def test_altitude_smc_compensates_tilt():
     rec = to_record(ControllerGains())[0]
     c = math.cos(math.radians(rec.tilt_max_deg))
-    level = altitude_smc(3.0, 0.0, 0.0, 3.0, 0.0, 0.0, 0.0, 0.5, 9.81, rec, c, True)[0]
-    tilted = altitude_smc(3.0, 0.0, 0.0, 3.0, 0.0, 0.2, 0.1, 0.5, 9.81, rec, c, True)[0]
+    level = altitude_smc(3.0, 0.0, 0.0, 3.0, 0.0, 1.0, 0.5, 9.81, rec, c, True)[0]
+    tilted = altitude_smc(
+        3.0, 0.0, 0.0, 3.0, 0.0, math.cos(0.2) * math.cos(0.1), 0.5, 9.81, rec, c, True
+    )[0]
     assert level == pytest.approx(0.5 * 9.81)
     assert tilted == pytest.approx(0.5 * 9.81 / (math.cos(0.2) * math.cos(0.1)))
