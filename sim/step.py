@@ -70,18 +70,13 @@ class StepArrays(NamedTuple):
     """The reduced model's speed delay line, (N, DELAY_LEN, 2)."""
     noise: np.ndarray
     """The noise streams' generators and rows (`sim.noise`'s record)."""
-    vehicle_params: np.ndarray
-    """The airframe (`sim.params.VehicleParams`' record)."""
-    sensor_params: np.ndarray
-    """The sensors' rates, latencies and noise (`sim.params.SensorParams`' record)."""
-    environment: np.ndarray
-    """Gravity, air and wind (`sim.params.EnvironmentParams`' record)."""
-    controller_gains: np.ndarray
-    """The cascade's gains and limits (`sim.gains.ControllerGains`' record)."""
-    estimator_gains: np.ndarray
-    """The estimator's gains (`sim.gains.EstimatorGains`' record)."""
-    reduced_params: np.ndarray
-    """The identified model's constants (`sim.reduced.ReducedParams`' record)."""
+    params: np.ndarray
+    """The parameters, a record of records (one array, not six: a call unboxes each array
+    it is given, about 30 ns apiece): `vehicle` (the airframe, `sim.params.VehicleParams`),
+    `sensors` (their rates, latencies and noise, `sim.params.SensorParams`), `environment`
+    (gravity, air and wind, `sim.params.EnvironmentParams`), `controller` (the cascade's
+    gains and limits, `sim.gains.ControllerGains`), `estimator` (`sim.gains.EstimatorGains`)
+    and `reduced` (the identified model's constants, `sim.reduced.ReducedParams`)."""
 
 
 @kernel
@@ -157,9 +152,10 @@ def _control_step(
 @kernel
 def _reduced_steps(n: int, a: StepArrays, i: int, dt: float) -> None:
     """n steps of vehicle i of the reduced model: its cascade and its identified loop."""
-    e, c, sp, cg = a.est[i], a.ctrl[i], a.setpoint[i], a.controller_gains[i]
-    vp, rp = a.vehicle_params[i], a.reduced_params[i]
-    g = a.environment[i].gravity
+    p = a.params[i]
+    e, c, sp, cg = a.est[i], a.ctrl[i], a.setpoint[i], p.controller
+    vp, rp = p.vehicle, p.reduced
+    g = p.environment.gravity
     mass = vp.mass + vp.payload_mass
     rstate, rdelay = a.rstate[i], a.rdelay[i]
     lim = cascade_limits(cg)
@@ -207,24 +203,23 @@ def run_steps(
     # One vehicle's rows at a time in a scratch array made once: a view made in the loop
     # costs a reference count, more than copying the rows in and out.
     X, sensors, est, ctrl, noise = a.x[tile], a.sensors, a.est, a.ctrl, a.noise
-    setpoint = a.setpoint
-    vparams, sparams, envs = a.vehicle_params, a.sensor_params, a.environment
-    cgains, egains = a.controller_gains, a.estimator_gains
+    setpoint, params = a.setpoint, a.params
     x = np.empty(TILE_ROWS)
     rotor_cmd, wind = x[ROTOR_CMD : ROTOR_CMD + 4], x[WIND_W : WIND_W + 3]
     gust = x[GUST_W : GUST_W + 3]
     # what each vehicle takes from its parameters by transcendental functions, once a call
     limits, decays = np.empty((count, 3)), np.empty((count, 2))
     for lane in range(count):
-        i = first + lane
-        load_constants(X, lane, vparams[i], envs[i], dt)
-        limits[lane, 0], limits[lane, 1], limits[lane, 2] = cascade_limits(cgains[i])
-        decays[lane, 0], decays[lane, 1] = gust_decay(envs[i], dt)
+        p = params[first + lane]
+        load_constants(X, lane, p.vehicle, p.environment, dt)
+        limits[lane, 0], limits[lane, 1], limits[lane, 2] = cascade_limits(p.controller)
+        decays[lane, 0], decays[lane, 1] = gust_decay(p.environment, dt)
     for j in range(n):
         k = k0 + j
         for lane in range(count):
             _load(x, X, lane, 0, NX)
             i = first + lane
+            p = params[i]
             _control_step(
                 k,
                 x,
@@ -234,12 +229,12 @@ def run_steps(
                 ctrl[i],
                 setpoint[i],
                 noise[i],
-                vparams[i],
-                sparams[i],
-                envs[i],
-                cgains[i],
+                p.vehicle,
+                p.sensors,
+                p.environment,
+                p.controller,
                 (limits[lane, 0], limits[lane, 1], limits[lane, 2]),
-                egains[i],
+                p.estimator,
                 dt,
             )
             _store(x, X, lane, ROTOR_CMD, 4)
@@ -248,7 +243,8 @@ def run_steps(
             i = first + lane
             _load(x, X, lane, POS, 6)  # for the history
             _load(x, X, lane, WIND_W, 6)  # and the wind's rows
-            wind_step(gust, envs[i], noise[i].wind, (decays[lane, 0], decays[lane, 1]), wind)
+            env = params[i].environment
+            wind_step(gust, env, noise[i].wind, (decays[lane, 0], decays[lane, 1]), wind)
             history_push(sensors[i], x)
             _store(x, X, lane, WIND_W, 6)
     return k0 + n

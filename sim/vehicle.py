@@ -19,7 +19,7 @@ from typing import Literal
 
 import numpy as np
 
-from common.param_schema import to_record
+from common.param_schema import record_dtype, to_record
 from sim.control.cascade import CTRL_DTYPE, thrust_max
 from sim.dynamics.integrate import LANES, ROTOR_CMD, TILE_ROWS, WIND_W
 from sim.dynamics.rigid_body import NX, OMEGA, ON_GROUND, POS, QUAT, ROTOR, VEL
@@ -110,7 +110,7 @@ class SimVehicle:
             rstate=np.zeros((1, NR)),
             rdelay=np.zeros((1, DELAY_LEN, 2)),
             noise=kernel_records(np.zeros(1, NOISE_DTYPE)),
-            **self._param_records(),
+            params=self._param_records(),
         )
         """The kernel's arrays, this vehicle their one row (and the first lane of one tile)."""
         self._kernel_arrays = tuple(self.arrays)
@@ -129,17 +129,22 @@ class SimVehicle:
 
     # -- set-up -------------------------------------------------------------------------
 
-    def _param_records(self) -> dict[str, np.ndarray]:
-        """The parameters' records, by their `StepArrays` names."""
+    def _param_records(self) -> np.ndarray:
+        """The parameters' records, one record of them by the sections' names."""
         p = self.params
-        return {
-            "vehicle_params": kernel_records(to_record(p.vehicle)),
-            "sensor_params": kernel_records(to_record(p.sensors)),
-            "environment": kernel_records(to_record(p.environment)),
-            "controller_gains": kernel_records(to_record(p.controller)),
-            "estimator_gains": kernel_records(to_record(p.estimator)),
-            "reduced_params": kernel_records(to_record(self.reduced_params)),
+        sections = {
+            "vehicle": p.vehicle,
+            "sensors": p.sensors,
+            "environment": p.environment,
+            "controller": p.controller,
+            "estimator": p.estimator,
+            "reduced": self.reduced_params,
         }
+        dtype = [(name, record_dtype(type(obj))) for name, obj in sections.items()]
+        records = np.zeros(1, np.dtype(dtype, align=True))
+        for name, obj in sections.items():
+            records[0][name] = to_record(obj)[0]
+        return kernel_records(records)
 
     def _place(self, pos: np.ndarray, yaw: float, airborne: bool) -> None:
         x = self.x
@@ -178,7 +183,7 @@ class SimVehicle:
         A parameter that switches a noise stream on or off takes effect on the next vehicle.
         """
         self.params = params
-        self.arrays = self.arrays._replace(**self._param_records())
+        self.arrays = self.arrays._replace(params=self._param_records())
         self._kernel_arrays = tuple(self.arrays)
 
     # -- commands -----------------------------------------------------------------------
@@ -277,7 +282,7 @@ class SimVehicle:
     @property
     def thrust_max(self) -> float:
         """Largest collective thrust [N]."""
-        return float(thrust_max(self.arrays.vehicle_params[0]))
+        return float(thrust_max(self.arrays.params[0]["vehicle"]))
 
 
 def compile_kernels(say: Callable[[str], None]) -> None:

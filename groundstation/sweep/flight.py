@@ -28,9 +28,9 @@ if TYPE_CHECKING:
 
 __all__ = ["RunRecord", "Task", "fly_recorded", "fly_task"]
 
-GAINS = {"controller": "controller_gains", "estimator": "estimator_gains"}
-"""The kernel's records that a mission's [params] can reach (MAVLink names are given to the
-gains and the commander's settings only), by their parameter sections."""
+GAINS = ("controller", "estimator")
+"""The parameter sections of the kernel's records that a mission's [params] can reach
+(MAVLink names are given to the gains and the commander's settings only)."""
 
 
 @dataclass(frozen=True)
@@ -123,9 +123,10 @@ class _Flight:
         from common.param_schema import to_record  # noqa: PLC0415
 
         for i, (booted, flown, _) in enumerate(self.params):
-            for section, name in GAINS.items():
+            for section in GAINS:
                 if getattr(booted, section) != getattr(flown, section):
-                    getattr(self.batch.arrays, name)[i] = to_record(getattr(flown, section))[0]
+                    record = to_record(getattr(flown, section))[0]
+                    self.batch.arrays.params[i][section] = record
 
     def series(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Vehicle i's samples on its path: time since the path began [s], position from
