@@ -85,6 +85,17 @@ def period_steps(rate_hz: float, dt: float) -> int:
     return max(1, int(round(1.0 / (rate_hz * dt))))
 
 
+@kernel
+def sensor_periods(snp: Record, dt: float) -> tuple[int, int, int]:
+    """The barometer's, the magnetometer's and the GPS's sample periods in control steps.
+    Taken once per call of the 1 kHz loop, not at every step (three divisions)."""
+    return (
+        period_steps(snp.baro_rate, dt),
+        period_steps(snp.mag_rate, dt),
+        period_steps(snp.gps_rate, dt),
+    )
+
+
 @inline_kernel
 def sample_sensors(
     k: int,
@@ -93,21 +104,21 @@ def sample_sensors(
     snp: Record,
     env: Record,
     dt: float,
+    every: tuple[int, int, int],
     n_imu: np.ndarray,
     n_baro: np.ndarray,
     n_mag: np.ndarray,
     n_gps: np.ndarray,
 ) -> None:
-    """Take the samples due at step `k` (noise rows for this step)."""
+    """Take the samples due at step `k` (noise rows for this step; `every` the
+    `sensor_periods`)."""
     imu_sample(s, x, snp, env, n_imu)
-    baro_every = period_steps(snp.baro_rate, dt)
-    if k % baro_every == 0:
-        baro_sample(s, snp, baro_every * dt, int(round(snp.baro_latency / dt)), n_baro)
-    if k % period_steps(snp.mag_rate, dt) == 0:
+    if k % every[0] == 0:
+        baro_sample(s, snp, every[0] * dt, int(round(snp.baro_latency / dt)), n_baro)
+    if k % every[1] == 0:
         mag_sample(s, x, snp, env, n_mag)
-    gps_every = period_steps(snp.gps_rate, dt)
-    if k % gps_every == 0:
-        gps_sample(s, snp, gps_every * dt, int(round(snp.gps_latency / dt)), n_gps)
+    if k % every[2] == 0:
+        gps_sample(s, snp, every[2] * dt, int(round(snp.gps_latency / dt)), n_gps)
 
 
 @kernel
@@ -126,13 +137,14 @@ def _control_step(
     cg: Record,
     lim: tuple[float, float, float],
     eg: Record,
+    every: tuple[int, int, int],
     dt: float,
 ) -> None:
     """Step k of one vehicle of the full model up to its rotor commands: its sensors (with
-    their noise), estimator, cascade (`lim` its `cascade_limits`) and mixer; `x` is its rows
-    of its tile, the rest its records."""
+    their noise, `every` their `sensor_periods`), estimator, cascade (`lim` its
+    `cascade_limits`) and mixer; `x` is its rows of its tile, the rest its records."""
     draw(noise)
-    sample_sensors(k, x, s, snp, env, dt, noise.imu, noise.baro, noise.mag, noise.gps)
+    sample_sensors(k, x, s, snp, env, dt, every, noise.imu, noise.baro, noise.mag, noise.gps)
     estimator_update(e, s, eg, env, dt)
     cascade_step(c, sp, e, cg, lim, vp, env.gravity, dt)
     if c.armed != 0.0:
@@ -207,13 +219,16 @@ def run_steps(
     x = np.empty(TILE_ROWS)
     rotor_cmd, wind = x[ROTOR_CMD : ROTOR_CMD + 4], x[WIND_W : WIND_W + 3]
     gust = x[GUST_W : GUST_W + 3]
-    # what each vehicle takes from its parameters by transcendental functions, once a call
+    # what each vehicle takes from its parameters by divisions and transcendental functions,
+    # once a call
     limits, decays = np.empty((count, 3)), np.empty((count, 2))
+    periods = np.empty((count, 3), np.int64)
     for lane in range(count):
         p = params[first + lane]
         load_constants(X, lane, p.vehicle, p.environment, dt)
         limits[lane, 0], limits[lane, 1], limits[lane, 2] = cascade_limits(p.controller)
         decays[lane, 0], decays[lane, 1] = gust_decay(p.environment, dt)
+        periods[lane, 0], periods[lane, 1], periods[lane, 2] = sensor_periods(p.sensors, dt)
     for j in range(n):
         k = k0 + j
         for lane in range(count):
@@ -235,6 +250,7 @@ def run_steps(
                 p.controller,
                 (limits[lane, 0], limits[lane, 1], limits[lane, 2]),
                 p.estimator,
+                (periods[lane, 0], periods[lane, 1], periods[lane, 2]),
                 dt,
             )
             _store(x, X, lane, ROTOR_CMD, 4)
