@@ -78,7 +78,8 @@ class VehicleBatch:
         self.arrays = StepArrays(**arrays)
         """The kernel's arrays, a row per vehicle in the order given (and x a tile per row)."""
         a = self.arrays
-        self.sensors, self.est, self.ctrl, self.setpoint = a.sensors, a.est, a.ctrl, a.setpoint
+        self.sensors, self.est, self.ctrl = (a.state[f] for f in ("sensors", "est", "ctrl"))
+        self.setpoint = a.setpoint
 
     @property
     def x(self) -> np.ndarray:

@@ -22,7 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from sim.control.cascade import cascade_limits, cascade_step
+from sim.control.cascade import CTRL_DTYPE, cascade_limits, cascade_step
 from sim.dynamics.aero import gust_decay, wind_step
 from sim.dynamics.integrate import (
     GUST_W,
@@ -35,15 +35,22 @@ from sim.dynamics.integrate import (
 )
 from sim.dynamics.motors import mix
 from sim.dynamics.rigid_body import NX, POS
-from sim.estimator import estimator_update
+from sim.estimator import EST_DTYPE, estimator_update
 from sim.jit import Record, inline_kernel, kernel
-from sim.noise import draw
+from sim.noise import NOISE_DTYPE, draw
 from sim.reduced import reduced_step
 from sim.sensors.baro import baro_sample
 from sim.sensors.delay import history_push
 from sim.sensors.gps import gps_sample
 from sim.sensors.imu import imu_sample
 from sim.sensors.mag import mag_sample
+from sim.sensors.readings import SENSOR_DTYPE
+
+STATE_DTYPE = np.dtype(
+    [("sensors", SENSOR_DTYPE), ("est", EST_DTYPE), ("ctrl", CTRL_DTYPE), ("noise", NOISE_DTYPE)],
+    align=True,
+)
+"""A vehicle's onboard state: `StepArrays.state`'s record."""
 
 
 class StepArrays(NamedTuple):
@@ -56,20 +63,19 @@ class StepArrays(NamedTuple):
     x: np.ndarray
     """The full model's true state and the physics' inputs, a tile of `LANES` vehicles per
     row (`sim.dynamics.integrate`'s layout), (tiles, TILE_ROWS * LANES)."""
-    sensors: np.ndarray
-    """The sensors' readings and internal state (`sim.sensors.readings`)."""
-    est: np.ndarray
-    """The onboard estimate (`sim.estimator`)."""
-    ctrl: np.ndarray
-    """The cascade's state and outputs, and the land detector (`sim.control.cascade`)."""
+    state: np.ndarray
+    """The onboard state, a record of records (`STATE_DTYPE`; one array, not four: a call
+    unboxes each array it is given, about 30 ns apiece): `sensors` (their readings and
+    internal state, `sim.sensors.readings`), `est` (the onboard estimate, `sim.estimator`),
+    `ctrl` (the cascade's state and outputs, and the land detector, `sim.control.cascade`)
+    and `noise` (the noise streams' generators and rows, `sim.noise`)."""
     setpoint: np.ndarray
-    """What the cascade is asked to do (`sim.setpoint`)."""
+    """What the cascade is asked to do (`sim.setpoint`; an array of its own, contiguous, for
+    `sim.vehicle.SimVehicle.set_setpoint`'s copy of its bytes)."""
     rstate: np.ndarray
     """The reduced model's state (`sim.reduced`'s layout)."""
     rdelay: np.ndarray
     """The reduced model's speed delay line, (N, DELAY_LEN, 2)."""
-    noise: np.ndarray
-    """The noise streams' generators and rows (`sim.noise`'s record)."""
     params: np.ndarray
     """The parameters, a record of records (one array, not six: a call unboxes each array
     it is given, about 30 ns apiece): `vehicle` (the airframe, `sim.params.VehicleParams`),
@@ -164,8 +170,8 @@ def _control_step(
 @kernel
 def _reduced_steps(n: int, a: StepArrays, i: int, dt: float) -> None:
     """n steps of vehicle i of the reduced model: its cascade and its identified loop."""
-    p = a.params[i]
-    e, c, sp, cg = a.est[i], a.ctrl[i], a.setpoint[i], p.controller
+    p, st = a.params[i], a.state[i]
+    e, c, sp, cg = st.est, st.ctrl, a.setpoint[i], p.controller
     vp, rp = p.vehicle, p.reduced
     g = p.environment.gravity
     mass = vp.mass + vp.payload_mass
@@ -207,15 +213,14 @@ def run_steps(
     call."""
     a = StepArrays(*arrays)
     first = tile * LANES
-    count = min(LANES, a.est.shape[0] - first)
+    count = min(LANES, a.state.shape[0] - first)
     if reduced:  # no physics to share: each vehicle on its own
         for lane in range(count):
             _reduced_steps(n, a, first + lane, dt)
         return k0 + n
     # One vehicle's rows at a time in a scratch array made once: a view made in the loop
     # costs a reference count, more than copying the rows in and out.
-    X, sensors, est, ctrl, noise = a.x[tile], a.sensors, a.est, a.ctrl, a.noise
-    setpoint, params = a.setpoint, a.params
+    X, state, setpoint, params = a.x[tile], a.state, a.setpoint, a.params
     x = np.empty(TILE_ROWS)
     rotor_cmd, wind = x[ROTOR_CMD : ROTOR_CMD + 4], x[WIND_W : WIND_W + 3]
     gust = x[GUST_W : GUST_W + 3]
@@ -234,16 +239,16 @@ def run_steps(
         for lane in range(count):
             _load(x, X, lane, 0, NX)
             i = first + lane
-            p = params[i]
+            p, st = params[i], state[i]
             _control_step(
                 k,
                 x,
                 rotor_cmd,
-                sensors[i],
-                est[i],
-                ctrl[i],
+                st.sensors,
+                st.est,
+                st.ctrl,
                 setpoint[i],
-                noise[i],
+                st.noise,
                 p.vehicle,
                 p.sensors,
                 p.environment,
@@ -259,8 +264,8 @@ def run_steps(
             i = first + lane
             _load(x, X, lane, POS, 6)  # for the history
             _load(x, X, lane, WIND_W, 6)  # and the wind's rows
-            env = params[i].environment
-            wind_step(gust, env, noise[i].wind, (decays[lane, 0], decays[lane, 1]), wind)
-            history_push(sensors[i], x)
+            env, st = params[i].environment, state[i]
+            wind_step(gust, env, st.noise.wind, (decays[lane, 0], decays[lane, 1]), wind)
+            history_push(st.sensors, x)
             _store(x, X, lane, WIND_W, 6)
     return k0 + n

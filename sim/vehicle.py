@@ -20,19 +20,17 @@ from typing import Literal
 import numpy as np
 
 from common.param_schema import record_dtype, to_record
-from sim.control.cascade import CTRL_DTYPE, thrust_max
+from sim.control.cascade import thrust_max
 from sim.dynamics.integrate import LANES, ROTOR_CMD, TILE_ROWS, WIND_W
 from sim.dynamics.rigid_body import NX, OMEGA, ON_GROUND, POS, QUAT, ROTOR, VEL
-from sim.estimator import EST_DTYPE
 from sim.jit import Record, cache_ready, entry_point, kernel_records
-from sim.noise import NOISE_DTYPE, STREAMS, NoiseStream
+from sim.noise import STREAMS, NoiseStream
 from sim.params import SimParams
 from sim.reduced import DELAY_LEN, NR, R_ATT, R_GROUND, R_POS, ReducedParams
 from sim.rotation import euler_from_quat, quat_from_euler
 from sim.sensors.delay import history_fill
-from sim.sensors.readings import SENSOR_DTYPE
 from sim.setpoint import empty_setpoint, setpoint_bytes
-from sim.step import StepArrays, run_steps
+from sim.step import STATE_DTYPE, StepArrays, run_steps
 
 __all__ = ["DT", "SimVehicle", "TrueState", "compile_kernels"]
 
@@ -103,13 +101,10 @@ class SimVehicle:
         bias = streams["imu"].initial(6)  # before the kernel takes the streams over
         self.arrays = StepArrays(
             x=np.zeros((1, TILE_ROWS * LANES)),
-            sensors=kernel_records(np.zeros(1, SENSOR_DTYPE)),
-            est=kernel_records(np.zeros(1, EST_DTYPE)),
-            ctrl=kernel_records(np.zeros(1, CTRL_DTYPE)),
+            state=kernel_records(np.zeros(1, STATE_DTYPE)),
             setpoint=kernel_records(empty_setpoint()),
             rstate=np.zeros((1, NR)),
             rdelay=np.zeros((1, DELAY_LEN, 2)),
-            noise=kernel_records(np.zeros(1, NOISE_DTYPE)),
             params=self._param_records(),
         )
         """The kernel's arrays, this vehicle their one row (and the first lane of one tile)."""
@@ -118,9 +113,10 @@ class SimVehicle:
         self._rows = a.x[0].reshape(TILE_ROWS, LANES)[:, 0]
         """The vehicle's rows of its tile: the state, then the physics' inputs."""
         self.x, self.rstate = self._rows[:NX], a.rstate[0]
-        self.sensors, self.est, self.ctrl, self.setpoint = a.sensors, a.est, a.ctrl, a.setpoint
+        self.sensors, self.est, self.ctrl = (a.state[f] for f in ("sensors", "est", "ctrl"))
+        self.setpoint = a.setpoint
         self._setpoint_bytes = self.setpoint.data.cast("B")
-        a.noise[0]["state"] = [streams[name].kernel_state() for name in STREAMS]
+        a.state[0]["noise"]["state"] = [streams[name].kernel_state() for name in STREAMS]
         if env.wind:
             self._rows[WIND_W : WIND_W + 3] = env.wind_mean
         self.sensors[0]["gyro_bias"] = bias[:3] * sens.gyro_bias_std
