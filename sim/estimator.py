@@ -20,7 +20,6 @@ import numpy as np
 
 from sim.jit import Record, kernel
 from sim.rotation import euler_from_quat, quat_from_euler, quat_normalize, rot_rows
-from sim.sensors.mag import field_W
 
 EST_DTYPE = np.dtype(
     [
@@ -41,8 +40,9 @@ EST_DTYPE = np.dtype(
 
 
 @kernel
-def estimator_init(e: Record, s: Record, env: Record) -> None:
-    """Start from the first readings: tilt from gravity, heading from the field, fixes as is."""
+def estimator_init(e: Record, s: Record, field: tuple[float, float, float]) -> None:
+    """Start from the first readings: tilt from gravity, heading from the field (`field`, the
+    world's, `sim.sensors.mag.field_W`), fixes as is."""
     ax, ay, az = s.accel[0], s.accel[1], s.accel[2]
     roll = math.atan2(ay, az)
     pitch = math.atan2(-ax, math.sqrt(ay * ay + az * az))
@@ -50,7 +50,7 @@ def estimator_init(e: Record, s: Record, env: Record) -> None:
     R = rot_rows(q0)
     mx = R[0][0] * s.mag[0] + R[0][1] * s.mag[1] + R[0][2] * s.mag[2]
     my = R[1][0] * s.mag[0] + R[1][1] * s.mag[1] + R[1][2] * s.mag[2]
-    rx, ry, _ = field_W(env)
+    rx, ry = field[0], field[1]
     yaw = math.atan2(ry, rx) - math.atan2(my, mx)
     e.q[:] = quat_from_euler(roll, pitch, yaw)
     e.gyro_bias[:] = 0.0
@@ -69,7 +69,9 @@ def estimator_init(e: Record, s: Record, env: Record) -> None:
 
 
 @kernel
-def _attitude_update(e: Record, s: Record, eg: Record, env: Record, dt: float) -> None:
+def _attitude_update(
+    e: Record, s: Record, eg: Record, env: Record, field: tuple[float, float, float], dt: float
+) -> None:
     R = rot_rows(e.q)  # tuples: no array made
     ex = ey = ez = 0.0  # direction errors, body frame, each weighted by its gain
     bx = by = bz = 0.0  # the same, unweighted, for the bias integral
@@ -84,7 +86,7 @@ def _attitude_update(e: Record, s: Record, eg: Record, env: Record, dt: float) -
         bx, by, bz = cx, cy, cz
     mwx = R[0][0] * s.mag[0] + R[0][1] * s.mag[1] + R[0][2] * s.mag[2]
     mwy = R[1][0] * s.mag[0] + R[1][1] * s.mag[1] + R[1][2] * s.mag[2]
-    rx, ry, _ = field_W(env)
+    rx, ry = field[0], field[1]
     nm = math.sqrt(mwx * mwx + mwy * mwy)
     nr = math.sqrt(rx * rx + ry * ry)
     if nm > 1e-6 and nr > 1e-6:
@@ -114,12 +116,16 @@ def _attitude_update(e: Record, s: Record, eg: Record, env: Record, dt: float) -
 
 
 @kernel
-def estimator_update(e: Record, s: Record, eg: Record, env: Record, dt: float) -> None:
-    """One estimator step on the current sensor record."""
+def estimator_update(
+    e: Record, s: Record, eg: Record, env: Record, field: tuple[float, float, float], dt: float
+) -> None:
+    """One estimator step on the current sensor record; `field` is the world's magnetic field
+    (`sim.sensors.mag.field_W`, four trigonometric functions: taken once per call of the
+    1 kHz loop)."""
     if e.initialized == 0.0:
-        estimator_init(e, s, env)
+        estimator_init(e, s, field)
         return
-    _attitude_update(e, s, eg, env, dt)
+    _attitude_update(e, s, eg, env, field, dt)
     R = rot_rows(e.q)
     ax, ay, az = s.accel[0], s.accel[1], s.accel[2]
     acc_W = (

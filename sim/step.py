@@ -43,7 +43,7 @@ from sim.sensors.baro import baro_sample
 from sim.sensors.delay import history_push
 from sim.sensors.gps import gps_sample
 from sim.sensors.imu import imu_sample
-from sim.sensors.mag import mag_sample
+from sim.sensors.mag import field_W, mag_sample
 from sim.sensors.readings import SENSOR_DTYPE
 
 STATE_DTYPE = np.dtype(
@@ -111,18 +111,19 @@ def sample_sensors(
     env: Record,
     dt: float,
     every: tuple[int, int, int],
+    field: tuple[float, float, float],
     n_imu: np.ndarray,
     n_baro: np.ndarray,
     n_mag: np.ndarray,
     n_gps: np.ndarray,
 ) -> None:
     """Take the samples due at step `k` (noise rows for this step; `every` the
-    `sensor_periods`)."""
+    `sensor_periods`, `field` the world's magnetic field)."""
     imu_sample(s, x, snp, env, n_imu)
     if k % every[0] == 0:
         baro_sample(s, snp, every[0] * dt, int(round(snp.baro_latency / dt)), n_baro)
     if k % every[1] == 0:
-        mag_sample(s, x, snp, env, n_mag)
+        mag_sample(s, x, snp, field, n_mag)
     if k % every[2] == 0:
         gps_sample(s, snp, every[2] * dt, int(round(snp.gps_latency / dt)), n_gps)
 
@@ -144,14 +145,17 @@ def _control_step(
     lim: tuple[float, float, float],
     eg: Record,
     every: tuple[int, int, int],
+    field: tuple[float, float, float],
     dt: float,
 ) -> None:
     """Step k of one vehicle of the full model up to its rotor commands: its sensors (with
-    their noise, `every` their `sensor_periods`), estimator, cascade (`lim` its
-    `cascade_limits`) and mixer; `x` is its rows of its tile, the rest its records."""
+    their noise, `every` their `sensor_periods`), estimator (`field` the world's magnetic
+    field, `field_W`), cascade (`lim` its `cascade_limits`) and mixer; `x` is its rows of its
+    tile, the rest its records."""
     draw(noise)
-    sample_sensors(k, x, s, snp, env, dt, every, noise.imu, noise.baro, noise.mag, noise.gps)
-    estimator_update(e, s, eg, env, dt)
+    n = noise
+    sample_sensors(k, x, s, snp, env, dt, every, field, n.imu, n.baro, n.mag, n.gps)
+    estimator_update(e, s, eg, env, field, dt)
     cascade_step(c, sp, e, cg, lim, vp, env.gravity, dt)
     if c.armed != 0.0:
         ka = cg.rate_effectiveness
@@ -227,13 +231,14 @@ def run_steps(
     # what each vehicle takes from its parameters by divisions and transcendental functions,
     # once a call
     limits, decays = np.empty((count, 3)), np.empty((count, 2))
-    periods = np.empty((count, 3), np.int64)
+    periods, fields = np.empty((count, 3), np.int64), np.empty((count, 3))
     for lane in range(count):
         p = params[first + lane]
         load_constants(X, lane, p.vehicle, p.environment, dt)
         limits[lane, 0], limits[lane, 1], limits[lane, 2] = cascade_limits(p.controller)
         decays[lane, 0], decays[lane, 1] = gust_decay(p.environment, dt)
         periods[lane, 0], periods[lane, 1], periods[lane, 2] = sensor_periods(p.sensors, dt)
+        fields[lane, 0], fields[lane, 1], fields[lane, 2] = field_W(p.environment)
     for j in range(n):
         k = k0 + j
         for lane in range(count):
@@ -256,6 +261,7 @@ def run_steps(
                 (limits[lane, 0], limits[lane, 1], limits[lane, 2]),
                 p.estimator,
                 (periods[lane, 0], periods[lane, 1], periods[lane, 2]),
+                (fields[lane, 0], fields[lane, 1], fields[lane, 2]),
                 dt,
             )
             _store(x, X, lane, ROTOR_CMD, 4)

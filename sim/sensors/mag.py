@@ -20,10 +20,13 @@ def field_W(env: Record) -> tuple[float, float, float]:
 
 
 @kernel
-def mag_sample(s: Record, x: np.ndarray, sp: Record, env: Record, noise: np.ndarray) -> None:
-    """Take one magnetometer sample; `noise` holds three standard normal draws."""
+def mag_sample(
+    s: Record, x: np.ndarray, sp: Record, field: tuple[float, float, float], noise: np.ndarray
+) -> None:
+    """Take one magnetometer sample of the world's field `field` (`field_W`); `noise` holds
+    three standard normal draws."""
     R = rot_rows((x[QUAT], x[QUAT + 1], x[QUAT + 2], x[QUAT + 3]))  # no array made
-    mx, my, mz = field_W(env)
+    mx, my, mz = field
     on = sp.mag_noise
     for i in range(3):
         s.mag[i] = R[0][i] * mx + R[1][i] * my + R[2][i] * mz + on * sp.mag_noise_std * noise[i]
