@@ -19,7 +19,7 @@ import numpy as np
 from sim.dynamics.integrate import LANES, TILE_ROWS
 from sim.dynamics.rigid_body import NX
 from sim.jit import parallel_kernel
-from sim.setpoint import as_setpoint
+from sim.setpoint import SETPOINT_DTYPE, setpoint_bytes
 from sim.step import StepArrays, run_steps
 from sim.vehicle import DT, SimVehicle
 
@@ -80,6 +80,8 @@ class VehicleBatch:
         a = self.arrays
         self.sensors, self.est, self.ctrl = (a.state[f] for f in ("sensors", "est", "ctrl"))
         self.setpoint = a.setpoint
+        self._setpoint_rows = self.setpoint.view(np.float64).reshape(self.size, -1)
+        self._setpoint_bytes = self.setpoint.data.cast("B")
 
     @property
     def x(self) -> np.ndarray:
@@ -94,8 +96,13 @@ class VehicleBatch:
 
     def set_setpoint(self, sp: np.ndarray) -> None:
         """One setpoint for every vehicle (a one-element record array), or one per vehicle."""
-        rec = as_setpoint(sp) if len(sp) == 1 else sp
-        self.setpoint[:] = rec
+        # copied as float64 rows or as bytes: numpy's copy of records is five times as slow
+        if len(sp) == 1:
+            self._setpoint_rows[:] = np.frombuffer(setpoint_bytes(sp), np.float64)
+        elif sp.dtype == SETPOINT_DTYPE and sp.shape == self.setpoint.shape:
+            self._setpoint_bytes[:] = sp.tobytes()
+        else:
+            raise TypeError(f"expected one sim.setpoint record or {self.size}")
 
     def step(self, n: int = 1) -> None:
         """Advance every vehicle by `n` control steps (n ms)."""
