@@ -109,7 +109,7 @@ class SimVehicle:
         )
         """The kernel's arrays, this vehicle their one row (and the first lane of one tile)."""
         self._kernel_arrays = tuple(self.arrays)
-        a = self.arrays  # the row's own arrays, views (`update_params` replaces only records)
+        a = self.arrays  # the row's own arrays, views (`update_params` replaces only `params`)
         self._rows = a.x[0].reshape(TILE_ROWS, LANES)[:, 0]
         """The vehicle's rows of its tile: the state, then the physics' inputs."""
         self.x, self.rstate = self._rows[:NX], a.rstate[0]
