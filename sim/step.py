@@ -22,7 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from sim.control.cascade import cascade_limits, cascade_step
+from sim.control.cascade import CTRL_DTYPE, cascade_limits, cascade_step
 from sim.dynamics.aero import gust_decay, wind_step
 from sim.dynamics.integrate import (
     GUST_W,
@@ -35,15 +35,22 @@ from sim.dynamics.integrate import (
 )
 from sim.dynamics.motors import mix
 from sim.dynamics.rigid_body import NX, POS
-from sim.estimator import estimator_update
+from sim.estimator import EST_DTYPE, estimator_update
 from sim.jit import Record, inline_kernel, kernel
-from sim.noise import draw
+from sim.noise import NOISE_DTYPE, draw
 from sim.reduced import reduced_step
 from sim.sensors.baro import baro_sample
 from sim.sensors.delay import history_push
 from sim.sensors.gps import gps_sample
 from sim.sensors.imu import imu_sample
-from sim.sensors.mag import mag_sample
+from sim.sensors.mag import field_W, mag_sample
+from sim.sensors.readings import SENSOR_DTYPE
+
+STATE_DTYPE = np.dtype(
+    [("sensors", SENSOR_DTYPE), ("est", EST_DTYPE), ("ctrl", CTRL_DTYPE), ("noise", NOISE_DTYPE)],
+    align=True,
+)
+"""A vehicle's onboard state: `StepArrays.state`'s record."""
 
 
 class StepArrays(NamedTuple):
@@ -56,38 +63,43 @@ class StepArrays(NamedTuple):
     x: np.ndarray
     """The full model's true state and the physics' inputs, a tile of `LANES` vehicles per
     row (`sim.dynamics.integrate`'s layout), (tiles, TILE_ROWS * LANES)."""
-    sensors: np.ndarray
-    """The sensors' readings and internal state (`sim.sensors.readings`)."""
-    est: np.ndarray
-    """The onboard estimate (`sim.estimator`)."""
-    ctrl: np.ndarray
-    """The cascade's state and outputs, and the land detector (`sim.control.cascade`)."""
+    state: np.ndarray
+    """The onboard state, a record of records (`STATE_DTYPE`; one array, not four: a call
+    unboxes each array it is given, about 30 ns apiece): `sensors` (their readings and
+    internal state, `sim.sensors.readings`), `est` (the onboard estimate, `sim.estimator`),
+    `ctrl` (the cascade's state and outputs, and the land detector, `sim.control.cascade`)
+    and `noise` (the noise streams' generators and rows, `sim.noise`)."""
     setpoint: np.ndarray
-    """What the cascade is asked to do (`sim.setpoint`)."""
+    """What the cascade is asked to do (`sim.setpoint`; an array of its own, contiguous, for
+    `sim.vehicle.SimVehicle.set_setpoint`'s copy of its bytes)."""
     rstate: np.ndarray
     """The reduced model's state (`sim.reduced`'s layout)."""
     rdelay: np.ndarray
     """The reduced model's speed delay line, (N, DELAY_LEN, 2)."""
-    noise: np.ndarray
-    """The noise streams' generators and rows (`sim.noise`'s record)."""
-    vehicle_params: np.ndarray
-    """The airframe (`sim.params.VehicleParams`' record)."""
-    sensor_params: np.ndarray
-    """The sensors' rates, latencies and noise (`sim.params.SensorParams`' record)."""
-    environment: np.ndarray
-    """Gravity, air and wind (`sim.params.EnvironmentParams`' record)."""
-    controller_gains: np.ndarray
-    """The cascade's gains and limits (`sim.gains.ControllerGains`' record)."""
-    estimator_gains: np.ndarray
-    """The estimator's gains (`sim.gains.EstimatorGains`' record)."""
-    reduced_params: np.ndarray
-    """The identified model's constants (`sim.reduced.ReducedParams`' record)."""
+    params: np.ndarray
+    """The parameters, a record of records (one array, not six: a call unboxes each array
+    it is given, about 30 ns apiece): `vehicle` (the airframe, `sim.params.VehicleParams`),
+    `sensors` (their rates, latencies and noise, `sim.params.SensorParams`), `environment`
+    (gravity, air and wind, `sim.params.EnvironmentParams`), `controller` (the cascade's
+    gains and limits, `sim.gains.ControllerGains`), `estimator` (`sim.gains.EstimatorGains`)
+    and `reduced` (the identified model's constants, `sim.reduced.ReducedParams`)."""
 
 
 @kernel
 def period_steps(rate_hz: float, dt: float) -> int:
     """A sensor's sample period in control steps (at least one)."""
     return max(1, int(round(1.0 / (rate_hz * dt))))
+
+
+@kernel
+def sensor_periods(snp: Record, dt: float) -> tuple[int, int, int]:
+    """The barometer's, the magnetometer's and the GPS's sample periods in control steps.
+    Taken once per call of the 1 kHz loop, not at every step (three divisions)."""
+    return (
+        period_steps(snp.baro_rate, dt),
+        period_steps(snp.mag_rate, dt),
+        period_steps(snp.gps_rate, dt),
+    )
 
 
 @inline_kernel
@@ -98,21 +110,22 @@ def sample_sensors(
     snp: Record,
     env: Record,
     dt: float,
+    every: tuple[int, int, int],
+    field: tuple[float, float, float],
     n_imu: np.ndarray,
     n_baro: np.ndarray,
     n_mag: np.ndarray,
     n_gps: np.ndarray,
 ) -> None:
-    """Take the samples due at step `k` (noise rows for this step)."""
+    """Take the samples due at step `k` (noise rows for this step; `every` the
+    `sensor_periods`, `field` the world's magnetic field)."""
     imu_sample(s, x, snp, env, n_imu)
-    baro_every = period_steps(snp.baro_rate, dt)
-    if k % baro_every == 0:
-        baro_sample(s, snp, baro_every * dt, int(round(snp.baro_latency / dt)), n_baro)
-    if k % period_steps(snp.mag_rate, dt) == 0:
-        mag_sample(s, x, snp, env, n_mag)
-    gps_every = period_steps(snp.gps_rate, dt)
-    if k % gps_every == 0:
-        gps_sample(s, snp, gps_every * dt, int(round(snp.gps_latency / dt)), n_gps)
+    if k % every[0] == 0:
+        baro_sample(s, snp, every[0] * dt, int(round(snp.baro_latency / dt)), n_baro)
+    if k % every[1] == 0:
+        mag_sample(s, x, snp, field, n_mag)
+    if k % every[2] == 0:
+        gps_sample(s, snp, every[2] * dt, int(round(snp.gps_latency / dt)), n_gps)
 
 
 @kernel
@@ -131,14 +144,18 @@ def _control_step(
     cg: Record,
     lim: tuple[float, float, float],
     eg: Record,
+    every: tuple[int, int, int],
+    field: tuple[float, float, float],
     dt: float,
 ) -> None:
     """Step k of one vehicle of the full model up to its rotor commands: its sensors (with
-    their noise), estimator, cascade (`lim` its `cascade_limits`) and mixer; `x` is its rows
-    of its tile, the rest its records."""
+    their noise, `every` their `sensor_periods`), estimator (`field` the world's magnetic
+    field, `field_W`), cascade (`lim` its `cascade_limits`) and mixer; `x` is its rows of its
+    tile, the rest its records."""
     draw(noise)
-    sample_sensors(k, x, s, snp, env, dt, noise.imu, noise.baro, noise.mag, noise.gps)
-    estimator_update(e, s, eg, env, dt)
+    n = noise
+    sample_sensors(k, x, s, snp, env, dt, every, field, n.imu, n.baro, n.mag, n.gps)
+    estimator_update(e, s, eg, env, field, dt)
     cascade_step(c, sp, e, cg, lim, vp, env.gravity, dt)
     if c.armed != 0.0:
         ka = cg.rate_effectiveness
@@ -157,9 +174,10 @@ def _control_step(
 @kernel
 def _reduced_steps(n: int, a: StepArrays, i: int, dt: float) -> None:
     """n steps of vehicle i of the reduced model: its cascade and its identified loop."""
-    e, c, sp, cg = a.est[i], a.ctrl[i], a.setpoint[i], a.controller_gains[i]
-    vp, rp = a.vehicle_params[i], a.reduced_params[i]
-    g = a.environment[i].gravity
+    p, st = a.params[i], a.state[i]
+    e, c, sp, cg = st.est, st.ctrl, a.setpoint[i], p.controller
+    vp, rp = p.vehicle, p.reduced
+    g = p.environment.gravity
     mass = vp.mass + vp.payload_mass
     rstate, rdelay = a.rstate[i], a.rdelay[i]
     lim = cascade_limits(cg)
@@ -199,47 +217,51 @@ def run_steps(
     call."""
     a = StepArrays(*arrays)
     first = tile * LANES
-    count = min(LANES, a.est.shape[0] - first)
+    count = min(LANES, a.state.shape[0] - first)
     if reduced:  # no physics to share: each vehicle on its own
         for lane in range(count):
             _reduced_steps(n, a, first + lane, dt)
         return k0 + n
     # One vehicle's rows at a time in a scratch array made once: a view made in the loop
     # costs a reference count, more than copying the rows in and out.
-    X, sensors, est, ctrl, noise = a.x[tile], a.sensors, a.est, a.ctrl, a.noise
-    setpoint = a.setpoint
-    vparams, sparams, envs = a.vehicle_params, a.sensor_params, a.environment
-    cgains, egains = a.controller_gains, a.estimator_gains
+    X, state, setpoint, params = a.x[tile], a.state, a.setpoint, a.params
     x = np.empty(TILE_ROWS)
     rotor_cmd, wind = x[ROTOR_CMD : ROTOR_CMD + 4], x[WIND_W : WIND_W + 3]
     gust = x[GUST_W : GUST_W + 3]
-    # what each vehicle takes from its parameters by transcendental functions, once a call
+    # what each vehicle takes from its parameters by divisions and transcendental functions,
+    # once a call
     limits, decays = np.empty((count, 3)), np.empty((count, 2))
+    periods, fields = np.empty((count, 3), np.int64), np.empty((count, 3))
     for lane in range(count):
-        i = first + lane
-        load_constants(X, lane, vparams[i], envs[i], dt)
-        limits[lane, 0], limits[lane, 1], limits[lane, 2] = cascade_limits(cgains[i])
-        decays[lane, 0], decays[lane, 1] = gust_decay(envs[i], dt)
+        p = params[first + lane]
+        load_constants(X, lane, p.vehicle, p.environment, dt)
+        limits[lane, 0], limits[lane, 1], limits[lane, 2] = cascade_limits(p.controller)
+        decays[lane, 0], decays[lane, 1] = gust_decay(p.environment, dt)
+        periods[lane, 0], periods[lane, 1], periods[lane, 2] = sensor_periods(p.sensors, dt)
+        fields[lane, 0], fields[lane, 1], fields[lane, 2] = field_W(p.environment)
     for j in range(n):
         k = k0 + j
         for lane in range(count):
             _load(x, X, lane, 0, NX)
             i = first + lane
+            p, st = params[i], state[i]
             _control_step(
                 k,
                 x,
                 rotor_cmd,
-                sensors[i],
-                est[i],
-                ctrl[i],
+                st.sensors,
+                st.est,
+                st.ctrl,
                 setpoint[i],
-                noise[i],
-                vparams[i],
-                sparams[i],
-                envs[i],
-                cgains[i],
+                st.noise,
+                p.vehicle,
+                p.sensors,
+                p.environment,
+                p.controller,
                 (limits[lane, 0], limits[lane, 1], limits[lane, 2]),
-                egains[i],
+                p.estimator,
+                (periods[lane, 0], periods[lane, 1], periods[lane, 2]),
+                (fields[lane, 0], fields[lane, 1], fields[lane, 2]),
                 dt,
             )
             _store(x, X, lane, ROTOR_CMD, 4)
@@ -248,7 +270,8 @@ def run_steps(
             i = first + lane
             _load(x, X, lane, POS, 6)  # for the history
             _load(x, X, lane, WIND_W, 6)  # and the wind's rows
-            wind_step(gust, envs[i], noise[i].wind, (decays[lane, 0], decays[lane, 1]), wind)
-            history_push(sensors[i], x)
+            env, st = params[i].environment, state[i]
+            wind_step(gust, env, st.noise.wind, (decays[lane, 0], decays[lane, 1]), wind)
+            history_push(st.sensors, x)
             _store(x, X, lane, WIND_W, 6)
     return k0 + n

@@ -19,20 +19,18 @@ from typing import Literal
 
 import numpy as np
 
-from common.param_schema import to_record
-from sim.control.cascade import CTRL_DTYPE, thrust_max
+from common.param_schema import record_dtype, to_record
+from sim.control.cascade import thrust_max
 from sim.dynamics.integrate import LANES, ROTOR_CMD, TILE_ROWS, WIND_W
 from sim.dynamics.rigid_body import NX, OMEGA, ON_GROUND, POS, QUAT, ROTOR, VEL
-from sim.estimator import EST_DTYPE
 from sim.jit import Record, cache_ready, entry_point, kernel_records
-from sim.noise import NOISE_DTYPE, STREAMS, NoiseStream
+from sim.noise import STREAMS, NoiseStream
 from sim.params import SimParams
 from sim.reduced import DELAY_LEN, NR, R_ATT, R_GROUND, R_POS, ReducedParams
 from sim.rotation import euler_from_quat, quat_from_euler
 from sim.sensors.delay import history_fill
-from sim.sensors.readings import SENSOR_DTYPE
-from sim.setpoint import as_setpoint, empty_setpoint
-from sim.step import StepArrays, run_steps
+from sim.setpoint import empty_setpoint, setpoint_bytes
+from sim.step import STATE_DTYPE, StepArrays, run_steps
 
 __all__ = ["DT", "SimVehicle", "TrueState", "compile_kernels"]
 
@@ -86,6 +84,7 @@ class SimVehicle:
             raise ValueError(f"model must be 'full' or 'reduced', not {model!r}")
         self.params = params or SimParams()
         self.model: Model = model
+        self._reduced = model == "reduced"
         self.seed = int(seed)
         self.reduced_params = reduced_params or ReducedParams()
         self.step_index = 0
@@ -102,23 +101,22 @@ class SimVehicle:
         bias = streams["imu"].initial(6)  # before the kernel takes the streams over
         self.arrays = StepArrays(
             x=np.zeros((1, TILE_ROWS * LANES)),
-            sensors=kernel_records(np.zeros(1, SENSOR_DTYPE)),
-            est=kernel_records(np.zeros(1, EST_DTYPE)),
-            ctrl=kernel_records(np.zeros(1, CTRL_DTYPE)),
+            state=kernel_records(np.zeros(1, STATE_DTYPE)),
             setpoint=kernel_records(empty_setpoint()),
             rstate=np.zeros((1, NR)),
             rdelay=np.zeros((1, DELAY_LEN, 2)),
-            noise=kernel_records(np.zeros(1, NOISE_DTYPE)),
-            **self._param_records(),
+            params=self._param_records(),
         )
         """The kernel's arrays, this vehicle their one row (and the first lane of one tile)."""
         self._kernel_arrays = tuple(self.arrays)
-        a = self.arrays  # the row's own arrays, views (`update_params` replaces only records)
+        a = self.arrays  # the row's own arrays, views (`update_params` replaces only `params`)
         self._rows = a.x[0].reshape(TILE_ROWS, LANES)[:, 0]
         """The vehicle's rows of its tile: the state, then the physics' inputs."""
         self.x, self.rstate = self._rows[:NX], a.rstate[0]
-        self.sensors, self.est, self.ctrl, self.setpoint = a.sensors, a.est, a.ctrl, a.setpoint
-        a.noise[0]["state"] = [streams[name].kernel_state() for name in STREAMS]
+        self.sensors, self.est, self.ctrl = (a.state[f] for f in ("sensors", "est", "ctrl"))
+        self.setpoint = a.setpoint
+        self._setpoint_bytes = self.setpoint.data.cast("B")
+        a.state[0]["noise"]["state"] = [streams[name].kernel_state() for name in STREAMS]
         if env.wind:
             self._rows[WIND_W : WIND_W + 3] = env.wind_mean
         self.sensors[0]["gyro_bias"] = bias[:3] * sens.gyro_bias_std
@@ -127,17 +125,22 @@ class SimVehicle:
 
     # -- set-up -------------------------------------------------------------------------
 
-    def _param_records(self) -> dict[str, np.ndarray]:
-        """The parameters' records, by their `StepArrays` names."""
+    def _param_records(self) -> np.ndarray:
+        """The parameters' records, one record of them by the sections' names."""
         p = self.params
-        return {
-            "vehicle_params": kernel_records(to_record(p.vehicle)),
-            "sensor_params": kernel_records(to_record(p.sensors)),
-            "environment": kernel_records(to_record(p.environment)),
-            "controller_gains": kernel_records(to_record(p.controller)),
-            "estimator_gains": kernel_records(to_record(p.estimator)),
-            "reduced_params": kernel_records(to_record(self.reduced_params)),
+        sections = {
+            "vehicle": p.vehicle,
+            "sensors": p.sensors,
+            "environment": p.environment,
+            "controller": p.controller,
+            "estimator": p.estimator,
+            "reduced": self.reduced_params,
         }
+        dtype = [(name, record_dtype(type(obj))) for name, obj in sections.items()]
+        records = np.zeros(1, np.dtype(dtype, align=True))
+        for name, obj in sections.items():
+            records[0][name] = to_record(obj)[0]
+        return kernel_records(records)
 
     def _place(self, pos: np.ndarray, yaw: float, airborne: bool) -> None:
         x = self.x
@@ -176,7 +179,7 @@ class SimVehicle:
         A parameter that switches a noise stream on or off takes effect on the next vehicle.
         """
         self.params = params
-        self.arrays = self.arrays._replace(**self._param_records())
+        self.arrays = self.arrays._replace(params=self._param_records())
         self._kernel_arrays = tuple(self.arrays)
 
     # -- commands -----------------------------------------------------------------------
@@ -201,7 +204,7 @@ class SimVehicle:
 
     def set_setpoint(self, sp: np.ndarray) -> None:
         """Use setpoint `sp` (a `sim.setpoint` record array) from the next step on."""
-        self.setpoint[0] = as_setpoint(sp)
+        self._setpoint_bytes[:] = setpoint_bytes(sp)
 
     # -- stepping -----------------------------------------------------------------------
 
@@ -215,20 +218,18 @@ class SimVehicle:
         """`run_steps` compiled for this vehicle's arguments, called with no dispatch."""
         return entry_point(run_steps, 0, 0, DT, False, self._kernel_arrays, 0)
 
-    def _run(self, n: int) -> None:
-        # at 50 Hz the Python around the kernel costs as much as a third of its work: nothing
-        # here that can be done once
-        reduced = self.model == "reduced"
-        self.step_index = self._run_steps(n, self.step_index, DT, reduced, self._kernel_arrays, 0)
-
     def step(self, n: int = 1) -> None:
         """Advance `n` control steps (n ms)."""
+        # at 50 Hz the Python around the kernel costs as much as a third of its work: nothing
+        # here that can be done once, not even a call of a method of its own
         if n > 0:
-            self._run(n)
+            self.step_index = self._run_steps(
+                n, self.step_index, DT, self._reduced, self._kernel_arrays, 0
+            )
 
     def warm_up(self) -> None:
         """Compile (first run) or load the kernels now rather than at the first step."""
-        self._run(0)
+        self._run_steps(0, self.step_index, DT, self._reduced, self._kernel_arrays, 0)
 
     # -- what the vehicle believes, and the truth ---------------------------------------
 
@@ -277,7 +278,7 @@ class SimVehicle:
     @property
     def thrust_max(self) -> float:
         """Largest collective thrust [N]."""
-        return float(thrust_max(self.arrays.vehicle_params[0]))
+        return float(thrust_max(self.arrays.params[0]["vehicle"]))
 
 
 def compile_kernels(say: Callable[[str], None]) -> None:
