@@ -54,6 +54,19 @@ async def test_the_form_refuses_impossible_values_in_place(offline):
         assert np.allclose(radius, 2.0, atol=1e-6)
 
 
+async def test_the_form_plans_again_with_its_children_gone(offline):
+    # as the app shuts down: its children are removed while the 10 Hz redraw still runs
+    app, _ = offline
+    async with app.run_test(size=(120, 40)) as pilot:
+        await pilot.press("2")
+        form = app.query_one(TrajectoryForm)
+        await pilot.pause()
+        assert form.plan is not None
+        await form.remove_children()
+        form.follow((5.0, 5.0, 3.0), form.fence, form.max_speed, shown=True)
+        assert form.plan is not None and form.plan.start == (5.0, 5.0, 3.0)
+
+
 async def test_the_mission_list_has_the_keys_and_a_text_field_says_it_has_them(offline):
     # an operator on the mission tab picks a mission with the arrows and Enter, then goes
     # back to the flight tab: the digits and letters must stay keys, not typed into the path

@@ -46,6 +46,10 @@ class TrajectoryForm(Vertical):
         self.plan: Plan | None = None
         self.error: str = ""
         self._editors: dict[tuple[str, str], Select[str] | Input] = {}
+        # held, not queried: the app's 10 Hz redraw can plan again while the app shuts down
+        # and the form's children are already gone
+        self._sets: dict[str, Vertical] = {}
+        self._status = Label("", id="traj-status")
 
     def compose(self) -> ComposeResult:
         yield Select(
@@ -59,11 +63,12 @@ class TrajectoryForm(Vertical):
         fields.can_focus = False  # Tab goes from field to field, not to the scroller
         with fields:
             for choice in CATALOG:
-                with Vertical(id=f"fields-{choice.key}", classes="field-set"):
+                self._sets[choice.key] = Vertical(id=f"fields-{choice.key}", classes="field-set")
+                with self._sets[choice.key]:
                     yield Static(choice.description, classes="traj-about")
                     for f in choice.fields:
                         yield self._row(choice, f)
-        yield Label("", id="traj-status")
+        yield self._status
 
     def _row(self, choice: Choice, f: Field) -> Horizontal:
         wid = f"{choice.key}-{f.name}"
@@ -95,7 +100,7 @@ class TrajectoryForm(Vertical):
     def _show(self, choice: Choice) -> None:
         self.choice = choice
         for c in CATALOG:
-            self.query_one(f"#fields-{c.key}").display = c is choice
+            self._sets[c.key].display = c is choice
         self.validate()
 
     def values(self) -> dict[str, str]:
@@ -141,8 +146,8 @@ class TrajectoryForm(Vertical):
         except TrajectoryError as exc:
             self.plan, self.error, bad = None, str(exc), exc.field
         for f in self.choice.fields:
-            self.query_one(f"#{self.choice.key}-{f.name}").set_class(f.name == bad, "-invalid")
-        status = self.query_one("#traj-status", Label)
+            self._editors[self.choice.key, f.name].set_class(f.name == bad, "-invalid")
+        status = self._status
         status.set_class(self.plan is None, "-error")
         if self.plan is None:
             status.update(f"✗ {self.error}")
