@@ -46,8 +46,8 @@ def _vec(v: Vector | None) -> tuple[float, float, float]:
     return float(v[0]), float(v[1]), float(v[2])
 
 
-_UNSET_REST = (math.nan,) * 8
-"""The fields after yaw_rate (q, rates, thrust), unset."""
+_UNSET_REST = (math.nan,) * (sum(SETPOINT_DTYPE[n].itemsize for n in ("q", "rates", "thrust")) // 8)
+"""The float64s after yaw_rate (q, rates, thrust), unset."""
 
 _EMPTY = np.zeros(1, SETPOINT_DTYPE)
 for _name in SETPOINT_DTYPE.names or ():
