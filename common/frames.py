@@ -118,10 +118,13 @@ def _qmul(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float, 
 
 
 def _canonical(q: tuple[float, float, float, float]) -> np.ndarray:
-    """The unit quaternion of `q` with w >= 0 (NaN for a zero one, as numpy divides)."""
+    """The unit quaternion of `q` with w >= 0 (a zero one as numpy divides it: NaN, or inf
+    where the squares underflowed)."""
     norm = math.sqrt(sum(c * c for c in q))  # np.linalg.norm's sum, in the same order
     if norm == 0.0:
-        return np.full(4, math.nan)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            zero: np.ndarray = np.array(q) / norm
+        return -zero if zero[0] < 0 else zero
     unit = [c / norm for c in q]
     return np.array([-c for c in unit] if unit[0] < 0 else unit)
 

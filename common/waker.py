@@ -19,6 +19,7 @@ class Waker:
 
     def __init__(self) -> None:
         self._wait, self._wake = socket.socketpair()
+        self._wake.setblocking(False)  # a full buffer is readable already: nothing to add
 
     def fileno(self) -> int:
         """What to wait on, with the links."""
@@ -26,7 +27,8 @@ class Waker:
 
     def wake(self) -> None:
         """End the wait under way, and every one after it."""
-        with contextlib.suppress(OSError):  # closed: nobody waits any more
+        # closed: nobody waits any more; full (BlockingIOError): the wait ends already
+        with contextlib.suppress(OSError):
             self._wake.send(b"\0")
 
     def close(self) -> None:

@@ -18,16 +18,18 @@ from __future__ import annotations
 import struct
 from collections.abc import Callable
 from operator import attrgetter, itemgetter
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 from common.mavlink.dialect import Message, mavlink
 
 __all__ = ["FAST", "pack", "parse"]
 
-_mcrf4xx: Callable[[Any, int], int] = mavlink.mcrf4xx  # fastcrc's, or None without it
+# fastcrc's CRC; None without fastcrc or before pymavlink 2.4.48 (which has neither name),
+# and then FAST is off and it is never called
+_mcrf4xx = cast("Callable[[Any, int], int]", getattr(mavlink, "mcrf4xx", None))
 FAST = (
-    mavlink.mcrf4xx is not None
-    and mavlink.x25crc is mavlink._x25crc_fast
+    _mcrf4xx is not None
+    and mavlink.x25crc is getattr(mavlink, "_x25crc_fast", None)
     and float(mavlink.WIRE_PROTOCOL_VERSION) == 2.0
 )
 """Whether the fast path is on: fastcrc is what pymavlink's `x25crc` uses, and the dialect

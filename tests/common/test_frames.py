@@ -8,6 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from common.frames import (
+    _Q_FLU_FRD,
+    _Q_NED_ENU,
     enu_to_ned,
     euler_enu_to_ned,
     euler_ned_to_enu,
@@ -76,3 +78,34 @@ def test_geodetic_round_trip(v, lat0, lon0):
 def test_one_degree_of_latitude_is_about_111_km():
     lat, _, _ = local_to_geodetic([0.0, 1000.0, 0.0], (31.0, 121.0, 0.0))
     assert (lat - 31.0) * 110_850 == pytest.approx(1000.0, rel=0.01)
+
+
+def _numpy_quat(q_from, q_to, q, conj):
+    # the conversions as numpy computes them (products, the norm, the division, the sign)
+    def mul(a, b):
+        a0, a1, a2, a3 = a
+        b0, b1, b2, b3 = b
+        return np.array(
+            [
+                a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
+                a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
+                a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
+                a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0,
+            ]
+        )
+
+    flip = np.array([1.0, -1.0, -1.0, -1.0]) if conj else np.ones(4)
+    r = mul(mul(np.asarray(q_from) * flip, np.asarray(q, float)), np.asarray(q_to) * flip)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        unit = r / np.linalg.norm(r)
+    return -unit if unit[0] < 0 else unit
+
+
+def test_quaternions_change_frames_to_the_byte_as_numpy_does():
+    rng = np.random.default_rng(7)
+    odd = [(0.0, 0.0, 0.0, 0.0), (1e-200, 0.0, 0.0, 0.0), (-1e-200, 0.0, -0.0, 0.0)]
+    qs = [*odd, *rng.normal(size=(2000, 4)), *(rng.normal(size=(200, 4)) * 1e-160)]
+    for q in qs:
+        for f, conj in ((quat_enu_flu_to_ned_frd, False), (quat_ned_frd_to_enu_flu, True)):
+            want = _numpy_quat(_Q_NED_ENU, _Q_FLU_FRD, q, conj)
+            assert f(q).tobytes() == want.tobytes(), (f.__name__, q)
