@@ -202,7 +202,8 @@ def test_velocity_feed_forward_reduces_the_ramp_overshoot():
 
 def p_only_oscillation(vehicle: Callable[[ControllerGains], SimVehicle], kp: float, kick: float):
     """Ziegler-Nichols' first step at gain `kp`: a P-only speed loop kicked by a `kick` [m/s]
-    speed setpoint for 1 s; (growth of the oscillation from 5-30 s to 30-60 s, its period)."""
+    speed setpoint for 1 s; (growth of the oscillation from 5-30 s to 30-60 s, its period;
+    inf once it passed 10 kicks)."""
     cg = dataclasses.replace(ControllerGains(), vel_p=kp, vel_ti=1e4, vel_td=0.0)
     r = fly(
         vehicle(cg),
@@ -215,6 +216,8 @@ def p_only_oscillation(vehicle: Callable[[ControllerGains], SimVehicle], kp: flo
     tail = r.after(30.0)
     early = r.after(5.0, 30.0)
     growth = np.abs(y[tail]).max() / max(np.abs(y[early]).max(), 1e-12)
+    if np.abs(y).max() > 10 * kick:  # grown to saturation, where the ratio of peaks is about 1
+        growth = math.inf
     crossings = np.nonzero(np.diff(np.sign(y[tail])) > 0)[0]
     period = float(np.mean(np.diff(r.t[tail][crossings]))) if len(crossings) > 2 else 0.0
     return growth, period
@@ -239,7 +242,9 @@ def test_critical_gain_of_the_speed_loop_is_near_the_papers():
     assert t_cr == pytest.approx(2.7, abs=0.25)
 
 
-@pytest.mark.parametrize(("xy_vel_gain", "k_cr", "t_cr"), [(10.0, 0.41, 2.35), (4.0, 0.89, 2.44)])
+@pytest.mark.parametrize(
+    ("xy_vel_gain", "k_cr", "t_cr"), [(10.0, 0.41, 2.35), (4.0, 0.89, 2.44), (12.0, 0.39, 2.32)]
+)
 def test_critical_gain_of_the_full_models_speed_loop(xy_vel_gain, k_cr, t_cr):
     # The paper's own experiment on the full model, noise and wind off, small kicks. With the
     # estimator's default GPS velocity gain (10 1/s) the speed estimate is nearly as late as
