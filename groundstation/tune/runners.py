@@ -31,6 +31,7 @@ from groundstation.tune.rules import Decay, next_sweep_gain
 from groundstation.tune.sources import (
     HAND_BACK,
     TRIM_TIME,
+    WIND_DOWN,
     HandBack,
     Kicks,
     Relay,
@@ -155,6 +156,8 @@ class RelayRunner(ExperimentRunner):
         self.relay = relay
         self.streamer.set_source(relay.setpoint)
         self._watch_until(t0 + self.plan.duration, relay.center, "relay", t0)
+        relay.winding_down = self.clock.now()
+        self._watch_until(relay.winding_down + WIND_DOWN, relay.center, "relay", t0)
         trim = (relay.trim, 0.0) if self.plan.axis == "x" else (0.0, relay.trim)
         self._settle(self._hold_here(relay.center, trim), relay.center, "relay", t0)
         try:

@@ -30,6 +30,10 @@ below the oscillation's frequency, so gusts do not carry the vehicle away."""
 SPRING = 0.1
 """[1/s] The speed sweep's pull back to where it began, per metre: slow beside the
 oscillation (2.5 rad/s), so it holds the vehicle against the wind without shaping the loop."""
+WIND_DOWN = 4.0
+"""[s] After the relay, its amplitude shrinks to nothing over this long (not recorded), and
+its oscillation with it: handed back mid-swing, the loops would take over a vehicle already
+moving and an estimate late behind it."""
 HAND_BACK = 3.0
 """[s] After the experiment, the vehicle holds where it is while the learnt tilt fed forward
 fades out over this long (the loop's own integral takes it over), watched as it was."""
@@ -65,6 +69,8 @@ class Relay:
     trim: float = 0.0
     """The tilt [rad] along the axis that held the vehicle still (against the wind) before
     the relay: the speed relay switches around it."""
+    winding_down: float | None = None
+    """When the relay began to wind down (`WIND_DOWN`)."""
 
     def setpoint(self, t: float) -> Setpoint:
         """The relay's command at t, the other axes held where the relay began; the first
@@ -82,16 +88,22 @@ class Relay:
         speed = float(tel.vel_enu[i])
         y = speed if self.plan.loop == "speed" else float(tel.pos_enu[i] - self.center[i])
         d, eps = self.plan.amplitude, self.plan.hysteresis
+        recorded = self.winding_down is None
+        if self.winding_down is not None:
+            d *= max(0.0, 1.0 - (t - self.winding_down) / WIND_DOWN)
         if not self._out:
             self._out = -d if y > 0 else d
         elif y > eps:
             self._out = -d
         elif y < -eps:
             self._out = d
-        self.t.append(t)
-        self.y.append(y)
-        self.u.append(self._out)
-        self.speed.append(speed)
+        else:
+            self._out = math.copysign(d, self._out)
+        if recorded:
+            self.t.append(t)
+            self.y.append(y)
+            self.u.append(self._out)
+            self.speed.append(speed)
         nan = math.nan
         pos = self.center.copy()
         vel = np.zeros(3)

@@ -264,6 +264,28 @@ def test_the_relay_ends_holding_where_the_vehicle_is():
     assert after <= max(t for late, t in tilts if not late) and math.degrees(after) < 15.0
 
 
+def test_the_relay_winds_down_before_it_hands_back():
+    # on this seed the hold, taking over mid-swing from an estimate 0.3 s late, tilted the
+    # vehicle to 21 degrees and the flight was aborted; wound down, the relay hands over a
+    # vehicle nearly still
+    plan = RelayPlan("speed", "x")
+    session = open_session(None, math.inf, sim=ServerConfig(seed=5))
+    try:
+        runner = RelayRunner(tune_mission(plan, 0), session, lambda *a: None, plan)
+        tilts = _watch_tilts(
+            runner, lambda: getattr(runner.relay, "winding_down", None) is not None
+        )
+        result = runner.run()
+    finally:
+        session.close()
+    assert result.outcome.value == "completed" and runner.found is not None, result.reason
+    relay = runner.relay
+    assert relay is not None and relay.winding_down is not None
+    assert relay.t[-1] <= relay.winding_down  # the wind-down is not analysed
+    late = max(t for wound, t in tilts if wound)
+    assert late <= max(t for wound, t in tilts if not wound) and math.degrees(late) < 15.0
+
+
 def test_the_relay_is_still_there_and_finds_less():
     done = groundstation(
         "tune", "--loop", "speed", "--method", "relay", "--speed", "max", "--seed", "0"
