@@ -2,9 +2,9 @@
 are lost (`PacketCount`, from their sequence numbers), and the `LinkStatus` the operator
 sees.
 
-The link counts as lost after `HEARTBEAT_TIMEOUT` s of wall time without the vehicle's
-heartbeat; `groundstation.link.reader` checks that once a second and counts every packet
-that comes in.
+The link counts as lost after `SILENCE_TIMEOUT` s of wall time in which nothing came from the
+vehicle's autopilot (its system and component); `groundstation.link.reader` checks that once
+a second and counts every packet that comes in.
 """
 
 from __future__ import annotations
@@ -13,10 +13,13 @@ from collections import deque
 from dataclasses import dataclass
 from enum import Enum
 
-__all__ = ["HEARTBEAT_TIMEOUT", "LinkLost", "LinkState", "LinkStatus", "PacketCount"]
+__all__ = ["SILENCE_TIMEOUT", "LinkLost", "LinkState", "LinkStatus", "PacketCount"]
 
-HEARTBEAT_TIMEOUT = 3.0
-"""Seconds without a vehicle heartbeat before the link counts as lost (MAVSDK uses 3 s)."""
+SILENCE_TIMEOUT = 3.0
+"""Seconds in which nothing came from the vehicle's autopilot (a SiK radio's RADIO_STATUS is
+the radio's, not the vehicle's) before the link counts as lost. QGroundControl waits 3.5 s
+for any message but RADIO_STATUS; MAVSDK 3 s for a heartbeat, which over a radio losing 10%
+is three lost in a row about once in 1,000 heartbeats: one 155 s flight in seven."""
 LOSS_WINDOW = 500
 """Packets, received or lost, over which `PacketCount.loss` is measured."""
 MAX_GAP_COUNTED = 50
@@ -45,7 +48,7 @@ class LinkStatus:
     lost: int
     loss: float  # fraction of packets lost, recent window
     rtt_ms: float  # TIMESYNC round trip (NaN until measured)
-    heartbeat_age: float  # seconds since the vehicle's last heartbeat (wall)
+    silence: float  # seconds since anything came from the vehicle's autopilot (wall)
     url: str
 
 

@@ -4,9 +4,10 @@ everything the vehicle sends, finds the vehicle, keeps `telemetry` up to date, a
 threads waiting for a message (`groundstation.link.waiters`) and calls the listeners.
 
 Once a second of wall time the reader's housekeeping sends the ground station's HEARTBEAT
-and a TIMESYNC (round-trip latency) and declares the link lost after `HEARTBEAT_TIMEOUT` s
-without a vehicle heartbeat (`groundstation.link.health`). A serial or TCP connection that
-fails is reopened, with back-off. The commands are `groundstation.link.vehicle_link`'s.
+and a TIMESYNC (round-trip latency) and declares the link lost after `SILENCE_TIMEOUT` s
+in which nothing came from the vehicle's autopilot (`groundstation.link.health`). A serial
+or TCP connection that fails is reopened, with back-off. The commands are
+`groundstation.link.vehicle_link`'s.
 
 Time: `clock` (a `groundstation.flight.clock` clock, wired in by the session) stamps what
 arrives; in lockstep it is the vehicle's time, so the same flight gives the same log. `wall`
@@ -33,7 +34,7 @@ from common.mavlink.signing import stamp_now
 from common.mavlink.tlog import RECEIVED, SENT, TlogWriter
 from common.waker import Waker
 from groundstation.link.health import (
-    HEARTBEAT_TIMEOUT,
+    SILENCE_TIMEOUT,
     LinkLost,
     LinkState,
     LinkStatus,
@@ -99,7 +100,7 @@ class LinkReader:
         self._stop = threading.Event()
         self._waker = Waker()  # close() ends the reader's wait at once
         self._connected = threading.Event()
-        self._last_heartbeat = -math.inf
+        self._last_heard = -math.inf  # wall time of the last message from the autopilot
         self._last_housekeeping = -math.inf
         self._packets = PacketCount()
         self.rtt_ms = math.nan
@@ -147,7 +148,7 @@ class LinkReader:
             self.lost,
             self._packets.loss(),
             self.rtt_ms,
-            self._wall() - self._last_heartbeat,
+            self._wall() - self._last_heard,
             self.spec.url,
         )
 
@@ -304,7 +305,7 @@ class LinkReader:
         if (
             self.state == LinkState.CONNECTED
             and not lockstep
-            and now - self._last_heartbeat > HEARTBEAT_TIMEOUT
+            and now - self._last_heard > SILENCE_TIMEOUT
         ):
             self._set_state(LinkState.LOST)
 
@@ -334,8 +335,9 @@ class LinkReader:
             return
         self._packets.count(src, msg.get_seq())
         kind = msg.get_type()
+        if src == target and kind != "RADIO_STATUS":
+            self._last_heard = self._wall()
         if kind == "HEARTBEAT" and src == target:
-            self._last_heartbeat = self._wall()
             if self.state != LinkState.CONNECTED:
                 self._set_state(LinkState.CONNECTED)
             self._connected.set()

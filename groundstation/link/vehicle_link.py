@@ -20,15 +20,15 @@ from collections.abc import Callable
 from common.mavlink.dialect import Message, mavlink
 from common.mavlink.links import LinkError
 from common.mavlink.px4 import FORCE_MAGIC, Px4Mode
-from groundstation.link.health import HEARTBEAT_TIMEOUT, LinkLost, LinkState, LinkStatus
+from groundstation.link.health import SILENCE_TIMEOUT, LinkLost, LinkState, LinkStatus
 from groundstation.link.reader import LinkReader
 
 __all__ = [
     "COMMAND_RETRIES",
     "COMMAND_TIMEOUT",
-    "HEARTBEAT_TIMEOUT",
     "KILL_CONFIRM",
     "REQUEST_RETRIES",
+    "SILENCE_TIMEOUT",
     "CommandError",
     "LinkError",
     "LinkLost",

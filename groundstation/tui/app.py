@@ -195,7 +195,7 @@ class HummingbirdApp(App[None]):
         self.banner.display = lost
         if lost and st.link is not None:
             self.banner.update(
-                f"LINK LOST: no heartbeat for {st.link.heartbeat_age:.1f} s. "
+                f"LINK LOST: nothing from the vehicle for {st.link.silence:.1f} s. "
                 "Reconnecting on its own; the vehicle's failsafe holds, then "
                 "lands."
             )

@@ -101,6 +101,7 @@ class FakeVehicle:
         self.seq_jumps = 0  # skip this many sequence numbers once
         self.answer_timesync = threading.Event()  # reply to a TIMESYNC only when set
         self.answer_timesync.set()
+        self.silent = False  # no answer to anything (its heartbeat is `beating`'s)
         self.gcs_heartbeats = []
         self.timesyncs = []
         self.commands = []
@@ -139,6 +140,8 @@ class FakeVehicle:
 
     def _take(self, m):
         kind = m.get_type()
+        if self.silent and kind != "NAMED_VALUE_INT":  # it still notes the link's marks
+            return
         if kind == "HEARTBEAT":
             self.gcs_heartbeats.append(m)
         elif kind == "NAMED_VALUE_INT" and m.name == "mark":

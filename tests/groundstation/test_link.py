@@ -12,7 +12,7 @@ import pytest
 from common.mavlink.dialect import mavlink, mavutil
 from common.mavlink.impair import parse_impairment
 from common.mavlink.px4 import Px4Mode
-from groundstation.link.vehicle_link import HEARTBEAT_TIMEOUT, LinkError, LinkState, VehicleLink
+from groundstation.link.vehicle_link import SILENCE_TIMEOUT, LinkError, LinkState, VehicleLink
 from tests.groundstation.link_fakes import JUST, PATIENCE, FakeWall, eventually, fake_link
 
 M = mavlink
@@ -66,17 +66,57 @@ def test_another_components_heartbeat_does_not_change_the_vehicles_mode_or_armin
 def test_link_loss_shows_and_recovers(fake):
     v, link, wall = fake
     v.beating = False
-    v.heard_by(link)  # the last heartbeat is in, heard at the clock's time now
-    assert link.status().heartbeat_age == 0.0
+    v.silent = True  # an answer would be the vehicle heard
+    v.heard_by(link)  # the last message is in, heard at the clock's time now
+    assert link.status().silence == 0.0
     last = wall()
-    wall.to(last + HEARTBEAT_TIMEOUT)  # the link looks (its last look was at `last`)
+    wall.to(last + SILENCE_TIMEOUT)  # the link looks (its last look was at `last`)
     assert link.state == LinkState.CONNECTED  # silent for the timeout, not more: not yet
-    assert link.status().heartbeat_age == HEARTBEAT_TIMEOUT
-    wall.to(last + HEARTBEAT_TIMEOUT + 1.0)  # its next look, a second on
+    assert link.status().silence == SILENCE_TIMEOUT
+    wall.to(last + SILENCE_TIMEOUT + 1.0)  # its next look, a second on
     assert link.state == LinkState.LOST
-    assert link.status().heartbeat_age > HEARTBEAT_TIMEOUT
+    assert link.status().silence > SILENCE_TIMEOUT
+    v.silent = False
     v.beating = True
     eventually(lambda: link.state == LinkState.CONNECTED, "the link back")
+
+
+def _attitude_from(v, mav, link) -> None:
+    """The vehicle's thread sends an ATTITUDE from `mav`'s ids; back once the link has it."""
+    ids = (mav.srcSystem, mav.srcComponent)
+    waiter = link.expect(
+        lambda m: m.get_type() == "ATTITUDE" and (m.get_srcSystem(), m.get_srcComponent()) == ids
+    )
+    v.soon(lambda: mav.attitude_send(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    assert link.wait(waiter, PATIENCE) is not None
+
+
+def test_the_vehicles_telemetry_without_its_heartbeats_keeps_the_link(fake):
+    # over a radio losing 10%, three heartbeats in a row are lost once in 1,000: the
+    # link is not lost while the rest of the vehicle's stream comes
+    v, link, wall = fake
+    v.beating = False
+    v.silent = True  # the ATTITUDEs alone are heard
+    last = wall()
+    for k in range(1, 7):
+        _attitude_from(v, v.conn.mav, link)
+        wall.to(last + k)
+        assert link.state == LinkState.CONNECTED, k
+    assert link.status().silence == 1.0
+
+
+def test_a_radios_status_or_another_components_messages_do_not_keep_the_link(fake):
+    v, link, wall = fake
+    v.beating = False
+    v.silent = True
+    camera = M.MAVLink(v.conn, srcSystem=1, srcComponent=M.MAV_COMP_ID_CAMERA)
+    last = wall()
+    for k in range(1, 5):
+        # a SiK radio's own status, even stamped with the vehicle's ids, is the radio's
+        v.soon(lambda: v.conn.mav.radio_status_send(200, 180, 100, 50, 40, 0, 0))
+        _attitude_from(v, camera, link)
+        wall.to(last + k)
+    assert link.state == LinkState.LOST
 
 
 def test_packet_loss_from_sequence_numbers(fake):

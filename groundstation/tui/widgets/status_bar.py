@@ -26,7 +26,7 @@ class StatusBar(Static):
         if not st.connected or st.link is None:
             line1.append(" LINK  not connected ", style="bold reverse")
         elif lost:
-            line1.append(f" LINK LOST {st.link.heartbeat_age:4.1f} s ", style="bold reverse")
+            line1.append(f" LINK LOST {st.link.silence:4.1f} s ", style="bold reverse")
         else:
             rtt = f"{st.link.rtt_ms:.1f} ms" if st.link.rtt_ms == st.link.rtt_ms else "lockstep"
             line1.append(f" LINK ok  loss {st.link.loss:4.1%}  {rtt} ", style="bold")
