@@ -430,4 +430,5 @@ class MissionRunner:
                 result.positions,
                 self.mission.path,
                 [(s.name, s.checks) for s in self.mission.segments],
+                result.references,  # the path sampled once
             )
