@@ -10,6 +10,7 @@ Values travel as `common.mavlink.param_codec` encodes them (integers bytewise, a
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Callable
 
 from common.mavlink.dialect import Message, mavlink
@@ -27,6 +28,9 @@ __all__ = ["ParameterClient"]
 M = mavlink
 LIST_QUIET = 0.5
 """[s of wall time] A parameter list with no new value for this long has ended."""
+ROUND_QUIET = 0.25
+"""[s of wall time] A round of parameters asked for again by index has ended once none more
+came for this long (its answers come in a burst: 32 values take 0.2 s at 57,600 baud)."""
 
 
 def _value_of(name: str) -> Callable[[Message], bool]:
@@ -77,11 +81,13 @@ class ParameterClient:
         sysid, compid = self.link.vehicle_id()
         got: dict[int, Message] = {}
         count: list[int | None] = [None]
+        news = threading.Event()  # set by the reader at each value
 
         def collect(msg: Message) -> bool:
             if msg.get_type() == "PARAM_VALUE" and 0 <= msg.param_index < msg.param_count:
                 got[msg.param_index] = msg
                 count[0] = msg.param_count
+                news.set()
             return count[0] is not None and len(got) >= count[0]
 
         deadline = self.link.wall() + timeout
@@ -101,14 +107,29 @@ class ParameterClient:
             missing = [i for i in range(total) if i not in got]
             if not missing or self.link.wall() >= deadline:
                 break
+            news.clear()
             waiter = self.link.expect(lambda m: collect(m) or len(got) >= total)
             for index in missing:
                 self.retries += 1
                 self.link.send(M.MAVLink_param_request_read_message(sysid, compid, b"", index))
-            self.link.wait(waiter, min(COMMAND_TIMEOUT, max(0.0, deadline - self.link.wall())))
+            self._round(news, got, total, deadline)
+            self.link.wait(waiter, 0.0)  # no longer collecting (if not all came)
         return {
             m.param_id: decode_value(m.param_value, m.param_type) for _, m in sorted(got.items())
         }
+
+    def _round(
+        self, news: threading.Event, got: dict[int, Message], total: int, deadline: float
+    ) -> None:
+        """Wait out one round of re-asks (`news` set at each value that comes): until every
+        value is in, none came within `COMMAND_TIMEOUT`, or none more within `ROUND_QUIET` of
+        the last (the rest was lost: the next round asks again, not a whole timeout later)."""
+        patience = COMMAND_TIMEOUT
+        while len(got) < total and (left := deadline - self.link.wall()) > 0:
+            if not news.wait(min(patience, left)):
+                return
+            news.clear()  # before looking again: a value from now on sets it anew
+            patience = ROUND_QUIET
 
     def set(self, name: str, value: float | int, integer: bool = False) -> float | int:
         """Set a parameter; returns the value the vehicle took, raises CommandError if it
