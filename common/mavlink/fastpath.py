@@ -15,6 +15,7 @@ buffer of whole frames at once instead of one `parse_char` round each.
 
 from __future__ import annotations
 
+import logging
 import struct
 from collections.abc import Callable
 from operator import attrgetter, itemgetter
@@ -32,8 +33,10 @@ FAST = (
     and mavlink.x25crc is getattr(mavlink, "_x25crc_fast", None)
     and float(mavlink.WIRE_PROTOCOL_VERSION) == 2.0
 )
-"""Whether the fast path is on: fastcrc is what pymavlink's `x25crc` uses, and the dialect
-speaks MAVLink 2. Without, `pack` is `msg.pack` and `parse` always None."""
+"""Whether the fast path is on: fastcrc is what pymavlink's `x25crc` uses, the dialect
+speaks MAVLink 2, and this pymavlink packs and parses the hot messages as the fast path does
+(`_agrees_with_pymavlink`, at import). Without, `pack` is `msg.pack` and `parse` always
+None."""
 
 _MAGIC = mavlink.PROTOCOL_MARKER_V2
 _HEADER = struct.Struct("<BBBBBBBHB")  # MAVLink_header.pack's, and MAVLink.mav20_unpacker's
@@ -266,3 +269,49 @@ def parse(data: bytes | bytearray, mav: Any) -> list[Message] | None:
     mav.buf = bytearray()
     mav.buf_index = 0
     return out
+
+
+def _probes() -> list[Message]:
+    """One message of each kind the flights send at 50 Hz, and two with text and arrays."""
+    m = mavlink
+    return [
+        m.MAVLink_attitude_message(1234, 0.1, -0.2, 3.0, 0.01, -0.02, 0.0),
+        m.MAVLink_set_position_target_local_ned_message(
+            5678, 1, 1, m.MAV_FRAME_LOCAL_NED, 0x0DF8, 1.5, -2.0, -3.0, 0, 0, 0, 0, 0, 0, 0.5, 0
+        ),
+        m.MAVLink_hil_state_quaternion_message(
+            9, [1.0, 0.0, 0.0, 0.0], 0.1, 0, 0, 311, 1214, 50, 10, -20, 0, 1000, 1000, 0, 9, -981
+        ),
+        m.MAVLink_heartbeat_message(m.MAV_TYPE_QUADROTOR, m.MAV_AUTOPILOT_PX4, 0x81, 0, 4, 3),
+        m.MAVLink_statustext_message(m.MAV_SEVERITY_INFO, b"Takeoff detected", 0, 0),
+    ]
+
+
+def _agrees_with_pymavlink() -> bool:
+    """Whether this pymavlink's frames and messages are the fast path's, byte and field for
+    field, on `_probes`: a pymavlink other than the one tested may differ."""
+    try:
+        for ours, theirs in zip(_probes(), _probes(), strict=True):
+            mav = _MAVLink(None, srcSystem=1, srcComponent=1)
+            mav.seq = 7
+            frame = pack(ours, mav)
+            if frame != bytes(theirs.pack(mav)):
+                return False
+            fast = parse(frame, _MAVLink(None))
+            slow = _MAVLink(None).parse_buffer(frame)
+            if fast is None or slow is None or len(fast) != 1 or len(slow) != 1:
+                return False
+            if fast[0].to_dict() != slow[0].to_dict() or fast[0].get_msgbuf() != frame:
+                return False
+    except Exception:  # a pymavlink whose classes are built otherwise
+        return False
+    return True
+
+
+if FAST and not _agrees_with_pymavlink():
+    FAST = False
+    _PACK_PLANS.clear()
+    _PARSE_PLANS.clear()
+    logging.getLogger("hummingbird.link").warning(
+        "this pymavlink does not pack or parse as the MAVLink fast path does: it is off"
+    )

@@ -4,6 +4,7 @@ objects, the same parser state; and leaves to pymavlink (None) what it does not 
 from __future__ import annotations
 
 import copy
+import importlib
 import math
 import random
 import struct
@@ -371,3 +372,45 @@ def test_the_comparison_sees_a_difference():
     got[2].attitude_quaternion = tuple(got[2].attitude_quaternion)  # a tuple is not a list
     with pytest.raises(AssertionError):
         assert_same_message(got[2], expected[2])
+
+
+# -- the self-check at import ---------------------------------------------------------------
+
+
+def test_the_fast_path_finds_a_pymavlink_that_packs_otherwise(monkeypatch):
+    assert fastpath._agrees_with_pymavlink()
+    monkeypatch.setattr(fastpath, "_mcrf4xx", lambda data, crc: 0)  # other CRCs: other frames
+    assert not fastpath._agrees_with_pymavlink()
+
+
+def test_the_fast_path_finds_a_pymavlink_that_decodes_otherwise(monkeypatch):
+    plan_of = fastpath._parse_plan
+
+    def reversed_fields(msg_id):
+        plan = plan_of(msg_id)
+        return plan and plan._replace(arguments=lambda t: plan.arguments(t)[::-1])
+
+    monkeypatch.setattr(fastpath, "_PARSE_PLANS", {})
+    monkeypatch.setattr(fastpath, "_parse_plan", reversed_fields)
+    assert not fastpath._agrees_with_pymavlink()
+
+
+def test_the_fast_path_is_off_where_pymavlink_differs(monkeypatch):
+    packs = mavlink.MAVLink_message._pack  # what every generated class's pack calls
+
+    def otherwise(msg, mav, *args, **kwargs):
+        return packs(msg, mav, *args, **kwargs) + b"\0"
+
+    monkeypatch.setattr(mavlink.MAVLink_message, "_pack", otherwise)
+    try:
+        importlib.reload(fastpath)
+        assert not fastpath.FAST
+        assert not fastpath._PACK_PLANS and not fastpath._PARSE_PLANS
+        msg = mavlink.MAVLink_attitude_message(1, 0.1, 0.2, 0.3, 0, 0, 0)
+        mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+        assert fastpath.pack(msg, mav) == bytes(msg.pack(mav))  # pymavlink's, whatever it is
+        assert fastpath.parse(b"\xfd", mav) is None
+    finally:
+        monkeypatch.undo()
+        importlib.reload(fastpath)
+    assert fastpath.FAST
