@@ -173,7 +173,11 @@ class HummingbirdApp(App[None]):
         return st
 
     def redraw(self) -> None:
-        """Draw the operator's state (10 Hz): one snapshot; hidden plots are not drawn."""
+        """Draw the operator's state (10 Hz): one snapshot; hidden plots are not drawn.
+        Nothing once the app shuts down: its timer runs on a moment after its screens and
+        widgets are gone."""
+        if not self.is_running:
+            return
         st = self.fetch()
         track = self.track.rows()
         self.status_bar.show(st, typing=isinstance(self.focused, Input))

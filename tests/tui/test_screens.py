@@ -67,6 +67,16 @@ async def test_the_form_plans_again_with_its_children_gone(offline):
         assert form.plan is not None and form.plan.start == (5.0, 5.0, 3.0)
 
 
+async def test_a_redraw_once_the_app_has_shut_down_draws_nothing(offline):
+    # the redraw's timer outlives the screens a moment as the app shuts down: its tick then
+    # raised ScreenStackError (asking for the focused widget) or NoMatches (a widget gone)
+    app, _ = offline
+    async with app.run_test(size=(120, 40)) as pilot:
+        await pilot.press("2")
+    assert not app.is_running and not app.screen_stack
+    app.redraw()
+
+
 async def test_the_mission_list_has_the_keys_and_a_text_field_says_it_has_them(offline):
     # an operator on the mission tab picks a mission with the arrows and Enter, then goes
     # back to the flight tab: the digits and letters must stay keys, not typed into the path
