@@ -38,8 +38,12 @@ def checkout(rev: str) -> Iterator[Path]:
 
 
 def environment(code: Path) -> dict[str, str]:
-    """This process's environment, with the code under `code` first on the path."""
-    return dict(os.environ, PYTHONPATH=str(code))
+    """This process's environment, with the code under `code` first on the path, and
+    bytecode written and read as a user's Python does (a PYTHONDONTWRITEBYTECODE of the
+    shell's would time the compiling of every module at every start: 0.1 s of `fly`)."""
+    env = dict(os.environ, PYTHONPATH=str(code))
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    return env
 
 
 def measure(code: Path, script: Path, args: list[str], timeout: float) -> dict[str, float]:
