@@ -38,9 +38,10 @@ def checkout(rev: str) -> Iterator[Path]:
 
 
 def environment(code: Path) -> dict[str, str]:
-    """This process's environment, with the code under `code` first on the path, and
-    bytecode written and read as a user's Python does (a PYTHONDONTWRITEBYTECODE of the
-    shell's would time the compiling of every module at every start: 0.1 s of `fly`)."""
+    """This process's environment, with the code under `code` first on the path and
+    PYTHONDONTWRITEBYTECODE removed, so that bytecode is kept as a user's Python keeps it
+    (with the shell's set, the checkout's modules would be compiled at every start: about
+    40 ms of `fly`)."""
     env = dict(os.environ, PYTHONPATH=str(code))
     env.pop("PYTHONDONTWRITEBYTECODE", None)
     return env
